@@ -1,0 +1,1 @@
+"""Command-line entry points: the composition root of the package (imports lazily)."""

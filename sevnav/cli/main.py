@@ -1,0 +1,57 @@
+"""``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``benchmark``.
+
+Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
+``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded
+
+__all__ = ["main"]
+
+SUBCOMMANDS = {
+    "train": "train the driveability SegNet (stages, datasets, resume; runs under torchrun)",
+    "evaluate": "evaluate a model on a labelled dataset (R, Rw, P, Pw, MS, RMSE)",
+    "predict": "write per-frame level maps and expected driveability",
+    "benchmark": "benchmark planners on a labelled dataset with the replay environment",
+}
+
+
+def _load(name: str):  # noqa: ANN202 - returns a module
+    try:
+        return importlib.import_module(f"sevnav.cli.{name}_command")
+    except ModuleNotFoundError as exc:
+        if exc.name == f"sevnav.cli.{name}_command":
+            return None
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run one subcommand; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="sevnav", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    name = argv[0] if argv and argv[0] in SUBCOMMANDS else None
+    for cmd, help_text in SUBCOMMANDS.items():
+        p = sub.add_parser(cmd, help=help_text, description=help_text)
+        if cmd == name:
+            module = _load(cmd)
+            if module is None:
+                print(f"sevnav {cmd}: not available yet", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse prints its own one-line usage error
+        return int(exc.code or 0) and EXIT_BAD_INPUT
+    return run_guarded(f"sevnav {args.command}", lambda: args._run(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,25 @@
+"""Costmap: camera model, ground projection onto a metric grid, severity cost, Nav2 export.
+
+numpy / OpenCV / SciPy only: importing this package never imports torch, ompl or gymnasium.
+
+Convention:
+    Pixels ``(u, v) = (column, row)``; base frame x forward, y left, z up [m] (REP 103); grid
+    ``cost[iy, ix]`` with ``origin`` the outer corner of cell (0, 0); cost float32 in [0, 1],
+    lower is better, NaN unknown, lethal in a separate mask.
+"""
+
+from sevnav.costmap.camera import CameraModel, mounting_transform
+from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.costmap.projection import GroundProjector
+from sevnav.costmap.severity import cost_from_levels, expected_driveability, severity_cost
+
+__all__ = [
+    "CameraModel",
+    "Costmap",
+    "GridSpec",
+    "GroundProjector",
+    "cost_from_levels",
+    "expected_driveability",
+    "mounting_transform",
+    "severity_cost",
+]

@@ -1,0 +1,26 @@
+"""Perception: driveability segmentation (SORD + loss-weighted SegNet) and dataset readers.
+
+The only subpackage that imports torch — and only when a model is used: ``open_dataset`` and
+``Frame`` are torch-free, ``Segmenter`` and ``Driveability`` are loaded lazily on first access.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from sevnav.perception.datasets import Frame, open_dataset
+
+if TYPE_CHECKING:
+    from sevnav.perception.segmenter import Driveability, Segmenter
+
+__all__ = ["Driveability", "Frame", "Segmenter", "open_dataset"]
+
+_LAZY = {"Segmenter", "Driveability"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        from sevnav.perception import segmenter
+
+        return getattr(segmenter, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,66 @@
+"""The dependency direction of DESIGN.md, and what importing each part pulls in."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "sevnav"
+
+# component → components of ours it may import (the CLI is the composition root: anything)
+ALLOWED = {
+    "costmap": set(),
+    "perception": set(),
+    "planning": {"costmap"},
+    "sim_env": {"costmap", "planning", "perception"},
+}
+
+
+def _imported_components(path: Path) -> set[tuple[str, str]]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found = set()
+    for node in ast.walk(tree):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == "sevnav" and len(parts) > 1:
+                found.add((parts[1], name))
+    return found
+
+
+@pytest.mark.parametrize("component", sorted(ALLOWED))
+def test_dependency_direction(component):
+    for path in (PACKAGE / component).rglob("*.py"):
+        for target, name in _imported_components(path):
+            if target == component or target not in ALLOWED:
+                continue
+            assert target in ALLOWED[component], f"{path.name} imports {name}"
+            if component == "sim_env" and target == "perception":
+                # only the dataset readers at module level; the Segmenter lazily
+                assert name.startswith(("sevnav.perception.datasets", "sevnav.perception"))
+
+
+def _modules_after(statement: str) -> set[str]:
+    code = f"import sys; {statement}; print(','.join(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return {m.split(".")[0] for m in out.stdout.strip().split(",")}
+
+
+@pytest.mark.parametrize(
+    ("statement", "forbidden"),
+    [
+        ("import sevnav", {"torch", "ompl", "gymnasium", "cv2"}),
+        ("import sevnav.costmap", {"torch", "ompl", "gymnasium"}),
+        ("import sevnav.planning", {"torch", "gymnasium"}),
+        ("from sevnav.perception import open_dataset", {"torch", "ompl", "gymnasium"}),
+    ],
+)
+def test_light_imports(statement, forbidden):
+    loaded = _modules_after(statement)
+    assert not (loaded & forbidden), f"{statement!r} imported {sorted(loaded & forbidden)}"
