@@ -75,9 +75,7 @@ def train_transform(
     if rgb:
         photometric.append(A.ColorJitter(0.4, 0.4, 0.4, 0.4, p=0.5))
     else:
-        photometric.append(
-            A.RandomBrightnessContrast(0.4, 0.4, brightness_by_max=False, p=0.5)
-        )
+        photometric.append(A.RandomBrightnessContrast(0.4, 0.4, brightness_by_max=False, p=0.5))
     low, high = (int(round(r * height)) for r in CROP_RATIO)
     geometric: list[A.BasicTransform] = [
         A.GridDistortion(num_steps=3, mask_interpolation=nearest, p=0.5, **pad),

@@ -204,6 +204,7 @@ class SegNet(nn.Module):
         self.num_classes = num_classes
 
     def extra_repr(self) -> str:
+        """The constructor arguments, shown by ``repr(model)``."""
         return (
             f"num_classes={self.num_classes}, width={self.width}, "
             f"in_channels={self.in_channels}, drop_rate={self.drop_rate}"

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["RuntimeSettings", "configure_runtime", "tune_malloc"]
+__all__ = ["RuntimeSettings", "configure_runtime", "cpu_has_native_bf16", "tune_malloc"]
 
 _log = logging.getLogger(__name__)
 
@@ -109,3 +109,19 @@ def configure_runtime(threads: int | None = None) -> RuntimeSettings:
         _log.debug("torch runtime: %s", settings)
     _state["settings"] = settings
     return settings
+
+
+def cpu_has_native_bf16() -> bool:
+    """Whether this CPU computes bf16 natively (AVX512-BF16 or AMX), so bf16 autocast pays.
+
+    Without native support torch emulates bf16, which is slower than fp32.
+    """
+    probes = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
+    for name in probes:
+        probe = getattr(torch.cpu, name, None)  # private probes; absent in some torch builds
+        try:
+            if probe is not None and probe():
+                return True
+        except RuntimeError:  # pragma: no cover - depends on the torch build
+            continue
+    return False

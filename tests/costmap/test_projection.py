@@ -170,3 +170,39 @@ def test_camera_that_sees_no_ground_in_grid():
     backwards = CameraModel.from_fov((240, 480), height=1.2, pitch_deg=10.0, yaw_deg=180.0)
     with pytest.raises(ValueError, match="sees no ground"):
         GroundProjector(backwards)
+
+
+# -- recovery of a rendered ground-truth scene ---------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_projected_labels_recover_rendered_scene(cam, proj, seed):
+    from sevnav.sim_env.scene import GroundScene, random_scene, render_scene
+
+    full = random_scene(seed)
+    flat = GroundScene(full.levels, full.resolution, full.origin, (), full.marking)
+    rendered = render_scene(flat, cam, seed=seed)
+    grid = proj.project_labels(rendered.levels)
+    x, y = proj.spec.cell_centres()
+    truth = flat.level_at(np.column_stack((x.ravel(), y.ravel()))).reshape(x.shape)
+    region = proj.known & (x >= 4.0)  # beyond the first metres (the camera sees from 3.1 m)
+    agreement = (grid[region] == truth[region]).mean()
+    assert region.sum() > 15000
+    assert agreement >= 0.95, f"only {agreement:.1%} of visible cells recovered"
+
+
+def test_rendered_obstacle_footprints_are_lethal(cam, proj):
+    from sevnav.sim_env.scene import demo_scene, render_scene
+
+    scene = demo_scene()
+    rendered = render_scene(scene, cam)
+    probs = np.stack([rendered.levels == level for level in (1, 2, 3)]).astype(np.float32)
+    cm = proj.costmap(probs)
+    checked = 0
+    for obstacle in scene.obstacles:
+        near = cm.world_to_map([[obstacle.x, obstacle.y]])[0]
+        if not proj.known[near[1], near[0]]:
+            continue
+        assert cm.lethal[near[1], near[0]], f"obstacle at ({obstacle.x}, {obstacle.y}) missed"
+        checked += 1
+    assert checked >= 2

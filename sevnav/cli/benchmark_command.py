@@ -1,0 +1,185 @@
+"""``sevnav benchmark``: planners on replayed frames of a labelled dataset, scored on ground truth.
+
+Writes to ``--out``: ``episodes.csv`` (one row per episode, planner and time budget, appended as
+episodes finish; a rerun with the same ``--out`` resumes), ``summary.json`` and ``summary.md``
+(per planner and budget: success rate, regret median and quartiles, impossible length, time),
+``regret.png`` and ``budget.png``, ``config.json`` (the run's data and perception settings,
+checked on resume) and, with ``--ompl-log``, OMPL benchmark logs. The summary table also goes
+to stdout; progress and logs go to stderr.
+
+Exit codes: 0 done; 2 bad input — unknown planner, an empty or wrong-layout dataset folder,
+missing weights, a foreign ``--out``, or no episode with a goal (the summary still lists them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_arguments", "run"]
+
+_log = logging.getLogger(__name__)
+
+
+def _csv(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _budgets(text: str) -> list[float]:
+    try:
+        values = [float(t) for t in _csv(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected seconds like 0.5 or 0.1,0.5, got {text!r}"
+        ) from None
+    if not values or not all(v > 0 for v in values):
+        raise argparse.ArgumentTypeError(f"time limits must be positive seconds, got {text!r}")
+    return values
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``benchmark`` options to ``parser``."""
+    parser.add_argument("--dataset", required=True, help="dataset name (camvid, idd-lite, ...)")
+    parser.add_argument("--root", required=True, type=Path, help="the dataset's root folder")
+    parser.add_argument("--split", required=True, help="split (the dataset's folder name)")
+    parser.add_argument("--mapping", type=Path, help="mapping file of a 'folder' dataset")
+    parser.add_argument(
+        "--planners",
+        required=True,
+        type=_csv,
+        help="comma-separated PLANNERS keys, e.g. grid,rrtstar",
+    )
+    parser.add_argument(
+        "--perception",
+        choices=("model", "oracle", "cached"),
+        default="oracle",
+        help="what the planner sees: a model's prediction, the ground truth (oracle), or "
+        "`sevnav predict` outputs (cached, with --predictions)",
+    )
+    parser.add_argument("--episodes", required=True, type=int, help="number of episodes")
+    parser.add_argument("--out", required=True, type=Path, help="output folder (resumed)")
+    parser.add_argument(
+        "--time-limit",
+        type=_budgets,
+        default=[0.5],
+        help="planner time budget [s], or a comma-separated list of budgets (default 0.5)",
+    )
+    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--weights", type=Path, help="model weights (model mode; default bundled)")
+    parser.add_argument("--predictions", type=Path, help="`sevnav predict` folder (cached mode)")
+    parser.add_argument("--camera", type=Path, help="sevnav camera YAML (default: the dataset's)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of frames and goals (default 0)")
+    parser.add_argument("--ompl-log", action="store_true", help="also write OMPL benchmark logs")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _check_config(out: Path, config: dict[str, Any]) -> None:
+    """Write ``config.json``, or check that a resumed run used the same data and perception."""
+    path = out / "config.json"
+    if path.is_file():
+        try:
+            previous = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path} is not a sevnav benchmark config ({exc})") from exc
+        if previous != config:
+            diff = sorted(
+                k for k in config.keys() | previous.keys() if config.get(k) != previous.get(k)
+            )
+            raise ValueError(
+                f"{out} holds a benchmark run with other settings ({', '.join(diff)}); "
+                "use another --out to start a new run"
+            )
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(config, indent=2) + "\n")
+    tmp.replace(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark; see the module docstring."""
+    from sevnav.cli.errors import setup_logging
+    from sevnav.costmap import CameraModel
+    from sevnav.perception import open_dataset
+    from sevnav.planning import PLANNERS
+    from sevnav.sim_env import report
+    from sevnav.sim_env.benchmark import run_benchmark
+    from sevnav.sim_env.replay_env import ReplayEnv
+
+    setup_logging()
+    unknown = [p for p in args.planners if p not in PLANNERS]
+    if unknown or not args.planners:
+        raise ValueError(
+            f"unknown planner {', '.join(map(repr, unknown)) or '(none given)'}; "
+            f"valid names: {', '.join(PLANNERS)}"
+        )
+    if args.episodes < 1 or args.workers < 1:
+        raise ValueError(
+            f"--episodes and --workers must be >= 1, got {args.episodes}, {args.workers}"
+        )
+    if args.weights is not None and not args.weights.is_file():
+        raise FileNotFoundError(f"weights file not found: {args.weights}")
+    kwargs = {"mapping": args.mapping} if args.mapping is not None else {}
+    frames = open_dataset(args.dataset, args.root, args.split, **kwargs)
+    if len(frames) == 0:
+        raise ValueError(f"{args.dataset} split {args.split!r} in {args.root} has no frames")
+    camera = CameraModel.load(args.camera) if args.camera is not None else None
+    _check_config(
+        args.out,
+        {
+            "dataset": args.dataset,
+            "root": str(args.root.resolve()),
+            "split": args.split,
+            "perception": args.perception,
+            "weights": None if args.weights is None else str(args.weights.resolve()),
+            "predictions": None if args.predictions is None else str(args.predictions.resolve()),
+            "camera": None if args.camera is None else str(args.camera.resolve()),
+            "seed": args.seed,
+        },
+    )
+    make_env = functools.partial(
+        ReplayEnv,
+        frames,
+        dataset=args.dataset,
+        root=args.root,
+        split=args.split,
+        camera=camera,
+        perception=args.perception,
+        weights=args.weights,
+        predictions=args.predictions,
+    )
+    rows = run_benchmark(
+        make_env,
+        args.planners,
+        args.episodes,
+        args.out,
+        time_limits=args.time_limit,
+        workers=args.workers,
+        seed=args.seed,
+        progress=not args.no_progress,
+    )
+    summary = report.summarize(rows)
+    report.write_summary(summary, args.out / "summary.json")
+    report.write_markdown(summary, args.out / "summary.md")
+    report.write_plots(rows, args.out)
+    if args.ompl_log:
+        report.write_ompl_logs(rows, args.out, experiment=f"sevnav_{args.dataset}_{args.split}")
+    sys.stdout.write(report.markdown_table(summary))
+    if summary["no_goal_episodes"]:
+        _log.warning(
+            "%d of %d episodes had no goal to sample (listed in summary.json)",
+            summary["no_goal_episodes"],
+            summary["episodes"],
+        )
+    if summary["no_goal_episodes"] == summary["episodes"]:
+        raise ValueError(
+            f"no goal can be sampled in any of the {summary['episodes']} episodes: no reachable "
+            "ground-truth level 2/3 cell in the goal distance range (check the dataset's labels "
+            "and camera)"
+        )
+    return 0

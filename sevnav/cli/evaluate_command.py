@@ -1,0 +1,93 @@
+r"""``sevnav evaluate``: the paper's driveability metrics of a model on one labelled split.
+
+Example::
+
+    sevnav evaluate --dataset camvid --root DATA/camvid --split val --weights runs/lw/best.pt \\
+        --json camvid_val.json
+
+Prints a table on stdout; ``--json`` writes ``{"R", "Rw", "P", "Pw", "MS", "RMSE", "n_images",
+"n_pixels"}`` (fractions in [0, 1], RMSE in rank units, null where a ratio has no pixel).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from sevnav.cli.errors import EXIT_OK, setup_logging
+
+__all__ = ["add_arguments", "format_table", "run"]
+
+_PERCENT = ("R", "Rw", "P", "Pw", "MS")
+
+
+def add_dataset_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared with ``predict``: the split, the model, the runtime."""
+    parser.add_argument("--dataset", required=True, metavar="NAME", help="dataset name")
+    parser.add_argument("--root", required=True, metavar="DIR", help="dataset root folder")
+    parser.add_argument("--split", required=True, metavar="SPLIT", help="split name")
+    parser.add_argument(
+        "--weights", default=None, metavar="FILE", help="model file (default: the bundled model)"
+    )
+    parser.add_argument("--limit", type=int, default=None, metavar="N", help="first N frames")
+    parser.add_argument("--batch-size", type=int, default=8, help="frames per forward pass")
+    parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``evaluate`` options to ``parser``."""
+    add_dataset_arguments(parser)
+    parser.add_argument("--json", default=None, metavar="OUT", help="write the metrics here")
+
+
+def format_table(label: str, metrics: dict[str, float | int]) -> str:
+    """The metrics as a small text table (percentages for R, Rw, P, Pw, MS)."""
+    lines = [f"{label}: {metrics['n_images']} images, {metrics['n_pixels']} labelled pixels"]
+    for key in _PERCENT:
+        value = float(metrics[key])
+        lines.append(f"  {key:<5}{'n/a' if math.isnan(value) else f'{100 * value:7.2f} %'}")
+    rmse = float(metrics["RMSE"])
+    lines.append(f"  {'RMSE':<5}{'n/a' if math.isnan(rmse) else f'{rmse:7.3f}'}")
+    return "\n".join(lines)
+
+
+def open_split(args: argparse.Namespace):  # noqa: ANN201 - (segmenter, frames)
+    """Load the model and open the split named by the shared options."""
+    from sevnav.perception import Segmenter, open_dataset
+
+    if args.limit is not None and args.limit < 1:
+        raise ValueError(f"--limit must be >= 1, got {args.limit}")
+    if args.batch_size < 1:
+        raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
+    frames = open_dataset(args.dataset, args.root, split=args.split)
+    segmenter = Segmenter.load(args.weights, device=args.device)
+    segmenter.batch_size = args.batch_size
+    return segmenter, frames
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sevnav evaluate`` with parsed arguments; returns the exit code."""
+    from sevnav.perception.evaluation import evaluate
+
+    setup_logging()
+    segmenter, frames = open_split(args)
+    metrics = evaluate(
+        segmenter,
+        frames,
+        limit=args.limit,
+        batch_size=args.batch_size,
+        progress=not args.no_progress,
+        desc=f"evaluate {args.dataset}:{args.split}",
+    )
+    print(format_table(f"{args.dataset}:{args.split}", metrics))
+    if args.json is not None:
+        out = Path(args.json)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        safe = {
+            k: None if isinstance(v, float) and math.isnan(v) else v for k, v in metrics.items()
+        }
+        out.write_text(json.dumps(safe, indent=2) + "\n")
+    return EXIT_OK

@@ -1,0 +1,132 @@
+r"""``sevnav train``: train the driveability SegNet (stages, datasets, resume; runs under torchrun).
+
+Examples::
+
+    sevnav train --stage pretrain --datasets cityscapes:DATA/cityscapes:train \\
+        --val-datasets cityscapes:DATA/cityscapes:val --epochs 300 --out runs/pretrain
+    sevnav train --stage transfer --init runs/pretrain/best.pt \\
+        --datasets camvid:DATA/camvid:train,idd-lite:DATA/idd20k_lite:train --out runs/sord
+    sevnav train --stage finetune-lw --init runs/sord/best.pt --datasets ... --out runs/lw
+    sevnav train ... --out runs/sord --resume            # continue after a kill
+    torchrun --nproc_per_node=4 -m sevnav.cli.main train ...   # data-parallel, same flags
+
+Progress and logs go to stderr; the last line on stdout names the best model file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+
+from sevnav.cli.errors import EXIT_OK, setup_logging
+
+__all__ = ["add_arguments", "run"]
+
+_STAGE_EPOCHS = {"pretrain": 300, "transfer": 90, "finetune-lw": 110}
+"""Default epochs per stage: the paper's 300 and 90, and LW fine-tuning to epoch 200."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``train`` options to ``parser``."""
+    g = parser.add_argument_group("stage and data")
+    g.add_argument(
+        "--stage", choices=("pretrain", "transfer", "finetune-lw"), default="transfer",
+        help="pretrain: dataset classes, one-hot, lr 1e-3; transfer: new 3-level head, lr 1e-4; "
+        "finetune-lw: continue a 3-level model with LW loss weights (default: transfer)",
+    )  # fmt: skip
+    g.add_argument(
+        "--loss", choices=("sord", "onehot"), default="sord",
+        help="loss of the level stages (default: sord)",
+    )  # fmt: skip
+    g.add_argument(
+        "--datasets", action="append", required=True, metavar="NAME:ROOT:SPLIT[,...]",
+        help="training splits, comma-separated or repeated; batches take the same number of "
+        "samples from each",
+    )  # fmt: skip
+    g.add_argument(
+        "--val-datasets", action="append", default=[], metavar="NAME:ROOT:SPLIT[,...]",
+        help="validation splits (each counts equally in the validation loss)",
+    )  # fmt: skip
+    g.add_argument(
+        "--val-fraction", type=float, default=None, metavar="F",
+        help="hold out this share of every training split for validation, by a hash of the "
+        "frame name (default: 0.1 without --val-datasets, else 0)",
+    )  # fmt: skip
+    g.add_argument("--init", default=None, metavar="MODEL", help="model file to start from")
+    g.add_argument("--out", required=True, metavar="DIR", help="run folder")
+    g.add_argument("--resume", action="store_true", help="continue the run in --out")
+    m = parser.add_argument_group("model")
+    m.add_argument("--width", type=float, default=None, help="width multiplier (default 1.0)")
+    m.add_argument(
+        "--input-size", type=int, nargs=2, default=None, metavar=("H", "W"),
+        help="model input size [px] (default 240 480, or the --init model's)",
+    )  # fmt: skip
+    m.add_argument(
+        "--rgb", action=argparse.BooleanOptionalAction, default=None,
+        help="RGB input instead of gray (default: gray, or the --init model's)",
+    )  # fmt: skip
+    o = parser.add_argument_group("optimisation")
+    o.add_argument("--epochs", type=int, default=None, help="epochs of this stage")
+    o.add_argument("--batch-size", type=int, default=None, help="samples per step and process")
+    o.add_argument("--lr", type=float, default=None, help="Adam learning rate")
+    o.add_argument("--seed", type=int, default=0, help="seed of everything random (default 0)")
+    o.add_argument("--max-steps-per-epoch", type=int, default=None, metavar="N")
+    o.add_argument("--max-val-frames", type=int, default=None, metavar="N", help="per split")
+    o.add_argument("--no-augment", action="store_true", help="train without augmentation")
+    r = parser.add_argument_group("runtime")
+    r.add_argument("--workers", type=int, default=2, help="data loader processes (default 2)")
+    r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    r.add_argument("--threads", type=int, default=None, help="torch threads per process")
+    r.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _threads(requested: int | None) -> int:
+    if requested is not None:
+        return requested
+    local = max(1, int(os.environ.get("LOCAL_WORLD_SIZE", "1")))
+    return max(1, len(os.sched_getaffinity(0)) // local)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sevnav train`` with parsed arguments; returns the exit code."""
+    from sevnav.perception.runtime import configure_runtime
+    from sevnav.perception.train_config import TrainConfig
+    from sevnav.perception.train_data import parse_dataset_specs
+    from sevnav.perception.training import train
+
+    rank = int(os.environ.get("RANK", "0"))
+    setup_logging()
+    if rank != 0:
+        logging.getLogger().setLevel(logging.WARNING)
+    configure_runtime(_threads(args.threads))
+    config = TrainConfig(
+        datasets=parse_dataset_specs(args.datasets),
+        out_dir=args.out,
+        stage=args.stage,
+        loss=args.loss,
+        val_datasets=parse_dataset_specs(args.val_datasets),
+        val_fraction=args.val_fraction,
+        init=args.init,
+        width=args.width,
+        input_size=tuple(args.input_size) if args.input_size else None,
+        rgb=args.rgb,
+        epochs=_STAGE_EPOCHS[args.stage] if args.epochs is None else args.epochs,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        seed=args.seed,
+        max_steps_per_epoch=args.max_steps_per_epoch,
+        max_val_frames=args.max_val_frames,
+        workers=args.workers,
+        augment=not args.no_augment,
+        device=args.device,
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
+    result = train(config)
+    if rank == 0:
+        print(
+            f"best epoch {result.best_epoch}, val loss {result.best_val_loss:.4f}: "
+            f"{result.out_dir / 'best.pt'}"
+        )
+    return EXIT_OK

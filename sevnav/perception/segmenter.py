@@ -1,0 +1,314 @@
+"""Driveability inference: image in, per-pixel probabilities over the 3 levels out.
+
+:class:`Segmenter` does everything inference needs in one place (style.md §10.12): colour
+conversion, resizing to the model's input size (bilinear, aspect not kept, as the paper) and
+back, eval mode, ``torch.inference_mode()``, softmax, and optional MC dropout. The model's
+train/eval flags are restored after every call, so inference never leaves a side effect.
+
+Convention:
+    Probabilities are ordered [impossible, possible, preferable] (levels 1, 2, 3); sizes are
+    ``(h, w)``; images are ``(H, W, 3)`` uint8 RGB or ``(H, W)`` uint8 gray.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.resources
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+from sevnav.perception.checkpoint import load_model
+from sevnav.perception.model import SegNet
+from sevnav.perception.runtime import configure_runtime, cpu_has_native_bf16
+
+__all__ = ["Driveability", "Segmenter"]
+
+_BUNDLED_DIR = "weights"
+_BUNDLED_NAME = "default.pt"
+_RANKS = np.array([1.0, 2.0, 3.0], dtype=np.float32)
+_DROPOUT = (nn.Dropout, nn.Dropout1d, nn.Dropout2d, nn.Dropout3d, nn.AlphaDropout)
+
+
+@dataclass(frozen=True, eq=False)
+class Driveability:
+    """Per-pixel driveability of one image, at the image's own size ``(H, W)``.
+
+    Attributes:
+        probs: ``(3, H, W)`` float32 probabilities [impossible, possible, preferable]; they sum
+            to 1 per pixel (the MC mean when sampled).
+        levels: ``(H, W)`` uint8 argmax level in {1, 2, 3}.
+        expected: ``(H, W)`` float32 expected driveability ``Σ r·p`` in [1, 3].
+        variance: ``(3, H, W)`` float32 MC-dropout variance of the probabilities (≥ 0), or
+            None without sampling.
+    """
+
+    probs: NDArray[np.float32]
+    levels: NDArray[np.uint8]
+    expected: NDArray[np.float32]
+    variance: NDArray[np.float32] | None = None
+
+
+def _bundled_weights() -> Path:
+    resource = importlib.resources.files(__package__) / _BUNDLED_DIR / _BUNDLED_NAME
+    if not resource.is_file():
+        raise FileNotFoundError(
+            f"no bundled model is installed (sevnav/perception/{_BUNDLED_DIR}/{_BUNDLED_NAME} "
+            "is missing); pass a weights file: Segmenter.load(path) or --weights FILE"
+        )
+    return Path(str(resource))
+
+
+@contextlib.contextmanager
+def _inference_modes(model: nn.Module, mc_dropout: bool) -> Iterator[None]:
+    """Eval mode (dropout in train mode for MC sampling); every module's flag restored after."""
+    saved = [(m, m.training) for m in model.modules()]
+    try:
+        model.eval()
+        if mc_dropout:
+            for m in model.modules():
+                if isinstance(m, _DROPOUT):
+                    m.train()
+        yield
+    finally:
+        for m, training in saved:
+            m.training = training
+
+
+def _check_image(image: object, index: int) -> NDArray[np.uint8]:
+    if not isinstance(image, np.ndarray):
+        raise ValueError(f"image {index} must be a numpy array, got {type(image).__name__}")
+    if image.dtype != np.uint8:
+        raise ValueError(f"image {index} must be uint8, got dtype {image.dtype}")
+    if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
+        raise ValueError(
+            f"image {index} must be (H, W, 3) RGB or (H, W) gray, got shape {image.shape}"
+        )
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise ValueError(f"image {index} is empty, got shape {image.shape}")
+    return image
+
+
+class Segmenter:
+    """A SegNet wrapped for inference on images of any size.
+
+    Attributes:
+        model: The network (3 classes). On the CPU its weights are put in ``channels_last``
+            memory format (values unchanged), measured faster (docs/benchmarks.md).
+        input_size: ``(h, w)`` [px] the model runs at.
+        in_channels: 1 (images converted to gray) or 3 (RGB).
+        bf16: Whether the forward pass runs under bf16 autocast.
+        batch_size: Images per forward pass in :meth:`predict_batch`.
+    """
+
+    def __init__(
+        self,
+        model: SegNet,
+        input_size: tuple[int, int] = (240, 480),
+        *,
+        bf16: bool | None = None,
+        batch_size: int = 8,
+    ) -> None:
+        """Wrap a model; see :meth:`from_model`."""
+        if not isinstance(model, SegNet) or model.num_classes != 3:
+            got = model.num_classes if isinstance(model, SegNet) else type(model).__name__
+            raise ValueError(f"Segmenter needs a 3-class SegNet, got {got}")
+        if model.in_channels not in (1, 3):
+            raise ValueError(f"Segmenter supports 1 or 3 input channels, got {model.in_channels}")
+        if len(input_size) != 2 or min(input_size) < 32:
+            raise ValueError(f"input_size must be (h, w) >= 32 px, got {tuple(input_size)}")
+        if not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
+        self.model = model
+        self.input_size = (int(input_size[0]), int(input_size[1]))
+        self.in_channels = model.in_channels
+        self.batch_size = batch_size
+        self.device = next(model.parameters()).device
+        cpu = self.device.type == "cpu"
+        self.bf16 = (cpu and cpu_has_native_bf16()) if bf16 is None else bool(bf16)
+        self._memory_format = torch.channels_last if cpu else torch.contiguous_format
+        if cpu:
+            model.to(memory_format=torch.channels_last)
+
+    @classmethod
+    def from_model(
+        cls,
+        model: SegNet,
+        input_size: tuple[int, int] = (240, 480),
+        *,
+        bf16: bool | None = None,
+        batch_size: int = 8,
+    ) -> Segmenter:
+        """Wrap an in-memory model (e.g. during training or in tests).
+
+        Args:
+            model: A 3-class SegNet with 1 or 3 input channels, on any device.
+            input_size: ``(h, w)`` [px] images are resized to.
+            bf16: bf16 autocast. None: on for CPUs with native bf16 (AVX512-BF16 / AMX),
+                where it was measured about 2× faster with 99.8 % argmax agreement on a
+                trained model (docs/benchmarks.md); off elsewhere. False: exact fp32.
+            batch_size: Images per forward pass in :meth:`predict_batch`.
+
+        Returns:
+            The segmenter; it does not copy the model.
+
+        Raises:
+            ValueError: Not a 3-class SegNet, bad ``input_size`` or ``batch_size``.
+        """
+        return cls(model, input_size, bf16=bf16, batch_size=batch_size)
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike[str] | None = None,
+        *,
+        device: str | torch.device = "cpu",
+        threads: int | None = None,
+        bf16: bool | None = None,
+    ) -> Segmenter:
+        """Load a model file (never downloads anything).
+
+        Also applies the process-wide CPU settings once (:func:`configure_runtime`).
+
+        Args:
+            path: A file written by ``save_model``; None = the bundled default
+                ``sevnav/perception/weights/default.pt``.
+            device: Device to run on.
+            threads: torch intra-op threads; None = one per available CPU (first call only).
+            bf16: bf16 autocast; see :meth:`from_model`.
+
+        Returns:
+            The segmenter, at the model file's input size.
+
+        Raises:
+            FileNotFoundError: No file at ``path``, or no bundled model installed.
+            ValueError: The file is not a sevnav model file, or not a 3-class model.
+        """
+        configure_runtime(threads)
+        weights = _bundled_weights() if path is None else Path(path)
+        model, info = load_model(weights, map_location=device)
+        h, w = info["config"]["input_size"]
+        return cls(model, (h, w), bf16=bf16)
+
+    def __repr__(self) -> str:
+        return (
+            f"Segmenter(width={self.model.width}, in_channels={self.in_channels}, "
+            f"input_size={self.input_size}, device={self.device}, bf16={self.bf16})"
+        )
+
+    def predict(self, image: NDArray[np.uint8], samples: int = 0) -> Driveability:
+        """Driveability of one image.
+
+        Args:
+            image: ``(H, W, 3)`` uint8 RGB or ``(H, W)`` uint8 gray, any size.
+            samples: 0 = one deterministic pass; K > 0 = MC dropout with K passes (dropout
+                layers sampling, BatchNorm in eval; torch's global RNG), giving mean
+                probabilities and their variance.
+
+        Returns:
+            The result at the image's size.
+
+        Raises:
+            ValueError: Wrong type, dtype, rank, channel count, an empty image, or
+                ``samples < 0``.
+        """
+        return self.predict_batch([image], samples=samples)[0]
+
+    def predict_batch(
+        self, images: Sequence[NDArray[np.uint8]], samples: int = 0
+    ) -> list[Driveability]:
+        """Driveability of several images (sizes may differ), batched through the model.
+
+        Args:
+            images: Images as in :meth:`predict`.
+            samples: As in :meth:`predict`.
+
+        Returns:
+            One result per image, in order, each at its image's size.
+
+        Raises:
+            ValueError: As in :meth:`predict`; the message names the image's index.
+        """
+        if not isinstance(samples, int) or samples < 0:
+            raise ValueError(f"samples must be an int >= 0, got {samples!r}")
+        checked = [_check_image(im, i) for i, im in enumerate(images)]
+        results: list[Driveability] = []
+        for start in range(0, len(checked), self.batch_size):
+            chunk = checked[start : start + self.batch_size]
+            batch = np.stack([self._prepare(im) for im in chunk])
+            mean, var = self._probs_at_input_size(batch, samples)
+            for i, im in enumerate(chunk):
+                results.append(self._to_image_size(mean[i], None if var is None else var[i], im))
+        return results
+
+    def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """To the model's channels and input size: ``(C, h, w)`` uint8."""
+        if self.in_channels == 1 and image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+        elif self.in_channels == 3 and image.ndim == 2:
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
+        h, w = self.input_size
+        if image.shape[:2] != (h, w):
+            image = cv2.resize(image, (w, h), interpolation=cv2.INTER_LINEAR)
+        return image[None] if image.ndim == 2 else np.ascontiguousarray(image.transpose(2, 0, 1))
+
+    def _forward_probs(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+            logits = self.model(x)
+        return torch.softmax(logits.float(), dim=1)
+
+    def _probs_at_input_size(
+        self, batch: NDArray[np.uint8], samples: int
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
+        """Softmax probabilities ``(N, 3, h, w)`` (MC mean) and the MC variance or None."""
+        x = torch.from_numpy(batch).to(self.device, dtype=torch.float32)
+        x = x.contiguous(memory_format=self._memory_format)
+        with _inference_modes(self.model, mc_dropout=samples > 0), torch.inference_mode():
+            if samples == 0:
+                return self._forward_probs(x).cpu().numpy(), None
+            total = torch.zeros((x.shape[0], 3, *x.shape[2:]), dtype=torch.float64)
+            total_sq = torch.zeros_like(total)
+            for _ in range(samples):
+                p = self._forward_probs(x).cpu().double()
+                total += p
+                total_sq += p * p
+            mean = total / samples
+            var = (total_sq / samples - mean * mean).clamp(min=0.0)  # population variance
+            return mean.float().numpy(), var.float().numpy()
+
+    def _to_image_size(
+        self,
+        probs: NDArray[np.float32],
+        variance: NDArray[np.float32] | None,
+        image: NDArray[np.uint8],
+    ) -> Driveability:
+        size = image.shape[:2]
+        probs = np.maximum(_resize_channels(probs, size), 0.0)
+        probs /= probs.sum(axis=0, keepdims=True)
+        if variance is not None:
+            variance = np.maximum(_resize_channels(variance, size), 0.0)
+        expected = np.clip(np.tensordot(_RANKS, probs, axes=(0, 0)), 1.0, 3.0)
+        return Driveability(
+            probs=probs.astype(np.float32, copy=False),
+            levels=(probs.argmax(axis=0) + 1).astype(np.uint8),
+            expected=expected.astype(np.float32, copy=False),
+            variance=variance,
+        )
+
+
+def _resize_channels(a: NDArray[np.float32], size: tuple[int, int]) -> NDArray[np.float32]:
+    """Bilinear resize of ``(C, h, w)`` to ``(C, H, W)``."""
+    if a.shape[1:] == size:
+        return np.array(a, dtype=np.float32)
+    hwc = np.ascontiguousarray(a.transpose(1, 2, 0), dtype=np.float32)
+    out = cv2.resize(hwc, (size[1], size[0]), interpolation=cv2.INTER_LINEAR)
+    if out.ndim == 2:  # cv2 drops a single channel
+        out = out[:, :, None]
+    return np.ascontiguousarray(out.transpose(2, 0, 1), dtype=np.float32)

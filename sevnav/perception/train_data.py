@@ -1,0 +1,297 @@
+"""Training data: dataset specs, a deterministic validation hold-out, samples and balanced batches.
+
+Cross-dataset batches follow the paper (reference ``paper-method.md`` §6): every batch holds the
+same number of samples from every training dataset, and an epoch is as long as the smallest
+dataset allows (``min_size // per_source`` batches); each epoch draws a fresh random subset of
+the larger datasets. Under data-parallel training the batches of an epoch are dealt out to the
+ranks in turn (like ``DistributedSampler``), each rank getting the same number, so every rank's
+batch is balanced too.
+
+Every sample key carries its own augmentation seed, derived from the run seed and the epoch, so
+a run is reproducible whatever the number of loader workers, and a resumed run sees exactly the
+samples and augmentations an uninterrupted one would have seen.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch.utils.data import Dataset
+
+from sevnav.perception.augment import apply_transform, train_transform, val_transform
+from sevnav.perception.datasets import Frame
+from sevnav.perception.loss_weights import loss_weight_map
+from sevnav.perception.sord import levels_to_target
+
+__all__ = [
+    "BalancedBatchSampler",
+    "SplitSpec",
+    "SampleKey",
+    "SegmentationSamples",
+    "holdout_mask",
+    "parse_dataset_specs",
+    "sequential_batches",
+]
+
+Target = Literal["levels", "classes"]
+SampleKey = tuple[int, int, int]
+"""``(source, position in that source, augmentation seed)``; seed −1 = no augmentation."""
+
+_CLASS_VOID = 255
+
+
+@dataclass(frozen=True)
+class SplitSpec:
+    """One dataset split: ``NAME:ROOT:SPLIT`` on the command line.
+
+    Attributes:
+        name: Dataset name as ``open_dataset`` knows it (``camvid``, ``idd-lite``, ...).
+        root: Dataset root folder.
+        split: Split name (the dataset's own folder name).
+    """
+
+    name: str
+    root: str
+    split: str
+
+    def __str__(self) -> str:
+        return f"{self.name}:{self.root}:{self.split}"
+
+    @classmethod
+    def parse(cls, text: str) -> SplitSpec:
+        """Parse ``NAME:ROOT:SPLIT`` (the root may itself contain ``:``).
+
+        Raises:
+            ValueError: Fewer than three non-empty fields.
+        """
+        name, sep1, rest = text.strip().partition(":")
+        root, sep2, split = rest.rpartition(":")
+        if not (sep1 and sep2 and name and root and split):
+            raise ValueError(f"a dataset must be given as NAME:ROOT:SPLIT, got {text!r}")
+        return cls(name=name, root=root, split=split)
+
+
+def parse_dataset_specs(texts: Iterable[str]) -> tuple[SplitSpec, ...]:
+    """Parse comma-separated ``NAME:ROOT:SPLIT`` lists (several lists may be given).
+
+    Raises:
+        ValueError: A malformed entry, or the same split given twice.
+    """
+    specs = tuple(SplitSpec.parse(t) for text in texts for t in text.split(",") if t.strip())
+    seen = [str(s) for s in specs]
+    dup = sorted({s for s in seen if seen.count(s) > 1})
+    if dup:
+        raise ValueError(f"each dataset split may be given once, got {dup} more than once")
+    return specs
+
+
+def holdout_mask(names: Sequence[str], fraction: float, *, salt: str) -> NDArray[np.bool_]:
+    """Pick a validation hold-out by a stable hash of each frame's name.
+
+    A frame is held out when ``sha256(salt/name)`` read as a number in [0, 1) is below
+    ``fraction``: independent of frame order, Python's hash seed and the machine, so the same
+    frames are held out in every run and every rank.
+
+    Args:
+        names: Frame names (unique within the split).
+        fraction: Expected share of frames held out, in [0, 1).
+        salt: Mixed into the hash (the dataset and split), so datasets are split independently.
+
+    Returns:
+        ``(len(names),)`` bool, True = validation.
+
+    Raises:
+        ValueError: ``fraction`` outside [0, 1).
+    """
+    if not 0.0 <= fraction < 1.0:
+        raise ValueError(f"validation fraction must be in [0, 1), got {fraction!r}")
+    u = [
+        int.from_bytes(hashlib.sha256(f"{salt}/{n}".encode()).digest()[:8], "big") / 2.0**64
+        for n in names
+    ]
+    return np.asarray(u, dtype=np.float64) < fraction
+
+
+class SegmentationSamples(Dataset):
+    """Frames of several datasets as model inputs, targets and (optionally) loss weights.
+
+    Items are looked up by :data:`SampleKey`. Each item is a dict of
+
+    * ``"image"``: ``(C, h, w)`` float32 raw 0..255 pixel values (C = 1 gray or 3 RGB);
+    * ``"target"``: ``(h, w)`` int64 class indices, −1 void (``level − 1`` for levels);
+    * ``"weights"``: ``(h, w)`` float32 LW map in ``lw_range`` (only when ``lw_range`` is set).
+    """
+
+    def __init__(
+        self,
+        sources: Sequence[Sequence[Frame]],
+        positions: Sequence[Sequence[int]],
+        *,
+        target: Target,
+        input_size: tuple[int, int],
+        rgb: bool,
+        lw_range: tuple[float, float] | None = None,
+    ) -> None:
+        """Wrap frame sequences.
+
+        Args:
+            sources: One frame sequence per dataset split.
+            positions: Per source, the frame indices this object serves (position ``p`` of a
+                key is ``positions[source][p]``).
+            target: ``"levels"`` (driveability) or ``"classes"`` (the dataset's own classes).
+            input_size: Model input ``(h, w)`` [px].
+            rgb: 3 colour channels instead of 1 gray channel.
+            lw_range: ``out_range`` of the LW map returned as ``"weights"``; None for none.
+
+        Raises:
+            ValueError: ``sources`` and ``positions`` differ in length, or ``target`` is unknown.
+        """
+        if len(sources) != len(positions):
+            raise ValueError(f"{len(sources)} sources but {len(positions)} position lists")
+        if target not in ("levels", "classes"):
+            raise ValueError(f"target must be 'levels' or 'classes', got {target!r}")
+        self.sources = list(sources)
+        self.positions = [np.asarray(p, dtype=np.int64) for p in positions]
+        self.target: Target = target
+        self.lw_range = lw_range
+        void = 0 if target == "levels" else _CLASS_VOID
+        self._train = train_transform(input_size=input_size, rgb=rgb, void=void)
+        self._val = val_transform(input_size=input_size, rgb=rgb)
+
+    def sizes(self) -> list[int]:
+        """Number of frames served per source."""
+        return [len(p) for p in self.positions]
+
+    def __len__(self) -> int:
+        return sum(self.sizes())
+
+    def __getitem__(self, key: SampleKey) -> dict[str, torch.Tensor]:
+        source, position, seed = key
+        frame = self.sources[source][int(self.positions[source][position])]
+        if self.target == "levels":
+            mask = frame.levels
+        elif frame.classes is None:
+            raise ValueError(f"frame {frame.name!r} has no class map; pretraining needs one")
+        else:
+            mask = frame.classes
+        if seed >= 0:
+            image, mask = apply_transform(self._train, frame.image, mask, seed=seed)
+        else:
+            image, mask = apply_transform(self._val, frame.image, mask)
+        chw = image[None] if image.ndim == 2 else image.transpose(2, 0, 1)
+        item = {"image": torch.from_numpy(np.ascontiguousarray(chw, dtype=np.float32))}
+        if self.target == "levels":
+            item["target"] = levels_to_target(mask)
+        else:
+            target = mask.astype(np.int64)
+            target[mask == _CLASS_VOID] = -1
+            item["target"] = torch.from_numpy(target)
+        if self.lw_range is not None:
+            if self.target != "levels":
+                raise ValueError("loss weights are computed from level maps, not class maps")
+            item["weights"] = torch.from_numpy(loss_weight_map(mask, self.lw_range))
+        return item
+
+
+class BalancedBatchSampler:
+    """Batches with ``per_source`` samples of every source; one epoch = the smallest source.
+
+    Epoch ``e`` shuffles every source with a generator seeded by ``(seed, e)``; batch ``b``
+    takes positions ``b·k … b·k + k − 1`` of each shuffled source (``k = per_source``). Batches
+    are dealt to ranks round-robin and cut to the same count on every rank.
+    """
+
+    def __init__(
+        self,
+        sizes: Sequence[int],
+        *,
+        per_source: int,
+        seed: int,
+        rank: int = 0,
+        world_size: int = 1,
+        max_steps: int | None = None,
+        augment: bool = True,
+    ) -> None:
+        """Set up the sampler.
+
+        Args:
+            sizes: Number of frames of each source.
+            per_source: Samples of every source in each batch.
+            seed: Run seed.
+            rank: This process's rank.
+            world_size: Number of processes.
+            max_steps: Cap on batches per epoch and rank (None: no cap).
+            augment: Give every sample an augmentation seed (else seed −1: no augmentation).
+
+        Raises:
+            ValueError: A source too small for one batch on every rank, or bad counts.
+        """
+        if per_source < 1 or world_size < 1 or not 0 <= rank < world_size:
+            raise ValueError(
+                f"need per_source >= 1 and 0 <= rank < world_size, got per_source={per_source} "
+                f"rank={rank} world_size={world_size}"
+            )
+        if max_steps is not None and max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1 or None, got {max_steps}")
+        self.sizes = [int(s) for s in sizes]
+        if not self.sizes or min(self.sizes) < per_source * world_size:
+            raise ValueError(
+                f"every training dataset needs at least per_source x world_size = "
+                f"{per_source * world_size} frames for one batch per rank, got sizes {self.sizes}"
+            )
+        self.per_source = per_source
+        self.seed = int(seed)
+        self.rank = rank
+        self.world_size = world_size
+        self.max_steps = max_steps
+        self.augment = augment
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        """Select the epoch whose batches :meth:`__iter__` yields."""
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        n = min(self.sizes) // self.per_source // self.world_size
+        return n if self.max_steps is None else min(n, self.max_steps)
+
+    def __iter__(self) -> Iterator[list[SampleKey]]:
+        rng = np.random.default_rng([self.seed, self.epoch])
+        orders = [rng.permutation(size) for size in self.sizes]
+        n_batches = min(self.sizes) // self.per_source
+        k = self.per_source
+        aug = rng.integers(0, 2**31 - 1, size=(n_batches, len(self.sizes), k))
+        mine = list(range(self.rank, n_batches, self.world_size))[: len(self)]
+        for b in mine:
+            yield [
+                (s, int(order[b * k + j]), int(aug[b, s, j]) if self.augment else -1)
+                for s, order in enumerate(orders)
+                for j in range(k)
+            ]
+
+
+def sequential_batches(
+    size: int, source: int, batch_size: int, *, limit: int | None = None
+) -> list[list[SampleKey]]:
+    """Unaugmented batches over one source in order (validation).
+
+    Args:
+        size: Number of frames of the source.
+        source: Source index in the sample keys.
+        batch_size: Samples per batch (the last batch may be smaller).
+        limit: Use only the first ``limit`` frames (None: all).
+
+    Returns:
+        Batches of sample keys.
+    """
+    n = size if limit is None else min(size, limit)
+    return [
+        [(source, p, -1) for p in range(start, min(start + batch_size, n))]
+        for start in range(0, n, batch_size)
+    ]

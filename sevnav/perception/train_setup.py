@@ -1,0 +1,326 @@
+"""Setting up a training run: open the datasets, build or load the model, restore state.
+
+:func:`prepare_sources` opens the training and validation splits and holds out part of the
+training splits for validation. :func:`prepare_model` builds the network for the stage (a fresh
+one, a pretrained one with a new head, or a 3-class one to fine-tune), creates Adam, and, for a
+resumed run, restores model, optimizer, epoch, best validation loss, history and RNG states
+from ``resume.pt``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from sevnav.perception.checkpoint import load_model
+from sevnav.perception.datasets import Frame, open_dataset
+from sevnav.perception.loss_weights import TRAIN_RANGE
+from sevnav.perception.model import SegNet, build_segnet
+from sevnav.perception.train_config import TrainConfig
+from sevnav.perception.train_data import SplitSpec, holdout_mask
+from sevnav.perception.train_state import RESUME_FILE, load_state, optimizer_file
+
+__all__ = [
+    "RunSetup",
+    "Sources",
+    "ValSource",
+    "prepare_model",
+    "prepare_sources",
+]
+
+_log = logging.getLogger(__name__)
+
+NUM_LEVELS = 3
+DEFAULT_INPUT_SIZE = (240, 480)
+_RESUME_KEYS = ("stage", "loss", "datasets", "val_datasets", "val_fraction", "seed", "augment")
+
+
+@dataclass(frozen=True, eq=False)
+class ValSource:
+    """One validation split: frames and the indices used.
+
+    Attributes:
+        label: Name in logs (``NAME:SPLIT``, ``+holdout`` for a hold-out of a training split).
+        frames: The split's frames.
+        positions: Frame indices that are validation frames.
+    """
+
+    label: str
+    frames: Sequence[Frame]
+    positions: NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class Sources:
+    """Opened datasets of a run.
+
+    Attributes:
+        train: Frames of each training split.
+        train_positions: Per training split, the indices trained on (hold-out removed).
+        val: Validation splits.
+        class_names: The shared class list of the training splits (used by ``pretrain``).
+    """
+
+    train: list[Sequence[Frame]]
+    train_positions: list[NDArray[np.int64]]
+    val: list[ValSource]
+    class_names: tuple[str, ...]
+
+
+def _names(frames: Sequence[Frame]) -> Sequence[str]:
+    names = getattr(frames, "names", None)  # LabelledDataset lists names without reading files
+    return names if names is not None else [f.name for f in frames]
+
+
+def _open(spec: SplitSpec) -> Sequence[Frame]:
+    return open_dataset(spec.name, spec.root, split=spec.split)
+
+
+def _check_one_class_list(splits: list[tuple[str, Sequence[Frame]]]) -> None:
+    first_label, first = splits[0]
+    names = tuple(getattr(first, "class_names", ()))
+    if not names:
+        raise ValueError(f"{first_label} has no class list to pretrain on")
+    for label, frames in splits[1:]:
+        other = tuple(getattr(frames, "class_names", ()))
+        if other != names:
+            raise ValueError(
+                f"pretraining needs one class list for all splits; {label} has {list(other)}, "
+                f"{first_label} has {list(names)}"
+            )
+
+
+def prepare_sources(config: TrainConfig, *, rank: int = 0) -> Sources:
+    """Open the splits of ``config`` and split off the validation hold-out.
+
+    Raises:
+        FileNotFoundError: A dataset root does not exist.
+        ValueError: Unknown dataset, no validation frames, or (``pretrain``) training splits
+            with different class lists.
+    """
+    fraction = config.val_fraction
+    if fraction is None:
+        fraction = 0.0 if config.val_datasets else 0.1
+    train, positions, val = [], [], []
+    for spec in config.datasets:
+        frames = _open(spec)
+        held = holdout_mask(_names(frames), fraction, salt=f"{spec.name}:{spec.split}")
+        if held.all():
+            raise ValueError(f"validation hold-out took every frame of {spec}")
+        train.append(frames)
+        positions.append(np.flatnonzero(~held))
+        if held.any():
+            val.append(ValSource(f"{spec.name}:{spec.split}+holdout", frames, np.flatnonzero(held)))
+    for spec in config.val_datasets:
+        frames = _open(spec)
+        val.append(ValSource(f"{spec.name}:{spec.split}", frames, np.arange(len(frames))))
+    if not val:
+        raise ValueError(
+            "no validation frames: give validation datasets (--val-datasets) or a larger "
+            f"hold-out fraction (--val-fraction, now {fraction})"
+        )
+    class_names = tuple(getattr(train[0], "class_names", ()))
+    if config.stage == "pretrain":
+        _check_one_class_list(
+            [(str(s), f) for s, f in zip(config.datasets, train, strict=True)]
+            + [(v.label, v.frames) for v in val]
+        )
+    if rank == 0:
+        for spec, pos in zip(config.datasets, positions, strict=True):
+            _log.info("train %s: %d frames", spec, len(pos))
+        for v in val:
+            _log.info("val %s: %d frames", v.label, len(v.positions))
+    return Sources(train=train, train_positions=positions, val=val, class_names=class_names)
+
+
+@dataclass(eq=False)
+class RunSetup:
+    """The model, optimizer and run state of a training run.
+
+    Attributes:
+        config: The run's configuration.
+        out_dir: Run folder.
+        model: The network (on its device, unwrapped).
+        optimizer: Adam over the model's parameters.
+        state: Run state (``epoch``, ``stage_start_epoch``, ``best_val_loss``, ``best_epoch``,
+            ``history``, ``rng``, ``model_config``, ``config``), saved in ``resume.pt``.
+        input_size: Model input ``(h, w)`` [px].
+        class_names: Class names of the model's outputs.
+    """
+
+    config: TrainConfig
+    out_dir: Path
+    model: SegNet
+    optimizer: torch.optim.Optimizer
+    state: dict[str, Any]
+    input_size: tuple[int, int]
+    class_names: tuple[str, ...] = field(default=())
+
+    @property
+    def target(self) -> str:
+        """``"classes"`` when pretraining, else ``"levels"``."""
+        return "classes" if self.config.stage == "pretrain" else "levels"
+
+    @property
+    def rgb(self) -> bool:
+        """Whether the model takes 3 colour channels."""
+        return self.model.in_channels == 3
+
+    @property
+    def lw_range(self) -> tuple[float, float] | None:
+        """``out_range`` of the LW loss weights, None outside ``finetune-lw``."""
+        return TRAIN_RANGE if self.config.stage == "finetune-lw" else None
+
+    def model_meta(self, *, epoch: int, val_loss: float) -> dict[str, Any]:
+        """Plain-typed ``meta`` of the model files."""
+        return {
+            "stage": self.config.stage,
+            "loss": "onehot" if self.config.stage == "pretrain" else self.config.loss,
+            "loss_weights": self.lw_range is not None,
+            "epoch": epoch,
+            "val_loss": val_loss,
+            "outputs": "classes" if self.target == "classes" else "levels",
+            "class_names": list(self.class_names),
+            "datasets": [str(s) for s in self.config.datasets],
+            "seed": self.config.seed,
+        }
+
+    def describe(self) -> dict[str, Any]:
+        """The resolved configuration written to ``config.json``."""
+        return {**self.config.to_json(), "resolved": self.state["model_config"]}
+
+
+def _model_config(model: SegNet, input_size: tuple[int, int]) -> dict[str, Any]:
+    return {
+        "num_classes": model.num_classes,
+        "width": model.width,
+        "in_channels": model.in_channels,
+        "drop_rate": model.drop_rate,
+        "input_size": list(input_size),
+    }
+
+
+def _check_like(config: TrainConfig, model: SegNet, origin: str) -> None:
+    if config.width is not None and not math.isclose(config.width, model.width):
+        raise ValueError(f"width {config.width} given, but {origin} has width {model.width}")
+    if config.rgb is not None and config.rgb != (model.in_channels == 3):
+        raise ValueError(
+            f"{'RGB' if config.rgb else 'gray'} input asked for, but {origin} takes "
+            f"{model.in_channels} channel(s)"
+        )
+
+
+def _fresh_model(
+    config: TrainConfig, num_classes: int
+) -> tuple[SegNet, tuple[int, int], int, dict[str, Any] | None]:
+    """Model, input size, start epoch, optimizer state (or None) of a new run."""
+    if config.init is None:
+        if config.stage == "transfer":
+            _log.info("no init model: training the 3-level model from scratch")
+        model = build_segnet(
+            num_classes=num_classes,
+            width=1.0 if config.width is None else config.width,
+            in_channels=3 if config.rgb else 1,
+        )
+        return model, tuple(config.input_size or DEFAULT_INPUT_SIZE), 0, None
+    model, info = load_model(config.init)
+    _check_like(config, model, f"init model {config.init}")
+    size = tuple(config.input_size or info["config"]["input_size"])
+    if config.stage != "finetune-lw":
+        if model.num_classes != num_classes or config.stage == "transfer":
+            model.replace_head(num_classes)
+        return model, size, 0, None
+    if model.num_classes != NUM_LEVELS:
+        raise ValueError(
+            f"finetune-lw continues a 3-level model; {config.init} has {model.num_classes} outputs"
+        )
+    opt_path = optimizer_file(config.init)
+    if not opt_path.is_file():
+        _log.warning("no %s next to %s: starting Adam afresh", opt_path.name, config.init)
+        return model, size, int(info["meta"].get("epoch", 0) or 0), None
+    opt_state = load_state(opt_path, kind="optimizer")
+    return model, size, int(opt_state["epoch"]), opt_state["optimizer"]
+
+
+def _new_state(
+    config: TrainConfig, model: SegNet, size: tuple[int, int], epoch: int
+) -> dict[str, Any]:
+    return {
+        "epoch": epoch,
+        "stage_start_epoch": epoch,
+        "best_val_loss": math.inf,
+        "best_epoch": epoch,
+        "history": [],
+        "rng": [],
+        "model_config": _model_config(model, size),
+        "config": config.to_json(),
+    }
+
+
+def _resume(config: TrainConfig, out_dir: Path) -> tuple[SegNet, dict[str, Any]]:
+    state = load_state(out_dir / RESUME_FILE, kind="resume")
+    saved, now = state["config"], config.to_json()
+    diff = [k for k in _RESUME_KEYS if saved.get(k) != now.get(k)]
+    if diff:
+        raise ValueError(
+            f"--resume with settings that differ from the run in {out_dir}: "
+            + ", ".join(f"{k}: {saved.get(k)!r} there, {now.get(k)!r} now" for k in diff)
+        )
+    mc = state["model_config"]
+    model = SegNet(
+        int(mc["num_classes"]), float(mc["width"]), int(mc["in_channels"]), float(mc["drop_rate"])
+    )
+    model.load_state_dict(state.pop("model"))
+    return model, state
+
+
+def prepare_model(
+    config: TrainConfig, sources: Sources, *, device: torch.device, is_main: bool = True
+) -> RunSetup:
+    """Build (or restore) the model, optimizer and run state for ``config``.
+
+    Raises:
+        FileNotFoundError: ``init`` or (``resume``) ``resume.pt`` does not exist.
+        ValueError: ``out_dir`` already holds a run (without ``resume``), or the init model,
+            optimizer state or resumed run does not fit the configuration.
+    """
+    out_dir = Path(config.out_dir)
+    pretrain = config.stage == "pretrain"
+    num_classes = len(sources.class_names) if pretrain else NUM_LEVELS
+    class_names = sources.class_names if pretrain else ("impossible", "possible", "preferable")
+    opt_state = None
+    if config.resume:
+        model, state = _resume(config, out_dir)
+        opt_state = state.pop("optimizer")
+        size = tuple(state["model_config"]["input_size"])
+        _log.info("resuming %s after epoch %d", out_dir, state["epoch"])
+    else:
+        if (out_dir / RESUME_FILE).exists():
+            raise ValueError(
+                f"{out_dir} already holds a training run; pass --resume to continue it "
+                "or choose another --out"
+            )
+        model, size, epoch, opt_state = _fresh_model(config, num_classes)
+        state = _new_state(config, model, size, epoch)
+    model.to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.effective_lr)
+    if opt_state is not None:
+        try:
+            optimizer.load_state_dict(opt_state)
+        except (ValueError, KeyError, RuntimeError) as exc:
+            raise ValueError(f"optimizer state does not fit the model: {exc}") from exc
+    for group in optimizer.param_groups:
+        group["lr"] = config.effective_lr
+    if is_main:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    return RunSetup(
+        config, out_dir, model, optimizer, state, (int(size[0]), int(size[1])), class_names
+    )

@@ -1,0 +1,115 @@
+"""Validation during training: loss and metrics on the validation splits at the input size.
+
+The validation loss of a split is the loss function of the stage summed over all its valid
+pixels and divided by their number (LW weights included in ``finetune-lw``, as in the paper, so
+compare validation losses only within one stage); the run's ``val_loss`` is the unweighted mean
+over the splits, so every dataset counts the same. Levels stages also report the paper's
+metrics (R, Rw, P, Pw, MS, RMSE) over all validation frames; pretraining reports pixel accuracy.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from sevnav.perception.metrics import DriveabilityMetrics
+from sevnav.perception.model import SegNet
+from sevnav.perception.sord import driveability_loss
+from sevnav.perception.train_data import SegmentationSamples, sequential_batches
+
+if TYPE_CHECKING:
+    from sevnav.perception.train_config import TrainConfig
+    from sevnav.perception.train_setup import RunSetup, ValSource
+
+__all__ = ["validate"]
+
+
+def _update_metrics(
+    metrics: DriveabilityMetrics, logits: torch.Tensor, target: torch.Tensor
+) -> None:
+    pred = (logits.argmax(dim=1) + 1).to(torch.uint8).cpu().numpy()
+    gt = (target + 1).to(torch.uint8).cpu().numpy()  # void −1 → 0
+    for p, g in zip(pred, gt, strict=True):
+        metrics.update(p, g)
+
+
+@torch.inference_mode()
+def validate(
+    model: SegNet,
+    sources: Sequence[ValSource],
+    setup: RunSetup,
+    config: TrainConfig,
+    *,
+    epoch: int,
+    device: torch.device,
+) -> dict[str, Any]:
+    """Validation loss per split and overall, and validation metrics.
+
+    Args:
+        model: The unwrapped network; put in eval mode here and back in train mode after.
+        sources: Validation splits.
+        setup: The run (stage, input size, colour, LW range).
+        config: The run's configuration (batch size, loss, caps, workers, progress).
+        epoch: Epoch number shown on the progress bar.
+        device: Device of ``model``.
+
+    Returns:
+        ``{"val_loss": float, "val_loss_per_dataset": {label: float}, "val_metrics": dict}``;
+        the metrics are those of ``DriveabilityMetrics.compute`` for levels stages and
+        ``{"accuracy", "n_pixels"}`` for pretraining.
+    """
+    model.eval()
+    soft = config.stage != "pretrain" and config.loss == "sord"
+    samples = SegmentationSamples(
+        [s.frames for s in sources],
+        [s.positions for s in sources],
+        target=setup.target,
+        input_size=setup.input_size,
+        rgb=setup.rgb,
+        lw_range=setup.lw_range,
+    )
+    metrics = DriveabilityMetrics()
+    correct = valid_total = 0
+    per_dataset: dict[str, float] = {}
+    bs = config.effective_batch_size
+    for index, source in enumerate(sources):
+        batches = sequential_batches(len(source.positions), index, bs, limit=config.max_val_frames)
+        loader = DataLoader(samples, batch_sampler=batches, num_workers=config.workers)
+        loss_sum, n_valid = 0.0, 0
+        bar = tqdm(
+            loader,
+            desc=f"epoch {epoch} val {source.label}",
+            file=sys.stderr,
+            disable=not config.progress,
+            dynamic_ncols=True,
+        )
+        for batch in bar:
+            batch = {k: v.to(device) for k, v in batch.items()}
+            logits = model(batch["image"])
+            target = batch["target"]
+            n = int((target >= 0).sum())
+            loss = driveability_loss(logits, target, soft=soft, weights=batch.get("weights"))
+            loss_sum += float(loss) * n
+            n_valid += n
+            if setup.target == "levels":
+                _update_metrics(metrics, logits, target)
+            else:
+                mask = target >= 0
+                correct += int((logits.argmax(dim=1)[mask] == target[mask]).sum())
+                valid_total += n
+        per_dataset[source.label] = loss_sum / n_valid if n_valid else float("nan")
+    model.train()
+    losses = [v for v in per_dataset.values() if np.isfinite(v)]
+    val_loss = float(np.mean(losses)) if losses else float("nan")
+    if setup.target == "levels":
+        val_metrics: dict[str, Any] = metrics.compute()
+    else:
+        accuracy = correct / valid_total if valid_total else float("nan")
+        val_metrics = {"accuracy": accuracy, "n_pixels": valid_total}
+    return {"val_loss": val_loss, "val_loss_per_dataset": per_dataset, "val_metrics": val_metrics}

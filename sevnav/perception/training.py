@@ -1,0 +1,269 @@
+"""Training the driveability SegNet: the paper's three stages, resumable, data-parallel.
+
+Stages (reference ``paper-method.md`` §6):
+
+* ``pretrain``: the dataset's own classes, one-hot KL loss (= cross-entropy), Adam lr 1e-3;
+  all training datasets must share one class list.
+* ``transfer``: a new 3-class head on a pretrained model (``init``; from scratch without it),
+  SORD (``loss="sord"``) or one-hot (``loss="onehot"``) KL on driveability levels, lr 1e-4.
+* ``finetune-lw``: continue a 3-class model (``init``) with the LW map (range (0, 10)) as
+  per-pixel loss weights; the epoch counter and the Adam state carry over from the optimizer
+  file next to ``init`` (``best.pt`` → ``best_optimizer.pt``) when there is one.
+
+Adam without a scheduler; batches balanced across datasets (:mod:`train_data`); the best model
+by validation loss (``best.pt``) and the last one (``last.pt``) are model files that
+``Segmenter.load`` reads; ``resume.pt`` continues a killed run (:mod:`train_state`). Under
+``torchrun`` every process trains on its share of the batches with ``DistributedDataParallel``;
+rank 0 validates and writes all files while the others wait.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from sevnav.perception.checkpoint import save_model
+from sevnav.perception.distributed import DistContext, init_distributed, shutdown_distributed
+from sevnav.perception.model import SegNet
+from sevnav.perception.sord import driveability_loss
+from sevnav.perception.train_config import TrainConfig
+from sevnav.perception.train_data import BalancedBatchSampler, SegmentationSamples
+from sevnav.perception.train_setup import RunSetup, prepare_model, prepare_sources
+from sevnav.perception.train_state import (
+    BEST_FILE,
+    CONFIG_FILE,
+    LAST_FILE,
+    METRICS_FILE,
+    RESUME_FILE,
+    capture_rng,
+    optimizer_file,
+    restore_rng,
+    save_state,
+    write_json_atomic,
+    write_metrics_log,
+)
+from sevnav.perception.train_validation import validate
+
+__all__ = ["TrainConfig", "TrainResult", "train"]
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, eq=False)
+class TrainResult:
+    """What a finished run produced.
+
+    Attributes:
+        model: The trained network after the last epoch (unwrapped, on its device).
+        epoch: Epoch counter at the end (carried over epochs included).
+        best_epoch: Epoch of ``best.pt``.
+        best_val_loss: Its validation loss.
+        history: One metrics dict per finished epoch of this run folder.
+        out_dir: The run folder.
+    """
+
+    model: SegNet
+    epoch: int
+    best_epoch: int
+    best_val_loss: float
+    history: list[dict[str, Any]]
+    out_dir: Path
+
+
+def _loss(
+    config: TrainConfig, logits: torch.Tensor, batch: dict[str, torch.Tensor]
+) -> torch.Tensor:
+    soft = config.stage != "pretrain" and config.loss == "sord"
+    return driveability_loss(logits, batch["target"], soft=soft, weights=batch.get("weights"))
+
+
+def _to(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def _worker_init(_: int) -> None:
+    # Each loader worker works on one sample at a time: no nested thread pools.
+    import cv2
+
+    cv2.setNumThreads(1)
+    torch.set_num_threads(1)
+
+
+def _train_epoch(
+    config: TrainConfig,
+    ctx: DistContext,
+    model: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    loader: DataLoader,
+    epoch: int,
+) -> tuple[float, int]:
+    """One pass over the epoch's batches; returns (mean batch loss over all ranks, steps)."""
+    model.train()
+    total, steps = 0.0, 0
+    bar = tqdm(
+        loader,
+        desc=f"epoch {epoch} train",
+        file=sys.stderr,
+        disable=not (config.progress and ctx.is_main),
+        dynamic_ncols=True,
+    )
+    for batch in bar:
+        batch = _to(batch, ctx.device)
+        loss = _loss(config, model(batch["image"]), batch)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        value = float(loss.detach())
+        total += value
+        steps += 1
+        bar.set_postfix(loss=f"{value:.4f}")
+    sums = ctx.all_gather_object((total, steps))
+    all_total, all_steps = sum(s[0] for s in sums), sum(s[1] for s in sums)
+    return all_total / max(all_steps, 1), steps
+
+
+def _save_epoch(setup: RunSetup, improved: bool) -> None:
+    """Write last.pt (and best.pt with its optimizer state), resume.pt and the metrics log."""
+    out, model, state = setup.out_dir, setup.model, setup.state
+    meta = setup.model_meta(epoch=state["epoch"], val_loss=state["history"][-1]["val_loss"])
+    save_model(out / LAST_FILE, model, input_size=setup.input_size, meta=meta)
+    if improved:
+        save_model(out / BEST_FILE, model, input_size=setup.input_size, meta=meta)
+        save_state(
+            optimizer_file(out / BEST_FILE),
+            {"optimizer": state["optimizer"], "epoch": state["epoch"]},
+            kind="optimizer",
+        )
+    save_state(out / RESUME_FILE, {**state, "model": model.state_dict()}, kind="resume")
+    write_metrics_log(out / METRICS_FILE, state["history"])
+
+
+def _end_epoch(setup: RunSetup, row: dict[str, Any], rng: list[dict[str, Any]]) -> None:
+    """Update the run state with a finished epoch and write the run's files (rank 0)."""
+    state, epoch = setup.state, row["epoch"]
+    row["best"] = row["val_loss"] < state["best_val_loss"]
+    if row["best"]:
+        state["best_val_loss"], state["best_epoch"] = row["val_loss"], epoch
+    state.update(epoch=epoch, rng=rng, optimizer=setup.optimizer.state_dict())
+    state["history"].append(row)
+    _save_epoch(setup, row["best"])
+    _log.info(
+        "epoch %d: train loss %.4f, val loss %.4f%s (%.1f s)",
+        epoch,
+        row["train_loss"],
+        row["val_loss"],
+        " (best)" if row["best"] else "",
+        row["time_s"],
+    )
+
+
+def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
+    torch.manual_seed(config.seed)
+    sources = prepare_sources(config, rank=ctx.rank)
+    setup = prepare_model(config, sources, device=ctx.device, is_main=ctx.is_main)
+    model, optimizer, state = setup.model, setup.optimizer, setup.state
+    if ctx.is_main:
+        write_json_atomic(setup.out_dir / CONFIG_FILE, setup.describe())
+    if state["rng"] and len(state["rng"]) == ctx.world_size:
+        restore_rng(state["rng"][ctx.rank])
+    else:
+        torch.manual_seed(config.seed + 1 + ctx.rank)  # dropout differs between ranks
+    train_samples = SegmentationSamples(
+        sources.train,
+        sources.train_positions,
+        target=setup.target,
+        input_size=setup.input_size,
+        rgb=setup.rgb,
+        lw_range=setup.lw_range,
+    )
+    sampler = BalancedBatchSampler(
+        train_samples.sizes(),
+        per_source=config.effective_batch_size // len(config.datasets),
+        seed=config.seed,
+        rank=ctx.rank,
+        world_size=ctx.world_size,
+        max_steps=config.max_steps_per_epoch,
+        augment=config.augment,
+    )
+    loader = DataLoader(
+        train_samples,
+        batch_sampler=sampler,
+        num_workers=config.workers,
+        worker_init_fn=_worker_init if config.workers else None,
+        pin_memory=ctx.device.type == "cuda",
+    )
+    wrapped: nn.Module = model
+    if ctx.distributed:
+        ids = [ctx.device.index] if ctx.device.type == "cuda" else None
+        wrapped = DistributedDataParallel(model, device_ids=ids)
+    end_epoch = state["stage_start_epoch"] + config.epochs
+    for epoch in range(state["epoch"] + 1, end_epoch + 1):
+        start = time.perf_counter()
+        sampler.set_epoch(epoch)
+        train_loss, steps = _train_epoch(config, ctx, wrapped, optimizer, loader, epoch)
+        val = (
+            validate(model, sources.val, setup, config, epoch=epoch, device=ctx.device)
+            if ctx.is_main
+            else {}
+        )
+        # after validation: its loaders draw from torch's RNG too, and a resumed run skips them
+        rng = ctx.all_gather_object(capture_rng())
+        if ctx.is_main:
+            row = {
+                "epoch": epoch,
+                "stage": config.stage,
+                "train_loss": train_loss,
+                **val,
+                "steps": steps * ctx.world_size,
+                "lr": optimizer.param_groups[0]["lr"],
+                "time_s": time.perf_counter() - start,
+            }
+            _end_epoch(setup, row, rng)
+        state["epoch"] = epoch
+        ctx.barrier()
+    state = ctx.broadcast_object(
+        {k: state[k] for k in ("epoch", "best_epoch", "best_val_loss", "history")}
+    )
+    return TrainResult(
+        model=model,
+        epoch=state["epoch"],
+        best_epoch=state["best_epoch"],
+        best_val_loss=state["best_val_loss"],
+        history=state["history"],
+        out_dir=setup.out_dir,
+    )
+
+
+def train(config: TrainConfig, ctx: DistContext | None = None) -> TrainResult:
+    """Run (or resume) one training stage.
+
+    Args:
+        config: The run's configuration.
+        ctx: Process-group context; None joins the one ``torchrun`` set up (or runs as a
+            world of one) and leaves it at the end.
+
+    Returns:
+        The result; files are in ``config.out_dir`` (see :mod:`train_state`).
+
+    Raises:
+        FileNotFoundError: A dataset root, the init model or (``resume``) ``resume.pt``
+            is missing.
+        ValueError: Inconsistent configuration, datasets or files (the message says which).
+    """
+    own = ctx is None
+    ctx = init_distributed(config.device) if own else ctx
+    try:
+        return _run(config, ctx)
+    finally:
+        if own:
+            shutdown_distributed(ctx)

@@ -1,0 +1,35 @@
+"""Planning on a severity costmap: exact grid search and OMPL planners, one path cost.
+
+J = ∫ (length_weight + c(s)) ds [m], with c the severity cost of the cell under the path
+(unknown cells cost ``unknown_cost``, or are forbidden with ``None``), lethal cells forbidden.
+Every planner reports J of its final waypoints as :func:`path_cost` integrates it, so costs
+compare across planners and with the replay scorer.
+
+Importing this package does not import OMPL; the OMPL planners import it when they run.
+
+Example:
+    >>> import numpy as np
+    >>> from sevnav.costmap import Costmap
+    >>> cm = Costmap(np.zeros((4, 6), np.float32), np.zeros((4, 6), bool), 0.5, (0.0, -1.0))
+    >>> path = plan(cm, start=(0.25, 0.25), goal=(2.75, 0.25), planner="grid")
+    >>> round(path.cost, 6), path.waypoints.shape
+    (0.25, (6, 2))
+"""
+
+from sevnav.planning.cost import PathMetrics, path_cost, path_metrics
+from sevnav.planning.goal import default_goal
+from sevnav.planning.path import SPACES, NoPathFound, PlannedPath
+from sevnav.planning.planners import PLANNERS, PlannerSpec, plan
+
+__all__ = [
+    "PLANNERS",
+    "SPACES",
+    "NoPathFound",
+    "PathMetrics",
+    "PlannedPath",
+    "PlannerSpec",
+    "default_goal",
+    "path_cost",
+    "path_metrics",
+    "plan",
+]

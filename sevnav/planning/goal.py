@@ -1,0 +1,82 @@
+"""The default goal: a driveable, reachable cell near the far edge of what the camera sees.
+
+Rule (deterministic, on the grid planner's cost field from the start):
+
+1. **Candidates** are the known (observed), non-lethal cells the start can reach (finite least
+   J over 8-connected moves, with the same cost model as the planners).
+2. **Far band**: keep the candidates whose centre lies at least ``far_fraction`` of the largest
+   candidate distance from the start.
+3. **Most driveable**: keep those in the best level bin present in the band (preferable
+   ``c ≤ 0.25``, else possible ``c ≤ 0.75``, else the rest; see ``cost.LEVEL_BINS``).
+4. **Straight ahead**: take the one with the smallest absolute bearing from the start (0 = +x,
+   the robot's forward axis); ties go to the lower least J, then to the lower cell index.
+
+The goal is that cell's centre.
+
+Convention:
+    World (x, y) [m] in the costmap's frame (base frame: x forward, y left); bearing [rad].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sevnav.costmap import Costmap
+from sevnav.planning.cost import LEVEL_BINS
+from sevnav.planning.grid_planner import cost_field
+from sevnav.planning.path import NoPathFound
+
+__all__ = ["default_goal"]
+
+
+def default_goal(
+    costmap: Costmap,
+    start: tuple[float, float] = (0.0, 0.0),
+    *,
+    length_weight: float = 0.1,
+    unknown_cost: float | None = 1.0,
+    far_fraction: float = 0.8,
+) -> tuple[float, float]:
+    """Pick the default goal by the rule of this module.
+
+    Args:
+        costmap: The cost grid.
+        start: World (x, y) [m] of the start, inside the grid.
+        length_weight: Cost per metre added everywhere (as for the planners).
+        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        far_fraction: Share of the largest candidate distance that opens the far band, in
+            (0, 1].
+
+    Returns:
+        The goal, world (x, y) [m], the centre of a cell.
+
+    Raises:
+        ValueError: ``far_fraction`` outside (0, 1].
+        NoPathFound: No known, non-lethal cell is reachable from the start.
+    """
+    if not 0.0 < far_fraction <= 1.0:
+        raise ValueError(f"far_fraction must be in (0, 1], got {far_fraction!r}")
+    field = cost_field(costmap, start, length_weight=length_weight, unknown_cost=unknown_cost)
+    cost = costmap.cost
+    candidate = np.isfinite(field) & np.isfinite(cost) & ~costmap.lethal
+    iy, ix = np.nonzero(candidate)
+    if len(iy) == 0:
+        raise NoPathFound(
+            f"no known, non-lethal cell is reachable from the start {start}: no default goal",
+            status="No goal",
+            planner="grid",
+        )
+    centres = costmap.map_to_world(np.column_stack((ix, iy)))
+    rel = centres - np.asarray(start, dtype=np.float64)
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    band = dist >= far_fraction * dist.max()
+    c = cost[iy, ix]
+    for _, low, high in reversed(LEVEL_BINS):  # preferable first
+        chosen = band & (c > low) & (c <= high)
+        if chosen.any():
+            break
+    idx = np.flatnonzero(chosen)
+    bearing = np.abs(np.arctan2(rel[idx, 1], rel[idx, 0]))
+    order = np.lexsort((idx, field[iy[idx], ix[idx]], bearing))
+    best = idx[order[0]]
+    return float(centres[best, 0]), float(centres[best, 1])

@@ -1,0 +1,380 @@
+"""Sampling-based planning with OMPL 2.x on a costmap, minimising J = ∫ (length_weight + c) ds.
+
+Objects of the OMPL bindings (nanobind) are created and freed inside :func:`solve_ompl`, so
+nothing leaks at interpreter exit. What the bindings allow and how this module uses it:
+
+* **Objective**: a Python subclass of ``ob.OptimizationObjective`` (a subclass of
+  ``StateCostIntegralObjective`` would be silently ignored by C++). ``motionCost`` integrates
+  the cell cost *exactly* along straight motions by walking the cells the segment crosses
+  (Amanatides–Woo), over precomputed Python lists; along Dubins / Reeds-Shepp curves it takes
+  the midpoint rule with about one sample per cell. ``motionCostHeuristic`` is
+  ``min cell cost × distance``, which is admissible.
+* **Validity**: forbidden cells (lethal, unknown when forbidden, outside the grid) are invalid.
+  For straight motions (``r2``, ``se2``) a Python ``ob.MotionValidator`` checks every cell the
+  segment crosses, so a path never cuts the corner of a lethal cell. For curves the stock
+  Dubins / Reeds-Shepp validators check states every quarter cell along the curve, and a state
+  is valid only a quarter cell away from forbidden cells, so the curve between checks stays
+  clear as well.
+* Validity checkers return Python ``bool`` (``numpy.bool_`` makes ``solve`` fail);
+  ``solve()`` holds the GIL; PRM / PRM* deadlock with a Python objective and are not offered.
+
+Convention:
+    World (x, y) [m] in the costmap's frame, yaw [rad] counter-clockwise from +x. Grid units
+    inside the callbacks: ``g = (xy − origin) / resolution``, cell ``(int(gx), int(gy))``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+from scipy import ndimage
+
+from sevnav.costmap import Costmap
+from sevnav.planning.grid_planner import cell_costs
+from sevnav.planning.path import CURVED_SPACES
+
+__all__ = ["OmplSolution", "solve_ompl"]
+
+_SUB = 4  # sub-cells per cell edge of the clearance raster used for curved motions
+_INF = math.inf
+
+
+@dataclass(frozen=True)
+class OmplSolution:
+    """Raw result of one OMPL solve.
+
+    Attributes:
+        waypoints: ``(N, 2)`` float64 world (x, y) [m]; curves sampled every quarter cell.
+        headings: ``(N,)`` float64 yaw [rad] for SE2 spaces, else ``None``.
+        status: OMPL's status string.
+        solve_time: Wall time of ``planner.solve`` [s].
+    """
+
+    waypoints: NDArray[np.float64]
+    headings: NDArray[np.float64] | None
+    status: str
+    solve_time: float
+
+
+def _segment_cost_fn(
+    rows: list[list[float]], origin: tuple[float, float], res: float
+) -> Callable[[float, float, float, float], float]:
+    """Exact J [m] of straight segments, walking the cells they cross (Amanatides–Woo).
+
+    Args:
+        rows: Cost per metre of each cell, ``rows[iy][ix]``, ``inf`` where forbidden.
+        origin: World (x, y) [m] of the corner of cell (0, 0).
+        res: Cell edge [m].
+
+    Returns:
+        ``segment_cost(x0, y0, x1, y1)`` for world end points [m] inside the grid: J [m], or
+        ``inf`` if the segment meets a forbidden cell (even one it only touches at a corner).
+    """
+    ox, oy, inv = origin[0], origin[1], 1.0 / res
+
+    def segment_cost(x0: float, y0: float, x1: float, y1: float) -> float:
+        x0, y0, x1, y1 = (x0 - ox) * inv, (y0 - oy) * inv, (x1 - ox) * inv, (y1 - oy) * inv
+        ix, iy, ex, ey = int(x0), int(y0), int(x1), int(y1)
+        c = rows[iy][ix]
+        if c == _INF:
+            return _INF
+        dx, dy = x1 - x0, y1 - y0
+        length = math.hypot(dx, dy) * res
+        n = abs(ex - ix) + abs(ey - iy)  # cell edges to cross
+        if n == 0:
+            return c * length
+        sx, tdx, tx = _first_crossing(x0, dx, ix)
+        sy, tdy, ty = _first_crossing(y0, dy, iy)
+        acc, t = 0.0, 0.0
+        for _ in range(n):
+            if iy == ey or (tx < ty and ix != ex):  # on a tie (a corner) step y first
+                acc += c * (tx - t)
+                t, tx, ix = tx, tx + tdx, ix + sx
+            else:
+                acc += c * (ty - t)
+                t, ty, iy = ty, ty + tdy, iy + sy
+            c = rows[iy][ix]
+            if c == _INF:
+                return _INF
+        return (acc + c * (1.0 - t)) * length
+
+    return segment_cost
+
+
+def _first_crossing(a: float, d: float, i: int) -> tuple[int, float, float]:
+    """Step, parameter increment per cell and parameter of the first cell edge along one axis."""
+    if d > 0.0:
+        return 1, 1.0 / d, (i + 1 - a) / d
+    if d < 0.0:
+        return -1, -1.0 / d, (a - i) / -d
+    return 0, _INF, _INF
+
+
+def _clearance_rows(forbidden: NDArray[np.bool_]) -> list[list[bool]]:
+    """Sub-cell raster (``_SUB``× finer), True within a quarter cell of a forbidden cell."""
+    fine = np.kron(forbidden, np.ones((_SUB, _SUB), dtype=bool))
+    return ndimage.binary_dilation(fine, np.ones((3, 3), dtype=bool)).tolist()
+
+
+class _Grid:
+    """The costmap as Python lists for fast lookups from OMPL callbacks.
+
+    Attributes:
+        res: Cell edge [m].
+        min_cost: Least cost per metre of any allowed cell (for admissible heuristics).
+        segment_cost: Exact J [m] of a straight segment, see :func:`_segment_cost_fn`.
+    """
+
+    def __init__(self, costmap: Costmap, length_weight: float, unknown_cost: float | None):
+        costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
+        self.res = costmap.resolution
+        self.min_cost = float(costs[np.isfinite(costs)].min())
+        self._rows = costs.tolist()
+        self._forbidden = ~np.isfinite(costs)
+        self._clear: list[list[bool]] | None = None
+        self._origin = costmap.origin
+        self._inv = 1.0 / self.res
+        self._ny, self._nx = costmap.shape
+        self.segment_cost = _segment_cost_fn(self._rows, costmap.origin, self.res)
+
+    def cost_at(self, x: float, y: float) -> float:
+        """Cost per metre of the cell under world (x, y) [m]; ``inf`` off the grid."""
+        gx, gy = (x - self._origin[0]) * self._inv, (y - self._origin[1]) * self._inv
+        if 0.0 <= gx < self._nx and 0.0 <= gy < self._ny:
+            return self._rows[int(gy)][int(gx)]
+        return _INF
+
+    def clear_of_forbidden(self, s: Any) -> bool:
+        """Validity of an SE2 state for curved motions: a quarter cell off forbidden cells."""
+        if self._clear is None:
+            self._clear = _clearance_rows(self._forbidden)
+        fine = self._inv * _SUB
+        gx, gy = (s.getX() - self._origin[0]) * fine, (s.getY() - self._origin[1]) * fine
+        if 0.0 <= gx < self._nx * _SUB and 0.0 <= gy < self._ny * _SUB:
+            return not self._clear[int(gy)][int(gx)]
+        return False
+
+
+def _make_space(costmap: Costmap, space: str, turning_radius: float | None) -> Any:
+    x0, x1, y0, y1 = costmap.extent
+    shrink = 1e-6 * costmap.resolution  # keep int(g) < n on the upper edges
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, x0)
+    bounds.setHigh(0, x1 - shrink)
+    bounds.setLow(1, y0)
+    bounds.setHigh(1, y1 - shrink)
+    if space == "r2":
+        sp = ob.RealVectorStateSpace(2)
+    elif space == "se2":
+        sp = ob.SE2StateSpace()
+    elif space == "dubins":
+        sp = ob.DubinsStateSpace(turning_radius, False)
+    else:
+        sp = ob.ReedsSheppStateSpace(turning_radius)
+    sp.setBounds(bounds)
+    return sp
+
+
+def _make_state(sp: Any, space: str, xy: tuple[float, float], yaw: float) -> Any:
+    state = sp.allocState()
+    if space == "r2":
+        state[0], state[1] = float(xy[0]), float(xy[1])
+    else:
+        state.setXY(float(xy[0]), float(xy[1]))
+        state.setYaw(float(yaw))
+    return state
+
+
+class _StraightObjective(ob.OptimizationObjective):
+    """J of straight motions, exact; ``getxy`` reads (x, y) [m] from a state."""
+
+    def __init__(self, si: Any, grid: _Grid, getxy: Callable[[Any], tuple[float, float]]):
+        super().__init__(si)
+        self._grid, self._xy, self._seg = grid, getxy, grid.segment_cost
+
+    def stateCost(self, s: Any) -> Any:  # noqa: N802 - OMPL's names
+        return ob.Cost(self._grid.cost_at(*self._xy(s)))
+
+    def motionCost(self, s1: Any, s2: Any) -> Any:  # noqa: N802
+        return ob.Cost(self._seg(*self._xy(s1), *self._xy(s2)))
+
+    def motionCostHeuristic(self, s1: Any, s2: Any) -> Any:  # noqa: N802
+        (x0, y0), (x1, y1) = self._xy(s1), self._xy(s2)
+        return ob.Cost(self._grid.min_cost * math.hypot(x1 - x0, y1 - y0))
+
+
+class _CurveObjective(ob.OptimizationObjective):
+    """J along Dubins / Reeds-Shepp curves: midpoint rule, about one sample per cell."""
+
+    def __init__(self, si: Any, grid: _Grid, sp: Any):
+        super().__init__(si)
+        self._grid, self._sp, self._tmp = grid, sp, sp.allocState()
+
+    def stateCost(self, s: Any) -> Any:  # noqa: N802
+        return ob.Cost(self._grid.cost_at(s.getX(), s.getY()))
+
+    def motionCost(self, s1: Any, s2: Any) -> Any:  # noqa: N802
+        length = self._sp.distance(s1, s2)
+        n = max(1, math.ceil(length / self._grid.res))
+        cost_at, tmp, acc = self._grid.cost_at, self._tmp, 0.0
+        for k in range(n):
+            self._sp.interpolate(s1, s2, (k + 0.5) / n, tmp)
+            acc += cost_at(tmp.getX(), tmp.getY())
+        return ob.Cost(acc * length / n)
+
+    def motionCostHeuristic(self, s1: Any, s2: Any) -> Any:  # noqa: N802
+        chord = math.hypot(s2.getX() - s1.getX(), s2.getY() - s1.getY())
+        return ob.Cost(self._grid.min_cost * chord)
+
+
+class _StraightMotionValidator(ob.MotionValidator):
+    """Checks every cell a straight motion crosses (exact: it never cuts a corner)."""
+
+    def __init__(self, si: Any, grid: _Grid, getxy: Callable[[Any], tuple[float, float]]):
+        super().__init__(si)
+        self._xy, self._seg = getxy, grid.segment_cost
+
+    def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802
+        return bool(self._seg(*self._xy(s1), *self._xy(s2)) < _INF)
+
+
+def _xy_r2(s: Any) -> tuple[float, float]:
+    return s[0], s[1]
+
+
+def _xy_se2(s: Any) -> tuple[float, float]:
+    return s.getX(), s.getY()
+
+
+def _space_information(grid: _Grid, sp: Any, space: str) -> tuple[Any, Any, Any]:
+    """``(si, objective, motion validator)``; keep all three alive while planning."""
+    si = ob.SpaceInformation(sp)
+    if space in CURVED_SPACES:
+        si.setStateValidityChecker(grid.clear_of_forbidden)
+        validator = (
+            ob.DubinsMotionValidator if space == "dubins" else ob.ReedsSheppMotionValidator
+        )(si)
+        si.setStateValidityCheckingResolution(grid.res / _SUB / sp.getMaximumExtent())
+        objective = _CurveObjective(si, grid, sp)
+    else:
+        getxy = _xy_r2 if space == "r2" else _xy_se2
+        cost_at = grid.cost_at
+        si.setStateValidityChecker(lambda s: bool(cost_at(*getxy(s)) < _INF))
+        validator = _StraightMotionValidator(si, grid, getxy)
+        objective = _StraightObjective(si, grid, getxy)
+    si.setMotionValidator(validator)
+    si.setup()
+    return si, objective, validator
+
+
+def _solution_states(pdef: Any, space: str, res: float) -> tuple[NDArray, NDArray | None]:
+    path = og.PathGeometric(pdef.getSolutionPath())
+    if space in CURVED_SPACES:  # sample the curves every quarter cell
+        path.interpolate(max(2, math.ceil(path.length() / (res / _SUB)) + 1))
+    states = path.getStates()
+    if space == "r2":
+        return np.array([(s[0], s[1]) for s in states], dtype=np.float64), None
+    xyyaw = np.array([(s.getX(), s.getY(), s.getYaw()) for s in states], dtype=np.float64)
+    return xyyaw[:, :2], xyyaw[:, 2]
+
+
+def _seed(seed: int) -> None:
+    """Seed OMPL quietly (it logs an error when a process seeds it a second time)."""
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed))
+    ou.setLogLevel(ou.LOG_ERROR)
+
+
+def solve_ompl(
+    costmap: Costmap,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    *,
+    make_planner: Callable[[Any, float, float], Any],
+    space: str = "r2",
+    time_limit: float = 0.5,
+    seed: int = 0,
+    length_weight: float = 0.1,
+    unknown_cost: float | None = 1.0,
+    turning_radius: float | None = None,
+    start_yaw: float = 0.0,
+    goal_yaw: float = 0.0,
+    goal_tolerance: float | None = None,
+) -> OmplSolution:
+    """Run one OMPL planner on the costmap (inputs already validated by ``planning.plan``).
+
+    Args:
+        costmap: The cost grid.
+        start: World (x, y) [m] on an allowed cell.
+        goal: World (x, y) [m] on an allowed cell.
+        make_planner: ``(SpaceInformation, max_step [m], time_limit [s]) -> ob.Planner``,
+            from ``PLANNERS``.
+        space: One of ``path.SPACES``.
+        time_limit: Budget of ``solve`` [s].
+        seed: Seed of OMPL's random generator, set before the planner is made (OMPL replaces
+            0 by 1 and honours a new seed fully only in a fresh process).
+        length_weight: Cost per metre added everywhere.
+        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        turning_radius: Minimum turning radius [m] of the curved spaces.
+        start_yaw: Heading at the start [rad] (SE2 spaces).
+        goal_yaw: Heading at the goal [rad] (SE2 spaces).
+        goal_tolerance: Goal radius in the space's metric [m]; default half a cell.
+
+    Returns:
+        The :class:`OmplSolution`. When the planner stops within the goal radius and the
+        straight segment to the exact goal is allowed (``r2`` and ``se2``), the goal is
+        appended.
+
+    Raises:
+        RuntimeError: OMPL found no exact solution; the message is its status string
+            (``planning.plan`` turns this into ``NoPathFound``).
+    """
+    grid = _Grid(costmap, length_weight, unknown_cost)
+    level = ou.getLogLevel()
+    _seed(seed)
+    try:
+        sp = _make_space(costmap, space, turning_radius)
+        si, objective, validator = _space_information(grid, sp, space)
+        pdef = ob.ProblemDefinition(si)
+        radius = 0.5 * grid.res if goal_tolerance is None else goal_tolerance
+        pdef.setStartAndGoalStates(
+            _make_state(sp, space, start, start_yaw), _make_state(sp, space, goal, goal_yaw), radius
+        )
+        pdef.setOptimizationObjective(objective)
+        planner = make_planner(si, _max_step(costmap), float(time_limit))
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        t0 = time.perf_counter()
+        status = planner.solve(float(time_limit)).asString()
+        solve_time = time.perf_counter() - t0
+        if not pdef.hasExactSolution():
+            raise RuntimeError(status)
+        xy, yaw = _solution_states(pdef, space, grid.res)
+        del planner, pdef, objective, validator, si, sp  # free OMPL objects in this scope
+    finally:
+        ou.setLogLevel(level)
+    end = (float(xy[-1, 0]), float(xy[-1, 1]))
+    goal = (float(goal[0]), float(goal[1]))
+    if space not in CURVED_SPACES and end != goal and grid.segment_cost(*end, *goal) < _INF:
+        xy = np.vstack((xy, [goal]))
+        yaw = None if yaw is None else np.append(yaw, goal_yaw)
+    return OmplSolution(xy, yaw, status, solve_time)
+
+
+def _max_step(costmap: Costmap) -> float:
+    """Steering range [m] of the tree planners: 20 % of the grid's diagonal.
+
+    That is OMPL's default for the plane; shorter ranges converged more slowly in
+    ``benchmarks/bench_planning.py``.
+    """
+    ny, nx = costmap.shape
+    return 0.2 * math.hypot(nx, ny) * costmap.resolution

@@ -1,0 +1,297 @@
+"""Planner benchmark on replayed frames: one CSV row per (episode, planner, time budget).
+
+Episode ``e`` replays frame ``order[e mod n]`` (``order`` a permutation of the ``n`` frames
+drawn from ``seed``) with environment and planner seed ``seed + e``, so every planner and budget
+of an episode gets the same frame, start and goal. Each planner plans on the episode's
+predicted costmap; the path is scored by :meth:`ReplayEnv.step`.
+
+Episodes run in worker processes (OMPL holds the GIL during a solve), each worker with its own
+environment; rows are appended to ``episodes.csv`` as episodes finish, so a killed run resumes
+where it stopped: rows already in the file are skipped, a torn last line is dropped.
+
+Row ``status``: ``ok`` (a path was planned), ``no_path`` (the planner found none in the budget),
+``blocked`` (the start or goal is lethal in the prediction, so no planner can be asked),
+``no_goal`` (no goal can be sampled in the episode's frame: reported, never dropped).
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from sevnav.planning import PLANNERS, NoPathFound, plan
+from sevnav.sim_env.replay_env import ReplayEnv
+
+__all__ = ["COLUMNS", "EpisodeTask", "read_rows", "run_benchmark"]
+
+_log = logging.getLogger(__name__)
+
+COLUMNS = (
+    "episode",
+    "seed",
+    "frame",
+    "frame_index",
+    "planner",
+    "time_limit",
+    "status",
+    "solved",
+    "success",
+    "regret",
+    "gt_cost",
+    "optimal_cost",
+    "predicted_cost",
+    "length",
+    "impossible_length",
+    "share_impossible",
+    "share_possible",
+    "share_preferable",
+    "share_gt_unknown",
+    "unknown_share",
+    "goal_error",
+    "goal_x",
+    "goal_y",
+    "plan_time",
+)
+"""Columns of ``episodes.csv``; ``plan_time`` is the wall time of ``plan()`` [s]."""
+
+EpisodeTask = tuple[int, int, int, list[tuple[str, float]]]
+"""``(episode, frame_index, seed, [(planner, time_limit), ...])`` still to run."""
+
+_WORKER_ENV: ReplayEnv | None = None
+
+
+def _init_worker(make_env: Callable[[], ReplayEnv]) -> None:
+    global _WORKER_ENV
+    _WORKER_ENV = make_env()
+
+
+def _worker_task(task: EpisodeTask) -> list[dict[str, Any]]:
+    if _WORKER_ENV is None:
+        raise RuntimeError("benchmark worker used before its environment was built")
+    return run_episode(_WORKER_ENV, task)
+
+
+def run_episode(env: ReplayEnv, task: EpisodeTask) -> list[dict[str, Any]]:
+    """Run the (planner, budget) pairs of one episode and return their rows."""
+    episode, index, seed, jobs = task
+    base = {"episode": episode, "seed": seed, "frame": env.frames[index].name, "frame_index": index}
+    if len(env.goal_candidates(index)) == 0:
+        return [
+            _row(base, planner=p, time_limit=t, status="no_goal", solved=False, success=False)
+            for p, t in jobs
+        ]
+    kw = {"length_weight": env.length_weight, "unknown_cost": env.unknown_cost}
+    rows = []
+    for planner, time_limit in jobs:
+        _, info = env.reset(seed=seed, options={"frame": index})
+        cm, goal = env.predicted_costmap, env.goal
+        predicted_cost, status = math.nan, "ok"
+        t0 = time.perf_counter()
+        if cm.lethal_at([env.start, goal]).any():
+            action, status = env.no_path_action(), "blocked"
+        else:
+            try:
+                path = plan(
+                    cm, env.start, goal, planner=planner, time_limit=time_limit, seed=seed, **kw
+                )
+                action, predicted_cost = env.encode_path(path.waypoints), path.cost
+            except NoPathFound:
+                action, status = env.no_path_action(), "no_path"
+        plan_time = time.perf_counter() - t0
+        _, _, _, _, score = env.step(action)
+        fields = {k: score[k] for k in COLUMNS if k in score}
+        rows.append(
+            _row(
+                base,
+                **fields,
+                planner=planner,
+                time_limit=time_limit,
+                status=status,
+                predicted_cost=predicted_cost,
+                goal_x=goal[0],
+                goal_y=goal[1],
+                plan_time=plan_time,
+            )
+        )
+    return rows
+
+
+def _row(base: dict[str, Any], **fields: Any) -> dict[str, Any]:
+    row = {k: math.nan for k in COLUMNS}
+    row.update(base)
+    row.update(fields)
+    return row
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, bool | np.bool_):
+        return "1" if value else "0"
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    return str(value)
+
+
+def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Rows of an ``episodes.csv`` (numbers parsed), dropping a torn last line.
+
+    Raises:
+        ValueError: The file's header is not the benchmark's columns.
+    """
+    path = Path(csv_path)
+    if not path.is_file():
+        return []
+    text = path.read_text()
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]  # killed mid-write
+    reader = csv.reader(lines)
+    header = next(reader, None)
+    if header is None:
+        return []
+    if tuple(header) != COLUMNS:
+        raise ValueError(
+            f"{path} is not a sevnav benchmark file: expected columns {', '.join(COLUMNS)}, "
+            f"got {', '.join(header)}"
+        )
+    rows = []
+    for values in reader:
+        if len(values) != len(COLUMNS):
+            continue
+        rows.append({k: _parse(k, v) for k, v in zip(COLUMNS, values, strict=True)})
+    return rows
+
+
+def _parse(key: str, value: str) -> Any:
+    if key in ("frame", "planner", "status"):
+        return value
+    if key in ("episode", "seed", "frame_index"):
+        return int(value)
+    if key in ("solved", "success"):
+        return value == "1"
+    return float(value)
+
+
+def _rewrite(csv_path: Path, rows: Iterable[dict[str, Any]]) -> None:
+    """Write ``rows`` to ``csv_path`` atomically (header first)."""
+    tmp = csv_path.with_name(csv_path.name + ".tmp")
+    with tmp.open("w", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(COLUMNS)
+        for row in rows:
+            writer.writerow([_format(row[k]) for k in COLUMNS])
+    os.replace(tmp, csv_path)
+
+
+def _check(planners: Sequence[str], time_limits: Sequence[float], episodes: int) -> None:
+    unknown = [p for p in planners if p not in PLANNERS]
+    if unknown or not planners:
+        raise ValueError(
+            f"unknown planner {', '.join(map(repr, unknown)) or '(none given)'}; "
+            f"valid names: {', '.join(PLANNERS)}"
+        )
+    if not time_limits or not all(math.isfinite(t) and t > 0 for t in time_limits):
+        raise ValueError(f"time limits must be positive seconds, got {list(time_limits)}")
+    if int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"episodes must be a count >= 1, got {episodes!r}")
+
+
+def run_benchmark(
+    make_env: Callable[[], ReplayEnv],
+    planners: Sequence[str],
+    episodes: int,
+    out_dir: str | os.PathLike[str],
+    *,
+    time_limits: Sequence[float] = (0.5,),
+    workers: int = 1,
+    seed: int = 0,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Benchmark ``planners`` on ``episodes`` replayed episodes; rows go to ``episodes.csv``.
+
+    Args:
+        make_env: Builds the environment (picklable, e.g. ``functools.partial(ReplayEnv, ...)``:
+            each worker process calls it once).
+        planners: Keys of ``PLANNERS``.
+        episodes: Number of episodes, ≥ 1.
+        out_dir: Output folder (created); an existing ``episodes.csv`` there is resumed.
+        time_limits: Planner time budgets [s]; every planner runs once per budget.
+        workers: Worker processes (1: run in this process).
+        seed: Seed of the frame order and of the episodes.
+        progress: Show a tqdm bar on stderr.
+
+    Returns:
+        All rows of ``episodes.csv`` (resumed and new), sorted by episode, planner, budget.
+
+    Raises:
+        ValueError: Unknown planner, bad budgets or counts, or a foreign ``episodes.csv``.
+    """
+    _check(planners, time_limits, episodes)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "episodes.csv"
+    done_rows = read_rows(csv_path)
+    _rewrite(csv_path, done_rows)  # drops a torn line, writes the header of a new file
+    done = {(r["episode"], r["planner"], r["time_limit"]) for r in done_rows}
+
+    env = make_env()
+    n_frames = len(env.frames)
+    order = np.random.default_rng(seed).permutation(n_frames)
+    tasks: list[EpisodeTask] = []
+    for e in range(int(episodes)):
+        jobs = [
+            (p, float(t)) for p in planners for t in time_limits if (e, p, float(t)) not in done
+        ]
+        if jobs:
+            tasks.append((e, int(order[e % n_frames]), seed + e, jobs))
+    _log.info(
+        "%d episodes × %d planners × %d budgets: %d episodes to run (%d rows resumed)",
+        episodes,
+        len(planners),
+        len(time_limits),
+        len(tasks),
+        len(done_rows),
+    )
+
+    new_rows: list[dict[str, Any]] = []
+    bar = tqdm(total=len(tasks), desc="benchmark", unit="episode", disable=not progress)
+    with csv_path.open("a", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+
+        def record(rows: list[dict[str, Any]]) -> None:
+            for row in rows:
+                writer.writerow([_format(row[k]) for k in COLUMNS])
+            fh.flush()
+            os.fsync(fh.fileno())
+            new_rows.extend(rows)
+            bar.update(1)
+
+        if workers <= 1 or len(tasks) <= 1:
+            for task in tasks:
+                record(run_episode(env, task))
+        else:
+            del env  # the workers build their own
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(
+                max_workers=int(workers),
+                mp_context=context,
+                initializer=_init_worker,
+                initargs=(make_env,),
+            ) as pool:
+                futures = [pool.submit(_worker_task, task) for task in tasks]
+                for future in as_completed(futures):
+                    record(future.result())
+    bar.close()
+    rows = done_rows + new_rows
+    rows.sort(key=lambda r: (r["episode"], r["planner"], r["time_limit"]))
+    return rows

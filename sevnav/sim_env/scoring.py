@@ -1,0 +1,195 @@
+"""Score a planned path against the ground-truth costmap of a frame.
+
+The ground-truth costmap is the frame's ground-truth levels projected with the same camera and
+projector as the prediction (``GroundProjector.project_labels``, nearest pixel), with the
+severity cost of :func:`~sevnav.costmap.severity.cost_from_levels` (3 → 0, 2 → 0.5, 1 → 1),
+level 1 lethal, and cells the camera does not see (or void pixels) unknown.
+
+Every cost here is the one integral of :func:`sevnav.planning.cost.path_cost`,
+``J = ∫ (length_weight + c(s)) ds`` [m] with unknown cells at ``unknown_cost``; regret is
+``J_gt(path) / J_gt(optimum)`` where the optimum is the exact 8-connected grid planner's path on
+the ground-truth costmap, integrated the same way. A continuous planner can therefore beat the
+grid optimum slightly (regret < 1); the grid planner on the ground truth scores exactly 1.
+
+Convention:
+    Waypoints ``(N, 2)`` float (x, y) [m] in the base frame (x forward, y left); grid
+    ``[iy, ix]`` as in ``sevnav.costmap.grid``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sevnav.costmap import Costmap, GridSpec, cost_from_levels
+from sevnav.planning.cost import path_metrics
+
+__all__ = ["PathScore", "ground_truth_costmap", "regret", "score_path"]
+
+
+def ground_truth_costmap(
+    levels: NDArray[np.uint8], spec: GridSpec, frame_id: str = "base_link"
+) -> Costmap:
+    """The costmap of a ground-truth level grid.
+
+    Args:
+        levels: ``(ny, nx)`` uint8 levels on the grid (0 unknown, 1 impossible, 2, 3).
+        spec: Geometry of the grid; ``spec.shape`` must equal ``levels.shape``.
+        frame_id: Frame of the grid.
+
+    Returns:
+        Cost 1 / 0.5 / 0 for levels 1 / 2 / 3, NaN where 0; lethal where the level is 1.
+
+    Raises:
+        ValueError: Shape mismatch or a value outside 0..3.
+    """
+    lv = np.asarray(levels)
+    if lv.shape != tuple(spec.shape):
+        raise ValueError(f"levels shape {lv.shape} does not match the grid shape {spec.shape}")
+    return Costmap(cost_from_levels(lv), lv == 1, spec.resolution, spec.origin, frame_id)
+
+
+def regret(cost: float, optimal_cost: float) -> float:
+    """``cost / optimal_cost``; ``inf`` for an infeasible path, 1 when both are 0.
+
+    Example:
+        >>> regret(3.0, 2.0), regret(math.inf, 2.0), regret(0.0, 0.0)
+        (1.5, inf, 1.0)
+    """
+    if not math.isfinite(cost):
+        return math.inf
+    if optimal_cost <= 0.0:
+        return 1.0 if cost <= 0.0 else math.inf
+    return cost / optimal_cost
+
+
+@dataclass(frozen=True)
+class PathScore:
+    """How a path fares on the ground truth.
+
+    Attributes:
+        reached_goal: The last waypoint is within the goal tolerance.
+        success: Reached the goal without entering a ground-truth impossible cell or leaving
+            the grid (``gt_cost`` finite).
+        gt_cost: J of the path on the ground-truth costmap [m]; ``inf`` when it enters an
+            impossible cell or leaves the grid.
+        optimal_cost: J of the ground-truth optimum [m].
+        regret: ``gt_cost / optimal_cost`` (``inf`` when infeasible).
+        length: Path length [m].
+        impossible_length: Length inside ground-truth impossible cells [m].
+        share_impossible: Share of the length on ground-truth level 1.
+        share_possible: Share of the length on ground-truth level 2.
+        share_preferable: Share of the length on ground-truth level 3.
+        share_gt_unknown: Share of the length on cells without ground truth (or off the grid).
+        unknown_share: Share of the length on cells the prediction did not see (NaN when no
+            prediction was given).
+        goal_error: Distance from the last waypoint to the goal [m].
+    """
+
+    reached_goal: bool
+    success: bool
+    gt_cost: float
+    optimal_cost: float
+    regret: float
+    length: float
+    impossible_length: float
+    share_impossible: float
+    share_possible: float
+    share_preferable: float
+    share_gt_unknown: float
+    unknown_share: float
+    goal_error: float
+
+    @classmethod
+    def no_path(cls, optimal_cost: float, goal_distance: float) -> PathScore:
+        """The score of an episode in which the planner gave no path.
+
+        Args:
+            optimal_cost: J of the ground-truth optimum [m].
+            goal_distance: Distance from the start to the goal [m] (the goal error).
+        """
+        nan = math.nan
+        return cls(
+            reached_goal=False,
+            success=False,
+            gt_cost=math.inf,
+            optimal_cost=float(optimal_cost),
+            regret=math.inf,
+            length=0.0,
+            impossible_length=0.0,
+            share_impossible=nan,
+            share_possible=nan,
+            share_preferable=nan,
+            share_gt_unknown=nan,
+            unknown_share=nan,
+            goal_error=float(goal_distance),
+        )
+
+    def to_dict(self) -> dict[str, float | bool]:
+        """The fields as a flat dict (for ``info`` and CSV rows)."""
+        return asdict(self)
+
+
+def score_path(
+    ground_truth: Costmap,
+    waypoints: ArrayLike,
+    goal: ArrayLike,
+    *,
+    optimal_cost: float,
+    predicted: Costmap | None = None,
+    goal_tolerance: float = 0.3,
+    length_weight: float = 0.1,
+    unknown_cost: float = 1.0,
+) -> PathScore:
+    """Score ``waypoints`` on the ground-truth costmap.
+
+    Args:
+        ground_truth: The ground-truth costmap (see :func:`ground_truth_costmap`).
+        waypoints: ``(N, 2)`` float path (x, y) [m], start first, N ≥ 1.
+        goal: ``(2,)`` goal (x, y) [m].
+        optimal_cost: J of the ground-truth optimum [m] (grid planner, same integral).
+        predicted: The costmap the planner saw, for the share of the path through cells it
+            did not observe; None leaves ``unknown_share`` NaN.
+        goal_tolerance: Largest distance [m] of the last waypoint from the goal that counts
+            as reaching it.
+        length_weight: Cost per metre added everywhere, as for the planners.
+        unknown_cost: Severity cost of unknown cells, as for the planners.
+
+    Returns:
+        The :class:`PathScore`.
+
+    Raises:
+        ValueError: Malformed waypoints or goal, or invalid weights.
+    """
+    pts = np.asarray(waypoints, dtype=np.float64)
+    target = np.asarray(goal, dtype=np.float64).reshape(-1)
+    if target.shape != (2,) or not np.isfinite(target).all():
+        raise ValueError(f"goal must be a finite (x, y) [m], got {goal!r}")
+    if not (math.isfinite(goal_tolerance) and goal_tolerance >= 0):
+        raise ValueError(f"goal_tolerance must be >= 0 m, got {goal_tolerance!r}")
+    gt = path_metrics(ground_truth, pts, length_weight=length_weight, unknown_cost=unknown_cost)
+    seen = math.nan
+    if predicted is not None:
+        seen = path_metrics(
+            predicted, pts, length_weight=length_weight, unknown_cost=unknown_cost
+        ).unknown_share
+    goal_error = float(np.hypot(*(pts[-1] - target)))
+    reached = goal_error <= goal_tolerance
+    return PathScore(
+        reached_goal=bool(reached),
+        success=bool(reached and math.isfinite(gt.cost)),
+        gt_cost=gt.cost,
+        optimal_cost=float(optimal_cost),
+        regret=regret(gt.cost, optimal_cost),
+        length=gt.length,
+        impossible_length=gt.lethal_length,
+        share_impossible=gt.level_shares["impossible"],
+        share_possible=gt.level_shares["possible"],
+        share_preferable=gt.level_shares["preferable"],
+        share_gt_unknown=gt.unknown_share,
+        unknown_share=float(seen),
+        goal_error=goal_error,
+    )

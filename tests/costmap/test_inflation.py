@@ -1,0 +1,203 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sevnav.costmap.grid import Costmap
+from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask, lethal_distance
+from sevnav.costmap.nav2_io import to_nav2_costmap
+
+RES = 0.1
+
+
+def _costmap(cost, lethal_cells=(), *, origin=(1.0, -2.0), frame_id="base_link"):
+    cost = np.asarray(cost, dtype=np.float32)
+    lethal = np.zeros(cost.shape, dtype=bool)
+    for ix, iy in lethal_cells:
+        lethal[iy, ix] = True
+    cost = np.where(lethal, np.float32(1.0), cost)
+    return Costmap(cost, lethal, RES, origin, frame_id)
+
+
+def _brute_distance(shape, cells, res=RES):
+    """Distance [m] from each cell centre to the nearest of ``cells`` ((ix, iy) pairs)."""
+    iy, ix = np.mgrid[: shape[0], : shape[1]]
+    d = np.full(shape, np.inf)
+    for cx, cy in cells:
+        d = np.minimum(d, np.hypot(ix - cx, iy - cy) * res)
+    return d
+
+
+# -- inflation_cost: Nav2 computeCost -------------------------------------------------------------
+
+
+def test_inflation_cost_matches_nav2_formula():
+    r, k, rmax = 0.3, 10.0, 0.55
+    d = np.array([0.0, 0.05, 0.3, 0.31, 0.4, 0.5, 0.55, 0.56, 3.0, np.inf])
+    got = inflation_cost(d, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
+    expected = [254, 253, 253]
+    expected += [math.floor(252 * math.exp(-k * (x - r))) for x in (0.31, 0.4, 0.5, 0.55)]
+    expected += [0, 0, 0]
+    assert got.dtype == np.uint8
+    assert got.tolist() == expected
+
+
+def test_inflation_cost_keeps_shape_and_decreases_with_distance():
+    d = np.linspace(0.0, 1.0, 24).reshape(4, 6)
+    got = inflation_cost(d, inscribed_radius=0.1, inflation_radius=0.8, cost_scaling_factor=3.0)
+    assert got.shape == (4, 6)
+    assert np.all(np.diff(got.ravel().astype(int)) <= 0)
+
+
+def test_inflation_cost_zero_inscribed_radius_marks_only_the_obstacle():
+    got = inflation_cost([0.0, 1e-3, 0.1], inscribed_radius=0.0, cost_scaling_factor=10.0)
+    assert got[0] == 254
+    assert got[1] == math.floor(252 * math.exp(-10.0 * 1e-3))
+    assert got[2] == math.floor(252 * math.exp(-1.0))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"inscribed_radius": -0.1}, "inscribed_radius"),
+        ({"inscribed_radius": 0.6, "inflation_radius": 0.5}, "inflation_radius"),
+        ({"inscribed_radius": float("nan")}, "inscribed_radius"),
+        ({"inscribed_radius": 0.1, "cost_scaling_factor": -1.0}, "cost_scaling_factor"),
+    ],
+)
+def test_inflation_cost_rejects_bad_radii(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        inflation_cost([0.1], **kwargs)
+
+
+def test_inflation_cost_rejects_negative_or_nan_distance():
+    with pytest.raises(ValueError, match="distance"):
+        inflation_cost([-0.1], inscribed_radius=0.1)
+    with pytest.raises(ValueError, match="distance"):
+        inflation_cost([np.nan], inscribed_radius=0.1)
+
+
+# -- lethal_distance ---------------------------------------------------------------------------
+
+
+def test_lethal_distance_is_exact_euclidean_between_centres():
+    shape, cells = (7, 11), [(2, 1), (9, 5)]
+    lethal = np.zeros(shape, bool)
+    for ix, iy in cells:
+        lethal[iy, ix] = True
+    got = lethal_distance(lethal, 0.25)
+    np.testing.assert_allclose(got, _brute_distance(shape, cells, 0.25), rtol=1e-6, atol=1e-9)
+
+
+def test_lethal_distance_without_lethal_is_infinite():
+    assert np.isinf(lethal_distance(np.zeros((3, 4), bool), RES)).all()
+
+
+def test_lethal_distance_rejects_bad_input():
+    with pytest.raises(ValueError, match="2-D"):
+        lethal_distance(np.zeros(5, bool), RES)
+    with pytest.raises(ValueError, match="resolution"):
+        lethal_distance(np.zeros((2, 2), bool), 0.0)
+
+
+# -- inflate -------------------------------------------------------------------------------------
+
+
+def test_inflate_golden_disc_and_ring_around_asymmetric_obstacle():
+    shape, cells = (9, 13), [(3, 2)]
+    r, rmax, k = 0.2, 0.45, 10.0
+    cm = _costmap(np.zeros(shape), cells)
+    out = inflate(cm, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
+    d = _brute_distance(shape, cells)
+    inside = d <= r + 1e-9
+    ring = ~inside & (d <= rmax + 1e-9)
+    np.testing.assert_array_equal(out.lethal, inside)
+    np.testing.assert_array_equal(out.cost[inside], 1.0)
+    np.testing.assert_allclose(out.cost[ring], np.exp(-k * (d[ring] - r)), rtol=1e-5)
+    np.testing.assert_array_equal(out.cost[~inside & ~ring], 0.0)
+    # the disc is centred on cell (ix=3, iy=2), not on its transpose
+    assert out.lethal[2, 5] and not out.lethal[5, 2]
+
+
+def test_inflate_agrees_with_nav2_compute_cost():
+    shape, cells = (15, 17), [(4, 6), (12, 9)]
+    r, rmax, k = 0.25, 0.55, 10.0
+    cm = _costmap(np.zeros(shape), cells)
+    out = inflate(cm, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
+    nav2 = to_nav2_costmap(out, inscribed=inscribed_mask(cm, r))
+    d = _brute_distance(shape, cells)
+    expected = inflation_cost(d, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
+    hard = expected >= 253
+    np.testing.assert_array_equal(nav2[hard], expected[hard])
+    # graded: Nav2 floors 252·exp, our export rounds the float cost
+    np.testing.assert_array_equal(np.floor(out.cost[~hard] * 252.0 + 1e-4), expected[~hard])
+    assert np.abs(nav2[~hard].astype(int) - expected[~hard].astype(int)).max() <= 1
+
+
+def test_inflate_combines_with_severity_by_max():
+    shape = (5, 9)
+    base = np.full(shape, 0.6, np.float32)
+    cm = _costmap(base, [(0, 2)])
+    out = inflate(cm, inscribed_radius=0.1, inflation_radius=0.5, cost_scaling_factor=5.0)
+    d = _brute_distance(shape, [(0, 2)])
+    ring = (d > 0.1 + 1e-9) & (d <= 0.5 + 1e-9)
+    expected = np.maximum(0.6, np.exp(-5.0 * (d[ring] - 0.1)))
+    np.testing.assert_allclose(out.cost[ring], expected, rtol=1e-6)
+    assert (out.cost[ring] > 0.6).any() and (out.cost[ring] == np.float32(0.6)).any()
+    np.testing.assert_array_equal(out.cost[d > 0.5 + 1e-9], np.float32(0.6))
+
+
+def test_inflate_is_seeded_by_lethal_only():
+    cost = np.zeros((6, 6), np.float32)
+    cost[2, 3] = 1.0  # high graded cost, not lethal
+    cost[4, 1] = np.nan  # unknown
+    cm = _costmap(cost)
+    out = inflate(cm, inscribed_radius=0.2, inflation_radius=0.5)
+    assert not out.lethal.any()
+    np.testing.assert_array_equal(out.cost, cm.cost)
+
+
+def test_inflate_unknown_becomes_lethal_only_within_inscribed_radius():
+    cost = np.full((5, 12), np.nan, np.float32)
+    cm = _costmap(cost, [(1, 2)])
+    out = inflate(cm, inscribed_radius=0.2, inflation_radius=0.6, cost_scaling_factor=10.0)
+    d = _brute_distance(cost.shape, [(1, 2)])
+    inside = d <= 0.2 + 1e-9
+    np.testing.assert_array_equal(out.lethal, inside)
+    np.testing.assert_array_equal(out.cost[inside], 1.0)
+    assert np.isnan(out.cost[~inside]).all()
+
+
+def test_inflate_keeps_geometry_and_frame():
+    cm = _costmap(np.zeros((4, 7)), [(6, 3)], origin=(-3.5, 2.25), frame_id="odom")
+    out = inflate(cm, inscribed_radius=0.15, inflation_radius=0.3)
+    assert out.shape == cm.shape
+    assert out.origin == (-3.5, 2.25)
+    assert out.resolution == RES
+    assert out.frame_id == "odom"
+    assert not cm.lethal[2, 5] and out.lethal[2, 5]  # input untouched, output inflated
+
+
+def test_inflate_zero_inscribed_radius_keeps_lethal_set():
+    cm = _costmap(np.zeros((5, 5)), [(2, 2)])
+    out = inflate(cm, inscribed_radius=0.0, inflation_radius=0.3, cost_scaling_factor=1.0)
+    np.testing.assert_array_equal(out.lethal, cm.lethal)
+    assert out.cost[2, 3] == pytest.approx(math.exp(-0.1), rel=1e-6)
+
+
+def test_inflate_rejects_bad_radii():
+    cm = _costmap(np.zeros((3, 3)), [(1, 1)])
+    with pytest.raises(ValueError, match="inflation_radius"):
+        inflate(cm, inscribed_radius=0.5, inflation_radius=0.4)
+    with pytest.raises(ValueError, match="inscribed_radius"):
+        inflate(cm, inscribed_radius=-0.1)
+
+
+def test_inscribed_mask_excludes_lethal_cells():
+    cm = _costmap(np.zeros((5, 6)), [(2, 2)])
+    mask = inscribed_mask(cm, 0.15)
+    expected = (_brute_distance((5, 6), [(2, 2)]) <= 0.15 + 1e-9) & ~cm.lethal
+    np.testing.assert_array_equal(mask, expected)
+    assert mask.sum() == 8

@@ -1,0 +1,122 @@
+from __future__ import annotations
+
+import pytest
+import torch
+from torch import nn
+
+from sevnav.perception.model import SegNet, build_segnet, conv_flops, segnet_channels
+
+
+def _tiny(**kwargs) -> SegNet:
+    torch.manual_seed(0)
+    return build_segnet(width=0.125, **kwargs)
+
+
+def test_forward_backward_shape_and_finite_gradients():
+    model = _tiny()
+    x = torch.rand(2, 1, 64, 64) * 255
+    out = model(x)
+    assert out.shape == (2, 3, 64, 64)
+    out.square().mean().backward()
+    grads = [p.grad for p in model.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+    assert any(g.abs().sum() > 0 for g in grads)
+
+
+def test_parameter_count_width_1_matches_reference():
+    # reference §5: 18,819,075 (1 channel, 3 classes); 18,834,654 with 30 classes; +1,152 for RGB
+    assert sum(p.numel() for p in build_segnet().parameters()) == 18_819_075
+    assert sum(p.numel() for p in build_segnet(num_classes=30).parameters()) == 18_834_654
+    assert sum(p.numel() for p in build_segnet(in_channels=3).parameters()) == 18_819_075 + 1_152
+
+
+def test_twenty_convs_and_dropout_in_the_three_deepest_blocks_each_side():
+    model = _tiny()
+    assert sum(isinstance(m, nn.Conv2d) for m in model.modules()) == 20
+    enc_drop = [any(isinstance(m, nn.Dropout) for m in e.modules()) for e in model.encoders]
+    dec_drop = [any(isinstance(m, nn.Dropout) for m in d.modules()) for d in model.decoders]
+    assert enc_drop == [False, False, True, True, True]
+    assert dec_drop == [True, True, True, False, False]
+    assert all(m.p == 0.5 for m in model.modules() if isinstance(m, nn.Dropout))
+    assert all(m.bias is not None for m in model.modules() if isinstance(m, nn.Conv2d))
+
+
+@pytest.mark.parametrize("size", [(60, 90), (33, 47), (32, 32), (95, 64)])
+def test_odd_sizes_round_trip_through_unpool(size):
+    model = _tiny().eval()
+    with torch.no_grad():
+        out = model(torch.rand(1, 1, *size) * 255)
+    assert out.shape == (1, 3, *size)
+
+
+def test_rgb_input_and_channel_mismatch():
+    model = _tiny(in_channels=3).eval()
+    with torch.no_grad():
+        assert model(torch.rand(1, 3, 64, 64)).shape == (1, 3, 64, 64)
+    with pytest.raises(ValueError, match=r"expects input \(B, 3, H, W\)"):
+        model(torch.rand(1, 1, 64, 64))
+
+
+def test_too_small_input_raises():
+    with pytest.raises(ValueError, match="H, W >= 32"):
+        _tiny()(torch.rand(1, 1, 31, 64))
+
+
+def test_replace_head_keeps_body_and_changes_classes():
+    model = _tiny(num_classes=30)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    old_head = model.classifier.weight.detach().clone()
+    model.replace_head(3)
+    after = model.state_dict()
+    assert model.num_classes == 3 and model.classifier.out_channels == 3
+    assert model.classifier.in_channels == model.channels[0]
+    body = [k for k in before if not k.startswith("classifier.")]
+    assert all(torch.equal(before[k], after[k]) for k in body)
+    assert model.classifier.weight.shape != old_head.shape
+    assert model(torch.rand(1, 1, 64, 64)).shape == (1, 3, 64, 64)
+    with pytest.raises(ValueError, match="positive int"):
+        model.replace_head(0)
+
+
+def test_eval_is_deterministic_and_train_dropout_is_not():
+    model = _tiny()
+    x = torch.rand(1, 1, 64, 64) * 255
+    with torch.no_grad():
+        model.eval()
+        assert torch.equal(model(x), model(x))
+        model.train()
+        torch.manual_seed(1)
+        a = model(x)
+        b = model(x)
+    assert not torch.equal(a, b)
+
+
+@pytest.mark.parametrize(
+    ("width", "expected"),
+    [(1.0, (64, 128, 256, 512, 512)), (0.125, (8, 16, 32, 64, 64)), (0.001, (1, 1, 1, 1, 1))],
+)
+def test_segnet_channels(width, expected):
+    assert segnet_channels(width) == expected
+
+
+@pytest.mark.parametrize("width", [0.0, -1.0, float("inf"), float("nan")])
+def test_bad_width_raises(width):
+    with pytest.raises(ValueError, match="width must be a positive finite number"):
+        segnet_channels(width)
+
+
+def test_conv_flops_matches_hook_count():
+    model = _tiny().eval()
+    counted = []
+
+    def hook(module, _inputs, output):
+        h, w = output.shape[-2:]
+        counted.append(2 * h * w * module.in_channels * module.out_channels * 9)
+
+    for m in model.modules():
+        if isinstance(m, nn.Conv2d):
+            m.register_forward_hook(hook)
+    with torch.no_grad():
+        model(torch.zeros(1, 1, 60, 90))
+    assert len(counted) == 20
+    assert conv_flops(model, (60, 90)) == sum(counted)

@@ -1,0 +1,230 @@
+from __future__ import annotations
+
+import copy
+import functools
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from sevnav.perception import segmenter as segmenter_module
+from sevnav.perception.checkpoint import save_model
+from sevnav.perception.model import build_segnet
+from sevnav.perception.segmenter import Driveability, Segmenter
+from sevnav.perception.sord import driveability_loss
+
+SIZE = (64, 64)
+
+
+def _image(shape, seed: int = 0) -> np.ndarray:
+    """Smooth blobs: a 6×6 random image upsampled; RGB channels differ."""
+    rng = np.random.default_rng(seed)
+    base = cv2.resize(rng.integers(0, 256, (6, 6), dtype=np.uint8), (shape[1], shape[0]))
+    img = base if len(shape) == 2 else np.stack([base, base[::-1], 255 - base], axis=-1)
+    return np.ascontiguousarray(img)
+
+
+@functools.cache
+def _fitted_gray_model():
+    """A tiny SegNet fitted (20 steps, 32×32) to 'level = brightness band', so argmax varies."""
+    torch.manual_seed(0)
+    model = build_segnet(width=0.125)
+    opt = torch.optim.Adam(model.parameters(), 1e-2)
+    for step in range(20):
+        x = torch.stack([torch.from_numpy(_image((32, 32), 4 * step + k)) for k in range(4)])
+        x = x.float()[:, None]
+        target = (x[:, 0] >= 85).long() + (x[:, 0] >= 170).long()
+        loss = driveability_loss(model(x), target, soft=False)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return model.eval()
+
+
+def _model(in_channels: int = 1):
+    if in_channels == 1:
+        return copy.deepcopy(_fitted_gray_model())
+    torch.manual_seed(0)
+    model = build_segnet(width=0.125, in_channels=in_channels)
+    with torch.no_grad():  # BN statistics from data rather than the defaults
+        model.train()
+        model(torch.rand(4, in_channels, *SIZE) * 255)
+    return model.eval()
+
+
+def _segmenter(in_channels: int = 1, **kwargs) -> Segmenter:
+    return Segmenter.from_model(_model(in_channels), SIZE, bf16=False, **kwargs)
+
+
+def _check_result(d: Driveability, size) -> None:
+    assert d.probs.shape == (3, *size) and d.probs.dtype == np.float32
+    assert d.levels.shape == size and d.levels.dtype == np.uint8
+    assert d.expected.shape == size and d.expected.dtype == np.float32
+    np.testing.assert_allclose(d.probs.sum(axis=0), 1.0, atol=1e-5)
+    assert d.probs.min() >= 0.0
+    np.testing.assert_array_equal(d.levels, d.probs.argmax(axis=0) + 1)
+    assert d.expected.min() >= 1.0 and d.expected.max() <= 3.0
+    np.testing.assert_allclose(
+        d.expected, np.tensordot([1.0, 2.0, 3.0], d.probs, axes=(0, 0)), atol=1e-5
+    )
+
+
+@pytest.mark.parametrize("shape", [(37, 53), (81, 45, 3), (5, 7), (64, 64, 3)])
+def test_predict_returns_results_at_the_input_size(shape):
+    d = _segmenter().predict(_image(shape))
+    _check_result(d, shape[:2])
+    assert d.variance is None
+
+
+@pytest.mark.parametrize("shape", [(64, 64), (37, 53, 3)])
+def test_predictions_vary_across_the_image(shape):
+    d = _segmenter().predict(_image(shape, 99))
+    assert set(np.unique(d.levels)) == {1, 2, 3}
+
+
+def test_rgb_is_converted_with_opencv_luma():
+    seg = _segmenter()
+    rgb = _image((50, 70, 3))
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    np.testing.assert_array_equal(seg.predict(rgb).probs, seg.predict(gray).probs)
+
+
+def test_three_channel_model_accepts_gray_and_rgb():
+    seg = _segmenter(in_channels=3)
+    assert seg.in_channels == 3
+    _check_result(seg.predict(_image((40, 90))), (40, 90))
+    _check_result(seg.predict(_image((40, 90, 3))), (40, 90))
+
+
+def test_at_the_input_size_probs_are_the_softmax_of_the_model():
+    model = _model()
+    seg = Segmenter.from_model(model, SIZE, bf16=False)
+    img = _image(SIZE)
+    with torch.no_grad():
+        ref = torch.softmax(model(torch.from_numpy(img).float()[None, None]), dim=1)[0]
+    np.testing.assert_allclose(seg.predict(img).probs, ref.numpy(), atol=1e-5)
+
+
+def test_resizing_follows_opencv_bilinear():
+    seg = _segmenter()
+    img = _image((48, 100))
+    small = cv2.resize(img, (SIZE[1], SIZE[0]), interpolation=cv2.INTER_LINEAR)
+    p_small = seg.predict(small).probs
+    back = cv2.resize(p_small.transpose(1, 2, 0), (100, 48), interpolation=cv2.INTER_LINEAR)
+    back = back / back.sum(axis=-1, keepdims=True)
+    np.testing.assert_allclose(seg.predict(img).probs, back.transpose(2, 0, 1), atol=1e-6)
+
+
+def test_mc_dropout_variance_and_no_side_effects():
+    seg = _segmenter()
+    img = _image((30, 41, 3))
+    before = seg.predict(img)
+    torch.manual_seed(0)
+    d = seg.predict(img, samples=4)
+    _check_result(d, (30, 41))
+    assert d.variance is not None and d.variance.shape == (3, 30, 41)
+    assert d.variance.dtype == np.float32
+    assert d.variance.min() >= 0.0 and d.variance.max() > 0.0
+    assert not np.allclose(d.probs, before.probs)
+    assert not any(m.training for m in seg.model.modules())
+    np.testing.assert_array_equal(seg.predict(img).probs, before.probs)
+
+
+def test_mc_dropout_is_reproducible_with_the_torch_seed():
+    seg = _segmenter()
+    img = _image((30, 41))
+    torch.manual_seed(3)
+    a = seg.predict(img, samples=3)
+    torch.manual_seed(3)
+    b = seg.predict(img, samples=3)
+    np.testing.assert_array_equal(a.probs, b.probs)
+    np.testing.assert_array_equal(a.variance, b.variance)
+
+
+def test_predict_restores_a_model_left_in_train_mode():
+    model = _model()
+    seg = Segmenter.from_model(model, SIZE, bf16=False)
+    img = _image((50, 50))
+    expected = seg.predict(img).probs
+    model.train()
+    np.testing.assert_array_equal(seg.predict(img).probs, expected)  # ran in eval mode
+    assert all(m.training for m in model.modules())  # and left as it was
+
+
+def test_predict_batch_equals_single_predictions():
+    seg = _segmenter(batch_size=2)
+    images = [_image((37, 53), 1), _image((64, 64, 3), 2), _image((20, 90), 3)]
+    batch = seg.predict_batch(images)
+    assert len(batch) == 3
+    for im, d in zip(images, batch, strict=True):
+        np.testing.assert_allclose(d.probs, seg.predict(im).probs, atol=1e-5)
+    assert seg.predict_batch([]) == []
+
+
+def test_bf16_autocast_gives_valid_probabilities():
+    seg = Segmenter.from_model(_model(), SIZE, bf16=True)
+    assert seg.bf16
+    _check_result(seg.predict(_image((40, 40))), (40, 40))
+
+
+@pytest.mark.parametrize(
+    ("image", "match"),
+    [
+        (np.zeros((8, 8), np.float32), "must be uint8"),
+        (np.zeros((8, 8, 4), np.uint8), r"must be \(H, W, 3\) RGB or \(H, W\) gray"),
+        (np.zeros((8,), np.uint8), r"must be \(H, W, 3\) RGB or \(H, W\) gray"),
+        (np.zeros((0, 8), np.uint8), "is empty"),
+        ([[0, 1], [2, 3]], "must be a numpy array"),
+    ],
+)
+def test_bad_images_raise(image, match):
+    with pytest.raises(ValueError, match=match):
+        _segmenter().predict(image)
+
+
+def test_bad_image_in_a_batch_is_named_by_index():
+    good = _image((10, 10))
+    with pytest.raises(ValueError, match="image 1 must be uint8"):
+        _segmenter().predict_batch([good, good.astype(np.float64)])
+
+
+def test_negative_samples_raise():
+    with pytest.raises(ValueError, match="samples must be an int >= 0"):
+        _segmenter().predict(_image((10, 10)), samples=-1)
+
+
+def test_only_three_class_models():
+    with pytest.raises(ValueError, match="3-class SegNet"):
+        Segmenter.from_model(build_segnet(num_classes=30, width=0.125), SIZE)
+
+
+def test_load_reads_input_size_and_weights_from_the_file(tmp_path):
+    model = _model()
+    path = save_model(tmp_path / "m.pt", model, input_size=(32, 96))
+    seg = Segmenter.load(path, bf16=False)
+    assert seg.input_size == (32, 96)
+    assert not seg.model.training
+    ref = Segmenter.from_model(model, (32, 96), bf16=False)
+    img = _image((45, 77, 3))
+    np.testing.assert_allclose(seg.predict(img).probs, ref.predict(img).probs, atol=1e-6)
+
+
+def test_load_missing_file_raises(tmp_path):
+    with pytest.raises(FileNotFoundError, match="model file not found"):
+        Segmenter.load(tmp_path / "absent.pt")
+
+
+def test_load_without_bundled_weights_raises(monkeypatch):
+    monkeypatch.setattr(segmenter_module, "_BUNDLED_NAME", "not-installed.pt")
+    with pytest.raises(FileNotFoundError, match="no bundled model is installed"):
+        Segmenter.load()
+
+
+def test_load_default_follows_what_is_installed():
+    bundled = segmenter_module.importlib.resources.files("sevnav.perception") / "weights"
+    if (bundled / "default.pt").is_file():
+        assert isinstance(Segmenter.load(), Segmenter)
+    else:
+        with pytest.raises(FileNotFoundError, match="pass a weights file"):
+            Segmenter.load()

@@ -1,0 +1,22 @@
+import pytest
+
+from sevnav.sim_env.synthetic import SyntheticFrames
+
+
+@pytest.fixture(scope="session")
+def small_frames() -> SyntheticFrames:
+    """60×120 frames of seeded random scenes, rendered with the 'synthetic' camera."""
+    return SyntheticFrames(4, image_size=(60, 120), seed=10)
+
+
+@pytest.fixture
+def small_env_kwargs(small_frames) -> dict:
+    """A 12 m × 12 m grid of 0.2 m cells: every episode plans in milliseconds."""
+    return {
+        "camera": small_frames.camera,
+        "resolution": 0.2,
+        "x_range": (0.0, 12.0),
+        "y_range": (-6.0, 6.0),
+        "goal_range": (4.0, 10.0),
+        "max_waypoints": 256,
+    }
