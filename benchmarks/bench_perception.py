@@ -153,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--matmul", type=int, default=2048, help="n of the n×n fp32 matmul")
     args = parser.parse_args(argv)
     settings = configure_runtime(args.threads)
+    load_before = os.getloadavg()[0]
     h, w = (int(s) for s in args.size.lower().split("x"))
     widths = [float(s) for s in args.widths.split(",")]
     peak_before = matmul_gflops(args.matmul, args.repeats, args.warmup)
@@ -167,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         f"torch {torch.__version__}, {platform.processor() or platform.machine()}, "
         f"threads {settings.threads}, malloc tuned {settings.malloc_tuned}, "
         f"cpu capability {torch.backends.cpu.get_cpu_capability()}, "
-        f"load average {os.getloadavg()[0]:.2f}"
+        f"load average {load_before:.2f} before, {os.getloadavg()[0]:.2f} after"
     )
     print(
         f"input 1×1×{h}×{w}; {args.repeats} timed forwards after {args.warmup} warm-up; "

@@ -129,6 +129,18 @@ def run(args: argparse.Namespace) -> int:
     if len(frames) == 0:
         raise ValueError(f"{args.dataset} split {args.split!r} in {args.root} has no frames")
     camera = CameraModel.load(args.camera) if args.camera is not None else None
+    make_env = functools.partial(
+        ReplayEnv,
+        frames,
+        dataset=args.dataset,
+        root=args.root,
+        split=args.split,
+        camera=camera,
+        perception=args.perception,
+        weights=args.weights,
+        predictions=args.predictions,
+    )
+    make_env()  # fails early on bad weights or predictions, before the run is recorded
     _check_config(
         args.out,
         {
@@ -141,17 +153,6 @@ def run(args: argparse.Namespace) -> int:
             "camera": None if args.camera is None else str(args.camera.resolve()),
             "seed": args.seed,
         },
-    )
-    make_env = functools.partial(
-        ReplayEnv,
-        frames,
-        dataset=args.dataset,
-        root=args.root,
-        split=args.split,
-        camera=camera,
-        perception=args.perception,
-        weights=args.weights,
-        predictions=args.predictions,
     )
     rows = run_benchmark(
         make_env,

@@ -57,6 +57,16 @@ class DistContext:
         if self.distributed:
             dist.barrier()
 
+    def broadcast_buffers(self, module: torch.nn.Module) -> None:
+        """Copy rank 0's buffers (BatchNorm running statistics) to every rank.
+
+        ``DistributedDataParallel`` broadcasts them at the start of each forward pass, so
+        after the last step of an epoch every rank holds its own; this makes them equal.
+        """
+        if self.distributed:
+            for buffer in module.buffers():
+                dist.broadcast(buffer, src=0)
+
     def all_gather_object(self, obj: Any) -> list[Any]:
         """Collect one picklable object from every rank, in rank order, on every rank."""
         if not self.distributed:

@@ -157,6 +157,8 @@ def driveability_loss(
             f"target shape {tuple(target.shape)} does not match logits (B, H, W) = "
             f"{(logits.shape[0], *logits.shape[2:])}"
         )
+    if weights is not None and not isinstance(weights, Tensor):
+        raise ValueError(f"weights must be a tensor or None, got {type(weights).__name__}")
     if weights is not None and weights.shape != target.shape:
         raise ValueError(
             f"weights must have the target's shape {tuple(target.shape)}, "
@@ -175,7 +177,7 @@ def driveability_loss(
         per_pixel = -log_p.gather(1, target.clamp(min=0).unsqueeze(1)).squeeze(1)
     if weights is not None:
         # Zero the weights first: NaN × 0 inside torch.where would still give NaN gradients.
-        w = torch.where(valid, weights.to(per_pixel.dtype), 0.0)
+        w = torch.where(valid, weights.to(per_pixel.device, per_pixel.dtype), 0.0)
         per_pixel = per_pixel * w
     per_pixel = torch.where(valid, per_pixel, 0.0)
     n_valid = valid.sum()

@@ -33,6 +33,7 @@ __all__ = [
     "Sources",
     "ValSource",
     "prepare_model",
+    "log_sources",
     "prepare_sources",
 ]
 
@@ -98,7 +99,7 @@ def _check_one_class_list(splits: list[tuple[str, Sequence[Frame]]]) -> None:
             )
 
 
-def prepare_sources(config: TrainConfig, *, rank: int = 0) -> Sources:
+def prepare_sources(config: TrainConfig) -> Sources:
     """Open the splits of ``config`` and split off the validation hold-out.
 
     Raises:
@@ -133,12 +134,15 @@ def prepare_sources(config: TrainConfig, *, rank: int = 0) -> Sources:
             [(str(s), f) for s, f in zip(config.datasets, train, strict=True)]
             + [(v.label, v.frames) for v in val]
         )
-    if rank == 0:
-        for spec, pos in zip(config.datasets, positions, strict=True):
-            _log.info("train %s: %d frames", spec, len(pos))
-        for v in val:
-            _log.info("val %s: %d frames", v.label, len(v.positions))
     return Sources(train=train, train_positions=positions, val=val, class_names=class_names)
+
+
+def log_sources(config: TrainConfig, sources: Sources) -> None:
+    """Log the number of training and validation frames of every split."""
+    for spec, pos in zip(config.datasets, sources.train_positions, strict=True):
+        _log.info("train %s: %d frames", spec, len(pos))
+    for v in sources.val:
+        _log.info("val %s: %d frames", v.label, len(v.positions))
 
 
 @dataclass(eq=False)

@@ -38,7 +38,7 @@ from sevnav.perception.model import SegNet
 from sevnav.perception.sord import driveability_loss
 from sevnav.perception.train_config import TrainConfig
 from sevnav.perception.train_data import BalancedBatchSampler, SegmentationSamples
-from sevnav.perception.train_setup import RunSetup, prepare_model, prepare_sources
+from sevnav.perception.train_setup import RunSetup, log_sources, prepare_model, prepare_sources
 from sevnav.perception.train_state import (
     BEST_FILE,
     CONFIG_FILE,
@@ -169,10 +169,11 @@ def _end_epoch(setup: RunSetup, row: dict[str, Any], rng: list[dict[str, Any]]) 
 
 def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
     torch.manual_seed(config.seed)
-    sources = prepare_sources(config, rank=ctx.rank)
+    sources = prepare_sources(config)
     setup = prepare_model(config, sources, device=ctx.device, is_main=ctx.is_main)
     model, optimizer, state = setup.model, setup.optimizer, setup.state
     if ctx.is_main:
+        log_sources(config, sources)
         write_json_atomic(setup.out_dir / CONFIG_FILE, setup.describe())
     if state["rng"] and len(state["rng"]) == ctx.world_size:
         restore_rng(state["rng"][ctx.rank])
@@ -211,6 +212,7 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
         start = time.perf_counter()
         sampler.set_epoch(epoch)
         train_loss, steps = _train_epoch(config, ctx, wrapped, optimizer, loader, epoch)
+        ctx.broadcast_buffers(model)
         val = (
             validate(model, sources.val, setup, config, epoch=epoch, device=ctx.device)
             if ctx.is_main

@@ -9,7 +9,7 @@ Rule (deterministic, on the grid planner's cost field from the start):
 3. **Most driveable**: keep those in the best level bin present in the band (preferable
    ``c ≤ 0.25``, else possible ``c ≤ 0.75``, else the rest; see ``cost.LEVEL_BINS``).
 4. **Straight ahead**: take the one with the smallest absolute bearing from the start (0 = +x,
-   the robot's forward axis); ties go to the lower least J, then to the lower cell index.
+   the robot's forward axis); ties go to the farther cell, then to the lower cell index.
 
 The goal is that cell's centre.
 
@@ -77,6 +77,6 @@ def default_goal(
             break
     idx = np.flatnonzero(chosen)
     bearing = np.abs(np.arctan2(rel[idx, 1], rel[idx, 0]))
-    order = np.lexsort((idx, field[iy[idx], ix[idx]], bearing))
+    order = np.lexsort((idx, -dist[idx], bearing))
     best = idx[order[0]]
     return float(centres[best, 0]), float(centres[best, 1])

@@ -3,13 +3,16 @@
 Each cell costs ``length_weight + c`` per metre (unknown: ``length_weight + unknown_cost``, or
 forbidden when ``unknown_cost`` is None; lethal: forbidden). A move between neighbouring cell
 centres costs the mean of the two cells times its length (``resolution`` or ``√2·resolution``),
-which is the exact line integral of J along that move (``skimage.graph.MCP_Geometric``). The
-returned polyline runs from the exact start point through the cell centres to the exact goal
-point, and its cost is ``cost.path_cost`` of those waypoints.
+which is the exact line integral of J along that move. A diagonal move is allowed only when
+both cells beside it are allowed too, so a path never squeezes between two obstacles that
+touch at a corner (nor touches a forbidden cell at all, as the OMPL planners' motion check
+demands). Dijkstra runs on that graph (``scipy.sparse.csgraph``). The returned polyline runs
+from the exact start point through the cell centres to the exact goal point, and its cost is
+``cost.path_cost`` of those waypoints.
 
 Convention:
-    Grid ``cost[iy, ix]`` (row = y, column = x); skimage indices are ``(row, col) = (iy, ix)``.
-    Points are world (x, y) [m].
+    Grid ``cost[iy, ix]`` (row = y, column = x); node ``iy * nx + ix``. Points are world
+    (x, y) [m].
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from skimage.graph import MCP_Geometric
+from scipy import sparse
+from scipy.sparse.csgraph import dijkstra
 
 from sevnav.costmap import Costmap
 from sevnav.planning.cost import segment_costs
@@ -47,10 +51,36 @@ def cell_costs(
     return out
 
 
-def _cell(costmap: Costmap, xy: tuple[float, float]) -> tuple[int, int]:
-    """``(iy, ix)`` of a point, as skimage indexes."""
+def _node(costmap: Costmap, xy: tuple[float, float]) -> int:
     ix, iy = costmap.world_to_map([xy])[0]
-    return int(iy), int(ix)
+    return int(iy) * costmap.shape[1] + int(ix)
+
+
+# (dy, dx) of the moves to the "forward" half of the 8 neighbours; the graph is undirected
+_MOVES = ((0, 1), (1, 0), (1, 1), (1, -1))
+
+
+def _graph(costs: NDArray[np.float64], resolution: float) -> sparse.csr_matrix:
+    """Undirected 8-connected graph of the allowed cells, edge weight = J of the move [m]."""
+    ny, nx = costs.shape
+    allowed = np.isfinite(costs)
+    node = np.arange(ny * nx).reshape(ny, nx)
+    src, dst, weight = [], [], []
+    for dy, dx in _MOVES:
+        ys, yd = slice(0, ny - dy), slice(dy, ny)
+        xs = slice(max(0, -dx), nx - max(0, dx))
+        xd = slice(max(0, dx), nx + min(0, dx))
+        ok = allowed[ys, xs] & allowed[yd, xd]
+        if dy and dx:  # diagonal: both cells beside the move must be allowed
+            ok &= allowed[yd, xs] & allowed[ys, xd]
+        step = resolution * (np.sqrt(2.0) if dy and dx else 1.0)
+        src.append(node[ys, xs][ok])
+        dst.append(node[yd, xd][ok])
+        weight.append(0.5 * (costs[ys, xs][ok] + costs[yd, xd][ok]) * step)
+    return sparse.csr_matrix(
+        (np.concatenate(weight), (np.concatenate(src), np.concatenate(dst))),
+        shape=(ny * nx, ny * nx),
+    )
 
 
 def cost_field(
@@ -72,8 +102,10 @@ def cost_field(
         ``(ny, nx)`` float64 [m], ``inf`` where unreachable (and on forbidden cells).
     """
     costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
-    cumulative, _ = MCP_Geometric(costs).find_costs([_cell(costmap, start)])
-    return np.asarray(cumulative, dtype=np.float64) * costmap.resolution
+    field = dijkstra(
+        _graph(costs, costmap.resolution), directed=False, indices=_node(costmap, start)
+    )
+    return np.asarray(field, dtype=np.float64).reshape(costmap.shape)
 
 
 def plan_grid(
@@ -104,20 +136,24 @@ def plan_grid(
         NoPathFound: The goal cell cannot be reached (status ``"Unreachable"``).
     """
     costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
-    s, g = _cell(costmap, start), _cell(costmap, goal)
+    s, g = _node(costmap, start), _node(costmap, goal)
     if s == g:
         return np.array([start, goal], dtype=np.float64)
-    mcp = MCP_Geometric(costs)
-    cumulative, _ = mcp.find_costs([s], [g])
-    if not math.isfinite(cumulative[g]):
+    field, pred = dijkstra(
+        _graph(costs, costmap.resolution), directed=False, indices=s, return_predecessors=True
+    )
+    if not math.isfinite(field[g]):
         raise NoPathFound(
             f"grid planner: the goal {goal} cannot be reached from {start} without crossing "
             "forbidden cells",
             status="Unreachable",
             planner="grid",
         )
-    cells = np.asarray(mcp.traceback(g), dtype=np.int64)  # (iy, ix) rows
-    centres = costmap.map_to_world(cells[:, ::-1])
+    nodes = [g]
+    while nodes[-1] != s:
+        nodes.append(int(pred[nodes[-1]]))
+    iy, ix = np.divmod(np.asarray(nodes[::-1]), costmap.shape[1])
+    centres = costmap.map_to_world(np.column_stack((ix, iy)))
     pts = np.vstack(([start], centres, [goal]))
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.any(np.diff(pts, axis=0) != 0.0, axis=1)  # drop repeated points

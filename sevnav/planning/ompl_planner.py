@@ -77,7 +77,8 @@ def _segment_cost_fn(
 
     Returns:
         ``segment_cost(x0, y0, x1, y1)`` for world end points [m] inside the grid: J [m], or
-        ``inf`` if the segment meets a forbidden cell (even one it only touches at a corner).
+        ``inf`` if the segment meets a forbidden cell, even one it only touches at a corner
+        (which ``cost.path_cost`` lets pass, so the planners are the stricter of the two).
     """
     ox, oy, inv = origin[0], origin[1], 1.0 / res
 
@@ -95,13 +96,18 @@ def _segment_cost_fn(
         sx, tdx, tx = _first_crossing(x0, dx, ix)
         sy, tdy, ty = _first_crossing(y0, dy, iy)
         acc, t = 0.0, 0.0
-        for _ in range(n):
-            if iy == ey or (tx < ty and ix != ex):  # on a tie (a corner) step y first
+        while n > 0:
+            if iy == ey or (ix != ex and tx < ty):
                 acc += c * (tx - t)
-                t, tx, ix = tx, tx + tdx, ix + sx
-            else:
+                t, tx, ix, n = tx, tx + tdx, ix + sx, n - 1
+            elif ix == ex or ty < tx:
                 acc += c * (ty - t)
-                t, ty, iy = ty, ty + tdy, iy + sy
+                t, ty, iy, n = ty, ty + tdy, iy + sy, n - 1
+            else:  # exactly through a corner: both cells beside it must be allowed
+                if rows[iy][ix + sx] == _INF or rows[iy + sy][ix] == _INF:
+                    return _INF
+                acc += c * (tx - t)
+                t, tx, ty, ix, iy, n = tx, tx + tdx, ty + tdy, ix + sx, iy + sy, n - 2
             c = rows[iy][ix]
             if c == _INF:
                 return _INF

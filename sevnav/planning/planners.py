@@ -92,7 +92,7 @@ def _rrtconnect(si: Any, max_step: float, time_limit: float) -> Any:
 
 
 PLANNERS: dict[str, PlannerSpec] = {
-    "grid": PlannerSpec("exact 8-connected optimum (skimage MCP_Geometric)", True),
+    "grid": PlannerSpec("exact 8-connected optimum, no corner cutting (Dijkstra)", True),
     "rrtstar": PlannerSpec("OMPL RRT*", True, _rrtstar),
     "informed_rrtstar": PlannerSpec("OMPL Informed RRT*", True, _informed_rrtstar),
     "sorrtstar": PlannerSpec("OMPL SORRT* (sorted informed RRT*)", True, _sorrtstar),

@@ -85,7 +85,7 @@ def _worker_task(task: EpisodeTask) -> list[dict[str, Any]]:
 def run_episode(env: ReplayEnv, task: EpisodeTask) -> list[dict[str, Any]]:
     """Run the (planner, budget) pairs of one episode and return their rows."""
     episode, index, seed, jobs = task
-    base = {"episode": episode, "seed": seed, "frame": env.frames[index].name, "frame_index": index}
+    base = {"episode": episode, "seed": seed, "frame": env.frame_name(index), "frame_index": index}
     if len(env.goal_candidates(index)) == 0:
         return [
             _row(base, planner=p, time_limit=t, status="no_goal", solved=False, success=False)

@@ -80,7 +80,9 @@ class ReplayEnv(gymnasium.Env):
         render_mode: Not supported (must be None).
 
     Raises:
-        ValueError: Invalid parameters or an empty dataset.
+        ValueError: Invalid parameters, or an empty or unreadable dataset.
+        FileNotFoundError: Missing dataset folder, weights or predictions folder.
+        KeyError: No camera given and no camera assumption for ``dataset``.
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
@@ -157,7 +159,7 @@ class ReplayEnv(gymnasium.Env):
             perception, weights=weights, segmenter=segmenter, predictions=predictions
         )
         self._projectors: dict[tuple[int, int], GroundProjector] = {}
-        self._cache: dict[int, tuple[Costmap, Costmap]] = {}
+        self._cache: dict[int, dict[str, Any]] = {}  # a few frames: name, costmaps, goals
         self._episode: dict[str, Any] | None = None
 
         self.observation_space, self.action_space = make_spaces(
@@ -179,8 +181,8 @@ class ReplayEnv(gymnasium.Env):
             )
         return self._projectors[size]
 
-    def costmaps(self, index: int) -> tuple[Costmap, Costmap]:
-        """``(ground_truth, predicted)`` costmaps of frame ``index`` (the last few are cached)."""
+    def _frame_data(self, index: int) -> dict[str, Any]:
+        """Name, costmaps and goal candidates of frame ``index``; the last few are cached."""
         if index not in self._cache:
             frame = self.frames[index]
             projector = self.projector(frame.levels.shape)
@@ -188,8 +190,17 @@ class ReplayEnv(gymnasium.Env):
             predicted = self._predict(frame, projector, gt)
             if len(self._cache) >= 4:
                 self._cache.pop(next(iter(self._cache)))
-            self._cache[index] = (gt, predicted)
+            self._cache[index] = {"name": frame.name, "gt": gt, "predicted": predicted}
         return self._cache[index]
+
+    def frame_name(self, index: int) -> str:
+        """Name of frame ``index``."""
+        return self._frame_data(index)["name"]
+
+    def costmaps(self, index: int) -> tuple[Costmap, Costmap]:
+        """``(ground_truth, predicted)`` costmaps of frame ``index``."""
+        data = self._frame_data(index)
+        return data["gt"], data["predicted"]
 
     def goal_candidates(self, index: int) -> NDArray[np.float64]:
         """Cell centres where the goal of frame ``index`` may be sampled.
@@ -200,10 +211,14 @@ class ReplayEnv(gymnasium.Env):
         Returns:
             ``(K, 2)`` float64 (x, y) [m]; K = 0 when the frame offers no goal.
         """
-        gt, _ = self.costmaps(index)
-        empty = np.zeros((0, 2))
+        data = self._frame_data(index)
+        if "goals" not in data:
+            data["goals"] = self._goal_candidates(data["gt"])
+        return data["goals"]
+
+    def _goal_candidates(self, gt: Costmap) -> NDArray[np.float64]:
         if not gt.contains(self.start)[0] or gt.lethal_at(self.start)[0]:
-            return empty
+            return np.zeros((0, 2))
         field = cost_field(
             gt, self.start, length_weight=self.length_weight, unknown_cost=self.unknown_cost
         )
@@ -237,6 +252,7 @@ class ReplayEnv(gymnasium.Env):
         Raises:
             ValueError: The chosen frame offers no goal, no frame of the dataset does, or a
                 frame index is out of range.
+            NoPathFound: A goal given in ``options`` cannot be reached on the ground truth.
         """
         super().reset(seed=seed)
         options = dict(options or {})
@@ -256,7 +272,7 @@ class ReplayEnv(gymnasium.Env):
                 goal = candidates[int(self.np_random.integers(len(candidates)))]
                 break
         else:
-            which = f"frame {self.frames[order[0]].name!r}" if len(order) == 1 else "any frame"
+            which = f"frame {self.frame_name(order[0])!r}" if len(order) == 1 else "any frame"
             raise ValueError(
                 f"no goal can be sampled in {which}: no ground-truth level 2/3 cell at "
                 f"{self.goal_range[0]}..{self.goal_range[1]} m is reachable from {self.start}"
@@ -274,7 +290,7 @@ class ReplayEnv(gymnasium.Env):
             "done": False,
         }
         info = {
-            "frame": self.frames[index].name,
+            "frame": self.frame_name(index),
             "frame_index": index,
             "optimal_cost": optimal_cost,
             "optimal_length": optimum.length,
@@ -320,7 +336,7 @@ class ReplayEnv(gymnasium.Env):
         info = {
             "solved": solved,
             **score,
-            "frame": self.frames[ep["index"]].name,
+            "frame": self.frame_name(ep["index"]),
             "frame_index": ep["index"],
         }
         return self._observation(), float(reward), True, False, info

@@ -183,12 +183,16 @@ def write_plots(rows: Sequence[dict[str, Any]], out_dir: str | os.PathLike[str])
         gs = sorted(
             (g for g in summary["groups"] if g["planner"] == p), key=lambda g: g["time_limit"]
         )
-        budgets = [g["time_limit"] for g in gs]
-        ax_s.plot(budgets, [100 * g["success_rate"] for g in gs], marker="o", label=p)
-        ax_r.plot(budgets, [g["regret_median"] for g in gs], marker="o", label=p)
+        xs = [g["time_limit"] for g in gs]
+        ax_s.plot(xs, [100 * g["success_rate"] for g in gs], marker="o", label=p)
+        ax_r.plot(xs, [g["regret_median"] for g in gs], marker="o", label=p)
+    budgets = sorted({g["time_limit"] for g in summary["groups"]})
     for ax in (ax_s, ax_r):
         ax.set_xscale("log")
+        ax.set_xticks(budgets, [f"{b:g}" for b in budgets])
+        ax.minorticks_off()
         ax.set_xlabel("time budget [s]")
+    ax_s.set_ylim(0.0, 105.0)
     ax_s.set_ylabel("success [%]")
     ax_r.set_ylabel("median regret J / J*")
     ax_r.legend(fontsize=8)

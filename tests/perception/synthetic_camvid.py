@@ -16,7 +16,9 @@ SKY, BUILDING, ROAD, PAVEMENT, CAR, UNLABELLED = 0, 1, 3, 4, 8, 11
 _GRAY = {SKY: 220, BUILDING: 120, ROAD: 60, PAVEMENT: 160, CAR: 20, UNLABELLED: 90}
 
 
-def scene(rng: np.random.Generator, size: tuple[int, int] = (40, 80)) -> tuple[np.ndarray, np.ndarray]:
+def scene(
+    rng: np.random.Generator, size: tuple[int, int] = (40, 80)
+) -> tuple[np.ndarray, np.ndarray]:
     """One (H, W, 3) uint8 RGB image and its (H, W) uint8 CamVid class map."""
     h, w = size
     label = np.full((h, w), BUILDING, np.uint8)

@@ -62,7 +62,7 @@ def rugd_samples(root: Path, split: str) -> list[Sample]:
     if split == "all":
         sequences = [p.name for p in sorted(label_root.iterdir()) if p.is_dir()]
     elif split in RUGD_SPLITS:
-        sequences = list(RUGD_SPLITS[split])
+        sequences = sorted(RUGD_SPLITS[split])
         missing = [s for s in sequences if not (label_root / s).is_dir()]
         if missing:
             raise FileNotFoundError(

@@ -106,7 +106,8 @@ def _rugd(root, sequences, colormap=True):
 def test_rugd_sequence_split(tmp_path, colormap):
     _rugd(tmp_path, [*RUGD_SPLITS["test"], "trail-5"], colormap=colormap)
     ds = open_dataset("rugd", tmp_path, "test")
-    assert ds.names == ("creek_00001", "park-1_00001", "trail-7_00001", "trail-13_00001")
+    # sorted by label path: sequence folder, then file
+    assert ds.names == ("creek_00001", "park-1_00001", "trail-13_00001", "trail-7_00001")
     f = ds[0]
     assert f.image.shape == (H, W, 3)
     lv = dict(zip(RUGD_COLOURS, RUGD_LEVELS, strict=True))

@@ -1,0 +1,186 @@
+"""Draw a plan: the frame under a driveability overlay beside the bird's-eye costmap (OpenCV).
+
+Left panel: the camera frame with the predicted levels blended in (red impossible, amber
+possible, green preferable) and the path drawn back into the image through the camera
+(ground plane z = 0). Right panel: the costmap seen from above with x (forward) pointing up and
+y (left) pointing left, the path, the start and the goal. A strip at the bottom holds the
+legend and a one-line caption.
+
+Convention:
+    Images are ``(H, W, 3)`` uint8 **RGB**; pixels ``(u, v) = (column, row)``. World points are
+    (x, y) [m] in the costmap's frame (the robot base frame: x forward, y left).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sevnav.costmap import CameraModel, Costmap
+
+__all__ = ["LEVEL_COLOURS", "bev_image", "draw_plan", "world_to_bev"]
+
+LEVEL_COLOURS = {1: (220, 40, 40), 2: (240, 170, 30), 3: (40, 180, 60)}
+"""RGB colour of each driveability level (1 impossible, 2 possible, 3 preferable)."""
+
+_UNKNOWN = (128, 128, 128)
+_LETHAL = (20, 20, 20)
+_PATH = (30, 110, 255)
+_START = (255, 255, 255)
+_GOAL = (255, 0, 255)
+_FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def _cost_colours(cost: NDArray[np.float32]) -> NDArray[np.uint8]:
+    """RGB of severity cost: green (0) → amber (0.5) → red (1), piecewise linear."""
+    c = np.clip(np.nan_to_num(cost, nan=0.0), 0.0, 1.0)[..., None]
+    green, amber, red = (np.array(LEVEL_COLOURS[k], dtype=np.float32) for k in (3, 2, 1))
+    low = green + (amber - green) * (c / 0.5)
+    high = amber + (red - amber) * ((c - 0.5) / 0.5)
+    return np.where(c <= 0.5, low, high).round().astype(np.uint8)
+
+
+def bev_image(costmap: Costmap, height: int) -> NDArray[np.uint8]:
+    """The costmap from above, x up and y left, scaled (nearest) to ``height`` [px] rows.
+
+    Returns:
+        ``(height, round(height · ny / nx), 3)`` uint8 RGB; unknown grey, lethal near-black.
+    """
+    rgb = _cost_colours(costmap.cost)
+    rgb[~costmap.known] = _UNKNOWN
+    rgb[costmap.lethal] = _LETHAL
+    top = rgb[::-1, ::-1].transpose(1, 0, 2)  # row = nx − 1 − ix, column = ny − 1 − iy
+    ny, nx = costmap.shape
+    width = max(1, round(height * ny / nx))
+    return cv2.resize(np.ascontiguousarray(top), (width, height), interpolation=cv2.INTER_NEAREST)
+
+
+def world_to_bev(costmap: Costmap, xy: ArrayLike, height: int) -> NDArray[np.float64]:
+    """Pixel (u, v) [px] of world points in :func:`bev_image` of the given height.
+
+    Example:
+        >>> cm = Costmap(np.zeros((2, 4)), np.zeros((2, 4), bool), 1.0, origin=(0.0, -1.0))
+        >>> world_to_bev(cm, [[0.0, 1.0], [4.0, -1.0]], height=8).tolist()
+        [[-0.5, 7.5], [3.5, -0.5]]
+    """
+    pts = np.atleast_2d(np.asarray(xy, dtype=np.float64))
+    ny, nx = costmap.shape
+    scale = height / nx
+    gx = (pts[:, 0] - costmap.origin[0]) / costmap.resolution
+    gy = (pts[:, 1] - costmap.origin[1]) / costmap.resolution
+    return np.column_stack(((ny - gy) * scale - 0.5, (nx - gx) * scale - 0.5))
+
+
+def _densify(xy: NDArray[np.float64], step: float) -> NDArray[np.float64]:
+    out = [xy[:1]]
+    for a, b in zip(xy[:-1], xy[1:], strict=True):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step)))
+        out.append(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
+    return np.vstack(out)
+
+
+def _polyline(img: NDArray[np.uint8], uv: NDArray[np.float64], colour, thickness: int) -> None:
+    """Draw consecutive finite points as polylines (NaN splits them); OpenCV clips the rest."""
+    finite = np.isfinite(uv).all(axis=1)
+    runs = np.split(np.arange(len(uv)), np.flatnonzero(np.diff(finite.astype(int))) + 1)
+    for run in runs:
+        if finite[run[0]] and len(run) > 1:
+            pts = np.round(uv[run] * 4).astype(np.int32)  # 2 fractional bits
+            cv2.polylines(img, [pts], False, colour, thickness, cv2.LINE_AA, shift=2)
+
+
+def _overlay(image: NDArray[np.uint8], levels: NDArray[np.uint8], alpha: float) -> NDArray:
+    colours = np.zeros((4, 3), np.float32)
+    for level, rgb in LEVEL_COLOURS.items():
+        colours[level] = rgb
+    tint = colours[np.clip(levels, 0, 3)]
+    out = image.astype(np.float32)
+    known = levels > 0
+    out[known] = (1 - alpha) * out[known] + alpha * tint[known]
+    return out.round().astype(np.uint8)
+
+
+def _legend(width: int, caption: str) -> NDArray[np.uint8]:
+    """White strip: colour keys (wrapped to the width), then the caption."""
+    items = [
+        ("preferable", LEVEL_COLOURS[3]),
+        ("possible", LEVEL_COLOURS[2]),
+        ("impossible", LEVEL_COLOURS[1]),
+        ("lethal", _LETHAL),
+        ("unknown", _UNKNOWN),
+        ("path", _PATH),
+        ("start", _START),
+        ("goal", _GOAL),
+    ]
+    scale, line = 0.35, 16
+    placed, u, row = [], 4, 0
+    for name, colour in items:
+        (tw, _), _ = cv2.getTextSize(name, _FONT, scale, 1)
+        if u + 14 + tw > width and u > 4:
+            u, row = 4, row + 1
+        placed.append((u, row, name, colour))
+        u += 22 + tw
+    strip = np.full(((row + 2) * line + 4, width, 3), 255, np.uint8)
+    for u, row, name, colour in placed:
+        v = 4 + row * line
+        cv2.rectangle(strip, (u, v), (u + 10, v + 10), colour, -1)
+        cv2.rectangle(strip, (u, v), (u + 10, v + 10), (0, 0, 0), 1)
+        cv2.putText(strip, name, (u + 13, v + 10), _FONT, scale, (0, 0, 0), 1, cv2.LINE_AA)
+    v = 4 + (row + 1) * line + 10
+    cv2.putText(strip, caption, (4, v), _FONT, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
+    return strip
+
+
+def draw_plan(
+    image: NDArray[np.uint8],
+    levels: NDArray[np.uint8],
+    camera: CameraModel,
+    costmap: Costmap,
+    *,
+    start: tuple[float, float],
+    goal: tuple[float, float] | None,
+    waypoints: ArrayLike | None = None,
+    caption: str = "",
+    alpha: float = 0.4,
+) -> NDArray[np.uint8]:
+    """Compose the plan picture.
+
+    Args:
+        image: ``(H, W, 3)`` uint8 RGB frame at the camera's image size.
+        levels: ``(H, W)`` uint8 predicted levels (1..3; 0 = no overlay).
+        camera: The camera that took the frame (for drawing the path into it).
+        costmap: The costmap the plan was made on.
+        start: Start (x, y) [m].
+        goal: Goal (x, y) [m], or None when there is none.
+        waypoints: ``(N, 2)`` path (x, y) [m], or None when no path was found.
+        caption: One line of text under the panels.
+        alpha: Opacity of the level overlay, in [0, 1].
+
+    Returns:
+        ``(H + legend height, W + W_bev, 3)`` uint8 RGB, ``W_bev = round(H · ny / nx)``.
+
+    Raises:
+        ValueError: Image and levels do not match the camera's image size.
+    """
+    h, w = camera.image_size
+    if image.shape != (h, w, 3) or levels.shape != (h, w):
+        raise ValueError(
+            f"image {image.shape} and levels {levels.shape} must be ({h}, {w}, 3) and "
+            f"({h}, {w}), the camera's image size"
+        )
+    frame = _overlay(image, levels, alpha)
+    bev = bev_image(costmap, h)
+    thick = max(1, round(h / 160))
+    if waypoints is not None and len(waypoints) > 1:
+        xy = _densify(np.asarray(waypoints, dtype=np.float64), 0.5 * costmap.resolution)
+        uv, _ = camera.project(np.column_stack((xy, np.zeros(len(xy)))))
+        _polyline(frame, uv, _PATH, thick + 1)
+        _polyline(bev, world_to_bev(costmap, xy, h), _PATH, thick)
+    marks = [(start, _START)] + ([] if goal is None else [(goal, _GOAL)])
+    for point, colour in marks:
+        u, v = world_to_bev(costmap, [point], h)[0]
+        cv2.circle(bev, (round(u), round(v)), 2 * thick + 2, colour, -1, cv2.LINE_AA)
+        cv2.circle(bev, (round(u), round(v)), 2 * thick + 2, (0, 0, 0), 1, cv2.LINE_AA)
+    panels = np.hstack((frame, bev))
+    return np.vstack((panels, _legend(panels.shape[1], caption)))

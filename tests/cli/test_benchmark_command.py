@@ -1,0 +1,138 @@
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sevnav.cli.main import main
+from sevnav.sim_env.benchmark import read_rows
+from sevnav.sim_env.synthetic import SyntheticFrames
+
+MAPPING = "classes:\n" + "".join(f"  - {{value: {v}, level: {v}}}\n" for v in range(4))
+
+
+def _folder_dataset(root, frames):
+    """Write frames in the 'folder' dataset layout: images/val, labels/val (levels as ids)."""
+    (root / "images" / "val").mkdir(parents=True)
+    (root / "labels" / "val").mkdir(parents=True)
+    (root / "mapping.yaml").write_text(MAPPING)
+    for f in frames:
+        Image.fromarray(f.image).save(root / "images" / "val" / f"{f.name}.png")
+        Image.fromarray(f.levels).save(root / "labels" / "val" / f"{f.name}.png")
+    return root
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    # Rendered with the 'synthetic' camera, which is also the 'folder' dataset's default camera.
+    frames = SyntheticFrames(3, image_size=(60, 120), seed=20)
+    return _folder_dataset(tmp_path_factory.mktemp("data"), frames)
+
+
+def _args(root, out, *extra, planners="grid", episodes="2"):
+    return [
+        "benchmark",
+        "--dataset",
+        "folder",
+        "--root",
+        str(root),
+        "--split",
+        "val",
+        "--planners",
+        planners,
+        "--perception",
+        "oracle",
+        "--episodes",
+        episodes,
+        "--out",
+        str(out),
+        "--time-limit",
+        "0.1",
+        "--no-progress",
+        *extra,
+    ]
+
+
+def test_benchmark_writes_rows_summary_and_plots(dataset, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(_args(dataset, out, "--ompl-log")) == 0
+    rows = read_rows(out / "episodes.csv")
+    assert [(r["episode"], r["planner"]) for r in rows] == [(0, "grid"), (1, "grid")]
+    assert all(r["success"] and r["regret"] == 1.0 for r in rows)  # oracle: harness check
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["groups"][0]["success_rate"] == 1.0 and summary["no_goal_episodes"] == 0
+    for name in ("summary.md", "regret.png", "budget.png", "config.json", "ompl_0.1s.log"):
+        assert (out / name).is_file()
+    stdout = capsys.readouterr().out
+    assert stdout == (out / "summary.md").read_text() and "| grid | 0.1 | 2 |" in stdout
+
+
+def test_rerun_resumes_and_extends(dataset, tmp_path):
+    out = tmp_path / "out"
+    assert main(_args(dataset, out, episodes="1")) == 0
+    first = read_rows(out / "episodes.csv")
+    assert main(_args(dataset, out, episodes="3")) == 0
+    rows = read_rows(out / "episodes.csv")
+    assert [r["episode"] for r in rows] == [0, 1, 2]
+    assert rows[0]["plan_time"] == first[0]["plan_time"]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"planners": "grid,astar"}, "unknown planner 'astar'; valid names: grid"),
+        ({"root": "missing"}, "expected the dataset root folder"),
+        ({"root": "empty"}, "mapping"),
+        ({"root": "camvid_layout"}, "mapping"),
+        ({"extra": ("--weights", "nope.pt")}, "weights file not found"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(dataset, tmp_path, capsys, change, message):
+    root = dataset
+    if "root" in change:
+        root = tmp_path / change["root"]
+        if change["root"] != "missing":
+            root.mkdir()
+        if change["root"] == "camvid_layout":
+            (root / "val").mkdir()
+            (root / "valannot").mkdir()
+    args = _args(
+        root, tmp_path / "out", *change.get("extra", ()), planners=change.get("planners", "grid")
+    )
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sevnav benchmark: error: ") and message in err[0]
+
+
+def test_empty_split_exits_2(dataset, tmp_path, capsys):
+    root = _folder_dataset(tmp_path / "empty_split", [])
+    assert main(_args(root, tmp_path / "out")) == 2
+    assert "sevnav benchmark: error:" in capsys.readouterr().err
+
+
+def test_no_goal_in_any_episode_exits_2_after_reporting(tmp_path, capsys):
+    blocked = SyntheticFrames(1, image_size=(60, 120))[0]
+    walls = type(blocked)(blocked.image, np.ones_like(blocked.levels), "all_impossible")
+    root = _folder_dataset(tmp_path / "blocked", [walls])
+    out = tmp_path / "out"
+    assert main(_args(root, out)) == 2
+    assert "no goal can be sampled" in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["no_goal_episodes"] == 2 and summary["no_goal_episode_ids"] == [0, 1]
+    assert [r["status"] for r in read_rows(out / "episodes.csv")] == ["no_goal", "no_goal"]
+
+
+def test_resuming_with_other_settings_exits_2(dataset, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(_args(dataset, out, episodes="1")) == 0
+    assert main(_args(dataset, out, "--seed", "3", episodes="1")) == 2
+    assert "other settings (seed)" in capsys.readouterr().err
+
+
+def test_missing_predictions_fail_before_the_run_is_recorded(dataset, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = _args(dataset, out, "--predictions", str(tmp_path / "none"))
+    args[args.index("oracle")] = "cached"
+    assert main(args) == 2
+    assert "predictions folder not found" in capsys.readouterr().err
+    assert not (out / "config.json").exists()

@@ -1,0 +1,97 @@
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import pytest
+import torch
+
+from sevnav.cli.main import main
+from sevnav.perception.checkpoint import save_model
+from sevnav.perception.datasets import open_dataset
+from sevnav.perception.evaluation import evaluate
+from sevnav.perception.model import build_segnet
+from sevnav.perception.segmenter import Segmenter
+
+_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
+_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
+synthetic = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(synthetic)
+
+KEYS = {"R", "Rw", "P", "Pw", "MS", "RMSE", "n_images", "n_pixels"}
+
+
+@pytest.fixture(scope="module")
+def camvid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("camvid")
+    synthetic.write_camvid(root, "val", 5, seed=2)
+    return root
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("model") / "model.pt"
+    return save_model(path, build_segnet(3, width=0.125), input_size=(32, 64))
+
+
+def _args(camvid, weights, *extra):
+    return [
+        "evaluate", "--dataset", "camvid", "--root", str(camvid), "--split", "val",
+        "--weights", str(weights), "--no-progress", *extra,
+    ]  # fmt: skip
+
+
+def test_evaluate_prints_a_table_and_writes_the_documented_json(camvid, weights, tmp_path, capsys):
+    out = tmp_path / "sub" / "metrics.json"
+    assert main(_args(camvid, weights, "--json", str(out))) == 0
+    table = capsys.readouterr().out
+    assert "camvid:val: 5 images" in table
+    for key in ("R", "Rw", "P", "Pw", "MS", "RMSE"):
+        assert f"  {key}" in table
+    written = json.loads(out.read_text())
+    assert set(written) == KEYS
+    expected = evaluate(
+        Segmenter.load(weights), open_dataset("camvid", camvid, split="val"), progress=False
+    )
+    for key in KEYS:
+        if isinstance(expected[key], float) and math.isnan(expected[key]):
+            assert written[key] is None
+        else:
+            assert written[key] == pytest.approx(expected[key])
+    assert written["n_images"] == 5 and written["n_pixels"] > 0
+    for key in ("R", "Rw", "P", "Pw", "MS"):
+        assert written[key] is None or 0.0 <= written[key] <= 1.0
+
+
+def test_evaluate_limit(camvid, weights, tmp_path):
+    out = tmp_path / "m.json"
+    assert main(_args(camvid, weights, "--limit", "2", "--json", str(out))) == 0
+    assert json.loads(out.read_text())["n_images"] == 2
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda a, t: _swap(a, "--root", str(t / "missing")), "root folder"),
+        (lambda a, t: _swap(a, "--dataset", "nosuch"), "unknown dataset"),
+        (lambda a, t: _swap(a, "--split", "test"), "split"),
+        (lambda a, t: _swap(a, "--weights", str(t / "garbage.pt")), "not a sevnav model file"),
+        (lambda a, t: _swap(a, "--weights", str(t / "none.pt")), "not found"),
+        (lambda a, t: [*a, "--limit", "0"], "--limit"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(camvid, weights, tmp_path, capsys, change, message):
+    (tmp_path / "garbage.pt").write_bytes(b"\x00not a model")
+    assert main(change(_args(camvid, weights), tmp_path)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sevnav evaluate: error:")
+    assert message in err[0]
+
+
+def _swap(argv, flag, value):
+    argv = list(argv)
+    argv[argv.index(flag) + 1] = value
+    return argv

@@ -1,0 +1,235 @@
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("ompl")
+
+from sevnav.cli.plan_from_image import main  # noqa: E402
+from sevnav.costmap import CameraModel  # noqa: E402
+from sevnav.perception.checkpoint import save_model  # noqa: E402
+from sevnav.perception.model import build_segnet  # noqa: E402
+
+H, W = 96, 160
+
+
+def _constant_model(path, logits):
+    """A tiny random SegNet whose head outputs constant logits, so the map is predictable."""
+    torch.manual_seed(0)
+    model = build_segnet(width=0.125)
+    with torch.no_grad():
+        model.classifier.weight.zero_()
+        model.classifier.bias.copy_(torch.tensor(logits))
+    return save_model(path, model, input_size=(32, 64))
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    root = tmp_path_factory.mktemp("models")
+    return {
+        "preferable": _constant_model(root / "pref.pt", [-2.0, 0.0, 2.0]),
+        "impossible": _constant_model(root / "imp.pt", [3.0, 0.0, 0.0]),
+    }
+
+
+@pytest.fixture
+def frame(tmp_path):
+    rng = np.random.default_rng(0)
+    path = tmp_path / "frame01.png"
+    cv2.imwrite(str(path), rng.integers(0, 256, (H, W, 3), dtype=np.uint8))
+    return path
+
+
+def _read(out, stem="frame01"):
+    return json.loads((out / f"{stem}_plan.json").read_text())
+
+
+def test_solved_with_a_goal_writes_png_and_json(frame, models, capsys):
+    rc = main(
+        [
+            str(frame),
+            "--weights",
+            str(models["preferable"]),
+            "--goal",
+            "8",
+            "1.5",
+            "--planner",
+            "grid",
+        ]
+    )
+    assert rc == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and "solved with grid" in out[0]
+    record = _read(frame.parent)
+    assert record["solved"] is True and record["status"] == "Exact solution"
+    pts = np.array(record["path"]["waypoints_m"])
+    np.testing.assert_allclose(pts[0], [0.0, 0.0])
+    np.testing.assert_allclose(pts[-1], [8.0, 1.5])
+    assert record["goal_m"] == [8.0, 1.5]
+    params = record["parameters"]
+    assert params["planner"] == "grid" and params["time_limit_s"] == 0.25
+    assert params["camera"]["image_size"] == [H, W]
+    assert params["camera"]["source"] == "default from_fov"
+    assert params["camera"]["height"] == 1.2 and params["camera"]["pitch_deg"] == 5.0
+    assert params["grid"] == {"resolution": 0.1, "x_range": [0.0, 20.0], "y_range": [-10.0, 10.0]}
+    stages = {
+        "read_s",
+        "load_model_s",
+        "perception_s",
+        "projection_s",
+        "goal_s",
+        "planning_s",
+        "write_s",
+        "total_s",
+    }
+    assert set(record["timings_s"]) == stages
+    assert all(v >= 0 for v in record["timings_s"].values())
+    picture = cv2.imread(str(frame.parent / "frame01_plan.png"))
+    assert picture.shape[0] > H and picture.shape[1] == W + H  # 200 × 200 grid: square panel
+    assert not list(frame.parent.glob(".*tmp"))
+
+
+def test_default_planner_and_default_goal(frame, models, capsys):
+    rc = main([str(frame), "--weights", str(models["preferable"]), "--time-limit", "0.1"])
+    assert rc == 0
+    record = _read(frame.parent)
+    assert record["parameters"]["planner"] == "bitstar"
+    assert record["parameters"]["goal_rule"] == "sevnav.planning.default_goal"
+    goal = record["goal_m"]
+    assert 16.0 <= goal[0] < 20.0 and abs(goal[1]) < 1.0  # far and straight ahead
+    assert record["path"]["waypoints_m"][-1] == goal
+    assert "goal_s" in record["timings_s"]
+    assert "solved with bitstar" in capsys.readouterr().out
+
+
+def test_no_path_exits_1_and_still_writes_files(frame, models, capsys, tmp_path):
+    out = tmp_path / "results"
+    rc = main([str(frame), "--weights", str(models["impossible"]), "--out", str(out)])
+    assert rc == 1
+    record = _read(out)
+    assert record["solved"] is False and record["path"] is None
+    assert record["status"] == "No goal"
+    assert (out / "frame01_plan.png").is_file()
+    assert "no path" in capsys.readouterr().out
+
+
+def test_nav2_files(frame, models, tmp_path):
+    out = tmp_path / "nav2"
+    rc = main(
+        [
+            str(frame),
+            "--weights",
+            str(models["preferable"]),
+            "--goal",
+            "5",
+            "0",
+            "--planner",
+            "grid",
+            "--nav2",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    meta = (out / "frame01_costmap.yaml").read_text()
+    assert "mode: scale" in meta and (out / "frame01_costmap.png").is_file()
+    assert _read(out)["outputs"]["nav2_yaml"].endswith("frame01_costmap.yaml")
+
+
+def test_camera_file_is_scaled_to_the_frame(frame, models, tmp_path):
+    cam = CameraModel.from_fov((2 * H, 2 * W), hfov_deg=70.0, height=1.0, pitch_deg=8.0)
+    path = cam.save(tmp_path / "cam.yaml")
+    rc = main(
+        [
+            str(frame),
+            "--weights",
+            str(models["preferable"]),
+            "--camera",
+            str(path),
+            "--goal",
+            "6",
+            "0",
+            "--planner",
+            "grid",
+        ]
+    )
+    assert rc == 0
+    info = _read(frame.parent)["parameters"]["camera"]
+    assert info["image_size"] == [H, W]
+    assert info["K"][0][0] == pytest.approx(cam.fx / 2)
+
+
+def _one_line_error(capsys, *needles):
+    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in err if not line.startswith(("INFO", "DEBUG"))]
+    assert len(err) == 1, err
+    assert err[0].startswith("plan-from-image: error:")
+    assert "Traceback" not in err[0]
+    for needle in needles:
+        assert needle in err[0]
+
+
+def test_bad_inputs_exit_2_with_one_line(frame, models, tmp_path, capsys):
+    w = ["--weights", str(models["preferable"])]
+    corrupt = tmp_path / "corrupt.png"
+    corrupt.write_bytes(b"\x89PNG not really")
+    bad_yaml = tmp_path / "bad.yaml"
+    bad_yaml.write_text("image_size: [1, 2\n")
+    info = tmp_path / "info.yaml"
+    info.write_text(
+        "image_width: 160\nimage_height: 96\ncamera_matrix: {data: "
+        "[100, 0, 80, 0, 100, 48, 0, 0, 1]}\n"
+    )
+    cases = [
+        ([str(tmp_path / "missing.png"), *w], "frame not found"),
+        ([str(corrupt), *w], "cannot decode"),
+        ([str(frame), *w, "--camera", str(tmp_path / "none.yaml")], "camera file not found"),
+        ([str(frame), *w, "--camera", str(bad_yaml)], "not valid YAML"),
+        ([str(frame), *w, "--camera", str(info)], "needs the mounting"),
+        ([str(frame), *w, "--goal", "30", "0"], "outside the map"),
+        ([str(frame), *w, "--goal", "5", "-10.5"], "outside the map"),
+        ([str(frame), *w, "--planner", "astar"], "unknown planner 'astar'; valid names: grid"),
+        ([str(frame), *w, "--space", "r3"], "unknown space"),
+        ([str(frame), *w, "--time-limit", "0"], "--time-limit"),
+        ([str(frame), *w, "--space", "dubins"], "turning_radius"),
+        ([str(frame), "--weights", str(tmp_path / "nope.pt")], "nope.pt"),
+        ([str(frame), *w, "--goal", "1"], "--goal"),
+        ([str(frame), *w, "--out", str(frame)], "--out must be a folder"),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2, argv
+        _one_line_error(capsys, needle)
+
+
+def test_goal_inside_an_obstacle_exits_2_and_keeps_earlier_files(frame, models, capsys):
+    assert (
+        main(
+            [
+                str(frame),
+                "--weights",
+                str(models["preferable"]),
+                "--goal",
+                "8",
+                "0",
+                "--planner",
+                "grid",
+            ]
+        )
+        == 0
+    )
+    before = {p.name: p.read_bytes() for p in frame.parent.glob("frame01_plan.*")}
+    capsys.readouterr()
+    rc = main([str(frame), "--weights", str(models["impossible"]), "--goal", "8", "0"])
+    assert rc == 2
+    _one_line_error(capsys, "lethal cell")
+    after = {p.name: p.read_bytes() for p in frame.parent.glob("frame01_plan.*")}
+    assert after == before
+
+
+def test_help_exits_0(capsys):
+    with pytest.raises(SystemExit) as info:
+        raise SystemExit(main(["--help"]))
+    assert info.value.code == 0
+    assert "plan-from-image" in capsys.readouterr().out

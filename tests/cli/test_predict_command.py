@@ -1,0 +1,90 @@
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from sevnav.cli.main import main
+from sevnav.perception.checkpoint import save_model
+from sevnav.perception.datasets import open_dataset
+from sevnav.perception.model import build_segnet
+from sevnav.perception.segmenter import Segmenter
+
+_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
+_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
+synthetic = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(synthetic)
+
+
+@pytest.fixture(scope="module")
+def camvid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("camvid")
+    synthetic.write_camvid(root, "val", 3, seed=3, size=(45, 70))  # not the model's size
+    return root
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory):
+    torch.manual_seed(1)
+    path = tmp_path_factory.mktemp("model") / "model.pt"
+    return save_model(path, build_segnet(3, width=0.125), input_size=(32, 64))
+
+
+def _args(camvid, weights, out, *extra):
+    return [
+        "predict", "--dataset", "camvid", "--root", str(camvid), "--split", "val",
+        "--weights", str(weights), "--out", str(out), "--no-progress", *extra,
+    ]  # fmt: skip
+
+
+def test_predict_writes_levels_and_expected_at_the_original_size(camvid, weights, tmp_path, capsys):
+    out = tmp_path / "pred"
+    assert main(_args(camvid, weights, out)) == 0
+    assert "3 frames" in capsys.readouterr().out
+    frames = open_dataset("camvid", camvid, split="val")
+    segmenter = Segmenter.load(weights)
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        f"{f.name}_{kind}" for f in frames for kind in ("levels.png", "expected.npy")
+    )
+    for frame in frames:
+        levels = cv2.imread(str(out / f"{frame.name}_levels.png"), cv2.IMREAD_UNCHANGED)
+        expected = np.load(out / f"{frame.name}_expected.npy")
+        assert levels.dtype == np.uint8 and levels.shape == (45, 70)
+        assert set(np.unique(levels)) <= {1, 2, 3}
+        assert expected.dtype == np.float32 and expected.shape == (45, 70)
+        assert 1.0 <= expected.min() and expected.max() <= 3.0
+        direct = segmenter.predict(frame.image)
+        assert np.array_equal(levels, direct.levels)
+        np.testing.assert_allclose(expected, direct.expected, rtol=0, atol=1e-6)
+
+
+def test_predict_limit(camvid, weights, tmp_path):
+    assert main(_args(camvid, weights, tmp_path, "--limit", "1")) == 0
+    assert len(list(tmp_path.glob("*_levels.png"))) == 1
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda a, t: _swap(a, "--root", str(t / "missing")), "root folder"),
+        (lambda a, t: _swap(a, "--dataset", "nosuch"), "unknown dataset"),
+        (lambda a, t: _swap(a, "--weights", str(t / "garbage.pt")), "not a sevnav model file"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(camvid, weights, tmp_path, capsys, change, message):
+    (tmp_path / "garbage.pt").write_bytes(b"\x00not a model")
+    assert main(change(_args(camvid, weights, tmp_path / "out"), tmp_path)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sevnav predict: error:")
+    assert message in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def _swap(argv, flag, value):
+    argv = list(argv)
+    argv[argv.index(flag) + 1] = value
+    return argv

@@ -1,0 +1,100 @@
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from sevnav.cli.main import main
+from sevnav.perception.checkpoint import load_model
+from sevnav.perception.segmenter import Segmenter
+
+_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
+_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
+synthetic = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(synthetic)
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)  # the command sets the process's thread count
+
+
+@pytest.fixture(scope="module")
+def camvid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("camvid")
+    synthetic.write_camvid(root, "train", 6, seed=0)
+    synthetic.write_camvid(root, "val", 2, seed=1)
+    return root
+
+
+def _args(camvid, out, *extra):
+    return [
+        "train", "--datasets", f"camvid:{camvid}:train", "--val-datasets", f"camvid:{camvid}:val",
+        "--out", str(out), "--width", "0.125", "--input-size", "32", "64", "--epochs", "1",
+        "--batch-size", "2", "--max-steps-per-epoch", "2", "--workers", "0", "--threads", "1",
+        "--device", "cpu", "--no-progress", *extra,
+    ]  # fmt: skip
+
+
+def test_pretrain_then_transfer_writes_loadable_models(camvid, tmp_path, capsys):
+    assert main(_args(camvid, tmp_path / "pre", "--stage", "pretrain")) == 0
+    model, info = load_model(tmp_path / "pre" / "best.pt")
+    assert model.num_classes == 11 and info["meta"]["outputs"] == "classes"
+    assert info["meta"]["class_names"][3] == "road"
+    init = str(tmp_path / "pre" / "best.pt")
+    assert main(_args(camvid, tmp_path / "tr", "--init", init, "--loss", "onehot")) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[-1].endswith(str(tmp_path / "tr" / "best.pt"))
+    seg = Segmenter.load(tmp_path / "tr" / "best.pt")
+    assert seg.input_size == (32, 64) and seg.in_channels == 1
+    rows = (tmp_path / "tr" / "metrics.jsonl").read_text().splitlines()
+    assert len(rows) == 1 and json.loads(rows[0])["stage"] == "transfer"
+    config = json.loads((tmp_path / "tr" / "config.json").read_text())
+    assert config["loss"] == "onehot" and config["init"] == init
+
+
+def test_resume_continues_to_more_epochs(camvid, tmp_path):
+    assert main(_args(camvid, tmp_path)) == 0
+    assert main([*_args(camvid, tmp_path), "--resume", "--epochs", "2"]) == 0
+    rows = [json.loads(r) for r in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [1, 2]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda a, t: _swap(a, "--datasets", f"camvid:{t}/missing:train"), "root folder"),
+        (lambda a, t: _swap(a, "--datasets", f"nosuch:{t}:train"), "unknown dataset"),
+        (lambda a, t: _swap(a, "--datasets", "camvid-no-split"), "NAME:ROOT:SPLIT"),
+        (lambda a, t: [*a, "--init", str(t / "garbage.pt")], "not a sevnav model file"),
+        (lambda a, t: [*a, "--resume"], "resume.pt"),
+        (lambda a, t: [*a, "--stage", "finetune-lw"], "init"),
+        (lambda a, t: _swap(a, "--batch-size", "0"), "batch size"),
+        (lambda a, t: [*a, "--epochs", "0"], "epochs"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(camvid, tmp_path, capsys, change, message):
+    (tmp_path / "garbage.pt").write_bytes(b"\x00not a model")
+    argv = change(_args(camvid, tmp_path / "run"), tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sevnav train: error:")
+    assert message in err[0]
+
+
+def test_existing_run_without_resume_exits_2(camvid, tmp_path, capsys):
+    assert main(_args(camvid, tmp_path)) == 0
+    capsys.readouterr()
+    assert main(_args(camvid, tmp_path)) == 2
+    assert "pass --resume" in capsys.readouterr().err
+
+
+def _swap(argv, flag, value):
+    argv = list(argv)
+    argv[argv.index(flag) + 1] = value
+    return argv

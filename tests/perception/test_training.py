@@ -1,0 +1,247 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from synthetic_camvid import write_camvid
+
+from sevnav.perception import training
+from sevnav.perception.checkpoint import load_model, save_model
+from sevnav.perception.datasets import open_dataset
+from sevnav.perception.model import build_segnet
+from sevnav.perception.segmenter import Segmenter
+from sevnav.perception.sord import driveability_loss
+from sevnav.perception.train_config import TrainConfig
+from sevnav.perception.train_data import SegmentationSamples, holdout_mask, parse_dataset_specs
+from sevnav.perception.train_state import load_state
+
+SIZE = (32, 64)
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    # tiny models: one thread is faster, and the test machine's cores are shared
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def camvid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("camvid")
+    write_camvid(root, "train", 12, seed=0)
+    write_camvid(root, "val", 4, seed=1)
+    return root
+
+
+def _config(camvid, out, **kw):
+    base = dict(
+        datasets=parse_dataset_specs([f"camvid:{camvid}:train"]),
+        val_datasets=parse_dataset_specs([f"camvid:{camvid}:val"]),
+        out_dir=str(out),
+        width=0.125,
+        input_size=SIZE,
+        batch_size=2,
+        epochs=1,
+        max_steps_per_epoch=3,
+        progress=False,
+        device="cpu",
+    )
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def _class_loss(model, frames):
+    samples = SegmentationSamples(
+        [frames], [range(len(frames))], target="classes", input_size=SIZE, rgb=False
+    )
+    batch = [samples[(0, i, -1)] for i in range(len(frames))]
+    x = torch.stack([b["image"] for b in batch])
+    target = torch.stack([b["target"] for b in batch])
+    model.eval()
+    with torch.no_grad():
+        return float(driveability_loss(model(x), target, soft=False))
+
+
+def test_one_epoch_lowers_the_loss_on_a_tiny_overfit_set(camvid, tmp_path):
+    torch.manual_seed(0)
+    init = save_model(tmp_path / "init.pt", build_segnet(11, width=0.125), input_size=SIZE)
+    overfit = parse_dataset_specs([f"camvid:{camvid}:train"])
+    config = _config(
+        camvid,
+        tmp_path / "run",
+        stage="pretrain",
+        init=str(init),
+        val_datasets=overfit,
+        augment=False,
+        batch_size=1,
+        lr=1e-2,
+        max_steps_per_epoch=None,  # 12 frames, 12 steps
+    )
+    result = training.train(config)
+    frames = open_dataset("camvid", camvid, split="train")
+    before = _class_loss(load_model(init)[0], frames)
+    after = _class_loss(load_model(tmp_path / "run" / "last.pt")[0], frames)
+    assert after < 0.8 * before
+    assert result.history[0]["val_loss"] == pytest.approx(after, rel=1e-5)
+    assert result.history[0]["steps"] == 12
+
+
+def test_run_files_and_metrics_log(camvid, tmp_path):
+    result = training.train(_config(camvid, tmp_path, epochs=2))
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(
+        ["best.pt", "best_optimizer.pt", "last.pt", "resume.pt", "metrics.jsonl", "config.json"]
+    )
+    rows = [json.loads(line) for line in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [1, 2]
+    for row in rows:
+        assert {"train_loss", "val_loss", "val_metrics", "time_s"} <= set(row)
+        assert set(row["val_metrics"]) >= {"R", "Rw", "P", "Pw", "MS", "RMSE"}
+    best = min(rows, key=lambda r: r["val_loss"])
+    assert result.best_epoch == best["epoch"]
+    model, info = load_model(tmp_path / "best.pt")
+    assert info["meta"]["epoch"] == best["epoch"] and info["meta"]["stage"] == "transfer"
+    assert info["config"]["input_size"] == list(SIZE)
+    seg = Segmenter.load(tmp_path / "best.pt")
+    assert seg.predict(open_dataset("camvid", camvid, split="val")[0].image).levels.shape == (
+        40,
+        80,
+    )
+    assert json.loads((tmp_path / "config.json").read_text())["stage"] == "transfer"
+
+
+def test_resume_after_a_kill_continues_at_the_right_epoch_identically(
+    camvid, tmp_path, monkeypatch
+):
+    straight = training.train(_config(camvid, tmp_path / "a", epochs=2))
+
+    real = training._train_epoch
+    calls = []
+
+    def killed_in_epoch_2(*args, **kwargs):
+        calls.append(args[-1])
+        if args[-1] == 2:
+            raise KeyboardInterrupt("simulated kill")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(training, "_train_epoch", killed_in_epoch_2)
+    with pytest.raises(KeyboardInterrupt):
+        training.train(_config(camvid, tmp_path / "b", epochs=2))
+    assert load_state(tmp_path / "b" / "resume.pt", kind="resume")["epoch"] == 1
+    monkeypatch.setattr(
+        training, "_train_epoch", lambda *a, **k: (calls.append(a[-1]), real(*a, **k))[1]
+    )
+    resumed = training.train(_config(camvid, tmp_path / "b", epochs=2, resume=True))
+    assert calls == [1, 2, 2], "the resumed run trains epoch 2 only"
+    assert resumed.epoch == 2 and [h["epoch"] for h in resumed.history] == [1, 2]
+    a = load_state(tmp_path / "a" / "resume.pt", kind="resume")
+    b = load_state(tmp_path / "b" / "resume.pt", kind="resume")
+    for key in a["model"]:
+        assert torch.equal(a["model"][key], b["model"][key]), key
+    for pid, slot in a["optimizer"]["state"].items():
+        assert torch.equal(slot["exp_avg"], b["optimizer"]["state"][pid]["exp_avg"])
+    assert a["best_val_loss"] == b["best_val_loss"] and a["best_epoch"] == b["best_epoch"]
+    assert straight.history[1]["val_loss"] == resumed.history[1]["val_loss"]
+    lines = (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["epoch"] for line in lines] == [1, 2]
+
+
+def test_resume_guards(camvid, tmp_path):
+    with pytest.raises(FileNotFoundError, match="resume.pt"):
+        training.train(_config(camvid, tmp_path, resume=True))
+    training.train(_config(camvid, tmp_path))
+    with pytest.raises(ValueError, match="already holds a training run"):
+        training.train(_config(camvid, tmp_path))
+    with pytest.raises(ValueError, match="loss: 'sord' there, 'onehot' now"):
+        training.train(_config(camvid, tmp_path, loss="onehot", resume=True))
+
+
+def test_stage_transitions_replace_the_head_and_use_loss_weights(camvid, tmp_path, monkeypatch):
+    pre = training.train(_config(camvid, tmp_path / "pre", stage="pretrain", max_steps_per_epoch=1))
+    assert pre.model.num_classes == 11  # CamVid's own classes
+    pre_model, _ = load_model(tmp_path / "pre" / "last.pt")
+
+    tiny_lr = 1e-12  # Adam steps of ~1e-12: the encoder must still be the pretrained one
+    transfer = training.train(
+        _config(
+            camvid, tmp_path / "tr", init=str(tmp_path / "pre" / "last.pt"), lr=tiny_lr, epochs=2
+        )
+    )
+    assert transfer.model.num_classes == 3
+    assert transfer.model.classifier.weight.shape[0] == 3
+    first = "encoders.0.features.0.weight"
+    assert torch.allclose(
+        transfer.model.state_dict()[first], pre_model.state_dict()[first], atol=1e-9
+    )
+
+    seen = []
+    real = training.driveability_loss
+
+    def spy(logits, target, **kwargs):
+        seen.append(kwargs.get("weights"))
+        return real(logits, target, **kwargs)
+
+    monkeypatch.setattr(training, "driveability_loss", spy)
+    lw = training.train(
+        _config(camvid, tmp_path / "lw", stage="finetune-lw", init=str(tmp_path / "tr" / "best.pt"))
+    )
+    assert seen and all(w is not None for w in seen)
+    assert all(0.0 <= float(w.min()) and float(w.max()) <= 10.0 for w in seen)
+    assert max(float(w.max()) for w in seen) == pytest.approx(10.0)
+    # epoch counter and Adam state continue from the transfer model's best epoch
+    assert lw.history[0]["epoch"] == transfer.best_epoch + 1
+    best_opt = load_state(tmp_path / "tr" / "best_optimizer.pt", kind="optimizer")
+    lw_opt = load_state(tmp_path / "lw" / "resume.pt", kind="resume")["optimizer"]
+    steps_before = float(best_opt["optimizer"]["state"][0]["step"])
+    assert float(lw_opt["state"][0]["step"]) == steps_before + 3
+
+
+def test_finetune_lw_rejects_a_model_that_is_not_3_level(camvid, tmp_path):
+    init = save_model(tmp_path / "m.pt", build_segnet(11, width=0.125), input_size=SIZE)
+    with pytest.raises(ValueError, match="3-level"):
+        training.train(_config(camvid, tmp_path / "run", stage="finetune-lw", init=str(init)))
+    with pytest.raises(ValueError, match="init"):
+        _config(camvid, tmp_path / "run", stage="finetune-lw")
+
+
+def test_config_rejects_unbalanced_batch_size_and_width_mismatch(camvid, tmp_path):
+    two = parse_dataset_specs([f"camvid:{camvid}:train", f"camvid:{camvid}:val"])
+    with pytest.raises(ValueError, match="multiple of the 2 training datasets"):
+        _config(camvid, tmp_path, datasets=two, batch_size=3)
+    init = save_model(tmp_path / "m.pt", build_segnet(3, width=0.125), input_size=SIZE)
+    with pytest.raises(ValueError, match="width 0.25 given"):
+        training.train(_config(camvid, tmp_path / "r", init=str(init), width=0.25))
+
+
+def test_two_datasets_one_sample_each_per_step_with_a_holdout(camvid, tmp_path, monkeypatch):
+    two = parse_dataset_specs([f"camvid:{camvid}:train", f"camvid:{camvid}:val"])
+    sizes = []
+    real = training.driveability_loss
+
+    def spy(logits, target, **kwargs):
+        sizes.append(target.shape[0])
+        return real(logits, target, **kwargs)
+
+    monkeypatch.setattr(training, "driveability_loss", spy)
+    config = _config(
+        camvid,
+        tmp_path,
+        datasets=two,
+        val_datasets=(),
+        val_fraction=0.3,
+        batch_size=None,  # default with two datasets: one sample of each per step
+        max_steps_per_epoch=None,
+    )
+    result = training.train(config)
+    kept = []
+    for split in ("train", "val"):
+        frames = open_dataset("camvid", camvid, split=split)
+        held = holdout_mask(frames.names, 0.3, salt=f"camvid:{split}")
+        kept.append(int((~held).sum()))
+        assert result.history[0]["val_loss_per_dataset"].keys() >= (
+            {f"camvid:{split}+holdout"} if held.any() else set()
+        )
+    assert sizes == [2] * min(kept)  # the smaller split decides the epoch length

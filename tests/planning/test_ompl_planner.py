@@ -1,0 +1,168 @@
+import math
+
+import numpy as np
+import pytest
+from ascii_maps import dense
+
+from sevnav.costmap import Costmap
+from sevnav.planning import PLANNERS, NoPathFound, path_cost, plan
+
+pytest.importorskip("ompl")
+
+from sevnav.planning.ompl_planner import _segment_cost_fn  # noqa: E402
+
+OMPL_PLANNERS = [name for name, spec in PLANNERS.items() if spec.make_ompl is not None]
+RES = 0.1
+
+
+def _walls() -> Costmap:
+    """6 m × 4 m at 0.1 m; a wall with a gap at the top, a block, a cost gradient in y."""
+    ny, nx = 40, 60
+    _, iy = np.meshgrid(np.arange(nx), np.arange(ny))
+    cost = (iy / (ny - 1) * 0.6).astype(np.float32)  # cheaper towards -y
+    lethal = np.zeros((ny, nx), bool)
+    lethal[:30, 20:23] = True  # x ∈ [2.0, 2.3), y ∈ [-2, 1): pass above y = 1
+    lethal[15:, 40:45] = True  # x ∈ [4.0, 4.5), y ∈ [-0.5, 2): pass below
+    return Costmap(cost, lethal, RES, origin=(0.0, -2.0))
+
+
+def _assert_valid(cm, path, start, goal, tol):
+    pts = path.waypoints
+    np.testing.assert_allclose(pts[0], start, atol=1e-12)
+    assert np.hypot(*(pts[-1] - np.asarray(goal))) <= tol
+    samples = dense(pts, RES / 20)
+    assert not cm.lethal_at(samples).any()
+    assert cm.contains(samples).all()
+    assert path.cost == path_cost(cm, pts)
+    assert math.isfinite(path.cost)
+
+
+@pytest.mark.parametrize("name", OMPL_PLANNERS)
+def test_every_planner_gives_a_valid_path_whose_cost_is_path_cost(name):
+    cm = _walls()
+    start, goal = (0.5, -1.5), (5.5, -1.0)
+    path = plan(cm, start, goal, planner=name, time_limit=0.2, seed=1)
+    _assert_valid(cm, path, start, goal, tol=0.0)  # r2: the exact goal is appended
+    assert path.planner == name and path.space == "r2" and path.headings is None
+    assert path.status == "Exact solution"
+    assert 0.0 < path.solve_time < 1.0
+    assert path.min_clearance > 0.0
+
+
+@pytest.mark.parametrize("name", ["bitstar", "rrtstar"])
+def test_avoids_a_high_cost_patch_when_a_cheap_detour_exists(name):
+    cost = np.zeros((30, 60), np.float32)
+    cost[5:25, 20:40] = 1.0  # x ∈ [2, 4), y ∈ [-1, 1): expensive but allowed
+    cm = Costmap(cost, np.zeros_like(cost, bool), RES, origin=(0.0, -1.5))
+    start, goal = (0.5, 0.0), (5.5, 0.0)
+    straight = path_cost(cm, [start, goal])  # 5 m · 0.1 + 2 m · 1.0 = 2.5
+    path = plan(cm, start, goal, planner=name, time_limit=0.3, seed=2)
+    assert path.level_shares["impossible"] == 0.0  # never on the patch
+    assert path.cost < 0.4 * straight
+
+
+@pytest.mark.parametrize("space", ["dubins", "reeds_shepp"])
+def test_curved_spaces_respect_the_turning_radius(space):
+    cm = Costmap(np.zeros((30, 40), np.float32), np.zeros((30, 40), bool), RES, (0.0, -1.5))
+    radius = 0.6
+    start, goal = (0.5, 0.0), (3.0, 0.8)
+    path = plan(
+        cm,
+        start,
+        goal,
+        planner="bitstar",
+        space=space,
+        turning_radius=radius,
+        time_limit=0.3,
+        seed=3,
+        goal_yaw=math.pi / 2,
+        goal_tolerance=0.05,
+    )
+    pts, yaw = path.waypoints, path.headings
+    assert yaw is not None and yaw.shape == (len(pts),)
+    assert yaw[0] == pytest.approx(0.0)
+    assert np.hypot(*(pts[-1] - goal)) < 0.05
+    # Menger curvature of consecutive triples, and heading change per arc length
+    a, b, c = pts[:-2], pts[1:-1], pts[2:]
+    cross = np.abs((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+    sides = (
+        np.linalg.norm(b - a, axis=1)
+        * np.linalg.norm(c - b, axis=1)
+        * np.linalg.norm(c - a, axis=1)
+    )
+    moving = sides > 1e-12
+    kappa = 2.0 * cross[moving] / sides[moving]
+    assert kappa.max() <= 1.02 / radius
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(yaw))))
+    assert np.all(turn[step > 1e-9] <= 1.02 * step[step > 1e-9] / radius + 1e-9)
+    assert kappa.max() > 0.5 / radius  # it did have to turn
+    assert path.cost == path_cost(cm, pts)
+
+
+def test_se2_has_headings_and_a_valid_path():
+    cm = _walls()
+    start, goal = (0.5, -1.5), (5.5, -1.0)
+    path = plan(
+        cm, start, goal, planner="rrtstar", space="se2", time_limit=0.2, seed=4, start_yaw=0.3
+    )
+    _assert_valid(cm, path, start, goal, tol=0.0)
+    assert path.headings[0] == pytest.approx(0.3)
+    assert path.headings[-1] == pytest.approx(math.atan2(0.5, 5.0))  # default goal yaw
+
+
+def test_forbidden_unknown_is_never_entered():
+    cost = np.zeros((30, 50), np.float32)
+    cost[:22, 15:35] = np.nan  # unknown block; free band at the top
+    cm = Costmap(cost, np.zeros_like(cost, bool), RES, (0.0, -1.5))
+    start, goal = (0.5, -1.0), (4.5, -1.0)
+    path = plan(cm, start, goal, planner="bitstar", time_limit=0.2, unknown_cost=None, seed=5)
+    assert not np.isnan(cm.cost_at(dense(path.waypoints, RES / 20))).any()
+    assert path.unknown_share == 0.0
+
+
+def test_enclosed_goal_raises_no_path_found_with_the_status():
+    cost = np.zeros((30, 30), np.float32)
+    lethal = np.zeros((30, 30), bool)
+    lethal[10:20, 10:20] = True
+    lethal[12:18, 12:18] = False  # a hollow box around the goal
+    cm = Costmap(cost, lethal, RES)
+    with pytest.raises(NoPathFound) as info:
+        plan(cm, (0.5, 0.5), (1.5, 1.5), planner="rrtconnect", time_limit=0.1)
+    assert info.value.status in str(info.value)
+    assert info.value.status in ("Timeout", "Approximate solution")
+    assert info.value.planner == "rrtconnect"
+
+
+def test_never_passes_between_obstacles_touching_at_a_corner():
+    cost = np.zeros((20, 20), np.float32)
+    lethal = np.zeros((20, 20), bool)
+    lethal[10, :10] = True
+    lethal[9, 10:] = True  # two walls meeting only at the corner point (1.0, 1.0)
+    cm = Costmap(cost, lethal, RES)
+    with pytest.raises(NoPathFound):
+        plan(cm, (0.5, 0.5), (0.5, 1.5), planner="rrtconnect", time_limit=0.1)
+
+
+def test_segment_walk_equals_path_cost():
+    rng = np.random.default_rng(7)
+    cost = rng.random((17, 23)).astype(np.float32)
+    cm = Costmap(cost, np.zeros((17, 23), bool), 0.25, origin=(-2.0, 1.0))
+    rows = (0.1 + cost.astype(np.float64)).tolist()
+    segment_cost = _segment_cost_fn(rows, cm.origin, cm.resolution)
+    x0, x1, y0, y1 = cm.extent
+    for _ in range(200):
+        a = rng.uniform((x0, y0), (x1, y1))
+        b = rng.uniform((x0, y0), (x1, y1))
+        assert segment_cost(*a, *b) == pytest.approx(path_cost(cm, [a, b]), rel=1e-9)
+    # axis-aligned and through a corner
+    assert segment_cost(-1.875, 1.125, 1.125, 1.125) == pytest.approx(
+        path_cost(cm, [[-1.875, 1.125], [1.125, 1.125]]), rel=1e-12
+    )
+
+
+def test_segment_walk_rejects_corner_touch_of_a_forbidden_cell():
+    rows = [[0.1, math.inf], [0.1, 0.1]]
+    segment_cost = _segment_cost_fn(rows, (0.0, 0.0), 1.0)
+    assert segment_cost(0.5, 0.5, 1.5, 1.5) == math.inf  # touches (ix=1, iy=0) at (1, 1)
+    assert segment_cost(0.5, 0.5, 0.5, 1.5) == pytest.approx(0.1)

@@ -1,0 +1,193 @@
+import math
+import os
+from pathlib import Path
+from types import SimpleNamespace
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import sevnav.sim_env  # noqa: F401  (registers sevnav/Replay-v0)
+from sevnav.perception import Frame
+from sevnav.planning import plan
+from sevnav.planning.cost import path_cost
+from sevnav.sim_env.replay_env import ReplayEnv
+
+DATA = Path(
+    os.environ.get("SEVNAV_DATA", Path(__file__).resolve().parents[2] / ".." / "shared" / "data")
+)
+
+
+@pytest.fixture
+def env(small_frames, small_env_kwargs) -> ReplayEnv:
+    return ReplayEnv(small_frames, **small_env_kwargs)
+
+
+def test_check_env_passes(small_frames, small_env_kwargs):
+    made = gymnasium.make("sevnav/Replay-v0", frames=small_frames, **small_env_kwargs)
+    assert isinstance(made.unwrapped, ReplayEnv)
+    check_env(made.unwrapped)
+
+
+def test_same_seed_same_episode_and_score(small_frames, small_env_kwargs):
+    a, b = ReplayEnv(small_frames, **small_env_kwargs), ReplayEnv(small_frames, **small_env_kwargs)
+    episodes = []
+    for env in (a, b, a):
+        obs, info = env.reset(seed=7)
+        path = plan(env.predicted_costmap, env.start, env.goal, planner="grid")
+        _, reward, terminated, truncated, step_info = env.step(env.encode_path(path.waypoints))
+        assert terminated and not truncated
+        episodes.append((info["frame"], obs["goal"].tolist(), reward, step_info["gt_cost"]))
+    assert episodes[0] == episodes[1] == episodes[2]
+    goals = {tuple(a.reset(seed=s)[0]["goal"]) for s in range(6)}
+    assert len(goals) > 1  # other seeds, other episodes
+
+
+def test_oracle_grid_planner_has_regret_one(env):
+    for seed in range(4):
+        obs, info = env.reset(seed=seed)
+        assert env.predicted_costmap is env.ground_truth_costmap  # oracle: what the scorer uses
+        path = plan(env.predicted_costmap, env.start, env.goal, planner="grid")
+        _, reward, _, _, step = env.step(env.encode_path(path.waypoints))
+        assert step["success"] and step["solved"]
+        assert step["regret"] == 1.0
+        assert step["gt_cost"] == info["optimal_cost"] == -reward
+        assert step["impossible_length"] == 0.0
+
+
+def test_goals_are_reachable_driveable_and_in_range(env):
+    gt, _ = env.costmaps(0)
+    goals = env.goal_candidates(0)
+    assert len(goals) > 10
+    dist = np.hypot(goals[:, 0] - env.start[0], goals[:, 1] - env.start[1])
+    assert dist.min() >= 4.0 and dist.max() <= 10.0
+    assert not gt.lethal_at(goals).any() and np.isfinite(gt.cost_at(goals)).all()
+    for goal in goals[:: max(len(goals) // 5, 1)]:  # the grid planner reaches them
+        assert math.isfinite(plan(gt, env.start, tuple(goal), planner="grid").cost)
+    obs, _ = env.reset(seed=3, options={"frame": 0})
+    assert any(np.allclose(obs["goal"], g) for g in goals)
+
+
+def test_goal_behind_a_wall_is_never_sampled(small_env_kwargs):
+    # Levels: road (3) up to a wall of impossible (1) across the image, road (3) beyond it. The
+    # grid (|y| < 2 m) is narrower than the view at the wall, so no unknown cell leads around it.
+    cam = small_env_kwargs["camera"]
+    levels = np.full((60, 120), 3, np.uint8)
+    v_wall = int(round(cam.project([[7.0, 0.0, 0.0]])[0][0, 1]))
+    levels[v_wall - 2 : v_wall + 2] = 1
+    levels[:20] = 1  # sky
+    frame = Frame(np.zeros((60, 120, 3), np.uint8), levels, "wall")
+    env = ReplayEnv([frame], **{**small_env_kwargs, "y_range": (-2.0, 2.0)})
+    gt, _ = env.costmaps(0)
+    assert (gt.cost_at([[9.0, 0.0]]) == 0.0).all()  # road seen beyond the wall
+    goals = env.goal_candidates(0)
+    assert len(goals) > 0 and goals[:, 0].max() < 7.0  # but no goal there
+
+
+def test_observation_encodes_the_predicted_costmap(env):
+    obs, _ = env.reset(seed=1)
+    cm = env.predicted_costmap
+    assert obs["cost"].shape == (60, 60) and obs["cost"].dtype == np.float32
+    assert np.array_equal(obs["known"].astype(bool), cm.known)
+    assert np.array_equal(obs["lethal"].astype(bool), cm.lethal)
+    assert (obs["cost"][~cm.known] == env.unknown_cost).all()
+    assert np.array_equal(obs["cost"][cm.known], cm.cost[cm.known])
+    assert obs["start"].tolist() == [0.0, 0.0]
+    assert env.observation_space.contains(obs)
+
+
+def test_no_path_and_failed_paths_get_the_penalty(env):
+    _, info = env.reset(seed=2)
+    _, reward, terminated, _, step = env.step(env.no_path_action())
+    assert terminated and not step["solved"] and not step["success"]
+    assert reward == pytest.approx(-10.0 * info["optimal_cost"])
+    env.reset(seed=2)
+    short = np.array([env.start, (1.0, 0.0)])  # stops far from the goal
+    _, reward, _, _, step = env.step(env.encode_path(short))
+    assert step["solved"] and not step["reached_goal"] and not step["success"]
+    assert reward == pytest.approx(-10.0 * info["optimal_cost"])
+
+
+def test_path_through_impossible_ground_fails(env):
+    env.reset(seed=0, options={"frame": 1})
+    gt = env.ground_truth_costmap
+    iy, ix = np.argwhere(gt.lethal & gt.known)[0]
+    through = gt.map_to_world([[ix, iy]])[0]
+    path = [env.start, through, env.goal]
+    _, _, _, _, step = env.step(env.encode_path(path))
+    assert step["reached_goal"] and not step["success"]
+    assert step["impossible_length"] > 0 and math.isinf(step["regret"])
+
+
+def test_step_before_reset_and_twice_raises(env):
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(env.no_path_action())
+    env.reset(seed=0)
+    env.step(env.no_path_action())
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(env.no_path_action())
+
+
+def test_frame_without_goal_is_reported(small_env_kwargs):
+    blocked = Frame(np.zeros((60, 120, 3), np.uint8), np.ones((60, 120), np.uint8), "blocked")
+    env = ReplayEnv([blocked], **small_env_kwargs)
+    assert env.goal_candidates(0).shape == (0, 2)
+    with pytest.raises(ValueError, match="no goal can be sampled in frame 'blocked'"):
+        env.reset(seed=0, options={"frame": 0})
+
+
+def test_reset_skips_frames_without_goal(small_frames, small_env_kwargs):
+    blocked = Frame(np.zeros((60, 120, 3), np.uint8), np.ones((60, 120), np.uint8), "blocked")
+    env = ReplayEnv([blocked, small_frames[0]], **small_env_kwargs)
+    for seed in range(4):
+        assert env.reset(seed=seed)[1]["frame"] == small_frames[0].name
+
+
+def test_model_mode_uses_the_segmenter_prediction(small_frames, small_env_kwargs):
+    class AllRoad:  # a stand-in Segmenter: everything preferable
+        calls = 0
+
+        def predict(self, image):
+            AllRoad.calls += 1
+            h, w = image.shape[:2]
+            probs = np.zeros((3, h, w), np.float32)
+            probs[2] = 1.0
+            return SimpleNamespace(probs=probs)
+
+    env = ReplayEnv(small_frames, perception="model", segmenter=AllRoad(), **small_env_kwargs)
+    env.reset(seed=0)
+    cm = env.predicted_costmap
+    assert AllRoad.calls == 1 and not cm.lethal.any()
+    assert np.nanmax(cm.cost) < 1e-6
+    assert env.ground_truth_costmap.lethal.any()  # the scorer still uses the ground truth
+
+
+def test_bad_arguments_raise(small_frames, small_env_kwargs):
+    with pytest.raises(ValueError, match="no frames"):
+        ReplayEnv([], **small_env_kwargs)
+    with pytest.raises(ValueError, match="give frames"):
+        ReplayEnv(dataset="camvid")
+    with pytest.raises(ValueError, match="perception"):
+        ReplayEnv(small_frames, perception="psychic", **small_env_kwargs)
+    with pytest.raises(KeyError, match="no camera assumption"):
+        ReplayEnv(small_frames, dataset="moon", resolution=0.2)
+    with pytest.raises(ValueError, match="goal_range"):
+        ReplayEnv(small_frames, **{**small_env_kwargs, "goal_range": (5.0, 2.0)})
+
+
+def test_optimal_cost_matches_path_cost_of_grid_optimum(env):
+    _, info = env.reset(seed=5)
+    gt = env.ground_truth_costmap
+    optimum = plan(gt, env.start, env.goal, planner="grid")
+    assert info["optimal_cost"] == path_cost(gt, optimum.waypoints)
+
+
+@pytest.mark.skipif(not (DATA / "camvid" / "val").is_dir(), reason="shared CamVid data absent")
+def test_camvid_oracle_episode_is_scored_against_its_own_ground_truth():
+    env = ReplayEnv(dataset="camvid", root=DATA / "camvid", split="val")
+    obs, info = env.reset(seed=0)
+    assert env.projector((360, 480)).camera.height == pytest.approx(1.3)  # the documented camera
+    path = plan(env.predicted_costmap, env.start, env.goal, planner="grid")
+    _, _, _, _, step = env.step(env.encode_path(path.waypoints))
+    assert step["success"] and step["regret"] == 1.0 and step["frame"] == info["frame"]
