@@ -23,6 +23,13 @@ __all__ = ["add_arguments", "format_table", "run"]
 _PERCENT = ("R", "Rw", "P", "Pw", "MS")
 
 
+def _device(text: str) -> str:
+    kind, _, index = text.partition(":")
+    if kind not in ("cpu", "cuda") or (index and (kind == "cpu" or not index.isdigit())):
+        raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, got {text!r}")
+    return text
+
+
 def add_dataset_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared with ``predict``: the split, the model, the runtime."""
     parser.add_argument("--dataset", required=True, metavar="NAME", help="dataset name")
@@ -33,7 +40,9 @@ def add_dataset_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--limit", type=int, default=None, metavar="N", help="first N frames")
     parser.add_argument("--batch-size", type=int, default=8, help="frames per forward pass")
-    parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    parser.add_argument(
+        "--device", type=_device, default="cpu", help="cpu, cuda or cuda:N (default cpu)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -41,6 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``evaluate`` options to ``parser``."""
     add_dataset_arguments(parser)
     parser.add_argument("--json", default=None, metavar="OUT", help="write the metrics here")
+    parser.add_argument(
+        "--holdout",
+        type=float,
+        default=None,
+        metavar="F",
+        help="evaluate only the frames that `sevnav train --val-fraction F` held out of this split",
+    )
 
 
 def format_table(label: str, metrics: dict[str, float | int]) -> str:
@@ -62,6 +78,11 @@ def open_split(args: argparse.Namespace):  # noqa: ANN201 - (segmenter, frames)
         raise ValueError(f"--limit must be >= 1, got {args.limit}")
     if args.batch_size < 1:
         raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
+    if args.device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"--device {args.device} asked for, but torch sees no CUDA device")
     frames = open_dataset(args.dataset, args.root, split=args.split)
     segmenter = Segmenter.load(args.weights, device=args.device)
     segmenter.batch_size = args.batch_size
@@ -74,15 +95,23 @@ def run(args: argparse.Namespace) -> int:
 
     setup_logging()
     segmenter, frames = open_split(args)
+    label = f"{args.dataset}:{args.split}"
+    if args.holdout is not None:
+        from sevnav.perception.train_data import holdout_frames
+
+        if not 0.0 < args.holdout < 1.0:
+            raise ValueError(f"--holdout must be in (0, 1), got {args.holdout}")
+        frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
+        label += f"+holdout{args.holdout:g}"
     metrics = evaluate(
         segmenter,
         frames,
         limit=args.limit,
         batch_size=args.batch_size,
         progress=not args.no_progress,
-        desc=f"evaluate {args.dataset}:{args.split}",
+        desc=f"evaluate {label}",
     )
-    print(format_table(f"{args.dataset}:{args.split}", metrics))
+    print(format_table(label, metrics))
     if args.json is not None:
         out = Path(args.json)
         out.parent.mkdir(parents=True, exist_ok=True)

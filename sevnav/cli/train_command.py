@@ -57,7 +57,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--out", required=True, metavar="DIR", help="run folder")
     g.add_argument("--resume", action="store_true", help="continue the run in --out")
     m = parser.add_argument_group("model")
-    m.add_argument("--width", type=float, default=None, help="width multiplier (default 1.0)")
+    m.add_argument(
+        "--width", type=float, default=None,
+        help="SegNet width multiplier (default 1.0, or the --init model's)",
+    )  # fmt: skip
     m.add_argument(
         "--input-size", type=int, nargs=2, default=None, metavar=("H", "W"),
         help="model input size [px] (default 240 480, or the --init model's)",
@@ -67,17 +70,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="RGB input instead of gray (default: gray, or the --init model's)",
     )  # fmt: skip
     o = parser.add_argument_group("optimisation")
-    o.add_argument("--epochs", type=int, default=None, help="epochs of this stage")
-    o.add_argument("--batch-size", type=int, default=None, help="samples per step and process")
-    o.add_argument("--lr", type=float, default=None, help="Adam learning rate")
+    o.add_argument(
+        "--epochs", type=int, default=None,
+        help="epochs of this stage (default: 300 pretrain, 90 transfer, 110 finetune-lw)",
+    )  # fmt: skip
+    o.add_argument(
+        "--batch-size", type=int, default=None,
+        help="samples per step and process, a multiple of the number of datasets "
+        "(default: 8 for one dataset, else one sample of each)",
+    )  # fmt: skip
+    o.add_argument(
+        "--lr", type=float, default=None,
+        help="Adam learning rate (default: 1e-3 pretrain, 1e-4 transfer and finetune-lw)",
+    )  # fmt: skip
     o.add_argument("--seed", type=int, default=0, help="seed of everything random (default 0)")
-    o.add_argument("--max-steps-per-epoch", type=int, default=None, metavar="N")
-    o.add_argument("--max-val-frames", type=int, default=None, metavar="N", help="per split")
+    o.add_argument(
+        "--max-steps-per-epoch", type=int, default=None, metavar="N",
+        help="cap on steps per epoch (default: the smallest dataset decides)",
+    )  # fmt: skip
+    o.add_argument(
+        "--max-val-frames", type=int, default=None, metavar="N",
+        help="validate on the first N frames of every validation split (default: all)",
+    )  # fmt: skip
     o.add_argument("--no-augment", action="store_true", help="train without augmentation")
     r = parser.add_argument_group("runtime")
     r.add_argument("--workers", type=int, default=2, help="data loader processes (default 2)")
     r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
-    r.add_argument("--threads", type=int, default=None, help="torch threads per process")
+    r.add_argument(
+        "--threads", type=int, default=None,
+        help="torch threads per process (default: the CPUs divided among local processes)",
+    )  # fmt: skip
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 

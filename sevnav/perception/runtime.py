@@ -7,7 +7,9 @@ Two settings matter on the project's CPU machines (reference ``machine-measureme
   ``M_MMAP_THRESHOLD`` to its 32 MiB maximum and ``M_TRIM_THRESHOLD`` keeps the buffers on the
   heap; that was measured at 10–35 % faster. The call is skipped where the C library is not
   glibc, or where the user already set ``MALLOC_MMAP_THRESHOLD_`` in the environment.
-* **Threads.** One intra-op thread per CPU this process may run on.
+* **Threads.** One intra-op thread per CPU this process may run on, unless ``OMP_NUM_THREADS``
+  says otherwise. On a machine shared with other CPU-heavy processes, fewer threads can be much
+  faster: torch's worker threads spin-wait and oversubscribed cores stall them.
 
 :func:`configure_runtime` applies both once per process; later calls only change the thread
 count when one is given explicitly.
@@ -88,7 +90,8 @@ def configure_runtime(threads: int | None = None) -> RuntimeSettings:
 
     Args:
         threads: Intra-op threads. None: on the first call, one per CPU available to this
-            process; on later calls, leave the count as it is.
+            process (unless ``OMP_NUM_THREADS`` is set, which torch already honours); on
+            later calls, leave the count as it is.
 
     Returns:
         The settings now in effect.
@@ -100,7 +103,7 @@ def configure_runtime(threads: int | None = None) -> RuntimeSettings:
         raise ValueError(f"threads must be a positive int or None, got {threads!r}")
     first = "settings" not in _state
     malloc_tuned = tune_malloc() if first else _state["settings"].malloc_tuned
-    if threads is None and first:
+    if threads is None and first and "OMP_NUM_THREADS" not in os.environ:
         threads = _available_cpus()
     if threads is not None and threads != torch.get_num_threads():
         torch.set_num_threads(threads)

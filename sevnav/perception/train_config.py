@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from sevnav.perception.model import MIN_INPUT_SIZE
 from sevnav.perception.train_data import SplitSpec
 
 __all__ = ["DEFAULT_LR", "LOSSES", "STAGES", "TrainConfig"]
@@ -86,6 +87,14 @@ class TrainConfig:
                 f"batch size must be a positive multiple of the {n} training datasets "
                 f"(balanced batches), got {self.batch_size}"
             )
+        size = self.input_size
+        if size is not None and (len(size) != 2 or min(size) < MIN_INPUT_SIZE):
+            raise ValueError(
+                f"input size must be (h, w) of at least {MIN_INPUT_SIZE} px (five 2x2 poolings), "
+                f"got {tuple(size)}"
+            )
+        if self.width is not None and not self.width > 0:
+            raise ValueError(f"width must be > 0, got {self.width}")
         if self.lr is not None and not self.lr > 0:
             raise ValueError(f"learning rate must be > 0, got {self.lr}")
         for name in ("max_steps_per_epoch", "max_val_frames"):

@@ -34,6 +34,7 @@ __all__ = [
     "SplitSpec",
     "SampleKey",
     "SegmentationSamples",
+    "holdout_frames",
     "holdout_mask",
     "parse_dataset_specs",
     "sequential_batches",
@@ -116,6 +117,47 @@ def holdout_mask(names: Sequence[str], fraction: float, *, salt: str) -> NDArray
         for n in names
     ]
     return np.asarray(u, dtype=np.float64) < fraction
+
+
+class FrameSubset(Sequence[Frame]):
+    """The frames of ``frames`` at ``positions``, read lazily.
+
+    Args:
+        frames: The full split.
+        positions: ``(n,)`` indices into ``frames``.
+    """
+
+    def __init__(self, frames: Sequence[Frame], positions: NDArray[np.int64]) -> None:
+        self.frames = frames
+        self.positions = np.asarray(positions, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    def __getitem__(self, index: int) -> Frame:  # type: ignore[override]
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"frame {index} out of range for {len(self)} frames")
+        return self.frames[int(self.positions[index])]
+
+
+def holdout_frames(
+    frames: Sequence[Frame], fraction: float, *, dataset: str, split: str
+) -> FrameSubset:
+    """The validation hold-out that ``sevnav train --val-fraction`` takes from a split.
+
+    Args:
+        frames: The split as ``open_dataset(dataset, root, split)`` returns it.
+        fraction: The training run's ``--val-fraction``, in (0, 1).
+        dataset: Dataset name as given to training (``camvid``, ``idd-lite``, ...).
+        split: Split name as given to training.
+
+    Returns:
+        The held-out frames, in split order.
+    """
+    names = getattr(frames, "names", None)
+    names = names if names is not None else [f.name for f in frames]
+    held = holdout_mask(names, fraction, salt=f"{dataset}:{split}")
+    return FrameSubset(frames, np.flatnonzero(held))
 
 
 class SegmentationSamples(Dataset):

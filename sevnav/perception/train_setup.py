@@ -141,8 +141,11 @@ def log_sources(config: TrainConfig, sources: Sources) -> None:
     """Log the number of training and validation frames of every split."""
     for spec, pos in zip(config.datasets, sources.train_positions, strict=True):
         _log.info("train %s: %d frames", spec, len(pos))
+    cap = config.max_val_frames
     for v in sources.val:
-        _log.info("val %s: %d frames", v.label, len(v.positions))
+        n = len(v.positions)
+        used = "" if cap is None or cap >= n else f" ({cap} used: --max-val-frames)"
+        _log.info("val %s: %d frames%s", v.label, n, used)
 
 
 @dataclass(eq=False)

@@ -3,7 +3,10 @@
 Rule (deterministic, on the grid planner's cost field from the start):
 
 1. **Candidates** are the known (observed), non-lethal cells the start can reach (finite least
-   J over 8-connected moves, with the same cost model as the planners).
+   J over 8-connected moves, with the same cost model as the planners) that have room: their
+   centre lies at least ``clearance`` from every lethal cell's centre. (If no reachable cell
+   has that much room, the room requirement is dropped.) This keeps the goal out of the thin
+   tips where the visible driveable area narrows in the distance.
 2. **Far band**: keep the candidates whose centre lies at least ``far_fraction`` of the largest
    candidate distance from the start.
 3. **Most driveable**: keep those in the best level bin present in the band (preferable
@@ -20,6 +23,7 @@ Convention:
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 from sevnav.costmap import Costmap
 from sevnav.planning.cost import LEVEL_BINS
@@ -36,6 +40,7 @@ def default_goal(
     length_weight: float = 0.1,
     unknown_cost: float | None = 1.0,
     far_fraction: float = 0.8,
+    clearance: float = 0.5,
 ) -> tuple[float, float]:
     """Pick the default goal by the rule of this module.
 
@@ -46,19 +51,27 @@ def default_goal(
         unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
         far_fraction: Share of the largest candidate distance that opens the far band, in
             (0, 1].
+        clearance: Room [m] a candidate needs around it (centre to the nearest lethal cell's
+            centre), ≥ 0.
 
     Returns:
         The goal, world (x, y) [m], the centre of a cell.
 
     Raises:
-        ValueError: ``far_fraction`` outside (0, 1].
+        ValueError: ``far_fraction`` outside (0, 1] or a negative ``clearance``.
         NoPathFound: No known, non-lethal cell is reachable from the start.
     """
     if not 0.0 < far_fraction <= 1.0:
         raise ValueError(f"far_fraction must be in (0, 1], got {far_fraction!r}")
+    if not clearance >= 0.0:
+        raise ValueError(f"clearance must be >= 0 m, got {clearance!r}")
     field = cost_field(costmap, start, length_weight=length_weight, unknown_cost=unknown_cost)
     cost = costmap.cost
     candidate = np.isfinite(field) & np.isfinite(cost) & ~costmap.lethal
+    if costmap.lethal.any() and clearance > 0.0:
+        room = ndimage.distance_transform_edt(~costmap.lethal) * costmap.resolution
+        if (candidate & (room >= clearance)).any():
+            candidate &= room >= clearance
     iy, ix = np.nonzero(candidate)
     if len(iy) == 0:
         raise NoPathFound(

@@ -76,9 +76,10 @@ def _fmtstar(si: Any, max_step: float, time_limit: float) -> Any:
     from ompl import geometric as og
 
     planner = og.FMT(si)
-    # FMT* is not anytime: size its one batch to the budget (about 400 samples per second
-    # with the Python objective on a 2-core machine), and add samples if it finds no path.
-    planner.setNumSamples(max(100, round(400 * time_limit)))
+    # FMT* is not anytime: size its one batch to the budget (about 300 samples per second
+    # with the Python objective on a 2-core machine; its time grows faster than the sample
+    # count), and add samples if it finds no path.
+    planner.setNumSamples(max(100, round(300 * time_limit)))
     planner.setExtendedFMT(True)
     return planner
 

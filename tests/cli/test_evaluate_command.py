@@ -72,6 +72,17 @@ def test_evaluate_limit(camvid, weights, tmp_path):
     assert json.loads(out.read_text())["n_images"] == 2
 
 
+def test_evaluate_holdout_takes_the_training_hold_out(camvid, weights, tmp_path):
+    from sevnav.perception.train_data import holdout_mask
+
+    frames = open_dataset("camvid", camvid, split="val")
+    held = holdout_mask([f.name for f in frames], 0.5, salt="camvid:val")
+    out = tmp_path / "h.json"
+    assert main(_args(camvid, weights, "--holdout", "0.5", "--json", str(out))) == 0
+    assert json.loads(out.read_text())["n_images"] == int(held.sum())
+    assert 0 < held.sum() < len(frames)
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -81,6 +92,7 @@ def test_evaluate_limit(camvid, weights, tmp_path):
         (lambda a, t: _swap(a, "--weights", str(t / "garbage.pt")), "not a sevnav model file"),
         (lambda a, t: _swap(a, "--weights", str(t / "none.pt")), "not found"),
         (lambda a, t: [*a, "--limit", "0"], "--limit"),
+        (lambda a, t: [*a, "--holdout", "1.5"], "--holdout"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(camvid, weights, tmp_path, capsys, change, message):
@@ -95,3 +107,14 @@ def _swap(argv, flag, value):
     argv = list(argv)
     argv[argv.index(flag) + 1] = value
     return argv
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the message without CUDA")
+def test_cuda_without_a_gpu_exits_2(camvid, weights, capsys):
+    assert main([*_args(camvid, weights), "--device", "cuda"]) == 2
+    assert "no CUDA device" in capsys.readouterr().err
+
+
+def test_unknown_device_is_a_usage_error(camvid, weights, capsys):
+    assert main([*_args(camvid, weights), "--device", "gpu"]) == 2
+    assert "expected cpu, cuda or cuda:N" in capsys.readouterr().err

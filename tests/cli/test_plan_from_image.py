@@ -233,3 +233,33 @@ def test_help_exits_0(capsys):
         raise SystemExit(main(["--help"]))
     assert info.value.code == 0
     assert "plan-from-image" in capsys.readouterr().out
+
+
+def test_ros_camera_info_with_height_and_pitch(frame, models, tmp_path):
+    info = tmp_path / "info.yaml"
+    info.write_text(
+        "image_width: 320\nimage_height: 192\n"
+        "camera_matrix: {rows: 3, cols: 3, data: [200, 0, 160, 0, 200, 96, 0, 0, 1]}\n"
+    )
+    argv = [
+        str(frame),
+        "--weights",
+        str(models["preferable"]),
+        "--camera",
+        str(info),
+        "--height",
+        "0.9",
+        "--pitch",
+        "4",
+        "--goal",
+        "6",
+        "0",
+        "--planner",
+        "grid",
+    ]
+    assert main(argv) == 0
+    cam = _read(frame.parent)["parameters"]["camera"]
+    assert cam["height"] == 0.9 and cam["pitch_deg"] == 4.0
+    assert cam["image_size"] == [H, W]
+    assert cam["K"][0][0] == pytest.approx(100.0)  # halved with the image
+    assert cam["base_from_camera"][2][3] == pytest.approx(0.9)

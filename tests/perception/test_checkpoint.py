@@ -8,6 +8,15 @@ from sevnav.perception.checkpoint import FORMAT, VERSION, load_model, save_model
 from sevnav.perception.model import build_segnet
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Tiny tensors: one torch thread is as fast, and stays fast on a busy machine."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _trained_looking_model():
     torch.manual_seed(0)
     model = build_segnet(width=0.125, in_channels=3)

@@ -7,6 +7,15 @@ from torch import nn
 from sevnav.perception.model import SegNet, build_segnet, conv_flops, segnet_channels
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Tiny tensors: one torch thread is as fast, and stays fast on a busy machine."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _tiny(**kwargs) -> SegNet:
     torch.manual_seed(0)
     return build_segnet(width=0.125, **kwargs)

@@ -17,6 +17,18 @@ from sevnav.perception.sord import driveability_loss
 SIZE = (64, 64)
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Tiny tensors: one torch thread is as fast, and stays fast on a busy machine.
+
+    Segmenter.load also configures the process's threads; restoring keeps other tests unaffected.
+    """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _image(shape, seed: int = 0) -> np.ndarray:
     """Smooth blobs: a 6×6 random image upsampled; RGB channels differ."""
     rng = np.random.default_rng(seed)
@@ -202,7 +214,7 @@ def test_only_three_class_models():
 def test_load_reads_input_size_and_weights_from_the_file(tmp_path):
     model = _model()
     path = save_model(tmp_path / "m.pt", model, input_size=(32, 96))
-    seg = Segmenter.load(path, bf16=False)
+    seg = Segmenter.load(path, bf16=False, threads=1)
     assert seg.input_size == (32, 96)
     assert not seg.model.training
     ref = Segmenter.from_model(model, (32, 96), bf16=False)

@@ -207,10 +207,12 @@ def test_finetune_lw_rejects_a_model_that_is_not_3_level(camvid, tmp_path):
         _config(camvid, tmp_path / "run", stage="finetune-lw")
 
 
-def test_config_rejects_unbalanced_batch_size_and_width_mismatch(camvid, tmp_path):
+def test_config_rejects_unbalanced_batch_size_small_input_and_width_mismatch(camvid, tmp_path):
     two = parse_dataset_specs([f"camvid:{camvid}:train", f"camvid:{camvid}:val"])
     with pytest.raises(ValueError, match="multiple of the 2 training datasets"):
         _config(camvid, tmp_path, datasets=two, batch_size=3)
+    with pytest.raises(ValueError, match="at least 32 px"):
+        _config(camvid, tmp_path, input_size=(16, 64))
     init = save_model(tmp_path / "m.pt", build_segnet(3, width=0.125), input_size=SIZE)
     with pytest.raises(ValueError, match="width 0.25 given"):
         training.train(_config(camvid, tmp_path / "r", init=str(init), width=0.25))

@@ -81,3 +81,28 @@ def test_bad_far_fraction():
     cm = ascii_costmap("...")
     with pytest.raises(ValueError, match="far_fraction"):
         default_goal(cm, (0.5, 0.5), far_fraction=0.0)
+
+
+def test_goal_needs_room_away_from_lethal_cells():
+    # 0.25 m cells; straight ahead the free area narrows to a 1-cell tip between lethal
+    # cells (no 0.5 m of room); off to the side at the same depth there is open ground
+    cm = ascii_costmap(
+        """
+        ........
+        ........
+        .......#
+        ......#.
+        S.......
+        ......#.
+        .......#
+        """,
+        resolution=0.25,
+    )
+    start = (0.125, 1.125)
+    tip = default_goal(cm, start, clearance=0.0)
+    assert tip == (1.875, 1.125)  # straight ahead, in the tip
+    # with 0.5 m (2 cells) of room required, the tip is out; of the roomy cells (7, 0) is
+    # in the far band (2.02 m away) with the smallest bearing (-29.7°, vs -33.7° for (6, 0))
+    assert default_goal(cm, start) == (1.875, 0.125)
+    with pytest.raises(ValueError, match="clearance"):
+        default_goal(cm, start, clearance=-1.0)
