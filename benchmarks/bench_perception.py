@@ -8,9 +8,14 @@ a fraction of a large fp32 matmul's GFLOP/s measured in the same process, and th
 pixels whose argmax agrees with fp32 NCHW (random weights with BatchNorm statistics taken from a
 synthetic road-like image, so the prediction is not one class everywhere).
 
+With ``--weights FILE --images DIR`` it also runs a trained model file through
+``Segmenter.predict`` on real frames, fp32 and bf16, and reports their argmax agreement.
+
 Usage::
 
     python benchmarks/bench_perception.py --repeats 20 --warmup 3 --threads 2
+    python benchmarks/bench_perception.py --widths 0.25 --size 120x240 --weights FILE.pt
+        --images ../shared/data/camvid/val --max-images 50      # (one command line)
 """
 
 from __future__ import annotations
@@ -23,7 +28,9 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
@@ -143,6 +150,44 @@ def bench_segmenter(
     return {"width": width, "bf16": seg.bf16, "median_ms": statistics.median(times)}
 
 
+def _read_rgb(path: Path) -> np.ndarray:
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise FileNotFoundError(f"cannot read image {path}")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def bench_trained(weights: Path, images: Path, max_images: int) -> dict[str, object]:
+    """fp32 vs bf16 ``Segmenter.predict`` of a model file on real frames: time and agreement."""
+    paths = sorted(p for p in images.rglob("*") if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
+    if not paths:
+        raise FileNotFoundError(f"no .png/.jpg images under {images}")
+    frames = [_read_rgb(p) for p in paths[:max_images]]
+    fp32 = Segmenter.load(weights, bf16=False)
+    bf16 = Segmenter.load(weights, bf16=True)
+    fp32.predict(frames[0]), bf16.predict(frames[0])  # warm-up
+    agree, n, max_dp, t32, t16 = 0, 0, 0.0, [], []
+    for frame in frames:
+        t0 = time.perf_counter()
+        a = fp32.predict(frame)
+        t1 = time.perf_counter()
+        b = bf16.predict(frame)
+        t32.append((t1 - t0) * 1e3)
+        t16.append((time.perf_counter() - t1) * 1e3)
+        agree += int((a.levels == b.levels).sum())
+        n += a.levels.size
+        max_dp = max(max_dp, float(np.abs(a.probs - b.probs).max()))
+    return {
+        "model": repr(fp32),
+        "n_images": len(frames),
+        "frame": frames[0].shape,
+        "agree": agree / n,
+        "max_dp": max_dp,
+        "fp32_ms": statistics.median(t32),
+        "bf16_ms": statistics.median(t16),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=20, help="timed forwards per cell")
@@ -151,7 +196,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--widths", default="1.0,0.5,0.25,0.125", help="comma-separated widths")
     parser.add_argument("--size", default="240x480", help="input HxW [px]")
     parser.add_argument("--matmul", type=int, default=2048, help="n of the n×n fp32 matmul")
+    parser.add_argument("--weights", type=Path, default=None, help="a trained model file")
+    parser.add_argument("--images", type=Path, default=None, help="frames for --weights")
+    parser.add_argument("--max-images", type=int, default=50, help="frames used from --images")
     args = parser.parse_args(argv)
+    if (args.weights is None) != (args.images is None):
+        parser.error("--weights and --images go together")
     settings = configure_runtime(args.threads)
     load_before = os.getloadavg()[0]
     h, w = (int(s) for s in args.size.lower().split("x"))
@@ -159,6 +209,9 @@ def main(argv: list[str] | None = None) -> int:
     peak_before = matmul_gflops(args.matmul, args.repeats, args.warmup)
     rows = [r for wd in widths for r in bench_width(wd, (h, w), args.repeats, args.warmup)]
     e2e = [bench_segmenter(wd, (h, w), args.repeats, args.warmup) for wd in widths]
+    trained = None
+    if args.weights is not None:
+        trained = bench_trained(args.weights, args.images, args.max_images)
     peak_after = matmul_gflops(args.matmul, args.repeats, args.warmup)
     peak = max(peak_before, peak_after)  # the fraction below uses the better of the two
     for r in rows:
@@ -195,6 +248,13 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|")
     for r in e2e:
         print(f"| {r['width']} | {r['bf16']} | {r['median_ms']:.1f} |")
+    if trained is not None:
+        print(
+            f"\nTrained model {trained['model']} on {trained['n_images']} frames of "
+            f"{args.images} (first frame {trained['frame']}): levels agree bf16 vs fp32 on "
+            f"{trained['agree']:.2%} of pixels, max abs Δp {trained['max_dp']:.3f}; "
+            f"median {trained['fp32_ms']:.1f} ms fp32, {trained['bf16_ms']:.1f} ms bf16 per frame"
+        )
     sys.stdout.flush()
     return 0
 

@@ -106,8 +106,9 @@ class Costmap:
     _spec: GridSpec = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        cost = np.asarray(self.cost, dtype=np.float32)
-        lethal = np.asarray(self.lethal, dtype=bool)
+        # Own copies: the arrays are frozen, and the caller's arrays must stay writable.
+        cost = np.array(self.cost, dtype=np.float32)
+        lethal = np.array(self.lethal, dtype=bool)
         if cost.ndim != 2:
             raise ValueError(f"cost must be a 2-D (ny, nx) array, got shape {cost.shape}")
         if lethal.shape != cost.shape:

@@ -36,15 +36,13 @@ from numpy.typing import NDArray
 from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
-from scipy import ndimage
 
 from sevnav.costmap import Costmap
-from sevnav.planning.grid_planner import cell_costs
+from sevnav.planning.cell_walk import SUBCELLS, CellGrid
 from sevnav.planning.path import CURVED_SPACES
 
 __all__ = ["OmplSolution", "solve_ompl"]
 
-_SUB = 4  # sub-cells per cell edge of the clearance raster used for curved motions
 _INF = math.inf
 
 
@@ -63,111 +61,6 @@ class OmplSolution:
     headings: NDArray[np.float64] | None
     status: str
     solve_time: float
-
-
-def _segment_cost_fn(
-    rows: list[list[float]], origin: tuple[float, float], res: float
-) -> Callable[[float, float, float, float], float]:
-    """Exact J [m] of straight segments, walking the cells they cross (Amanatides–Woo).
-
-    Args:
-        rows: Cost per metre of each cell, ``rows[iy][ix]``, ``inf`` where forbidden.
-        origin: World (x, y) [m] of the corner of cell (0, 0).
-        res: Cell edge [m].
-
-    Returns:
-        ``segment_cost(x0, y0, x1, y1)`` for world end points [m] inside the grid: J [m], or
-        ``inf`` if the segment meets a forbidden cell, even one it only touches at a corner
-        (which ``cost.path_cost`` lets pass, so the planners are the stricter of the two).
-    """
-    ox, oy, inv = origin[0], origin[1], 1.0 / res
-
-    def segment_cost(x0: float, y0: float, x1: float, y1: float) -> float:
-        x0, y0, x1, y1 = (x0 - ox) * inv, (y0 - oy) * inv, (x1 - ox) * inv, (y1 - oy) * inv
-        ix, iy, ex, ey = int(x0), int(y0), int(x1), int(y1)
-        c = rows[iy][ix]
-        if c == _INF:
-            return _INF
-        dx, dy = x1 - x0, y1 - y0
-        length = math.hypot(dx, dy) * res
-        n = abs(ex - ix) + abs(ey - iy)  # cell edges to cross
-        if n == 0:
-            return c * length
-        sx, tdx, tx = _first_crossing(x0, dx, ix)
-        sy, tdy, ty = _first_crossing(y0, dy, iy)
-        acc, t = 0.0, 0.0
-        while n > 0:
-            if iy == ey or (ix != ex and tx < ty):
-                acc += c * (tx - t)
-                t, tx, ix, n = tx, tx + tdx, ix + sx, n - 1
-            elif ix == ex or ty < tx:
-                acc += c * (ty - t)
-                t, ty, iy, n = ty, ty + tdy, iy + sy, n - 1
-            else:  # exactly through a corner: both cells beside it must be allowed
-                if rows[iy][ix + sx] == _INF or rows[iy + sy][ix] == _INF:
-                    return _INF
-                acc += c * (tx - t)
-                t, tx, ty, ix, iy, n = tx, tx + tdx, ty + tdy, ix + sx, iy + sy, n - 2
-            c = rows[iy][ix]
-            if c == _INF:
-                return _INF
-        return (acc + c * (1.0 - t)) * length
-
-    return segment_cost
-
-
-def _first_crossing(a: float, d: float, i: int) -> tuple[int, float, float]:
-    """Step, parameter increment per cell and parameter of the first cell edge along one axis."""
-    if d > 0.0:
-        return 1, 1.0 / d, (i + 1 - a) / d
-    if d < 0.0:
-        return -1, -1.0 / d, (a - i) / -d
-    return 0, _INF, _INF
-
-
-def _clearance_rows(forbidden: NDArray[np.bool_]) -> list[list[bool]]:
-    """Sub-cell raster (``_SUB``× finer), True within a quarter cell of a forbidden cell."""
-    fine = np.kron(forbidden, np.ones((_SUB, _SUB), dtype=bool))
-    return ndimage.binary_dilation(fine, np.ones((3, 3), dtype=bool)).tolist()
-
-
-class _Grid:
-    """The costmap as Python lists for fast lookups from OMPL callbacks.
-
-    Attributes:
-        res: Cell edge [m].
-        min_cost: Least cost per metre of any allowed cell (for admissible heuristics).
-        segment_cost: Exact J [m] of a straight segment, see :func:`_segment_cost_fn`.
-    """
-
-    def __init__(self, costmap: Costmap, length_weight: float, unknown_cost: float | None):
-        costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
-        self.res = costmap.resolution
-        self.min_cost = float(costs[np.isfinite(costs)].min())
-        self._rows = costs.tolist()
-        self._forbidden = ~np.isfinite(costs)
-        self._clear: list[list[bool]] | None = None
-        self._origin = costmap.origin
-        self._inv = 1.0 / self.res
-        self._ny, self._nx = costmap.shape
-        self.segment_cost = _segment_cost_fn(self._rows, costmap.origin, self.res)
-
-    def cost_at(self, x: float, y: float) -> float:
-        """Cost per metre of the cell under world (x, y) [m]; ``inf`` off the grid."""
-        gx, gy = (x - self._origin[0]) * self._inv, (y - self._origin[1]) * self._inv
-        if 0.0 <= gx < self._nx and 0.0 <= gy < self._ny:
-            return self._rows[int(gy)][int(gx)]
-        return _INF
-
-    def clear_of_forbidden(self, s: Any) -> bool:
-        """Validity of an SE2 state for curved motions: a quarter cell off forbidden cells."""
-        if self._clear is None:
-            self._clear = _clearance_rows(self._forbidden)
-        fine = self._inv * _SUB
-        gx, gy = (s.getX() - self._origin[0]) * fine, (s.getY() - self._origin[1]) * fine
-        if 0.0 <= gx < self._nx * _SUB and 0.0 <= gy < self._ny * _SUB:
-            return not self._clear[int(gy)][int(gx)]
-        return False
 
 
 def _make_space(costmap: Costmap, space: str, turning_radius: float | None) -> Any:
@@ -203,7 +96,7 @@ def _make_state(sp: Any, space: str, xy: tuple[float, float], yaw: float) -> Any
 class _StraightObjective(ob.OptimizationObjective):
     """J of straight motions, exact; ``getxy`` reads (x, y) [m] from a state."""
 
-    def __init__(self, si: Any, grid: _Grid, getxy: Callable[[Any], tuple[float, float]]):
+    def __init__(self, si: Any, grid: CellGrid, getxy: Callable[[Any], tuple[float, float]]):
         super().__init__(si)
         self._grid, self._xy, self._seg = grid, getxy, grid.segment_cost
 
@@ -221,7 +114,7 @@ class _StraightObjective(ob.OptimizationObjective):
 class _CurveObjective(ob.OptimizationObjective):
     """J along Dubins / Reeds-Shepp curves: midpoint rule, about one sample per cell."""
 
-    def __init__(self, si: Any, grid: _Grid, sp: Any):
+    def __init__(self, si: Any, grid: CellGrid, sp: Any):
         super().__init__(si)
         self._grid, self._sp, self._tmp = grid, sp, sp.allocState()
 
@@ -245,7 +138,7 @@ class _CurveObjective(ob.OptimizationObjective):
 class _StraightMotionValidator(ob.MotionValidator):
     """Checks every cell a straight motion crosses (exact: it never cuts a corner)."""
 
-    def __init__(self, si: Any, grid: _Grid, getxy: Callable[[Any], tuple[float, float]]):
+    def __init__(self, si: Any, grid: CellGrid, getxy: Callable[[Any], tuple[float, float]]):
         super().__init__(si)
         self._xy, self._seg = getxy, grid.segment_cost
 
@@ -261,7 +154,7 @@ def _xy_se2(s: Any) -> tuple[float, float]:
     return s.getX(), s.getY()
 
 
-def _space_information(grid: _Grid, sp: Any, space: str) -> tuple[Any, Any, Any]:
+def _space_information(grid: CellGrid, sp: Any, space: str) -> tuple[Any, Any, Any]:
     """``(si, objective, motion validator)``; keep all three alive while planning."""
     si = ob.SpaceInformation(sp)
     if space in CURVED_SPACES:
@@ -269,7 +162,7 @@ def _space_information(grid: _Grid, sp: Any, space: str) -> tuple[Any, Any, Any]
         validator = (
             ob.DubinsMotionValidator if space == "dubins" else ob.ReedsSheppMotionValidator
         )(si)
-        si.setStateValidityCheckingResolution(grid.res / _SUB / sp.getMaximumExtent())
+        si.setStateValidityCheckingResolution(grid.res / SUBCELLS / sp.getMaximumExtent())
         objective = _CurveObjective(si, grid, sp)
     else:
         getxy = _xy_r2 if space == "r2" else _xy_se2
@@ -285,7 +178,7 @@ def _space_information(grid: _Grid, sp: Any, space: str) -> tuple[Any, Any, Any]
 def _solution_states(pdef: Any, space: str, res: float) -> tuple[NDArray, NDArray | None]:
     path = og.PathGeometric(pdef.getSolutionPath())
     if space in CURVED_SPACES:  # sample the curves every quarter cell
-        path.interpolate(max(2, math.ceil(path.length() / (res / _SUB)) + 1))
+        path.interpolate(max(2, math.ceil(path.length() / (res / SUBCELLS)) + 1))
     states = path.getStates()
     if space == "r2":
         return np.array([(s[0], s[1]) for s in states], dtype=np.float64), None
@@ -344,7 +237,7 @@ def solve_ompl(
         RuntimeError: OMPL found no exact solution; the message is its status string
             (``planning.plan`` turns this into ``NoPathFound``).
     """
-    grid = _Grid(costmap, length_weight, unknown_cost)
+    grid = CellGrid(costmap, length_weight, unknown_cost)
     level = ou.getLogLevel()
     _seed(seed)
     try:

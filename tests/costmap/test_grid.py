@@ -56,6 +56,15 @@ def test_arrays_are_read_only(cm):
         cm.cost[0, 0] = 1.0
 
 
+def test_callers_arrays_stay_writable():
+    cost = np.zeros((2, 2), np.float32)
+    lethal = np.zeros((2, 2), bool)
+    cm = Costmap(cost, lethal, 0.1)
+    cost[0, 0] = 0.5
+    lethal[0, 0] = True
+    assert cm.cost[0, 0] == 0.0 and not cm.lethal[0, 0]
+
+
 def test_save_load_round_trip(cm, tmp_path):
     path = cm.save(tmp_path / "map")
     assert path.suffix == ".npz"

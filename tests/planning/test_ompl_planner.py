@@ -9,8 +9,6 @@ from sevnav.planning import PLANNERS, NoPathFound, path_cost, plan
 
 pytest.importorskip("ompl")
 
-from sevnav.planning.ompl_planner import _segment_cost_fn  # noqa: E402
-
 OMPL_PLANNERS = [name for name, spec in PLANNERS.items() if spec.make_ompl is not None]
 RES = 0.1
 
@@ -142,27 +140,3 @@ def test_never_passes_between_obstacles_touching_at_a_corner():
     cm = Costmap(cost, lethal, RES)
     with pytest.raises(NoPathFound):
         plan(cm, (0.5, 0.5), (0.5, 1.5), planner="rrtconnect", time_limit=0.1)
-
-
-def test_segment_walk_equals_path_cost():
-    rng = np.random.default_rng(7)
-    cost = rng.random((17, 23)).astype(np.float32)
-    cm = Costmap(cost, np.zeros((17, 23), bool), 0.25, origin=(-2.0, 1.0))
-    rows = (0.1 + cost.astype(np.float64)).tolist()
-    segment_cost = _segment_cost_fn(rows, cm.origin, cm.resolution)
-    x0, x1, y0, y1 = cm.extent
-    for _ in range(200):
-        a = rng.uniform((x0, y0), (x1, y1))
-        b = rng.uniform((x0, y0), (x1, y1))
-        assert segment_cost(*a, *b) == pytest.approx(path_cost(cm, [a, b]), rel=1e-9)
-    # axis-aligned and through a corner
-    assert segment_cost(-1.875, 1.125, 1.125, 1.125) == pytest.approx(
-        path_cost(cm, [[-1.875, 1.125], [1.125, 1.125]]), rel=1e-12
-    )
-
-
-def test_segment_walk_rejects_corner_touch_of_a_forbidden_cell():
-    rows = [[0.1, math.inf], [0.1, 0.1]]
-    segment_cost = _segment_cost_fn(rows, (0.0, 0.0), 1.0)
-    assert segment_cost(0.5, 0.5, 1.5, 1.5) == math.inf  # touches (ix=1, iy=0) at (1, 1)
-    assert segment_cost(0.5, 0.5, 0.5, 1.5) == pytest.approx(0.1)
