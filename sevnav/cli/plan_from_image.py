@@ -287,7 +287,7 @@ def _write_outputs(
         raise RuntimeError("OpenCV could not encode the plan picture as PNG")
     _write_atomic(files["png"], png.tobytes())
     if args.nav2:
-        from sevnav.costmap.nav2_io import save_map_server
+        from sevnav.costmap.map_server import save_map_server
 
         files["nav2_yaml"] = save_map_server(costmap, out / f"{stem}_costmap.yaml", mode="scale")
     return files

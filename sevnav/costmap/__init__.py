@@ -11,13 +11,8 @@ Convention:
 from sevnav.costmap.camera import CameraModel, mounting_transform
 from sevnav.costmap.grid import Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
-from sevnav.costmap.nav2_io import (
-    load_map_server,
-    occupancy_grid_to_costmap,
-    save_map_server,
-    to_nav2_costmap,
-    to_occupancy_grid,
-)
+from sevnav.costmap.map_server import load_map_server, save_map_server
+from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_nav2_costmap, to_occupancy_grid
 from sevnav.costmap.projection import GroundProjector
 from sevnav.costmap.rolling import RollingCostmap
 from sevnav.costmap.severity import cost_from_levels, expected_driveability, severity_cost

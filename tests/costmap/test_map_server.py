@@ -1,0 +1,263 @@
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+
+from sevnav.costmap.grid import Costmap
+from sevnav.costmap.map_server import MAP_THRESHOLDS, load_map_server, save_map_server
+from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_occupancy_grid
+
+NAN = np.nan
+
+
+def _asym_costmap(frame_id="base_link"):
+    """3 rows (y) × 4 columns (x); every cell distinct, one lethal, two unknown."""
+    cost = np.array(
+        [[0.0, 0.25, 0.5, 0.75], [1.0, NAN, 0.1, 0.9], [0.3, 0.6, NAN, 0.05]], dtype=np.float32
+    )
+    lethal = np.zeros(cost.shape, bool)
+    lethal[2, 3] = True  # ix=3, iy=2
+    cost[lethal] = 1.0
+    return Costmap(cost, lethal, 0.2, origin=(-1.5, 4.0), frame_id=frame_id)
+
+
+def _random_costmap(rng, shape=(23, 31)):
+    cost = rng.random(shape).astype(np.float32)
+    cost[rng.random(shape) < 0.15] = NAN
+    lethal = rng.random(shape) < 0.1
+    cost[lethal] = 1.0
+    return Costmap(cost, lethal, 0.05, origin=(2.5, -0.75), frame_id="odom")
+
+
+def _trinary(values):
+    free, occupied = (round(t * 100) for t in MAP_THRESHOLDS["trinary"])
+    out = np.full(values.shape, -1)
+    known = values >= 0
+    out[known & (values <= free)] = 0
+    out[known & (values > free) & (values >= occupied)] = 100
+    return out
+
+
+def test_save_map_server_trinary_writes_p5_pgm_flipped(tmp_path):
+    cm = _asym_costmap()
+    path = save_map_server(cm, tmp_path / "site.yaml")
+    assert path == tmp_path / "site.yaml"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["site.pgm", "site.yaml"]
+    raw = (tmp_path / "site.pgm").read_bytes()
+    assert raw[:2] == b"P5"
+    img = np.asarray(Image.open(tmp_path / "site.pgm"))
+    assert img.shape == (3, 4)
+    # image row 0 = grid row iy = 2 (max y): lethal at ix=3, unknown at ix=2
+    assert img[0].tolist() == [205, 205, 205, 0]
+    assert img[2].tolist() == [254, 205, 205, 0]
+    assert set(np.unique(img).tolist()) <= {0, 205, 254}
+
+
+def test_save_map_server_yaml_fields(tmp_path):
+    path = save_map_server(_asym_costmap(), tmp_path / "m.yml", mode="scale")
+    doc = yaml.safe_load(path.read_text())
+    assert doc == {
+        "image": "m.png",
+        "mode": "scale",
+        "resolution": pytest.approx(0.2),
+        "origin": [-1.5, 4.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": MAP_THRESHOLDS["scale"][1],
+        "free_thresh": MAP_THRESHOLDS["scale"][0],
+    }
+
+
+def test_trinary_round_trip_reads_back_map_saver_values(tmp_path):
+    cm = _random_costmap(np.random.default_rng(5))
+    written = np.asarray(to_occupancy_grid(cm)["data"]).reshape(cm.shape)
+    msg = load_map_server(save_map_server(cm, tmp_path / "t.yaml", mode="trinary"))
+    got = np.asarray(msg["data"]).reshape(msg["info"]["height"], msg["info"]["width"])
+    np.testing.assert_array_equal(got, _trinary(written))
+    assert (got == 100).any() and (got == 0).any() and (got == -1).any()
+    back = occupancy_grid_to_costmap(msg)
+    np.testing.assert_array_equal(back.lethal[cm.lethal], True)
+    assert back.origin == cm.origin and back.frame_id == "map"
+
+
+def test_scale_round_trip_reads_back_every_occupancy_value(tmp_path):
+    cm = _random_costmap(np.random.default_rng(7))
+    written = to_occupancy_grid(cm)["data"]
+    path = save_map_server(cm, tmp_path / "s.yaml", mode="scale")
+    with Image.open(tmp_path / "s.png") as im:
+        assert im.mode == "RGBA"
+        rgba = np.asarray(im)
+    assert (rgba[..., 3] == 0).sum() == written.count(-1)
+    assert load_map_server(path)["data"] == written
+    back = occupancy_grid_to_costmap(load_map_server(path))
+    np.testing.assert_array_equal(back.lethal, cm.lethal)
+    np.testing.assert_array_equal(np.isnan(back.cost), np.isnan(cm.cost) & ~cm.lethal)
+
+
+def _grey(v):
+    """map_saver's scale grey of occupancy v: (100 - v) / 100 · 255, rounded half up."""
+    return math.floor(Fraction(255 * (100 - v), 100) + Fraction(1, 2))
+
+
+def test_scale_grey_levels_follow_map_saver_formula(tmp_path):
+    # graded levels 0..252 publish as 0..98; add an inscribed (99) and a lethal (100) cell
+    n = 255
+    cost = np.concatenate([np.arange(253) / 252.0, [0.0, 0.0]]).reshape(1, n)
+    lethal = np.zeros((1, n), bool)
+    lethal[0, -1] = True
+    inscribed = np.zeros((1, n), bool)
+    inscribed[0, -2] = True
+    cm = Costmap(cost, lethal, 0.1)
+    written = to_occupancy_grid(cm, inscribed=inscribed)["data"]
+    assert sorted(set(written)) == list(range(101))
+    path = save_map_server(cm, tmp_path / "g.yaml", mode="scale", inscribed=inscribed)
+    rgba = np.asarray(Image.open(tmp_path / "g.png"))
+    assert rgba[0, :, 0].tolist() == [_grey(v) for v in written]
+    assert (rgba[0, :, 0] == rgba[0, :, 2]).all() and (rgba[0, :, 3] == 255).all()
+    assert load_map_server(path)["data"] == written
+
+
+def _load(tmp_path, pixels, **fields):
+    Image.fromarray(np.asarray(pixels, dtype=np.uint8)).save(tmp_path / "x.png")
+    doc = {"image": "x.png", "resolution": 0.5, "origin": [1.0, 2.0, 0.0], "negate": 0}
+    doc.update({"occupied_thresh": 0.65, "free_thresh": 0.196})
+    doc.update(fields)
+    (tmp_path / "x.yaml").write_text(yaml.safe_dump(doc))
+    msg = load_map_server(tmp_path / "x.yaml")
+    return np.asarray(msg["data"]).reshape(msg["info"]["height"], msg["info"]["width"])
+
+
+def test_load_map_server_trinary_rule_and_flip(tmp_path):
+    got = _load(tmp_path, [[0, 254], [205, 100]], mode="trinary")
+    # bottom image row is grid row 0
+    assert got.tolist() == [[-1, -1], [100, 0]]
+    assert _load(tmp_path, [[0, 254]], negate=1).tolist() == [[0, 100]]
+
+
+def test_load_map_server_thresholds_are_strict_like_nav2_map_io(tmp_path):
+    # p = 1 exactly at occupied_thresh = 1 and p = 0 exactly at free_thresh = 0: neither
+    # "p > occupied" nor "p < free" holds, so Nav2 reads both as unknown
+    got = _load(tmp_path, [[0, 255]], mode="trinary", free_thresh=0.0, occupied_thresh=1.0)
+    assert got.tolist() == [[-1, -1]]
+
+
+def test_load_map_server_scale_rule_with_alpha_and_colour(tmp_path):
+    rgba = [[[128, 128, 128, 255], [200, 140, 80, 255], [0, 0, 0, 254], [255, 255, 255, 255]]]
+    got = _load(tmp_path, rgba, mode="scale", free_thresh=0.2, occupied_thresh=0.8)
+    p = [1 - 128 / 255, 1 - 140 / 255]
+    expected = [round((x - 0.2) / 0.6 * 100) for x in p] + [-1, 0]
+    assert got.tolist() == [expected]
+
+
+def test_load_map_server_trinary_averages_alpha_like_nav2(tmp_path):
+    # grey 0 fully transparent: (0 + 0 + 0 + 0) / 4 -> p = 1 -> occupied; grey 200 opaque:
+    # (600 + 255) / 4 = 213.75 -> p = 0.162 -> free
+    got = _load(tmp_path, [[[0, 0], [200, 255]]], mode="trinary")
+    assert got.tolist() == [[100, 0]]
+
+
+def test_load_map_server_raw_mode(tmp_path):
+    assert _load(tmp_path, [[0, 37, 100, 101, 250]], mode="raw").tolist() == [[0, 37, 100, -1, -1]]
+
+
+def _classify(p, mode, free, occ, strict):
+    above = p > occ if strict else p >= occ
+    below = p < free if strict else p <= free
+    if above:
+        return 100
+    if below:
+        return 0
+    return -1 if mode == "trinary" else round((p - free) / (occ - free) * 100)
+
+
+@pytest.mark.parametrize(
+    ("mode", "greys"), [("trinary", [0, 205, 254]), ("scale", [_grey(v) for v in range(101)])]
+)
+def test_loader_strict_and_non_strict_thresholds_agree_on_written_greys(mode, greys):
+    free, occ = MAP_THRESHOLDS[mode]
+    for g in greys:
+        p = 1 - g / 255
+        assert _classify(p, mode, free, occ, True) == _classify(p, mode, free, occ, False), g
+
+
+def test_load_map_server_rotated_origin(tmp_path):
+    Image.fromarray(np.zeros((2, 2), np.uint8)).save(tmp_path / "r.pgm")
+    doc = {
+        "image": "r.pgm",
+        "resolution": 0.1,
+        "origin": [0.0, 0.0, math.pi / 2],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    (tmp_path / "r.yaml").write_text(yaml.safe_dump(doc))
+    msg = load_map_server(tmp_path / "r.yaml")
+    assert msg["info"]["origin"]["orientation"]["z"] == pytest.approx(math.sqrt(0.5))
+    with pytest.raises(ValueError, match="unrotated"):
+        occupancy_grid_to_costmap(msg)
+
+
+def test_save_map_server_rejects_bad_mode_and_paths(tmp_path):
+    cm = _asym_costmap()
+    with pytest.raises(ValueError, match="mode"):
+        save_map_server(cm, tmp_path / "a.yaml", mode="raw")
+    with pytest.raises(ValueError, match=".yaml"):
+        save_map_server(cm, tmp_path / "a.png")
+    with pytest.raises(FileNotFoundError, match="folder"):
+        save_map_server(cm, tmp_path / "missing" / "a.yaml")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_load_map_server_rejects_bad_files(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        load_map_server(tmp_path / "none.yaml")
+    (tmp_path / "bad.yaml").write_text("image: x.pgm\nresolution: 0.1\n")
+    with pytest.raises(ValueError, match="lacks fields"):
+        load_map_server(tmp_path / "bad.yaml")
+    doc = {
+        "image": "x.pgm",
+        "resolution": 0.1,
+        "origin": [0.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    (tmp_path / "o.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match="origin"):
+        load_map_server(tmp_path / "o.yaml")
+    doc["origin"] = [0.0, 0.0, 0.0]
+    (tmp_path / "o.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(FileNotFoundError, match="image"):
+        load_map_server(tmp_path / "o.yaml")
+    doc.update(free_thresh=0.7)
+    (tmp_path / "o.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match="free_thresh < occupied_thresh"):
+        load_map_server(tmp_path / "o.yaml")
+
+
+def test_load_map_server_rejects_unreadable_or_16_bit_images(tmp_path):
+    doc = {
+        "image": "x.pgm",
+        "resolution": 0.1,
+        "origin": [0.0, 0.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    (tmp_path / "x.yaml").write_text(yaml.safe_dump(doc))
+    (tmp_path / "x.pgm").write_bytes(b"not an image")
+    with pytest.raises(ValueError, match="readable"):
+        load_map_server(tmp_path / "x.yaml")
+    Image.fromarray(np.zeros((2, 2), np.uint16)).save(tmp_path / "x.png")
+    doc["image"] = "x.png"
+    (tmp_path / "x.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match="8-bit"):
+        load_map_server(tmp_path / "x.yaml")
+    doc["resolution"] = "fine"
+    (tmp_path / "x.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match="numbers"):
+        load_map_server(tmp_path / "x.yaml")
