@@ -35,7 +35,8 @@ def expected_driveability(probs: ArrayLike) -> NDArray[np.float32]:
         2.0
     """
     p = _as_probs(probs)
-    return np.tensordot(LEVEL_VALUES, p, axes=(0, 0)).astype(np.float32)
+    # Element-wise, not np.tensordot: BLAS threads left spinning slow a model run that follows.
+    return (p[0] + 2.0 * p[1] + 3.0 * p[2]).astype(np.float32)
 
 
 def severity_cost(probs: ArrayLike) -> NDArray[np.float32]:

@@ -33,7 +33,6 @@ __all__ = ["Driveability", "Segmenter"]
 
 _BUNDLED_DIR = "weights"
 _BUNDLED_NAME = "default.pt"
-_RANKS = np.array([1.0, 2.0, 3.0], dtype=np.float32)
 _DROPOUT = (nn.Dropout, nn.Dropout1d, nn.Dropout2d, nn.Dropout3d, nn.AlphaDropout)
 
 
@@ -152,12 +151,14 @@ class Segmenter:
             model: A 3-class SegNet with 1 or 3 input channels, on any device.
             input_size: ``(h, w)`` [px] images are resized to.
             bf16: bf16 autocast. None: on for CPUs with native bf16 (AVX512-BF16 / AMX),
-                where it was measured about 2× faster with 99.8 % argmax agreement on a
-                trained model (docs/benchmarks.md); off elsewhere. False: exact fp32.
+                where it was measured 1.5–4.6× faster, with levels agreeing on 99.4 % of the
+                pixels of real frames for a trained model (docs/benchmarks.md); off
+                elsewhere. False: exact fp32.
             batch_size: Images per forward pass in :meth:`predict_batch`.
 
         Returns:
-            The segmenter; it does not copy the model.
+            The segmenter. It does not copy the model; on the CPU it converts the model's
+            weights to ``channels_last`` in place (same values, faster convolutions).
 
         Raises:
             ValueError: Not a 3-class SegNet, bad ``input_size`` or ``batch_size``.
@@ -290,17 +291,21 @@ class Segmenter:
         image: NDArray[np.uint8],
     ) -> Driveability:
         size = image.shape[:2]
-        probs = np.maximum(_resize_channels(probs, size), 0.0)
-        probs /= probs.sum(axis=0, keepdims=True)
+        probs = _resize_channels(probs, size)
+        np.maximum(probs, 0.0, out=probs)
+        p1, p2, p3 = probs
+        total = p1 + p2 + p3
+        for p in probs:
+            p /= total
         if variance is not None:
-            variance = np.maximum(_resize_channels(variance, size), 0.0)
-        expected = np.clip(np.tensordot(_RANKS, probs, axes=(0, 0)), 1.0, 3.0)
-        return Driveability(
-            probs=probs.astype(np.float32, copy=False),
-            levels=(probs.argmax(axis=0) + 1).astype(np.uint8),
-            expected=expected.astype(np.float32, copy=False),
-            variance=variance,
-        )
+            variance = _resize_channels(variance, size)
+            np.maximum(variance, 0.0, out=variance)
+        # argmax + 1 with argmax's tie rule (the first maximum wins), without a strided reduction
+        levels = np.where(p2 > p1, np.uint8(2), np.uint8(1))
+        levels[p3 > np.maximum(p1, p2)] = 3
+        expected = p1 + 2.0 * p2 + 3.0 * p3
+        np.clip(expected, 1.0, 3.0, out=expected)
+        return Driveability(probs=probs, levels=levels, expected=expected, variance=variance)
 
 
 def _resize_channels(a: NDArray[np.float32], size: tuple[int, int]) -> NDArray[np.float32]:
