@@ -6,6 +6,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 import yaml
+from nav2_costmaps import asym_costmap, random_costmap
 from PIL import Image
 
 from sevnav.costmap.grid import Costmap
@@ -13,25 +14,6 @@ from sevnav.costmap.map_server import MAP_THRESHOLDS, load_map_server, save_map_
 from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_occupancy_grid
 
 NAN = np.nan
-
-
-def _asym_costmap(frame_id="base_link"):
-    """3 rows (y) × 4 columns (x); every cell distinct, one lethal, two unknown."""
-    cost = np.array(
-        [[0.0, 0.25, 0.5, 0.75], [1.0, NAN, 0.1, 0.9], [0.3, 0.6, NAN, 0.05]], dtype=np.float32
-    )
-    lethal = np.zeros(cost.shape, bool)
-    lethal[2, 3] = True  # ix=3, iy=2
-    cost[lethal] = 1.0
-    return Costmap(cost, lethal, 0.2, origin=(-1.5, 4.0), frame_id=frame_id)
-
-
-def _random_costmap(rng, shape=(23, 31)):
-    cost = rng.random(shape).astype(np.float32)
-    cost[rng.random(shape) < 0.15] = NAN
-    lethal = rng.random(shape) < 0.1
-    cost[lethal] = 1.0
-    return Costmap(cost, lethal, 0.05, origin=(2.5, -0.75), frame_id="odom")
 
 
 def _trinary(values):
@@ -44,7 +26,7 @@ def _trinary(values):
 
 
 def test_save_map_server_trinary_writes_p5_pgm_flipped(tmp_path):
-    cm = _asym_costmap()
+    cm = asym_costmap()
     path = save_map_server(cm, tmp_path / "site.yaml")
     assert path == tmp_path / "site.yaml"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["site.pgm", "site.yaml"]
@@ -59,7 +41,7 @@ def test_save_map_server_trinary_writes_p5_pgm_flipped(tmp_path):
 
 
 def test_save_map_server_yaml_fields(tmp_path):
-    path = save_map_server(_asym_costmap(), tmp_path / "m.yml", mode="scale")
+    path = save_map_server(asym_costmap(), tmp_path / "m.yml", mode="scale")
     doc = yaml.safe_load(path.read_text())
     assert doc == {
         "image": "m.png",
@@ -73,7 +55,7 @@ def test_save_map_server_yaml_fields(tmp_path):
 
 
 def test_trinary_round_trip_reads_back_map_saver_values(tmp_path):
-    cm = _random_costmap(np.random.default_rng(5))
+    cm = random_costmap(np.random.default_rng(5))
     written = np.asarray(to_occupancy_grid(cm)["data"]).reshape(cm.shape)
     msg = load_map_server(save_map_server(cm, tmp_path / "t.yaml", mode="trinary"))
     got = np.asarray(msg["data"]).reshape(msg["info"]["height"], msg["info"]["width"])
@@ -85,7 +67,7 @@ def test_trinary_round_trip_reads_back_map_saver_values(tmp_path):
 
 
 def test_scale_round_trip_reads_back_every_occupancy_value(tmp_path):
-    cm = _random_costmap(np.random.default_rng(7))
+    cm = random_costmap(np.random.default_rng(7))
     written = to_occupancy_grid(cm)["data"]
     path = save_map_server(cm, tmp_path / "s.yaml", mode="scale")
     with Image.open(tmp_path / "s.png") as im:
@@ -202,7 +184,7 @@ def test_load_map_server_rotated_origin(tmp_path):
 
 
 def test_save_map_server_rejects_bad_mode_and_paths(tmp_path):
-    cm = _asym_costmap()
+    cm = asym_costmap()
     with pytest.raises(ValueError, match="mode"):
         save_map_server(cm, tmp_path / "a.yaml", mode="raw")
     with pytest.raises(ValueError, match=".yaml"):

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import yaml
+from nav2_costmaps import asym_costmap, random_costmap
 
 from sevnav.costmap.grid import Costmap
 from sevnav.costmap.nav2_io import (
@@ -16,25 +17,6 @@ from sevnav.costmap.nav2_io import (
 )
 
 NAN = np.nan
-
-
-def _asym_costmap(frame_id="base_link"):
-    """3 rows (y) × 4 columns (x); every cell distinct, one lethal, two unknown."""
-    cost = np.array(
-        [[0.0, 0.25, 0.5, 0.75], [1.0, NAN, 0.1, 0.9], [0.3, 0.6, NAN, 0.05]], dtype=np.float32
-    )
-    lethal = np.zeros(cost.shape, bool)
-    lethal[2, 3] = True  # ix=3, iy=2
-    cost[lethal] = 1.0
-    return Costmap(cost, lethal, 0.2, origin=(-1.5, 4.0), frame_id=frame_id)
-
-
-def _random_costmap(rng, shape=(23, 31)):
-    cost = rng.random(shape).astype(np.float32)
-    cost[rng.random(shape) < 0.15] = NAN
-    lethal = rng.random(shape) < 0.1
-    cost[lethal] = 1.0
-    return Costmap(cost, lethal, 0.05, origin=(2.5, -0.75), frame_id="odom")
 
 
 def _publisher_value(n):
@@ -50,7 +32,7 @@ def _publisher_value(n):
 
 
 def test_to_nav2_costmap_values_and_layout():
-    cm = _asym_costmap()
+    cm = asym_costmap()
     got = to_nav2_costmap(cm)
     assert got.dtype == np.uint8 and got.shape == (3, 4)
     expected = [[0, 63, 126, 189], [252, 255, 25, 227], [76, 151, 255, 254]]
@@ -76,7 +58,7 @@ def test_to_nav2_costmap_rejects_cost_above_one_and_bad_mask():
     cm = Costmap(np.array([[0.5, 1.5]]), np.zeros((1, 2), bool), 0.1)
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         to_nav2_costmap(cm)
-    ok = _asym_costmap()
+    ok = asym_costmap()
     with pytest.raises(ValueError, match="shape"):
         to_nav2_costmap(ok, inscribed=np.zeros((4, 3), bool))
 
@@ -91,7 +73,7 @@ def test_occupancy_translation_table_is_nav2_publisher():
 
 
 def test_to_occupancy_grid_field_layout_row_major_from_cell_00():
-    cm = _asym_costmap(frame_id="odom")
+    cm = asym_costmap(frame_id="odom")
     msg = to_occupancy_grid(cm, stamp=12.25)
     assert msg["header"] == {"stamp": {"sec": 12, "nanosec": 250_000_000}, "frame_id": "odom"}
     info = msg["info"]
@@ -112,7 +94,7 @@ def test_to_occupancy_grid_field_layout_row_major_from_cell_00():
 
 def test_to_occupancy_grid_rejects_bad_stamp():
     with pytest.raises(ValueError, match="stamp"):
-        to_occupancy_grid(_asym_costmap(), stamp=-1.0)
+        to_occupancy_grid(asym_costmap(), stamp=-1.0)
 
 
 def test_cost_from_occupancy_is_static_layer_non_trinary():
@@ -132,7 +114,7 @@ def test_cost_from_occupancy_rejects_out_of_range():
 
 
 def test_occupancy_grid_round_trip_keeps_geometry_lethal_unknown():
-    cm = _random_costmap(np.random.default_rng(3))
+    cm = random_costmap(np.random.default_rng(3))
     back = occupancy_grid_to_costmap(to_occupancy_grid(cm))
     assert back.shape == cm.shape
     assert back.origin == cm.origin and back.resolution == cm.resolution
@@ -162,7 +144,7 @@ def test_occupancy_grid_inscribed_reads_back_lethal():
 
 
 def test_occupancy_grid_to_costmap_rejects_bad_messages():
-    msg = to_occupancy_grid(_asym_costmap())
+    msg = to_occupancy_grid(asym_costmap())
     short = {**msg, "data": msg["data"][:-1]}
     with pytest.raises(ValueError, match="width"):
         occupancy_grid_to_costmap(short)
