@@ -1,4 +1,4 @@
-"""``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``benchmark``.
+"""``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``calibrate``, ``benchmark``.
 
 Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
 ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when used.
@@ -18,6 +18,7 @@ SUBCOMMANDS = {
     "train": "train the driveability SegNet (stages, datasets, resume; runs under torchrun)",
     "evaluate": "evaluate a model on a labelled dataset (R, Rw, P, Pw, MS, RMSE)",
     "predict": "write per-frame level maps and expected driveability",
+    "calibrate": "fit a model file's softmax temperature on held-out labelled frames",
     "benchmark": "benchmark planners on a labelled dataset with the replay environment",
 }
 

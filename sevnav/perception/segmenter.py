@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.resources
+import math
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -114,6 +115,7 @@ class Segmenter:
         *,
         bf16: bool | None = None,
         batch_size: int = 8,
+        temperature: float = 1.0,
     ) -> None:
         """Wrap a model; see :meth:`from_model`."""
         if not isinstance(model, SegNet) or model.num_classes != 3:
@@ -125,6 +127,9 @@ class Segmenter:
             raise ValueError(f"input_size must be (h, w) >= 32 px, got {tuple(input_size)}")
         if not isinstance(batch_size, int) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
+        if not (math.isfinite(temperature) and temperature > 0):
+            raise ValueError(f"temperature must be a positive number, got {temperature!r}")
+        self.temperature = float(temperature)
         self.model = model
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self.in_channels = model.in_channels
@@ -144,6 +149,7 @@ class Segmenter:
         *,
         bf16: bool | None = None,
         batch_size: int = 8,
+        temperature: float = 1.0,
     ) -> Segmenter:
         """Wrap an in-memory model (e.g. during training or in tests).
 
@@ -155,6 +161,9 @@ class Segmenter:
                 pixels of real frames for a trained model (docs/benchmarks.md); off
                 elsewhere. False: exact fp32.
             batch_size: Images per forward pass in :meth:`predict_batch`.
+            temperature: Logits are divided by it before the softmax (temperature scaling,
+                :mod:`sevnav.perception.calibration`); it never changes the argmax at the
+                model's input size (resizing back to the image may move a few boundary pixels).
 
         Returns:
             The segmenter. It does not copy the model; on the CPU it converts the model's
@@ -163,7 +172,7 @@ class Segmenter:
         Raises:
             ValueError: Not a 3-class SegNet, bad ``input_size`` or ``batch_size``.
         """
-        return cls(model, input_size, bf16=bf16, batch_size=batch_size)
+        return cls(model, input_size, bf16=bf16, batch_size=batch_size, temperature=temperature)
 
     @classmethod
     def load(
@@ -186,7 +195,8 @@ class Segmenter:
             bf16: bf16 autocast; see :meth:`from_model`.
 
         Returns:
-            The segmenter, at the model file's input size.
+            The segmenter, at the model file's input size, with the file's calibrated
+            temperature (``meta["temperature"]``, written by ``sevnav calibrate``; 1 if none).
 
         Raises:
             FileNotFoundError: No file at ``path``, or no bundled model installed.
@@ -196,12 +206,14 @@ class Segmenter:
         weights = _bundled_weights() if path is None else Path(path)
         model, info = load_model(weights, map_location=device)
         h, w = info["config"]["input_size"]
-        return cls(model, (h, w), bf16=bf16)
+        temperature = float((info.get("meta") or {}).get("temperature", 1.0))
+        return cls(model, (h, w), bf16=bf16, temperature=temperature)
 
     def __repr__(self) -> str:
         return (
             f"Segmenter(width={self.model.width}, in_channels={self.in_channels}, "
-            f"input_size={self.input_size}, device={self.device}, bf16={self.bf16})"
+            f"input_size={self.input_size}, device={self.device}, bf16={self.bf16}, "
+            f"temperature={self.temperature:g})"
         )
 
     def predict(self, image: NDArray[np.uint8], samples: int = 0) -> Driveability:
@@ -249,6 +261,24 @@ class Segmenter:
                 results.append(self._to_image_size(mean[i], None if var is None else var[i], im))
         return results
 
+    def logits(self, image: NDArray[np.uint8]) -> NDArray[np.float32]:
+        """Raw logits of one image at the model's input size (no temperature, no resizing back).
+
+        Args:
+            image: As in :meth:`predict`.
+
+        Returns:
+            ``(3, h, w)`` float32 with ``(h, w) = input_size``.
+        """
+        x = torch.from_numpy(self._prepare(_check_image(image, 0))[None]).to(
+            self.device, dtype=torch.float32
+        )
+        x = x.contiguous(memory_format=self._memory_format)
+        with _inference_modes(self.model, mc_dropout=False), torch.inference_mode():
+            with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+                out = self.model(x)
+        return out.float()[0].cpu().numpy()
+
     def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """To the model's channels and input size: ``(C, h, w)`` uint8."""
         if self.in_channels == 1 and image.ndim == 3:
@@ -263,7 +293,7 @@ class Segmenter:
     def _forward_probs(self, x: torch.Tensor) -> torch.Tensor:
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
             logits = self.model(x)
-        return torch.softmax(logits.float(), dim=1)
+        return torch.softmax(logits.float() / self.temperature, dim=1)
 
     def _probs_at_input_size(
         self, batch: NDArray[np.uint8], samples: int

@@ -240,3 +240,35 @@ def test_load_default_follows_what_is_installed():
     else:
         with pytest.raises(FileNotFoundError, match="pass a weights file"):
             Segmenter.load()
+
+
+def test_temperature_sharpens_probs_but_keeps_levels(tmp_path):
+    at_input_size = _image((*SIZE, 3), seed=3)
+    plain = Segmenter.from_model(_model(), SIZE, bf16=False).predict(at_input_size)
+    sharp = Segmenter.from_model(_model(), SIZE, bf16=False, temperature=0.2).predict(at_input_size)
+    assert np.array_equal(plain.levels, sharp.levels)  # exact at the model's input size
+    image = _image((48, 80, 3), seed=3)
+    resized = [
+        Segmenter.from_model(_model(), SIZE, bf16=False, temperature=t).predict(image).levels
+        for t in (1.0, 0.2)
+    ]
+    assert (resized[0] == resized[1]).mean() > 0.97  # resizing back moves a few boundary pixels
+    assert sharp.probs.max(axis=0).mean() > plain.probs.max(axis=0).mean()
+    sharp = Segmenter.from_model(_model(), SIZE, bf16=False, temperature=0.2).predict(image)
+    path = save_model(tmp_path / "m.pt", _model(), input_size=SIZE, meta={"temperature": 0.2})
+    loaded = Segmenter.load(path, bf16=False)
+    assert loaded.temperature == pytest.approx(0.2)
+    assert np.allclose(loaded.predict(image).probs, sharp.probs, atol=1e-5)
+    with pytest.raises(ValueError, match="temperature"):
+        Segmenter.from_model(_model(), SIZE, temperature=0.0)
+
+
+def test_logits_are_raw_at_input_size():
+    seg = Segmenter.from_model(_model(), SIZE, bf16=False, temperature=0.5)
+    z = seg.logits(_image((48, 80)))
+    assert z.shape == (3, *SIZE) and z.dtype == np.float32
+    probs = torch.softmax(torch.from_numpy(z) / 0.5, dim=0).numpy()
+    with torch.inference_mode():
+        x = torch.from_numpy(cv2.resize(_image((48, 80)), SIZE[::-1])[None, None]).float()
+        expected = torch.softmax(seg.model(x)[0] / 0.5, dim=0).numpy()
+    assert np.allclose(probs, expected, atol=1e-4)

@@ -1,0 +1,93 @@
+r"""``sevnav calibrate``: fit a model file's softmax temperature on held-out labelled frames.
+
+Example::
+
+    sevnav calibrate --weights runs/lw/best.pt --out model.pt \
+        --datasets camvid:DATA/camvid:val,ycor:DATA/yamaha_v0:train --holdout 0.1
+
+Writes a copy of the model file whose ``meta`` holds ``temperature`` (used by
+``Segmenter.load``) and the fit's numbers; prints them. See :mod:`sevnav.perception.calibration`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from sevnav.cli.errors import EXIT_OK, setup_logging
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``calibrate`` options to ``parser``."""
+    parser.add_argument("--weights", required=True, metavar="FILE", help="model file to calibrate")
+    parser.add_argument("--out", required=True, metavar="FILE", help="calibrated model file")
+    parser.add_argument(
+        "--datasets",
+        action="append",
+        required=True,
+        metavar="NAME:ROOT:SPLIT[,...]",
+        help="labelled splits to fit on (comma-separated or repeated)",
+    )
+    parser.add_argument(
+        "--holdout",
+        type=float,
+        default=None,
+        metavar="F",
+        help="use only the frames `sevnav train --val-fraction F` held out of each split",
+    )
+    parser.add_argument("--pixels-per-frame", type=int, default=4000, metavar="N")
+    parser.add_argument("--seed", type=int, default=0)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sevnav calibrate`` with parsed arguments; returns the exit code."""
+    import numpy as np
+
+    from sevnav.perception import Segmenter, open_dataset
+    from sevnav.perception.calibration import collect_logits, fit_temperature, level_nll
+    from sevnav.perception.checkpoint import load_model, save_model
+    from sevnav.perception.train_data import holdout_frames, parse_dataset_specs
+
+    setup_logging()
+    if args.holdout is not None and not 0.0 < args.holdout < 1.0:
+        raise ValueError(f"--holdout must be in (0, 1), got {args.holdout}")
+    if args.pixels_per_frame < 1:
+        raise ValueError(f"--pixels-per-frame must be >= 1, got {args.pixels_per_frame}")
+    segmenter = Segmenter.load(args.weights)
+    logits, targets = [], []
+    for spec in parse_dataset_specs(args.datasets):
+        frames = open_dataset(spec.name, spec.root, split=spec.split)
+        if args.holdout is not None:
+            frames = holdout_frames(frames, args.holdout, dataset=spec.name, split=spec.split)
+        z, t = collect_logits(
+            segmenter, frames, pixels_per_frame=args.pixels_per_frame, seed=args.seed
+        )
+        logits.append(z)
+        targets.append(t)
+    z, t = np.concatenate(logits), np.concatenate(targets)
+    temperature = fit_temperature(z, t)
+    impossible = t == 0
+
+    def lethal_hit(temp: float) -> float:
+        p = np.exp(z[impossible] / temp)
+        return float((p[:, 0] / p.sum(axis=1) >= 0.5).mean()) if impossible.any() else float("nan")
+
+    report = {
+        "temperature": temperature,
+        "pixels": int(len(t)),
+        "nll_before": level_nll(z, t, 1.0),
+        "nll_after": level_nll(z, t, temperature),
+        "impossible_p_ge_0.5_before": lethal_hit(1.0),
+        "impossible_p_ge_0.5_after": lethal_hit(temperature),
+        "datasets": [str(s) for s in parse_dataset_specs(args.datasets)],
+        "holdout": args.holdout,
+    }
+    model, info = load_model(args.weights)
+    meta = dict(info.get("meta") or {})
+    meta["temperature"] = temperature
+    meta["calibration"] = report
+    save_model(args.out, model, input_size=tuple(info["config"]["input_size"]), meta=meta)
+    print(json.dumps(report, indent=2))
+    return EXIT_OK

@@ -1,0 +1,59 @@
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from sevnav.cli.main import main
+from sevnav.perception.checkpoint import load_model, save_model
+from sevnav.perception.model import build_segnet
+from sevnav.perception.segmenter import Segmenter
+
+_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
+_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
+synthetic = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(synthetic)
+
+
+@pytest.fixture(scope="module")
+def camvid(tmp_path_factory):
+    root = tmp_path_factory.mktemp("camvid")
+    synthetic.write_camvid(root, "val", 4, seed=3)
+    return root
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("model") / "model.pt"
+    return save_model(path, build_segnet(3, width=0.125), input_size=(32, 64), meta={"epoch": 3})
+
+
+def test_calibrate_writes_a_model_with_its_temperature(camvid, weights, tmp_path, capsys):
+    out = tmp_path / "calibrated.pt"
+    args = ["calibrate", "--weights", str(weights), "--out", str(out),
+            "--datasets", f"camvid:{camvid}:val", "--pixels-per-frame", "500"]  # fmt: skip
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["pixels"] == 4 * 500
+    assert report["nll_after"] <= report["nll_before"] + 1e-6
+    _, info = load_model(out)
+    assert info["meta"]["temperature"] == pytest.approx(report["temperature"])
+    assert info["meta"]["epoch"] == 3  # the rest of the meta is kept
+    assert Segmenter.load(out).temperature == pytest.approx(report["temperature"])
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [(["--holdout", "1.0"], "--holdout"), (["--pixels-per-frame", "0"], "--pixels-per-frame")],
+)
+def test_calibrate_bad_input_exits_2(camvid, weights, tmp_path, capsys, extra, message):
+    args = ["calibrate", "--weights", str(weights), "--out", str(tmp_path / "x.pt"),
+            "--datasets", f"camvid:{camvid}:val", *extra]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x.pt").exists()
