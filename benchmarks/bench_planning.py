@@ -172,7 +172,7 @@ def e2e_table(data: Path | None, runs: int) -> str:
         tmp = Path(tmpdir)
         frame = _frame(data, tmp)
         weights, model_note = _weights(tmp)
-        argv = [str(frame), "--out", str(tmp / "out"), "--goal", "12", "0"]
+        argv = [str(frame), "--out", str(tmp / "out")]  # the default goal rule
         if weights is not None:
             argv += ["--weights", str(weights)]
         timings, walls, solved = [], [], 0
@@ -188,7 +188,7 @@ def e2e_table(data: Path | None, runs: int) -> str:
     stages = list(timings[0])
     lines = [
         f"Frame `{frame.name}` ({'CamVid val, read in place' if data else 'synthetic'}), "
-        f"{model_note}; default planner, `--time-limit 0.25`, `--goal 12 0`; "
+        f"{model_note}; default planner, `--time-limit 0.25`, default goal; "
         f"{runs} warm runs ({solved} solved), medians:",
         "",
         "| " + " | ".join(s.removesuffix("_s") for s in stages) + " | wall |",

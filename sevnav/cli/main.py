@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded
@@ -41,6 +42,11 @@ def main(argv: list[str] | None = None) -> int:
     for cmd, help_text in SUBCOMMANDS.items():
         p = sub.add_parser(cmd, help=help_text, description=help_text)
         if cmd == name:
+            if cmd == "train":
+                # Training shares the CPU with its data-loader processes by design: spinning
+                # OpenMP threads made steps 2.5× slower there (docs/training.md). Must be set
+                # before torch is imported; inference keeps OpenMP's default (3× faster idle).
+                os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
             module = _load(cmd)
             if module is None:
                 print(f"sevnav {cmd}: not available yet", file=sys.stderr)
