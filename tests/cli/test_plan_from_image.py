@@ -263,3 +263,17 @@ def test_ros_camera_info_with_height_and_pitch(frame, models, tmp_path):
     assert cam["image_size"] == [H, W]
     assert cam["K"][0][0] == pytest.approx(100.0)  # halved with the image
     assert cam["base_from_camera"][2][3] == pytest.approx(0.9)
+
+
+def test_readme_main_command_on_the_shipped_example(tmp_path, capsys):
+    """`plan-from-image examples/demo_frame.png --camera examples/demo_camera.yaml`."""
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    argv = [str(examples / "demo_frame.png"), "--camera", str(examples / "demo_camera.yaml"),
+            "--out", str(tmp_path)]  # fmt: skip
+    assert main(argv) == 0
+    record = json.loads((tmp_path / "demo_frame_plan.json").read_text())
+    assert record["solved"] and record["parameters"]["weights"] == "bundled"
+    assert (tmp_path / "demo_frame_plan.png").is_file()
+    assert "solved" in capsys.readouterr().out
