@@ -242,7 +242,11 @@ def _fresh_model(
     _check_like(config, model, f"init model {config.init}")
     size = tuple(config.input_size or info["config"]["input_size"])
     if config.stage != "finetune-lw":
-        if model.num_classes != num_classes or config.stage == "transfer":
+        # transfer from a class model (pretrain) gets a new 3-level head; a 3-level init keeps
+        # its head, so transfer can also continue a level model (e.g. at a lower lr).
+        is_level_model = (info.get("meta") or {}).get("outputs") == "levels"
+        keep = model.num_classes == num_classes and (config.stage != "transfer" or is_level_model)
+        if not keep:
             model.replace_head(num_classes)
         return model, size, 0, None
     if model.num_classes != NUM_LEVELS:

@@ -199,6 +199,17 @@ def test_stage_transitions_replace_the_head_and_use_loss_weights(camvid, tmp_pat
     assert float(lw_opt["state"][0]["step"]) == steps_before + 3
 
 
+def test_transfer_from_a_level_model_keeps_its_head(camvid, tmp_path):
+    torch.manual_seed(0)
+    init = save_model(
+        tmp_path / "levels.pt", build_segnet(3, width=0.125), input_size=SIZE,
+        meta={"outputs": "levels"},
+    )  # fmt: skip
+    head = load_model(init)[0].classifier.weight.detach().clone()
+    run = training.train(_config(camvid, tmp_path / "cont", init=str(init), lr=1e-12, epochs=1))
+    assert torch.allclose(run.model.classifier.weight.detach().cpu(), head, atol=1e-9)
+
+
 def test_finetune_lw_rejects_a_model_that_is_not_3_level(camvid, tmp_path):
     init = save_model(tmp_path / "m.pt", build_segnet(11, width=0.125), input_size=SIZE)
     with pytest.raises(ValueError, match="3-level"):
