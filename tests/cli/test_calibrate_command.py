@@ -1,8 +1,6 @@
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 import torch
@@ -12,16 +10,11 @@ from sevnav.perception.checkpoint import load_model, save_model
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Segmenter
 
-_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
-_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
-synthetic = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(synthetic)
-
 
 @pytest.fixture(scope="module")
-def camvid(tmp_path_factory):
+def camvid(tmp_path_factory, write_camvid):
     root = tmp_path_factory.mktemp("camvid")
-    synthetic.write_camvid(root, "val", 4, seed=3)
+    write_camvid(root, "val", 4, seed=3)
     return root
 
 

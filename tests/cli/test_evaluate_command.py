@@ -1,9 +1,7 @@
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import pytest
 import torch
@@ -15,18 +13,13 @@ from sevnav.perception.evaluation import evaluate
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Segmenter
 
-_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
-_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
-synthetic = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(synthetic)
-
 KEYS = {"R", "Rw", "P", "Pw", "MS", "RMSE", "n_images", "n_pixels"}
 
 
 @pytest.fixture(scope="module")
-def camvid(tmp_path_factory):
+def camvid(tmp_path_factory, write_camvid):
     root = tmp_path_factory.mktemp("camvid")
-    synthetic.write_camvid(root, "val", 5, seed=2)
+    write_camvid(root, "val", 5, seed=2)
     return root
 
 

@@ -1,8 +1,5 @@
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -14,16 +11,11 @@ from sevnav.perception.datasets import open_dataset
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Segmenter
 
-_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
-_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
-synthetic = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(synthetic)
-
 
 @pytest.fixture(scope="module")
-def camvid(tmp_path_factory):
+def camvid(tmp_path_factory, write_camvid):
     root = tmp_path_factory.mktemp("camvid")
-    synthetic.write_camvid(root, "val", 3, seed=3, size=(45, 70))  # not the model's size
+    write_camvid(root, "val", 3, seed=3, size=(45, 70))  # not the model's size
     return root
 
 

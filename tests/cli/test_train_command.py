@@ -1,8 +1,6 @@
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 import torch
@@ -10,11 +8,6 @@ import torch
 from sevnav.cli.main import main
 from sevnav.perception.checkpoint import load_model
 from sevnav.perception.segmenter import Segmenter
-
-_HELPER = Path(__file__).resolve().parents[1] / "perception" / "synthetic_camvid.py"
-_spec = importlib.util.spec_from_file_location("synthetic_camvid", _HELPER)
-synthetic = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(synthetic)
 
 
 @pytest.fixture(autouse=True)
@@ -25,10 +18,10 @@ def _one_torch_thread():
 
 
 @pytest.fixture(scope="module")
-def camvid(tmp_path_factory):
+def camvid(tmp_path_factory, write_camvid):
     root = tmp_path_factory.mktemp("camvid")
-    synthetic.write_camvid(root, "train", 6, seed=0)
-    synthetic.write_camvid(root, "val", 2, seed=1)
+    write_camvid(root, "train", 6, seed=0)
+    write_camvid(root, "val", 2, seed=1)
     return root
 
 
