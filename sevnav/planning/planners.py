@@ -42,28 +42,18 @@ class PlannerSpec:
     make_ompl: Callable[[Any, float, float], Any] | None = None
 
 
-def _rrtstar(si: Any, max_step: float, time_limit: float) -> Any:
-    from ompl import geometric as og
+def _ranged(class_name: str) -> Callable[[Any, float, float], Any]:
+    """Factory of an RRT-family OMPL planner whose tree steps are limited to ``max_step``."""
 
-    planner = og.RRTstar(si)
-    planner.setRange(max_step)
-    return planner
+    def make(si: Any, max_step: float, time_limit: float) -> Any:
+        from ompl import geometric as og
 
+        planner = getattr(og, class_name)(si)
+        planner.setRange(max_step)
+        return planner
 
-def _informed_rrtstar(si: Any, max_step: float, time_limit: float) -> Any:
-    from ompl import geometric as og
-
-    planner = og.InformedRRTstar(si)
-    planner.setRange(max_step)
-    return planner
-
-
-def _sorrtstar(si: Any, max_step: float, time_limit: float) -> Any:
-    from ompl import geometric as og
-
-    planner = og.SORRTstar(si)
-    planner.setRange(max_step)
-    return planner
+    make.__name__ = f"_{class_name.lower()}"
+    return make
 
 
 def _bitstar(si: Any, max_step: float, time_limit: float) -> Any:
@@ -84,22 +74,16 @@ def _fmtstar(si: Any, max_step: float, time_limit: float) -> Any:
     return planner
 
 
-def _rrtconnect(si: Any, max_step: float, time_limit: float) -> Any:
-    from ompl import geometric as og
-
-    planner = og.RRTConnect(si)
-    planner.setRange(max_step)
-    return planner
-
-
 PLANNERS: dict[str, PlannerSpec] = {
     "grid": PlannerSpec("exact 8-connected optimum, no corner cutting (Dijkstra)", True),
-    "rrtstar": PlannerSpec("OMPL RRT*", True, _rrtstar),
-    "informed_rrtstar": PlannerSpec("OMPL Informed RRT*", True, _informed_rrtstar),
-    "sorrtstar": PlannerSpec("OMPL SORRT* (sorted informed RRT*)", True, _sorrtstar),
+    "rrtstar": PlannerSpec("OMPL RRT*", True, _ranged("RRTstar")),
+    "informed_rrtstar": PlannerSpec("OMPL Informed RRT*", True, _ranged("InformedRRTstar")),
+    "sorrtstar": PlannerSpec("OMPL SORRT* (sorted informed RRT*)", True, _ranged("SORRTstar")),
     "bitstar": PlannerSpec("OMPL BIT* (batch informed trees)", True, _bitstar),
     "fmtstar": PlannerSpec("OMPL FMT* (fast marching trees), extended", True, _fmtstar),
-    "rrtconnect": PlannerSpec("OMPL RRT-Connect: first feasible path only", False, _rrtconnect),
+    "rrtconnect": PlannerSpec(
+        "OMPL RRT-Connect: first feasible path only", False, _ranged("RRTConnect")
+    ),
 }
 """Planner name → :class:`PlannerSpec`. The only registry of planners."""
 
