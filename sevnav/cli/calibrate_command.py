@@ -51,13 +51,12 @@ def run(args: argparse.Namespace) -> int:
     from sevnav.perception.train_data import holdout_frames, parse_dataset_specs
 
     setup_logging()
-    if args.holdout is not None and not 0.0 < args.holdout < 1.0:
-        raise ValueError(f"--holdout must be in (0, 1), got {args.holdout}")
     if args.pixels_per_frame < 1:
         raise ValueError(f"--pixels-per-frame must be >= 1, got {args.pixels_per_frame}")
     segmenter = Segmenter.load(args.weights)
+    specs = parse_dataset_specs(args.datasets)
     logits, targets = [], []
-    for spec in parse_dataset_specs(args.datasets):
+    for spec in specs:
         frames = open_dataset(spec.name, spec.root, split=spec.split)
         if args.holdout is not None:
             frames = holdout_frames(frames, args.holdout, dataset=spec.name, split=spec.split)
@@ -81,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         "nll_after": level_nll(z, t, temperature),
         "impossible_p_ge_0.5_before": lethal_hit(1.0),
         "impossible_p_ge_0.5_after": lethal_hit(temperature),
-        "datasets": [str(s) for s in parse_dataset_specs(args.datasets)],
+        "datasets": [str(s) for s in specs],
         "holdout": args.holdout,
     }
     model, info = load_model(args.weights)

@@ -99,8 +99,6 @@ def run(args: argparse.Namespace) -> int:
     if args.holdout is not None:
         from sevnav.perception.train_data import holdout_frames
 
-        if not 0.0 < args.holdout < 1.0:
-            raise ValueError(f"--holdout must be in (0, 1), got {args.holdout}")
         frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
         label += f"+holdout{args.holdout:g}"
     metrics = evaluate(

@@ -154,6 +154,8 @@ def holdout_frames(
     Returns:
         The held-out frames, in split order.
     """
+    if not 0.0 < fraction < 1.0:
+        raise ValueError(f"hold-out fraction (--holdout) must be in (0, 1), got {fraction!r}")
     names = getattr(frames, "names", None)
     names = names if names is not None else [f.name for f in frames]
     held = holdout_mask(names, fraction, salt=f"{dataset}:{split}")
