@@ -11,10 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["LEVEL_VALUES", "expected_driveability", "severity_cost", "cost_from_levels"]
-
-LEVEL_VALUES = np.array([1.0, 2.0, 3.0], dtype=np.float32)
-"""Rank of each probability channel: impossible 1, possible 2, preferable 3."""
+__all__ = ["cost_from_levels", "expected_driveability", "severity_cost"]
 
 
 def _as_probs(probs: ArrayLike) -> NDArray[np.float32]:
