@@ -270,14 +270,9 @@ class Segmenter:
         Returns:
             ``(3, h, w)`` float32 with ``(h, w) = input_size``.
         """
-        x = torch.from_numpy(self._prepare(_check_image(image, 0))[None]).to(
-            self.device, dtype=torch.float32
-        )
-        x = x.contiguous(memory_format=self._memory_format)
+        x = self._to_tensor(self._prepare(_check_image(image, 0))[None])
         with _inference_modes(self.model, mc_dropout=False), torch.inference_mode():
-            with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
-                out = self.model(x)
-        return out.float()[0].cpu().numpy()
+            return self._forward_logits(x)[0].cpu().numpy()
 
     def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """To the model's channels and input size: ``(C, h, w)`` uint8."""
@@ -290,17 +285,23 @@ class Segmenter:
             image = cv2.resize(image, (w, h), interpolation=cv2.INTER_LINEAR)
         return image[None] if image.ndim == 2 else np.ascontiguousarray(image.transpose(2, 0, 1))
 
-    def _forward_probs(self, x: torch.Tensor) -> torch.Tensor:
+    def _to_tensor(self, batch: NDArray[np.uint8]) -> torch.Tensor:
+        """``(N, C, h, w)`` uint8 → float32 tensor on the model's device and memory format."""
+        x = torch.from_numpy(batch).to(self.device, dtype=torch.float32)
+        return x.contiguous(memory_format=self._memory_format)
+
+    def _forward_logits(self, x: torch.Tensor) -> torch.Tensor:
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
-            logits = self.model(x)
-        return torch.softmax(logits.float() / self.temperature, dim=1)
+            return self.model(x).float()
+
+    def _forward_probs(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.softmax(self._forward_logits(x) / self.temperature, dim=1)
 
     def _probs_at_input_size(
         self, batch: NDArray[np.uint8], samples: int
     ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
         """Softmax probabilities ``(N, 3, h, w)`` (MC mean) and the MC variance or None."""
-        x = torch.from_numpy(batch).to(self.device, dtype=torch.float32)
-        x = x.contiguous(memory_format=self._memory_format)
+        x = self._to_tensor(batch)
         with _inference_modes(self.model, mc_dropout=samples > 0), torch.inference_mode():
             if samples == 0:
                 return self._forward_probs(x).cpu().numpy(), None
