@@ -93,12 +93,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="validate on the first N frames of every validation split (default: all)",
     )  # fmt: skip
     o.add_argument("--no-augment", action="store_true", help="train without augmentation")
+    o.add_argument(
+        "--weight-decay", type=float, default=0.0,
+        help="decoupled weight decay (AdamW; default 0: Adam as in the paper)",
+    )  # fmt: skip
+    o.add_argument(
+        "--schedule", choices=("constant", "cosine"), default="constant",
+        help="learning rate: constant (the paper's) or warm-up then cosine decay per step",
+    )  # fmt: skip
+    o.add_argument(
+        "--warmup-epochs", type=float, default=0.0, metavar="E",
+        help="epochs of linear warm-up (cosine schedule; default 0)",
+    )  # fmt: skip
+    o.add_argument(
+        "--min-lr-ratio", type=float, default=0.01, metavar="R",
+        help="final cosine learning rate as a share of --lr (default 0.01)",
+    )  # fmt: skip
+    o.add_argument(
+        "--sord-alpha", type=float, default=1.0, metavar="A",
+        help="SORD sharpness alpha inside phi (default 1, the paper's)",
+    )  # fmt: skip
+    o.add_argument(
+        "--select", choices=("loss", "rmse"), default="loss",
+        help="what picks best.pt: validation loss or mean per-split validation RMSE",
+    )  # fmt: skip
     r = parser.add_argument_group("runtime")
     r.add_argument("--workers", type=int, default=2, help="data loader processes (default 2)")
     r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     r.add_argument(
         "--threads", type=int, default=None,
         help="torch threads per process (default: the CPUs divided among local processes)",
+    )  # fmt: skip
+    r.add_argument(
+        "--bf16", action="store_true",
+        help="bfloat16 autocast and channels-last (2-3x faster on CPUs with AMX/AVX512-BF16)",
+    )  # fmt: skip
+    r.add_argument(
+        "--cache-dir", default=None, metavar="DIR",
+        help="decode training frames once into memory-mapped arrays here (rebuilt when the "
+        "data change)",
     )  # fmt: skip
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -141,6 +174,14 @@ def run(args: argparse.Namespace) -> int:
         max_val_frames=args.max_val_frames,
         workers=args.workers,
         augment=not args.no_augment,
+        weight_decay=args.weight_decay,
+        schedule=args.schedule,
+        warmup_epochs=args.warmup_epochs,
+        min_lr_ratio=args.min_lr_ratio,
+        sord_alpha=args.sord_alpha,
+        bf16=args.bf16,
+        cache_dir=args.cache_dir,
+        select=args.select,
         device=args.device,
         resume=args.resume,
         progress=not args.no_progress,

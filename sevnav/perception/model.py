@@ -107,6 +107,10 @@ class _Decoder(nn.Module):
         return self.features(F.max_unpool2d(x, indices, 2, 2, output_size=size))
 
 
+_GRAY_WEIGHTS = (0.299, 0.587, 0.114)
+"""OpenCV's RGB → gray weights (``cv2.COLOR_RGB2GRAY``)."""
+
+
 class SegNet(nn.Module):
     """The paper's 20-conv SegNet; see the module docstring for the layer table.
 
@@ -202,6 +206,32 @@ class SegNet(nn.Module):
             device=old.weight.device, dtype=old.weight.dtype
         )
         self.num_classes = num_classes
+
+    def expand_gray_to_rgb(self) -> None:
+        """Turn a gray-input model into an RGB-input one that computes the same function.
+
+        The first conv's weights ``w`` (one input channel) become ``(0.299·w, 0.587·w,
+        0.114·w)`` over (R, G, B): OpenCV's RGB→gray weights, so on any RGB image the new
+        model's output equals the old model's on that image's gray version (up to the
+        rounding of the gray conversion). Training from there can then learn colour.
+
+        Raises:
+            ValueError: The model does not take one gray channel.
+        """
+        if self.in_channels != 1:
+            raise ValueError(f"expand_gray_to_rgb needs a 1-channel model, got {self.in_channels}")
+        first = self.encoders[0].features[0]
+        assert isinstance(first, nn.Conv2d)
+        new = nn.Conv2d(3, first.out_channels, 3, padding=1).to(
+            device=first.weight.device, dtype=first.weight.dtype
+        )
+        coef = torch.tensor(_GRAY_WEIGHTS, dtype=first.weight.dtype, device=first.weight.device)
+        with torch.no_grad():
+            new.weight.copy_(first.weight * coef.view(1, 3, 1, 1))
+            assert first.bias is not None and new.bias is not None
+            new.bias.copy_(first.bias)
+        self.encoders[0].features[0] = new
+        self.in_channels = 3
 
     def extra_repr(self) -> str:
         """The constructor arguments, shown by ``repr(model)``."""

@@ -2,19 +2,26 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from sevnav.perception.model import MIN_INPUT_SIZE
 from sevnav.perception.train_data import SplitSpec
 
-__all__ = ["DEFAULT_LR", "LOSSES", "STAGES", "TrainConfig"]
+__all__ = ["DEFAULT_LR", "LOSSES", "SCHEDULES", "SELECTIONS", "STAGES", "TrainConfig"]
 
 STAGES = ("pretrain", "transfer", "finetune-lw")
 """Training stages of the paper, in order."""
 
 LOSSES = ("sord", "onehot")
 """Loss of the levels stages: SORD soft labels or one-hot labels, both with the KL loss."""
+
+SCHEDULES = ("constant", "cosine")
+"""Learning-rate schedules: constant (the paper's), or linear warm-up then cosine decay."""
+
+SELECTIONS = ("loss", "rmse")
+"""What picks ``best.pt``: the validation loss, or the mean per-split validation RMSE."""
 
 DEFAULT_LR = {"pretrain": 1e-3, "transfer": 1e-4, "finetune-lw": 1e-4}
 """Adam learning rate of each stage in the paper."""
@@ -45,6 +52,18 @@ class TrainConfig:
         max_val_frames: Cap on validation frames per validation split (None: all).
         workers: DataLoader worker processes (0: load in the training process).
         augment: Apply the paper's augmentation to training samples.
+        weight_decay: Decoupled weight decay (AdamW); 0 is plain Adam as in the paper.
+        schedule: ``"constant"`` or ``"cosine"`` (per step, after ``warmup_epochs`` of linear
+            warm-up, down to ``min_lr_ratio`` × lr at the end of the stage).
+        warmup_epochs: Epochs of linear warm-up from 0 (cosine schedule only).
+        min_lr_ratio: Final learning rate of the cosine schedule, as a share of ``lr``.
+        sord_alpha: SORD sharpness α inside φ (the paper's ``--dist_alpha``, 1).
+        bf16: Run forward and backward under CPU/CUDA bfloat16 autocast, channels-last
+            (weights and optimizer stay float32).
+        cache_dir: Folder of decoded-frame caches (:mod:`sevnav.perception.frame_cache`) for
+            the training splits; None reads the dataset files every time.
+        select: What picks ``best.pt``: ``"loss"`` (validation loss) or ``"rmse"`` (mean of
+            the per-split validation RMSE).
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
         resume: Continue the run in ``out_dir`` from its ``resume.pt``.
         progress: Show tqdm progress bars on stderr (rank 0 only).
@@ -68,6 +87,14 @@ class TrainConfig:
     max_val_frames: int | None = None
     workers: int = 0
     augment: bool = True
+    weight_decay: float = 0.0
+    schedule: str = "constant"
+    warmup_epochs: float = 0.0
+    min_lr_ratio: float = 0.01
+    sord_alpha: float = 1.0
+    bf16: bool = False
+    cache_dir: str | None = None
+    select: str = "loss"
     device: str = "auto"
     resume: bool = False
     progress: bool = True
@@ -93,18 +120,38 @@ class TrainConfig:
                 f"input size must be (h, w) of at least {MIN_INPUT_SIZE} px (five 2x2 poolings), "
                 f"got {tuple(size)}"
             )
-        if self.width is not None and not self.width > 0:
+        if self.width is not None and not (math.isfinite(self.width) and self.width > 0):
             raise ValueError(f"width must be > 0, got {self.width}")
-        if self.lr is not None and not self.lr > 0:
-            raise ValueError(f"learning rate must be > 0, got {self.lr}")
+        if self.lr is not None and not (math.isfinite(self.lr) and self.lr > 0):
+            raise ValueError(f"learning rate must be a finite number > 0, got {self.lr}")
         for name in ("max_steps_per_epoch", "max_val_frames"):
             value = getattr(self, name)
             if value is not None and value < 1:
                 raise ValueError(f"{name} must be >= 1 or None, got {value}")
+        self._check_optimisation()
         if self.workers < 0:
             raise ValueError(f"workers must be >= 0, got {self.workers}")
         if self.stage == "finetune-lw" and self.init is None and not self.resume:
             raise ValueError("stage finetune-lw continues a transfer model: give init (--init)")
+
+    def _check_optimisation(self) -> None:
+        """Validate the schedule, regularisation and selection settings."""
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
+        if self.select not in SELECTIONS:
+            raise ValueError(f"select must be one of {SELECTIONS}, got {self.select!r}")
+        finite = {
+            "weight_decay": (self.weight_decay, 0.0),
+            "warmup_epochs": (self.warmup_epochs, 0.0),
+            "min_lr_ratio": (self.min_lr_ratio, 0.0),
+        }
+        for name, (value, low) in finite.items():
+            if not (math.isfinite(value) and value >= low):
+                raise ValueError(f"{name} must be a finite number >= {low}, got {value}")
+        if not self.min_lr_ratio <= 1.0:
+            raise ValueError(f"min_lr_ratio must be <= 1, got {self.min_lr_ratio}")
+        if not (math.isfinite(self.sord_alpha) and self.sord_alpha > 0):
+            raise ValueError(f"sord_alpha must be a finite number > 0, got {self.sord_alpha}")
 
     @property
     def effective_batch_size(self) -> int:
@@ -117,6 +164,24 @@ class TrainConfig:
     def effective_lr(self) -> float:
         """Learning rate after applying the stage default."""
         return DEFAULT_LR[self.stage] if self.lr is None else self.lr
+
+    def lr_at(self, progress: float) -> float:
+        """Learning rate at ``progress`` [epochs since the stage started, fractional].
+
+        Constant schedule: ``effective_lr``. Cosine: linear warm-up over ``warmup_epochs``,
+        then ``min + (lr − min)·(1 + cos(π·t))/2`` with ``t`` the share of the remaining
+        epochs done and ``min = min_lr_ratio·lr``. A pure function of the position, so a
+        resumed run follows the same curve.
+        """
+        lr = self.effective_lr
+        if self.schedule == "constant":
+            return lr
+        if progress < self.warmup_epochs:
+            return lr * max(progress, 0.0) / self.warmup_epochs
+        span = max(self.epochs - self.warmup_epochs, 1e-9)
+        t = min(max((progress - self.warmup_epochs) / span, 0.0), 1.0)
+        low = self.min_lr_ratio * lr
+        return low + (lr - low) * 0.5 * (1.0 + math.cos(math.pi * t))
 
     def to_json(self) -> dict[str, Any]:
         """Plain-typed form (specs as ``NAME:ROOT:SPLIT`` strings)."""

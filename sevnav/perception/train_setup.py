@@ -41,7 +41,10 @@ _log = logging.getLogger(__name__)
 
 NUM_LEVELS = 3
 DEFAULT_INPUT_SIZE = (240, 480)
-_RESUME_KEYS = ("stage", "loss", "datasets", "val_datasets", "val_fraction", "seed", "augment")
+_RESUME_KEYS = (
+    "stage", "loss", "datasets", "val_datasets", "val_fraction", "seed", "augment",
+    "sord_alpha", "select",
+)  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,6 +201,7 @@ class RunSetup:
             "class_names": list(self.class_names),
             "datasets": [str(s) for s in self.config.datasets],
             "seed": self.config.seed,
+            "sord_alpha": self.config.sord_alpha,
         }
 
     def describe(self) -> dict[str, Any]:
@@ -239,6 +243,9 @@ def _fresh_model(
         )
         return model, tuple(config.input_size or DEFAULT_INPUT_SIZE), 0, None
     model, info = load_model(config.init)
+    if config.rgb and model.in_channels == 1:
+        _log.info("init model %s takes gray input: expanding its first conv to RGB", config.init)
+        model.expand_gray_to_rgb()
     _check_like(config, model, f"init model {config.init}")
     size = tuple(config.input_size or info["config"]["input_size"])
     if config.stage != "finetune-lw":
@@ -322,7 +329,11 @@ def prepare_model(
         model, size, epoch, opt_state = _fresh_model(config, num_classes)
         state = _new_state(config, model, size, epoch)
     model.to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.effective_lr)
+    if config.bf16:
+        model.to(memory_format=torch.channels_last)
+    optimizer = torch.optim.AdamW(
+        model.parameters(), lr=config.effective_lr, weight_decay=config.weight_decay
+    )
     if opt_state is not None:
         try:
             optimizer.load_state_dict(opt_state)
@@ -330,6 +341,9 @@ def prepare_model(
             raise ValueError(f"optimizer state does not fit the model: {exc}") from exc
     for group in optimizer.param_groups:
         group["lr"] = config.effective_lr
+        group["weight_decay"] = config.weight_decay
+        if "decoupled_weight_decay" in group:  # an Adam state loaded into AdamW
+            group["decoupled_weight_decay"] = True
     if is_main:
         out_dir.mkdir(parents=True, exist_ok=True)
     return RunSetup(

@@ -9,6 +9,7 @@ metrics (R, Rw, P, Pw, MS, RMSE) over all validation frames; pretraining reports
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -60,8 +61,9 @@ def validate(
         device: Device of ``model``.
 
     Returns:
-        ``{"val_loss": float, "val_loss_per_dataset": {label: float}, "val_metrics": dict}``;
-        the metrics are those of ``DriveabilityMetrics.compute`` for levels stages and
+        ``{"val_loss": float, "val_loss_per_dataset": {label: float}, "val_metrics": dict,
+        "val_metrics_per_dataset": {label: dict}}`` (the last empty when pretraining); the
+        metrics are those of ``DriveabilityMetrics.compute`` for levels stages and
         ``{"accuracy", "n_pixels"}`` for pretraining.
     """
     model.eval()
@@ -75,13 +77,20 @@ def validate(
         lw_range=setup.lw_range,
     )
     metrics = DriveabilityMetrics()
+    metrics_per_dataset: dict[str, dict[str, Any]] = {}
     correct = valid_total = 0
     per_dataset: dict[str, float] = {}
+    autocast = (
+        torch.autocast(device.type, dtype=torch.bfloat16)
+        if config.bf16
+        else contextlib.nullcontext()
+    )
     bs = config.effective_batch_size
     for index, source in enumerate(sources):
         batches = sequential_batches(len(source.positions), index, bs, limit=config.max_val_frames)
         loader = DataLoader(samples, batch_sampler=batches, num_workers=config.workers)
         loss_sum, n_valid = 0.0, 0
+        split_metrics = DriveabilityMetrics()
         bar = tqdm(
             loader,
             desc=f"epoch {epoch} val {source.label}",
@@ -91,19 +100,28 @@ def validate(
         )
         for batch in bar:
             batch = {k: v.to(device) for k, v in batch.items()}
-            logits = model(batch["image"])
+            image = batch["image"]
+            if config.bf16:
+                image = image.contiguous(memory_format=torch.channels_last)
+            with autocast:
+                logits = model(image).float()
             target = batch["target"]
             n = int((target >= 0).sum())
-            loss = driveability_loss(logits, target, soft=soft, weights=batch.get("weights"))
+            loss = driveability_loss(
+                logits, target, soft=soft, weights=batch.get("weights"), alpha=config.sord_alpha
+            )
             loss_sum += float(loss) * n
             n_valid += n
             if setup.target == "levels":
                 _update_metrics(metrics, logits, target)
+                _update_metrics(split_metrics, logits, target)
             else:
                 mask = target >= 0
                 correct += int((logits.argmax(dim=1)[mask] == target[mask]).sum())
                 valid_total += n
         per_dataset[source.label] = loss_sum / n_valid if n_valid else float("nan")
+        if setup.target == "levels":
+            metrics_per_dataset[source.label] = split_metrics.compute()
     model.train()
     losses = [v for v in per_dataset.values() if np.isfinite(v)]
     val_loss = float(np.mean(losses)) if losses else float("nan")
@@ -112,4 +130,9 @@ def validate(
     else:
         accuracy = correct / valid_total if valid_total else float("nan")
         val_metrics = {"accuracy": accuracy, "n_pixels": valid_total}
-    return {"val_loss": val_loss, "val_loss_per_dataset": per_dataset, "val_metrics": val_metrics}
+    return {
+        "val_loss": val_loss,
+        "val_loss_per_dataset": per_dataset,
+        "val_metrics": val_metrics,
+        "val_metrics_per_dataset": metrics_per_dataset,
+    }

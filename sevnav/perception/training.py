@@ -10,8 +10,10 @@ Stages (reference ``paper-method.md`` §6):
   per-pixel loss weights; the epoch counter and the Adam state carry over from the optimizer
   file next to ``init`` (``best.pt`` → ``best_optimizer.pt``) when there is one.
 
-Adam without a scheduler; batches balanced across datasets (:mod:`train_data`); the best model
-by validation loss (``best.pt``) and the last one (``last.pt``) are model files that
+Adam (AdamW with ``weight_decay``), a constant or warm-up + cosine learning rate set per step,
+optional bfloat16 autocast and a decoded-frame cache (:mod:`frame_cache`); batches balanced
+across datasets (:mod:`train_data`); the best model by validation loss or validation RMSE
+(``best.pt``) and the last one (``last.pt``) are model files that
 ``Segmenter.load`` reads; ``resume.pt`` continues a killed run (:mod:`train_state`). Under
 ``torchrun`` every process trains on its share of the batches with ``DistributedDataParallel``;
 rank 0 validates and writes all files while the others wait.
@@ -19,7 +21,9 @@ rank 0 validates and writes all files while the others wait.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -84,7 +88,20 @@ def _loss(
     config: TrainConfig, logits: torch.Tensor, batch: dict[str, torch.Tensor]
 ) -> torch.Tensor:
     soft = config.stage != "pretrain" and config.loss == "sord"
-    return driveability_loss(logits, batch["target"], soft=soft, weights=batch.get("weights"))
+    return driveability_loss(
+        logits.float(),
+        batch["target"],
+        soft=soft,
+        weights=batch.get("weights"),
+        alpha=config.sord_alpha,
+    )
+
+
+def _autocast(config: TrainConfig, device: torch.device) -> contextlib.AbstractContextManager:
+    """bfloat16 autocast when ``config.bf16``, else a no-op."""
+    if not config.bf16:
+        return contextlib.nullcontext()
+    return torch.autocast(device.type, dtype=torch.bfloat16)
 
 
 def _to(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
@@ -106,10 +123,20 @@ def _train_epoch(
     optimizer: torch.optim.Optimizer,
     loader: DataLoader,
     epoch: int,
+    *,
+    stage_start: int,
 ) -> tuple[float, int]:
-    """One pass over the epoch's batches; returns (mean batch loss over all ranks, steps)."""
+    """One pass over the epoch's batches; returns (mean batch loss over all ranks, steps).
+
+    The learning rate is set before every step from ``config.lr_at`` at the fractional
+    position ``epoch − 1 − stage_start + step / steps`` [epochs].
+
+    Raises:
+        FloatingPointError: The loss became NaN or infinite (training diverged).
+    """
     model.train()
     total, steps = 0.0, 0
+    n_steps = max(len(loader), 1)
     bar = tqdm(
         loader,
         desc=f"epoch {epoch} train",
@@ -118,12 +145,25 @@ def _train_epoch(
         dynamic_ncols=True,
     )
     for batch in bar:
+        lr = config.lr_at(epoch - 1 - stage_start + steps / n_steps)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
         batch = _to(batch, ctx.device)
-        loss = _loss(config, model(batch["image"]), batch)
+        image = batch["image"]
+        if config.bf16:
+            image = image.contiguous(memory_format=torch.channels_last)
+        with _autocast(config, ctx.device):
+            logits = model(image)
+        loss = _loss(config, logits, batch)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
         value = float(loss.detach())
+        if not math.isfinite(value):
+            raise FloatingPointError(
+                f"training diverged: loss {value} at epoch {epoch}, step {steps + 1} "
+                f"(learning rate {lr:.3g})"
+            )
         total += value
         steps += 1
         bar.set_postfix(loss=f"{value:.4f}")
@@ -148,12 +188,26 @@ def _save_epoch(setup: RunSetup, improved: bool) -> None:
     write_metrics_log(out / METRICS_FILE, state["history"])
 
 
+def _selection_score(config: TrainConfig, row: dict[str, Any]) -> float:
+    """Lower is better: the validation loss, or the mean per-split validation RMSE."""
+    if config.select == "loss":
+        return float(row["val_loss"])
+    rmses = [
+        m["RMSE"] for m in row.get("val_metrics_per_dataset", {}).values()
+        if m.get("RMSE") is not None
+    ]  # fmt: skip
+    return float(sum(rmses) / len(rmses)) if rmses else float(row["val_loss"])
+
+
 def _end_epoch(setup: RunSetup, row: dict[str, Any], rng: list[dict[str, Any]]) -> None:
     """Update the run state with a finished epoch and write the run's files (rank 0)."""
     state, epoch = setup.state, row["epoch"]
-    row["best"] = row["val_loss"] < state["best_val_loss"]
+    score = _selection_score(setup.config, row)
+    row["selection_score"] = score
+    row["best"] = score < state.get("best_score", state["best_val_loss"])
     if row["best"]:
         state["best_val_loss"], state["best_epoch"] = row["val_loss"], epoch
+        state["best_score"] = score
     state.update(epoch=epoch, rng=rng, optimizer=setup.optimizer.state_dict())
     state["history"].append(row)
     _save_epoch(setup, row["best"])
@@ -179,8 +233,23 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
         restore_rng(state["rng"][ctx.rank])
     else:
         torch.manual_seed(config.seed + 1 + ctx.rank)  # dropout differs between ranks
+    train_frames = sources.train
+    if config.cache_dir is not None:
+        from sevnav.perception.frame_cache import cache_frames, cache_size_for
+
+        size = cache_size_for(setup.input_size)
+        if ctx.is_main:  # rank 0 builds missing caches, the others open them after
+            train_frames = [
+                cache_frames(f, config.cache_dir, size=size, progress=config.progress)
+                for f in sources.train
+            ]
+        ctx.barrier()
+        if not ctx.is_main:
+            train_frames = [
+                cache_frames(f, config.cache_dir, size=size, progress=False) for f in sources.train
+            ]
     train_samples = SegmentationSamples(
-        sources.train,
+        train_frames,
         sources.train_positions,
         target=setup.target,
         input_size=setup.input_size,
@@ -211,7 +280,9 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
     for epoch in range(state["epoch"] + 1, end_epoch + 1):
         start = time.perf_counter()
         sampler.set_epoch(epoch)
-        train_loss, steps = _train_epoch(config, ctx, wrapped, optimizer, loader, epoch)
+        train_loss, steps = _train_epoch(
+            config, ctx, wrapped, optimizer, loader, epoch, stage_start=state["stage_start_epoch"]
+        )
         ctx.broadcast_buffers(model)
         val = (
             validate(model, sources.val, setup, config, epoch=epoch, device=ctx.device)

@@ -1,0 +1,125 @@
+"""Training throughput on the CPU: samples/s of the data pipeline alone and of whole steps.
+
+For each input size it measures, in one process:
+
+* ``decode``: reading one frame from disk (image decode + label remap), samples/s;
+* ``decode+augment``: a training sample as ``SegmentationSamples`` serves it (decode, the
+  paper's augmentation, resize, target), samples/s;
+* ``cached+augment``: the same sample served from the decoded-frame cache
+  (``--cache-dir``; frames decoded once at a fixed size), samples/s;
+* ``step`` (per width): forward, SORD loss, backward and Adam on a batch of random inputs,
+  samples/s (the network alone, no data loading).
+
+A step is data-bound when the loader's samples/s (with ``--workers`` processes) is below the
+network's. Usage::
+
+    python benchmarks/bench_training.py --data ../shared/data --sizes 120x240 240x480 \
+        --widths 0.25 0.375 --batch 8 --samples 40
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sevnav.perception.datasets import open_dataset
+from sevnav.perception.model import build_segnet
+from sevnav.perception.sord import driveability_loss
+from sevnav.perception.train_data import SegmentationSamples
+
+
+def _rate(fn, n: int) -> float:
+    fn(0)  # warm-up
+    t0 = time.perf_counter()
+    for i in range(1, n + 1):
+        fn(i)
+    return n / (time.perf_counter() - t0)
+
+
+def _frames(data: Path):
+    return [
+        open_dataset("camvid", data / "camvid", split="train"),
+        open_dataset("idd-lite", data / "idd20k_lite", split="train"),
+        open_dataset("ycor", data / "yamaha_v0", split="train"),
+    ]
+
+
+def data_rates(data: Path, size: tuple[int, int], n: int, cache_dir: Path | None) -> dict:
+    sources = _frames(data)
+    positions = [np.arange(len(s)) for s in sources]
+    out = {}
+    out["decode"] = _rate(lambda i: sources[i % 3][i % len(sources[i % 3])].levels, n)
+    samples = SegmentationSamples(sources, positions, target="levels", input_size=size, rgb=False)
+    out["decode+augment"] = _rate(lambda i: samples[(i % 3, i % 300, i)], n)
+    if cache_dir is not None:
+        from sevnav.perception.frame_cache import cache_frames
+
+        cached = [cache_frames(s, cache_dir, size=size, progress=False) for s in sources]
+        samples_c = SegmentationSamples(
+            cached, positions, target="levels", input_size=size, rgb=False
+        )
+        out["cached+augment"] = _rate(lambda i: samples_c[(i % 3, i % 300, i)], n)
+    return out
+
+
+def step_rate(width: float, size: tuple[int, int], batch: int, steps: int) -> float:
+    torch.manual_seed(0)
+    model = build_segnet(in_channels=1, num_classes=3, width=width)
+    model.train()
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    x = torch.rand(batch, 1, *size) * 255
+    y = torch.randint(0, 3, (batch, *size))
+
+    def one(_: int) -> None:
+        loss = driveability_loss(model(x), y, soft=True)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+
+    times = []
+    one(0)
+    for i in range(steps):
+        t0 = time.perf_counter()
+        one(i)
+        times.append(time.perf_counter() - t0)
+    return batch / statistics.median(times)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--data", type=Path, required=True, help="folder with camvid/, idd20k_lite/, yamaha_v0/"
+    )
+    p.add_argument("--sizes", nargs="+", default=["120x240", "240x480"])
+    p.add_argument("--widths", nargs="+", type=float, default=[0.25])
+    p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--samples", type=int, default=40, help="samples timed per data variant")
+    p.add_argument("--steps", type=int, default=5, help="steps timed per width")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--no-cache", action="store_true", help="skip the decoded-frame cache variant")
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {args.threads} threads, batch {args.batch}")
+    print("| input | variant | samples/s |")
+    print("|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for text in args.sizes:
+            h, w = (int(v) for v in text.split("x"))
+            cache = None if args.no_cache else Path(tmp) / text
+            for name, rate in data_rates(args.data, (h, w), args.samples, cache).items():
+                print(f"| {h}x{w} | {name} (1 process) | {rate:.1f} |", flush=True)
+            for width in args.widths:
+                rate = step_rate(width, (h, w), args.batch, args.steps)
+                print(f"| {h}x{w} | step, width {width} | {rate:.1f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
