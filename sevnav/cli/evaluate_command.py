@@ -5,8 +5,11 @@ Example::
     sevnav evaluate --dataset camvid --root DATA/camvid --split val --weights runs/lw/best.pt \\
         --json camvid_val.json
 
-Prints a table on stdout; ``--json`` writes ``{"R", "Rw", "P", "Pw", "MS", "RMSE", "n_images",
-"n_pixels"}`` (fractions in [0, 1], RMSE in rank units, null where a ratio has no pixel).
+Prints a table on stdout; ``--json`` writes ``{"R", "Rw", "P", "Pw", "MS", "RMSE", "far_lethal",
+"near_missed", "n_images", "n_pixels"}`` (fractions in [0, 1], RMSE in rank units, null where a
+ratio has no pixel or cell). The two grid metrics (``sevnav.sim_env.grid_metrics``) are computed
+on the default grid (0.1 m, x 0–20 m, y ±10 m) with the dataset's camera
+(``sevnav.sim_env.cameras``), cells pooled over the split.
 """
 
 from __future__ import annotations
@@ -18,9 +21,12 @@ from pathlib import Path
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
 
-__all__ = ["add_arguments", "format_table", "run"]
+__all__ = ["JSON_KEYS", "add_arguments", "format_table", "run"]
 
 _PERCENT = ("R", "Rw", "P", "Pw", "MS")
+_GRID = ("far_lethal", "near_missed")
+JSON_KEYS = ("R", "Rw", "P", "Pw", "MS", "RMSE", *_GRID, "n_images", "n_pixels")
+"""Keys of the ``--json`` file, in order (DESIGN)."""
 
 
 def _device(text: str) -> str:
@@ -60,13 +66,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def format_table(label: str, metrics: dict[str, float | int]) -> str:
-    """The metrics as a small text table (percentages for R, Rw, P, Pw, MS)."""
+    """The metrics as a small text table (percentages for R, Rw, P, Pw, MS and grid metrics)."""
     lines = [f"{label}: {metrics['n_images']} images, {metrics['n_pixels']} labelled pixels"]
     for key in _PERCENT:
         value = float(metrics[key])
         lines.append(f"  {key:<5}{'n/a' if math.isnan(value) else f'{100 * value:7.2f} %'}")
     rmse = float(metrics["RMSE"])
     lines.append(f"  {'RMSE':<5}{'n/a' if math.isnan(rmse) else f'{rmse:7.3f}'}")
+    for key in _GRID:
+        if key in metrics:
+            value = float(metrics[key])
+            lines.append(f"  {key:<12}{'n/a' if math.isnan(value) else f'{100 * value:7.2f} %'}")
     return "\n".join(lines)
 
 
@@ -91,7 +101,11 @@ def open_split(args: argparse.Namespace):  # noqa: ANN201 - (segmenter, frames)
 
 def run(args: argparse.Namespace) -> int:
     """Run ``sevnav evaluate`` with parsed arguments; returns the exit code."""
+    import functools
+
     from sevnav.perception.evaluation import evaluate
+    from sevnav.sim_env.cameras import default_camera
+    from sevnav.sim_env.grid_metrics import ProjectedGridMetrics
 
     setup_logging()
     segmenter, frames = open_split(args)
@@ -101,14 +115,18 @@ def run(args: argparse.Namespace) -> int:
 
         frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
         label += f"+holdout{args.holdout:g}"
-    metrics = evaluate(
+    grid = ProjectedGridMetrics(functools.partial(default_camera, args.dataset))
+    pixel = evaluate(
         segmenter,
         frames,
         limit=args.limit,
         batch_size=args.batch_size,
         progress=not args.no_progress,
         desc=f"evaluate {label}",
+        on_prediction=lambda frame, pred: grid.update(frame.levels, pred.probs),
     )
+    merged = {**pixel, **grid.compute()}
+    metrics = {key: merged[key] for key in JSON_KEYS}
     print(format_table(label, metrics))
     if args.json is not None:
         out = Path(args.json)

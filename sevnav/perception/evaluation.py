@@ -10,7 +10,7 @@ to (0.1, 1), as the paper's evaluation did.
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
 from tqdm import tqdm
@@ -73,6 +73,7 @@ def evaluate(
     batch_size: int = 8,
     progress: bool = True,
     desc: str = "evaluate",
+    on_prediction: Callable[[Frame, Driveability], None] | None = None,
 ) -> dict[str, float | int]:
     """The paper's driveability metrics of ``segmenter`` over ``frames``.
 
@@ -83,6 +84,9 @@ def evaluate(
         batch_size: Frames segmented together.
         progress: Show a tqdm bar on stderr.
         desc: Label of the bar.
+        on_prediction: Called with ``(frame, prediction)`` for every frame, in order (e.g. to
+            accumulate metrics that need more than pixels, such as the grid metrics composed
+            above perception).
 
     Returns:
         ``{"R", "Rw", "P", "Pw", "MS", "RMSE", "n_images", "n_pixels"}``: R, Rw, P, Pw, MS as
@@ -98,5 +102,7 @@ def evaluate(
     ):
         weights = loss_weight_map(frame.levels, EVAL_RANGE)
         metrics.update(pred.levels, frame.levels, weights=weights)
+        if on_prediction is not None:
+            on_prediction(frame, pred)
     result = metrics.compute()
     return {key: result[key] for key in METRIC_KEYS}

@@ -1,19 +1,23 @@
 from __future__ import annotations
 
+import functools
 import json
 import math
 
 import pytest
 import torch
 
+from sevnav.cli.evaluate_command import JSON_KEYS, format_table
 from sevnav.cli.main import main
 from sevnav.perception.checkpoint import save_model
 from sevnav.perception.datasets import open_dataset
 from sevnav.perception.evaluation import evaluate
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Segmenter
+from sevnav.sim_env.cameras import default_camera
+from sevnav.sim_env.grid_metrics import ProjectedGridMetrics
 
-KEYS = {"R", "Rw", "P", "Pw", "MS", "RMSE", "n_images", "n_pixels"}
+KEYS = {"R", "Rw", "P", "Pw", "MS", "RMSE", "far_lethal", "near_missed", "n_images", "n_pixels"}
 
 
 @pytest.fixture(scope="module")
@@ -45,18 +49,32 @@ def test_evaluate_prints_a_table_and_writes_the_documented_json(camvid, weights,
     for key in ("R", "Rw", "P", "Pw", "MS", "RMSE"):
         assert f"  {key}" in table
     written = json.loads(out.read_text())
-    assert set(written) == KEYS
+    assert list(written) == list(JSON_KEYS) and set(written) == KEYS
+    grid = ProjectedGridMetrics(functools.partial(default_camera, "camvid"))
     expected = evaluate(
-        Segmenter.load(weights), open_dataset("camvid", camvid, split="val"), progress=False
+        Segmenter.load(weights),
+        open_dataset("camvid", camvid, split="val"),
+        progress=False,
+        on_prediction=lambda frame, pred: grid.update(frame.levels, pred.probs),
     )
+    expected.update(grid.compute())
+    assert grid.metrics.n_frames == 5
     for key in KEYS:
         if isinstance(expected[key], float) and math.isnan(expected[key]):
             assert written[key] is None
         else:
             assert written[key] == pytest.approx(expected[key])
     assert written["n_images"] == 5 and written["n_pixels"] > 0
-    for key in ("R", "Rw", "P", "Pw", "MS"):
+    for key in ("R", "Rw", "P", "Pw", "MS", "far_lethal", "near_missed"):
         assert written[key] is None or 0.0 <= written[key] <= 1.0
+    assert "far_lethal" in table and "near_missed" in table
+
+
+def test_table_shows_empty_grid_bands_as_n_a():
+    metrics = dict.fromkeys(JSON_KEYS, 0.5) | {"n_images": 1, "n_pixels": 10}
+    metrics["near_missed"] = math.nan
+    table = format_table("x", metrics)
+    assert "far_lethal    50.00 %" in table and "near_missed n/a" in table
 
 
 def test_evaluate_limit(camvid, weights, tmp_path):
