@@ -12,6 +12,11 @@ where it stopped: rows already in the file are skipped, a torn last line is drop
 Row ``status``: ``ok`` (a path was planned), ``no_path`` (the planner found none in the budget),
 ``blocked`` (the start or goal is lethal in the prediction, so no planner can be asked),
 ``no_goal`` (no goal can be sampled in the episode's frame: reported, never dropped).
+
+Every row also carries its frame's grid-metric cell counts (``far_free_cells``,
+``far_lethal_cells``, ``near_impossible_cells``, ``near_missed_cells``; see
+:mod:`~sevnav.sim_env.grid_metrics`) of the predicted against the ground-truth costmap, so the
+summary can pool ``far_lethal`` and ``near_missed`` over the replayed frames.
 """
 
 from __future__ import annotations
@@ -31,9 +36,13 @@ import numpy as np
 from tqdm import tqdm
 
 from sevnav.planning import PLANNERS, NoPathFound, plan
+from sevnav.sim_env.grid_metrics import GRID_COUNT_KEYS, grid_counts
 from sevnav.sim_env.replay_env import ReplayEnv
 
-__all__ = ["COLUMNS", "EpisodeTask", "read_rows", "run_benchmark"]
+__all__ = ["COLUMNS", "GRID_COUNT_COLUMNS", "EpisodeTask", "read_rows", "run_benchmark"]
+
+GRID_COUNT_COLUMNS = GRID_COUNT_KEYS
+"""Per-frame counts of :func:`~sevnav.sim_env.grid_metrics.grid_counts`, in its order."""
 
 _log = logging.getLogger(__name__)
 
@@ -62,8 +71,12 @@ COLUMNS = (
     "goal_x",
     "goal_y",
     "plan_time",
+    *GRID_COUNT_COLUMNS,
 )
-"""Columns of ``episodes.csv``; ``plan_time`` is the wall time of ``plan()`` [s]."""
+"""Columns of ``episodes.csv``; ``plan_time`` is the wall time of ``plan()`` [s]; the last four
+are the frame's grid-metric cell counts (:data:`GRID_COUNT_COLUMNS`)."""
+
+_LEGACY_COLUMNS = COLUMNS[: -len(GRID_COUNT_COLUMNS)]  # files written before the grid counts
 
 EpisodeTask = tuple[int, int, int, list[tuple[str, float]]]
 """``(episode, frame_index, seed, [(planner, time_limit), ...])`` still to run."""
@@ -86,6 +99,8 @@ def run_episode(env: ReplayEnv, task: EpisodeTask) -> list[dict[str, Any]]:
     """Run the (planner, budget) pairs of one episode and return their rows."""
     episode, index, seed, jobs = task
     base = {"episode": episode, "seed": seed, "frame": env.frame_name(index), "frame_index": index}
+    counts = grid_counts(env.ground_truth_levels(index), env.costmaps(index)[1])
+    base.update(zip(GRID_COUNT_COLUMNS, counts, strict=True))
     if len(env.goal_candidates(index)) == 0:
         return [
             _row(base, planner=p, time_limit=t, status="no_goal", solved=False, success=False)
@@ -159,16 +174,18 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     header = next(reader, None)
     if header is None:
         return []
-    if tuple(header) != COLUMNS:
+    if tuple(header) not in (COLUMNS, _LEGACY_COLUMNS):
         raise ValueError(
             f"{path} is not a sevnav benchmark file: expected columns {', '.join(COLUMNS)}, "
             f"got {', '.join(header)}"
         )
     rows = []
     for values in reader:
-        if len(values) != len(COLUMNS):
+        if len(values) != len(header):
             continue
-        rows.append({k: _parse(k, v) for k, v in zip(COLUMNS, values, strict=True)})
+        row = dict.fromkeys(COLUMNS, math.nan)
+        row.update({k: _parse(k, v) for k, v in zip(header, values, strict=True)})
+        rows.append(row)
     return rows
 
 

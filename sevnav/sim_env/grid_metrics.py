@@ -24,7 +24,7 @@ Convention:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,6 +33,7 @@ from sevnav.costmap import CameraModel, Costmap, GroundProjector
 
 __all__ = [
     "FAR_BAND",
+    "GRID_COUNT_KEYS",
     "GRID_METRIC_KEYS",
     "NEAR_BAND",
     "GridCounts",
@@ -52,6 +53,14 @@ NEAR_BAND = (3.0, 10.0)
 
 GridCounts = tuple[int, int, int, int]
 """``(far_free, far_lethal, near_impossible, near_missed)`` cell counts of one frame."""
+
+GRID_COUNT_KEYS = (
+    "far_free_cells",
+    "far_lethal_cells",
+    "near_impossible_cells",
+    "near_missed_cells",
+)
+"""Names of the :data:`GridCounts` fields (the benchmark's CSV columns), in order."""
 
 
 def _check_band(name: str, band: tuple[float, float]) -> tuple[float, float]:
@@ -146,7 +155,7 @@ class GridMetrics:
         self.near_missed = 0
         self.n_frames = 0
 
-    def add_counts(self, counts: GridCounts) -> None:
+    def add_counts(self, counts: Sequence[int]) -> None:
         """Add the counts of one frame (see :func:`grid_counts`)."""
         far_free, far_lethal, near_impossible, near_missed = (int(c) for c in counts)
         if not (0 <= far_lethal <= far_free and 0 <= near_missed <= near_impossible):

@@ -186,16 +186,26 @@ class ReplayEnv(gymnasium.Env):
         if index not in self._cache:
             frame = self.frames[index]
             projector = self.projector(frame.levels.shape)
-            gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
+            levels = projector.project_labels(frame.levels)
+            gt = ground_truth_costmap(levels, projector.spec)
             predicted = self._predict(frame, projector, gt)
             if len(self._cache) >= 4:
                 self._cache.pop(next(iter(self._cache)))
-            self._cache[index] = {"name": frame.name, "gt": gt, "predicted": predicted}
+            self._cache[index] = {
+                "name": frame.name,
+                "levels": levels,
+                "gt": gt,
+                "predicted": predicted,
+            }
         return self._cache[index]
 
     def frame_name(self, index: int) -> str:
         """Name of frame ``index``."""
         return self._frame_data(index)["name"]
+
+    def ground_truth_levels(self, index: int) -> NDArray[np.uint8]:
+        """``(ny, nx)`` uint8 ground-truth levels of frame ``index`` on the grid (0 unknown)."""
+        return self._frame_data(index)["levels"]
 
     def costmaps(self, index: int) -> tuple[Costmap, Costmap]:
         """``(ground_truth, predicted)`` costmaps of frame ``index``."""

@@ -11,6 +11,11 @@ Per (planner, time budget), over the episodes that had a goal:
   see; ``plan_time_median`` and ``plan_time_mean`` [s].
 
 Episodes without a goal are counted in ``no_goal_episodes`` and listed by number.
+
+Over the whole run (the perception is the same for every planner): ``far_lethal`` and
+``near_missed`` (:mod:`~sevnav.sim_env.grid_metrics`), cells pooled over the distinct replayed
+frames (``grid_frames`` of them, episodes without a goal included), NaN (``null`` in JSON) when a
+band holds no cell.
 """
 
 from __future__ import annotations
@@ -26,7 +31,10 @@ from typing import Any
 
 import numpy as np
 
+from sevnav.sim_env.grid_metrics import GRID_COUNT_KEYS, GridMetrics
+
 __all__ = [
+    "grid_summary",
     "markdown_table",
     "summarize",
     "write_markdown",
@@ -46,13 +54,33 @@ def _mean(values: list[float]) -> float:
     return float(np.mean(vals)) if vals else math.nan
 
 
-def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Aggregate benchmark rows per (planner, time budget).
+def grid_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """``far_lethal`` and ``near_missed`` pooled over the distinct frames of ``rows``.
+
+    Rows without counts (NaN, written before the counts existed) are skipped.
 
     Returns:
-        ``{"episodes", "no_goal_episodes", "no_goal_episode_ids", "groups": [...]}``; each
-        group holds ``planner``, ``time_limit``, ``episodes`` and the statistics of the module
-        docstring.
+        ``{"far_lethal", "near_missed", "grid_frames"}``: fractions (NaN for an empty band) and
+        the number of frames pooled.
+    """
+    metrics = GridMetrics()
+    seen: set[int] = set()
+    for r in rows:
+        counts = [r.get(k, math.nan) for k in GRID_COUNT_KEYS]
+        if r["frame_index"] in seen or not all(math.isfinite(float(c)) for c in counts):
+            continue
+        seen.add(r["frame_index"])
+        metrics.add_counts([int(c) for c in counts])
+    return {**metrics.compute(), "grid_frames": metrics.n_frames}
+
+
+def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Aggregate benchmark rows per (planner, time budget), and the grid metrics of the run.
+
+    Returns:
+        ``{"episodes", "no_goal_episodes", "no_goal_episode_ids", "far_lethal", "near_missed",
+        "grid_frames", "groups": [...]}``; each group holds ``planner``, ``time_limit``,
+        ``episodes`` and the statistics of the module docstring.
     """
     no_goal = sorted({r["episode"] for r in rows if r["status"] == "no_goal"})
     groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
@@ -85,6 +113,7 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "episodes": len({r["episode"] for r in rows}),
         "no_goal_episodes": len(no_goal),
         "no_goal_episode_ids": no_goal,
+        **grid_summary(rows),
         "groups": out,
     }
 
@@ -137,6 +166,15 @@ def markdown_table(summary: dict[str, Any]) -> str:
         + (f": {summary['no_goal_episode_ids']}" if summary["no_goal_episode_ids"] else "")
         + "."
     )
+    if summary.get("grid_frames"):
+        far, near = summary["far_lethal"], summary["near_missed"]
+        lines.append("")
+        lines.append(
+            f"Grid metrics over {summary['grid_frames']} frames: far_lethal "
+            f"{_fmt(100 * far, 1)} % (ground-truth free cells at x 10–20 m the prediction makes "
+            f"lethal), near_missed {_fmt(100 * near, 1)} % (ground-truth impossible cells at "
+            "x 3–10 m it does not)."
+        )
     return "\n".join(lines) + "\n"
 
 

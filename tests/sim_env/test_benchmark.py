@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sevnav.perception import Frame
-from sevnav.sim_env.benchmark import COLUMNS, read_rows, run_benchmark
+from sevnav.sim_env.benchmark import COLUMNS, GRID_COUNT_COLUMNS, read_rows, run_benchmark
 from sevnav.sim_env.replay_env import ReplayEnv
 from sevnav.sim_env.synthetic import SyntheticFrames
 
@@ -178,3 +178,47 @@ def test_bad_arguments(tmp_path, small_frames, small_env_kwargs):
     (tmp_path / "episodes.csv").write_text("a,b,c\n1,2,3\n")
     with pytest.raises(ValueError, match="not a sevnav benchmark file"):
         run_benchmark(make, ["grid"], 1, tmp_path, progress=False)
+
+
+def test_rows_carry_the_frames_grid_counts(tmp_path, small_frames, small_env_kwargs):
+    from sevnav.sim_env.grid_metrics import grid_counts
+    from sevnav.sim_env.report import summarize
+
+    class Blind:  # sees every pixel preferable: misses every obstacle
+        def predict(self, image):
+            probs = np.zeros((3, *image.shape[:2]), np.float32)
+            probs[2] = 1.0
+            return SimpleNamespace(probs=probs)
+
+    oracle = run_benchmark(
+        _make_env(small_frames, small_env_kwargs), ["grid"], 3, tmp_path / "o", progress=False
+    )
+    make = _make_env(small_frames, small_env_kwargs, perception="model", segmenter=Blind())
+    blind = run_benchmark(make, ["grid"], 3, tmp_path / "b", progress=False)
+    env = make()
+    for r in blind:
+        counts = grid_counts(
+            env.ground_truth_levels(r["frame_index"]), env.costmaps(r["frame_index"])[1]
+        )
+        assert tuple(r[k] for k in GRID_COUNT_COLUMNS) == counts
+    assert sum(r["near_impossible_cells"] for r in read_rows(tmp_path / "b" / "episodes.csv")) > 0
+    exact = summarize(oracle)
+    assert exact["far_lethal"] == 0.0 and exact["near_missed"] == 0.0  # the harness check
+    assert exact["grid_frames"] == 3
+    assert summarize(blind)["near_missed"] == 1.0
+
+
+def test_a_file_without_grid_counts_is_resumed(tmp_path, small_frames, small_env_kwargs):
+    make = _make_env(small_frames, small_env_kwargs)
+    run_benchmark(make, ["grid"], 1, tmp_path, progress=False)
+    path = tmp_path / "episodes.csv"
+    with path.open() as fh:
+        table = list(csv.reader(fh))
+    width = len(COLUMNS) - len(GRID_COUNT_COLUMNS)
+    path.write_text("".join(",".join(line[:width]) + "\n" for line in table))  # an older file
+    assert math.isnan(read_rows(path)[0]["far_free_cells"])
+    rows = run_benchmark(make, ["grid"], 2, tmp_path, progress=False)
+    assert _keys(rows) == [(0, "grid", 0.5), (1, "grid", 0.5)]
+    assert math.isnan(rows[0]["far_free_cells"]) and rows[1]["far_free_cells"] >= 0
+    with path.open() as fh:
+        assert tuple(next(csv.reader(fh))) == COLUMNS

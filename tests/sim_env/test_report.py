@@ -6,6 +6,7 @@ import pytest
 
 from sevnav.sim_env.benchmark import COLUMNS
 from sevnav.sim_env.report import (
+    grid_summary,
     markdown_table,
     summarize,
     write_markdown,
@@ -112,3 +113,38 @@ def test_ompl_logs_load_with_ompls_own_reader(tmp_path, rows, capsys):
         ("rrtstar", 1.2, 1, 0),
         ("rrtstar", None, 0, 1),
     ]
+
+
+def _counts(far_free, far_lethal, near_impossible, near_missed):
+    return dict(
+        far_free_cells=far_free,
+        far_lethal_cells=far_lethal,
+        near_impossible_cells=near_impossible,
+        near_missed_cells=near_missed,
+    )
+
+
+def test_grid_metrics_pool_the_distinct_frames_of_the_run(tmp_path):
+    rows = [
+        _row(0, "grid", **_counts(10, 1, 4, 3)),
+        _row(0, "rrtstar", **_counts(10, 1, 4, 3)),  # same frame, other planner: counted once
+        _row(1, "grid", **_counts(30, 0, 0, 0)),
+        _row(2, "grid", status="no_goal", success=False, **_counts(0, 0, 4, 0)),
+        _row(3, "grid"),  # a row of an older file, without counts: skipped
+    ]
+    rows.append({**rows[0], "episode": 4})  # frame 0 replayed again by a later episode
+    s = grid_summary(rows)
+    assert s == {"far_lethal": 1 / 40, "near_missed": 3 / 8, "grid_frames": 3}
+    summary = summarize(rows)
+    assert summary["far_lethal"] == 1 / 40 and summary["grid_frames"] == 3
+    assert "Grid metrics over 3 frames: far_lethal 2.5 %" in markdown_table(summary)
+    assert "near_missed 37.5 %" in markdown_table(summary)
+
+
+def test_empty_grid_band_is_null_in_the_json(tmp_path):
+    s = summarize([_row(0, "grid", **_counts(5, 5, 0, 0))])
+    assert s["far_lethal"] == 1.0 and math.isnan(s["near_missed"])
+    assert "near_missed – %" in markdown_table(s)
+    write_summary(s, tmp_path / "summary.json")
+    loaded = json.loads((tmp_path / "summary.json").read_text())
+    assert loaded["far_lethal"] == 1.0 and loaded["near_missed"] is None
