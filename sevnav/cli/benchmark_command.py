@@ -49,6 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", required=True, help="split (the dataset's folder name)")
     parser.add_argument("--mapping", type=Path, help="mapping file of a 'folder' dataset")
     parser.add_argument(
+        "--holdout",
+        type=float,
+        default=None,
+        metavar="F",
+        help="replay only the frames that `sevnav train --val-fraction F` held out of this split",
+    )
+    parser.add_argument(
         "--planners",
         required=True,
         type=_csv,
@@ -126,6 +133,10 @@ def run(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"weights file not found: {args.weights}")
     kwargs = {"mapping": args.mapping} if args.mapping is not None else {}
     frames = open_dataset(args.dataset, args.root, args.split, **kwargs)
+    if args.holdout is not None:
+        from sevnav.perception.train_data import holdout_frames
+
+        frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
     if len(frames) == 0:
         raise ValueError(f"{args.dataset} split {args.split!r} in {args.root} has no frames")
     camera = CameraModel.load(args.camera) if args.camera is not None else None
@@ -152,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
             "predictions": None if args.predictions is None else str(args.predictions.resolve()),
             "camera": None if args.camera is None else str(args.camera.resolve()),
             "seed": args.seed,
+            **({} if args.holdout is None else {"holdout": args.holdout}),
         },
     )
     rows = run_benchmark(

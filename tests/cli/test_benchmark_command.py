@@ -136,3 +136,30 @@ def test_missing_predictions_fail_before_the_run_is_recorded(dataset, tmp_path, 
     assert main(args) == 2
     assert "predictions folder not found" in capsys.readouterr().err
     assert not (out / "config.json").exists()
+
+
+def test_holdout_replays_only_the_training_hold_out(dataset, tmp_path):
+    from sevnav.perception import open_dataset
+    from sevnav.perception.train_data import holdout_mask
+
+    names = [
+        f.name for f in open_dataset("folder", dataset, "val", mapping=dataset / "mapping.yaml")
+    ]
+    mask = holdout_mask(names, 0.5, salt="folder:val")
+    held = {n for n, h in zip(names, mask, strict=True) if h}
+    assert 0 < len(held) < len(names)
+    out = tmp_path / "out"
+    argv = _args(dataset, out, "--holdout", "0.5", episodes="4")
+    assert main(argv) == 0
+    assert {r["frame"] for r in read_rows(out / "episodes.csv")} == held
+    assert json.loads((out / "config.json").read_text())["holdout"] == 0.5
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["grid_frames"] == len(held) and summary["far_lethal"] == 0.0  # oracle
+    assert summary["near_missed"] in (0.0, None)
+    # a resume without the hold-out is another run's settings
+    assert main(_args(dataset, out, episodes="4")) == 2
+
+
+def test_bad_holdout_exits_2(dataset, tmp_path, capsys):
+    assert main(_args(dataset, tmp_path / "out", "--holdout", "1.5")) == 2
+    assert "--holdout" in capsys.readouterr().err
