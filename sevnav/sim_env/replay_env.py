@@ -13,9 +13,11 @@ the predicted ``cost``, ``lethal`` and ``known`` grids with ``start`` and ``goal
 :meth:`ReplayEnv.encode_path` and :meth:`ReplayEnv.no_path_action` build actions.
 
 Reward: ``−J_gt`` (the path's ground-truth cost, :func:`sevnav.planning.cost.path_cost`) on
-success; a failed path (no path, goal not reached, an impossible cell entered, or the grid left)
-gets ``−failure_penalty · J*`` with ``J*`` the ground-truth optimum of the episode. Every score
-(success, regret, level shares, ...) is in ``info``.
+success; a failed path (no path, a first waypoint farther than ``start_tolerance`` from the
+start, goal not reached, an impossible cell entered, or the grid left) gets
+``−failure_penalty · J*`` with ``J*`` the ground-truth optimum of the episode; ``step`` raises
+only for a malformed action, never for a bad path. Every score (success, regret, ...) is in
+``info``.
 
 Convention:
     Base frame (REP 103) x forward, y left [m]; grid ``[iy, ix]``, origin = outer corner of cell
@@ -46,7 +48,12 @@ from sevnav.sim_env.encoding import (
     no_path_action,
 )
 from sevnav.sim_env.predictors import FrameLike, make_predictor
-from sevnav.sim_env.scoring import PathScore, ground_truth_costmap, score_path
+from sevnav.sim_env.scoring import (
+    START_TOLERANCE,
+    PathScore,
+    ground_truth_costmap,
+    score_path,
+)
 
 __all__ = ["ReplayEnv"]
 
@@ -73,6 +80,8 @@ class ReplayEnv(gymnasium.Env):
         start: Start (x, y) [m], the robot.
         goal_range: ``(min, max)`` straight-line distance [m] of the goal from the start.
         goal_tolerance: Largest distance [m] of the path's end from the goal that reaches it.
+        start_tolerance: Largest distance [m] of the path's first waypoint from the start; a
+            path that begins farther away fails (``scoring.START_TOLERANCE``, 0.1 m).
         max_waypoints: Capacity of the action's waypoint array.
         length_weight: Cost per metre of the path cost J, as for the planners.
         unknown_cost: Severity cost of unknown cells, as for the planners (finite).
@@ -105,6 +114,7 @@ class ReplayEnv(gymnasium.Env):
         start: tuple[float, float] = (0.0, 0.0),
         goal_range: tuple[float, float] = (4.0, 15.0),
         goal_tolerance: float = 0.3,
+        start_tolerance: float = START_TOLERANCE,
         max_waypoints: int = 1024,
         length_weight: float = 0.1,
         unknown_cost: float = 1.0,
@@ -150,6 +160,7 @@ class ReplayEnv(gymnasium.Env):
         self.start = (float(start[0]), float(start[1]))
         self.goal_range = (float(lo), float(hi))
         self.goal_tolerance = float(goal_tolerance)
+        self.start_tolerance = float(start_tolerance)
         self.max_waypoints = int(max_waypoints)
         self.length_weight = float(length_weight)
         self.unknown_cost = float(unknown_cost)
@@ -332,8 +343,10 @@ class ReplayEnv(gymnasium.Env):
                 waypoints,
                 ep["goal"],
                 optimal_cost=ep["optimal_cost"],
+                start=self.start,
                 predicted=ep["predicted"],
                 goal_tolerance=self.goal_tolerance,
+                start_tolerance=self.start_tolerance,
                 length_weight=self.length_weight,
                 unknown_cost=self.unknown_cost,
             ).to_dict()

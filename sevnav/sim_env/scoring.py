@@ -11,6 +11,14 @@ Every cost here is the one integral of :func:`sevnav.planning.cost.path_cost`,
 the ground-truth costmap, integrated the same way. A continuous planner can therefore beat the
 grid optimum slightly (regret < 1); the grid planner on the ground truth scores exactly 1.
 
+A path is the robot's: it must begin at the episode's start, within ``start_tolerance``
+(default :data:`START_TOLERANCE`, 0.1 m, one cell of the default grid; every planner of
+``sevnav.planning`` begins exactly there). A path that begins farther away fails (it would
+otherwise skip the ground between the robot and its first waypoint; ``[goal, goal]`` would score
+a perfect 0). One that begins within the tolerance is scored from the start: the piece from the
+start to its first waypoint is prepended, so every metre the robot drives is scored, along
+every segment.
+
 Convention:
     Waypoints ``(N, 2)`` float (x, y) [m] in the base frame (x forward, y left); grid
     ``[iy, ix]`` as in ``sevnav.costmap.grid``.
@@ -27,7 +35,10 @@ from numpy.typing import ArrayLike, NDArray
 from sevnav.costmap import Costmap, GridSpec, cost_from_levels
 from sevnav.planning.cost import path_metrics
 
-__all__ = ["PathScore", "ground_truth_costmap", "regret", "score_path"]
+__all__ = ["START_TOLERANCE", "PathScore", "ground_truth_costmap", "regret", "score_path"]
+
+START_TOLERANCE = 0.1
+"""Largest distance [m] of a path's first waypoint from the start that still starts there."""
 
 
 def ground_truth_costmap(
@@ -72,8 +83,8 @@ class PathScore:
 
     Attributes:
         reached_goal: The last waypoint is within the goal tolerance.
-        success: Reached the goal without entering a ground-truth impossible cell or leaving
-            the grid (``gt_cost`` finite).
+        success: Started at the start, reached the goal, and never entered a ground-truth
+            impossible cell or left the grid (``gt_cost`` finite).
         gt_cost: J of the path on the ground-truth costmap [m]; ``inf`` when it enters an
             impossible cell or leaves the grid.
         optimal_cost: J of the ground-truth optimum [m].
@@ -87,6 +98,8 @@ class PathScore:
         unknown_share: Share of the length on cells the prediction did not see (NaN when no
             prediction was given).
         goal_error: Distance from the last waypoint to the goal [m].
+        started_at_start: The first waypoint is within the start tolerance of the start.
+        start_error: Distance from the first waypoint to the start [m] (NaN without a path).
     """
 
     reached_goal: bool
@@ -102,6 +115,8 @@ class PathScore:
     share_gt_unknown: float
     unknown_share: float
     goal_error: float
+    started_at_start: bool
+    start_error: float
 
     @classmethod
     def no_path(cls, optimal_cost: float, goal_distance: float) -> PathScore:
@@ -126,6 +141,8 @@ class PathScore:
             share_gt_unknown=nan,
             unknown_share=nan,
             goal_error=float(goal_distance),
+            started_at_start=False,
+            start_error=nan,
         )
 
     def to_dict(self) -> dict[str, float | bool]:
@@ -139,8 +156,10 @@ def score_path(
     goal: ArrayLike,
     *,
     optimal_cost: float,
+    start: ArrayLike = (0.0, 0.0),
     predicted: Costmap | None = None,
     goal_tolerance: float = 0.3,
+    start_tolerance: float = START_TOLERANCE,
     length_weight: float = 0.1,
     unknown_cost: float = 1.0,
 ) -> PathScore:
@@ -150,26 +169,36 @@ def score_path(
         ground_truth: The ground-truth costmap (see :func:`ground_truth_costmap`).
         waypoints: ``(N, 2)`` float path (x, y) [m], start first, N ≥ 1.
         goal: ``(2,)`` goal (x, y) [m].
+        start: ``(2,)`` start (x, y) [m] of the episode, the robot (default the origin).
         optimal_cost: J of the ground-truth optimum [m] (grid planner, same integral).
         predicted: The costmap the planner saw, for the share of the path through cells it
             did not observe; None leaves ``unknown_share`` NaN.
         goal_tolerance: Largest distance [m] of the last waypoint from the goal that counts
             as reaching it.
+        start_tolerance: Largest distance [m] of the first waypoint from ``start`` that counts
+            as starting there; the piece between them is scored as part of the path.
         length_weight: Cost per metre added everywhere, as for the planners.
         unknown_cost: Severity cost of unknown cells, as for the planners.
 
     Returns:
-        The :class:`PathScore`.
+        The :class:`PathScore`; a path that does not start at ``start`` is scored as given
+        and fails (``success`` False).
 
     Raises:
-        ValueError: Malformed waypoints or goal, or invalid weights.
+        ValueError: Malformed waypoints, goal or start, or invalid weights or tolerances.
     """
     pts = np.asarray(waypoints, dtype=np.float64)
-    target = np.asarray(goal, dtype=np.float64).reshape(-1)
-    if target.shape != (2,) or not np.isfinite(target).all():
-        raise ValueError(f"goal must be a finite (x, y) [m], got {goal!r}")
-    if not (math.isfinite(goal_tolerance) and goal_tolerance >= 0):
-        raise ValueError(f"goal_tolerance must be >= 0 m, got {goal_tolerance!r}")
+    target = _point(goal, "goal")
+    origin = _point(start, "start")
+    for name, value in (("goal_tolerance", goal_tolerance), ("start_tolerance", start_tolerance)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be >= 0 m, got {value!r}")
+    if pts.ndim != 2 or pts.shape[1:] != (2,) or len(pts) == 0:
+        raise ValueError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
+    start_error = float(np.hypot(*(pts[0] - origin)))
+    started = start_error <= start_tolerance
+    if started and start_error > 0.0:
+        pts = np.vstack((origin, pts))  # the robot drives from the start: score that piece too
     gt = path_metrics(ground_truth, pts, length_weight=length_weight, unknown_cost=unknown_cost)
     seen = math.nan
     if predicted is not None:
@@ -180,7 +209,7 @@ def score_path(
     reached = goal_error <= goal_tolerance
     return PathScore(
         reached_goal=bool(reached),
-        success=bool(reached and math.isfinite(gt.cost)),
+        success=bool(started and reached and math.isfinite(gt.cost)),
         gt_cost=gt.cost,
         optimal_cost=float(optimal_cost),
         regret=regret(gt.cost, optimal_cost),
@@ -192,4 +221,13 @@ def score_path(
         share_gt_unknown=gt.unknown_share,
         unknown_share=float(seen),
         goal_error=goal_error,
+        started_at_start=bool(started),
+        start_error=start_error,
     )
+
+
+def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    point = np.asarray(value, dtype=np.float64).reshape(-1)
+    if point.shape != (2,) or not np.isfinite(point).all():
+        raise ValueError(f"{name} must be a finite (x, y) [m], got {value!r}")
+    return point

@@ -109,6 +109,35 @@ def test_no_path_and_failed_paths_get_the_penalty(env):
     assert reward == pytest.approx(-10.0 * info["optimal_cost"])
 
 
+@pytest.mark.parametrize("shape", ["goal_goal", "near_goal", "late_start"])
+def test_a_path_that_does_not_start_at_the_start_fails_without_raising(env, shape):
+    _, info = env.reset(seed=3)
+    goal, start = np.asarray(env.goal), np.asarray(env.start)
+    path = {
+        "goal_goal": [goal, goal],  # no length, no cost: it used to score perfectly
+        "near_goal": [goal - (0.5, 0.0), goal],
+        "late_start": [start + (env.start_tolerance + 0.05, 0.0), goal],
+    }[shape]
+    _, reward, terminated, _, step = env.step(env.encode_path(np.array(path)))
+    assert terminated and step["solved"] and not step["started_at_start"]
+    assert not step["success"] and step["start_error"] > env.start_tolerance
+    assert reward == pytest.approx(-10.0 * info["optimal_cost"])
+
+
+def test_a_path_within_the_start_tolerance_is_scored_from_the_start(env):
+    _, info = env.reset(seed=3)
+    optimum = plan(env.ground_truth_costmap, env.start, env.goal, planner="grid")
+    nudged = optimum.waypoints.copy()
+    nudged[0] += (0.0, 0.5 * env.start_tolerance)
+    _, reward, _, _, step = env.step(env.encode_path(nudged))
+    assert step["started_at_start"] and step["success"]
+    assert step["start_error"] == pytest.approx(0.5 * env.start_tolerance)
+    # the piece from the start to the first waypoint is driven and scored too
+    joined = np.vstack([env.start, nudged])
+    assert step["length"] == pytest.approx(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
+    assert reward == pytest.approx(-step["gt_cost"])
+
+
 def test_path_through_impossible_ground_fails(env):
     env.reset(seed=0, options={"frame": 1})
     gt = env.ground_truth_costmap
