@@ -6,7 +6,9 @@ Example::
         --weights runs/lw/best.pt
 
 Writes, for every frame, at the frame's original size: ``<name>_levels.png`` (uint8 argmax
-level, values 1..3) and ``<name>_expected.npy`` (float32 expected driveability in [1, 3]).
+level, values 1..3), ``<name>_expected.npy`` (float32 expected driveability in [1, 3]) and
+``<name>_probs.npy`` (``(3, H, W)`` float32 probabilities [impossible, possible, preferable],
+12 bytes a pixel: what ``sevnav benchmark --perception cached`` replays).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     import cv2
 
     from sevnav.perception.evaluation import iter_predictions
+    from sevnav.sim_env.predictors import save_probabilities
 
     setup_logging()
     segmenter, frames = open_split(args)
@@ -52,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         if not cv2.imwrite(str(out / f"{frame.name}_levels.png"), pred.levels):
             raise ValueError(f"could not write {out / f'{frame.name}_levels.png'}")
         np.save(out / f"{frame.name}_expected.npy", pred.expected.astype(np.float32))
+        save_probabilities(out, frame.name, pred.probs)
         count += 1
     print(f"{count} frames: {out}")
     return EXIT_OK

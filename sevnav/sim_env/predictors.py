@@ -1,31 +1,49 @@
 """Where the replay environment's predicted costmap comes from: oracle, model or cached files.
 
-A predictor is a callable ``(frame, projector, ground_truth) -> Costmap``:
+A predictor has one method, ``costmap(frame, projector, ground_truth) -> Costmap``
+(:class:`Predictor`). Three implement it:
 
-* ``oracle``: the ground-truth costmap itself, so the planner sees exactly what the scorer
-  uses (a pure planner comparison; the grid planner's regret is 1 by construction);
-* ``model``: a :class:`~sevnav.perception.Segmenter` predicts probabilities from the image and
-  ``GroundProjector.costmap`` turns them into a costmap (torch is imported only here, lazily);
-* ``cached``: predictions written by ``sevnav predict``: per frame ``<name>_levels.png``
-  (values 1..3) and ``<name>_expected.npy`` (``(H, W)`` float expected driveability in [1, 3]).
-  The cost is the severity ``(3 − E) / 2`` of the projected expected driveability; a cell is
-  lethal by the projector's share rule applied to the level-1 pixels of the level map.
+* :class:`OraclePredictor`: the ground-truth costmap itself, so the planner sees exactly what
+  the scorer uses (a pure planner comparison; the grid planner's regret is 1 by construction);
+* :class:`ModelPredictor`: a :class:`~sevnav.perception.Segmenter` predicts per-pixel
+  probabilities from the image (torch is imported only when it loads one, lazily);
+* :class:`CachedPredictor`: the probabilities ``sevnav predict`` wrote, one
+  ``<name>_probs.npy`` per frame (``(3, H, W)`` float32, [impossible, possible, preferable],
+  at the frame's size; :func:`save_probabilities`).
+
+Model and cached predictors are both :class:`ProbabilityPredictor`: they differ only in where
+the probabilities come from, and the costmap is one call, ``GroundProjector.costmap(probs)``
+(severity cost, the projector's lethal rule). So for the same model both modes give the same
+costmap, lethal cells included.
+
+``make_predictor("oracle" | "model" | "cached", ...)`` builds one from the shorthand that
+``ReplayEnv(perception=...)`` and ``sevnav benchmark --perception`` take.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
-from PIL import Image
+from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap, GroundProjector
 
-__all__ = ["PERCEPTION_MODES", "FrameLike", "Predictor", "make_predictor"]
+__all__ = [
+    "PERCEPTION_MODES",
+    "CachedPredictor",
+    "FrameLike",
+    "ModelPredictor",
+    "OraclePredictor",
+    "Predictor",
+    "ProbabilityPredictor",
+    "make_predictor",
+    "probabilities_path",
+    "save_probabilities",
+]
 
 PERCEPTION_MODES = ("oracle", "model", "cached")
 
@@ -38,22 +56,162 @@ class FrameLike(Protocol):
     name: str
 
 
-Predictor = Callable[[FrameLike, GroundProjector, Costmap], Costmap]
+@runtime_checkable
+class Predictor(Protocol):
+    """Gives the costmap a planner sees for a frame."""
+
+    def costmap(
+        self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
+    ) -> Costmap:
+        """The predicted costmap of ``frame`` on ``projector``'s grid.
+
+        Args:
+            frame: The frame (image, ground-truth levels, name).
+            projector: The ground projector of the frame's image size.
+            ground_truth: The ground-truth costmap of the frame on the same grid (what the
+                scorer uses; the oracle returns it).
+        """
+        ...
+
+
+class OraclePredictor:
+    """The ground truth as the prediction: a check of the planners and the harness."""
+
+    def costmap(
+        self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
+    ) -> Costmap:
+        """Returns ``ground_truth`` itself."""
+        return ground_truth
+
+    def __repr__(self) -> str:
+        return "OraclePredictor()"
+
+
+class ProbabilityPredictor(ABC):
+    """A predictor of per-pixel probabilities; the costmap is ``projector.costmap(probs)``."""
+
+    @abstractmethod
+    def probabilities(self, frame: FrameLike) -> NDArray[np.float32]:
+        """``(3, H, W)`` float32 probabilities [impossible, possible, preferable] of a frame."""
+
+    def costmap(
+        self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
+    ) -> Costmap:
+        """``projector.costmap`` of :meth:`probabilities` (the projector's lethal rule)."""
+        return projector.costmap(self.probabilities(frame), frame_id=ground_truth.frame_id)
+
+
+class ModelPredictor(ProbabilityPredictor):
+    """A segmentation model's probabilities.
+
+    Args:
+        segmenter: Anything with ``predict(image).probs`` ``(3, H, W)`` at the image's size,
+            e.g. :class:`~sevnav.perception.Segmenter`.
+    """
+
+    def __init__(self, segmenter: Any) -> None:
+        self.segmenter = segmenter
+
+    @classmethod
+    def load(cls, weights: str | os.PathLike[str] | None = None) -> ModelPredictor:
+        """Load ``Segmenter.load(weights)`` (None: the bundled default model)."""
+        from sevnav.perception import Segmenter  # torch: only here
+
+        return cls(Segmenter.load(weights))
+
+    def probabilities(self, frame: FrameLike) -> NDArray[np.float32]:
+        """The model's probabilities of ``frame.image``, at the frame's size."""
+        return np.asarray(self.segmenter.predict(frame.image).probs, dtype=np.float32)
+
+    def __repr__(self) -> str:
+        return f"ModelPredictor({type(self.segmenter).__name__})"
+
+
+def probabilities_path(folder: str | os.PathLike[str], name: str) -> Path:
+    """Where the cached probabilities of frame ``name`` live: ``folder/<name>_probs.npy``."""
+    if "/" in name or "\\" in name:
+        raise ValueError(f"frame name {name!r} must not contain a path separator")
+    return Path(folder) / f"{name}_probs.npy"
+
+
+def save_probabilities(folder: str | os.PathLike[str], name: str, probs: ArrayLike) -> Path:
+    """Write the probabilities of frame ``name`` for :class:`CachedPredictor`.
+
+    Args:
+        folder: The predictions folder (must exist).
+        name: The frame's name (unique within its split, no path separator).
+        probs: ``(3, H, W)`` probabilities [impossible, possible, preferable] at the frame's
+            size; stored as float32, so a float32 prediction round-trips exactly.
+
+    Returns:
+        The path written.
+    """
+    path = probabilities_path(folder, name)
+    array = np.asarray(probs, dtype=np.float32)
+    if array.ndim != 3 or array.shape[0] != 3:
+        raise ValueError(f"probs must be (3, H, W), got shape {array.shape}")
+    np.save(path, array)
+    return path
+
+
+class CachedPredictor(ProbabilityPredictor):
+    """Probabilities written by ``sevnav predict`` (:func:`save_probabilities`).
+
+    Args:
+        folder: The predictions folder.
+
+    Raises:
+        FileNotFoundError: ``folder`` is not a directory.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str]) -> None:
+        self.folder = Path(folder)
+        if not self.folder.is_dir():
+            raise FileNotFoundError(f"predictions folder not found: {self.folder}")
+
+    def probabilities(self, frame: FrameLike) -> NDArray[np.float32]:
+        """The cached probabilities of ``frame``.
+
+        Raises:
+            FileNotFoundError: The frame has no ``<name>_probs.npy``.
+            ValueError: The file does not hold ``(3, H, W)`` probabilities at the frame's size.
+        """
+        path = probabilities_path(self.folder, frame.name)
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"no cached prediction for frame {frame.name!r}: {path} is missing "
+                "(write the probabilities with `sevnav predict`)"
+            )
+        probs = np.load(path, allow_pickle=False)
+        size = tuple(frame.levels.shape)
+        if probs.shape != (3, *size):
+            raise ValueError(
+                f"{path} has shape {probs.shape}, expected (3, {size[0]}, {size[1]}): "
+                "probabilities at the frame's size (h, w)"
+            )
+        if probs.dtype != np.float32:
+            raise ValueError(f"{path} must hold float32 probabilities, got {probs.dtype}")
+        if not np.isfinite(probs).all() or probs.min() < -1e-4 or probs.max() > 1 + 1e-4:
+            raise ValueError(f"{path} must hold finite probabilities in [0, 1]")
+        if np.abs(probs.sum(axis=0) - 1.0).max() > 1e-3:
+            raise ValueError(f"{path}: the probabilities of a pixel must sum to 1")
+        return probs
+
+    def __repr__(self) -> str:
+        return f"CachedPredictor({str(self.folder)!r})"
 
 
 def make_predictor(
     mode: str,
     *,
     weights: str | os.PathLike[str] | None = None,
-    segmenter: Any = None,
     predictions: str | os.PathLike[str] | None = None,
 ) -> Predictor:
-    """Build the predictor of a perception mode.
+    """Build the predictor of a perception mode (the ``perception=`` shorthand).
 
     Args:
         mode: ``"oracle"``, ``"model"`` or ``"cached"``.
         weights: Model weights file for ``model`` (None: the bundled default model).
-        segmenter: A ready ``Segmenter`` for ``model`` (takes precedence over ``weights``).
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
 
     Raises:
@@ -61,77 +219,11 @@ def make_predictor(
         FileNotFoundError: The predictions folder or the weights do not exist.
     """
     if mode == "oracle":
-        return _oracle
+        return OraclePredictor()
     if mode == "model":
-        if segmenter is None:
-            from sevnav.perception import Segmenter  # torch: only in model mode
-
-            segmenter = Segmenter.load(weights)
-        return _ModelPredictor(segmenter)
+        return ModelPredictor.load(weights)
     if mode == "cached":
         if predictions is None:
             raise ValueError("perception 'cached' needs the folder written by `sevnav predict`")
-        folder = Path(predictions)
-        if not folder.is_dir():
-            raise FileNotFoundError(f"predictions folder not found: {folder}")
-        return _CachedPredictor(folder)
+        return CachedPredictor(predictions)
     raise ValueError(f"perception must be one of {', '.join(PERCEPTION_MODES)}, got {mode!r}")
-
-
-def _oracle(frame: FrameLike, projector: GroundProjector, ground_truth: Costmap) -> Costmap:
-    return ground_truth
-
-
-class _ModelPredictor:
-    """Segmenter probabilities → projected costmap."""
-
-    def __init__(self, segmenter: Any) -> None:
-        self.segmenter = segmenter
-
-    def __call__(
-        self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
-    ) -> Costmap:
-        probs = self.segmenter.predict(frame.image).probs
-        return projector.costmap(probs, frame_id=ground_truth.frame_id)
-
-
-class _CachedPredictor:
-    """``<name>_levels.png`` and ``<name>_expected.npy`` → projected costmap."""
-
-    def __init__(self, folder: Path) -> None:
-        self.folder = folder
-
-    def __call__(
-        self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
-    ) -> Costmap:
-        levels_path = self.folder / f"{frame.name}_levels.png"
-        expected_path = self.folder / f"{frame.name}_expected.npy"
-        for path in (levels_path, expected_path):
-            if not path.is_file():
-                raise FileNotFoundError(
-                    f"no cached prediction for frame {frame.name!r}: {path} is missing "
-                    "(write them with `sevnav predict`)"
-                )
-        levels = np.asarray(Image.open(levels_path))
-        expected = np.load(expected_path, allow_pickle=False)
-        size = frame.levels.shape
-        if levels.shape != size or expected.shape != size:
-            raise ValueError(
-                f"cached prediction of {frame.name!r} has sizes {levels.shape} and "
-                f"{expected.shape}, expected the frame's {size} (h, w)"
-            )
-        if levels.dtype != np.uint8 or not np.isin(levels, (1, 2, 3)).all():
-            raise ValueError(f"{levels_path} must hold uint8 levels 1..3")
-        finite = np.isfinite(expected).all()
-        if not (finite and expected.min() >= 1 - 1e-4 and expected.max() <= 3 + 1e-4):
-            raise ValueError(f"{expected_path} must hold expected driveability in [1, 3]")
-        onehot = np.stack([levels == k for k in (1, 2, 3)]).astype(np.float32)
-        lethal = projector.costmap(onehot).lethal
-        cost = (3.0 - projector.project(expected.astype(np.float32))) / 2.0
-        return Costmap(
-            np.clip(cost, 0.0, 1.0),
-            lethal,
-            projector.spec.resolution,
-            projector.spec.origin,
-            ground_truth.frame_id,
-        )

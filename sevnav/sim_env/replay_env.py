@@ -7,6 +7,12 @@ distance from the start lies in ``goal_range`` and that the grid planner can rea
 start without crossing an impossible cell. ``step`` takes a whole path, scores it once with
 :func:`~sevnav.sim_env.scoring.score_path` and ends the episode.
 
+What the planner sees comes from a predictor (:mod:`~sevnav.sim_env.predictors`): the ground
+truth (oracle), a model's probabilities, or probabilities cached by ``sevnav predict``;
+``perception="oracle" | "model" | "cached"`` is the shorthand. Each replayed frame is a
+:class:`~sevnav.sim_env.episode.ReplayFrame` and each episode an
+:class:`~sevnav.sim_env.episode.Episode` (typed, frozen records).
+
 Observation and action are dicts of gymnasium spaces (see :mod:`~sevnav.sim_env.encoding`):
 the predicted ``cost``, ``lethal`` and ``known`` grids with ``start`` and ``goal``; a path as
 ``waypoints`` (a fixed capacity, ``max_waypoints``) and a ``count`` (``count < 2``: no path).
@@ -47,7 +53,8 @@ from sevnav.sim_env.encoding import (
     make_spaces,
     no_path_action,
 )
-from sevnav.sim_env.predictors import FrameLike, make_predictor
+from sevnav.sim_env.episode import Episode, ReplayFrame
+from sevnav.sim_env.predictors import FrameLike, Predictor, make_predictor
 from sevnav.sim_env.scoring import (
     START_TOLERANCE,
     PathScore,
@@ -64,19 +71,21 @@ class ReplayEnv(gymnasium.Env):
     Args:
         frames: Any sequence of frames (``image`` ``(H, W, 3)`` uint8 RGB, ``levels`` ``(H, W)``
             uint8 0 void / 1..3, unique ``name``); or None to read ``dataset``.
+        predictor: What the planner sees (:class:`~sevnav.sim_env.predictors.Predictor`:
+            ``OraclePredictor()``, ``ModelPredictor(segmenter)``, ``CachedPredictor(folder)``);
+            None: built from the ``perception`` shorthand.
+        perception: Shorthand for the predictor: ``"oracle"`` (the default), ``"model"`` (with
+            ``weights``) or ``"cached"`` (with ``predictions``); not with ``predictor``.
+        weights: Model weights for ``perception="model"`` (None: the bundled default).
+        predictions: Folder of ``sevnav predict`` outputs for ``perception="cached"``.
         dataset: Dataset name: read with ``open_dataset(dataset, root, split)`` when ``frames``
             is None, and the name of the default camera (``cameras.DATASET_CAMERAS``).
         root: Dataset folder.
         split: Dataset split.
         camera: The camera of the frames (scaled to each frame's size); default the dataset's
             documented assumption (``"synthetic"`` when no dataset is named).
-        perception: ``"oracle"``, ``"model"`` or ``"cached"`` (see ``predictors``).
-        weights: Model weights for ``model`` (None: the bundled default).
-        segmenter: A ready ``Segmenter`` for ``model``.
-        predictions: Folder of ``sevnav predict`` outputs for ``cached``.
-        resolution: Grid cell edge [m/cell].
-        x_range: Grid extent forward ``(low, high)`` [m].
-        y_range: Grid extent left ``(low, high)`` [m].
+        grid: The costmap grid; default ``GridSpec.from_ranges()`` (0.1 m cells, x 0–20 m,
+            y −10–10 m).
         start: Start (x, y) [m], the robot.
         goal_range: ``(min, max)`` straight-line distance [m] of the goal from the start.
         goal_tolerance: Largest distance [m] of the path's end from the goal that reaches it.
@@ -99,18 +108,16 @@ class ReplayEnv(gymnasium.Env):
     def __init__(
         self,
         frames: Sequence[FrameLike] | None = None,
+        predictor: Predictor | None = None,
         *,
+        perception: str | None = None,
+        weights: str | os.PathLike[str] | None = None,
+        predictions: str | os.PathLike[str] | None = None,
         dataset: str | None = None,
         root: str | os.PathLike[str] | None = None,
         split: str | None = None,
         camera: CameraModel | None = None,
-        perception: str = "oracle",
-        weights: str | os.PathLike[str] | None = None,
-        segmenter: Any = None,
-        predictions: str | os.PathLike[str] | None = None,
-        resolution: float = 0.1,
-        x_range: tuple[float, float] = (0.0, 20.0),
-        y_range: tuple[float, float] = (-10.0, 10.0),
+        grid: GridSpec | None = None,
         start: tuple[float, float] = (0.0, 0.0),
         goal_range: tuple[float, float] = (4.0, 15.0),
         goal_tolerance: float = 0.3,
@@ -139,11 +146,19 @@ class ReplayEnv(gymnasium.Env):
         if len(frames) == 0:
             where = f" ({dataset} {split} in {root})" if root is not None else ""
             raise ValueError(f"the dataset has no frames{where}")
+        if grid is not None and not isinstance(grid, GridSpec):
+            raise ValueError(f"grid must be a GridSpec, got {type(grid).__name__}")
         lo, hi = goal_range
         if not (0.0 <= lo < hi):
             raise ValueError(
                 f"goal_range must be (min, max) [m] with 0 <= min < max, got {goal_range}"
             )
+        for name, value in (
+            ("goal_tolerance", goal_tolerance),
+            ("start_tolerance", start_tolerance),
+        ):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite distance >= 0 m, got {value!r}")
         if not (math.isfinite(unknown_cost) and unknown_cost >= 0):
             raise ValueError(f"unknown_cost must be a finite number >= 0, got {unknown_cost!r}")
         if int(max_waypoints) < 2:
@@ -153,10 +168,8 @@ class ReplayEnv(gymnasium.Env):
         self.frames = frames
         self.dataset = dataset
         self.camera = camera
-        self.perception = perception
-        self.grid_spec = GridSpec.from_ranges(resolution, x_range, y_range)
-        self.x_range = (float(x_range[0]), float(x_range[1]))
-        self.y_range = (float(y_range[0]), float(y_range[1]))
+        self.predictor = _predictor(predictor, perception, weights, predictions)
+        self.grid_spec = grid if grid is not None else GridSpec.from_ranges()
         self.start = (float(start[0]), float(start[1]))
         self.goal_range = (float(lo), float(hi))
         self.goal_tolerance = float(goal_tolerance)
@@ -166,18 +179,28 @@ class ReplayEnv(gymnasium.Env):
         self.unknown_cost = float(unknown_cost)
         self.failure_penalty = float(failure_penalty)
         self.render_mode = render_mode
-        self._predict = make_predictor(
-            perception, weights=weights, segmenter=segmenter, predictions=predictions
-        )
         self._projectors: dict[tuple[int, int], GroundProjector] = {}
-        self._cache: dict[int, dict[str, Any]] = {}  # a few frames: name, costmaps, goals
-        self._episode: dict[str, Any] | None = None
+        self._replayed: dict[int, ReplayFrame] = {}  # the last few frames
+        self._episode: Episode | None = None
+        self._stepped = False
 
         self.observation_space, self.action_space = make_spaces(
             self.grid_spec, self.max_waypoints, self.unknown_cost
         )
 
     # -- frames, costmaps, goals ----------------------------------------------------------------
+
+    @property
+    def x_range(self) -> tuple[float, float]:
+        """Forward extent ``(low, high)`` [m] of the grid."""
+        spec = self.grid_spec
+        return (spec.origin[0], spec.origin[0] + spec.shape[1] * spec.resolution)
+
+    @property
+    def y_range(self) -> tuple[float, float]:
+        """Lateral extent ``(low, high)`` [m] of the grid."""
+        spec = self.grid_spec
+        return (spec.origin[1], spec.origin[1] + spec.shape[0] * spec.resolution)
 
     def projector(self, image_size: tuple[int, int]) -> GroundProjector:
         """The ground projector for frames of ``image_size = (h, w)`` [px] (built once)."""
@@ -187,41 +210,47 @@ class ReplayEnv(gymnasium.Env):
                 cam = default_camera(self.dataset or "synthetic", size)
             else:
                 cam = self.camera if self.camera.image_size == size else self.camera.scaled_to(size)
-            self._projectors[size] = GroundProjector(
-                cam, self.grid_spec.resolution, self.x_range, self.y_range
-            )
+            projector = GroundProjector(cam, self.grid_spec.resolution, self.x_range, self.y_range)
+            if projector.spec != self.grid_spec:
+                raise ValueError(f"grid {self.grid_spec} is not one a projector can build")
+            self._projectors[size] = projector
         return self._projectors[size]
 
-    def _frame_data(self, index: int) -> dict[str, Any]:
-        """Name, costmaps and goal candidates of frame ``index``; the last few are cached."""
-        if index not in self._cache:
+    def replay_frame(self, index: int) -> ReplayFrame:
+        """Frame ``index`` as replayed: costmaps, ground-truth levels, goal candidates.
+
+        Built on first use; the last few are kept.
+        """
+        if index not in self._replayed:
             frame = self.frames[index]
             projector = self.projector(frame.levels.shape)
             levels = projector.project_labels(frame.levels)
             gt = ground_truth_costmap(levels, projector.spec)
-            predicted = self._predict(frame, projector, gt)
-            if len(self._cache) >= 4:
-                self._cache.pop(next(iter(self._cache)))
-            self._cache[index] = {
-                "name": frame.name,
-                "levels": levels,
-                "gt": gt,
-                "predicted": predicted,
-            }
-        return self._cache[index]
+            record = ReplayFrame(
+                index=index,
+                name=frame.name,
+                gt_levels=levels,
+                ground_truth=gt,
+                predicted=self.predictor.costmap(frame, projector, gt),
+                goals=self._goal_candidates(gt),
+            )
+            if len(self._replayed) >= 4:
+                self._replayed.pop(next(iter(self._replayed)))
+            self._replayed[index] = record
+        return self._replayed[index]
 
     def frame_name(self, index: int) -> str:
         """Name of frame ``index``."""
-        return self._frame_data(index)["name"]
+        return self.replay_frame(index).name
 
     def ground_truth_levels(self, index: int) -> NDArray[np.uint8]:
         """``(ny, nx)`` uint8 ground-truth levels of frame ``index`` on the grid (0 unknown)."""
-        return self._frame_data(index)["levels"]
+        return self.replay_frame(index).gt_levels
 
     def costmaps(self, index: int) -> tuple[Costmap, Costmap]:
         """``(ground_truth, predicted)`` costmaps of frame ``index``."""
-        data = self._frame_data(index)
-        return data["gt"], data["predicted"]
+        record = self.replay_frame(index)
+        return record.ground_truth, record.predicted
 
     def goal_candidates(self, index: int) -> NDArray[np.float64]:
         """Cell centres where the goal of frame ``index`` may be sampled.
@@ -232,10 +261,7 @@ class ReplayEnv(gymnasium.Env):
         Returns:
             ``(K, 2)`` float64 (x, y) [m]; K = 0 when the frame offers no goal.
         """
-        data = self._frame_data(index)
-        if "goals" not in data:
-            data["goals"] = self._goal_candidates(data["gt"])
-        return data["goals"]
+        return self.replay_frame(index).goals
 
     def _goal_candidates(self, gt: Costmap) -> NDArray[np.float64]:
         if not gt.contains(self.start)[0] or gt.lethal_at(self.start)[0]:
@@ -298,23 +324,23 @@ class ReplayEnv(gymnasium.Env):
                 f"no goal can be sampled in {which}: no ground-truth level 2/3 cell at "
                 f"{self.goal_range[0]}..{self.goal_range[1]} m is reachable from {self.start}"
             )
-        gt, predicted = self.costmaps(index)
+        record = self.replay_frame(index)
+        goal_xy = (float(goal[0]), float(goal[1]))
         kw = {"length_weight": self.length_weight, "unknown_cost": self.unknown_cost}
-        optimum = plan(gt, self.start, (float(goal[0]), float(goal[1])), planner="grid", **kw)
-        optimal_cost = path_cost(gt, optimum.waypoints, **kw)
-        self._episode = {
-            "index": index,
-            "goal": goal,
-            "gt": gt,
-            "predicted": predicted,
-            "optimal_cost": optimal_cost,
-            "done": False,
-        }
+        optimum = plan(record.ground_truth, self.start, goal_xy, planner="grid", **kw)
+        self._episode = Episode(
+            frame=record,
+            start=self.start,
+            goal=goal_xy,
+            optimal_cost=path_cost(record.ground_truth, optimum.waypoints, **kw),
+            optimal_length=optimum.length,
+        )
+        self._stepped = False
         info = {
-            "frame": self.frame_name(index),
+            "frame": record.name,
             "frame_index": index,
-            "optimal_cost": optimal_cost,
-            "optimal_length": optimum.length,
+            "optimal_cost": self._episode.optimal_cost,
+            "optimal_length": self._episode.optimal_length,
         }
         return self._observation(), info
 
@@ -330,57 +356,66 @@ class ReplayEnv(gymnasium.Env):
 
         Raises:
             RuntimeError: ``step`` before ``reset`` or after the episode ended.
+            ValueError: A malformed action (not of the action space).
         """
         ep = self._episode
-        if ep is None or ep["done"]:
+        if ep is None or self._stepped:
             raise RuntimeError("call reset() before step(); an episode takes exactly one step")
-        ep["done"] = True
+        self._stepped = True
         waypoints = decode_path(action)
         solved = len(waypoints) >= 2
         if solved:
             score = score_path(
-                ep["gt"],
+                ep.frame.ground_truth,
                 waypoints,
-                ep["goal"],
-                optimal_cost=ep["optimal_cost"],
-                start=self.start,
-                predicted=ep["predicted"],
+                ep.goal,
+                optimal_cost=ep.optimal_cost,
+                start=ep.start,
+                predicted=ep.frame.predicted,
                 goal_tolerance=self.goal_tolerance,
                 start_tolerance=self.start_tolerance,
                 length_weight=self.length_weight,
                 unknown_cost=self.unknown_cost,
             ).to_dict()
         else:
-            goal_distance = float(np.hypot(*(ep["goal"] - np.asarray(self.start))))
-            score = PathScore.no_path(ep["optimal_cost"], goal_distance).to_dict()
-        reward = (
-            -score["gt_cost"] if score["success"] else -self.failure_penalty * ep["optimal_cost"]
-        )
+            goal_distance = math.dist(ep.goal, ep.start)
+            score = PathScore.no_path(ep.optimal_cost, goal_distance).to_dict()
+        reward = -score["gt_cost"] if score["success"] else -self.failure_penalty * ep.optimal_cost
         info = {
             "solved": solved,
             **score,
-            "frame": self.frame_name(ep["index"]),
-            "frame_index": ep["index"],
+            "frame": ep.frame.name,
+            "frame_index": ep.frame.index,
         }
         return self._observation(), float(reward), True, False, info
 
     # -- helpers --------------------------------------------------------------------------------
 
     @property
+    def episode(self) -> Episode:
+        """The current episode's record.
+
+        Raises:
+            RuntimeError: No episode yet (call ``reset`` first).
+        """
+        if self._episode is None:
+            raise RuntimeError("no episode: call reset() first")
+        return self._episode
+
+    @property
     def predicted_costmap(self) -> Costmap:
         """The costmap the planner sees in the current episode."""
-        return self._current()["predicted"]
+        return self.episode.frame.predicted
 
     @property
     def ground_truth_costmap(self) -> Costmap:
         """The ground-truth costmap the current episode is scored on."""
-        return self._current()["gt"]
+        return self.episode.frame.ground_truth
 
     @property
     def goal(self) -> tuple[float, float]:
         """The current episode's goal (x, y) [m]."""
-        g = self._current()["goal"]
-        return (float(g[0]), float(g[1]))
+        return self.episode.goal
 
     def encode_path(self, waypoints: ArrayLike) -> dict[str, NDArray]:
         """The action for a path (see :func:`~sevnav.sim_env.encoding.encode_path`)."""
@@ -390,11 +425,28 @@ class ReplayEnv(gymnasium.Env):
         """The action that reports "no path found"."""
         return no_path_action(self.max_waypoints)
 
-    def _current(self) -> dict[str, Any]:
-        if self._episode is None:
-            raise RuntimeError("no episode: call reset() first")
-        return self._episode
-
     def _observation(self) -> dict[str, NDArray]:
-        ep = self._current()
-        return encode_observation(ep["predicted"], self.start, ep["goal"], self.unknown_cost)
+        ep = self.episode
+        return encode_observation(ep.frame.predicted, ep.start, ep.goal, self.unknown_cost)
+
+
+def _predictor(
+    predictor: Predictor | None,
+    perception: str | None,
+    weights: str | os.PathLike[str] | None,
+    predictions: str | os.PathLike[str] | None,
+) -> Predictor:
+    """The predictor object, or the one the ``perception`` shorthand names."""
+    if predictor is None:
+        return make_predictor(perception or "oracle", weights=weights, predictions=predictions)
+    if perception is not None or weights is not None or predictions is not None:
+        raise ValueError(
+            "give a predictor object or the perception shorthand (with weights / predictions), "
+            "not both"
+        )
+    if not isinstance(predictor, Predictor):
+        raise ValueError(
+            "predictor must have a costmap(frame, projector, ground_truth) method, got "
+            f"{type(predictor).__name__}"
+        )
+    return predictor

@@ -40,7 +40,7 @@ def test_predict_writes_levels_and_expected_at_the_original_size(camvid, weights
     frames = open_dataset("camvid", camvid, split="val")
     segmenter = Segmenter.load(weights)
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        f"{f.name}_{kind}" for f in frames for kind in ("levels.png", "expected.npy")
+        f"{f.name}_{kind}" for f in frames for kind in ("levels.png", "expected.npy", "probs.npy")
     )
     for frame in frames:
         levels = cv2.imread(str(out / f"{frame.name}_levels.png"), cv2.IMREAD_UNCHANGED)
@@ -52,6 +52,24 @@ def test_predict_writes_levels_and_expected_at_the_original_size(camvid, weights
         direct = segmenter.predict(frame.image)
         assert np.array_equal(levels, direct.levels)
         np.testing.assert_allclose(expected, direct.expected, rtol=0, atol=1e-6)
+        probs = np.load(out / f"{frame.name}_probs.npy")
+        assert probs.dtype == np.float32 and probs.shape == (3, 45, 70)
+        np.testing.assert_allclose(probs, direct.probs, rtol=0, atol=1e-6)
+
+
+def test_cached_replay_of_predict_outputs_matches_the_model(camvid, weights, tmp_path):
+    from sevnav.sim_env.replay_env import ReplayEnv
+
+    out = tmp_path / "pred"
+    assert main(_args(camvid, weights, out, "--batch-size", "1")) == 0  # as model mode predicts
+    frames = open_dataset("camvid", camvid, split="val")
+    model = ReplayEnv(frames, perception="model", weights=weights, dataset="camvid")
+    cached = ReplayEnv(frames, perception="cached", predictions=out, dataset="camvid")
+    for i in range(len(frames)):
+        a, b = model.costmaps(i)[1], cached.costmaps(i)[1]
+        assert a.known.any()
+        assert np.array_equal(a.lethal, b.lethal)
+        assert np.array_equal(a.cost, b.cost, equal_nan=True)
 
 
 def test_predict_limit(camvid, weights, tmp_path):

@@ -1,5 +1,6 @@
 import pytest
 
+from sevnav.costmap import GridSpec
 from sevnav.sim_env.synthetic import SyntheticFrames
 
 
@@ -14,9 +15,7 @@ def small_env_kwargs(small_frames) -> dict:
     """A 12 m × 12 m grid of 0.2 m cells: every episode plans in milliseconds."""
     return {
         "camera": small_frames.camera,
-        "resolution": 0.2,
-        "x_range": (0.0, 12.0),
-        "y_range": (-6.0, 6.0),
+        "grid": GridSpec.from_ranges(0.2, (0.0, 12.0), (-6.0, 6.0)),
         "goal_range": (4.0, 10.0),
         "max_waypoints": 256,
     }

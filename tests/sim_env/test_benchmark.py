@@ -11,8 +11,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from sevnav.costmap import GridSpec
 from sevnav.perception import Frame
 from sevnav.sim_env.benchmark import COLUMNS, GRID_COUNT_COLUMNS, read_rows, run_benchmark
+from sevnav.sim_env.predictors import ModelPredictor
 from sevnav.sim_env.replay_env import ReplayEnv
 from sevnav.sim_env.synthetic import SyntheticFrames
 
@@ -94,9 +96,10 @@ import functools, sys
 from sevnav.sim_env.benchmark import run_benchmark
 from sevnav.sim_env.replay_env import ReplayEnv
 from sevnav.sim_env.synthetic import SyntheticFrames
+from sevnav.costmap import GridSpec
 frames = SyntheticFrames(4, image_size=(60, 120), seed=10)
-make = functools.partial(ReplayEnv, frames, camera=frames.camera, resolution=0.2,
-                         x_range=(0.0, 12.0), y_range=(-6.0, 6.0), goal_range=(4.0, 10.0))
+grid = GridSpec.from_ranges(0.2, (0.0, 12.0), (-6.0, 6.0))
+make = functools.partial(ReplayEnv, frames, camera=frames.camera, grid=grid, goal_range=(4.0, 10.0))
 run_benchmark(make, ["grid"], 400, sys.argv[1], progress=False)
 """
 
@@ -141,7 +144,7 @@ def test_lethal_goal_in_the_prediction_is_blocked(tmp_path, small_frames, small_
             probs[0] = 1.0
             return SimpleNamespace(probs=probs)
 
-    make = _make_env(small_frames, small_env_kwargs, perception="model", segmenter=AllImpossible())
+    make = _make_env(small_frames, small_env_kwargs, predictor=ModelPredictor(AllImpossible()))
     rows = run_benchmark(make, ["grid"], 2, tmp_path, progress=False)
     assert [r["status"] for r in rows] == ["blocked", "blocked"]
     assert not any(r["success"] for r in rows) and all(r["optimal_cost"] > 0 for r in rows)
@@ -152,9 +155,7 @@ def test_worker_processes_give_the_same_rows(tmp_path):
     frames = SyntheticFrames(3, image_size=(60, 120), seed=10)
     kw = {
         "camera": frames.camera,
-        "resolution": 0.2,
-        "x_range": (0.0, 12.0),
-        "y_range": (-6.0, 6.0),
+        "grid": GridSpec.from_ranges(0.2, (0.0, 12.0), (-6.0, 6.0)),
         "goal_range": (4.0, 10.0),
     }
     serial = run_benchmark(_make_env(frames, kw), ["grid"], 4, tmp_path / "a", progress=False)
@@ -193,7 +194,7 @@ def test_rows_carry_the_frames_grid_counts(tmp_path, small_frames, small_env_kwa
     oracle = run_benchmark(
         _make_env(small_frames, small_env_kwargs), ["grid"], 3, tmp_path / "o", progress=False
     )
-    make = _make_env(small_frames, small_env_kwargs, perception="model", segmenter=Blind())
+    make = _make_env(small_frames, small_env_kwargs, predictor=ModelPredictor(Blind()))
     blind = run_benchmark(make, ["grid"], 3, tmp_path / "b", progress=False)
     env = make()
     for r in blind:

@@ -1,45 +1,119 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
-from PIL import Image
 
 from sevnav.costmap import GroundProjector
-from sevnav.sim_env.predictors import make_predictor
+from sevnav.sim_env.predictors import (
+    CachedPredictor,
+    ModelPredictor,
+    OraclePredictor,
+    Predictor,
+    make_predictor,
+    probabilities_path,
+    save_probabilities,
+)
 from sevnav.sim_env.replay_env import ReplayEnv
 from sevnav.sim_env.scoring import ground_truth_costmap
 
 
-def _write_prediction(folder, frame, levels, expected):
-    Image.fromarray(levels).save(folder / f"{frame.name}_levels.png")
-    np.save(folder / f"{frame.name}_expected.npy", expected)
+class FixedSegmenter:
+    """A stand-in Segmenter that answers the probabilities it was given, per frame size."""
+
+    def __init__(self, probs):
+        self.probs = probs
+        self.calls = 0
+
+    def predict(self, image):
+        self.calls += 1
+        assert image.shape[:2] == self.probs.shape[1:]
+        return SimpleNamespace(probs=self.probs)
+
+
+def _soft(frame, seed=0):
+    """Asymmetric soft probabilities: many pixels near the lethal threshold P(impossible) 0.5."""
+    rng = np.random.default_rng(seed)
+    h, w = frame.levels.shape
+    p0 = np.clip(0.5 + 0.3 * rng.standard_normal((h, w)) * np.linspace(0, 1, w), 0, 1)
+    p0 = np.where(frame.levels == 1, np.maximum(p0, 0.45), p0 * 0.8).astype(np.float32)
+    rest = 1.0 - p0
+    return np.stack([p0, 0.3 * rest, rest - 0.3 * rest]).astype(np.float32)
 
 
 @pytest.fixture
 def projector(small_frames, small_env_kwargs):
-    kw = {k: small_env_kwargs[k] for k in ("resolution", "x_range", "y_range")}
-    return GroundProjector(small_frames.camera, **kw)
+    spec = small_env_kwargs["grid"]
+    x = (spec.origin[0], spec.origin[0] + spec.shape[1] * spec.resolution)
+    y = (spec.origin[1], spec.origin[1] + spec.shape[0] * spec.resolution)
+    return GroundProjector(small_frames.camera, spec.resolution, x, y)
 
 
-def test_cached_prediction_equal_to_ground_truth_gives_its_costmap(
-    tmp_path, small_frames, projector
-):
+def _gt(frame, projector):
+    return ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
+
+
+def test_the_three_predictors_share_one_interface():
+    for predictor in (OraclePredictor(), ModelPredictor(object()), CachedPredictor(".")):
+        assert isinstance(predictor, Predictor)
+    assert not isinstance(lambda frame, projector, gt: gt, Predictor)
+
+
+def test_oracle_returns_the_ground_truth_itself(small_frames, projector):
     frame = small_frames[0]
-    gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
-    levels = np.where(frame.levels == 0, 1, frame.levels).astype(np.uint8)
-    expected = levels.astype(np.float32)  # a certain prediction: E = level
-    _write_prediction(tmp_path, frame, levels, expected)
-    cm = make_predictor("cached", predictions=tmp_path)(frame, projector, gt)
-    assert np.array_equal(cm.known, projector.known)
-    both = gt.known & projector.aggregated  # cells averaged over their pixels
-    agree = np.abs(cm.cost - gt.cost) < 1e-5
-    assert both.sum() > 300 and agree[both].mean() > 0.8  # mixed cells at level borders differ
-    assert cm.lethal[gt.lethal & both].mean() > 0.9
-    assert not cm.lethal[gt.known & (gt.cost == 0.0) & agree].any()
+    gt = _gt(frame, projector)
+    assert OraclePredictor().costmap(frame, projector, gt) is gt
+
+
+def test_model_costmap_is_the_projected_probabilities(small_frames, projector):
+    frame = small_frames[1]
+    probs = _soft(frame)
+    gt = _gt(frame, projector)
+    cm = ModelPredictor(FixedSegmenter(probs)).costmap(frame, projector, gt)
+    expected = projector.costmap(probs)
+    assert np.array_equal(cm.lethal, expected.lethal)
+    assert np.array_equal(cm.cost, expected.cost, equal_nan=True)
+    assert 0 < cm.lethal.sum() < cm.known.sum()
+
+
+def test_model_and_cached_give_the_same_costmap(tmp_path, small_frames, projector):
+    for i, frame in enumerate(small_frames):
+        probs = _soft(frame, seed=i)
+        gt = _gt(frame, projector)
+        model = ModelPredictor(FixedSegmenter(probs)).costmap(frame, projector, gt)
+        save_probabilities(tmp_path, frame.name, probs)
+        cached = CachedPredictor(tmp_path).costmap(frame, projector, gt)
+        assert np.array_equal(model.lethal, cached.lethal)
+        assert np.array_equal(model.cost, cached.cost, equal_nan=True)
+
+
+def test_a_real_segmenter_gives_the_same_lethal_cells_model_and_cached(
+    tmp_path, small_frames, small_env_kwargs
+):
+    torch = pytest.importorskip("torch")
+    from sevnav.perception.model import build_segnet
+    from sevnav.perception.segmenter import Segmenter
+
+    torch.manual_seed(3)
+    model = build_segnet(3, width=0.125).eval()
+    with torch.no_grad():  # an untrained net answers about 1/3 everywhere: spread it around 0.5
+        model.classifier.bias[0] -= 0.052
+    segmenter = Segmenter(model, input_size=(32, 64), temperature=0.01)
+    for frame in small_frames:
+        save_probabilities(tmp_path, frame.name, segmenter.predict(frame.image).probs)
+    from_model = ReplayEnv(small_frames, ModelPredictor(segmenter), **small_env_kwargs)
+    cached = ReplayEnv(small_frames, perception="cached", predictions=tmp_path, **small_env_kwargs)
+    for i in range(len(small_frames)):
+        a, b = from_model.costmaps(i)[1], cached.costmaps(i)[1]
+        assert 0 < a.lethal.sum() < a.known.sum()  # not trivially all or nothing
+        assert np.array_equal(a.lethal, b.lethal)
+        assert np.array_equal(a.cost, b.cost, equal_nan=True)
 
 
 def test_cached_prediction_is_used_by_the_env(tmp_path, small_frames, small_env_kwargs):
     for frame in small_frames:
-        ones = np.full(frame.levels.shape, 3, np.uint8)  # says: all preferable
-        _write_prediction(tmp_path, frame, ones, np.full(ones.shape, 3.0, np.float32))
+        road = np.zeros((3, *frame.levels.shape), np.float32)
+        road[2] = 1.0  # says: all preferable
+        save_probabilities(tmp_path, frame.name, road)
     env = ReplayEnv(small_frames, perception="cached", predictions=tmp_path, **small_env_kwargs)
     env.reset(seed=0)
     assert not env.predicted_costmap.lethal.any()
@@ -49,18 +123,43 @@ def test_cached_prediction_is_used_by_the_env(tmp_path, small_frames, small_env_
 
 def test_cached_prediction_errors(tmp_path, small_frames, projector):
     frame = small_frames[0]
-    gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
-    predict = make_predictor("cached", predictions=tmp_path)
+    gt = _gt(frame, projector)
+    cached = CachedPredictor(tmp_path)
     with pytest.raises(FileNotFoundError, match="sevnav predict"):
-        predict(frame, projector, gt)
-    _write_prediction(tmp_path, frame, np.ones((10, 10), np.uint8), np.ones((10, 10), np.float32))
-    with pytest.raises(ValueError, match="expected the frame's"):
-        predict(frame, projector, gt)
-    bad = np.full(frame.levels.shape, 5.0, np.float32)
-    _write_prediction(tmp_path, frame, np.ones(frame.levels.shape, np.uint8), bad)
-    with pytest.raises(ValueError, match=r"\[1, 3\]"):
-        predict(frame, projector, gt)
-    with pytest.raises(FileNotFoundError):
+        cached.costmap(frame, projector, gt)
+    path = probabilities_path(tmp_path, frame.name)
+    h, w = frame.levels.shape
+    good = _soft(frame)
+    for bad, message in [
+        (good[:, :10], "expected \\(3, 60, 120\\)"),
+        (good.astype(np.float64), "float32"),
+        (good * 2.0, r"\[0, 1\]"),
+        (np.full((3, h, w), 0.2, np.float32), "sum to 1"),
+    ]:
+        np.save(path, bad)
+        with pytest.raises(ValueError, match=message):
+            cached.costmap(frame, projector, gt)
+    with pytest.raises(ValueError, match="path separator"):
+        save_probabilities(tmp_path, "a/b", good)
+    with pytest.raises(ValueError, match=r"\(3, H, W\)"):
+        save_probabilities(tmp_path, "x", good[0])
+
+
+def test_make_predictor_shorthand(tmp_path):
+    assert isinstance(make_predictor("oracle"), OraclePredictor)
+    assert isinstance(make_predictor("cached", predictions=tmp_path), CachedPredictor)
+    with pytest.raises(FileNotFoundError, match="predictions folder not found"):
         make_predictor("cached", predictions=tmp_path / "missing")
     with pytest.raises(ValueError, match="needs the folder"):
         make_predictor("cached")
+    with pytest.raises(ValueError, match="perception must be one of oracle, model, cached"):
+        make_predictor("psychic")
+
+
+def test_env_takes_a_predictor_or_the_shorthand_not_both(tmp_path, small_frames, small_env_kwargs):
+    with pytest.raises(ValueError, match="not both"):
+        ReplayEnv(small_frames, OraclePredictor(), perception="oracle", **small_env_kwargs)
+    with pytest.raises(ValueError, match="costmap\\(frame, projector, ground_truth\\)"):
+        ReplayEnv(small_frames, lambda *a: None, **small_env_kwargs)
+    env = ReplayEnv(small_frames, **small_env_kwargs)
+    assert isinstance(env.predictor, OraclePredictor)

@@ -9,9 +9,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import sevnav.sim_env  # noqa: F401  (registers sevnav/Replay-v0)
+from sevnav.costmap import GridSpec
 from sevnav.perception import Frame
 from sevnav.planning import plan
 from sevnav.planning.cost import path_cost
+from sevnav.sim_env.predictors import ModelPredictor
 from sevnav.sim_env.replay_env import ReplayEnv
 
 DATA = Path(
@@ -78,7 +80,8 @@ def test_goal_behind_a_wall_is_never_sampled(small_env_kwargs):
     levels[v_wall - 2 : v_wall + 2] = 1
     levels[:20] = 1  # sky
     frame = Frame(np.zeros((60, 120, 3), np.uint8), levels, "wall")
-    env = ReplayEnv([frame], **{**small_env_kwargs, "y_range": (-2.0, 2.0)})
+    narrow = GridSpec.from_ranges(0.2, (0.0, 12.0), (-2.0, 2.0))
+    env = ReplayEnv([frame], **{**small_env_kwargs, "grid": narrow})
     gt, _ = env.costmaps(0)
     assert (gt.cost_at([[9.0, 0.0]]) == 0.0).all()  # road seen beyond the wall
     goals = env.goal_candidates(0)
@@ -184,7 +187,7 @@ def test_model_mode_uses_the_segmenter_prediction(small_frames, small_env_kwargs
             probs[2] = 1.0
             return SimpleNamespace(probs=probs)
 
-    env = ReplayEnv(small_frames, perception="model", segmenter=AllRoad(), **small_env_kwargs)
+    env = ReplayEnv(small_frames, ModelPredictor(AllRoad()), **small_env_kwargs)
     env.reset(seed=0)
     cm = env.predicted_costmap
     assert AllRoad.calls == 1 and not cm.lethal.any()
@@ -200,7 +203,7 @@ def test_bad_arguments_raise(small_frames, small_env_kwargs):
     with pytest.raises(ValueError, match="perception"):
         ReplayEnv(small_frames, perception="psychic", **small_env_kwargs)
     with pytest.raises(KeyError, match="no camera assumption"):
-        ReplayEnv(small_frames, dataset="moon", resolution=0.2)
+        ReplayEnv(small_frames, dataset="moon")
     with pytest.raises(ValueError, match="goal_range"):
         ReplayEnv(small_frames, **{**small_env_kwargs, "goal_range": (5.0, 2.0)})
 
