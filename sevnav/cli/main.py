@@ -1,4 +1,4 @@
-"""``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``calibrate``, ``benchmark``.
+"""``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``calibrate``, ``benchmark``, ``bag``.
 
 Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
 ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when used.
@@ -21,6 +21,7 @@ SUBCOMMANDS = {
     "predict": "write per-frame level maps and expected driveability",
     "calibrate": "fit a model file's softmax temperature on held-out labelled frames",
     "benchmark": "benchmark planners on a labelled dataset with the replay environment",
+    "bag": "ROS bag in (camera, CameraInfo, TF, odometry); costmaps, plans, overlays out",
 }
 
 

@@ -1,0 +1,170 @@
+"""Decode ``sensor_msgs/Image`` and ``sensor_msgs/CompressedImage`` messages into RGB frames.
+
+Convention:
+    * Frames are ``(H, W, 3)`` uint8 **RGB**, pixels ``(u, v) = (column, row)``, row 0 the top.
+    * Messages are any objects with the fields of the ROS messages (``height``, ``width``,
+      ``encoding``, ``is_bigendian``, ``step``, ``data``; ``format``, ``data`` for compressed
+      images), such as the ones ``rosbags`` deserialises, in ROS 1 and ROS 2 alike.
+    * ``step`` is the row stride [bytes]; rows may carry padding beyond ``width`` pixels.
+    * 16-bit colour and gray images keep their full range: ``v8 = round(v16 / 257)``
+      (65535 → 255). Depth and float images (``16UC1``, ``32FC1``, ...) are no camera frames
+      and are refused by name, as is every encoding not listed in :data:`IMAGE_ENCODINGS`.
+    * Bayer mosaics are named by their top-left 2×2 block (``bayer_rggb8``: R G / G B) and
+      demosaiced with OpenCV's bilinear method; ``yuv422`` is UYVY, ``yuv422_yuy2`` is YUYV.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["IMAGE_ENCODINGS", "decode_compressed_image", "decode_image", "encode_rgb8"]
+
+# encoding -> (channels, bytes per channel, OpenCV conversion to RGB or None for RGB already)
+_PLAIN: dict[str, tuple[int, int, int | None]] = {
+    "rgb8": (3, 1, None),
+    "bgr8": (3, 1, cv2.COLOR_BGR2RGB),
+    "rgba8": (4, 1, cv2.COLOR_RGBA2RGB),
+    "bgra8": (4, 1, cv2.COLOR_BGRA2RGB),
+    "mono8": (1, 1, cv2.COLOR_GRAY2RGB),
+    "8UC1": (1, 1, cv2.COLOR_GRAY2RGB),  # cv_bridge reads these as mono8 and bgr8
+    "8UC3": (3, 1, cv2.COLOR_BGR2RGB),
+    "rgb16": (3, 2, None),
+    "bgr16": (3, 2, cv2.COLOR_BGR2RGB),
+    "rgba16": (4, 2, cv2.COLOR_RGBA2RGB),
+    "bgra16": (4, 2, cv2.COLOR_BGRA2RGB),
+    "mono16": (1, 2, cv2.COLOR_GRAY2RGB),
+}
+# ROS Bayer names (top-left 2×2 block) -> OpenCV's names (second row, second and third column)
+_BAYER = {
+    "rggb": cv2.COLOR_BayerBG2RGB,
+    "bggr": cv2.COLOR_BayerRG2RGB,
+    "gbrg": cv2.COLOR_BayerGR2RGB,
+    "grbg": cv2.COLOR_BayerGB2RGB,
+}
+_YUV = {
+    "yuv422": cv2.COLOR_YUV2RGB_UYVY,
+    "uyvy": cv2.COLOR_YUV2RGB_UYVY,
+    "yuv422_yuy2": cv2.COLOR_YUV2RGB_YUYV,
+    "yuyv": cv2.COLOR_YUV2RGB_YUYV,
+}
+
+IMAGE_ENCODINGS: tuple[str, ...] = (
+    *_PLAIN,
+    *(f"bayer_{p}{bits}" for p in _BAYER for bits in (8, 16)),
+    *_YUV,
+)
+"""Every ``sensor_msgs/Image`` encoding :func:`decode_image` converts."""
+
+
+def _pixels(msg: Any, channels: int, depth: int) -> NDArray[Any]:
+    """``(H, W, C)`` array of the message's pixels, padding dropped, native byte order."""
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    if h <= 0 or w <= 0:
+        raise ValueError(f"image message has no pixels ({w}×{h}, w×h)")
+    row = w * channels * depth
+    data = np.frombuffer(memoryview(np.ascontiguousarray(msg.data)), dtype=np.uint8)
+    if step < row or data.size < step * (h - 1) + row:
+        raise ValueError(
+            f"image message of {w}×{h} {msg.encoding} needs a row step >= {row} bytes and "
+            f"{step * (h - 1) + row} bytes of data, got step {step} and {data.size} bytes"
+        )
+    rows = np.lib.stride_tricks.as_strided(data, (h, row), (step, 1))
+    if depth == 1:
+        return rows.reshape(h, w, channels)
+    dtype = np.dtype(">u2" if msg.is_bigendian else "<u2")
+    return np.ascontiguousarray(rows).view(dtype).astype(np.uint16).reshape(h, w, channels)
+
+
+def _to_8bit(values: NDArray[Any]) -> NDArray[np.uint8]:
+    if values.dtype == np.uint8:
+        return np.ascontiguousarray(values)
+    return np.rint(values.astype(np.float32) / 257.0).astype(np.uint8)
+
+
+def decode_image(msg: Any) -> NDArray[np.uint8]:
+    """RGB frame of a ``sensor_msgs/Image``.
+
+    Args:
+        msg: The message (fields of ``sensor_msgs/Image``).
+
+    Returns:
+        ``(H, W, 3)`` uint8 RGB; gray images are replicated to three channels.
+
+    Raises:
+        ValueError: An encoding outside :data:`IMAGE_ENCODINGS` (named in the message), or a
+            message whose ``step`` and ``data`` do not hold ``height × width`` pixels.
+    """
+    encoding = str(msg.encoding)
+    if encoding in _PLAIN:
+        channels, depth, code = _PLAIN[encoding]
+        pixels = _to_8bit(_pixels(msg, channels, depth))
+        if channels == 1:
+            pixels = pixels[..., 0]
+        return np.ascontiguousarray(pixels if code is None else cv2.cvtColor(pixels, code))
+    if encoding.startswith("bayer_") and encoding[6:10] in _BAYER and encoding[10:] in ("8", "16"):
+        raw = _pixels(msg, 1, 1 if encoding.endswith("8") else 2)[..., 0]
+        return _to_8bit(cv2.cvtColor(np.ascontiguousarray(raw), _BAYER[encoding[6:10]]))
+    if encoding in _YUV:
+        if int(msg.width) % 2:
+            raise ValueError(f"{encoding} image must have an even width, got {msg.width}")
+        packed = _pixels(msg, 2, 1)
+        return cv2.cvtColor(np.ascontiguousarray(packed), _YUV[encoding])
+    raise ValueError(
+        f"image encoding {encoding!r} is not supported (depth, float and other encodings are "
+        f"no camera frames); supported: {', '.join(IMAGE_ENCODINGS)}"
+    )
+
+
+def decode_compressed_image(msg: Any) -> NDArray[np.uint8]:
+    """RGB frame of a ``sensor_msgs/CompressedImage`` holding a JPEG or PNG file.
+
+    The format is recognised from the data's signature (``format`` strings vary between
+    publishers: ``"jpeg"``, ``"bgr8; jpeg compressed bgr8"``, ...); 16-bit PNGs are reduced to
+    8 bits as in :func:`decode_image`.
+
+    Raises:
+        ValueError: ``compressedDepth`` data, data that is neither JPEG nor PNG, or a file
+            OpenCV cannot decode.
+    """
+    fmt = str(msg.format)
+    data = np.frombuffer(memoryview(np.ascontiguousarray(msg.data)), dtype=np.uint8)
+    if "compresseddepth" in fmt.lower():
+        raise ValueError(f"compressed image format {fmt!r} is a depth image, not a camera frame")
+    head = data[:8].tobytes()
+    if not (head.startswith(b"\xff\xd8\xff") or head.startswith(b"\x89PNG\r\n\x1a\n")):
+        raise ValueError(
+            f"compressed image (format {fmt!r}) is neither JPEG nor PNG "
+            f"(first bytes {head[:4].hex()})"
+        )
+    decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if decoded is None:
+        raise ValueError(f"compressed image (format {fmt!r}) cannot be decoded (corrupt data)")
+    decoded = _to_8bit(decoded)
+    if decoded.ndim == 2:
+        return cv2.cvtColor(decoded, cv2.COLOR_GRAY2RGB)
+    code = cv2.COLOR_BGRA2RGB if decoded.shape[2] == 4 else cv2.COLOR_BGR2RGB
+    return cv2.cvtColor(decoded, code)
+
+
+def encode_rgb8(image: NDArray[np.uint8]) -> dict[str, Any]:
+    """The pixel fields of a ``sensor_msgs/Image`` holding an ``(H, W, 3)`` uint8 RGB frame.
+
+    Returns:
+        ``{"height", "width", "encoding": "rgb8", "is_bigendian": 0, "step", "data"}`` with
+        ``data`` a flat uint8 array, rows without padding.
+    """
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {image.shape} {image.dtype}")
+    h, w = image.shape[:2]
+    return {
+        "height": h,
+        "width": w,
+        "encoding": "rgb8",
+        "is_bigendian": 0,
+        "step": 3 * w,
+        "data": np.ascontiguousarray(image).reshape(-1),
+    }

@@ -1,0 +1,146 @@
+"""The messages ``sevnav bag`` writes, as plain dicts with the ROS 2 field names.
+
+:class:`~sevnav.rosbag.writing.BagWriter` turns them into ROS 1 or ROS 2 messages (fields a
+ROS 1 type lacks are dropped there; fields a dict lacks are zero, such as ROS 1's
+``header.seq``).
+
+Convention:
+    * Stamps are ``(sec, nanosec)`` pairs, copied exactly from the camera frame's header.
+    * Grids: ``nav_msgs/OccupancyGrid`` with the Nav2 int8 values of
+      :func:`sevnav.costmap.to_occupancy_grid`; ``nav2_msgs/Costmap`` with the Nav2 uint8 costs
+      of :func:`sevnav.costmap.to_nav2_costmap` (0..252 graded, 254 lethal, 255 unknown);
+      both row-major from cell (0, 0), the origin the outer corner of that cell, unrotated.
+    * Paths: ``nav_msgs/Path`` of the waypoints (x, y) [m] at z = 0, each pose heading along
+      the path (the planner's headings where it has them).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sevnav.costmap import Costmap, to_nav2_costmap, to_occupancy_grid
+from sevnav.rosbag.images import encode_rgb8
+
+__all__ = [
+    "COSTMAP",
+    "COSTMAP_METADATA_MSG",
+    "COSTMAP_MSG",
+    "OCCUPANCY_GRID",
+    "PATH",
+    "header",
+    "image_message",
+    "nav2_costmap_message",
+    "occupancy_grid_message",
+    "path_message",
+]
+
+OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
+COSTMAP = "nav2_msgs/msg/Costmap"
+PATH = "nav_msgs/msg/Path"
+
+COSTMAP_METADATA_MSG = """\
+builtin_interfaces/Time map_load_time
+builtin_interfaces/Time update_time
+string layer
+float32 resolution
+uint32 size_x
+uint32 size_y
+geometry_msgs/Pose origin
+"""
+"""Definition of ``nav2_msgs/msg/CostmapMetaData`` (Nav2's ``nav2_msgs/msg``)."""
+
+COSTMAP_MSG = """\
+std_msgs/Header header
+nav2_msgs/CostmapMetaData metadata
+uint8[] data
+"""
+"""Definition of ``nav2_msgs/msg/Costmap`` (Nav2's ``nav2_msgs/msg``)."""
+
+
+def header(stamp: tuple[int, int], frame_id: str) -> dict[str, Any]:
+    """A ``std_msgs/Header`` with an exact ``(sec, nanosec)`` stamp."""
+    return {"stamp": {"sec": int(stamp[0]), "nanosec": int(stamp[1])}, "frame_id": frame_id}
+
+
+def _origin(costmap: Costmap) -> dict[str, Any]:
+    return {
+        "position": {"x": costmap.origin[0], "y": costmap.origin[1], "z": 0.0},
+        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    }
+
+
+def occupancy_grid_message(costmap: Costmap, stamp: tuple[int, int]) -> dict[str, Any]:
+    """``nav_msgs/OccupancyGrid`` of a costmap in its own frame (``costmap.frame_id``).
+
+    The fields are :func:`sevnav.costmap.to_occupancy_grid`'s, with the exact stamp and
+    ``data`` as an int8 array.
+    """
+    msg = to_occupancy_grid(costmap)
+    msg["header"] = header(stamp, costmap.frame_id)
+    msg["data"] = np.asarray(msg["data"], dtype=np.int8)
+    return msg
+
+
+def nav2_costmap_message(
+    costmap: Costmap, stamp: tuple[int, int], layer: str = "sevnav"
+) -> dict[str, Any]:
+    """``nav2_msgs/Costmap`` of a costmap: the Nav2 uint8 costs, as Nav2's costmap_raw."""
+    ny, nx = costmap.shape
+    return {
+        "header": header(stamp, costmap.frame_id),
+        "metadata": {
+            "map_load_time": {"sec": 0, "nanosec": 0},
+            "update_time": header(stamp, "")["stamp"],
+            "layer": layer,
+            "resolution": costmap.resolution,
+            "size_x": nx,
+            "size_y": ny,
+            "origin": _origin(costmap),
+        },
+        "data": to_nav2_costmap(costmap).reshape(-1),
+    }
+
+
+def _headings(xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Heading [rad] of each waypoint: along its outgoing segment (the last: its incoming)."""
+    if len(xy) < 2:
+        return np.zeros(len(xy))
+    d = np.diff(xy, axis=0)
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    return np.append(yaw, yaw[-1])
+
+
+def path_message(
+    waypoints: ArrayLike | None,
+    stamp: tuple[int, int],
+    frame_id: str,
+    headings: ArrayLike | None = None,
+) -> dict[str, Any]:
+    """``nav_msgs/Path`` of ``(N, 2)`` waypoints (x, y) [m]; no waypoints → an empty path.
+
+    Args:
+        waypoints: ``(N, 2)`` [m] in ``frame_id``, or None when there is no path.
+        stamp: Header stamp of the path and of each pose.
+        frame_id: Frame of the waypoints.
+        headings: ``(N,)`` headings [rad]; default along the path.
+    """
+    hdr = header(stamp, frame_id)
+    if waypoints is None:
+        return {"header": hdr, "poses": []}
+    xy = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+    yaw = _headings(xy) if headings is None else np.asarray(headings, dtype=np.float64)
+    poses = []
+    for (x, y), a in zip(xy, yaw, strict=True):
+        orientation = {"x": 0.0, "y": 0.0, "z": math.sin(a / 2.0), "w": math.cos(a / 2.0)}
+        position = {"x": float(x), "y": float(y), "z": 0.0}
+        poses.append({"header": hdr, "pose": {"position": position, "orientation": orientation}})
+    return {"header": hdr, "poses": poses}
+
+
+def image_message(image: NDArray[np.uint8], stamp: tuple[int, int], frame_id: str) -> dict:
+    """``sensor_msgs/Image`` (``rgb8``) of an ``(H, W, 3)`` uint8 RGB picture."""
+    return {"header": header(stamp, frame_id), **encode_rgb8(image)}

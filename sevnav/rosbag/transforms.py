@@ -1,0 +1,194 @@
+"""TF in a bag: the static transform tree (camera mounting) and the robot's planar motion.
+
+Convention:
+    * Transforms are 4×4 float64 ``parent_from_child`` matrices (a TF message's
+      ``header.frame_id`` is the parent, ``child_frame_id`` the child), named ``a_from_b`` so
+      that ``a_from_c = a_from_b @ b_from_c``. Quaternions are ``(x, y, z, w)``.
+    * Frame names are compared without a leading ``/`` (ROS 1's tf_prefix legacy).
+    * Planar poses are ``(x, y, yaw)`` [m, m, rad] of the base in the odometry frame, REP 103
+      axes (x forward, y left, z up); yaw is the rotation about z of the base's x axis.
+    * Times are integer nanoseconds (``sec · 10⁹ + nanosec`` of the header stamp).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "PoseTrack",
+    "TransformTree",
+    "frame_name",
+    "matrix_from_transform",
+    "planar_pose",
+    "rotation_from_quaternion",
+    "stamp_ns",
+]
+
+
+def frame_name(name: str) -> str:
+    """A TF frame name without its leading ``/``."""
+    return str(name).lstrip("/")
+
+
+def stamp_ns(stamp: Any) -> int:
+    """Integer nanoseconds of a ``builtin_interfaces/Time`` (``sec``, ``nanosec``)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> NDArray[np.float64]:
+    """3×3 rotation of a quaternion ``(x, y, z, w)`` (normalised first).
+
+    Raises:
+        ValueError: A zero or non-finite quaternion.
+
+    Example:
+        >>> R = rotation_from_quaternion(0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
+        >>> np.round(R @ [1.0, 0.0, 0.0], 6).tolist()   # 90° about z: x onto y
+        [0.0, 1.0, 0.0]
+    """
+    q = np.array([x, y, z, w], dtype=np.float64)
+    n = float(np.linalg.norm(q))
+    if not (math.isfinite(n) and n > 1e-12):
+        raise ValueError(f"quaternion (x, y, z, w) = {tuple(q)} is not a rotation")
+    x, y, z, w = q / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_from_transform(translation: Any, rotation: Any) -> NDArray[np.float64]:
+    """4×4 matrix of a ``geometry_msgs/Transform`` or ``Pose`` (``x, y, z`` and quaternion)."""
+    out = np.eye(4)
+    out[:3, :3] = rotation_from_quaternion(rotation.x, rotation.y, rotation.z, rotation.w)
+    out[:3, 3] = (translation.x, translation.y, translation.z)
+    return out
+
+
+def planar_pose(matrix: NDArray[np.float64]) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` [m, m, rad] of a 4×4 ``odom_from_base``: its translation and heading."""
+    return (
+        float(matrix[0, 3]),
+        float(matrix[1, 3]),
+        math.atan2(float(matrix[1, 0]), float(matrix[0, 0])),
+    )
+
+
+def _inverse(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.eye(4)
+    out[:3, :3] = matrix[:3, :3].T
+    out[:3, 3] = -matrix[:3, :3].T @ matrix[:3, 3]
+    return out
+
+
+class TransformTree:
+    """The static transforms of a bag (``/tf_static``) as a tree of frames.
+
+    Args:
+        edges: ``(parent, child, parent_from_child)`` triples; a later edge for the same child
+            replaces an earlier one (as ``tf2`` keeps the latest static transform).
+    """
+
+    def __init__(self, edges: Iterable[tuple[str, str, NDArray[np.float64]]] = ()) -> None:
+        self._parent: dict[str, tuple[str, NDArray[np.float64]]] = {}
+        for parent, child, matrix in edges:
+            self.add(parent, child, matrix)
+
+    def add(self, parent: str, child: str, matrix: NDArray[np.float64]) -> None:
+        """Add (or replace) the transform ``parent_from_child``."""
+        parent, child = frame_name(parent), frame_name(child)
+        if parent == child:
+            raise ValueError(f"a transform from frame {parent!r} to itself is not a TF edge")
+        self._parent[child] = (parent, np.asarray(matrix, dtype=np.float64))
+
+    @property
+    def frames(self) -> set[str]:
+        """Every frame named by an edge."""
+        return set(self._parent) | {p for p, _ in self._parent.values()}
+
+    def root(self, frame: str) -> str:
+        """The topmost ancestor of ``frame`` (itself when it has no parent)."""
+        frame, seen = frame_name(frame), set()
+        while frame in self._parent and frame not in seen:
+            seen.add(frame)
+            frame = self._parent[frame][0]
+        return frame
+
+    def connected(self, frame: str) -> set[str]:
+        """Frames linked to ``frame`` by static edges, in either direction (itself included)."""
+        return {f for f in self.frames | {frame_name(frame)} if self.lookup(frame, f) is not None}
+
+    def lookup(self, target: str, source: str) -> NDArray[np.float64] | None:
+        """``target_from_source`` (4×4) composed along the tree, or None when not linked.
+
+        Edges are followed in either direction (inverting child → parent steps), so any two
+        frames of one tree are linked.
+        """
+        target, source = frame_name(target), frame_name(source)
+        if target == source:
+            return np.eye(4)
+        neighbours: dict[str, list[tuple[str, NDArray[np.float64]]]] = {}
+        for child, (parent, matrix) in self._parent.items():
+            neighbours.setdefault(parent, []).append((child, matrix))  # parent_from_child
+            neighbours.setdefault(child, []).append((parent, _inverse(matrix)))
+        # breadth-first from the target: best[f] = target_from_f
+        best = {target: np.eye(4)}
+        queue = deque([target])
+        while queue:
+            frame = queue.popleft()
+            for other, frame_from_other in neighbours.get(frame, ()):
+                if other not in best:
+                    best[other] = best[frame] @ frame_from_other
+                    queue.append(other)
+        return best.get(source)
+
+
+class PoseTrack:
+    """Time-stamped planar poses of the base in the odometry frame, interpolated in time.
+
+    Args:
+        times_ns: ``(N,)`` stamps [ns], N ≥ 1 (sorted here; equal stamps keep the last pose).
+        poses: ``(N, 3)`` ``(x, y, yaw)`` [m, m, rad].
+
+    Between two samples, ``x`` and ``y`` are interpolated linearly and ``yaw`` along the shorter
+    arc; before the first or after the last sample the nearest pose is held.
+    """
+
+    def __init__(self, times_ns: Sequence[int], poses: Sequence[Sequence[float]]) -> None:
+        t = np.asarray(times_ns, dtype=np.int64)
+        p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        if t.ndim != 1 or len(t) == 0 or len(t) != len(p) or not np.isfinite(p).all():
+            raise ValueError(
+                f"a pose track needs N >= 1 stamps and N finite (x, y, yaw) poses, "
+                f"got {t.shape} stamps and {p.shape} poses"
+            )
+        order = np.argsort(t, kind="stable")
+        t, p = t[order], p[order]
+        last = np.append(t[1:] != t[:-1], True)  # keep the last of equal stamps
+        self.times_ns = t[last]
+        poses = p[last]
+        poses[:, 2] = np.unwrap(poses[:, 2])
+        self._poses = poses
+
+    def __len__(self) -> int:
+        return len(self.times_ns)
+
+    def covers(self, time_ns: int) -> bool:
+        """Whether ``time_ns`` lies within the track's first and last stamps."""
+        return bool(self.times_ns[0] <= time_ns <= self.times_ns[-1])
+
+    def at(self, time_ns: int) -> tuple[float, float, float]:
+        """The pose ``(x, y, yaw)`` [m, m, rad] at ``time_ns`` [ns], yaw wrapped to (−π, π]."""
+        t = (self.times_ns - self.times_ns[0]).astype(np.float64)
+        query = float(time_ns - self.times_ns[0])
+        x, y, yaw = (float(np.interp(query, t, self._poses[:, k])) for k in range(3))
+        return x, y, math.atan2(math.sin(yaw), math.cos(yaw))

@@ -1,0 +1,165 @@
+"""Write a new bag: a rosbag2 folder in mcap storage, or a ROS 1 bag when the name ends in .bag.
+
+Messages are given as nested dicts with the ROS 2 field names (:mod:`sevnav.rosbag.messages`)
+and converted with the message definitions of the bag's ROS version (``rosbags``' ROS 2 Humble
+or ROS 1 Noetic type store, plus ``nav2_msgs/Costmap`` registered from its definition for
+ROS 2): a field the type lacks is dropped, a field the dict lacks is zero or empty.
+
+A bag that fails while it is written is removed, so a bag on disk is always complete.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sevnav.rosbag.messages import COSTMAP_METADATA_MSG, COSTMAP_MSG
+
+if TYPE_CHECKING:
+    from rosbags.interfaces import Connection, Typestore
+
+__all__ = ["BagWriter"]
+
+_log = logging.getLogger(__name__)
+
+ROS2_VERSION = 8  # the oldest rosbag2 metadata version rosbags writes: read by the most releases
+_DTYPES = {"bool": np.bool_, "byte": np.uint8, "char": np.uint8}
+
+
+def ros2_typestore() -> Typestore:
+    """``rosbags``' ROS 2 Humble type store with ``nav2_msgs/msg/Costmap`` registered."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types = get_types_from_msg(COSTMAP_METADATA_MSG, "nav2_msgs/msg/CostmapMetaData")
+    types.update(get_types_from_msg(COSTMAP_MSG, "nav2_msgs/msg/Costmap"))
+    store.register(types)
+    return store
+
+
+def _build(store: Typestore, msgtype: str, value: Mapping[str, Any] | None) -> Any:
+    """A message object of ``msgtype`` from a dict of its fields (missing ones zero)."""
+    _, fields = store.fielddefs[msgtype]
+    value = value or {}
+    return store.types[msgtype](
+        **{name: _value(store, kind, spec, value.get(name)) for name, (kind, spec) in fields}
+    )
+
+
+def _value(store: Typestore, kind: int, spec: Any, value: Any) -> Any:
+    from rosbags.interfaces import Nodetype
+
+    if kind == Nodetype.NAME:
+        return _build(store, spec, value)
+    if kind == Nodetype.BASE:
+        typ = spec[0]
+        if typ == "string":
+            return "" if value is None else str(value)
+        if typ.startswith("float"):
+            return 0.0 if value is None else float(value)
+        return (False if value is None else bool(value)) if typ == "bool" else int(value or 0)
+    (item_kind, item_spec), length = spec
+    if item_kind == Nodetype.BASE and item_spec[0] != "string":
+        dtype = _DTYPES.get(item_spec[0], item_spec[0])
+        if value is None:
+            return np.zeros(length if kind == Nodetype.ARRAY else 0, dtype=dtype)
+        return np.asarray(value, dtype=dtype).reshape(-1)
+    return [_value(store, item_kind, item_spec, v) for v in (value or [])]
+
+
+class BagWriter:
+    """A new bag, written message by message (use as a context manager).
+
+    Args:
+        path: A folder for a rosbag2 bag (mcap storage), or a ``.bag`` file for ROS 1.
+
+    Raises:
+        ValueError: Something already exists at ``path`` (never overwritten).
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        if self.path.exists() or self.path.is_symlink():
+            raise ValueError(f"output {self.path} exists already; sevnav bag never overwrites")
+        self.ros_version = 1 if self.path.suffix == ".bag" else 2
+        self._writer: Any = None
+        self._store: Typestore | None = None
+        self._connections: dict[str, tuple[str, Connection]] = {}
+        self._custom: dict[str, str] = {}
+
+    def __enter__(self) -> BagWriter:
+        from rosbags.rosbag1 import Writer as Writer1
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.ros_version == 1:
+            self._store = get_typestore(Stores.ROS1_NOETIC)
+            self._writer = Writer1(self.path)
+        else:
+            self._store = ros2_typestore()
+            self._writer = Writer2(
+                self.path, version=ROS2_VERSION, storage_plugin=StoragePlugin.MCAP
+            )
+        self._writer.open()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> None:
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return
+        if exc_type is None:
+            for key, value in self._custom.items() if self.ros_version == 2 else ():
+                writer.set_custom_data(key, value)
+            writer.close()
+            return
+        try:
+            writer.close()
+        finally:
+            _log.info("removing the incomplete output %s", self.path)
+            if self.path.is_dir():
+                shutil.rmtree(self.path, ignore_errors=True)
+            else:
+                self.path.unlink(missing_ok=True)
+
+    def supports(self, msgtype: str) -> bool:
+        """Whether this bag's ROS version knows ``msgtype`` (``nav2_msgs`` is ROS 2 only)."""
+        return self._store is not None and msgtype in self._store.fielddefs
+
+    def set_metadata(self, key: str, value: str) -> None:
+        """Record ``key: value`` in the rosbag2 metadata's ``custom_data`` (ROS 2 bags only)."""
+        self._custom[key] = value
+
+    def write(self, topic: str, msgtype: str, fields: Mapping[str, Any], log_time_ns: int) -> None:
+        """Write one message (its connection is added on the topic's first message).
+
+        Args:
+            topic: Topic name.
+            msgtype: ROS 2 style type name (``nav_msgs/msg/OccupancyGrid``).
+            fields: The message as a nested dict (ROS 2 field names).
+            log_time_ns: Recording time [ns].
+
+        Raises:
+            ValueError: The bag is not open, or the topic was first written with another type.
+        """
+        if self._writer is None or self._store is None:
+            raise ValueError(f"bag {self.path} is not open for writing")
+        if topic not in self._connections:
+            connection = self._writer.add_connection(topic, msgtype, typestore=self._store)
+            self._connections[topic] = (msgtype, connection)
+        known, connection = self._connections[topic]
+        if known != msgtype:
+            raise ValueError(f"topic {topic} holds {known}, not {msgtype}")
+        message = _build(self._store, msgtype, fields)
+        if self.ros_version == 1:
+            raw = self._store.serialize_ros1(message, msgtype)
+        else:
+            raw = self._store.serialize_cdr(message, msgtype)
+        self._writer.write(connection, int(log_time_ns), raw)

@@ -1,0 +1,66 @@
+import math
+
+import numpy as np
+import pytest
+
+from sevnav.costmap import Costmap, to_nav2_costmap, to_occupancy_grid
+from sevnav.rosbag.messages import (
+    image_message,
+    nav2_costmap_message,
+    occupancy_grid_message,
+    path_message,
+)
+
+
+@pytest.fixture
+def costmap():
+    cost = np.linspace(0.0, 1.0, 15, dtype=np.float32).reshape(3, 5)  # ny=3, nx=5
+    cost[0, 4] = np.nan
+    lethal = np.zeros((3, 5), bool)
+    lethal[2, 0] = True
+    return Costmap(cost, lethal, 0.25, origin=(1.0, -0.5), frame_id="base_footprint")
+
+
+def test_occupancy_grid_is_to_occupancy_grid_with_the_exact_stamp(costmap):
+    msg = occupancy_grid_message(costmap, (1_700_000_123, 999_999_999))
+    ref = to_occupancy_grid(costmap)
+    assert msg["header"] == {
+        "stamp": {"sec": 1_700_000_123, "nanosec": 999_999_999},
+        "frame_id": "base_footprint",
+    }
+    assert msg["info"] == ref["info"]
+    assert msg["data"].dtype == np.int8 and msg["data"].tolist() == ref["data"]
+
+
+def test_nav2_costmap_holds_the_nav2_costs(costmap):
+    msg = nav2_costmap_message(costmap, (5, 6))
+    meta = msg["metadata"]
+    assert (meta["size_x"], meta["size_y"], meta["resolution"]) == (5, 3, 0.25)
+    assert meta["origin"]["position"] == {"x": 1.0, "y": -0.5, "z": 0.0}
+    assert meta["update_time"] == {"sec": 5, "nanosec": 6}
+    assert msg["data"].tolist() == to_nav2_costmap(costmap).ravel().tolist()
+    assert msg["data"][4] == 255 and msg["data"][10] == 254  # unknown (0, 4), lethal (2, 0)
+
+
+def test_path_headings_follow_the_path():
+    msg = path_message([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]], (1, 2), "base_link")
+    assert msg["header"]["frame_id"] == "base_link"
+    yaws = [2 * math.atan2(p["pose"]["orientation"]["z"], p["pose"]["orientation"]["w"])
+            for p in msg["poses"]]  # fmt: skip
+    assert yaws == pytest.approx([0.0, math.pi / 2, math.pi / 2])
+    assert [p["pose"]["position"]["y"] for p in msg["poses"]] == [0.0, 0.0, 2.0]
+    assert all(p["header"]["stamp"] == {"sec": 1, "nanosec": 2} for p in msg["poses"])
+
+
+def test_path_with_planner_headings_and_no_path():
+    msg = path_message([[0.0, 0.0], [1.0, 1.0]], (0, 0), "b", headings=[0.5, -0.25])
+    z = [p["pose"]["orientation"]["z"] for p in msg["poses"]]
+    assert z == pytest.approx([math.sin(0.25), math.sin(-0.125)])
+    assert path_message(None, (0, 0), "b")["poses"] == []
+
+
+def test_image_message():
+    rgb = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(2, 3, 3)
+    msg = image_message(rgb, (7, 8), "cam")
+    assert (msg["encoding"], msg["step"], msg["header"]["frame_id"]) == ("rgb8", 9, "cam")
+    assert msg["data"].tolist() == list(range(18))

@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+from synthetic_bags import BagSpec, known_camera, poses, render, stamp, write_bag
+
+from sevnav.rosbag.reading import BagReader
+
+N = 3
+FORMATS = ["ros1", "sqlite3", "mcap", "bare_mcap"]
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return render(N, known_camera())
+
+
+def _write(root, fmt, frames, **spec):
+    if fmt == "ros1":
+        return write_bag(root / "in.bag", BagSpec(n=N, ros=1, **spec), frames)
+    path = write_bag(root / fmt, BagSpec(n=N, storage=fmt.removeprefix("bare_"), **spec), frames)
+    return path / f"{fmt}.mcap" if fmt == "bare_mcap" else path
+
+
+@pytest.fixture(scope="module", params=FORMATS)
+def bag(request, tmp_path_factory, frames):
+    return _write(tmp_path_factory.mktemp(request.param), request.param, frames)
+
+
+def test_topics_and_types(bag):
+    with BagReader(bag) as reader:
+        assert reader.topics == {
+            "/cam/camera_info": "sensor_msgs/msg/CameraInfo",
+            "/cam/image_raw": "sensor_msgs/msg/Image",
+            "/odom": "nav_msgs/msg/Odometry",
+            "/tf_static": "tf2_msgs/msg/TFMessage",
+        }
+        assert reader.count("/cam/image_raw") == N
+        assert reader.count("/cam/camera_info") == 2 * N
+
+
+def test_frames_stamps_and_frame_ids_are_exact(bag, frames):
+    with BagReader(bag) as reader:
+        got = list(reader.frames("/cam/image_raw"))
+    assert [f.index for f in got] == list(range(N))
+    assert [f.stamp for f in got] == [stamp(i) for i in range(N)]
+    assert [f.log_time_ns for f in got] == [f.stamp_ns + 1_000_000 for f in got]
+    assert {f.frame_id for f in got} == {"cam_optical"}
+    for f, image in zip(got, frames, strict=True):
+        assert np.array_equal(f.image, image)
+
+
+def test_every_n_takes_frames_0_n_2n(bag):
+    with BagReader(bag) as reader:
+        assert [f.index for f in reader.frames("/cam/image_raw", every=2)] == [0, 2]
+
+
+def test_static_chain_recovers_the_mounting(bag):
+    with BagReader(bag) as reader:
+        tree = reader.static_transforms()
+    mount = tree.lookup("base_link", "cam_optical")
+    assert np.allclose(mount, known_camera().base_from_camera, atol=1e-12)
+    assert tree.root("cam_optical") == "base_link"
+
+
+def test_odometry_poses_at_the_frame_stamps(bag):
+    with BagReader(bag) as reader:
+        odom = reader.odometry("/odom")
+    assert (odom.odom_frame, odom.base_frame) == ("odom", "base_link")
+    for i, pose in enumerate(poses(N)):
+        t = stamp(i)[0] * 1_000_000_000 + stamp(i)[1]
+        assert odom.track.at(t) == pytest.approx(pose, abs=1e-12)
+
+
+def test_dynamic_tf_edges(tmp_path, frames):
+    path = _write(tmp_path, "mcap", frames, motion="tf")
+    with BagReader(path) as reader:
+        edges = {(e.parent, e.child): e for e in reader.dynamic_transforms()}
+    assert set(edges) == {("map", "odom"), ("odom", "base_link")}
+    t = stamp(1)[0] * 1_000_000_000 + stamp(1)[1]
+    assert edges["odom", "base_link"].track.at(t) == pytest.approx(poses(N)[1], abs=1e-12)
+
+
+def test_missing_and_unreadable_bags(tmp_path):
+    with pytest.raises(FileNotFoundError, match="bag not found"):
+        BagReader(tmp_path / "nope.bag")
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(b"not a bag at all")
+    with pytest.raises(ValueError, match="cannot read the bag .*junk.bag"), BagReader(junk):
+        pass
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    with pytest.raises(FileNotFoundError, match="metadata"), BagReader(folder):
+        pass
+
+
+def test_reader_must_be_open(tmp_path, frames):
+    reader = BagReader(_write(tmp_path, "mcap", frames))
+    with pytest.raises(RuntimeError, match="context manager"):
+        reader.topics  # noqa: B018

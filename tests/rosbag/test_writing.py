@@ -1,0 +1,126 @@
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+
+from sevnav.costmap import Costmap
+from sevnav.rosbag.messages import (
+    COSTMAP,
+    OCCUPANCY_GRID,
+    PATH,
+    nav2_costmap_message,
+    occupancy_grid_message,
+    path_message,
+)
+from sevnav.rosbag.writing import BagWriter, ros2_typestore
+
+
+@pytest.fixture
+def costmap():
+    cost = np.linspace(0.0, 1.0, 12, dtype=np.float32).reshape(3, 4)
+    cost[1, 2] = np.nan
+    return Costmap(cost, cost > 0.95, 0.5, origin=(-1.0, 2.0), frame_id="base_link")
+
+
+def _write(path, costmap):
+    with BagWriter(path) as out:
+        out.write("/grid", OCCUPANCY_GRID, occupancy_grid_message(costmap, (3, 4)), 3_000_000_004)
+        out.write("/grid", OCCUPANCY_GRID, occupancy_grid_message(costmap, (5, 0)), 5_000_000_000)
+        out.write("/path", PATH, path_message([[0, 0], [1, 1]], (3, 4), "base_link"), 3_000_000_004)
+        out.write("/note", "std_msgs/msg/String", {"data": "héllo"}, 3_000_000_004)
+        if out.supports(COSTMAP):
+            out.write("/raw", COSTMAP, nav2_costmap_message(costmap, (3, 4)), 3_000_000_004)
+        out.set_metadata("sevnav", '{"smooth": true}')
+    return path
+
+
+def _read(path):
+    with AnyReader([path]) as reader:
+        return [
+            (c.topic, c.msgtype, t, reader.deserialize(raw, c.msgtype))
+            for c, t, raw in reader.messages()
+        ]
+
+
+@pytest.mark.parametrize("name", ["out", "out.bag"])
+def test_round_trip_through_rosbags(tmp_path, costmap, name):
+    msgs = _read(_write(tmp_path / name, costmap))
+    topics = [(topic, t) for topic, _, t, _ in msgs]
+    expected = [("/grid", 3_000_000_004), ("/path", 3_000_000_004), ("/note", 3_000_000_004)]
+    if name == "out":
+        expected.append(("/raw", 3_000_000_004))
+    assert sorted(topics) == sorted([*expected, ("/grid", 5_000_000_000)])
+    grid = next(m for topic, _, t, m in msgs if topic == "/grid" and t == 3_000_000_004)
+    ref = occupancy_grid_message(costmap, (3, 4))
+    assert (grid.header.stamp.sec, grid.header.stamp.nanosec) == (3, 4)
+    assert grid.header.frame_id == "base_link"
+    assert (grid.info.width, grid.info.height, grid.info.resolution) == (4, 3, 0.5)
+    assert (grid.info.origin.position.x, grid.info.origin.position.y) == (-1.0, 2.0)
+    assert grid.info.origin.orientation.w == 1.0
+    assert grid.data.tolist() == ref["data"].tolist()
+    path = next(m for topic, _, _, m in msgs if topic == "/path")
+    assert [(p.pose.position.x, p.pose.position.y) for p in path.poses] == [(0, 0), (1, 1)]
+    assert next(m for topic, _, _, m in msgs if topic == "/note").data == "héllo"
+    if name == "out":
+        raw = next(m for topic, _, _, m in msgs if topic == "/raw")
+        assert raw.data.tolist() == nav2_costmap_message(costmap, (0, 0))["data"].tolist()
+        assert (raw.metadata.size_x, raw.metadata.size_y, raw.metadata.layer) == (4, 3, "sevnav")
+
+
+def test_ros2_output_is_mcap_that_the_mcap_reader_reads(tmp_path, costmap):
+    path = _write(tmp_path / "out", costmap)
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["storage_identifier"] == "mcap"
+    assert meta["custom_data"] == {"sevnav": '{"smooth": true}'}
+    store = ros2_typestore()
+    with open(path / "out.mcap", "rb") as f:
+        reader = make_reader(f)
+        seen = {}
+        for schema, channel, message in reader.iter_messages():
+            assert (channel.message_encoding, schema.encoding) == ("cdr", "ros2msg")
+            seen.setdefault(channel.topic, []).append(message.log_time)
+            if channel.topic == "/grid" and message.log_time == 3_000_000_004:
+                grid = store.deserialize_cdr(message.data, schema.name)
+        schemas = {s.name for s in reader.get_summary().schemas.values()}
+    assert schemas == {
+        "nav_msgs/msg/OccupancyGrid",
+        "nav_msgs/msg/Path",
+        "std_msgs/msg/String",
+        "nav2_msgs/msg/Costmap",
+    }
+    assert seen["/grid"] == [3_000_000_004, 5_000_000_000]
+    assert grid.data.tolist() == occupancy_grid_message(costmap, (3, 4))["data"].tolist()
+
+
+def test_nav2_costmap_is_ros2_only(tmp_path):
+    with BagWriter(tmp_path / "a.bag") as ros1, BagWriter(tmp_path / "b") as ros2:
+        assert not ros1.supports(COSTMAP) and ros2.supports(COSTMAP)
+        assert ros1.supports(OCCUPANCY_GRID)
+
+
+def test_existing_output_is_refused(tmp_path):
+    (tmp_path / "taken").mkdir()
+    with pytest.raises(ValueError, match="exists already"):
+        BagWriter(tmp_path / "taken")
+
+
+@pytest.mark.parametrize("name", ["out", "out.bag"])
+def test_a_failure_while_writing_removes_the_output(tmp_path, costmap, name):
+    with pytest.raises(RuntimeError, match="boom"), BagWriter(tmp_path / name) as out:
+        out.write("/grid", OCCUPANCY_GRID, occupancy_grid_message(costmap, (1, 0)), 1)
+        raise RuntimeError("boom")
+    assert not (tmp_path / name).exists()
+
+
+def test_a_topic_keeps_its_type(tmp_path, costmap):
+    with pytest.raises(ValueError, match="holds nav_msgs/msg/OccupancyGrid"):
+        with BagWriter(tmp_path / "out") as out:
+            out.write("/grid", OCCUPANCY_GRID, occupancy_grid_message(costmap, (1, 0)), 1)
+            out.write("/grid", PATH, path_message(None, (1, 0), "b"), 2)
+    assert not (tmp_path / "out").exists()
+
+
+def test_write_needs_an_open_bag(tmp_path):
+    with pytest.raises(ValueError, match="not open"):
+        BagWriter(tmp_path / "out").write("/a", "std_msgs/msg/String", {"data": ""}, 0)
