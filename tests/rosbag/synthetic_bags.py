@@ -270,4 +270,3 @@ def _write_motion(out: _Out, spec: BagSpec, s, pose) -> None:
             out.transform(s, "odom", "base_link", matrix),
         ]
         out.write("/tf", "tf2_msgs/msg/TFMessage", T["tf2_msgs/msg/TFMessage"](transforms=tfs), t)
-

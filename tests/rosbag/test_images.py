@@ -70,8 +70,12 @@ def test_bgr16_is_reduced_to_8_bits_and_reordered():
 @pytest.mark.parametrize(
     ("pattern", "offsets"),
     # where R and B sit in the 2×2 block (row, column); green fills the other two
-    [("rggb", ((0, 0), (1, 1))), ("bggr", ((1, 1), (0, 0))), ("gbrg", ((1, 0), (0, 1))),
-     ("grbg", ((0, 1), (1, 0)))],  # fmt: skip
+    [
+        ("rggb", ((0, 0), (1, 1))),
+        ("bggr", ((1, 1), (0, 0))),
+        ("gbrg", ((1, 0), (0, 1))),
+        ("grbg", ((0, 1), (1, 0))),
+    ],
 )
 def test_bayer_mosaics_of_a_flat_colour_demosaic_to_that_colour(pattern, offsets):
     (rr, rc), (br, bc) = offsets

@@ -45,8 +45,10 @@ def test_nav2_costmap_holds_the_nav2_costs(costmap):
 def test_path_headings_follow_the_path():
     msg = path_message([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]], (1, 2), "base_link")
     assert msg["header"]["frame_id"] == "base_link"
-    yaws = [2 * math.atan2(p["pose"]["orientation"]["z"], p["pose"]["orientation"]["w"])
-            for p in msg["poses"]]  # fmt: skip
+    yaws = [
+        2 * math.atan2(p["pose"]["orientation"]["z"], p["pose"]["orientation"]["w"])
+        for p in msg["poses"]
+    ]
     assert yaws == pytest.approx([0.0, math.pi / 2, math.pi / 2])
     assert [p["pose"]["position"]["y"] for p in msg["poses"]] == [0.0, 0.0, 2.0]
     assert all(p["header"]["stamp"] == {"sec": 1, "nanosec": 2} for p in msg["poses"])
