@@ -240,7 +240,7 @@ def _settings(args: argparse.Namespace, setup: _Setup, segmenter: Any) -> dict[s
         "every": args.every,
         "samples": args.samples,
         "plan": args.plan,
-        "smooth": args.plan and not args.no_smooth,
+        "smooth": not args.no_smooth,
         **({"planner": PLANNER} if args.plan else {}),
         "weights": "bundled" if args.weights is None else str(args.weights),
         "model_input_size": list(segmenter.input_size),
@@ -325,7 +325,8 @@ class _FrameWriter:
             projector.spec,
             track.at(frame.stamp_ns),
             weight=np.maximum(projector.pixel_counts, 1),
-            lethal=projector.project((probs[0] >= 0.5).astype(np.float32)),
+            # the mean of ones may round above 1 in float32: clip to valid shares (NaN stays)
+            lethal=np.clip(projector.project((probs[0] >= 0.5).astype(np.float32)), 0.0, 1.0),
         )
 
 
@@ -342,7 +343,8 @@ def run(args: argparse.Namespace) -> int:
         setup = _setup(bag, args)
         segmenter = Segmenter.load(args.weights)
         settings = _settings(args, setup, segmenter)
-        _log.info("smoothing %s", "on" if settings["smooth"] else "off")
+        if args.plan:
+            _log.info("smoothing %s", "on" if settings["smooth"] else "off (--no-smooth)")
         total = math.ceil(bag.count(setup.image_topic) / args.every)
         with BagWriter(args.out) as out:
             writer = _FrameWriter(out, setup)

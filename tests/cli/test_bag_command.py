@@ -1,0 +1,331 @@
+"""``sevnav bag`` end to end on real bags (ROS 1, rosbag2 sqlite3 and mcap, bare mcap)."""
+
+import importlib.util
+import json
+import logging
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("rosbags")
+
+from mcap.reader import make_reader  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+
+from sevnav.cli.bag_command import FUSED, GRID, TOPICS  # noqa: E402
+from sevnav.cli.main import main  # noqa: E402
+from sevnav.costmap import (  # noqa: E402
+    CameraModel,
+    GroundProjector,
+    RollingCostmap,
+    to_nav2_costmap,
+    to_occupancy_grid,
+)
+from sevnav.perception import Segmenter  # noqa: E402
+from sevnav.perception.checkpoint import save_model  # noqa: E402
+from sevnav.perception.model import build_segnet  # noqa: E402
+from sevnav.rosbag.reading import BagReader  # noqa: E402
+from sevnav.rosbag.writing import ros2_typestore  # noqa: E402
+
+_HELPER = Path(__file__).resolve().parents[1] / "rosbag" / "synthetic_bags.py"
+_spec = importlib.util.spec_from_file_location("synthetic_bags", _HELPER)
+sb = importlib.util.module_from_spec(_spec)
+sys.modules.setdefault("synthetic_bags", sb)
+_spec.loader.exec_module(sb)
+
+N = 2
+_PROBS = {}  # (model file, frame index) -> probabilities: each frame is predicted once here
+
+
+def _probs(model, frames, i):
+    key = (str(model), i)
+    if key not in _PROBS:
+        _PROBS[key] = Segmenter.load(model).predict(frames[i]).probs
+    return _PROBS[key]
+
+
+def _model(path, logits=None):
+    torch.manual_seed(0)
+    model = build_segnet(3, width=0.125)
+    if logits is not None:  # constant output: a predictable map
+        with torch.no_grad():
+            model.classifier.weight.zero_()
+            model.classifier.bias.copy_(torch.tensor(logits))
+    return save_model(path, model, input_size=(32, 64))
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    root = tmp_path_factory.mktemp("models")
+    return {
+        "random": _model(root / "random.pt"),
+        "preferable": _model(root / "pref.pt", [-2.0, 0.0, 2.0]),
+        "impossible": _model(root / "imp.pt", [3.0, 0.0, 0.0]),
+    }
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return sb.render(3, sb.known_camera())
+
+
+def _write_input(root, fmt, frames, n=N, **spec):
+    if fmt == "ros1":
+        return sb.write_bag(root / "in.bag", sb.BagSpec(n=n, ros=1, **spec), frames[:n])
+    storage = fmt.removeprefix("bare_")
+    path = sb.write_bag(root / fmt, sb.BagSpec(n=n, storage=storage, **spec), frames[:n])
+    return path / f"{fmt}.mcap" if fmt == "bare_mcap" else path
+
+
+def _run(bag, out, model, *extra):
+    return main(["bag", str(bag), "--out", str(out), "--weights", str(model), *extra])
+
+
+def _read(path):
+    """``{topic: [(log_time, message), ...]}`` and ``{topic: type}`` of a bag, via rosbags."""
+    with AnyReader([Path(path)]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        out = {}
+        for c, t, raw in reader.messages():
+            out.setdefault(c.topic, []).append((t, reader.deserialize(raw, c.msgtype)))
+    return out, types
+
+
+def _expected(bag, frames, model, camera=None, every=1, n=N):
+    """Costmaps and fused windows computed here from the same frames, camera and poses."""
+    with BagReader(bag) as reader:
+        mount = reader.static_transforms().lookup("base_link", "cam_optical")
+        odom = reader.odometry("/odom") if "/odom" in reader.topics else None
+    if camera is None:
+        k = sb.known_camera()
+        camera = CameraModel(k.image_size, k.fx, k.fy, k.cx, k.cy, mount)
+    projector = GroundProjector(camera, **GRID)
+    rolling = RollingCostmap(
+        FUSED["size_m"], FUSED["resolution"], decay=FUSED["decay"], frame_id="odom"
+    )
+    grids, fused = [], []
+    for i in range(0, n, every):
+        probs = _probs(model, frames, i)
+        grids.append(projector.costmap(probs, frame_id="base_link"))
+        if odom is not None:
+            rolling.update(
+                projector.project(probs),
+                projector.spec,
+                odom.track.at(sb.stamp_ns(sb.stamp(i))),
+                weight=np.maximum(projector.pixel_counts, 1),
+                lethal=np.clip(projector.project((probs[0] >= 0.5).astype(np.float32)), 0, 1),
+            )
+            fused.append(rolling.window())
+    return grids, fused
+
+
+def _check_grid(msg, costmap, stamp):
+    ref = to_occupancy_grid(costmap)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == stamp
+    assert msg.header.frame_id == costmap.frame_id
+    assert (msg.info.width, msg.info.height) == (ref["info"]["width"], ref["info"]["height"])
+    assert msg.info.resolution == pytest.approx(ref["info"]["resolution"])
+    assert (msg.info.origin.position.x, msg.info.origin.position.y) == costmap.origin
+    assert msg.data.tolist() == ref["data"]
+
+
+@pytest.fixture(scope="module", params=["ros1", "sqlite3", "mcap", "bare_mcap"])
+def converted(request, tmp_path_factory, frames, models):
+    root = tmp_path_factory.mktemp(request.param)
+    bag = _write_input(root, request.param, frames)
+    out = root / ("out.bag" if request.param == "ros1" else "out")
+    assert _run(bag, out, models["random"]) == 0
+    return bag, out
+
+
+def test_grids_stamps_and_frame_ids(converted, frames, models):
+    bag, out = converted
+    msgs, types = _read(out)
+    ros2 = out.suffix != ".bag"
+    assert types == {
+        TOPICS["info"]: "std_msgs/msg/String",
+        TOPICS["costmap"]: "nav_msgs/msg/OccupancyGrid",
+        **({TOPICS["costmap_raw"]: "nav2_msgs/msg/Costmap"} if ros2 else {}),
+        TOPICS["fused"]: "nav_msgs/msg/OccupancyGrid",
+        TOPICS["overlay"]: "sensor_msgs/msg/Image",
+    }
+    grids, fused = _expected(bag, frames, models["random"])
+    assert len(msgs[TOPICS["costmap"]]) == len(msgs[TOPICS["fused"]]) == N
+    for i in range(N):
+        log_time = sb.stamp_ns(sb.stamp(i)) + 1_000_000  # the image's recording time
+        t, grid = msgs[TOPICS["costmap"]][i]
+        assert t == log_time
+        _check_grid(grid, grids[i], sb.stamp(i))
+        t, window = msgs[TOPICS["fused"]][i]
+        assert t == log_time and window.header.frame_id == "odom"
+        _check_grid(window, fused[i], sb.stamp(i))
+        _, overlay = msgs[TOPICS["overlay"]][i]
+        assert overlay.header.frame_id == "cam_optical" and overlay.encoding == "rgb8"
+        assert (overlay.height, overlay.width) == sb.SIZE
+        if ros2:
+            _, raw = msgs[TOPICS["costmap_raw"]][i]
+            assert raw.data.tolist() == to_nav2_costmap(grids[i]).ravel().tolist()
+    # the fused window holds more known cells than one frame and it moves with the robot
+    assert (np.asarray(msgs[TOPICS["fused"]][-1][1].data) >= 0).sum() > (
+        np.asarray(msgs[TOPICS["fused"]][0][1].data) >= 0
+    ).sum()
+    info = json.loads(msgs[TOPICS["info"]][0][1].data)
+    assert info["smooth"] is True and info["samples"] == 1 and info["every"] == 1
+    assert info["sources"]["mounting"] == "/tf_static base_link -> cam_optical"
+    assert info["sources"]["calibration"] == "CameraInfo on /cam/camera_info"
+
+
+def test_ros2_output_read_with_the_mcap_reader(converted, frames, models):
+    bag, out = converted
+    if out.suffix == ".bag":
+        pytest.skip("ROS 1 output is no mcap file")
+    grids, _ = _expected(bag, frames, models["random"])
+    store = ros2_typestore()
+    with open(out / "out.mcap", "rb") as f:
+        reader = make_reader(f)
+        counts, costmaps = {}, []
+        for schema, channel, message in reader.iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == TOPICS["costmap"]:
+                assert schema.name == "nav_msgs/msg/OccupancyGrid" and schema.encoding == "ros2msg"
+                costmaps.append(
+                    (message.log_time, store.deserialize_cdr(message.data, schema.name))
+                )
+    assert counts == {
+        TOPICS["info"]: 1,
+        TOPICS["costmap"]: N,
+        TOPICS["costmap_raw"]: N,
+        TOPICS["fused"]: N,
+        TOPICS["overlay"]: N,
+    }
+    for i, (log_time, msg) in enumerate(costmaps):
+        assert log_time == sb.stamp_ns(sb.stamp(i)) + 1_000_000
+        _check_grid(msg, grids[i], sb.stamp(i))
+
+
+def test_every_n_and_sources_logged(tmp_path, frames, models, caplog):
+    bag = _write_input(tmp_path, "mcap", frames, n=3, motion="tf")
+    with caplog.at_level(logging.INFO, logger="sevnav"):
+        assert _run(bag, tmp_path / "out", models["random"], "--every", "2") == 0
+    assert "mounting: /tf_static base_link -> cam_optical" in caplog.text
+    assert "motion: /tf odom -> base_link" in caplog.text
+    msgs, _ = _read(tmp_path / "out")
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in msgs[TOPICS["costmap"]]]
+    assert stamps == [sb.stamp(0), sb.stamp(2)]  # frames 0 and 2 of 3
+    grids, fused = _expected(bag, frames, models["random"], every=2, n=3)
+    for msg, grid in zip(msgs[TOPICS["costmap"]], grids, strict=True):
+        _check_grid(msg[1], grid, (msg[1].header.stamp.sec, msg[1].header.stamp.nanosec))
+
+
+def test_compressed_images_without_motion(tmp_path, frames, models):
+    bag = _write_input(
+        tmp_path,
+        "mcap",
+        frames,
+        encoding="png",
+        image_topic="/cam/image_raw/compressed",
+        motion=None,
+    )
+    assert _run(bag, tmp_path / "out", models["random"]) == 0
+    msgs, types = _read(tmp_path / "out")
+    assert TOPICS["fused"] not in types  # no motion, no fused grid
+    grids, _ = _expected(bag, frames, models["random"])  # PNG is lossless: the same frames
+    for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
+        _check_grid(msg, grids[i], sb.stamp(i))
+
+
+def test_mounting_and_calibration_from_the_options(tmp_path, frames, models, caplog):
+    bag = _write_input(tmp_path, "mcap", frames, tf_static=False, motion=None)
+    assert _run(bag, tmp_path / "no_mount", models["random"]) == 2
+    assert not (tmp_path / "no_mount").exists()
+    with caplog.at_level(logging.INFO, logger="sevnav"):
+        args = ["--height", "1.3", "--pitch", "8"]
+        assert _run(bag, tmp_path / "out", models["random"], *args) == 0
+    assert "mounting: --height 1.3 --pitch 8.0" in caplog.text
+    k = sb.known_camera()
+    camera = CameraModel.from_intrinsics(
+        k.image_size, k.fx, k.fy, k.cx, k.cy, height=1.3, pitch_deg=8.0
+    )
+    projector = GroundProjector(camera, **GRID)
+    msgs, _ = _read(tmp_path / "out")
+    for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
+        ref = projector.costmap(_probs(models["random"], frames, i), frame_id="base_link")
+        _check_grid(msg, ref, sb.stamp(i))
+
+
+def test_camera_file_without_camera_info(tmp_path, frames, models):
+    bag = _write_input(tmp_path, "ros1", frames, camera_info=False, tf_static=False)
+    assert _run(bag, tmp_path / "none", models["random"]) == 2
+    camera = sb.known_camera()
+    camera.save(tmp_path / "cam.yaml")
+    out = tmp_path / "out.bag"
+    assert _run(bag, out, models["random"], "--camera", str(tmp_path / "cam.yaml")) == 0
+    msgs, _ = _read(out)
+    projector = GroundProjector(CameraModel.load(tmp_path / "cam.yaml"), **GRID)
+    for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
+        ref = projector.costmap(_probs(models["random"], frames, i), frame_id="base_link")
+        _check_grid(msg, ref, sb.stamp(i))
+    info = json.loads(msgs[TOPICS["info"]][0][1].data)
+    assert info["sources"]["calibration"] == f"--camera {tmp_path / 'cam.yaml'}"
+
+
+def test_plan_writes_a_path_per_frame(tmp_path, frames, models):
+    bag = _write_input(tmp_path, "mcap", frames)
+    assert _run(bag, tmp_path / "out", models["preferable"], "--plan") == 0
+    msgs, types = _read(tmp_path / "out")
+    assert types[TOPICS["plan"]] == "nav_msgs/msg/Path"
+    for i, (_, path) in enumerate(msgs[TOPICS["plan"]]):
+        assert path.header.frame_id == "base_link"
+        assert (path.header.stamp.sec, path.header.stamp.nanosec) == sb.stamp(i)
+        xy = np.array([(p.pose.position.x, p.pose.position.y) for p in path.poses])
+        assert len(xy) >= 2 and np.allclose(xy[0], (0.0, 0.0), atol=0.1) and xy[-1, 0] > 5.0
+    info = json.loads(msgs[TOPICS["info"]][0][1].data)
+    assert info["smooth"] is True and info["planner"]["planner"] == "bitstar"
+
+
+def test_no_path_is_exit_1_with_the_bag_written(tmp_path, frames, models):
+    bag = _write_input(tmp_path, "mcap", frames)
+    out = tmp_path / "out"
+    assert _run(bag, out, models["impossible"], "--plan", "--no-smooth") == 1
+    msgs, _ = _read(out)
+    assert [len(p.poses) for _, p in msgs[TOPICS["plan"]]] == [0] * N
+    assert json.loads(msgs[TOPICS["info"]][0][1].data)["smooth"] is False
+
+
+@pytest.mark.parametrize(
+    ("spec", "args", "message"),
+    [
+        ({}, ["--image-topic", "/nope"], "no topic /nope; image topics: /cam/image_raw"),
+        ({}, ["--camera-info-topic", "/nope"], "no topic /nope; CameraInfo topics"),
+        ({}, ["--odom-topic", "/nope"], "no topic /nope; Odometry topics: /odom"),
+        ({}, ["--every", "0"], "--every must be a positive"),
+        ({"encoding": "16UC1"}, [], "image encoding '16UC1' is not supported"),
+        ({"camera_info": False}, [], "no camera: .* no sensor_msgs/CameraInfo on /cam/camera_info"),
+        ({"n": 0, "extra_topics": {"/note": "std_msgs/msg/String"}}, [], "holds no images"),
+    ],
+)
+def test_bad_input_is_exit_2_with_one_line(tmp_path, frames, models, capsys, spec, args, message):
+    n = spec.pop("n", N)
+    bag = sb.write_bag(tmp_path / "in", sb.BagSpec(n=n, **spec), frames[:n])
+    out = tmp_path / "out"
+    assert _run(bag, out, models["random"], *args) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("sevnav bag: error: ")
+    assert re.search(message, err), err
+    assert "Traceback" not in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_existing_output_and_missing_input(tmp_path, models, capsys):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "in.bag").write_bytes(b"")
+    assert _run(tmp_path / "in.bag", tmp_path / "out", models["random"]) == 2
+    assert "exists already" in capsys.readouterr().err
+    assert _run(tmp_path / "nope.bag", tmp_path / "new", models["random"]) == 2
+    assert "bag not found" in capsys.readouterr().err
+    assert _run(tmp_path / "in.bag", tmp_path / "new", models["random"]) == 2
+    assert "cannot read the bag" in capsys.readouterr().err
