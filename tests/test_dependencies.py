@@ -15,6 +15,7 @@ ALLOWED = {
     "perception": set(),
     "planning": {"costmap"},
     "sim_env": {"costmap", "planning", "perception"},
+    "rosbag": {"costmap"},
 }
 
 
@@ -59,6 +60,7 @@ def _modules_after(statement: str) -> set[str]:
         ("import sevnav.costmap", {"torch", "ompl", "gymnasium"}),
         ("import sevnav.planning", {"torch", "gymnasium"}),
         ("from sevnav.perception import open_dataset", {"torch", "ompl", "gymnasium"}),
+        ("import sevnav.rosbag", {"torch", "ompl", "gymnasium", "rosbags"}),
     ],
 )
 def test_light_imports(statement, forbidden):

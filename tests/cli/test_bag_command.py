@@ -329,3 +329,21 @@ def test_existing_output_and_missing_input(tmp_path, models, capsys):
     assert "bag not found" in capsys.readouterr().err
     assert _run(tmp_path / "in.bag", tmp_path / "new", models["random"]) == 2
     assert "cannot read the bag" in capsys.readouterr().err
+
+
+def test_the_shipped_example_recording(tmp_path, models, caplog):
+    """`sevnav bag examples/demo_drive.mcap` (see examples/make_bag_example.py)."""
+    example = Path(__file__).resolve().parents[2] / "examples" / "demo_drive.mcap"
+    assert example.stat().st_size < 2_000_000
+    with BagReader(example) as reader:
+        assert reader.count("/camera/image_raw/compressed") == 8
+        mount = reader.static_transforms().lookup("base_footprint", "camera_optical_frame")
+    demo = CameraModel.load(example.parent / "demo_camera.yaml")
+    assert np.allclose(mount, demo.base_from_camera, atol=1e-9)
+    with caplog.at_level(logging.INFO, logger="sevnav"):
+        assert _run(example, tmp_path / "out", models["random"], "--every", "4") == 0
+    assert "motion: nav_msgs/Odometry on /odom" in caplog.text
+    msgs, _ = _read(tmp_path / "out")
+    assert [m.header.frame_id for _, m in msgs[TOPICS["costmap"]]] == ["base_footprint"] * 2
+    assert [m.header.frame_id for _, m in msgs[TOPICS["fused"]]] == ["odom"] * 2
+    assert msgs[TOPICS["overlay"]][0][1].width == 640
