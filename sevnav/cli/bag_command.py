@@ -39,11 +39,19 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
+
+if TYPE_CHECKING:
+    from sevnav.costmap import CameraModel, Costmap, GroundProjector
+    from sevnav.perception import Segmenter
+    from sevnav.perception.segmenter import Driveability
+    from sevnav.planning import PlannedPath
+    from sevnav.rosbag import BagFrame, BagReader, BagWriter, CameraInfoTrack, Intrinsics, Motion
+    from sevnav.rosbag.transforms import TransformTree
 
 __all__ = ["FUSED", "GRID", "PLANNER", "TOPICS", "add_arguments", "run"]
 
@@ -100,10 +108,10 @@ class _Setup:
     image_topic: str
     camera_frame: str
     base_frame: str
-    infos: Any  # CameraInfoTrack | None
-    intrinsics: Any  # Intrinsics of --camera, used without CameraInfo
-    mounting: np.ndarray
-    motion: Any  # Motion | None
+    infos: CameraInfoTrack | None
+    intrinsics: Intrinsics | None  # of --camera, used without CameraInfo
+    mounting: np.ndarray  # base_from_optical, 4×4
+    motion: Motion | None
     sources: dict[str, Any]
 
 
@@ -118,7 +126,7 @@ def _check_args(args: argparse.Namespace) -> None:
         raise ValueError(f"output {args.out} exists already; sevnav bag never overwrites")
 
 
-def _file_camera(args: argparse.Namespace) -> tuple[Any, bool]:
+def _file_camera(args: argparse.Namespace) -> tuple[CameraModel | None, bool]:
     """``(camera of --camera or None, whether it holds its own mounting)``."""
     if args.camera is None:
         return None, False
@@ -140,7 +148,12 @@ def _file_camera(args: argparse.Namespace) -> tuple[Any, bool]:
 
 
 def _mounting(
-    args: argparse.Namespace, tree: Any, base: str, camera_frame: str, file_camera: Any, own: bool
+    args: argparse.Namespace,
+    tree: TransformTree,
+    base: str,
+    camera_frame: str,
+    file_camera: CameraModel | None,
+    own: bool,
 ) -> tuple[np.ndarray, str]:
     """``(base_from_optical, source)`` by the rules of :mod:`sevnav.rosbag.sources`."""
     from sevnav.costmap import mounting_transform
@@ -161,7 +174,7 @@ def _mounting(
     )
 
 
-def _setup(bag: Any, args: argparse.Namespace) -> _Setup:
+def _setup(bag: BagReader, args: argparse.Namespace) -> _Setup:
     from sevnav.rosbag import (
         CameraInfoTrack,
         Intrinsics,
@@ -212,8 +225,13 @@ def _setup(bag: Any, args: argparse.Namespace) -> _Setup:
 
 
 def _plan_frame(
-    image: np.ndarray, camera: Any, segmenter: Any, args: argparse.Namespace, *, projector: Any
-) -> tuple[Any, Any, Any]:
+    image: np.ndarray,
+    camera: CameraModel,
+    segmenter: Segmenter,
+    args: argparse.Namespace,
+    *,
+    projector: GroundProjector,
+) -> tuple[Driveability, Costmap, PlannedPath | None]:
     """Prediction, costmap and (with ``--plan``) path of one frame; path None when none found.
 
     The one place of the per-frame pipeline: predicted probabilities → ground-projected
@@ -234,7 +252,7 @@ def _plan_frame(
     return prediction, costmap, path
 
 
-def _settings(args: argparse.Namespace, setup: _Setup, segmenter: Any) -> dict[str, Any]:
+def _settings(args: argparse.Namespace, setup: _Setup, segmenter: Segmenter) -> dict[str, Any]:
     return {
         "input": str(args.input),
         "every": args.every,
@@ -254,11 +272,11 @@ def _settings(args: argparse.Namespace, setup: _Setup, segmenter: Any) -> dict[s
 class _FrameWriter:
     """Writes the messages of each processed frame; keeps the cameras and the fused window."""
 
-    def __init__(self, out: Any, setup: _Setup) -> None:
+    def __init__(self, out: BagWriter, setup: _Setup) -> None:
         from sevnav.costmap import RollingCostmap
 
         self.out, self.setup = out, setup
-        self._cameras: dict[Any, tuple[Any, Any]] = {}
+        self._cameras: dict[tuple, tuple[CameraModel, GroundProjector]] = {}
         self.rolling = None
         if setup.motion is not None:
             size, res, decay = FUSED["size_m"], FUSED["resolution"], FUSED["decay"]
@@ -266,7 +284,7 @@ class _FrameWriter:
             self.rolling = RollingCostmap(size, res, decay=decay, frame_id=frame_id)
         self.frames = self.unsolved = self.outside_motion = 0
 
-    def camera(self, frame: Any) -> tuple[Any, Any]:
+    def camera(self, frame: BagFrame) -> tuple[CameraModel, GroundProjector]:
         """``(camera, projector)`` of a frame (its nearest CameraInfo), built once each."""
         from sevnav.costmap import GroundProjector
 
@@ -278,7 +296,14 @@ class _FrameWriter:
             self._cameras[key] = (camera, GroundProjector(camera, **GRID))
         return self._cameras[key]
 
-    def write(self, frame: Any, camera: Any, projector: Any, result: tuple, plan: bool) -> None:
+    def write(
+        self,
+        frame: BagFrame,
+        camera: CameraModel,
+        projector: GroundProjector,
+        result: tuple[Driveability, Costmap, PlannedPath | None],
+        plan: bool,
+    ) -> None:
         """Write the messages of one frame (its costmaps, path and overlay)."""
         from sevnav.cli.viz import draw_plan
         from sevnav.rosbag import messages
@@ -317,7 +342,7 @@ class _FrameWriter:
         self.out.write(TOPICS["overlay"], "sensor_msgs/msg/Image", msg, t)
         self.frames += 1
 
-    def _fuse(self, frame: Any, projector: Any, probs: np.ndarray) -> None:
+    def _fuse(self, frame: BagFrame, projector: GroundProjector, probs: np.ndarray) -> None:
         track = self.setup.motion.track
         self.outside_motion += not track.covers(frame.stamp_ns)
         self.rolling.update(

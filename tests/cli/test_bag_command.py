@@ -179,10 +179,9 @@ def test_grids_stamps_and_frame_ids(converted, frames, models):
     assert info["sources"]["calibration"] == "CameraInfo on /cam/camera_info"
 
 
+@pytest.mark.parametrize("converted", ["sqlite3", "mcap", "bare_mcap"], indirect=True)
 def test_ros2_output_read_with_the_mcap_reader(converted, frames, models):
     bag, out = converted
-    if out.suffix == ".bag":
-        pytest.skip("ROS 1 output is no mcap file")
     grids, _ = _expected(bag, frames, models["random"])
     store = ros2_typestore()
     with open(out / "out.mcap", "rb") as f:
@@ -273,6 +272,24 @@ def test_camera_file_without_camera_info(tmp_path, frames, models):
     assert info["sources"]["calibration"] == f"--camera {tmp_path / 'cam.yaml'}"
 
 
+def test_ros_camera_info_file_with_the_mounting_from_tf_static(tmp_path, frames, models, caplog):
+    bag = _write_input(tmp_path, "sqlite3", frames, camera_info=False)
+    k = sb.known_camera()
+    h, w = k.image_size
+    info = {"image_width": w, "image_height": h, "camera_matrix": {"data": k.K.ravel().tolist()}}
+    (tmp_path / "info.yaml").write_text(json.dumps(info))  # JSON is YAML
+    with caplog.at_level(logging.INFO, logger="sevnav"):
+        assert (
+            _run(bag, tmp_path / "out", models["random"], "--camera", str(tmp_path / "info.yaml"))
+            == 0
+        )
+    assert "mounting: /tf_static base_link -> cam_optical" in caplog.text
+    msgs, _ = _read(tmp_path / "out")
+    grids, _ = _expected(bag, frames, models["random"])
+    for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
+        _check_grid(msg, grids[i], sb.stamp(i))
+
+
 def test_plan_writes_a_path_per_frame(tmp_path, frames, models):
     bag = _write_input(tmp_path, "mcap", frames)
     assert _run(bag, tmp_path / "out", models["preferable"], "--plan") == 0
@@ -290,10 +307,11 @@ def test_plan_writes_a_path_per_frame(tmp_path, frames, models):
 def test_no_path_is_exit_1_with_the_bag_written(tmp_path, frames, models):
     bag = _write_input(tmp_path, "mcap", frames)
     out = tmp_path / "out"
-    assert _run(bag, out, models["impossible"], "--plan", "--no-smooth") == 1
+    assert _run(bag, out, models["impossible"], "--plan", "--no-smooth", "--samples", "3") == 1
     msgs, _ = _read(out)
     assert [len(p.poses) for _, p in msgs[TOPICS["plan"]]] == [0] * N
-    assert json.loads(msgs[TOPICS["info"]][0][1].data)["smooth"] is False
+    info = json.loads(msgs[TOPICS["info"]][0][1].data)
+    assert info["smooth"] is False and info["samples"] == 3
 
 
 @pytest.mark.parametrize(
