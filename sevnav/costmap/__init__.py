@@ -9,16 +9,19 @@ Convention:
 """
 
 from sevnav.costmap.camera import CameraModel, mounting_transform
+from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
 from sevnav.costmap.grid import Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
 from sevnav.costmap.map_server import load_map_server, save_map_server
 from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_nav2_costmap, to_occupancy_grid
 from sevnav.costmap.projection import GroundProjector
 from sevnav.costmap.rolling import RollingCostmap
-from sevnav.costmap.severity import cost_from_levels, expected_driveability, severity_cost
+from sevnav.levels import cost_from_levels, expected_driveability, severity_cost
 
 __all__ = [
+    "DEFAULT_COST_MODEL",
     "CameraModel",
+    "CostModel",
     "Costmap",
     "GridSpec",
     "GroundProjector",

@@ -26,13 +26,15 @@ Convention:
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap.camera import CameraModel
+from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
 from sevnav.costmap.grid import Costmap, GridSpec
-from sevnav.costmap.severity import severity_cost
 
 __all__ = ["GroundProjector"]
 
@@ -46,10 +48,13 @@ class GroundProjector:
         x_range: ``(x_min, x_max)`` [m] of the grid, forward.
         y_range: ``(y_min, y_max)`` [m] of the grid, left.
         lethal_share: Share of a cell's pixels with ``P(impossible) ≥ lethal_prob`` that makes it
-            lethal, in (0, 1].
-        lethal_prob: Per-pixel ``P(impossible)`` threshold, in (0, 1].
+            lethal, in (0, 1]; None = the cost model's ``lethal_share``.
+        lethal_prob: Per-pixel ``P(impossible)`` threshold, in (0, 1]; None = the cost model's
+            ``lethal_probability``.
         max_range: Cells whose centre is farther than this from the camera's ground point [m]
             are unknown (the flat-ground error grows with the square of distance); None = no limit.
+        cost_model: Level costs and lethal rule of :meth:`costmap` (default
+            ``CostModel()``); ``lethal_share`` / ``lethal_prob``, when given, replace its rule.
 
     Raises:
         ValueError: Invalid parameters, or the camera sees no ground inside the grid.
@@ -68,21 +73,22 @@ class GroundProjector:
         x_range: tuple[float, float] = (0.0, 20.0),
         y_range: tuple[float, float] = (-10.0, 10.0),
         *,
-        lethal_share: float = 0.25,
-        lethal_prob: float = 0.5,
+        lethal_share: float | None = None,
+        lethal_prob: float | None = None,
         max_range: float | None = None,
+        cost_model: CostModel | None = None,
     ) -> None:
         if not isinstance(camera, CameraModel):
             raise ValueError(f"camera must be a CameraModel, got {type(camera).__name__}")
-        for name, value in (("lethal_share", lethal_share), ("lethal_prob", lethal_prob)):
-            if not (0.0 < value <= 1.0):
-                raise ValueError(f"{name} must be in (0, 1], got {value!r}")
+        rule = {"lethal_share": lethal_share, "lethal_probability": lethal_prob}
+        rule = {k: v for k, v in rule.items() if v is not None}
+        model = _cost_model(cost_model)
+        model = replace(model, **rule) if rule else model
         if max_range is not None and not (max_range > 0):
             raise ValueError(f"max_range must be > 0 m or None, got {max_range!r}")
         self.camera = camera
         self.spec = GridSpec.from_ranges(resolution, x_range, y_range)
-        self.lethal_share = float(lethal_share)
-        self.lethal_prob = float(lethal_prob)
+        self.cost_model = model
         self.max_range = max_range
         self._build()
 
@@ -185,6 +191,16 @@ class GroundProjector:
     # -- properties -----------------------------------------------------------------------------
 
     @property
+    def lethal_share(self) -> float:
+        """Share of a cell's pixels that makes it lethal (the cost model's)."""
+        return self.cost_model.lethal_share
+
+    @property
+    def lethal_prob(self) -> float:
+        """Per-pixel ``P(impossible)`` threshold of the lethal rule (the cost model's)."""
+        return self.cost_model.lethal_probability
+
+    @property
     def image_size(self) -> tuple[int, int]:
         """``(height, width)`` [px] that inputs must have."""
         return self.camera.image_size
@@ -263,19 +279,28 @@ class GroundProjector:
         out[seen] = flat[self._nearest[seen]]
         return out.reshape(self.spec.shape)
 
-    def costmap(self, probs: ArrayLike, frame_id: str = "base_link") -> Costmap:
+    def costmap(
+        self,
+        probs: ArrayLike,
+        frame_id: str = "base_link",
+        *,
+        cost_model: CostModel | None = None,
+    ) -> Costmap:
         """Severity costmap of per-pixel driveability probabilities.
 
         Args:
             probs: ``(3, H, W)`` float probabilities [impossible, possible, preferable] at the
                 camera's image size, each pixel summing to 1.
             frame_id: Frame name stored in the costmap.
+            cost_model: Level costs and lethal rule; None = the projector's ``cost_model``.
 
         Returns:
-            A :class:`Costmap`: cost ``(3 − E) / 2`` of the projected mean probabilities, NaN
-            where unknown; lethal by the share rule (aggregated cells) or the interpolated
-            probability (sampled cells).
+            A :class:`Costmap`: cost ``Σ p·cost`` (``(3 − E) / 2`` with the default level costs)
+            of the projected mean probabilities, NaN where unknown; lethal by the share rule
+            (aggregated cells) or the interpolated probability (sampled cells).
         """
+        model = self.cost_model if cost_model is None else _cost_model(cost_model)
+        threshold, min_share = model.lethal_probability, model.lethal_share
         p = np.asarray(probs, dtype=np.float32)
         if p.ndim != 3 or p.shape[0] != 3:
             raise ValueError(
@@ -285,12 +310,18 @@ class GroundProjector:
         if not np.isfinite(p).all() or p.min() < -1e-4 or p.max() > 1 + 1e-4:
             raise ValueError("probs must be finite probabilities in [0, 1]")
         grid = self.project(p)
-        cost = severity_cost(grid)
-        share = self._matrix @ (p[0] >= self.lethal_prob).astype(np.float32).ravel()
+        cost = model.severity(grid)
+        share = self._matrix @ (p[0] >= threshold).astype(np.float32).ravel()
         share = share.reshape(self.spec.shape)
         with np.errstate(invalid="ignore"):
-            lethal = np.where(
-                self._aggregated, share >= self.lethal_share - 1e-6, grid[0] >= self.lethal_prob
-            )
+            lethal = np.where(self._aggregated, share >= min_share - 1e-6, grid[0] >= threshold)
         lethal &= self._known
         return Costmap(cost, lethal, self.spec.resolution, self.spec.origin, frame_id)
+
+
+def _cost_model(cost_model: CostModel | None) -> CostModel:
+    if cost_model is None:
+        return DEFAULT_COST_MODEL
+    if not isinstance(cost_model, CostModel):
+        raise ValueError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
+    return cost_model

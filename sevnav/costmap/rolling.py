@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap.grid import Costmap, GridSpec
-from sevnav.costmap.severity import severity_cost
+from sevnav.levels import severity_cost
 
 __all__ = ["RollingCostmap"]
 

@@ -26,6 +26,7 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from sevnav.levels import expected_driveability
 from sevnav.perception.checkpoint import load_model
 from sevnav.perception.model import SegNet
 from sevnav.perception.runtime import configure_runtime, cpu_has_native_bf16
@@ -334,7 +335,7 @@ class Segmenter:
         # argmax + 1 with argmax's tie rule (the first maximum wins), without a strided reduction
         levels = np.where(p2 > p1, np.uint8(2), np.uint8(1))
         levels[p3 > np.maximum(p1, p2)] = 3
-        expected = p1 + 2.0 * p2 + 3.0 * p3
+        expected = expected_driveability(probs)
         np.clip(expected, 1.0, 3.0, out=expected)
         return Driveability(probs=probs, levels=levels, expected=expected, variance=variance)
 

@@ -22,9 +22,11 @@ import torch.nn.functional as F
 from numpy.typing import NDArray
 from torch import Tensor
 
+from sevnav.levels import LEVEL_RANKS
+
 __all__ = ["DISTANCES", "RANKS", "driveability_loss", "levels_to_target", "sord_soft_labels"]
 
-RANKS: tuple[float, ...] = (1.0, 2.0, 3.0)
+RANKS: tuple[float, ...] = tuple(float(r) for r in LEVEL_RANKS)
 """Rank of each class index: impossible 1, possible 2, preferable 3."""
 
 DISTANCES = ("logl2", "l1", "l2")

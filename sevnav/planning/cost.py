@@ -14,8 +14,11 @@ Conventions:
       length (more than :data:`MIN_PIECE` [m]) there costs ``math.inf``. A segment that only
       touches a forbidden cell at a corner or runs along its edge does not cross it (a point on
       a cell edge belongs to the cell above it, as ``floor`` decides).
-    * Level bins of the severity cost follow the nearest driveability level of ``E = 3 − 2c``:
-      preferable ``c ≤ 0.25``, possible ``0.25 < c ≤ 0.75``, impossible ``c > 0.75`` or lethal.
+    * Level bins of the severity cost follow the nearest level cost (``sevnav.levels``); with
+      the default costs: preferable ``c ≤ 0.25``, possible ``0.25 < c ≤ 0.75``, impossible
+      ``c > 0.75`` or lethal.
+    * The weights come from a :class:`~sevnav.costmap.CostModel` (``cost_model=``) or from the
+      ``length_weight`` / ``unknown_cost`` keywords, which replace the model's fields.
 """
 
 from __future__ import annotations
@@ -27,15 +30,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
+from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.levels import LEVEL_BINS
 
 __all__ = ["LEVEL_BINS", "MIN_PIECE", "PathMetrics", "path_cost", "path_metrics", "segment_costs"]
 
 MIN_PIECE = 1e-9
 """Pieces shorter than this [m] (corner touches, rounding) are ignored."""
 
-LEVEL_BINS = (("impossible", 0.75, math.inf), ("possible", 0.25, 0.75), ("preferable", -1.0, 0.25))
-"""``(name, low, high)``: a known, non-lethal cell with ``low < c ≤ high`` is in the bin."""
+# LEVEL_BINS (from sevnav.levels): ``(name, low, high)``, a known, non-lethal cell with
+# ``low < c ≤ high`` is in the bin (default level costs); CostModel.level_bins for others.
 
 
 @dataclass(frozen=True)
@@ -164,16 +169,20 @@ def path_cost(
     costmap: Costmap,
     waypoints: ArrayLike,
     *,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    length_weight: float | Unset = UNSET,
+    unknown_cost: float | None | Unset = UNSET,
+    cost_model: CostModel | None = None,
 ) -> float:
     """Integrate ``(length_weight + c(s)) ds`` exactly along the polyline through ``waypoints``.
 
     Args:
         costmap: The cost grid.
         waypoints: ``(N, 2)`` float world points (x, y) [m], N ≥ 1, in ``costmap.frame_id``.
-        length_weight: Cost per metre added everywhere [1/m · m], ≥ 0.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        length_weight: Cost per metre added everywhere [1/m · m], ≥ 0 (default the model's,
+            0.1).
+        unknown_cost: Severity cost of unknown cells; ``None`` forbids them (default the
+            model's, 1.0).
+        cost_model: The weights' source (default ``CostModel()``).
 
     Returns:
         J [m]; ``math.inf`` when the path crosses a lethal cell, leaves the grid, or enters
@@ -187,16 +196,16 @@ def path_cost(
         >>> path_cost(cm, [[0.0, 0.5], [2.0, 0.5]], length_weight=0.1)
         0.7
     """
-    _check_weights(length_weight, unknown_cost)
+    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
     pts = _as_waypoints(waypoints)
     if len(pts) == 1:
         return 0.0
     pieces = _pieces(costmap, pts)
-    c, _, _ = _piece_costs(costmap, pieces, unknown_cost)
+    c, _, _ = _piece_costs(costmap, pieces, model.unknown_cost)
     used = pieces.length > MIN_PIECE
     if not np.isfinite(c[used]).all():
         return math.inf
-    return float(np.sum(pieces.length[used] * (length_weight + c[used])))
+    return float(np.sum(pieces.length[used] * (model.length_weight + c[used])))
 
 
 def segment_costs(
@@ -253,16 +262,19 @@ def path_metrics(
     costmap: Costmap,
     waypoints: ArrayLike,
     *,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    length_weight: float | Unset = UNSET,
+    unknown_cost: float | None | Unset = UNSET,
+    cost_model: CostModel | None = None,
 ) -> PathMetrics:
     """Cost, length, level shares and clearance of the polyline through ``waypoints``.
 
     Args:
         costmap: The cost grid.
         waypoints: ``(N, 2)`` float world points (x, y) [m], N ≥ 1.
-        length_weight: Cost per metre added everywhere, ≥ 0.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        length_weight: Cost per metre added everywhere, ≥ 0 (default the model's).
+        unknown_cost: Severity cost of unknown cells; ``None`` forbids them (default the
+            model's).
+        cost_model: The weights and the level bins (default ``CostModel()``).
 
     Returns:
         The :class:`PathMetrics`; ``cost`` equals :func:`path_cost` of the same arguments.
@@ -270,10 +282,12 @@ def path_metrics(
     Raises:
         ValueError: Waypoints not ``(N, 2)`` finite, or invalid weights.
     """
-    _check_weights(length_weight, unknown_cost)
+    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
+    length_weight, unknown_cost = model.length_weight, model.unknown_cost
+    bins = LEVEL_BINS if cost_model is None else model.level_bins
     pts = _as_waypoints(waypoints)
     if len(pts) == 1:
-        shares = {name: 0.0 for name, _, _ in LEVEL_BINS}
+        shares = {name: 0.0 for name, _, _ in bins}
         clearance = _clearance(costmap, pts)
         return PathMetrics(0.0, 0.0, math.nan, shares, 0.0, 0.0, clearance)
     pieces = _pieces(costmap, pts)
@@ -290,7 +304,7 @@ def path_metrics(
     max_cost = float(severity[known].max()) if known.any() else math.nan
     total = length if length > 0 else 1.0
     shares = {}
-    for name, low, high in LEVEL_BINS:
+    for name, low, high in bins:
         in_bin = known & (severity > low) & (severity <= high)  # lethal: severity 1
         shares[name] = float(pieces.length[in_bin].sum() / total)
     return PathMetrics(

@@ -10,7 +10,8 @@ Rule (deterministic, on the grid planner's cost field from the start):
 2. **Far band**: keep the candidates whose centre lies at least ``far_fraction`` of the largest
    candidate distance from the start.
 3. **Most driveable**: keep those in the best level bin present in the band (preferable
-   ``c ≤ 0.25``, else possible ``c ≤ 0.75``, else the rest; see ``cost.LEVEL_BINS``).
+   ``c ≤ 0.25``, else possible ``c ≤ 0.75``, else the rest, with the default level costs;
+   see ``CostModel.level_bins``).
 4. **Straight ahead**: take the one with the smallest absolute bearing from the start (0 = +x,
    the robot's forward axis); ties go to the farther cell, then to the lower cell index.
 
@@ -25,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from sevnav.costmap import Costmap
-from sevnav.planning.cost import LEVEL_BINS
+from sevnav.costmap import Costmap, CostModel
+from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
 from sevnav.planning.grid_planner import cost_field
 from sevnav.planning.path import NoPathFound
 
@@ -37,22 +38,26 @@ def default_goal(
     costmap: Costmap,
     start: tuple[float, float] = (0.0, 0.0),
     *,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    length_weight: float | Unset = UNSET,
+    unknown_cost: float | None | Unset = UNSET,
     far_fraction: float = 0.8,
     clearance: float = 0.5,
+    cost_model: CostModel | None = None,
 ) -> tuple[float, float]:
     """Pick the default goal by the rule of this module.
 
     Args:
         costmap: The cost grid.
         start: World (x, y) [m] of the start, inside the grid.
-        length_weight: Cost per metre added everywhere (as for the planners).
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        length_weight: Cost per metre added everywhere (as for the planners); default the
+            cost model's.
+        unknown_cost: Severity cost of unknown cells; ``None`` forbids them; default the cost
+            model's.
         far_fraction: Share of the largest candidate distance that opens the far band, in
             (0, 1].
         clearance: Room [m] a candidate needs around it (centre to the nearest lethal cell's
             centre), ≥ 0.
+        cost_model: Weights and level bins (default ``CostModel()``), as for the planners.
 
     Returns:
         The goal, world (x, y) [m], the centre of a cell.
@@ -65,7 +70,10 @@ def default_goal(
         raise ValueError(f"far_fraction must be in (0, 1], got {far_fraction!r}")
     if not clearance >= 0.0:
         raise ValueError(f"clearance must be >= 0 m, got {clearance!r}")
-    field = cost_field(costmap, start, length_weight=length_weight, unknown_cost=unknown_cost)
+    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
+    field = cost_field(
+        costmap, start, length_weight=model.length_weight, unknown_cost=model.unknown_cost
+    )
     cost = costmap.cost
     candidate = np.isfinite(field) & np.isfinite(cost) & ~costmap.lethal
     if costmap.lethal.any() and clearance > 0.0:
@@ -84,7 +92,7 @@ def default_goal(
     dist = np.hypot(rel[:, 0], rel[:, 1])
     band = dist >= far_fraction * dist.max()
     c = cost[iy, ix]
-    for _, low, high in reversed(LEVEL_BINS):  # preferable first
+    for _, low, high in reversed(model.level_bins):  # preferable first
         chosen = band & (c > low) & (c <= high)
         if chosen.any():
             break

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.planning.cost import PathMetrics, path_metrics
 
 __all__ = ["CURVED_SPACES", "NoPathFound", "PlannedPath", "SPACES"]
@@ -107,11 +107,20 @@ class PlannedPath:
         length_weight: float,
         unknown_cost: float | None,
         status: str = "Exact solution",
+        cost_model: CostModel | None = None,
     ) -> PlannedPath:
-        """Build a path whose cost and metrics come from ``cost.path_metrics`` on ``costmap``."""
+        """Build a path whose cost and metrics come from ``cost.path_metrics`` on ``costmap``.
+
+        The weights are ``length_weight`` and ``unknown_cost``; ``cost_model`` (optional) gives
+        the level bins of ``level_shares``.
+        """
         pts = np.asarray(waypoints, dtype=np.float64)
         m: PathMetrics = path_metrics(
-            costmap, pts, length_weight=length_weight, unknown_cost=unknown_cost
+            costmap,
+            pts,
+            length_weight=length_weight,
+            unknown_cost=unknown_cost,
+            cost_model=cost_model,
         )
         return cls(
             waypoints=pts,

@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
+from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
 from sevnav.planning.grid_planner import plan_grid, shortcut_indices
 from sevnav.planning.path import CURVED_SPACES, SPACES, NoPathFound, PlannedPath
 
@@ -159,14 +160,15 @@ def plan(
     space: str = "r2",
     time_limit: float = 0.5,
     seed: int = 0,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    length_weight: float | Unset = UNSET,
+    unknown_cost: float | None | Unset = UNSET,
     turning_radius: float | None = None,
     goal_tolerance: float | None = None,
     smooth: bool = False,
     start_yaw: float | None = None,
     goal_yaw: float | None = None,
     robot_radius: float | None = None,
+    cost_model: CostModel | None = None,
 ) -> PlannedPath:
     """Plan a least-J path on a costmap.
 
@@ -182,15 +184,20 @@ def plan(
         space: ``"r2"``, ``"se2"``, ``"dubins"`` or ``"reeds_shepp"`` (OMPL planners only).
         time_limit: Budget of an OMPL solve [s] (the anytime planners use all of it).
         seed: Seed of OMPL's random generator.
-        length_weight: Cost per metre added everywhere, ≥ 0.
-        unknown_cost: Severity cost of unknown cells, or ``None`` to forbid them.
+        length_weight: Cost per metre added everywhere, ≥ 0; default the cost model's (0.1).
+        unknown_cost: Severity cost of unknown cells, or ``None`` to forbid them; default the
+            cost model's (1.0).
         turning_radius: Minimum turning radius [m], required for dubins and reeds_shepp.
         goal_tolerance: Goal radius in the space's metric [m] (OMPL); default half a cell.
         smooth: Shortcut the path (never raises J); r2 and se2 only.
         start_yaw: Start heading [rad] for SE2 spaces; default 0 (facing +x).
         goal_yaw: Goal heading [rad] for SE2 spaces; default the bearing from start to goal.
         robot_radius: If given [m], plan on ``sevnav.costmap.inflation.inflate(costmap,
-            inscribed_radius=robot_radius)`` and report J on that inflated costmap.
+            inscribed_radius=robot_radius)`` (the ring ends at ``max(0.55 m, robot_radius)``)
+            and report J on that inflated costmap; a default goal is chosen on it too.
+        cost_model: Length weight and unknown cost of J, and the level bins of the default
+            goal (default ``CostModel()``); ``length_weight`` / ``unknown_cost``, when given,
+            replace its fields.
 
     Returns:
         The :class:`PlannedPath`; its cost is ``cost.path_cost`` of its waypoints.
@@ -203,20 +210,18 @@ def plan(
     spec = _check_options(planner, space, time_limit, turning_radius, goal_tolerance, smooth)
     if not isinstance(costmap, Costmap):
         raise TypeError(f"costmap must be a sevnav Costmap, got {type(costmap).__name__}")
-    if unknown_cost is not None and not (math.isfinite(unknown_cost) and unknown_cost >= 0):
-        raise ValueError(f"unknown_cost must be >= 0 or None, got {unknown_cost!r}")
-    if not (math.isfinite(length_weight) and length_weight >= 0):
-        raise ValueError(f"length_weight must be >= 0, got {length_weight!r}")
+    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
+    unknown_cost = model.unknown_cost
     if robot_radius is not None:
         from sevnav.costmap.inflation import inflate
 
         costmap = inflate(costmap, inscribed_radius=robot_radius)
-    weights = {"length_weight": length_weight, "unknown_cost": unknown_cost}
+    weights = {"length_weight": model.length_weight, "unknown_cost": unknown_cost}
     s = _point(costmap, start, "start", unknown_cost)
     if goal is None:
         from sevnav.planning.goal import default_goal
 
-        goal = default_goal(costmap, s, **weights)
+        goal = default_goal(costmap, s, cost_model=model)
     g = _point(costmap, goal, "goal", unknown_cost)
     s_yaw = _yaw(start_yaw, 0.0, space, "start_yaw")
     g_yaw = _yaw(goal_yaw, math.atan2(g[1] - s[1], g[0] - s[0]), space, "goal_yaw")
@@ -267,5 +272,6 @@ def plan(
         space=space,
         solve_time=solve_time,
         status=status,
+        cost_model=model,
         **weights,
     )

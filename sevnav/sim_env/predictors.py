@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from sevnav.costmap import Costmap, GroundProjector
+from sevnav.levels import LEVEL_RANKS, severity_from_expected
 
 __all__ = ["PERCEPTION_MODES", "FrameLike", "Predictor", "make_predictor"]
 
@@ -125,11 +126,11 @@ class _CachedPredictor:
         finite = np.isfinite(expected).all()
         if not (finite and expected.min() >= 1 - 1e-4 and expected.max() <= 3 + 1e-4):
             raise ValueError(f"{expected_path} must hold expected driveability in [1, 3]")
-        onehot = np.stack([levels == k for k in (1, 2, 3)]).astype(np.float32)
+        onehot = np.stack([levels == k for k in LEVEL_RANKS]).astype(np.float32)
         lethal = projector.costmap(onehot).lethal
-        cost = (3.0 - projector.project(expected.astype(np.float32))) / 2.0
+        cost = severity_from_expected(projector.project(expected.astype(np.float32)))
         return Costmap(
-            np.clip(cost, 0.0, 1.0),
+            cost,
             lethal,
             projector.spec.resolution,
             projector.spec.origin,

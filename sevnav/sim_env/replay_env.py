@@ -33,7 +33,8 @@ import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import CameraModel, Costmap, GridSpec, GroundProjector
+from sevnav.costmap import CameraModel, Costmap, CostModel, GridSpec, GroundProjector
+from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
 from sevnav.planning import plan
 from sevnav.planning.cost import path_cost
 from sevnav.planning.grid_planner import cost_field
@@ -74,8 +75,12 @@ class ReplayEnv(gymnasium.Env):
         goal_range: ``(min, max)`` straight-line distance [m] of the goal from the start.
         goal_tolerance: Largest distance [m] of the path's end from the goal that reaches it.
         max_waypoints: Capacity of the action's waypoint array.
-        length_weight: Cost per metre of the path cost J, as for the planners.
-        unknown_cost: Severity cost of unknown cells, as for the planners (finite).
+        length_weight: Cost per metre of the path cost J, as for the planners (default the
+            cost model's).
+        unknown_cost: Severity cost of unknown cells, as for the planners (finite; default the
+            cost model's).
+        cost_model: Level costs, lethal rule and J's weights of projection, planning and
+            scoring (default ``CostModel()``; its ``unknown_cost`` must be finite).
         failure_penalty: A failed path's reward is ``−failure_penalty · J*``.
         render_mode: Not supported (must be None).
 
@@ -106,10 +111,11 @@ class ReplayEnv(gymnasium.Env):
         goal_range: tuple[float, float] = (4.0, 15.0),
         goal_tolerance: float = 0.3,
         max_waypoints: int = 1024,
-        length_weight: float = 0.1,
-        unknown_cost: float = 1.0,
+        length_weight: float | Unset = UNSET,
+        unknown_cost: float | Unset = UNSET,
         failure_penalty: float = 10.0,
         render_mode: str | None = None,
+        cost_model: CostModel | None = None,
     ) -> None:
         if render_mode is not None:
             raise ValueError(
@@ -134,8 +140,11 @@ class ReplayEnv(gymnasium.Env):
             raise ValueError(
                 f"goal_range must be (min, max) [m] with 0 <= min < max, got {goal_range}"
             )
-        if not (math.isfinite(unknown_cost) and unknown_cost >= 0):
-            raise ValueError(f"unknown_cost must be a finite number >= 0, got {unknown_cost!r}")
+        model = resolve_cost_model(
+            cost_model, length_weight=length_weight, unknown_cost=unknown_cost
+        )
+        if model.unknown_cost is None:
+            raise ValueError("unknown_cost must be a finite number >= 0, got None")
         if int(max_waypoints) < 2:
             raise ValueError(f"max_waypoints must be >= 2, got {max_waypoints!r}")
         if not (math.isfinite(failure_penalty) and failure_penalty > 0):
@@ -151,8 +160,9 @@ class ReplayEnv(gymnasium.Env):
         self.goal_range = (float(lo), float(hi))
         self.goal_tolerance = float(goal_tolerance)
         self.max_waypoints = int(max_waypoints)
-        self.length_weight = float(length_weight)
-        self.unknown_cost = float(unknown_cost)
+        self.cost_model = model
+        self.length_weight = model.length_weight
+        self.unknown_cost = model.unknown_cost
         self.failure_penalty = float(failure_penalty)
         self.render_mode = render_mode
         self._predict = make_predictor(
@@ -177,7 +187,11 @@ class ReplayEnv(gymnasium.Env):
             else:
                 cam = self.camera if self.camera.image_size == size else self.camera.scaled_to(size)
             self._projectors[size] = GroundProjector(
-                cam, self.grid_spec.resolution, self.x_range, self.y_range
+                cam,
+                self.grid_spec.resolution,
+                self.x_range,
+                self.y_range,
+                cost_model=self.cost_model,
             )
         return self._projectors[size]
 
@@ -186,7 +200,8 @@ class ReplayEnv(gymnasium.Env):
         if index not in self._cache:
             frame = self.frames[index]
             projector = self.projector(frame.levels.shape)
-            gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
+            levels = projector.project_labels(frame.levels)
+            gt = ground_truth_costmap(levels, projector.spec, cost_model=self.cost_model)
             predicted = self._predict(frame, projector, gt)
             if len(self._cache) >= 4:
                 self._cache.pop(next(iter(self._cache)))
@@ -324,8 +339,7 @@ class ReplayEnv(gymnasium.Env):
                 optimal_cost=ep["optimal_cost"],
                 predicted=ep["predicted"],
                 goal_tolerance=self.goal_tolerance,
-                length_weight=self.length_weight,
-                unknown_cost=self.unknown_cost,
+                cost_model=self.cost_model,
             ).to_dict()
         else:
             goal_distance = float(np.hypot(*(ep["goal"] - np.asarray(self.start))))

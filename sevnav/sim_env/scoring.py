@@ -2,8 +2,8 @@
 
 The ground-truth costmap is the frame's ground-truth levels projected with the same camera and
 projector as the prediction (``GroundProjector.project_labels``, nearest pixel), with the
-severity cost of :func:`~sevnav.costmap.severity.cost_from_levels` (3 → 0, 2 → 0.5, 1 → 1),
-level 1 lethal, and cells the camera does not see (or void pixels) unknown.
+cost model's level costs (by default 3 → 0, 2 → 0.5, 1 → 1), level 1 lethal, and cells the
+camera does not see (or void pixels) unknown.
 
 Every cost here is the one integral of :func:`sevnav.planning.cost.path_cost`,
 ``J = ∫ (length_weight + c(s)) ds`` [m] with unknown cells at ``unknown_cost``; regret is
@@ -24,14 +24,20 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import Costmap, GridSpec, cost_from_levels
+from sevnav.costmap import Costmap, CostModel, GridSpec
+from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.levels import IMPOSSIBLE
 from sevnav.planning.cost import path_metrics
 
 __all__ = ["PathScore", "ground_truth_costmap", "regret", "score_path"]
 
 
 def ground_truth_costmap(
-    levels: NDArray[np.uint8], spec: GridSpec, frame_id: str = "base_link"
+    levels: NDArray[np.uint8],
+    spec: GridSpec,
+    frame_id: str = "base_link",
+    *,
+    cost_model: CostModel | None = None,
 ) -> Costmap:
     """The costmap of a ground-truth level grid.
 
@@ -39,9 +45,11 @@ def ground_truth_costmap(
         levels: ``(ny, nx)`` uint8 levels on the grid (0 unknown, 1 impossible, 2, 3).
         spec: Geometry of the grid; ``spec.shape`` must equal ``levels.shape``.
         frame_id: Frame of the grid.
+        cost_model: Its ``level_costs`` give each level's cost (default ``CostModel()``).
 
     Returns:
-        Cost 1 / 0.5 / 0 for levels 1 / 2 / 3, NaN where 0; lethal where the level is 1.
+        The model's cost per level (default 1 / 0.5 / 0 for levels 1 / 2 / 3), NaN where 0;
+        lethal where the level is 1.
 
     Raises:
         ValueError: Shape mismatch or a value outside 0..3.
@@ -49,7 +57,8 @@ def ground_truth_costmap(
     lv = np.asarray(levels)
     if lv.shape != tuple(spec.shape):
         raise ValueError(f"levels shape {lv.shape} does not match the grid shape {spec.shape}")
-    return Costmap(cost_from_levels(lv), lv == 1, spec.resolution, spec.origin, frame_id)
+    cost = resolve_cost_model(cost_model).level_cost_map(lv)
+    return Costmap(cost, lv == IMPOSSIBLE, spec.resolution, spec.origin, frame_id)
 
 
 def regret(cost: float, optimal_cost: float) -> float:
@@ -141,8 +150,9 @@ def score_path(
     optimal_cost: float,
     predicted: Costmap | None = None,
     goal_tolerance: float = 0.3,
-    length_weight: float = 0.1,
-    unknown_cost: float = 1.0,
+    length_weight: float | Unset = UNSET,
+    unknown_cost: float | None | Unset = UNSET,
+    cost_model: CostModel | None = None,
 ) -> PathScore:
     """Score ``waypoints`` on the ground-truth costmap.
 
@@ -155,8 +165,12 @@ def score_path(
             did not observe; None leaves ``unknown_share`` NaN.
         goal_tolerance: Largest distance [m] of the last waypoint from the goal that counts
             as reaching it.
-        length_weight: Cost per metre added everywhere, as for the planners.
-        unknown_cost: Severity cost of unknown cells, as for the planners.
+        length_weight: Cost per metre added everywhere, as for the planners; default the cost
+            model's.
+        unknown_cost: Severity cost of unknown cells, as for the planners; default the cost
+            model's.
+        cost_model: Weights and level bins of the score (default ``CostModel()``), the same
+            value the planner used.
 
     Returns:
         The :class:`PathScore`.
@@ -170,12 +184,11 @@ def score_path(
         raise ValueError(f"goal must be a finite (x, y) [m], got {goal!r}")
     if not (math.isfinite(goal_tolerance) and goal_tolerance >= 0):
         raise ValueError(f"goal_tolerance must be >= 0 m, got {goal_tolerance!r}")
-    gt = path_metrics(ground_truth, pts, length_weight=length_weight, unknown_cost=unknown_cost)
+    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
+    gt = path_metrics(ground_truth, pts, cost_model=model)
     seen = math.nan
     if predicted is not None:
-        seen = path_metrics(
-            predicted, pts, length_weight=length_weight, unknown_cost=unknown_cost
-        ).unknown_share
+        seen = path_metrics(predicted, pts, cost_model=model).unknown_share
     goal_error = float(np.hypot(*(pts[-1] - target)))
     reached = goal_error <= goal_tolerance
     return PathScore(

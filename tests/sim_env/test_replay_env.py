@@ -191,3 +191,23 @@ def test_camvid_oracle_episode_is_scored_against_its_own_ground_truth():
     path = plan(env.predicted_costmap, env.start, env.goal, planner="grid")
     _, _, _, _, step = env.step(env.encode_path(path.waypoints))
     assert step["success"] and step["regret"] == 1.0 and step["frame"] == info["frame"]
+
+
+def test_cost_model_reaches_projection_ground_truth_and_score(small_frames, small_env_kwargs):
+    from sevnav.costmap import CostModel
+
+    model = CostModel(length_weight=0.3, level_costs=(1.0, 0.7, 0.1), lethal_share=0.5)
+    env = ReplayEnv(small_frames, cost_model=model, **small_env_kwargs)
+    assert (env.length_weight, env.unknown_cost) == (0.3, 1.0)
+    assert env.projector(small_frames[0].levels.shape).cost_model == model
+    gt, _ = env.costmaps(0)
+    known = np.unique(gt.cost[gt.known & ~gt.lethal]).tolist()
+    assert set(np.round(known, 6)) <= {0.7, 0.1}
+    env.reset(seed=0)
+    path = plan(env.predicted_costmap, env.start, env.goal, planner="grid", cost_model=model)
+    _, _, _, _, info = env.step(env.encode_path(path.waypoints))
+    truth = env.ground_truth_costmap
+    assert info["gt_cost"] == pytest.approx(path_cost(truth, path.waypoints, cost_model=model))
+    assert info["regret"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="unknown_cost"):
+        ReplayEnv(small_frames, cost_model=CostModel(unknown_cost=None), **small_env_kwargs)

@@ -118,3 +118,17 @@ def test_no_path_score():
 def test_score_rejects_bad_goal(gt):
     with pytest.raises(ValueError, match="goal"):
         score_path(gt, [[0.5, 0.5], [1.5, 0.5]], (np.nan, 0.0), optimal_cost=1.0)
+
+
+def test_cost_model_gives_level_costs_weights_and_bins():
+    from sevnav.costmap import CostModel
+
+    model = CostModel(length_weight=0.5, level_costs=(1.0, 0.9, 0.2))
+    gt = ground_truth_costmap(LEVELS, SPEC, cost_model=model)
+    np.testing.assert_allclose(gt.cost[1], [0.2, 0.9, 0.9, 1.0, 0.9, 0.2], rtol=1e-6)
+    pts = [[0.5, 2.5], [5.5, 2.5]]  # 5 m along the preferable row y = 2
+    score = score_path(gt, pts, (5.5, 2.5), optimal_cost=1.0, cost_model=model)
+    assert score.gt_cost == pytest.approx(5 * (0.5 + 0.2))
+    assert score.share_preferable == 1.0  # 0.2 is in the preferable bin of these costs
+    same = score_path(gt, pts, (5.5, 2.5), optimal_cost=1.0, cost_model=model, length_weight=0.5)
+    assert same == score
