@@ -9,13 +9,22 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sevnav"
 
-# component → components of ours it may import (the CLI is the composition root: anything)
+# part → parts of ours it may import (the CLI is the composition root: anything). The levels
+# module is the one thing costmap and perception share; the pipeline sits above perception,
+# costmap and planning and below the CLI and the replay environment.
 ALLOWED = {
-    "costmap": set(),
-    "perception": set(),
-    "planning": {"costmap"},
-    "sim_env": {"costmap", "planning", "perception"},
+    "levels": set(),
+    "costmap": {"levels"},
+    "perception": {"levels"},
+    "planning": {"costmap", "levels"},
+    "pipeline": {"costmap", "levels", "perception", "planning"},
+    "sim_env": {"costmap", "levels", "perception", "pipeline", "planning"},
 }
+
+
+def _files(part: str) -> list[Path]:
+    folder = PACKAGE / part
+    return sorted(folder.rglob("*.py")) if folder.is_dir() else [PACKAGE / f"{part}.py"]
 
 
 def _imported_components(path: Path) -> set[tuple[str, str]]:
@@ -34,9 +43,18 @@ def _imported_components(path: Path) -> set[tuple[str, str]]:
     return found
 
 
+def test_every_part_is_checked():
+    parts = {
+        p.stem for p in PACKAGE.iterdir() if p.suffix == ".py" or (p / "__init__.py").is_file()
+    }
+    assert parts - {"__init__", "cli"} == set(ALLOWED)
+
+
 @pytest.mark.parametrize("component", sorted(ALLOWED))
 def test_dependency_direction(component):
-    for path in (PACKAGE / component).rglob("*.py"):
+    paths = _files(component)
+    assert paths and all(p.is_file() for p in paths)
+    for path in paths:
         for target, name in _imported_components(path):
             if target == component or target not in ALLOWED:
                 continue
@@ -59,8 +77,16 @@ def _modules_after(statement: str) -> set[str]:
         ("import sevnav.costmap", {"torch", "ompl", "gymnasium"}),
         ("import sevnav.planning", {"torch", "gymnasium"}),
         ("from sevnav.perception import open_dataset", {"torch", "ompl", "gymnasium"}),
+        ("import sevnav.levels", {"torch", "ompl", "gymnasium", "cv2", "scipy"}),
+        ("from sevnav import plan_from_frame", {"torch", "ompl", "gymnasium"}),
     ],
 )
 def test_light_imports(statement, forbidden):
     loaded = _modules_after(statement)
     assert not (loaded & forbidden), f"{statement!r} imported {sorted(loaded & forbidden)}"
+
+
+def test_importing_sevnav_imports_no_subpackage():
+    code = "import sys, sevnav; print(','.join(m for m in sys.modules if m.startswith('sevnav.')))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

@@ -1,8 +1,12 @@
 """``plan-from-image``: one camera frame in, a severity-aware plan out.
 
-Stages: read the frame → ``Segmenter`` (driveability per pixel) → ``GroundProjector``
-(bird's-eye costmap, 0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m) → ``planning.plan`` from
-the robot at (0, 0) to ``--goal`` or the default goal (``sevnav.planning.goal``) → files.
+Stages: read the frame → :func:`sevnav.pipeline.plan_from_frame` (``Segmenter`` →
+``GroundProjector``: bird's-eye costmap, 0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m →
+inflation by ``--robot-radius`` → ``--goal`` or the default goal chosen on the inflated costmap
+→ ``planning.plan`` from the robot at (0, 0)) → files. The path is smoothed (``plan(smooth=
+True)``, never raising J) unless ``--no-smooth`` or in a curved space. The cost model is the
+default ``CostModel()``, or ``--cost-model FILE`` (JSON as recorded in a plan's JSON), with
+``--length-weight`` / ``--unknown-cost`` on top; the JSON records it.
 
 Camera: ``--camera FILE`` is a sevnav camera YAML (intrinsics + mounting) or a ROS camera_info
 YAML plus ``--height``/``--pitch``; it is rescaled to the frame's size. Without it the camera is
@@ -62,6 +66,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--space", default="r2", help="r2, se2, dubins or reeds_shepp")
     p.add_argument("--turning-radius", type=float, help="[m], for dubins and reeds_shepp")
     p.add_argument("--robot-radius", type=float, help="[m]: plan on the inflated costmap")
+    p.add_argument("--samples", type=int, default=1, help="1 pass, or N MC-dropout passes")
+    p.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
+    p.add_argument("--cost-model", type=Path, help="cost model JSON (as in a plan's JSON)")
+    p.add_argument("--length-weight", type=float, help="cost per metre of J (default 0.1)")
+    p.add_argument(
+        "--unknown-cost", help="cost of unknown cells (default 1), or 'forbid'", metavar="C"
+    )
     p.add_argument("--time-limit", type=float, default=0.25, help="planner budget [s]")
     p.add_argument("--seed", type=int, default=0, help="OMPL random seed")
     p.add_argument("--out", type=Path, help="output folder (default: beside the frame)")
@@ -157,10 +168,40 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+def _cost_model(args: argparse.Namespace) -> Any:
+    """The cost model of the options: ``--cost-model FILE`` with the loose options applied."""
+    from sevnav.costmap import CostModel
+    from sevnav.costmap.cost_model import UNSET, resolve_cost_model
+
+    base = None
+    if args.cost_model is not None:
+        try:
+            text = args.cost_model.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise ValueError(f"--cost-model {args.cost_model} is not UTF-8 JSON text") from None
+        try:
+            base = CostModel.from_json(text)
+        except ValueError as exc:
+            raise ValueError(f"--cost-model {args.cost_model}: {exc}") from None
+    unknown: Any = UNSET
+    if args.unknown_cost is not None:
+        unknown = None if args.unknown_cost == "forbid" else _float_option(args.unknown_cost)
+    weight = UNSET if args.length_weight is None else args.length_weight
+    return resolve_cost_model(base, length_weight=weight, unknown_cost=unknown)
+
+
+def _float_option(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--unknown-cost must be a number or 'forbid', got {text!r}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
     t_total = time.perf_counter()
     _check_args(args)
+    cost_model = _cost_model(args)
     timings: dict[str, float] = {}
 
     def lap(name: str, t0: float) -> float:
@@ -176,47 +217,42 @@ def run(args: argparse.Namespace) -> int:
 
     segmenter = Segmenter.load(args.weights)
     t = lap("load_model_s", t)
-    drive = segmenter.predict(image)
-    t = lap("perception_s", t)
 
     from sevnav.costmap import GroundProjector
+    from sevnav.pipeline import plan_from_frame
 
-    projector = GroundProjector(camera, **GRID)
-    costmap = projector.costmap(drive.probs)
-    t = lap("projection_s", t)
-
-    from sevnav.planning import NoPathFound, default_goal, plan
-
-    weights = {"length_weight": 0.1, "unknown_cost": 1.0}
-    goal, path, status = None if args.goal is None else tuple(args.goal), None, "Exact solution"
-    try:
-        if goal is None:
-            goal = default_goal(costmap, START, **weights)
-        t = lap("goal_s", t)
-        path = plan(
-            costmap,
-            START,
-            goal,
-            planner=args.planner,
-            space=args.space,
-            time_limit=args.time_limit,
-            seed=args.seed,
-            turning_radius=args.turning_radius,
-            robot_radius=args.robot_radius,
-            **weights,
-        )
-    except NoPathFound as exc:
-        status = exc.status
-        _log.info("no path: %s", exc)
-    t = lap("planning_s", t)
-
-    files = _write_outputs(args, image, drive.levels, camera, costmap, goal, path, status)
+    projector = GroundProjector(camera, **GRID, cost_model=cost_model)
+    smooth = _smooth(args)
+    result = plan_from_frame(
+        image,
+        camera,
+        segmenter,
+        goal=None if args.goal is None else tuple(args.goal),
+        planner=args.planner,
+        time_limit=args.time_limit,
+        seed=args.seed,
+        robot_radius=0.0 if args.robot_radius is None else args.robot_radius,
+        cost_model=cost_model,
+        smooth=smooth,
+        samples=args.samples,
+        projector=projector,
+        space=args.space,
+        turning_radius=args.turning_radius,
+        start=START,
+    )
+    timings.update(result.timings)
+    if result.failure is not None:
+        _log.info("no path: %s", result.failure)
+    t = time.perf_counter()
+    goal, path, status = result.goal, result.path, result.status
+    files = _write_outputs(args, image, camera, result)
     t = lap("write_s", t)
     timings["total_s"] = time.perf_counter() - t_total
     record = {
         "frame": str(args.frame),
         "solved": path is not None,
         "status": status,
+        "failure": result.failure,
         "path": None if path is None else path.to_dict(),
         "goal_m": None if goal is None else list(goal),
         "start_m": list(START),
@@ -228,7 +264,9 @@ def run(args: argparse.Namespace) -> int:
             "seed": args.seed,
             "turning_radius_m": args.turning_radius,
             "robot_radius_m": args.robot_radius,
-            **weights,
+            "smooth": smooth,
+            "samples": args.samples,
+            "cost_model": result.cost_model.to_json(),
             "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
             "weights": "bundled" if args.weights is None else str(args.weights),
             "model_input_size": list(segmenter.input_size),
@@ -236,9 +274,10 @@ def run(args: argparse.Namespace) -> int:
             "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in GRID.items()},
         },
         "costmap": {
-            "shape": list(costmap.shape),
-            "known_share": float(costmap.known.mean()),
-            "lethal_share": float(costmap.lethal.mean()),
+            "shape": list(result.costmap.shape),
+            "known_share": float(result.costmap.known.mean()),
+            "lethal_share": float(result.costmap.lethal.mean()),
+            "planning_lethal_share": float(result.planning_costmap.lethal.mean()),
         },
         "outputs": {k: str(v) for k, v in files.items()},
     }
@@ -248,17 +287,21 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if path is not None else EXIT_NO_PATH
 
 
+def _smooth(args: argparse.Namespace) -> bool:
+    """Smoothing is on by default where ``plan`` supports it (not in the curved spaces)."""
+    from sevnav.planning.path import CURVED_SPACES
+
+    return not args.no_smooth and args.space not in CURVED_SPACES
+
+
 def _write_outputs(
-    args: argparse.Namespace,
-    image: np.ndarray,
-    levels: np.ndarray,
-    camera: Any,
-    costmap: Any,
-    goal: tuple[float, float] | None,
-    path: Any,
-    status: str,
+    args: argparse.Namespace, image: np.ndarray, camera: Any, result: Any
 ) -> dict[str, Path]:
-    """Write the picture (and the Nav2 files) atomically; return every output's path."""
+    """Write the picture (and the Nav2 files) atomically; return every output's path.
+
+    The picture shows the planning costmap (inflated by the robot radius); the Nav2 files hold
+    the projected costmap before inflation (Nav2 inflates by its own robot footprint).
+    """
     import cv2
 
     from sevnav.cli.viz import draw_plan
@@ -267,18 +310,19 @@ def _write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     stem = args.frame.stem
     files = {"png": out / f"{stem}_plan.png", "json": out / f"{stem}_plan.json"}
+    path = result.path
     caption = (
         f"{args.planner}: J = {path.cost:.2f} m, length {path.length:.1f} m"
         if path is not None
-        else f"{args.planner}: no path ({status})"
+        else f"{args.planner}: no path ({result.status})"
     )
     picture = draw_plan(
         image,
-        levels,
+        result.prediction.levels,
         camera,
-        costmap,
+        result.planning_costmap,
         start=START,
-        goal=goal,
+        goal=result.goal,
         waypoints=None if path is None else path.waypoints,
         caption=caption,
     )
@@ -289,7 +333,9 @@ def _write_outputs(
     if args.nav2:
         from sevnav.costmap.map_server import save_map_server
 
-        files["nav2_yaml"] = save_map_server(costmap, out / f"{stem}_costmap.yaml", mode="scale")
+        files["nav2_yaml"] = save_map_server(
+            result.costmap, out / f"{stem}_costmap.yaml", mode="scale"
+        )
     return files
 
 

@@ -46,10 +46,29 @@ from sevnav.costmap.nav2_io import (
     MAX_NON_OBSTACLE,
 )
 
-__all__ = ["inflate", "inflation_cost", "inscribed_mask", "lethal_distance"]
+__all__ = [
+    "DEFAULT_INFLATION_RADIUS",
+    "inflate",
+    "inflation_cost",
+    "inscribed_mask",
+    "lethal_distance",
+]
 
 _RADIUS_TOL_M = 1e-6
 """Tolerance [m] of radius comparisons (float32 distance transform, cell-multiple radii)."""
+
+DEFAULT_INFLATION_RADIUS = 0.55
+"""Nav2's default ``inflation_radius`` [m]; the default ring ends at it or at the inscribed
+radius, whichever is larger (so any robot radius can be inflated with the defaults)."""
+
+
+def _ring_radius(inscribed_radius: float, inflation_radius: float | None) -> float:
+    """The given inflation radius, or the default: ``max(0.55 m, inscribed_radius)``."""
+    if inflation_radius is not None:
+        return inflation_radius
+    if not math.isfinite(inscribed_radius):
+        return DEFAULT_INFLATION_RADIUS  # _check_radii names the bad inscribed radius
+    return max(DEFAULT_INFLATION_RADIUS, inscribed_radius)
 
 
 def _check_radii(
@@ -101,7 +120,7 @@ def inflation_cost(
     distance_m: ArrayLike,
     *,
     inscribed_radius: float,
-    inflation_radius: float = 0.55,
+    inflation_radius: float | None = None,
     cost_scaling_factor: float = 10.0,
 ) -> NDArray[np.uint8]:
     """Nav2's inflation cost (``InflationLayer::computeCost``) of distances to a lethal cell.
@@ -109,7 +128,8 @@ def inflation_cost(
     Args:
         distance_m: Distances [m] of any shape, >= 0 (``inf`` allowed).
         inscribed_radius: Robot inscribed radius [m].
-        inflation_radius: Radius [m] beyond which the layer writes nothing (cost 0 here).
+        inflation_radius: Radius [m] beyond which the layer writes nothing (cost 0 here), >=
+            ``inscribed_radius``; None = ``max(0.55, inscribed_radius)``.
         cost_scaling_factor: Exponential decay rate ``k`` [1/m].
 
     Returns:
@@ -123,6 +143,7 @@ def inflation_cost(
         >>> inflation_cost([0.0, 0.1, 0.4, 1.0], inscribed_radius=0.3).tolist()
         [254, 253, 92, 0]
     """
+    inflation_radius = _ring_radius(inscribed_radius, inflation_radius)
     _check_radii(inscribed_radius, inflation_radius, cost_scaling_factor)
     d = np.asarray(distance_m, dtype=np.float64)
     if np.isnan(d).any() or (d < 0).any():
@@ -159,7 +180,7 @@ def inflate(
     costmap: Costmap,
     *,
     inscribed_radius: float,
-    inflation_radius: float = 0.55,
+    inflation_radius: float | None = None,
     cost_scaling_factor: float = 10.0,
 ) -> Costmap:
     """Inflate the lethal cells of a costmap by the robot radius (Nav2 inflation layer).
@@ -168,7 +189,8 @@ def inflate(
         costmap: Severity costmap; only its ``lethal`` cells seed inflation.
         inscribed_radius: Robot inscribed radius [m]; cells whose centre lies within it of a
             lethal cell centre become lethal (cost 1), unknown ones included.
-        inflation_radius: Outer radius [m] of the graded ring, >= ``inscribed_radius``.
+        inflation_radius: Outer radius [m] of the graded ring, >= ``inscribed_radius``; None =
+            ``max(0.55, inscribed_radius)`` (Nav2's default, or no ring beyond a larger robot).
         cost_scaling_factor: Decay rate ``k`` [1/m] of the ring cost
             ``exp(−k · (d − inscribed_radius))``.
 
@@ -180,6 +202,7 @@ def inflate(
     Raises:
         ValueError: Radii out of order, negative or not finite.
     """
+    inflation_radius = _ring_radius(inscribed_radius, inflation_radius)
     _check_radii(inscribed_radius, inflation_radius, cost_scaling_factor)
     if not costmap.lethal.any():
         return costmap

@@ -277,3 +277,59 @@ def test_readme_main_command_on_the_shipped_example(tmp_path, capsys):
     assert record["solved"] and record["parameters"]["weights"] == "bundled"
     assert (tmp_path / "demo_frame_plan.png").is_file()
     assert "solved" in capsys.readouterr().out
+
+
+def _demo_argv(tmp_path):
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    return [str(examples / "demo_frame.png"), "--camera", str(examples / "demo_camera.yaml"),
+            "--out", str(tmp_path)]  # fmt: skip
+
+
+@pytest.mark.parametrize("radius", ["0.5", "0.8", "1.5"])
+def test_robot_radius_on_the_readme_demo_plans(tmp_path, radius, capsys):
+    """Exited 2 before: the goal was chosen before inflation (0.5 m: "goal lies in a lethal
+    cell"), and the inflation ring was narrower than the robot (0.8 m)."""
+    rc = main([*_demo_argv(tmp_path), "--robot-radius", radius, "--planner", "grid"])
+    assert rc == 0, capsys.readouterr().err
+    record = json.loads((tmp_path / "demo_frame_plan.json").read_text())
+    assert record["solved"] and record["parameters"]["robot_radius_m"] == float(radius)
+    assert record["costmap"]["planning_lethal_share"] > record["costmap"]["lethal_share"]
+    assert record["path"]["cost"] is not None  # finite on the inflated costmap
+
+
+def test_cost_model_options_are_applied_and_recorded(frame, models, tmp_path):
+    w = ["--weights", str(models["preferable"]), "--planner", "grid", "--goal", "8", "1.5"]
+    assert main([str(frame), *w, "--length-weight", "0.3", "--no-smooth"]) == 0
+    record = _read(frame.parent)
+    model = record["parameters"]["cost_model"]
+    assert model["length_weight"] == 0.3 and model["unknown_cost"] == 1.0
+    assert model["level_costs"] == {"impossible": 1.0, "possible": 0.5, "preferable": 0.0}
+    assert record["parameters"]["smooth"] is False
+    # the recorded model read back from a file, with the loose options on top
+    saved = tmp_path / "model.json"
+    saved.write_text(json.dumps({**model, "lethal_share": 0.5}))
+    argv = [str(frame), *w, "--cost-model", str(saved), "--unknown-cost", "0.7"]
+    assert main(argv) == 0
+    again = _read(frame.parent)["parameters"]
+    assert again["cost_model"] == {**model, "lethal_share": 0.5, "unknown_cost": 0.7}
+    assert again["smooth"] is True
+
+
+def test_bad_cost_model_options_exit_2(frame, models, tmp_path, capsys):
+    w = [str(frame), "--weights", str(models["preferable"]), "--planner", "grid"]
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"length_weight": -1}')
+    cases = [
+        ([*w, "--cost-model", str(bad)], "length_weight must be >= 0"),
+        ([*w, "--cost-model", str(tmp_path / "none.json")], "none.json"),
+        ([*w, "--unknown-cost", "cheap"], "--unknown-cost must be a number or 'forbid'"),
+        ([*w, "--unknown-cost", "forbid"], "start (0, 0) m lies in unknown space"),
+        ([*w, "--length-weight", "nan"], "length_weight must be finite"),
+        ([*w, "--robot-radius", "-1"], "robot_radius must be >= 0"),
+        ([*w, "--samples", "0"], "samples must be an int >= 1"),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2, argv
+        _one_line_error(capsys, needle)

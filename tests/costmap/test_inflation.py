@@ -195,6 +195,21 @@ def test_inflate_rejects_bad_radii():
         inflate(cm, inscribed_radius=-0.1)
 
 
+def test_default_ring_reaches_at_least_the_inscribed_radius():
+    """A robot wider than Nav2's default 0.55 m inflation radius inflates with the defaults."""
+    cm = _costmap(np.zeros((5, 40)), [(0, 2)])
+    out = inflate(cm, inscribed_radius=0.8)  # failed: "inflation_radius must be >= ..."
+    d = _brute_distance(cm.shape, [(0, 2)])
+    np.testing.assert_array_equal(out.lethal, d <= 0.8 + 1e-9)
+    np.testing.assert_array_equal(out.cost[d > 0.8 + 1e-9], 0.0)  # no ring beyond the radius
+    narrow = inflate(cm, inscribed_radius=0.2)  # Nav2's 0.55 m ring beyond a small robot
+    ring = (d > 0.2 + 1e-9) & (d <= 0.55 + 1e-9)
+    np.testing.assert_allclose(narrow.cost[ring], np.exp(-10.0 * (d[ring] - 0.2)), rtol=1e-5)
+    assert (narrow.cost[d > 0.55 + 1e-9] == 0).all()
+    codes = inflation_cost([0.0, 0.7, 0.8, 0.9], inscribed_radius=0.8)
+    assert codes.tolist() == [254, 253, 253, 0]
+
+
 def test_inscribed_mask_excludes_lethal_cells():
     cm = _costmap(np.zeros((5, 6)), [(2, 2)])
     mask = inscribed_mask(cm, 0.15)

@@ -6,6 +6,7 @@ import pytest
 from ascii_maps import ascii_costmap, cells_of
 
 from sevnav.costmap import Costmap
+from sevnav.costmap.inflation import inflate
 from sevnav.planning import PLANNERS, SPACES, NoPathFound, PlannedPath, path_cost, plan
 
 MAP = """
@@ -74,6 +75,19 @@ def test_robot_radius_plans_on_the_inflated_costmap():
     assert math.isfinite(thin.cost)
     with pytest.raises(NoPathFound, match="cannot be reached"):
         plan(cm, (0.5, 0.0), (3.5, 0.0), planner="grid", robot_radius=0.3)
+
+
+def test_robot_radius_wider_than_the_default_ring_plans_and_picks_a_reachable_goal():
+    cost = np.zeros((40, 80), np.float32)
+    lethal = np.zeros((40, 80), bool)
+    lethal[25:, 60] = True  # a post at x = 6 m, y from 0.5 m to the left edge
+    cm = Costmap(cost, lethal, 0.1, origin=(0.0, -2.0))
+    path = plan(cm, (0.5, 0.0), planner="grid", robot_radius=0.8)  # raised ValueError
+    inflated = inflate(cm, inscribed_radius=0.8)
+    assert not inflated.lethal_at(path.waypoints[-1:])[0]  # the goal is chosen on it
+    assert path.min_clearance > 0 and math.isfinite(path.cost)
+    far = np.hypot(*(path.waypoints[-1] - [0.5, 0.0]))
+    assert far > 5.0
 
 
 BAD = [

@@ -1,0 +1,155 @@
+"""plan_from_frame: one frame → prediction, costmaps, goal, path; failures vs bad input."""
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import pytest
+
+import sevnav
+from sevnav.costmap import CameraModel, CostModel, GroundProjector, inflate
+from sevnav.pipeline import FramePlan, plan_from_frame
+from sevnav.planning import default_goal, path_cost
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+class OracleSegmenter:
+    """Returns fixed one-hot probabilities of a level map, and records its calls."""
+
+    def __init__(self, levels):
+        self.levels = levels
+        self.probs = np.stack([levels == k for k in (1, 2, 3)]).astype(np.float32)
+        self.calls = []
+
+    def predict(self, image, samples=0):
+        self.calls.append((image.shape, samples))
+        return SimpleNamespace(probs=self.probs, levels=self.levels, expected=None)
+
+
+@pytest.fixture(scope="module")
+def demo():
+    """The README's demo frame with its exact levels as the 'prediction'."""
+    levels = cv2.imread(str(EXAMPLES / "demo_levels.png"), cv2.IMREAD_UNCHANGED)
+    camera = CameraModel.load(EXAMPLES / "demo_camera.yaml")
+    image = np.zeros((*levels.shape, 3), np.uint8)
+    return SimpleNamespace(
+        image=image, camera=camera, levels=levels, projector=GroundProjector(camera)
+    )
+
+
+def _run(demo, seg=None, **kw):
+    seg = seg or OracleSegmenter(demo.levels)
+    kw.setdefault("projector", demo.projector)
+    kw.setdefault("planner", "grid")
+    return plan_from_frame(demo.image, demo.camera, seg, **kw)
+
+
+def test_lazy_export_from_the_package():
+    assert sevnav.plan_from_frame is plan_from_frame and sevnav.FramePlan is FramePlan
+    with pytest.raises(AttributeError):
+        sevnav.no_such_name  # noqa: B018
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.5, 0.8, 1.2])
+def test_goal_is_chosen_on_the_costmap_the_planner_uses(demo, radius):
+    result = _run(demo, robot_radius=radius)
+    assert result.solved and result.failure is None and result.status == "Exact solution"
+    if radius == 0.0:
+        assert result.planning_costmap is result.costmap
+    else:
+        expected = inflate(result.costmap, inscribed_radius=radius)
+        np.testing.assert_array_equal(result.planning_costmap.lethal, expected.lethal)
+        # the goal the un-inflated costmap would give lies inside the inflated obstacles here
+        naive = default_goal(result.costmap)
+        assert result.planning_costmap.lethal_at([naive])[0]
+    assert result.goal == default_goal(result.planning_costmap)
+    assert not result.planning_costmap.lethal_at([result.goal])[0]
+    np.testing.assert_allclose(result.path.waypoints[[0, -1]], [(0.0, 0.0), result.goal])
+    assert result.path.cost == pytest.approx(
+        path_cost(result.planning_costmap, result.path.waypoints)
+    )
+
+
+def test_fields_and_timings(demo):
+    seg = OracleSegmenter(demo.levels)
+    result = _run(demo, seg)
+    assert result.prediction.levels is demo.levels
+    assert result.cost_model == CostModel() and result.projector is demo.projector
+    assert list(result.timings) == ["perception_s", "projection_s", "goal_s", "planning_s"]
+    assert all(v >= 0 for v in result.timings.values())
+    assert seg.calls == [(demo.image.shape, 0)]  # samples=1: one deterministic pass
+
+
+def test_samples_reach_the_segmenter_and_bad_options_fail_before_it(demo):
+    seg = OracleSegmenter(demo.levels)
+    _run(demo, seg, samples=4)
+    assert seg.calls[-1][1] == 4
+    for kw, needle in [
+        ({"planner": "astar"}, "unknown planner"),
+        ({"robot_radius": -0.1}, "robot_radius"),
+        ({"robot_radius": float("nan")}, "robot_radius"),
+        ({"samples": 0}, "samples"),
+    ]:
+        calls = len(seg.calls)
+        with pytest.raises(ValueError, match=needle):
+            _run(demo, seg, **kw)
+        assert len(seg.calls) == calls
+
+
+def test_cost_model_flows_through_projection_goal_and_planning(demo):
+    model = CostModel(length_weight=0.5, level_costs=(1.0, 0.9, 0.0), lethal_probability=0.9)
+    result = _run(demo, cost_model=model)
+    assert result.cost_model is model
+    probs = OracleSegmenter(demo.levels).probs
+    expected = demo.projector.costmap(probs, cost_model=model)
+    np.testing.assert_array_equal(result.costmap.cost, expected.cost)
+    assert result.path.cost == pytest.approx(
+        path_cost(result.planning_costmap, result.path.waypoints, cost_model=model)
+    )
+    # a projector built with a cost model lends it when none is given
+    proj = GroundProjector(demo.camera, cost_model=model)
+    assert _run(demo, projector=proj).cost_model is model
+
+
+def test_pipeline_builds_a_projector_scaled_to_the_image(demo):
+    small = demo.camera.scaled_to((180, 320))
+    levels = cv2.resize(demo.levels, (320, 180), interpolation=cv2.INTER_NEAREST)
+    image = np.zeros((180, 320, 3), np.uint8)
+    result = plan_from_frame(image, demo.camera, OracleSegmenter(levels), planner="grid")
+    assert result.projector.image_size == (180, 320)
+    np.testing.assert_allclose(result.projector.camera.K, small.K)
+    assert result.solved
+    with pytest.raises(ValueError, match="projector's camera expects"):
+        plan_from_frame(image, demo.camera, OracleSegmenter(levels), projector=demo.projector)
+
+
+def test_no_reachable_goal_is_a_failure_not_an_error(demo):
+    blocked = np.ones_like(demo.levels)  # everything impossible
+    result = _run(demo, OracleSegmenter(blocked))
+    assert not result.solved and result.path is None and result.goal is None
+    assert result.status == "No goal" and "no default goal" in result.failure
+
+
+def test_start_inside_the_inflated_obstacles_is_a_failure(demo):
+    result = _run(demo, robot_radius=25.0)  # every cell within 25 m of an obstacle
+    assert not result.solved and result.status == "Start in obstacle"
+    assert "robot radius" in result.failure
+
+
+def test_given_goal_errors_name_the_reason(demo):
+    obstacle = default_goal(inflate(demo.projector.costmap(OracleSegmenter(demo.levels).probs),
+                                    inscribed_radius=0.8))  # fmt: skip
+    assert _run(demo, goal=obstacle, robot_radius=0.8).goal == obstacle
+    near = (17.85, 2.15)  # the un-inflated default goal: free, but near an obstacle
+    assert _run(demo, goal=near).solved
+    with pytest.raises(ValueError, match="within the robot radius \\(0.8 m\\)"):
+        _run(demo, goal=near, robot_radius=0.8)
+    with pytest.raises(ValueError, match="outside the map"):
+        _run(demo, goal=(25.0, 0.0))
+    lethal = demo.projector.costmap(OracleSegmenter(demo.levels).probs).lethal
+    iy, ix = np.argwhere(lethal)[0]
+    cell = (0.1 * ix + 0.05, -10.0 + 0.1 * iy + 0.05)
+    with pytest.raises(ValueError, match="lethal cell"):
+        _run(demo, goal=cell)
