@@ -1,37 +1,45 @@
-"""``plan-from-image``: one camera frame in, a severity-aware plan out.
+"""``plan-from-image``: camera frames in (images, folders, videos), severity-aware plans out.
 
-Stages: read the frame → :func:`sevnav.pipeline.plan_from_frame` (``Segmenter`` →
-``GroundProjector``: bird's-eye costmap, 0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m →
-inflation by ``--robot-radius`` → ``--goal`` or the default goal chosen on the inflated costmap
-→ ``planning.plan`` from the robot at (0, 0)) → files. The path is smoothed (``plan(smooth=
-True)``, never raising J) unless ``--no-smooth`` or in a curved space. The cost model is the
-default ``CostModel()``, or ``--cost-model FILE`` (JSON as recorded in a plan's JSON), with
-``--length-weight`` / ``--unknown-cost`` on top; the JSON records it.
+Per frame: :func:`sevnav.pipeline.plan_from_frame` (``Segmenter`` → ``GroundProjector``:
+bird's-eye costmap, 0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m → inflation by
+``--robot-radius`` → ``--goal`` or the default goal chosen on the inflated costmap →
+``planning.plan`` from the robot at (0, 0)) → files. The model loads once per run, the ground
+projector once per frame size. The path is smoothed (``plan(smooth=True)``, never raising J)
+unless ``--no-smooth`` or in a curved space. The cost model is the default ``CostModel()``, or
+``--cost-model FILE`` (JSON as recorded in a plan's JSON), with ``--length-weight`` /
+``--unknown-cost`` on top; the JSON records it.
+
+Inputs (``INPUT...``): image files, folders of images and video files (what OpenCV's
+``VideoCapture`` reads: mp4, avi, ...); ``--every N`` keeps frames 0, N, 2N, … of each video and
+each folder (see ``sevnav.cli.frame_sources``).
 
 Camera: ``--camera FILE`` is a sevnav camera YAML (intrinsics + mounting) or a ROS camera_info
 YAML plus ``--height``/``--pitch``; it is rescaled to the frame's size. Without it the camera is
 ``CameraModel.from_fov((h, w), hfov_deg=60, height=1.2, pitch_deg=5)`` at the frame's own size
 (``--height``/``--pitch`` override the mounting).
 
-Writes ``<stem>_plan.png`` and ``<stem>_plan.json`` (atomically) into ``--out`` (default: beside
-the frame), also when no path is found; ``--nav2`` adds map_server files
-``<stem>_costmap.yaml`` + ``.png`` (scale mode, graded costs kept). One summary line goes to
-stdout, logs to stderr. Exit 0 solved, 1 no path, 2 bad input (one line on stderr).
+Writes into ``--out`` (default: beside each input) ``<name>_plan.png`` and ``<name>_plan.json``
+per frame, also when no path is found, where ``<name>`` is an image's stem or
+``<video stem>_<index:06d>``; ``--nav2`` adds map_server files ``<name>_costmap.yaml`` + ``.png``
+(scale mode, graded costs kept). More than one frame adds ``summary.csv`` (one row per processed
+frame, in ``--out`` or the first frame's folder); ``--video-out FILE.mp4`` (or ``.avi``) writes
+the panels as a video. One summary line per frame goes to stdout, logs and progress to stderr.
+Exit 0 every frame solved, 1 some frame without a path (all files still written), 2 bad input
+(one line on stderr).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import logging
 import math
-import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
-
-import numpy as np
 
 from sevnav.cli.errors import EXIT_BAD_INPUT, EXIT_NO_PATH, EXIT_OK, run_guarded, setup_logging
 
@@ -39,9 +47,12 @@ __all__ = ["main"]
 
 PROG = "plan-from-image"
 DEFAULT_PLANNER = "bitstar"  # best median J at 0.1-0.5 s in benchmarks/bench_planning.py
-GRID = {"resolution": 0.1, "x_range": (0.0, 20.0), "y_range": (-10.0, 10.0)}
+RESOLUTION, X_RANGE, Y_RANGE = 0.1, (0.0, 20.0), (-10.0, 10.0)
+GRID = {"resolution": RESOLUTION, "x_range": X_RANGE, "y_range": Y_RANGE}
 START = (0.0, 0.0)
 DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
+PANEL_FPS_OF_IMAGES = 5.0
+"""Frame rate [1/s] of ``--video-out`` when the first input is not a video."""
 
 _log = logging.getLogger(__name__)
 
@@ -56,7 +67,9 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("frame", type=Path, help="camera image (PNG, JPEG, ...)")
+    p.add_argument(
+        "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
+    )
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
@@ -75,14 +88,16 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--time-limit", type=float, default=0.25, help="planner budget [s]")
     p.add_argument("--seed", type=int, default=0, help="OMPL random seed")
-    p.add_argument("--out", type=Path, help="output folder (default: beside the frame)")
+    p.add_argument("--every", type=int, default=1, help="frames 0, N, 2N, ... of videos/folders")
+    p.add_argument("--out", type=Path, help="output folder (default: beside each input)")
     p.add_argument("--nav2", action="store_true", help="also write Nav2 map_server files")
+    p.add_argument("--video-out", type=Path, help="also write the panels as a .mp4/.avi video")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command; returns the exit code (0 solved, 1 no path, 2 bad input)."""
+    """Run the command; returns the exit code (0 all solved, 1 some frame unsolved, 2 bad input)."""
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
@@ -103,69 +118,17 @@ def _check_args(args: argparse.Namespace) -> None:
             f"--time-limit must be a positive number of seconds, got {args.time_limit}"
         )
     if args.goal is not None:
-        (x0, x1), (y0, y1) = GRID["x_range"], GRID["y_range"]
+        (x0, x1), (y0, y1) = X_RANGE, Y_RANGE
         x, y = args.goal
         if not (x0 <= x < x1 and y0 <= y < y1):
             raise ValueError(
                 f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
                 f"y ∈ [{y0:g}, {y1:g}) m"
             )
-    if not args.frame.is_file():
-        raise FileNotFoundError(f"frame not found: {args.frame}")
-    out = args.out if args.out is not None else args.frame.parent
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"--out must be a folder, got the file {out}")
-
-
-def _read_frame(path: Path) -> np.ndarray:
-    import cv2
-
-    data = np.fromfile(path, dtype=np.uint8)
-    bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
-    if bgr is None:
-        raise ValueError(f"cannot decode {path} as an image (corrupt or not an image file)")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-
-
-def _camera(args: argparse.Namespace, size: tuple[int, int]) -> tuple[Any, dict[str, Any]]:
-    from sevnav.costmap import CameraModel
-
-    mounting = {}
-    if args.height is not None:
-        mounting["height"] = args.height
-    if args.pitch is not None:
-        mounting["pitch_deg"] = args.pitch
-    if args.camera is None:
-        params = {**DEFAULT_CAMERA, **mounting}
-        camera = CameraModel.from_fov(size, **params)
-        source = {"source": "default from_fov", **params}
-    else:
-        camera = CameraModel.load(args.camera, **mounting).scaled_to(size)
-        source = {"source": str(args.camera), **mounting}
-    info = {
-        **source,
-        "image_size": list(camera.image_size),
-        "K": camera.K.tolist(),
-        "distortion": list(camera.distortion),
-        "base_from_camera": camera.base_from_camera.tolist(),
-    }
-    return camera, info
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise NotADirectoryError(f"--out must be a folder, got the file {args.out}")
+    if args.video_out is not None and args.video_out.is_dir():
+        raise IsADirectoryError(f"--video-out must name a video file, got {args.video_out}/")
 
 
 def _cost_model(args: argparse.Namespace) -> Any:
@@ -197,94 +160,57 @@ def _float_option(text: str) -> float:
         raise ValueError(f"--unknown-cost must be a number or 'forbid', got {text!r}") from None
 
 
-def run(args: argparse.Namespace) -> int:
-    """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
-    t_total = time.perf_counter()
-    _check_args(args)
-    cost_model = _cost_model(args)
-    timings: dict[str, float] = {}
+@dataclass(frozen=True, eq=False)
+class _SizeSetup:
+    """What frames of one size share: the scaled camera, its JSON record, the projector."""
 
-    def lap(name: str, t0: float) -> float:
-        timings[name] = time.perf_counter() - t0
-        return time.perf_counter()
+    camera: Any
+    camera_info: dict[str, Any]
+    projector: Any
 
-    t = time.perf_counter()
-    image = _read_frame(args.frame)
-    camera, camera_info = _camera(args, image.shape[:2])
-    t = lap("read_s", t)
 
-    from sevnav.perception import Segmenter
+class _Setups:
+    """Camera and projector per frame size, built on first use (the camera file read once)."""
 
-    segmenter = Segmenter.load(args.weights)
-    t = lap("load_model_s", t)
+    def __init__(self, args: argparse.Namespace, cost_model: Any) -> None:
+        from sevnav.costmap import CameraModel
 
-    from sevnav.costmap import GroundProjector
-    from sevnav.pipeline import plan_from_frame
+        self.mounting: dict[str, float] = {}
+        if args.height is not None:
+            self.mounting["height"] = args.height
+        if args.pitch is not None:
+            self.mounting["pitch_deg"] = args.pitch
+        self.file = args.camera
+        self.base = None if args.camera is None else CameraModel.load(args.camera, **self.mounting)
+        self.cost_model = cost_model
+        self._by_size: dict[tuple[int, int], _SizeSetup] = {}
 
-    projector = GroundProjector(camera, **GRID, cost_model=cost_model)
-    smooth = _smooth(args)
-    result = plan_from_frame(
-        image,
-        camera,
-        segmenter,
-        goal=None if args.goal is None else tuple(args.goal),
-        planner=args.planner,
-        time_limit=args.time_limit,
-        seed=args.seed,
-        robot_radius=0.0 if args.robot_radius is None else args.robot_radius,
-        cost_model=cost_model,
-        smooth=smooth,
-        samples=args.samples,
-        projector=projector,
-        space=args.space,
-        turning_radius=args.turning_radius,
-        start=START,
-    )
-    timings.update(result.timings)
-    if result.failure is not None:
-        _log.info("no path: %s", result.failure)
-    t = time.perf_counter()
-    goal, path, status = result.goal, result.path, result.status
-    files = _write_outputs(args, image, camera, result)
-    t = lap("write_s", t)
-    timings["total_s"] = time.perf_counter() - t_total
-    record = {
-        "frame": str(args.frame),
-        "solved": path is not None,
-        "status": status,
-        "failure": result.failure,
-        "path": None if path is None else path.to_dict(),
-        "goal_m": None if goal is None else list(goal),
-        "start_m": list(START),
-        "timings_s": timings,
-        "parameters": {
-            "planner": args.planner,
-            "space": args.space,
-            "time_limit_s": args.time_limit,
-            "seed": args.seed,
-            "turning_radius_m": args.turning_radius,
-            "robot_radius_m": args.robot_radius,
-            "smooth": smooth,
-            "samples": args.samples,
-            "cost_model": result.cost_model.to_json(),
-            "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
-            "weights": "bundled" if args.weights is None else str(args.weights),
-            "model_input_size": list(segmenter.input_size),
-            "camera": camera_info,
-            "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in GRID.items()},
-        },
-        "costmap": {
-            "shape": list(result.costmap.shape),
-            "known_share": float(result.costmap.known.mean()),
-            "lethal_share": float(result.costmap.lethal.mean()),
-            "planning_lethal_share": float(result.planning_costmap.lethal.mean()),
-        },
-        "outputs": {k: str(v) for k, v in files.items()},
-    }
-    text = json.dumps(_json_safe(record), indent=2, allow_nan=False)
-    _write_atomic(files["json"], text.encode())
-    print(_summary(args.frame, path, status, goal, files["png"]))
-    return EXIT_OK if path is not None else EXIT_NO_PATH
+    def __call__(self, size: tuple[int, int]) -> _SizeSetup:
+        if size not in self._by_size:
+            self._by_size[size] = self._build(size)
+        return self._by_size[size]
+
+    def _build(self, size: tuple[int, int]) -> _SizeSetup:
+        from sevnav.costmap import CameraModel, GroundProjector
+
+        if self.base is None:
+            params = {**DEFAULT_CAMERA, **self.mounting}
+            camera = CameraModel.from_fov(size, **params)
+            source: dict[str, Any] = {"source": "default from_fov", **params}
+        else:
+            camera = self.base.scaled_to(size)
+            source = {"source": str(self.file), **self.mounting}
+        info = {
+            **source,
+            "image_size": list(camera.image_size),
+            "K": camera.K.tolist(),
+            "distortion": list(camera.distortion),
+            "base_from_camera": camera.base_from_camera.tolist(),
+        }
+        projector = GroundProjector(
+            camera, RESOLUTION, X_RANGE, Y_RANGE, cost_model=self.cost_model
+        )
+        return _SizeSetup(camera, info, projector)
 
 
 def _smooth(args: argparse.Namespace) -> bool:
@@ -294,56 +220,209 @@ def _smooth(args: argparse.Namespace) -> bool:
     return not args.no_smooth and args.space not in CURVED_SPACES
 
 
-def _write_outputs(
-    args: argparse.Namespace, image: np.ndarray, camera: Any, result: Any
-) -> dict[str, Path]:
-    """Write the picture (and the Nav2 files) atomically; return every output's path.
+def _parameters(args: argparse.Namespace, segmenter: Any, smooth: bool) -> dict[str, Any]:
+    return {
+        "planner": args.planner,
+        "space": args.space,
+        "time_limit_s": args.time_limit,
+        "seed": args.seed,
+        "turning_radius_m": args.turning_radius,
+        "robot_radius_m": args.robot_radius,
+        "smooth": smooth,
+        "samples": args.samples,
+        "every": args.every,
+        "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
+        "weights": "bundled" if args.weights is None else str(args.weights),
+        "model_input_size": list(segmenter.input_size),
+        "grid": {"resolution": RESOLUTION, "x_range": list(X_RANGE), "y_range": list(Y_RANGE)},
+    }
 
-    The picture shows the planning costmap (inflated by the robot radius); the Nav2 files hold
-    the projected costmap before inflation (Nav2 inflates by its own robot footprint).
-    """
+
+def _panel_fps(sources: list[Any], every: int) -> float:
     import cv2
 
+    first = sources[0]
+    if not first.video:
+        return PANEL_FPS_OF_IMAGES
+    capture = cv2.VideoCapture(str(first.path))
+    try:
+        fps = float(capture.get(cv2.CAP_PROP_FPS))
+    finally:
+        capture.release()
+    return fps / every if math.isfinite(fps) and fps > 0 else PANEL_FPS_OF_IMAGES
+
+
+def run(args: argparse.Namespace) -> int:
+    """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
+    t_start = time.perf_counter()
+    _check_args(args)
+    cost_model = _cost_model(args)
+
+    from sevnav.cli.frame_sources import check_output_names, expand_inputs
+    from sevnav.cli.plan_outputs import PanelVideo
+
+    sources = expand_inputs(args.inputs, args.every)
+    check_output_names(sources, args.out)
+    setups = _Setups(args, cost_model)
+    video = None
+    if args.video_out is not None:
+        video = PanelVideo(args.video_out, _panel_fps(sources, args.every))
+
+    from sevnav.perception import Segmenter
+
+    t = time.perf_counter()
+    segmenter = Segmenter.load(args.weights)
+    load_s = time.perf_counter() - t
+    startup_s = time.perf_counter() - t_start
+    try:
+        rows, unsolved = _plan_frames(args, sources, setups, segmenter, video, load_s, startup_s)
+    except BaseException:
+        if video is not None:
+            video.discard()
+        raise
+    if video is not None and video.close() is not None:
+        print(f"{video.frames} panels -> {video.path}")
+    if len(rows) > 1:
+        from sevnav.cli.plan_outputs import write_summary
+
+        folder = args.out if args.out is not None else sources[0].path.parent
+        write_summary(folder / "summary.csv", rows)
+        print(f"{len(rows)} frames, {len(rows) - unsolved} solved -> {folder / 'summary.csv'}")
+    return EXIT_OK if unsolved == 0 else EXIT_NO_PATH
+
+
+def _plan_frames(
+    args: argparse.Namespace,
+    sources: list[Any],
+    setups: _Setups,
+    segmenter: Any,
+    video: Any,
+    load_s: float,
+    startup_s: float,
+) -> tuple[list[dict[str, Any]], int]:
+    """Plan every frame and write its files; returns the summary rows and the unsolved count.
+
+    The first frame's timings also hold ``load_model_s``, and its ``total_s`` the start-up
+    (option checks, camera, model load) before it.
+    """
+    from tqdm import tqdm
+
+    from sevnav.cli.plan_outputs import summary_row
+    from sevnav.pipeline import plan_from_frame
+
+    smooth = _smooth(args)
+    parameters = _parameters(args, segmenter, smooth)
+    counts = [source.expected_count() for source in sources]
+    total = None if None in counts else sum(c for c in counts if c is not None)
+    bar = tqdm(total=total, desc=PROG, unit="frame", file=sys.stderr, disable=total == 1 or None)
+    rows: list[dict[str, Any]] = []
+    unsolved = 0
+    t = time.perf_counter()
+    for frame in itertools.chain.from_iterable(source.frames() for source in sources):
+        timings = {"read_s": time.perf_counter() - t}
+        if not rows:
+            timings["load_model_s"] = load_s
+        setup = setups(frame.image.shape[:2])
+        result = plan_from_frame(
+            frame.image,
+            setup.camera,
+            segmenter,
+            goal=None if args.goal is None else tuple(args.goal),
+            planner=args.planner,
+            time_limit=args.time_limit,
+            seed=args.seed,
+            robot_radius=0.0 if args.robot_radius is None else args.robot_radius,
+            smooth=smooth,
+            samples=args.samples,
+            projector=setup.projector,
+            space=args.space,
+            turning_radius=args.turning_radius,
+            start=START,
+        )
+        if result.failure is not None:
+            _log.info("%s: no path: %s", frame.name, result.failure)
+        timings.update(result.timings)
+        t_write = time.perf_counter()
+        panel, files = _write_pictures(args, frame, setup, result)
+        now = time.perf_counter()
+        timings["write_s"] = now - t_write
+        timings["total_s"] = now - t + (startup_s if not rows else 0.0)
+        record = _write_record(args, frame, setup, result, timings, parameters, files)
+        rows.append(summary_row(record))
+        unsolved += not result.solved
+        if video is not None:
+            video.write(panel)
+        print(_summary(frame.source, frame.name, result, files["png"]))
+        bar.update(1)
+        t = time.perf_counter()
+    bar.close()
+    return rows, unsolved
+
+
+def _write_pictures(
+    args: argparse.Namespace, frame: Any, setup: _SizeSetup, result: Any
+) -> tuple[Any, dict[str, Path]]:
+    """Write a frame's panel (and its Nav2 files); return the panel and the output paths."""
+    from sevnav.cli.plan_outputs import caption, encode_png, write_atomic
     from sevnav.cli.viz import draw_plan
 
-    out = args.out if args.out is not None else args.frame.parent
+    out = args.out if args.out is not None else frame.source.parent
     out.mkdir(parents=True, exist_ok=True)
-    stem = args.frame.stem
-    files = {"png": out / f"{stem}_plan.png", "json": out / f"{stem}_plan.json"}
+    files = {"png": out / f"{frame.name}_plan.png", "json": out / f"{frame.name}_plan.json"}
     path = result.path
-    caption = (
-        f"{args.planner}: J = {path.cost:.2f} m, length {path.length:.1f} m"
-        if path is not None
-        else f"{args.planner}: no path ({result.status})"
-    )
-    picture = draw_plan(
-        image,
+    panel = draw_plan(
+        frame.image,
         result.prediction.levels,
-        camera,
+        setup.camera,
         result.planning_costmap,
         start=START,
         goal=result.goal,
         waypoints=None if path is None else path.waypoints,
-        caption=caption,
+        caption=caption(args.planner, result),
     )
-    ok, png = cv2.imencode(".png", cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
-    if not ok:
-        raise RuntimeError("OpenCV could not encode the plan picture as PNG")
-    _write_atomic(files["png"], png.tobytes())
+    write_atomic(files["png"], encode_png(panel))
     if args.nav2:
         from sevnav.costmap.map_server import save_map_server
 
-        files["nav2_yaml"] = save_map_server(
-            result.costmap, out / f"{stem}_costmap.yaml", mode="scale"
-        )
-    return files
+        yaml_path = out / f"{frame.name}_costmap.yaml"
+        files["nav2_yaml"] = save_map_server(result.costmap, yaml_path, mode="scale")
+    return panel, files
 
 
-def _summary(frame: Path, path: Any, status: str, goal: Any, png: Path) -> str:
+def _write_record(
+    args: argparse.Namespace,
+    frame: Any,
+    setup: _SizeSetup,
+    result: Any,
+    timings: dict[str, float],
+    parameters: dict[str, Any],
+    files: dict[str, Path],
+) -> dict[str, Any]:
+    """Write a frame's JSON record; return it."""
+    from sevnav.cli.plan_outputs import frame_record, json_safe, write_atomic
+
+    record = frame_record(
+        result,
+        source=frame.source,
+        name=frame.name,
+        index=frame.index,
+        start=START,
+        timings=timings,
+        parameters={**parameters, "camera": setup.camera_info},
+        outputs=files,
+    )
+    text = json.dumps(json_safe(record), indent=2, allow_nan=False)
+    write_atomic(files["json"], text.encode("utf-8"))
+    return record
+
+
+def _summary(source: Path, name: str, result: Any, png: Path) -> str:
+    label = str(source) if name == source.stem else f"{source} [{name}]"
+    path, goal = result.path, result.goal
     if path is None:
-        return f"{frame}: no path ({status}) -> {png}"
+        return f"{label}: no path ({result.status}) -> {png}"
     return (
-        f"{frame}: solved with {path.planner}, goal ({goal[0]:.1f}, {goal[1]:.1f}) m, "
+        f"{label}: solved with {path.planner}, goal ({goal[0]:.1f}, {goal[1]:.1f}) m, "
         f"J {path.cost:.3f} m, length {path.length:.2f} m, "
         f"impossible {path.level_shares['impossible']:.0%}, unknown {path.unknown_share:.0%}, "
         f"plan {path.solve_time:.2f} s -> {png}"

@@ -333,3 +333,133 @@ def test_bad_cost_model_options_exit_2(frame, models, tmp_path, capsys):
     for argv, needle in cases:
         assert main(argv) == 2, argv
         _one_line_error(capsys, needle)
+
+
+# -- sequences and video ------------------------------------------------------------------------
+
+
+def _write_video(path, n, size=(H, W)):
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 12.0, size[::-1])
+    rng = np.random.default_rng(1)
+    for _ in range(n):
+        writer.write(rng.integers(0, 256, (*size, 3), dtype=np.uint8))
+    writer.release()
+    return path
+
+
+def _summary_csv(folder):
+    import csv
+
+    with open(folder / "summary.csv", newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_several_images_and_a_folder_keep_their_names(frame, models, tmp_path, capsys):
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    rng = np.random.default_rng(2)
+    for name in ("b", "a"):
+        cv2.imwrite(str(folder / f"{name}.png"), rng.integers(0, 256, (H, W, 3), dtype=np.uint8))
+    out = tmp_path / "out"
+    argv = [str(frame), str(folder), "--weights", str(models["preferable"]), "--planner", "grid"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.glob("*_plan.*")) == [
+        "a_plan.json", "a_plan.png", "b_plan.json", "b_plan.png",
+        "frame01_plan.json", "frame01_plan.png",
+    ]  # fmt: skip
+    rows = _summary_csv(out)
+    assert [(r["frame"], r["index"], r["solved"]) for r in rows] == [
+        ("frame01", "0", "1"),
+        ("a", "0", "1"),
+        ("b", "1", "1"),
+    ]
+    assert all(float(r["J"]) > 0 and float(r["goal_x_m"]) > 10 for r in rows)
+    assert float(rows[0]["total_s"]) > float(rows[1]["total_s"])  # start-up on the first frame
+    assert len(capsys.readouterr().out.strip().splitlines()) == 4  # 3 frames + the summary
+
+
+def test_video_every_n_with_panel_video(models, tmp_path, capsys):
+    clip = _write_video(tmp_path / "drive.mp4", 7)
+    out = tmp_path / "out"
+    argv = [str(clip), "--weights", str(models["preferable"]), "--planner", "grid"]
+    panels = tmp_path / "panels.mp4"
+    assert main([*argv, "--every", "3", "--out", str(out), "--video-out", str(panels)]) == 0
+    names = sorted(p.name for p in out.glob("*_plan.png"))
+    assert names == ["drive_000000_plan.png", "drive_000003_plan.png", "drive_000006_plan.png"]
+    record = json.loads((out / "drive_000003_plan.json").read_text())
+    assert record["index"] == 3 and record["name"] == "drive_000003"
+    assert record["frame"] == str(clip) and record["parameters"]["every"] == 3
+    assert "load_model_s" not in record["timings_s"]  # the model loaded once, for frame 0
+    first = json.loads((out / "drive_000000_plan.json").read_text())
+    assert first["timings_s"]["load_model_s"] > 0
+    assert [r["index"] for r in _summary_csv(out)] == ["0", "3", "6"]
+    capture = cv2.VideoCapture(str(panels))
+    assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == 3
+    assert capture.get(cv2.CAP_PROP_FPS) == pytest.approx(4.0)  # 12 fps / every 3
+    ok, panel = capture.read()
+    png = cv2.imread(str(out / "drive_000000_plan.png"))
+    assert ok and panel.shape[:2] == (png.shape[0] - png.shape[0] % 2, png.shape[1])
+    capture.release()
+    assert "3 panels ->" in capsys.readouterr().out
+
+
+def test_any_frame_without_a_path_exits_1_and_writes_everything(models, tmp_path, monkeypatch):
+    """Bright frames are 'impossible' everywhere, dark ones preferable."""
+    from types import SimpleNamespace
+
+    from sevnav.perception import Segmenter
+
+    class BrightIsBlocked:
+        input_size = (32, 64)
+
+        def predict(self, image, samples=0):
+            h, w = image.shape[:2]
+            probs = np.zeros((3, h, w), np.float32)
+            probs[0 if image.mean() > 128 else 2] = 1.0
+            return SimpleNamespace(probs=probs, levels=probs.argmax(0).astype(np.uint8) + 1)
+
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: BrightIsBlocked()))
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    for name, value in (("a_dark", 20), ("b_bright", 230), ("c_dark", 30)):
+        cv2.imwrite(str(folder / f"{name}.png"), np.full((H, W, 3), value, np.uint8))
+    assert main([str(folder), "--planner", "grid"]) == 1
+    rows = _summary_csv(folder)
+    assert [(r["frame"], r["solved"], r["status"]) for r in rows] == [
+        ("a_dark", "1", "Exact solution"),
+        ("b_bright", "0", "No goal"),
+        ("c_dark", "1", "Exact solution"),
+    ]
+    assert rows[1]["J"] == "" and rows[1]["goal_x_m"] == ""
+    assert len(list(folder.glob("*_plan.png"))) == 3 and len(list(folder.glob("*_plan.json"))) == 3
+    # the folder now also holds the outputs; planning it again skips them
+    assert main([str(folder), "--planner", "grid"]) == 1
+    assert len(_summary_csv(folder)) == 3
+
+
+def test_bad_sequence_inputs_exit_2_before_the_model_loads(models, tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    broken = tmp_path / "broken.mp4"
+    broken.write_bytes(b"\x00" * 64)
+    clip = _write_video(tmp_path / "ok.mp4", 2)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    for sub in ("a", "b"):
+        cv2.imwrite(str(tmp_path / sub / "x.png"), np.zeros((H, W, 3), np.uint8))
+    w = ["--weights", str(tmp_path / "never-loaded.pt")]  # reaching the model would name it
+    cases = [
+        ([str(empty), *w], "holds no image files"),
+        ([str(clip), *w, "--every", "0"], "--every must be >= 1"),
+        ([str(clip), *w, "--video-out", str(tmp_path / "p.gif")], "must end in .mp4 or .avi"),
+        ([str(clip), *w, "--video-out", str(tmp_path)], "--video-out must name a video file"),
+        (
+            [str(tmp_path / "a" / "x.png"), str(tmp_path / "b" / "x.png"), *w, "--out", "o"],
+            "would write the same output files",
+        ),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2, argv
+        _one_line_error(capsys, needle)
+    assert main([str(broken), "--weights", str(models["preferable"])]) == 2
+    _one_line_error(capsys, "broken.mp4")

@@ -1,0 +1,206 @@
+"""The frames of ``plan-from-image``'s inputs: image files, folders of images, video files.
+
+* An **image file** is one frame named by its stem (``frame.png`` → ``frame``), index 0.
+* A **folder** holds its image files (by suffix, sorted by name, not recursive); this
+  command's own outputs (``*_plan.png``, ``*_costmap.png``) are skipped, so a folder can also be
+  the output folder. Frames ``0, N, 2N, …`` of the sorted list with ``--every N``; each keeps
+  its own stem as its name and its position in the folder as its index.
+* A **video file** (by suffix; whatever OpenCV's ``VideoCapture`` reads) gives frames
+  ``0, N, 2N, …`` named ``<stem>_<index:06d>`` (index = frame number in the video).
+
+Frames are read one at a time (a video is never held in memory) as ``(H, W, 3)`` uint8 RGB.
+
+Convention:
+    Sizes are ``(height, width)`` [px]; indices count from 0.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "VIDEO_SUFFIXES",
+    "FrameSource",
+    "InputFrame",
+    "check_output_names",
+    "expand_inputs",
+    "read_image",
+]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
+"""Suffixes (lower case) that a folder's listing takes as images."""
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
+"""Suffixes (lower case) of files read as videos; any other file is decoded as one image."""
+
+_OWN_OUTPUTS = ("_plan", "_costmap")
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, eq=False)
+class InputFrame:
+    """One frame to plan on.
+
+    Attributes:
+        image: ``(H, W, 3)`` uint8 RGB.
+        name: Output stem: the image's stem, or ``<video stem>_<index:06d>``.
+        source: The file it came from.
+        index: Frame number in its video, position in its folder, or 0 for an image file.
+        video: Whether it came from a video.
+    """
+
+    image: NDArray[np.uint8]
+    name: str
+    source: Path
+    index: int
+    video: bool
+
+
+@dataclass(frozen=True)
+class FrameSource:
+    """One input file: an image (``video`` False) or a video read every ``every`` frames.
+
+    Attributes:
+        path: The file.
+        video: Whether to read it with ``cv2.VideoCapture``.
+        index: Position in its folder (images), 0 otherwise.
+        every: Keep video frames ``0, every, 2·every, …``.
+    """
+
+    path: Path
+    video: bool
+    index: int = 0
+    every: int = 1
+
+    def frames(self) -> Iterator[InputFrame]:
+        """The source's frames, read one at a time."""
+        if not self.video:
+            yield InputFrame(read_image(self.path), self.path.stem, self.path, self.index, False)
+            return
+        yield from _video_frames(self.path, self.every)
+
+    def expected_count(self) -> int | None:
+        """How many frames :meth:`frames` will give (a video's container may not say: None)."""
+        if not self.video:
+            return 1
+        capture = cv2.VideoCapture(str(self.path))
+        try:
+            total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+        finally:
+            capture.release()
+        return -(-total // self.every) if total > 0 else None
+
+
+def read_image(path: Path) -> NDArray[np.uint8]:
+    """Decode an image file to ``(H, W, 3)`` uint8 RGB.
+
+    Raises:
+        ValueError: The file is not a decodable image.
+    """
+    data = np.fromfile(path, dtype=np.uint8)
+    bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    if bgr is None:
+        raise ValueError(f"cannot decode {path} as an image (corrupt or not an image file)")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        capture.release()
+        raise ValueError(f"cannot open {path} as a video (corrupt, or a codec OpenCV lacks)")
+    try:
+        index, count = 0, 0
+        while True:
+            if index % every == 0:
+                ok, bgr = capture.read()
+                if not ok:
+                    break
+                count += 1
+                rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+                yield InputFrame(rgb, f"{path.stem}_{index:06d}", path, index, True)
+            elif not capture.grab():  # skipped frames are not converted
+                break
+            index += 1
+    finally:
+        capture.release()
+    if count == 0:
+        raise ValueError(f"the video {path} has no frame OpenCV can decode")
+
+
+def _folder_images(folder: Path) -> list[Path]:
+    images = [
+        p
+        for p in sorted(folder.iterdir())
+        if p.is_file()
+        and p.suffix.lower() in IMAGE_SUFFIXES
+        and not p.stem.endswith(_OWN_OUTPUTS)
+        and not p.name.startswith(".")
+    ]
+    if not images:
+        raise ValueError(
+            f"the folder {folder} holds no image files ({', '.join(IMAGE_SUFFIXES)}); "
+            "for a video give the video file itself"
+        )
+    return images
+
+
+def expand_inputs(inputs: Sequence[Path], every: int = 1) -> list[FrameSource]:
+    """The frame sources of the command line's inputs, in order.
+
+    Args:
+        inputs: Image files, folders of images and video files.
+        every: Keep frames ``0, every, 2·every, …`` of each video and each folder, ≥ 1.
+
+    Returns:
+        One source per image file (folders expanded) or video.
+
+    Raises:
+        FileNotFoundError: An input does not exist.
+        ValueError: ``every < 1``, or an empty folder.
+    """
+    if every < 1:
+        raise ValueError(f"--every must be >= 1, got {every}")
+    sources: list[FrameSource] = []
+    for path in inputs:
+        if path.is_dir():
+            kept = _folder_images(path)[::every]
+            sources += [FrameSource(p, False, i * every) for i, p in enumerate(kept)]
+        elif path.is_file():
+            video = path.suffix.lower() in VIDEO_SUFFIXES
+            sources.append(FrameSource(path, video, 0, every if video else 1))
+        else:
+            raise FileNotFoundError(f"frame not found: {path}")
+    _log.debug("%d input source(s)", len(sources))
+    return sources
+
+
+def check_output_names(sources: Sequence[FrameSource], out: Path | None) -> None:
+    """Refuse inputs whose frames would write the same output files.
+
+    Args:
+        sources: The frame sources.
+        out: The output folder; None = beside each input.
+
+    Raises:
+        ValueError: Two sources with one stem and one output folder (the message names both).
+    """
+    seen: dict[tuple[Path, str], Path] = {}
+    for source in sources:
+        folder = (out if out is not None else source.path.parent).resolve()
+        key = (folder, f"{source.path.stem}_*" if source.video else source.path.stem)
+        if key in seen:
+            raise ValueError(
+                f"{seen[key]} and {source.path} would write the same output files "
+                f"({source.path.stem}_plan.*) in {folder}; rename one or plan them separately"
+            )
+        seen[key] = source.path

@@ -1,0 +1,243 @@
+"""What ``plan-from-image`` writes: per frame a picture and a JSON record, per run a summary.
+
+* ``<name>_plan.png``: :func:`sevnav.cli.viz.draw_plan` of the frame (the planning costmap,
+  inflated by the robot radius, on the right);
+* ``<name>_plan.json``: the frame's record (see :func:`frame_record`);
+* ``<name>_costmap.yaml`` + ``.png`` with ``--nav2``: the projected costmap before inflation
+  (Nav2 inflates by its own footprint), map_server scale mode;
+* ``summary.csv`` when the run has more than one frame, one row per processed frame
+  (:data:`SUMMARY_COLUMNS`);
+* a video of the panels with ``--video-out`` (:class:`PanelVideo`).
+
+Every file is written atomically: a uniquely named temporary file in the target folder,
+renamed over the target, removed when the write fails.
+
+Convention:
+    Pictures are ``(H, W, 3)`` uint8 RGB in memory; timings [s]; positions (x, y) [m] in the
+    base frame.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from sevnav.pipeline import FramePlan
+
+__all__ = [
+    "SUMMARY_COLUMNS",
+    "PanelVideo",
+    "caption",
+    "encode_png",
+    "frame_record",
+    "json_safe",
+    "summary_row",
+    "write_atomic",
+    "write_summary",
+]
+
+SUMMARY_COLUMNS = (
+    "frame",
+    "source",
+    "index",
+    "solved",
+    "status",
+    "J",
+    "length_m",
+    "goal_x_m",
+    "goal_y_m",
+    "read_s",
+    "perception_s",
+    "projection_s",
+    "goal_s",
+    "planning_s",
+    "write_s",
+    "total_s",
+)
+"""Columns of ``summary.csv``: the frame's output stem, its file, its index, the result, J
+[m] and length [m] (empty without a path), the goal [m] (empty without one), stage times [s]."""
+
+VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
+"""``--video-out`` suffix → FourCC that OpenCV's bundled FFmpeg writes."""
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a unique temporary file in the same folder."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as None (JSON has no NaN or infinity), tuples as lists."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Mapping):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    return value
+
+
+def encode_png(picture: NDArray[np.uint8]) -> bytes:
+    """PNG bytes of an RGB picture (fastest zlib level: panels are large and written often)."""
+    bgr = cv2.cvtColor(picture, cv2.COLOR_RGB2BGR)
+    ok, png = cv2.imencode(".png", bgr, (cv2.IMWRITE_PNG_COMPRESSION, 1))
+    if not ok:
+        raise RuntimeError("OpenCV could not encode the plan picture as PNG")
+    return png.tobytes()
+
+
+def caption(planner: str, result: FramePlan) -> str:
+    """The one-line caption under a panel."""
+    path = result.path
+    if path is None:
+        return f"{planner}: no path ({result.status})"
+    return f"{planner}: J = {path.cost:.2f} m, length {path.length:.1f} m"
+
+
+def frame_record(
+    result: FramePlan,
+    *,
+    source: Path,
+    name: str,
+    index: int,
+    start: tuple[float, float],
+    timings: Mapping[str, float],
+    parameters: Mapping[str, Any],
+    outputs: Mapping[str, Path],
+) -> dict[str, Any]:
+    """The JSON record of one frame (non-finite numbers still to be made JSON-safe).
+
+    Keys: ``frame`` (the input file), ``name``, ``index``, ``solved``, ``status``, ``failure``,
+    ``path`` (``PlannedPath.to_dict``), ``goal_m``, ``start_m``, ``timings_s``, ``parameters``
+    (with the cost model), ``costmap`` (shape and shares) and ``outputs``.
+    """
+    path = result.path
+    return {
+        "frame": str(source),
+        "name": name,
+        "index": index,
+        "solved": path is not None,
+        "status": result.status,
+        "failure": result.failure,
+        "path": None if path is None else path.to_dict(),
+        "goal_m": None if result.goal is None else list(result.goal),
+        "start_m": list(start),
+        "timings_s": dict(timings),
+        "parameters": {**parameters, "cost_model": result.cost_model.to_json()},
+        "costmap": {
+            "shape": list(result.costmap.shape),
+            "known_share": float(result.costmap.known.mean()),
+            "lethal_share": float(result.costmap.lethal.mean()),
+            "planning_lethal_share": float(result.planning_costmap.lethal.mean()),
+        },
+        "outputs": {k: str(v) for k, v in outputs.items()},
+    }
+
+
+def summary_row(record: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``summary.csv`` row of a frame record (:func:`frame_record`)."""
+    path, goal, t = record["path"], record["goal_m"], record["timings_s"]
+    row: dict[str, Any] = {
+        "frame": record["name"],
+        "source": record["frame"],
+        "index": record["index"],
+        "solved": int(bool(record["solved"])),
+        "status": record["status"],
+        "J": "" if path is None else path["cost"],
+        "length_m": "" if path is None else path["length_m"],
+        "goal_x_m": "" if goal is None else goal[0],
+        "goal_y_m": "" if goal is None else goal[1],
+    }
+    for column in SUMMARY_COLUMNS[9:]:
+        row[column] = t.get(column, "")
+    return row
+
+
+def write_summary(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Write ``summary.csv`` (UTF-8, one row per processed frame) atomically."""
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomic(path, buffer.getvalue().encode("utf-8"))
+
+
+class PanelVideo:
+    """A video of the panels, opened at the first panel's size (later panels are resized).
+
+    Written under a temporary name in the target folder and renamed on :meth:`close`;
+    :meth:`discard` removes it.
+
+    Args:
+        path: Target ``.mp4`` or ``.avi`` file.
+        fps: Frame rate [1/s], > 0.
+
+    Raises:
+        ValueError: Another suffix, or a frame rate that is not positive.
+    """
+
+    def __init__(self, path: Path, fps: float) -> None:
+        suffix = path.suffix.lower()
+        if suffix not in VIDEO_CODECS:
+            raise ValueError(
+                f"--video-out must end in {' or '.join(VIDEO_CODECS)}, got {path.name!r}"
+            )
+        if not (math.isfinite(fps) and fps > 0):
+            raise ValueError(f"the panel video needs a frame rate > 0, got {fps!r}")
+        self.path = path
+        self.fps = float(fps)
+        self._tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}")
+        self._writer: Any = None
+        self._size: tuple[int, int] | None = None
+        self.frames = 0
+
+    def write(self, panel: NDArray[np.uint8]) -> None:
+        """Append one RGB panel."""
+        h, w = panel.shape[:2]
+        if self._writer is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._size = (w - w % 2, h - h % 2)  # even sizes for the codecs' chroma planes
+            fourcc = cv2.VideoWriter_fourcc(*VIDEO_CODECS[self.path.suffix.lower()])
+            self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, self._size)
+            if not self._writer.isOpened():
+                self._writer = None
+                raise ValueError(f"OpenCV cannot write the video {self.path}")
+        assert self._size is not None
+        bgr = cv2.cvtColor(panel, cv2.COLOR_RGB2BGR)
+        if (w, h) != self._size:
+            bgr = cv2.resize(bgr, self._size, interpolation=cv2.INTER_AREA)
+        self._writer.write(bgr)
+        self.frames += 1
+
+    def close(self) -> Path | None:
+        """Finish the file and move it into place; None when no panel was written."""
+        if self._writer is None:
+            return None
+        self._writer.release()
+        self._writer = None
+        os.replace(self._tmp, self.path)
+        return self.path
+
+    def discard(self) -> None:
+        """Drop a partly written video."""
+        if self._writer is not None:
+            self._writer.release()
+            self._writer = None
+        self._tmp.unlink(missing_ok=True)

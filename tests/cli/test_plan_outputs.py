@@ -1,0 +1,102 @@
+"""Writing plan-from-image's files: atomic writes, summary rows, the panel video."""
+
+import csv
+import math
+import os
+
+import cv2
+import numpy as np
+import pytest
+
+from sevnav.cli.plan_outputs import (
+    SUMMARY_COLUMNS,
+    PanelVideo,
+    json_safe,
+    summary_row,
+    write_atomic,
+    write_summary,
+)
+
+
+def test_write_atomic_replaces_and_leaves_no_temporary(tmp_path):
+    target = tmp_path / "a.json"
+    target.write_text("old")
+    write_atomic(target, b"new")
+    assert target.read_bytes() == b"new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
+
+
+def test_write_atomic_cleans_up_when_the_rename_fails(tmp_path, monkeypatch):
+    target = tmp_path / "a.json"
+    target.write_text("old")
+
+    def fail(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", fail)
+    with pytest.raises(OSError, match="No space"):
+        write_atomic(target, b"new")
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
+
+
+def test_json_safe_turns_non_finite_into_null():
+    value = {"a": math.inf, "b": [1.0, math.nan, (2, -math.inf)], "c": "x"}
+    assert json_safe(value) == {"a": None, "b": [1.0, None, [2, None]], "c": "x"}
+
+
+def _record(solved):
+    path = {"cost": 3.5, "length_m": 12.25} if solved else None
+    return {
+        "name": "clip_000004",
+        "frame": "/data/clip.mp4",
+        "index": 4,
+        "solved": solved,
+        "status": "Exact solution" if solved else "No goal",
+        "path": path,
+        "goal_m": [15.05, -1.25] if solved else None,
+        "timings_s": {"read_s": 0.01, "perception_s": 0.02, "write_s": 0.03, "total_s": 0.1},
+    }
+
+
+def test_summary_rows_and_csv(tmp_path):
+    rows = [summary_row(_record(True)), summary_row(_record(False))]
+    assert rows[0]["J"] == 3.5 and rows[0]["goal_y_m"] == -1.25 and rows[0]["solved"] == 1
+    assert rows[1]["J"] == "" and rows[1]["goal_x_m"] == "" and rows[1]["solved"] == 0
+    assert rows[0]["goal_s"] == ""  # a stage the record lacks stays empty
+    write_summary(tmp_path / "summary.csv", rows)
+    with open(tmp_path / "summary.csv", newline="", encoding="utf-8") as f:
+        read = list(csv.DictReader(f))
+    assert tuple(read[0]) == SUMMARY_COLUMNS
+    assert [r["index"] for r in read] == ["4", "4"] and read[1]["status"] == "No goal"
+
+
+def test_panel_video_resizes_to_the_first_even_size(tmp_path):
+    target = tmp_path / "panels.mp4"
+    video = PanelVideo(target, fps=4.0)
+    rng = np.random.default_rng(0)
+    video.write(rng.integers(0, 255, (51, 81, 3), dtype=np.uint8))  # odd: trimmed to 50 × 80
+    video.write(np.zeros((30, 40, 3), np.uint8))  # another size: resized
+    assert not target.exists()  # written under a temporary name until closed
+    assert video.close() == target
+    capture = cv2.VideoCapture(str(target))
+    assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == 2
+    assert (capture.get(cv2.CAP_PROP_FRAME_WIDTH), capture.get(cv2.CAP_PROP_FRAME_HEIGHT)) == (
+        80,
+        50,
+    )
+    assert capture.get(cv2.CAP_PROP_FPS) == pytest.approx(4.0)
+    capture.release()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["panels.mp4"]
+
+
+def test_panel_video_discard_and_bad_arguments(tmp_path):
+    video = PanelVideo(tmp_path / "p.avi", fps=10.0)
+    video.write(np.zeros((20, 20, 3), np.uint8))
+    video.discard()
+    assert list(tmp_path.iterdir()) == []
+    assert PanelVideo(tmp_path / "q.mp4", 1.0).close() is None  # nothing written: no file
+    with pytest.raises(ValueError, match="must end in .mp4 or .avi"):
+        PanelVideo(tmp_path / "p.gif", 10.0)
+    with pytest.raises(ValueError, match="frame rate"):
+        PanelVideo(tmp_path / "p.mp4", 0.0)
