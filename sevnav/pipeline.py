@@ -178,6 +178,7 @@ def plan_from_frame(
     turning_radius: float | None = None,
     start: tuple[float, float] = START,
     frame_id: str = "base_link",
+    prediction: Any = None,
 ) -> FramePlan:
     """Plan from one camera frame.
 
@@ -204,6 +205,9 @@ def plan_from_frame(
         turning_radius: [m], for dubins and reeds_shepp.
         start: Where the robot stands (x, y) [m].
         frame_id: Frame of the costmaps and the path.
+        prediction: The segmenter's result for this image when it was already computed (for
+            example ahead, on another thread); perception is then skipped (``perception_s``
+            0) and ``segmenter`` and ``samples`` are not used.
 
     Returns:
         The :class:`FramePlan`; ``path`` None with a ``failure`` when the job had no result.
@@ -228,7 +232,8 @@ def plan_from_frame(
         timings[name] = now - t
         t = now
 
-    prediction = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
+    if prediction is None:
+        prediction = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
     lap("perception_s")
 
     if cost_model is None and projector is not None:

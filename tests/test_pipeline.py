@@ -153,3 +153,11 @@ def test_given_goal_errors_name_the_reason(demo):
     cell = (0.1 * ix + 0.05, -10.0 + 0.1 * iy + 0.05)
     with pytest.raises(ValueError, match="lethal cell"):
         _run(demo, goal=cell)
+
+
+def test_a_prediction_made_ahead_skips_perception(demo):
+    seg = OracleSegmenter(demo.levels)
+    ahead = seg.predict(demo.image)
+    result = _run(demo, seg, prediction=ahead)
+    assert result.prediction is ahead and len(seg.calls) == 1  # no second call
+    assert result.timings["perception_s"] < 0.01 and result.solved

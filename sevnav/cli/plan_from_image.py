@@ -32,11 +32,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import logging
 import math
 import sys
 import time
+from collections import deque
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
@@ -125,6 +127,8 @@ def _check_args(args: argparse.Namespace) -> None:
                 f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
                 f"y ∈ [{y0:g}, {y1:g}) m"
             )
+    if args.samples < 1:
+        raise ValueError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise NotADirectoryError(f"--out must be a folder, got the file {args.out}")
     if args.video_out is not None and args.video_out.is_dir():
@@ -269,7 +273,12 @@ def run(args: argparse.Namespace) -> int:
         video = PanelVideo(args.video_out, _panel_fps(sources, args.every))
 
     from sevnav.perception import Segmenter
+    from sevnav.perception.runtime import configure_runtime
 
+    if len(sources) > 1 or sources[0].video:
+        # One torch thread: the other core renders and writes the previous frame (measured
+        # faster than two torch threads competing with the writer; benchmarks/bench_sequence.py).
+        configure_runtime(threads=1)
     t = time.perf_counter()
     segmenter = Segmenter.load(args.weights)
     load_s = time.perf_counter() - t
@@ -291,6 +300,48 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if unsolved == 0 else EXIT_NO_PATH
 
 
+def _predicted(
+    frames: Iterator[Any], segmenter: Any, samples: int, ahead: int = 2
+) -> Iterator[tuple[Any, Any, float, float]]:
+    """``(frame, prediction, read_s, perception_s)`` with perception running ahead on a thread.
+
+    Frames are decoded here and their predictions computed on one background thread, up to
+    ``ahead`` frames before the caller uses them (torch releases the GIL while the caller plans
+    the previous frame). A frame that cannot be read raises only after the frames before it.
+    """
+
+    def predict(image: Any) -> tuple[Any, float]:
+        t0 = time.perf_counter()
+        out = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
+        return out, time.perf_counter() - t0
+
+    Entry = tuple[Any, float, Future[tuple[Any, float]]]
+
+    def ready(entry: Entry) -> tuple[Any, Any, float, float]:
+        frame, read_s, future = entry
+        prediction, perception_s = future.result()
+        return frame, prediction, read_s, perception_s
+
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="perception") as pool:
+        pending: deque[Entry] = deque()
+        t = time.perf_counter()
+        while True:
+            try:
+                frame = next(frames)
+            except StopIteration:
+                break
+            except Exception:  # a frame that cannot be read: the ones before it come first
+                while pending:
+                    yield ready(pending.popleft())
+                raise
+            pending.append((frame, time.perf_counter() - t, pool.submit(predict, frame.image)))
+            while len(pending) > ahead:
+                yield ready(pending.popleft())
+            t = time.perf_counter()
+        while pending:
+            yield ready(pending.popleft())
+
+
 def _plan_frames(
     args: argparse.Namespace,
     sources: list[Any],
@@ -302,118 +353,68 @@ def _plan_frames(
 ) -> tuple[list[dict[str, Any]], int]:
     """Plan every frame and write its files; returns the summary rows and the unsolved count.
 
-    The first frame's timings also hold ``load_model_s``, and its ``total_s`` the start-up
+    Frames are planned here and rendered and written on the writer's thread, in order. The
+    first frame's timings also hold ``load_model_s``, and its ``total_s`` the start-up
     (option checks, camera, model load) before it.
     """
     from tqdm import tqdm
 
-    from sevnav.cli.plan_outputs import summary_row
+    from sevnav.cli.plan_outputs import FrameWriter, WriteJob
     from sevnav.pipeline import plan_from_frame
 
     smooth = _smooth(args)
-    parameters = _parameters(args, segmenter, smooth)
     counts = [source.expected_count() for source in sources]
     total = None if None in counts else sum(c for c in counts if c is not None)
     bar = tqdm(total=total, desc=PROG, unit="frame", file=sys.stderr, disable=total == 1 or None)
-    rows: list[dict[str, Any]] = []
-    unsolved = 0
-    t = time.perf_counter()
-    for frame in itertools.chain.from_iterable(source.frames() for source in sources):
-        timings = {"read_s": time.perf_counter() - t}
-        if not rows:
-            timings["load_model_s"] = load_s
-        setup = setups(frame.image.shape[:2])
-        result = plan_from_frame(
-            frame.image,
-            setup.camera,
-            segmenter,
-            goal=None if args.goal is None else tuple(args.goal),
-            planner=args.planner,
-            time_limit=args.time_limit,
-            seed=args.seed,
-            robot_radius=0.0 if args.robot_radius is None else args.robot_radius,
-            smooth=smooth,
-            samples=args.samples,
-            projector=setup.projector,
-            space=args.space,
-            turning_radius=args.turning_radius,
-            start=START,
-        )
-        if result.failure is not None:
-            _log.info("%s: no path: %s", frame.name, result.failure)
-        timings.update(result.timings)
-        t_write = time.perf_counter()
-        panel, files = _write_pictures(args, frame, setup, result)
-        now = time.perf_counter()
-        timings["write_s"] = now - t_write
-        timings["total_s"] = now - t + (startup_s if not rows else 0.0)
-        record = _write_record(args, frame, setup, result, timings, parameters, files)
-        rows.append(summary_row(record))
-        unsolved += not result.solved
-        if video is not None:
-            video.write(panel)
-        print(_summary(frame.source, frame.name, result, files["png"]))
+
+    def report(job: WriteJob, record: dict[str, Any]) -> None:
+        png = Path(record["outputs"]["png"])
+        print(_summary(job.frame.source, job.frame.name, job.result, png), flush=True)
         bar.update(1)
-        t = time.perf_counter()
-    bar.close()
-    return rows, unsolved
 
-
-def _write_pictures(
-    args: argparse.Namespace, frame: Any, setup: _SizeSetup, result: Any
-) -> tuple[Any, dict[str, Path]]:
-    """Write a frame's panel (and its Nav2 files); return the panel and the output paths."""
-    from sevnav.cli.plan_outputs import caption, encode_png, write_atomic
-    from sevnav.cli.viz import draw_plan
-
-    out = args.out if args.out is not None else frame.source.parent
-    out.mkdir(parents=True, exist_ok=True)
-    files = {"png": out / f"{frame.name}_plan.png", "json": out / f"{frame.name}_plan.json"}
-    path = result.path
-    panel = draw_plan(
-        frame.image,
-        result.prediction.levels,
-        setup.camera,
-        result.planning_costmap,
+    writer = FrameWriter(
+        out=args.out,
+        planner=args.planner,
+        nav2=args.nav2,
+        parameters=_parameters(args, segmenter, smooth),
         start=START,
-        goal=result.goal,
-        waypoints=None if path is None else path.waypoints,
-        caption=caption(args.planner, result),
+        video=video,
+        report=report,
     )
-    write_atomic(files["png"], encode_png(panel))
-    if args.nav2:
-        from sevnav.costmap.map_server import save_map_server
-
-        yaml_path = out / f"{frame.name}_costmap.yaml"
-        files["nav2_yaml"] = save_map_server(result.costmap, yaml_path, mode="scale")
-    return panel, files
-
-
-def _write_record(
-    args: argparse.Namespace,
-    frame: Any,
-    setup: _SizeSetup,
-    result: Any,
-    timings: dict[str, float],
-    parameters: dict[str, Any],
-    files: dict[str, Path],
-) -> dict[str, Any]:
-    """Write a frame's JSON record; return it."""
-    from sevnav.cli.plan_outputs import frame_record, json_safe, write_atomic
-
-    record = frame_record(
-        result,
-        source=frame.source,
-        name=frame.name,
-        index=frame.index,
-        start=START,
-        timings=timings,
-        parameters={**parameters, "camera": setup.camera_info},
-        outputs=files,
-    )
-    text = json.dumps(json_safe(record), indent=2, allow_nan=False)
-    write_atomic(files["json"], text.encode("utf-8"))
-    return record
+    frames = itertools.chain.from_iterable(source.frames() for source in sources)
+    first = True
+    try:
+        for frame, prediction, read_s, perception_s in _predicted(frames, segmenter, args.samples):
+            timings = {"read_s": read_s}
+            if first:
+                timings.update(load_model_s=load_s, startup_s=startup_s)
+                first = False
+            setup = setups(frame.image.shape[:2])
+            result = plan_from_frame(
+                frame.image,
+                setup.camera,
+                segmenter,
+                goal=None if args.goal is None else tuple(args.goal),
+                planner=args.planner,
+                time_limit=args.time_limit,
+                seed=args.seed,
+                robot_radius=0.0 if args.robot_radius is None else args.robot_radius,
+                smooth=smooth,
+                samples=args.samples,
+                projector=setup.projector,
+                space=args.space,
+                turning_radius=args.turning_radius,
+                start=START,
+                prediction=prediction,
+            )
+            if result.failure is not None:
+                _log.info("%s: no path: %s", frame.name, result.failure)
+            timings.update(result.timings, perception_s=perception_s)
+            writer.submit(WriteJob(frame, setup.camera, setup.camera_info, result, timings))
+    finally:
+        writer.close()  # the frames before an error keep their files
+        bar.close()
+    return writer.rows, writer.unsolved
 
 
 def _summary(source: Path, name: str, result: Any, png: Path) -> str:

@@ -9,8 +9,10 @@
   (:data:`SUMMARY_COLUMNS`);
 * a video of the panels with ``--video-out`` (:class:`PanelVideo`).
 
-Every file is written atomically: a uniquely named temporary file in the target folder,
-renamed over the target, removed when the write fails.
+:class:`FrameWriter` renders and writes each frame on one background thread, in order, while
+the caller plans the next frame (PNG encoding and most drawing release the GIL, so the two
+overlap on two cores). Every file is written atomically: a uniquely named temporary file in the
+target folder, renamed over the target, removed when the write fails.
 
 Convention:
     Pictures are ``(H, W, 3)`` uint8 RGB in memory; timings [s]; positions (x, y) [m] in the
@@ -21,10 +23,14 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 import tempfile
-from collections.abc import Mapping
+from collections import deque
+from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,11 +38,16 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.cli.frame_sources import InputFrame
+from sevnav.cli.viz import draw_plan
+from sevnav.costmap import CameraModel
 from sevnav.pipeline import FramePlan
 
 __all__ = [
     "SUMMARY_COLUMNS",
+    "FrameWriter",
     "PanelVideo",
+    "WriteJob",
     "caption",
     "encode_png",
     "frame_record",
@@ -95,9 +106,9 @@ def json_safe(value: Any) -> Any:
 
 
 def encode_png(picture: NDArray[np.uint8]) -> bytes:
-    """PNG bytes of an RGB picture (fastest zlib level: panels are large and written often)."""
+    """PNG bytes of an RGB picture (OpenCV's defaults: fast level and run-length strategy)."""
     bgr = cv2.cvtColor(picture, cv2.COLOR_RGB2BGR)
-    ok, png = cv2.imencode(".png", bgr, (cv2.IMWRITE_PNG_COMPRESSION, 1))
+    ok, png = cv2.imencode(".png", bgr)
     if not ok:
         raise RuntimeError("OpenCV could not encode the plan picture as PNG")
     return png.tobytes()
@@ -241,3 +252,125 @@ class PanelVideo:
             self._writer.release()
             self._writer = None
         self._tmp.unlink(missing_ok=True)
+
+
+@dataclass(frozen=True, eq=False)
+class WriteJob:
+    """One planned frame to render and write.
+
+    Attributes:
+        frame: The input frame.
+        camera: The camera the frame was planned with (draws the path into the image).
+        camera_info: The camera's JSON record.
+        result: The pipeline's result.
+        timings: Stage times [s] so far (``write_s`` and ``total_s`` are added).
+    """
+
+    frame: InputFrame
+    camera: CameraModel
+    camera_info: dict[str, Any]
+    result: FramePlan
+    timings: dict[str, float]
+
+
+class FrameWriter:
+    """Writes each frame's picture, Nav2 files and JSON on one background thread, in order.
+
+    Args:
+        out: Output folder; None = beside each frame's input file.
+        planner: Planner name, for the captions.
+        nav2: Also write map_server files of the projected costmap.
+        parameters: The run's parameters for the JSON records (the camera is added per frame).
+        start: The robot's position (x, y) [m].
+        video: Where panels also go, or None.
+        report: Called with each frame's summary line and record, in order, on the thread.
+        max_pending: Frames queued before :meth:`submit` waits (bounds memory).
+    """
+
+    def __init__(
+        self,
+        *,
+        out: Path | None,
+        planner: str,
+        nav2: bool,
+        parameters: Mapping[str, Any],
+        start: tuple[float, float],
+        video: PanelVideo | None = None,
+        report: Callable[[WriteJob, dict[str, Any]], None] | None = None,
+        max_pending: int = 2,
+    ) -> None:
+        self.out = out
+        self.planner = planner
+        self.nav2 = nav2
+        self.parameters = dict(parameters)
+        self.start = start
+        self.video = video
+        self.report = report
+        self.max_pending = max_pending
+        self.rows: list[dict[str, Any]] = []
+        self.unsolved = 0
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="plan-writer")
+        self._pending: deque[Future[None]] = deque()
+
+    def submit(self, job: WriteJob) -> None:
+        """Queue a frame; re-raises the error of an earlier frame's write."""
+        self._pending.append(self._pool.submit(self._write, job))
+        while len(self._pending) > self.max_pending:
+            self._pending.popleft().result()
+
+    def close(self) -> None:
+        """Wait for every queued frame; re-raises the first write error."""
+        try:
+            while self._pending:
+                self._pending.popleft().result()
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=False)
+
+    def _write(self, job: WriteJob) -> None:
+        import time
+
+        t0 = time.perf_counter()
+        frame, result = job.frame, job.result
+        out = self.out if self.out is not None else frame.source.parent
+        out.mkdir(parents=True, exist_ok=True)
+        files = {"png": out / f"{frame.name}_plan.png", "json": out / f"{frame.name}_plan.json"}
+        path = result.path
+        panel = draw_plan(
+            frame.image,
+            result.prediction.levels,
+            job.camera,
+            result.planning_costmap,
+            start=self.start,
+            goal=result.goal,
+            waypoints=None if path is None else path.waypoints,
+            caption=caption(self.planner, result),
+        )
+        write_atomic(files["png"], encode_png(panel))
+        if self.nav2:
+            from sevnav.costmap.map_server import save_map_server
+
+            yaml_path = out / f"{frame.name}_costmap.yaml"
+            files["nav2_yaml"] = save_map_server(result.costmap, yaml_path, mode="scale")
+        timings = dict(job.timings)
+        timings["write_s"] = time.perf_counter() - t0
+        timings["total_s"] = timings.pop("startup_s", 0.0) + sum(
+            v for k, v in timings.items() if k != "load_model_s"
+        )
+        record = frame_record(
+            result,
+            source=frame.source,
+            name=frame.name,
+            index=frame.index,
+            start=self.start,
+            timings=timings,
+            parameters={**self.parameters, "camera": job.camera_info},
+            outputs=files,
+        )
+        text = json.dumps(json_safe(record), indent=2, allow_nan=False)
+        write_atomic(files["json"], text.encode("utf-8"))
+        if self.video is not None:
+            self.video.write(panel)
+        self.rows.append(summary_row(record))
+        self.unsolved += not result.solved
+        if self.report is not None:
+            self.report(job, record)

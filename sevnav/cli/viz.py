@@ -91,14 +91,21 @@ def _polyline(img: NDArray[np.uint8], uv: NDArray[np.float64], colour, thickness
 
 
 def _overlay(image: NDArray[np.uint8], levels: NDArray[np.uint8], alpha: float) -> NDArray:
-    colours = np.zeros((4, 3), np.float32)
+    """``round((1 − α)·image + α·colour(level))`` where the level is known (> 0), else the image.
+
+    OpenCV's LUT and addWeighted (uint8 in and out), several times faster than float numpy
+    on full-HD frames.
+    """
+    lut = np.zeros((256, 1, 3), np.uint8)
     for level, rgb in LEVEL_COLOURS.items():
-        colours[level] = rgb
-    tint = colours[np.clip(levels, 0, 3)]
-    out = image.astype(np.float32)
-    known = levels > 0
-    out[known] = (1 - alpha) * out[known] + alpha * tint[known]
-    return out.round().astype(np.uint8)
+        lut[level, 0] = rgb
+    lv = np.ascontiguousarray(levels, dtype=np.uint8)
+    tint = cv2.LUT(cv2.merge((lv, lv, lv)), lut)
+    out = cv2.addWeighted(np.ascontiguousarray(image), 1.0 - alpha, tint, alpha, 0.0)
+    void = lv == 0
+    if void.any():
+        out[void] = image[void]
+    return out
 
 
 def _legend(width: int, caption: str) -> NDArray[np.uint8]:

@@ -328,7 +328,8 @@ def test_bad_cost_model_options_exit_2(frame, models, tmp_path, capsys):
         ([*w, "--unknown-cost", "forbid"], "start (0, 0) m lies in unknown space"),
         ([*w, "--length-weight", "nan"], "length_weight must be finite"),
         ([*w, "--robot-radius", "-1"], "robot_radius must be >= 0"),
-        ([*w, "--samples", "0"], "samples must be an int >= 1"),
+        ([*w, "--samples", "0"], "--samples must be >= 1"),
+        ([*w, "--samples", "-2"], "--samples must be >= 1"),
     ]
     for argv, needle in cases:
         assert main(argv) == 2, argv
@@ -463,3 +464,17 @@ def test_bad_sequence_inputs_exit_2_before_the_model_loads(models, tmp_path, cap
         _one_line_error(capsys, needle)
     assert main([str(broken), "--weights", str(models["preferable"])]) == 2
     _one_line_error(capsys, "broken.mp4")
+
+
+def test_a_bad_frame_later_in_the_list_exits_2_after_writing_the_earlier_ones(
+    frame, models, tmp_path, capsys
+):
+    corrupt = tmp_path / "zz_corrupt.png"
+    corrupt.write_bytes(b"\x89PNG not really")
+    out = tmp_path / "out"
+    argv = [str(frame), str(corrupt), "--weights", str(models["preferable"]), "--planner", "grid"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(err) == 1 and "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
+    assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
+    assert not (out / "summary.csv").exists() and not list(out.glob(".*"))

@@ -68,3 +68,20 @@ def test_draw_plan_rejects_mismatched_sizes():
             start=(0.0, 0.0),
             goal=None,
         )
+
+
+def test_overlay_blends_known_levels_and_keeps_void_pixels():
+    from sevnav.cli.viz import LEVEL_COLOURS, _overlay
+
+    rng = np.random.default_rng(4)
+    image = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    levels = rng.integers(0, 4, (37, 53), dtype=np.uint8)
+    out = _overlay(image, levels, 0.4)
+    colours = np.zeros((4, 3), np.float32)
+    for level, rgb in LEVEL_COLOURS.items():
+        colours[level] = rgb
+    expected = (0.6 * image + 0.4 * colours[levels]).round()
+    known = levels > 0
+    assert np.abs(out[known].astype(int) - expected[known]).max() <= 1  # rounding of ties
+    np.testing.assert_array_equal(out[~known], image[~known])
+    assert out.dtype == np.uint8 and out.shape == image.shape
