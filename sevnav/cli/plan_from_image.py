@@ -37,7 +37,7 @@ import math
 import sys
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -301,13 +301,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _predicted(
-    frames: Iterator[Any], segmenter: Any, samples: int, ahead: int = 2
+    frames: Iterator[Any],
+    segmenter: Any,
+    samples: int,
+    on_read: Callable[[Any], object],
+    ahead: int = 2,
 ) -> Iterator[tuple[Any, Any, float, float]]:
     """``(frame, prediction, read_s, perception_s)`` with perception running ahead on a thread.
 
     Frames are decoded here and their predictions computed on one background thread, up to
     ``ahead`` frames before the caller uses them (torch releases the GIL while the caller plans
-    the previous frame). A frame that cannot be read raises only after the frames before it.
+    the previous frame). ``on_read(frame)`` runs here after each frame is queued (the first
+    frame's projector is built while the model's first, slowest pass runs). A frame that cannot
+    be read raises only after the frames before it.
     """
 
     def predict(image: Any) -> tuple[Any, float]:
@@ -335,6 +341,7 @@ def _predicted(
                     yield ready(pending.popleft())
                 raise
             pending.append((frame, time.perf_counter() - t, pool.submit(predict, frame.image)))
+            on_read(frame)
             while len(pending) > ahead:
                 yield ready(pending.popleft())
             t = time.perf_counter()
@@ -384,7 +391,9 @@ def _plan_frames(
     frames = itertools.chain.from_iterable(source.frames() for source in sources)
     first = True
     try:
-        for frame, prediction, read_s, perception_s in _predicted(frames, segmenter, args.samples):
+        for frame, prediction, read_s, perception_s in _predicted(
+            frames, segmenter, args.samples, lambda read: setups(read.image.shape[:2])
+        ):
             timings = {"read_s": read_s}
             if first:
                 timings.update(load_model_s=load_s, startup_s=startup_s)
