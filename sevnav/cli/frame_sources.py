@@ -8,7 +8,9 @@
 * A **video file** (by suffix; whatever OpenCV's ``VideoCapture`` reads) gives frames
   ``0, N, 2N, …`` named ``<stem>_<index:06d>`` (index = frame number in the video).
 
-Frames are read one at a time (a video is never held in memory) as ``(H, W, 3)`` uint8 RGB.
+Frames are read one at a time (a video is never held in memory) as ``(H, W, 3)`` uint8 RGB;
+:func:`predict_ahead` runs the model on the next frames on a background thread while the caller
+plans the current one.
 
 Convention:
     Sizes are ``(height, width)`` [px]; indices count from 0.
@@ -17,9 +19,13 @@ Convention:
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator, Sequence
+import time
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -32,6 +38,7 @@ __all__ = [
     "InputFrame",
     "check_output_names",
     "expand_inputs",
+    "predict_ahead",
     "read_image",
 ]
 
@@ -204,3 +211,59 @@ def check_output_names(sources: Sequence[FrameSource], out: Path | None) -> None
                 f"({source.path.stem}_plan.*) in {folder}; rename one or plan them separately"
             )
         seen[key] = source.path
+
+
+def predict_ahead(
+    frames: Iterator[InputFrame],
+    segmenter: Any,
+    samples: int,
+    on_read: Callable[[InputFrame], object],
+    ahead: int = 2,
+) -> Iterator[tuple[InputFrame, Any, float, float]]:
+    """``(frame, prediction, read_s, perception_s)`` with perception running ahead on a thread.
+
+    Args:
+        frames: The frames, read lazily.
+        segmenter: Anything with ``predict(image, samples)`` (a ``Segmenter``).
+        samples: 1 = one deterministic pass, N ≥ 2 = N Monte-Carlo dropout passes.
+        on_read: Called with each frame on the caller's thread once its prediction is queued.
+        ahead: Predictions queued before the oldest is handed out.
+
+    Frames are decoded here and their predictions computed on one background thread, up to
+    ``ahead`` frames before the caller uses them (torch releases the GIL while the caller plans
+    the previous frame). ``on_read(frame)`` runs here after each frame is queued (the first
+    frame's projector is built while the model's first, slowest pass runs). A frame that cannot
+    be read raises only after the frames before it.
+    """
+
+    def predict(image: NDArray[np.uint8]) -> tuple[Any, float]:
+        t0 = time.perf_counter()
+        out = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
+        return out, time.perf_counter() - t0
+
+    Entry = tuple[InputFrame, float, Future[tuple[Any, float]]]
+
+    def ready(entry: Entry) -> tuple[InputFrame, Any, float, float]:
+        frame, read_s, future = entry
+        prediction, perception_s = future.result()
+        return frame, prediction, read_s, perception_s
+
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="perception") as pool:
+        pending: deque[Entry] = deque()
+        t = time.perf_counter()
+        while True:
+            try:
+                frame = next(frames)
+            except StopIteration:
+                break
+            except Exception:  # a frame that cannot be read: the ones before it come first
+                while pending:
+                    yield ready(pending.popleft())
+                raise
+            pending.append((frame, time.perf_counter() - t, pool.submit(predict, frame.image)))
+            on_read(frame)
+            while len(pending) > ahead:
+                yield ready(pending.popleft())
+            t = time.perf_counter()
+        while pending:
+            yield ready(pending.popleft())

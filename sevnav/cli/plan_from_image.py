@@ -36,10 +36,6 @@ import logging
 import math
 import sys
 import time
-from collections import deque
-from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -164,59 +160,6 @@ def _float_option(text: str) -> float:
         raise ValueError(f"--unknown-cost must be a number or 'forbid', got {text!r}") from None
 
 
-@dataclass(frozen=True, eq=False)
-class _SizeSetup:
-    """What frames of one size share: the scaled camera, its JSON record, the projector."""
-
-    camera: Any
-    camera_info: dict[str, Any]
-    projector: Any
-
-
-class _Setups:
-    """Camera and projector per frame size, built on first use (the camera file read once)."""
-
-    def __init__(self, args: argparse.Namespace, cost_model: Any) -> None:
-        from sevnav.costmap import CameraModel
-
-        self.mounting: dict[str, float] = {}
-        if args.height is not None:
-            self.mounting["height"] = args.height
-        if args.pitch is not None:
-            self.mounting["pitch_deg"] = args.pitch
-        self.file = args.camera
-        self.base = None if args.camera is None else CameraModel.load(args.camera, **self.mounting)
-        self.cost_model = cost_model
-        self._by_size: dict[tuple[int, int], _SizeSetup] = {}
-
-    def __call__(self, size: tuple[int, int]) -> _SizeSetup:
-        if size not in self._by_size:
-            self._by_size[size] = self._build(size)
-        return self._by_size[size]
-
-    def _build(self, size: tuple[int, int]) -> _SizeSetup:
-        from sevnav.costmap import CameraModel, GroundProjector
-
-        if self.base is None:
-            params = {**DEFAULT_CAMERA, **self.mounting}
-            camera = CameraModel.from_fov(size, **params)
-            source: dict[str, Any] = {"source": "default from_fov", **params}
-        else:
-            camera = self.base.scaled_to(size)
-            source = {"source": str(self.file), **self.mounting}
-        info = {
-            **source,
-            "image_size": list(camera.image_size),
-            "K": camera.K.tolist(),
-            "distortion": list(camera.distortion),
-            "base_from_camera": camera.base_from_camera.tolist(),
-        }
-        projector = GroundProjector(
-            camera, RESOLUTION, X_RANGE, Y_RANGE, cost_model=self.cost_model
-        )
-        return _SizeSetup(camera, info, projector)
-
-
 def _smooth(args: argparse.Namespace) -> bool:
     """Smoothing is on by default where ``plan`` supports it (not in the curved spaces)."""
     from sevnav.planning.path import CURVED_SPACES
@@ -262,12 +205,20 @@ def run(args: argparse.Namespace) -> int:
     _check_args(args)
     cost_model = _cost_model(args)
 
+    from sevnav.cli.camera_setups import CameraSetups
     from sevnav.cli.frame_sources import check_output_names, expand_inputs
     from sevnav.cli.plan_outputs import PanelVideo
 
     sources = expand_inputs(args.inputs, args.every)
     check_output_names(sources, args.out)
-    setups = _Setups(args, cost_model)
+    setups = CameraSetups(
+        args.camera,
+        height=args.height,
+        pitch_deg=args.pitch,
+        default=DEFAULT_CAMERA,
+        grid=(RESOLUTION, X_RANGE, Y_RANGE),
+        cost_model=cost_model,
+    )
     video = None
     if args.video_out is not None:
         video = PanelVideo(args.video_out, _panel_fps(sources, args.every))
@@ -300,59 +251,10 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if unsolved == 0 else EXIT_NO_PATH
 
 
-def _predicted(
-    frames: Iterator[Any],
-    segmenter: Any,
-    samples: int,
-    on_read: Callable[[Any], object],
-    ahead: int = 2,
-) -> Iterator[tuple[Any, Any, float, float]]:
-    """``(frame, prediction, read_s, perception_s)`` with perception running ahead on a thread.
-
-    Frames are decoded here and their predictions computed on one background thread, up to
-    ``ahead`` frames before the caller uses them (torch releases the GIL while the caller plans
-    the previous frame). ``on_read(frame)`` runs here after each frame is queued (the first
-    frame's projector is built while the model's first, slowest pass runs). A frame that cannot
-    be read raises only after the frames before it.
-    """
-
-    def predict(image: Any) -> tuple[Any, float]:
-        t0 = time.perf_counter()
-        out = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
-        return out, time.perf_counter() - t0
-
-    Entry = tuple[Any, float, Future[tuple[Any, float]]]
-
-    def ready(entry: Entry) -> tuple[Any, Any, float, float]:
-        frame, read_s, future = entry
-        prediction, perception_s = future.result()
-        return frame, prediction, read_s, perception_s
-
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="perception") as pool:
-        pending: deque[Entry] = deque()
-        t = time.perf_counter()
-        while True:
-            try:
-                frame = next(frames)
-            except StopIteration:
-                break
-            except Exception:  # a frame that cannot be read: the ones before it come first
-                while pending:
-                    yield ready(pending.popleft())
-                raise
-            pending.append((frame, time.perf_counter() - t, pool.submit(predict, frame.image)))
-            on_read(frame)
-            while len(pending) > ahead:
-                yield ready(pending.popleft())
-            t = time.perf_counter()
-        while pending:
-            yield ready(pending.popleft())
-
-
 def _plan_frames(
     args: argparse.Namespace,
     sources: list[Any],
-    setups: _Setups,
+    setups: Any,
     segmenter: Any,
     video: Any,
     load_s: float,
@@ -366,6 +268,7 @@ def _plan_frames(
     """
     from tqdm import tqdm
 
+    from sevnav.cli.frame_sources import predict_ahead
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
     from sevnav.pipeline import plan_from_frame
 
@@ -391,7 +294,7 @@ def _plan_frames(
     frames = itertools.chain.from_iterable(source.frames() for source in sources)
     first = True
     try:
-        for frame, prediction, read_s, perception_s in _predicted(
+        for frame, prediction, read_s, perception_s in predict_ahead(
             frames, segmenter, args.samples, lambda read: setups(read.image.shape[:2])
         ):
             timings = {"read_s": read_s}
