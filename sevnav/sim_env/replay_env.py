@@ -41,7 +41,8 @@ import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import CameraModel, Costmap, GridSpec, GroundProjector
+from sevnav.costmap import CameraModel, Costmap, CostModel, GridSpec, GroundProjector
+from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
 from sevnav.planning import plan
 from sevnav.planning.cost import path_cost
 from sevnav.planning.grid_planner import cost_field
@@ -92,8 +93,12 @@ class ReplayEnv(gymnasium.Env):
         start_tolerance: Largest distance [m] of the path's first waypoint from the start; a
             path that begins farther away fails (``scoring.START_TOLERANCE``, 0.1 m).
         max_waypoints: Capacity of the action's waypoint array.
-        length_weight: Cost per metre of the path cost J, as for the planners.
-        unknown_cost: Severity cost of unknown cells, as for the planners (finite).
+        length_weight: Cost per metre of the path cost J, as for the planners (default the
+            cost model's).
+        unknown_cost: Severity cost of unknown cells, as for the planners (finite; default the
+            cost model's).
+        cost_model: Level costs, lethal rule and J's weights of projection, planning and
+            scoring (default ``CostModel()``; its ``unknown_cost`` must be finite).
         failure_penalty: A failed path's reward is ``−failure_penalty · J*``.
         render_mode: Not supported (must be None).
 
@@ -123,10 +128,11 @@ class ReplayEnv(gymnasium.Env):
         goal_tolerance: float = 0.3,
         start_tolerance: float = START_TOLERANCE,
         max_waypoints: int = 1024,
-        length_weight: float = 0.1,
-        unknown_cost: float = 1.0,
+        length_weight: float | Unset = UNSET,
+        unknown_cost: float | Unset = UNSET,
         failure_penalty: float = 10.0,
         render_mode: str | None = None,
+        cost_model: CostModel | None = None,
     ) -> None:
         if render_mode is not None:
             raise ValueError(
@@ -159,8 +165,11 @@ class ReplayEnv(gymnasium.Env):
         ):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite distance >= 0 m, got {value!r}")
-        if not (math.isfinite(unknown_cost) and unknown_cost >= 0):
-            raise ValueError(f"unknown_cost must be a finite number >= 0, got {unknown_cost!r}")
+        model = resolve_cost_model(
+            cost_model, length_weight=length_weight, unknown_cost=unknown_cost
+        )
+        if model.unknown_cost is None:
+            raise ValueError("unknown_cost must be a finite number >= 0, got None")
         if int(max_waypoints) < 2:
             raise ValueError(f"max_waypoints must be >= 2, got {max_waypoints!r}")
         if not (math.isfinite(failure_penalty) and failure_penalty > 0):
@@ -175,8 +184,9 @@ class ReplayEnv(gymnasium.Env):
         self.goal_tolerance = float(goal_tolerance)
         self.start_tolerance = float(start_tolerance)
         self.max_waypoints = int(max_waypoints)
-        self.length_weight = float(length_weight)
-        self.unknown_cost = float(unknown_cost)
+        self.cost_model = model
+        self.length_weight = model.length_weight
+        self.unknown_cost = model.unknown_cost
         self.failure_penalty = float(failure_penalty)
         self.render_mode = render_mode
         self._projectors: dict[tuple[int, int], GroundProjector] = {}
@@ -210,7 +220,13 @@ class ReplayEnv(gymnasium.Env):
                 cam = default_camera(self.dataset or "synthetic", size)
             else:
                 cam = self.camera if self.camera.image_size == size else self.camera.scaled_to(size)
-            projector = GroundProjector(cam, self.grid_spec.resolution, self.x_range, self.y_range)
+            projector = GroundProjector(
+                cam,
+                self.grid_spec.resolution,
+                self.x_range,
+                self.y_range,
+                cost_model=self.cost_model,
+            )
             if projector.spec != self.grid_spec:
                 raise ValueError(f"grid {self.grid_spec} is not one a projector can build")
             self._projectors[size] = projector
@@ -225,7 +241,7 @@ class ReplayEnv(gymnasium.Env):
             frame = self.frames[index]
             projector = self.projector(frame.levels.shape)
             levels = projector.project_labels(frame.levels)
-            gt = ground_truth_costmap(levels, projector.spec)
+            gt = ground_truth_costmap(levels, projector.spec, cost_model=self.cost_model)
             record = ReplayFrame(
                 index=index,
                 name=frame.name,
@@ -374,8 +390,7 @@ class ReplayEnv(gymnasium.Env):
                 predicted=ep.frame.predicted,
                 goal_tolerance=self.goal_tolerance,
                 start_tolerance=self.start_tolerance,
-                length_weight=self.length_weight,
-                unknown_cost=self.unknown_cost,
+                cost_model=self.cost_model,
             ).to_dict()
         else:
             goal_distance = math.dist(ep.goal, ep.start)

@@ -277,3 +277,204 @@ def test_readme_main_command_on_the_shipped_example(tmp_path, capsys):
     assert record["solved"] and record["parameters"]["weights"] == "bundled"
     assert (tmp_path / "demo_frame_plan.png").is_file()
     assert "solved" in capsys.readouterr().out
+
+
+def _demo_argv(tmp_path):
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    return [str(examples / "demo_frame.png"), "--camera", str(examples / "demo_camera.yaml"),
+            "--out", str(tmp_path)]  # fmt: skip
+
+
+@pytest.mark.parametrize("radius", ["0.5", "0.8", "1.5"])
+def test_robot_radius_on_the_readme_demo_plans(tmp_path, radius, capsys):
+    """Exited 2 before: the goal was chosen before inflation (0.5 m: "goal lies in a lethal
+    cell"), and the inflation ring was narrower than the robot (0.8 m)."""
+    rc = main([*_demo_argv(tmp_path), "--robot-radius", radius, "--planner", "grid"])
+    assert rc == 0, capsys.readouterr().err
+    record = json.loads((tmp_path / "demo_frame_plan.json").read_text())
+    assert record["solved"] and record["parameters"]["robot_radius_m"] == float(radius)
+    assert record["costmap"]["planning_lethal_share"] > record["costmap"]["lethal_share"]
+    assert record["path"]["cost"] is not None  # finite on the inflated costmap
+
+
+def test_cost_model_options_are_applied_and_recorded(frame, models, tmp_path):
+    w = ["--weights", str(models["preferable"]), "--planner", "grid", "--goal", "8", "1.5"]
+    assert main([str(frame), *w, "--length-weight", "0.3", "--no-smooth"]) == 0
+    record = _read(frame.parent)
+    model = record["parameters"]["cost_model"]
+    assert model["length_weight"] == 0.3 and model["unknown_cost"] == 1.0
+    assert model["level_costs"] == {"impossible": 1.0, "possible": 0.5, "preferable": 0.0}
+    assert record["parameters"]["smooth"] is False
+    # the recorded model read back from a file, with the loose options on top
+    saved = tmp_path / "model.json"
+    saved.write_text(json.dumps({**model, "lethal_share": 0.5}))
+    argv = [str(frame), *w, "--cost-model", str(saved), "--unknown-cost", "0.7"]
+    assert main(argv) == 0
+    again = _read(frame.parent)["parameters"]
+    assert again["cost_model"] == {**model, "lethal_share": 0.5, "unknown_cost": 0.7}
+    assert again["smooth"] is True
+
+
+def test_bad_cost_model_options_exit_2(frame, models, tmp_path, capsys):
+    w = [str(frame), "--weights", str(models["preferable"]), "--planner", "grid"]
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"length_weight": -1}')
+    cases = [
+        ([*w, "--cost-model", str(bad)], "length_weight must be >= 0"),
+        ([*w, "--cost-model", str(tmp_path / "none.json")], "none.json"),
+        ([*w, "--unknown-cost", "cheap"], "--unknown-cost must be a number or 'forbid'"),
+        ([*w, "--unknown-cost", "forbid"], "start (0, 0) m lies in unknown space"),
+        ([*w, "--length-weight", "nan"], "length_weight must be finite"),
+        ([*w, "--robot-radius", "-1"], "robot_radius must be >= 0"),
+        ([*w, "--samples", "0"], "--samples must be >= 1"),
+        ([*w, "--samples", "-2"], "--samples must be >= 1"),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2, argv
+        _one_line_error(capsys, needle)
+
+
+# -- sequences and video ------------------------------------------------------------------------
+
+
+def _write_video(path, n, size=(H, W)):
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 12.0, size[::-1])
+    rng = np.random.default_rng(1)
+    for _ in range(n):
+        writer.write(rng.integers(0, 256, (*size, 3), dtype=np.uint8))
+    writer.release()
+    return path
+
+
+def _summary_csv(folder):
+    import csv
+
+    with open(folder / "summary.csv", newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_several_images_and_a_folder_keep_their_names(frame, models, tmp_path, capsys):
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    rng = np.random.default_rng(2)
+    for name in ("b", "a"):
+        cv2.imwrite(str(folder / f"{name}.png"), rng.integers(0, 256, (H, W, 3), dtype=np.uint8))
+    out = tmp_path / "out"
+    argv = [str(frame), str(folder), "--weights", str(models["preferable"]), "--planner", "grid"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.glob("*_plan.*")) == [
+        "a_plan.json", "a_plan.png", "b_plan.json", "b_plan.png",
+        "frame01_plan.json", "frame01_plan.png",
+    ]  # fmt: skip
+    rows = _summary_csv(out)
+    assert [(r["frame"], r["index"], r["solved"]) for r in rows] == [
+        ("frame01", "0", "1"),
+        ("a", "0", "1"),
+        ("b", "1", "1"),
+    ]
+    assert all(float(r["J"]) > 0 and float(r["goal_x_m"]) > 10 for r in rows)
+    assert float(rows[0]["total_s"]) > float(rows[1]["total_s"])  # start-up on the first frame
+    assert len(capsys.readouterr().out.strip().splitlines()) == 4  # 3 frames + the summary
+
+
+def test_video_every_n_with_panel_video(models, tmp_path, capsys):
+    clip = _write_video(tmp_path / "drive.mp4", 7)
+    out = tmp_path / "out"
+    argv = [str(clip), "--weights", str(models["preferable"]), "--planner", "grid"]
+    panels = tmp_path / "panels.mp4"
+    assert main([*argv, "--every", "3", "--out", str(out), "--video-out", str(panels)]) == 0
+    names = sorted(p.name for p in out.glob("*_plan.png"))
+    assert names == ["drive_000000_plan.png", "drive_000003_plan.png", "drive_000006_plan.png"]
+    record = json.loads((out / "drive_000003_plan.json").read_text())
+    assert record["index"] == 3 and record["name"] == "drive_000003"
+    assert record["frame"] == str(clip) and record["parameters"]["every"] == 3
+    assert "load_model_s" not in record["timings_s"]  # the model loaded once, for frame 0
+    first = json.loads((out / "drive_000000_plan.json").read_text())
+    assert first["timings_s"]["load_model_s"] > 0
+    assert [r["index"] for r in _summary_csv(out)] == ["0", "3", "6"]
+    capture = cv2.VideoCapture(str(panels))
+    assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == 3
+    assert capture.get(cv2.CAP_PROP_FPS) == pytest.approx(4.0)  # 12 fps / every 3
+    ok, panel = capture.read()
+    png = cv2.imread(str(out / "drive_000000_plan.png"))
+    assert ok and panel.shape[:2] == (png.shape[0] - png.shape[0] % 2, png.shape[1])
+    capture.release()
+    assert "3 panels ->" in capsys.readouterr().out
+
+
+def test_any_frame_without_a_path_exits_1_and_writes_everything(models, tmp_path, monkeypatch):
+    """Bright frames are 'impossible' everywhere, dark ones preferable."""
+    from types import SimpleNamespace
+
+    from sevnav.perception import Segmenter
+
+    class BrightIsBlocked:
+        input_size = (32, 64)
+
+        def predict(self, image, samples=0):
+            h, w = image.shape[:2]
+            probs = np.zeros((3, h, w), np.float32)
+            probs[0 if image.mean() > 128 else 2] = 1.0
+            return SimpleNamespace(probs=probs, levels=probs.argmax(0).astype(np.uint8) + 1)
+
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: BrightIsBlocked()))
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    for name, value in (("a_dark", 20), ("b_bright", 230), ("c_dark", 30)):
+        cv2.imwrite(str(folder / f"{name}.png"), np.full((H, W, 3), value, np.uint8))
+    assert main([str(folder), "--planner", "grid"]) == 1
+    rows = _summary_csv(folder)
+    assert [(r["frame"], r["solved"], r["status"]) for r in rows] == [
+        ("a_dark", "1", "Exact solution"),
+        ("b_bright", "0", "No goal"),
+        ("c_dark", "1", "Exact solution"),
+    ]
+    assert rows[1]["J"] == "" and rows[1]["goal_x_m"] == ""
+    assert len(list(folder.glob("*_plan.png"))) == 3 and len(list(folder.glob("*_plan.json"))) == 3
+    # the folder now also holds the outputs; planning it again skips them
+    assert main([str(folder), "--planner", "grid"]) == 1
+    assert len(_summary_csv(folder)) == 3
+
+
+def test_bad_sequence_inputs_exit_2_before_the_model_loads(models, tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    broken = tmp_path / "broken.mp4"
+    broken.write_bytes(b"\x00" * 64)
+    clip = _write_video(tmp_path / "ok.mp4", 2)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    for sub in ("a", "b"):
+        cv2.imwrite(str(tmp_path / sub / "x.png"), np.zeros((H, W, 3), np.uint8))
+    w = ["--weights", str(tmp_path / "never-loaded.pt")]  # reaching the model would name it
+    cases = [
+        ([str(empty), *w], "holds no image files"),
+        ([str(clip), *w, "--every", "0"], "--every must be >= 1"),
+        ([str(clip), *w, "--video-out", str(tmp_path / "p.gif")], "must end in .mp4 or .avi"),
+        ([str(clip), *w, "--video-out", str(tmp_path)], "--video-out must name a video file"),
+        (
+            [str(tmp_path / "a" / "x.png"), str(tmp_path / "b" / "x.png"), *w, "--out", "o"],
+            "would write the same output files",
+        ),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2, argv
+        _one_line_error(capsys, needle)
+    assert main([str(broken), "--weights", str(models["preferable"])]) == 2
+    _one_line_error(capsys, "broken.mp4")
+
+
+def test_a_bad_frame_later_in_the_list_exits_2_after_writing_the_earlier_ones(
+    frame, models, tmp_path, capsys
+):
+    corrupt = tmp_path / "zz_corrupt.png"
+    corrupt.write_bytes(b"\x89PNG not really")
+    out = tmp_path / "out"
+    argv = [str(frame), str(corrupt), "--weights", str(models["preferable"]), "--planner", "grid"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(err) == 1 and "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
+    assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
+    assert not (out / "summary.csv").exists() and not list(out.glob(".*"))
