@@ -234,22 +234,29 @@ def _plan_frame(
 ) -> tuple[Driveability, Costmap, PlannedPath | None]:
     """Prediction, costmap and (with ``--plan``) path of one frame; path None when none found.
 
-    The one place of the per-frame pipeline: predicted probabilities → ground-projected
-    costmap → default goal → plan (smoothed unless ``--no-smooth``).
+    With ``--plan`` this is :func:`sevnav.pipeline.plan_from_frame` (predicted probabilities →
+    ground-projected costmap → default goal → plan, smoothed unless ``--no-smooth``); without
+    it, the same prediction and projection stop before planning.
     """
-    from sevnav.planning import NoPathFound, default_goal, plan
-
     samples = 0 if args.samples == 1 else args.samples
-    prediction = segmenter.predict(image, samples=samples)
-    costmap = projector.costmap(prediction.probs)
-    path = None
-    if args.plan:
-        try:
-            goal = default_goal(costmap, START)
-            path = plan(costmap, START, goal, smooth=not args.no_smooth, **PLANNER)
-        except NoPathFound as exc:
-            _log.info("no path: %s", exc)
-    return prediction, costmap, path
+    if not args.plan:
+        prediction = segmenter.predict(image, samples=samples)
+        return prediction, projector.costmap(prediction.probs), None
+    from sevnav.pipeline import plan_from_frame
+
+    result = plan_from_frame(
+        image,
+        camera,
+        segmenter,
+        projector=projector,
+        samples=args.samples,
+        smooth=not args.no_smooth,
+        start=START,
+        **PLANNER,
+    )
+    if result.path is None:
+        _log.info("no path: %s", result.failure)
+    return result.prediction, result.costmap, result.path
 
 
 def _settings(args: argparse.Namespace, setup: _Setup, segmenter: Segmenter) -> dict[str, Any]:
