@@ -131,14 +131,7 @@ def _camera(args: argparse.Namespace, size: tuple[int, int]) -> tuple[Any, dict[
     else:
         camera = CameraModel.load(args.camera, **mounting).scaled_to(size)
         source = {"source": str(args.camera), **mounting}
-    info = {
-        **source,
-        "image_size": list(camera.image_size),
-        "K": camera.K.tolist(),
-        "distortion": list(camera.distortion),
-        "base_from_camera": camera.base_from_camera.tolist(),
-    }
-    return camera, info
+    return camera, {**source, **camera.to_json()}
 
 
 def _write_atomic(path: Path, data: bytes) -> None:

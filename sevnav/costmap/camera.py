@@ -1,4 +1,4 @@
-"""Pinhole camera with its mounting on the robot.
+"""Pinhole or fisheye camera with its mounting on the robot.
 
 Convention:
     * Pixels ``(u, v) = (column, row)``, integer values at pixel centres, origin at the centre of
@@ -10,7 +10,12 @@ Convention:
     * Mounting angles [deg] rotate the camera about the base axes: yaw about z (positive turns
       left), pitch about y (**positive looks down**), roll about x; applied roll, then pitch,
       then yaw.
-    * Distortion coefficients are OpenCV's ``(k1, k2, p1, p2[, k3[, ...]])`` (ROS ``plumb_bob``).
+    * Distortion models are named as ROS ``camera_info`` names them (:data:`DISTORTION_MODELS`):
+      ``plumb_bob`` and ``rational_polynomial`` are OpenCV's standard model with coefficients
+      ``(k1, k2, p1, p2[, k3[, k4, k5, k6[, ...]]])`` (``cv2.projectPoints``,
+      ``cv2.undistortPoints``); ``equidistant`` is OpenCV's fisheye model with ``(k1, k2, k3,
+      k4)`` (``cv2.fisheye.*``), where the image radius grows with the angle θ from the optical
+      axis as ``θ·(1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸)`` instead of ``tan θ``.
 """
 
 from __future__ import annotations
@@ -27,7 +32,22 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["CameraModel", "mounting_transform"]
+from sevnav.costmap.camera_info import (
+    FISHEYE_MODEL,
+    SUPPORTED_MODELS,
+    checked_distortion,
+    read_camera_info,
+)
+
+__all__ = ["ASPECT_TOLERANCE_PX", "DISTORTION_MODELS", "CameraModel", "mounting_transform"]
+
+DISTORTION_MODELS = SUPPORTED_MODELS
+"""Distortion models :class:`CameraModel` supports, by their ROS ``camera_info`` names."""
+
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+ASPECT_TOLERANCE_PX = 1.0
+"""How far [px] a frame's size may be from the uniformly scaled calibration size in
+:meth:`CameraModel.scaled_to`: what rounding one resized side to whole pixels explains."""
 
 # Rotation taking optical-frame axes to base-frame axes for a level, forward-looking camera:
 # optical z (forward) = base x, optical x (right) = base −y, optical y (down) = base −z.
@@ -108,7 +128,13 @@ class CameraModel:
         cx: Principal point u [px].
         cy: Principal point v [px].
         base_from_camera: 4×4 float64 rigid transform, optical frame → base frame.
-        distortion: OpenCV distortion coefficients (empty = none).
+        distortion: Distortion coefficients of ``distortion_model`` (empty = none; the four
+            coefficients of ``equidistant`` are kept even when all zero, since a zero fisheye
+            is still not a pinhole).
+        distortion_model: One of :data:`DISTORTION_MODELS`.
+
+    Raises:
+        ValueError: Invalid intrinsics, mounting, distortion model or coefficients.
     """
 
     image_size: tuple[int, int]
@@ -118,6 +144,7 @@ class CameraModel:
     cy: float
     base_from_camera: NDArray[np.float64] = field(repr=False)
     distortion: tuple[float, ...] = ()
+    distortion_model: str = "plumb_bob"
 
     def __post_init__(self) -> None:
         h, w = (int(v) for v in self.image_size)
@@ -147,13 +174,7 @@ class CameraModel:
             raise ValueError("base_from_camera must be a rigid transform (rotation + translation)")
         if T[2, 3] <= 0:
             raise ValueError(f"camera must be above the ground (z > 0 m), got z = {T[2, 3]}")
-        dist = tuple(float(d) for d in self.distortion)
-        if len(dist) not in (0, 4, 5, 8, 12, 14) or not all(math.isfinite(d) for d in dist):
-            raise ValueError(
-                f"distortion must be 4, 5, 8, 12 or 14 finite OpenCV coefficients, got {dist}"
-            )
-        if dist and not any(dist):
-            dist = ()
+        dist = checked_distortion(self.distortion_model, self.distortion)
         T.setflags(write=False)
         object.__setattr__(self, "image_size", (h, w))
         object.__setattr__(self, "base_from_camera", T)
@@ -177,10 +198,11 @@ class CameraModel:
         x: float = 0.0,
         y: float = 0.0,
         distortion: tuple[float, ...] = (),
+        distortion_model: str = "plumb_bob",
     ) -> CameraModel:
         """Camera from intrinsics [px] and its mounting (see :func:`mounting_transform`)."""
         T = mounting_transform(height, pitch_deg, roll_deg, yaw_deg, x, y)
-        return cls(tuple(image_size), fx, fy, cx, cy, T, tuple(distortion))
+        return cls(tuple(image_size), fx, fy, cx, cy, T, tuple(distortion), distortion_model)
 
     @classmethod
     def from_fov(
@@ -229,51 +251,85 @@ class CameraModel:
         *,
         height: float,
         pitch_deg: float = 0.0,
+        rectified: bool = False,
         **mounting: float,
     ) -> CameraModel:
         """Camera from a ROS ``camera_info`` YAML file plus its mounting.
 
-        The file needs ``image_width``, ``image_height``, ``camera_matrix`` (``data``: 9 values,
-        row-major K) and optionally ``distortion_coefficients`` (``data``).
+        Args:
+            path: The file: ``image_width``, ``image_height``, ``camera_matrix`` (``data``: 9
+                values, row-major K), ``distortion_model`` and ``distortion_coefficients``
+                (``data``); with ``rectified``, ``projection_matrix`` (12 values, P) and
+                optionally ``rectification_matrix`` (R). See :mod:`sevnav.costmap.camera_info`.
+            height: Mounting height [m] of the physical camera.
+            pitch_deg: Downward tilt [deg] of the physical camera.
+            rectified: The frames are rectified (``image_rect``): use P's intrinsics, no
+                distortion, and the rectified frame's rotation R.
+            **mounting: ``roll_deg``, ``yaw_deg``, ``x``, ``y`` (see :func:`mounting_transform`).
+
+        Raises:
+            FileNotFoundError: No such file.
+            ValueError: Invalid YAML, missing fields, an unsupported ``distortion_model`` (the
+                message names it), or invalid values.
         """
         data = _read_yaml(path)
         return cls._from_camera_info_dict(
-            data, path, height=height, pitch_deg=pitch_deg, **mounting
+            data, path, rectified=rectified, height=height, pitch_deg=pitch_deg, **mounting
         )
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str], **mounting: float) -> CameraModel:
+    def load(
+        cls, path: str | os.PathLike[str], *, rectified: bool = False, **mounting: float
+    ) -> CameraModel:
         """Read a sevnav camera YAML, or a ROS camera_info YAML plus ``height=``/``pitch_deg=``.
 
         Args:
             path: The YAML file.
+            rectified: For a camera_info file: the frames are rectified, so use its
+                ``projection_matrix`` and no distortion (see :meth:`from_camera_info`). An
+                error for sevnav files, which describe the frames they are used with.
             **mounting: Mounting for a camera_info file (``height`` required), see
                 :func:`mounting_transform`. Ignored keys are an error for sevnav files.
 
         Raises:
             FileNotFoundError: No such file.
-            ValueError: The file is not valid YAML, lacks fields, or has invalid values.
+            ValueError: The file is not valid YAML, lacks fields, names an unsupported
+                distortion model, or has invalid values.
         """
         data = _read_yaml(path)
-        if "camera_matrix" in data:
+        if "camera_matrix" in data or "projection_matrix" in data:
             if "height" not in mounting:
                 raise ValueError(
                     f"{path} is a ROS camera_info file: it needs the mounting too "
                     "(height [m] and pitch [deg], e.g. --height 1.2 --pitch 5)"
                 )
-            return cls._from_camera_info_dict(data, path, **mounting)
+            return cls._from_camera_info_dict(data, path, rectified=rectified, **mounting)
         if mounting:
             raise ValueError(f"{path} is a sevnav camera file; it already holds its mounting")
+        if rectified:
+            raise ValueError(
+                f"{path} is a sevnav camera file: rectified=True applies to ROS camera_info "
+                "files only"
+            )
+        return cls._from_sevnav_dict(data, path)
+
+    @classmethod
+    def _from_sevnav_dict(
+        cls, data: Mapping[str, Any], path: str | os.PathLike[str]
+    ) -> CameraModel:
         try:
             h, w = (int(v) for v in data["image_size"])
             intr = data["intrinsics"]
             fx, fy, cx, cy = (float(intr[k]) for k in ("fx", "fy", "cx", "cy"))
             dist = tuple(float(d) for d in data.get("distortion") or ())
+            model = str(data.get("distortion_model") or "plumb_bob")
             if "base_from_camera" in data:
                 T = np.asarray(data["base_from_camera"], dtype=np.float64)
-                return cls((h, w), fx, fy, cx, cy, T, dist)
+                return cls((h, w), fx, fy, cx, cy, T, dist, model)
             mount = {k: float(v) for k, v in data["mounting"].items()}
-            return cls.from_intrinsics((h, w), fx, fy, cx, cy, distortion=dist, **mount)
+            return cls.from_intrinsics(
+                (h, w), fx, fy, cx, cy, distortion=dist, distortion_model=model, **mount
+            )
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(
                 f"{path} is not a sevnav camera file: expected image_size, intrinsics "
@@ -282,34 +338,61 @@ class CameraModel:
 
     @classmethod
     def _from_camera_info_dict(
-        cls, data: Mapping[str, Any], path: str | os.PathLike[str], **mounting: float
+        cls,
+        data: Mapping[str, Any],
+        path: str | os.PathLike[str],
+        *,
+        rectified: bool = False,
+        **mounting: float,
     ) -> CameraModel:
-        try:
-            w, h = int(data["image_width"]), int(data["image_height"])
-            K = np.asarray(data["camera_matrix"]["data"], dtype=np.float64).reshape(3, 3)
-            dist_block = data.get("distortion_coefficients") or {}
-            dist = tuple(float(d) for d in (dist_block.get("data") or ()))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(
-                f"{path} is not a ROS camera_info file: expected image_width, image_height and "
-                f"camera_matrix.data with 9 values ({exc!r})"
-            ) from exc
-        return cls.from_intrinsics(
-            (h, w), K[0, 0], K[1, 1], K[0, 2], K[1, 2], distortion=dist, **mounting
+        info = read_camera_info(data, path, rectified=rectified)
+        K = info.K
+        T = mounting_transform(**mounting)
+        base_from_optical = np.eye(4)
+        base_from_optical[:3, :3] = T[:3, :3] @ info.camera_from_optical
+        base_from_optical[:3, 3] = T[:3, 3]
+        return cls(
+            info.image_size,
+            K[0, 0],
+            K[1, 1],
+            K[0, 2],
+            K[1, 2],
+            base_from_optical,
+            info.distortion,
+            info.distortion_model,
         )
+
+    def to_json(self) -> dict[str, Any]:
+        """This camera as JSON-ready values (the sevnav camera file's fields, plus ``K``).
+
+        Returns:
+            ``{"image_size": [h, w], "intrinsics": {fx, fy, cx, cy}, "K": 3×3 nested list,
+            "distortion_model": str, "distortion": [...], "base_from_camera": 4×4 nested
+            list}``.
+
+        Example:
+            >>> cam = CameraModel.from_fov((240, 480), hfov_deg=90.0)
+            >>> d = cam.to_json()
+            >>> d["distortion_model"], d["K"][0]
+            ('plumb_bob', [240.0, 0.0, 239.5])
+        """
+        return {
+            "image_size": list(self.image_size),
+            "intrinsics": {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy},
+            "K": self.K.tolist(),
+            "distortion_model": self.distortion_model,
+            "distortion": list(self.distortion),
+            "base_from_camera": self.base_from_camera.tolist(),
+        }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write this camera as a sevnav camera YAML file (atomically) and return its path."""
         path = Path(path)
-        doc = {
-            "image_size": list(self.image_size),
-            "intrinsics": {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy},
-            "distortion": list(self.distortion),
-            "base_from_camera": self.base_from_camera.tolist(),
-        }
+        doc = {k: v for k, v in self.to_json().items() if k != "K"}
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(
-            "# sevnav camera: image_size (h, w) [px], intrinsics [px], OpenCV distortion,\n"
+            "# sevnav camera: image_size (h, w) [px], intrinsics [px], distortion model (ROS\n"
+            "# name) and its OpenCV coefficients,\n"
             "# base_from_camera: optical frame (z fwd, x right, y down) -> base (x fwd, y left,"
             " z up) [m]\n" + yaml.safe_dump(doc, sort_keys=False)
         )
@@ -341,12 +424,33 @@ class CameraModel:
         """The same camera for images resized to ``image_size = (height, width)`` [px].
 
         Pixel centres map as ``u' = (u + 0.5)·s − 0.5``, so the principal point moves with them.
+        Only a uniform resize keeps the calibration meaningful (a non-uniform one means the
+        frame was cropped or comes from another camera mode): the frame's size must be within
+        :data:`ASPECT_TOLERANCE_PX` (1 px) of the calibrated size scaled by one factor, on both
+        axes; each axis then gets its own exact factor (``width'/width``, ``height'/height``).
+        Distortion coefficients act on normalised coordinates and are unchanged.
+
+        Raises:
+            ValueError: A non-positive size, or an aspect ratio that does not match (the message
+                names both sizes).
+
+        Example:
+            >>> cam = CameraModel.from_fov((720, 1280))
+            >>> cam.scaled_to((360, 640)).image_size
+            (360, 640)
         """
         h, w = self.image_size
         nh, nw = (int(v) for v in image_size)
         if nh <= 0 or nw <= 0:
             raise ValueError(f"image_size must be positive (h, w), got {image_size}")
         sx, sy = nw / w, nh / h
+        if min(abs(nw - w * sy), abs(nh - h * sx)) > ASPECT_TOLERANCE_PX:
+            raise ValueError(
+                f"the camera is calibrated for {w}×{h} (w×h) images but the frame is {nw}×{nh}: "
+                f"the aspect ratios differ ({w / h:.4f} vs {nw / nh:.4f}), so the frame is not a "
+                "resized calibration image; crop it to the calibrated aspect ratio or calibrate "
+                "the camera at this size"
+            )
         return CameraModel(
             (nh, nw),
             self.fx * sx,
@@ -355,6 +459,7 @@ class CameraModel:
             (self.cy + 0.5) * sy - 0.5,
             self.base_from_camera,
             self.distortion,
+            self.distortion_model,
         )
 
     # -- projection ---------------------------------------------------------------------------
@@ -377,8 +482,9 @@ class CameraModel:
         uv = np.full((len(pts), 2), np.nan)
         if in_front.any():
             c = cam[in_front]
-            if self.distortion:
-                img, _ = cv2.projectPoints(
+            if self.distortion_model == FISHEYE_MODEL or self.distortion:
+                model = cv2.fisheye if self.distortion_model == FISHEYE_MODEL else cv2
+                img, _ = model.projectPoints(
                     c.reshape(-1, 1, 3),
                     np.zeros(3),
                     np.zeros(3),
@@ -401,7 +507,14 @@ class CameraModel:
             ``(N, 3)`` float64 unit directions in the base frame.
         """
         pix = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        if self.distortion:
+        if self.distortion_model == FISHEYE_MODEL:
+            norm = cv2.fisheye.undistortPoints(
+                pix.reshape(-1, 1, 2),
+                self.K,
+                np.asarray(self.distortion),
+                criteria=_UNDISTORT_CRITERIA,
+            ).reshape(-1, 2)
+        elif self.distortion:
             norm = cv2.undistortPoints(
                 pix.reshape(-1, 1, 2), self.K, np.asarray(self.distortion)
             ).reshape(-1, 2)
@@ -434,8 +547,9 @@ class CameraModel:
     def horizon_row(self) -> float:
         """Image row [px] of the horizon at the principal column (``cy − fy·tan(pitch)``, no roll).
 
-        Returns ``-inf`` when the camera looks down steeply enough that no horizon is in view
-        in that direction, ``+inf`` when it looks up so far that the ground is not in view.
+        A pinhole approximation: distortion is ignored. Returns ``-inf`` when the camera looks
+        down steeply enough that no horizon is in view in that direction, ``+inf`` when it
+        looks up so far that the ground is not in view.
         """
         axis = self.base_from_camera[:3, 2]  # optical z in the base frame
         down = self.base_from_camera[:3, 1]  # optical y in the base frame

@@ -277,3 +277,44 @@ def test_readme_main_command_on_the_shipped_example(tmp_path, capsys):
     assert record["solved"] and record["parameters"]["weights"] == "bundled"
     assert (tmp_path / "demo_frame_plan.png").is_file()
     assert "solved" in capsys.readouterr().out
+
+
+def _info_file(tmp_path, width, height, model_lines=""):
+    info = tmp_path / "info.yaml"
+    info.write_text(
+        f"image_width: {width}\nimage_height: {height}\n"
+        "camera_matrix: {rows: 3, cols: 3, data: [200, 0, 158, 0, 190, 99, 0, 0, 1]}\n"
+        + model_lines
+    )
+    return info
+
+
+def test_fisheye_camera_info_is_recorded_in_the_plan_json(frame, models, tmp_path):
+    fisheye = (
+        "distortion_model: equidistant\n"
+        "distortion_coefficients: {rows: 1, cols: 4, data: [0.05, -0.01, 0.002, 0.0]}\n"
+    )
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 192, fisheye)), "--height", "1.0", "--pitch", "10",
+            "--goal", "5", "0", "--planner", "grid"]  # fmt: skip
+    assert main(argv) == 0
+    cam = _read(frame.parent)["parameters"]["camera"]
+    assert cam["distortion_model"] == "equidistant"
+    assert cam["distortion"] == [0.05, -0.01, 0.002, 0.0]
+
+
+def test_camera_info_of_another_aspect_ratio_exits_2_naming_both_sizes(
+    frame, models, tmp_path, capsys
+):
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 240)), "--height", "1.0", "--goal", "5", "0"]  # fmt: skip
+    assert main(argv) == 2
+    _one_line_error(capsys, "320×240", f"{W}×{H}")
+
+
+def test_unknown_distortion_model_exits_2_naming_it(frame, models, tmp_path, capsys):
+    model = "distortion_model: kannala_brandt\n"
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 192, model)), "--height", "1.0"]  # fmt: skip
+    assert main(argv) == 2
+    _one_line_error(capsys, "kannala_brandt")
