@@ -57,6 +57,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
     p.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
+    p.add_argument(
+        "--rectified",
+        action="store_true",
+        help="frames are rectified: use the camera_info's projection_matrix, no distortion",
+    )
     p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="goal [m], base frame")
     p.add_argument("--planner", default=DEFAULT_PLANNER, help=f"default {DEFAULT_PLANNER}")
     p.add_argument("--space", default="r2", help="r2, se2, dubins or reeds_shepp")
@@ -125,12 +130,15 @@ def _camera(args: argparse.Namespace, size: tuple[int, int]) -> tuple[Any, dict[
     if args.pitch is not None:
         mounting["pitch_deg"] = args.pitch
     if args.camera is None:
+        if args.rectified:
+            raise ValueError("--rectified needs --camera with a ROS camera_info file")
         params = {**DEFAULT_CAMERA, **mounting}
         camera = CameraModel.from_fov(size, **params)
         source = {"source": "default from_fov", **params}
     else:
-        camera = CameraModel.load(args.camera, **mounting).scaled_to(size)
-        source = {"source": str(args.camera), **mounting}
+        camera = CameraModel.load(args.camera, rectified=args.rectified, **mounting)
+        camera = camera.scaled_to(size)
+        source = {"source": str(args.camera), "rectified": args.rectified, **mounting}
     return camera, {**source, **camera.to_json()}
 
 

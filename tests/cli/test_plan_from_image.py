@@ -318,3 +318,18 @@ def test_unknown_distortion_model_exits_2_naming_it(frame, models, tmp_path, cap
             str(_info_file(tmp_path, 320, 192, model)), "--height", "1.0"]  # fmt: skip
     assert main(argv) == 2
     _one_line_error(capsys, "kannala_brandt")
+
+
+def test_rectified_flag_reads_the_projection_matrix(frame, models, tmp_path):
+    extra = (
+        "distortion_model: plumb_bob\n"
+        "distortion_coefficients: {rows: 1, cols: 5, data: [-0.3, 0.1, 0, 0, 0]}\n"
+        "projection_matrix: {rows: 3, cols: 4, data: [180, 0, 161, 0, 0, 182, 97, 0, 0, 0, 1, 0]}\n"
+    )
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 192, extra)), "--rectified", "--height", "1.0",
+            "--goal", "5", "0", "--planner", "grid"]  # fmt: skip
+    assert main(argv) == 0
+    cam = _read(frame.parent)["parameters"]["camera"]
+    assert cam["rectified"] is True and cam["distortion"] == []
+    assert cam["K"][0][0] == pytest.approx(90.0)  # P's fx, halved with the image
