@@ -371,10 +371,10 @@ class CameraModel:
             list}``.
 
         Example:
-            >>> cam = CameraModel.from_fov((240, 480), hfov_deg=90.0)
+            >>> cam = CameraModel.from_intrinsics((240, 480), 250.0, 245.0, 239.5, 119.5, height=1.0)
             >>> d = cam.to_json()
-            >>> d["distortion_model"], d["K"][0]
-            ('plumb_bob', [240.0, 0.0, 239.5])
+            >>> d["distortion_model"], d["K"][0], d["image_size"]
+            ('plumb_bob', [250.0, 0.0, 239.5], [240, 480])
         """
         return {
             "image_size": list(self.image_size),

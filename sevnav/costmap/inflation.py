@@ -1,42 +1,47 @@
 """Inflation of lethal cells by the robot radius, with Nav2's inflation-layer semantics.
 
-Nav2's inflation layer (``nav2_costmap_2d::InflationLayer``) writes, around every lethal cell,
-a cost that depends only on the Euclidean distance ``d`` [m] between cell centres:
+Nav2's inflation layer (``nav2_costmap_2d::InflationLayer``, ``computeCost`` and its cached
+distance matrix) writes, around every lethal cell, a cost that depends only on the Euclidean
+distance ``d`` [cells] between cell centres, ``hypot(dx, dy)`` of the integer cell offsets:
 
-    * ``d = 0`` (the lethal cell itself): 254 ``LETHAL_OBSTACLE``;
-    * ``d ≤ inscribed_radius``: 253 ``INSCRIBED_INFLATED_OBSTACLE`` (the robot centre there
-      means collision);
-    * ``inscribed_radius < d ≤ inflation_radius``: ``⌊252 · exp(−k · (d − inscribed_radius))⌋``
-      with ``k = cost_scaling_factor``;
+    * ``d == 0`` (the lethal cell itself): 254 ``LETHAL_OBSTACLE``;
+    * ``d · resolution <= inscribed_radius``: 253 ``INSCRIBED_INFLATED_OBSTACLE`` (the robot
+      centre there means collision). The product is the floating-point one, with no tolerance:
+      at 0.1 m cells and a 0.3 m radius, the cell 3 cells away has ``3 · 0.1 =
+      0.30000000000000004 > 0.3`` and is *outside* (it gets 251, not 253);
+    * otherwise, while ``d <= ceil(inflation_radius / resolution)`` (the ring is built out to
+      the inflation radius rounded up to whole cells, ``Costmap2D::cellDistance``):
+      ``⌊252 · exp(−k · (d · resolution − inscribed_radius))⌋`` with ``k = cost_scaling_factor``;
     * farther: untouched.
+
+Each cell takes the cost of its nearest lethal cell (exact nearest, where Nav2's wavefront may
+on rare ties take a farther one). Nav2's newest releases read the ring cost from a table at
+1/100-cell steps, which differs from the formula by ±1 in places; this module follows the
+formula.
 
 Translated to our float cost (``sevnav.costmap.grid``):
 
     * Inflation is seeded by **lethal cells only**; a high graded cost or an unknown cell seeds
       nothing (our "possible" level is not an obstacle).
-    * Cells within ``inscribed_radius`` become lethal (cost 1): our planners forbid lethal
-      cells, so planning the robot centre on the inflated map accounts for the robot radius.
-    * Cells in the ring up to ``inflation_radius`` get ``max(cost, exp(−k · (d − r)))``, the
-      graded inflation cost in [0, 1] combined with the severity cost by max (Nav2's ``Max``
-      combination).
+    * Cells with Nav2 cost 253 become lethal (cost 1): our planners forbid lethal cells, so
+      planning the robot centre on the inflated map accounts for the robot radius.
+    * Cells in the ring get ``max(cost, n / 252)`` with ``n`` Nav2's integer ring cost, so the
+      export ``to_nav2_costmap(inflate(cm, ...), inscribed=inscribed_mask(cm, r))``
+      (:mod:`sevnav.costmap.nav2_io`) gives exactly Nav2's master grid for a static layer
+      holding ``cm``'s costs (Nav2's ``Max`` combination).
     * Unknown (NaN) cells stay unknown in the ring and become lethal within the inscribed
       radius. This is what Nav2 does with its default ``inflate_unknown: false``: an unknown
-      cell is overwritten only by the inscribed cost, since a robot centred there would hit
-      the known obstacle whatever the cell holds.
-
-Distances are exact Euclidean distances between cell centres (``cv2.distanceTransform`` with
-``DIST_L2`` and ``DIST_MASK_PRECISE``). Radius comparisons allow 1e-6 m, so a cell exactly at a
-radius counts as inside. Nav2 rounds the inflation radius up to whole cells
-(``ceil(inflation_radius / resolution)``); here the ring ends at ``inflation_radius`` itself.
+      cell is overwritten only by the inscribed or lethal cost, since a robot centred there
+      would hit the known obstacle whatever the cell holds.
 """
 
 from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 from sevnav.costmap.grid import Costmap
 from sevnav.costmap.nav2_io import (
@@ -46,10 +51,12 @@ from sevnav.costmap.nav2_io import (
     MAX_NON_OBSTACLE,
 )
 
-__all__ = ["inflate", "inflation_cost", "inscribed_mask", "lethal_distance"]
+__all__ = ["inflate", "inflation_cost", "inscribed_mask", "lethal_distance", "ring_cells"]
 
-_RADIUS_TOL_M = 1e-6
-"""Tolerance [m] of radius comparisons (float32 distance transform, cell-multiple radii)."""
+_RING_TOL_CELLS = 1e-9
+"""Tolerance [cells] of the ring bound when distances come in metres: ``d / resolution``
+recovers an integer cell distance only up to rounding, and non-integer cell distances are at
+least ``1 / (2·d)`` away from the next integer."""
 
 
 def _check_radii(
@@ -70,6 +77,25 @@ def _check_radii(
         )
 
 
+def ring_cells(inflation_radius: float, resolution: float) -> int:
+    """Nav2's ring extent [cells]: ``ceil(inflation_radius / resolution)`` (``cellDistance``).
+
+    Example:
+        >>> ring_cells(0.55, 0.1), ring_cells(0.3, 0.1)
+        (6, 3)
+    """
+    if not (math.isfinite(resolution) and resolution > 0):
+        raise ValueError(f"resolution must be positive [m/cell], got {resolution!r}")
+    return max(0, math.ceil(inflation_radius / resolution))
+
+
+def _cell_distance(lethal: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """``hypot(dx, dy)`` [cells] to the nearest lethal cell, from exact integer offsets."""
+    nearest = ndimage.distance_transform_edt(~lethal, return_distances=False, return_indices=True)
+    iy, ix = np.indices(lethal.shape)
+    return np.hypot(ix - nearest[1], iy - nearest[0])
+
+
 def lethal_distance(lethal: ArrayLike, resolution: float) -> NDArray[np.float64]:
     """Distance from every cell centre to the nearest lethal cell centre.
 
@@ -78,8 +104,9 @@ def lethal_distance(lethal: ArrayLike, resolution: float) -> NDArray[np.float64]
         resolution: Cell edge [m/cell].
 
     Returns:
-        ``(ny, nx)`` float64 distance [m]; 0 at lethal cells, ``inf`` everywhere when no cell
-        is lethal.
+        ``(ny, nx)`` float64 distance [m] as Nav2 computes it: the cell distance
+        ``hypot(dx, dy)`` times ``resolution``; 0 at lethal cells, ``inf`` everywhere when no
+        cell is lethal.
 
     Example:
         >>> lethal_distance(np.array([[True, False, False]]), 0.5).tolist()
@@ -92,9 +119,7 @@ def lethal_distance(lethal: ArrayLike, resolution: float) -> NDArray[np.float64]
         raise ValueError(f"resolution must be positive [m/cell], got {resolution!r}")
     if not mask.any():
         return np.full(mask.shape, np.inf)
-    free = np.where(mask, 0, 255).astype(np.uint8)
-    cells = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return cells.astype(np.float64) * resolution
+    return _cell_distance(mask) * resolution
 
 
 def inflation_cost(
@@ -103,18 +128,24 @@ def inflation_cost(
     inscribed_radius: float,
     inflation_radius: float = 0.55,
     cost_scaling_factor: float = 10.0,
+    resolution: float | None = None,
 ) -> NDArray[np.uint8]:
     """Nav2's inflation cost (``InflationLayer::computeCost``) of distances to a lethal cell.
 
     Args:
-        distance_m: Distances [m] of any shape, >= 0 (``inf`` allowed).
+        distance_m: Distances [m] of any shape, >= 0 (``inf`` allowed): for Nav2's values, the
+            cell distance times the resolution, as :func:`lethal_distance` returns it.
         inscribed_radius: Robot inscribed radius [m].
         inflation_radius: Radius [m] beyond which the layer writes nothing (cost 0 here).
         cost_scaling_factor: Exponential decay rate ``k`` [1/m].
+        resolution: Cell edge [m/cell]. When given, the ring reaches Nav2's
+            :func:`ring_cells` (``inflation_radius`` rounded up to whole cells); when None,
+            it ends at ``inflation_radius``.
 
     Returns:
-        uint8 Nav2 costs of the same shape: 254 at distance 0, 253 up to ``inscribed_radius``,
-        ``⌊252 · exp(−k · (d − inscribed_radius))⌋`` up to ``inflation_radius``, 0 beyond.
+        uint8 Nav2 costs of the same shape: 254 at distance 0, 253 where
+        ``d <= inscribed_radius`` (exactly, no tolerance), ``⌊252 · exp(−k · (d −
+        inscribed_radius))⌋`` in the ring, 0 beyond.
 
     Raises:
         ValueError: Negative or NaN distances, or radii out of order.
@@ -122,24 +153,50 @@ def inflation_cost(
     Example:
         >>> inflation_cost([0.0, 0.1, 0.4, 1.0], inscribed_radius=0.3).tolist()
         [254, 253, 92, 0]
+        >>> inflation_cost([3 * 0.1], inscribed_radius=0.3).tolist()  # 0.30000000000000004
+        [251]
     """
     _check_radii(inscribed_radius, inflation_radius, cost_scaling_factor)
     d = np.asarray(distance_m, dtype=np.float64)
     if np.isnan(d).any() or (d < 0).any():
         raise ValueError("distance_m must hold distances >= 0 m (inf allowed), got NaN or < 0")
+    if resolution is None:
+        ring = d <= inflation_radius
+    else:
+        ring = d / resolution <= ring_cells(inflation_radius, resolution) + _RING_TOL_CELLS
+    return _nav2_cost(d, ring, inscribed_radius, cost_scaling_factor)
+
+
+def _nav2_cost(
+    d: NDArray[np.float64], ring: NDArray[np.bool_], inscribed_radius: float, k: float
+) -> NDArray[np.uint8]:
+    """``computeCost`` of distances ``d`` [m] (cells × resolution) inside ``ring``; 0 outside."""
     out = np.full(d.shape, FREE_SPACE, dtype=np.uint8)
-    ring = d <= inflation_radius + _RADIUS_TOL_M
-    factor = np.exp(-cost_scaling_factor * (d[ring] - inscribed_radius))
+    factor = np.exp(-k * (d[ring] - inscribed_radius))
     out[ring] = np.floor(MAX_NON_OBSTACLE * np.minimum(factor, 1.0)).astype(np.uint8)
-    out[d <= inscribed_radius + _RADIUS_TOL_M] = INSCRIBED_INFLATED_OBSTACLE
+    out[ring & (d <= inscribed_radius)] = INSCRIBED_INFLATED_OBSTACLE
     out[d == 0.0] = LETHAL_OBSTACLE
     return out
 
 
-def inscribed_mask(costmap: Costmap, inscribed_radius: float) -> NDArray[np.bool_]:
-    """Cells within ``inscribed_radius`` of a lethal cell, the lethal cells excluded.
+def _layer_costs(
+    lethal: NDArray[np.bool_],
+    resolution: float,
+    inscribed_radius: float,
+    inflation_radius: float,
+    cost_scaling_factor: float,
+) -> NDArray[np.uint8]:
+    """The inflation layer's own uint8 costs around ``lethal`` (0 outside the ring)."""
+    cells = _cell_distance(lethal)
+    ring = cells <= ring_cells(inflation_radius, resolution)
+    return _nav2_cost(cells * resolution, ring, inscribed_radius, cost_scaling_factor)
 
-    These are the cells Nav2 marks 253 (``INSCRIBED_INFLATED_OBSTACLE``). Export the inflated
+
+def inscribed_mask(costmap: Costmap, inscribed_radius: float) -> NDArray[np.bool_]:
+    """Cells Nav2 marks 253 (``INSCRIBED_INFLATED_OBSTACLE``): lethal cells excluded.
+
+    A cell is inscribed when ``d · resolution <= inscribed_radius`` for its cell distance
+    ``d`` to the nearest lethal cell, compared exactly as Nav2 does. Export the inflated
     costmap with ``to_nav2_costmap(inflate(cm, ...), inscribed=inscribed_mask(cm, r))``
     (:mod:`sevnav.costmap.nav2_io`) to keep Nav2's 253/254 distinction.
 
@@ -152,7 +209,7 @@ def inscribed_mask(costmap: Costmap, inscribed_radius: float) -> NDArray[np.bool
     """
     _check_radii(inscribed_radius, inscribed_radius, 0.0)
     d = lethal_distance(costmap.lethal, costmap.resolution)
-    return (d <= inscribed_radius + _RADIUS_TOL_M) & ~costmap.lethal
+    return (d <= inscribed_radius) & ~costmap.lethal
 
 
 def inflate(
@@ -166,16 +223,18 @@ def inflate(
 
     Args:
         costmap: Severity costmap; only its ``lethal`` cells seed inflation.
-        inscribed_radius: Robot inscribed radius [m]; cells whose centre lies within it of a
-            lethal cell centre become lethal (cost 1), unknown ones included.
-        inflation_radius: Outer radius [m] of the graded ring, >= ``inscribed_radius``.
-        cost_scaling_factor: Decay rate ``k`` [1/m] of the ring cost
-            ``exp(−k · (d − inscribed_radius))``.
+        inscribed_radius: Robot inscribed radius [m]; cells with Nav2's inscribed cost 253
+            (``d · resolution <= inscribed_radius``) become lethal (cost 1), unknown ones
+            included.
+        inflation_radius: Outer radius [m] of the graded ring, >= ``inscribed_radius``; the
+            ring reaches ``ceil(inflation_radius / resolution)`` cells, as in Nav2.
+        cost_scaling_factor: Decay rate ``k`` [1/m] of the ring cost.
 
     Returns:
         A new costmap on the same grid and frame: lethal = old lethal ∪ inscribed disc; in the
-        ring, known cells take ``max(cost, ring cost)`` and unknown cells stay NaN. Without any
-        lethal cell the input costmap itself is returned (costmaps are immutable).
+        ring, known cells take ``max(cost, n / 252)`` with ``n = ⌊252 · exp(−k · (d −
+        inscribed_radius))⌋`` Nav2's ring cost, and unknown cells stay NaN. Without any lethal
+        cell the input costmap itself is returned (costmaps are immutable).
 
     Raises:
         ValueError: Radii out of order, negative or not finite.
@@ -183,12 +242,14 @@ def inflate(
     _check_radii(inscribed_radius, inflation_radius, cost_scaling_factor)
     if not costmap.lethal.any():
         return costmap
-    d = lethal_distance(costmap.lethal, costmap.resolution)
-    inside = d <= inscribed_radius + _RADIUS_TOL_M
-    ring = ~inside & (d <= inflation_radius + _RADIUS_TOL_M) & np.isfinite(costmap.cost)
+    layer = _layer_costs(
+        costmap.lethal, costmap.resolution, inscribed_radius, inflation_radius, cost_scaling_factor
+    )
+    inside = layer >= INSCRIBED_INFLATED_OBSTACLE
+    ring = ~inside & (layer > FREE_SPACE) & np.isfinite(costmap.cost)
     cost = costmap.cost.copy()
-    ring_cost = np.exp(-cost_scaling_factor * (d[ring] - inscribed_radius)).astype(np.float32)
-    cost[ring] = np.maximum(cost[ring], np.minimum(ring_cost, np.float32(1.0)))
+    ring_cost = layer[ring].astype(np.float32) / np.float32(MAX_NON_OBSTACLE)
+    cost[ring] = np.maximum(cost[ring], ring_cost)
     lethal = costmap.lethal | inside
     cost[lethal] = 1.0
     return Costmap(cost, lethal, costmap.resolution, costmap.origin, costmap.frame_id)

@@ -30,6 +30,34 @@ def _brute_distance(shape, cells, res=RES):
     return d
 
 
+def _nav2_compute_cost(d_cells, res, r, k):
+    """Nav2's ``InflationLayer::computeCost`` for a distance in cells, written out."""
+    if d_cells == 0:
+        return 254
+    if d_cells * res <= r:
+        return 253
+    return int(252 * math.exp(-k * (d_cells * res - r)))
+
+
+def _nav2_master_grid(static, lethal_cells, res, r, rmax, k):
+    """Nav2's master grid: a static layer ``static`` (uint8) then the inflation layer.
+
+    Cached distances ``hypot(dx, dy)`` [cells] out to ``ceil(rmax / res)`` cells, each cell
+    taking its nearest lethal cell; unknown (255) is overwritten only by >= 253.
+    """
+    out = np.array(static, dtype=np.uint8)
+    reach = math.ceil(rmax / res)
+    for iy in range(out.shape[0]):
+        for ix in range(out.shape[1]):
+            d = min(math.hypot(ix - cx, iy - cy) for cx, cy in lethal_cells)
+            if d > reach:
+                continue
+            cost = _nav2_compute_cost(d, res, r, k)
+            old = int(out[iy, ix])
+            out[iy, ix] = cost if old == 255 and cost >= 253 else max(old, cost)
+    return out
+
+
 # -- inflation_cost: Nav2 computeCost -------------------------------------------------------------
 
 
@@ -111,29 +139,54 @@ def test_inflate_golden_disc_and_ring_around_asymmetric_obstacle():
     cm = _costmap(np.zeros(shape), cells)
     out = inflate(cm, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
     d = _brute_distance(shape, cells)
-    inside = d <= r + 1e-9
-    ring = ~inside & (d <= rmax + 1e-9)
+    inside = d <= r
+    ring = ~inside & (d <= 5 * RES + 1e-9)  # Nav2: ceil(0.45 / 0.1) = 5 cells
     np.testing.assert_array_equal(out.lethal, inside)
     np.testing.assert_array_equal(out.cost[inside], 1.0)
-    np.testing.assert_allclose(out.cost[ring], np.exp(-k * (d[ring] - r)), rtol=1e-5)
+    levels = np.floor(252 * np.exp(-k * (d[ring] - r)))
+    np.testing.assert_allclose(out.cost[ring], levels / 252, rtol=1e-6)
     np.testing.assert_array_equal(out.cost[~inside & ~ring], 0.0)
+    assert (d[ring] > rmax).any()  # the ring reaches past 0.45 m to whole cells
     # the disc is centred on cell (ix=3, iy=2), not on its transpose
     assert out.lethal[2, 5] and not out.lethal[5, 2]
 
 
-def test_inflate_agrees_with_nav2_compute_cost():
-    shape, cells = (15, 17), [(4, 6), (12, 9)]
-    r, rmax, k = 0.25, 0.55, 10.0
-    cm = _costmap(np.zeros(shape), cells)
+def test_a_cell_exactly_at_the_inscribed_radius_gets_251_as_in_nav2():
+    # 0.1 m cells, radius 0.3 m: 3 cells away, 3 · 0.1 = 0.30000000000000004 > 0.3 in Nav2's
+    # double arithmetic, so the cell is outside the inscribed disc: ⌊252 · exp(−4e−16)⌋ = 251
+    cm = _costmap(np.zeros((7, 11)), [(4, 3)])
+    r, rmax, k = 0.3, 0.55, 10.0
     out = inflate(cm, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
     nav2 = to_nav2_costmap(out, inscribed=inscribed_mask(cm, r))
-    d = _brute_distance(shape, cells)
-    expected = inflation_cost(d, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
-    hard = expected >= 253
-    np.testing.assert_array_equal(nav2[hard], expected[hard])
-    # graded: Nav2 floors 252·exp, our export rounds the float cost
-    np.testing.assert_array_equal(np.floor(out.cost[~hard] * 252.0 + 1e-4), expected[~hard])
-    assert np.abs(nav2[~hard].astype(int) - expected[~hard].astype(int)).max() <= 1
+    assert nav2[3, 7] == 251 and nav2[3, 1] == 251 and nav2[0, 4] == 251 and nav2[6, 4] == 251
+    assert nav2[5, 6] == 253  # hypot(2, 2) · 0.1 = 0.283 <= 0.3
+    assert not out.lethal[3, 7] and out.lethal[3, 6]
+    assert not inscribed_mask(cm, r)[3, 7]
+    assert inflation_cost([3 * 0.1], inscribed_radius=r).tolist() == [251]
+    assert lethal_distance(cm.lethal, RES)[3, 7] == 3 * 0.1
+
+
+def test_inflate_export_equals_nav2_master_grid():
+    rng = np.random.default_rng(3)
+    shape, cells = (15, 17), [(4, 6), (12, 9), (13, 9)]
+    cost = rng.uniform(0.0, 0.8, shape).astype(np.float32)
+    cost[rng.uniform(size=shape) < 0.15] = np.nan
+    r, rmax, k = 0.3, 0.55, 10.0
+    cm = _costmap(cost, cells)
+    out = inflate(cm, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k)
+    got = to_nav2_costmap(out, inscribed=inscribed_mask(cm, r))
+    expected = _nav2_master_grid(to_nav2_costmap(cm), cells, RES, r, rmax, k)
+    np.testing.assert_array_equal(got, expected)
+    assert {251, 253, 254, 255} <= set(np.unique(got).tolist())
+
+
+def test_inflation_cost_with_resolution_reaches_whole_cells():
+    d = np.arange(8) * RES
+    got = inflation_cost(d, inscribed_radius=0.2, inflation_radius=0.55, resolution=RES)
+    expected = [_nav2_compute_cost(i, RES, 0.2, 10.0) for i in range(7)] + [0]
+    assert got.tolist() == expected
+    plain = inflation_cost(d, inscribed_radius=0.2, inflation_radius=0.55)
+    assert plain[6] == 0 and got[6] > 0
 
 
 def test_inflate_combines_with_severity_by_max():
@@ -143,7 +196,7 @@ def test_inflate_combines_with_severity_by_max():
     out = inflate(cm, inscribed_radius=0.1, inflation_radius=0.5, cost_scaling_factor=5.0)
     d = _brute_distance(shape, [(0, 2)])
     ring = (d > 0.1 + 1e-9) & (d <= 0.5 + 1e-9)
-    expected = np.maximum(0.6, np.exp(-5.0 * (d[ring] - 0.1)))
+    expected = np.maximum(0.6, np.floor(252 * np.exp(-5.0 * (d[ring] - 0.1))) / 252)
     np.testing.assert_allclose(out.cost[ring], expected, rtol=1e-6)
     assert (out.cost[ring] > 0.6).any() and (out.cost[ring] == np.float32(0.6)).any()
     np.testing.assert_array_equal(out.cost[d > 0.5 + 1e-9], np.float32(0.6))
@@ -164,7 +217,7 @@ def test_inflate_unknown_becomes_lethal_only_within_inscribed_radius():
     cm = _costmap(cost, [(1, 2)])
     out = inflate(cm, inscribed_radius=0.2, inflation_radius=0.6, cost_scaling_factor=10.0)
     d = _brute_distance(cost.shape, [(1, 2)])
-    inside = d <= 0.2 + 1e-9
+    inside = d <= 0.2
     np.testing.assert_array_equal(out.lethal, inside)
     np.testing.assert_array_equal(out.cost[inside], 1.0)
     assert np.isnan(out.cost[~inside]).all()
@@ -184,7 +237,7 @@ def test_inflate_zero_inscribed_radius_keeps_lethal_set():
     cm = _costmap(np.zeros((5, 5)), [(2, 2)])
     out = inflate(cm, inscribed_radius=0.0, inflation_radius=0.3, cost_scaling_factor=1.0)
     np.testing.assert_array_equal(out.lethal, cm.lethal)
-    assert out.cost[2, 3] == pytest.approx(math.exp(-0.1), rel=1e-6)
+    assert out.cost[2, 3] == pytest.approx(math.floor(252 * math.exp(-0.1)) / 252, rel=1e-6)
 
 
 def test_inflate_rejects_bad_radii():
@@ -198,6 +251,6 @@ def test_inflate_rejects_bad_radii():
 def test_inscribed_mask_excludes_lethal_cells():
     cm = _costmap(np.zeros((5, 6)), [(2, 2)])
     mask = inscribed_mask(cm, 0.15)
-    expected = (_brute_distance((5, 6), [(2, 2)]) <= 0.15 + 1e-9) & ~cm.lethal
+    expected = (_brute_distance((5, 6), [(2, 2)]) <= 0.15) & ~cm.lethal
     np.testing.assert_array_equal(mask, expected)
     assert mask.sum() == 8
