@@ -371,7 +371,7 @@ class CameraModel:
             list}``.
 
         Example:
-            >>> cam = CameraModel.from_intrinsics((240, 480), 250.0, 245.0, 239.5, 119.5, height=1.0)
+            >>> cam = CameraModel.from_intrinsics((240, 480), 250.0, 245.0, 239.5, 119.5, height=1)
             >>> d = cam.to_json()
             >>> d["distortion_model"], d["K"][0], d["image_size"]
             ('plumb_bob', [250.0, 0.0, 239.5], [240, 480])
