@@ -4,6 +4,20 @@ Files are written as Nav2's map_saver writes the published OccupancyGrid
 (:func:`~sevnav.costmap.nav2_io.to_occupancy_grid`) and read back as its ``map_io`` loads them:
 the image is flipped vertically (image row 0 = top = max y), trinary mode is a binary PGM (free
 254, occupied 0, unknown 205), scale mode a PNG whose alpha channel carries unknown.
+
+Loading follows one of two versions of Nav2's ``map_io.cpp`` (:data:`MAP_SEMANTICS`):
+
+* ``"jazzy"`` (the default; jazzy and later): grey is the image's luminance (GraphicsMagick's
+  ``GrayscaleType``, Rec. 601: ``0.299·R + 0.587·G + 0.114·B``, rounded to 8 bits; its integer
+  rounding may differ by one grey level on ties); ``p = 1 − grey/255`` (``grey/255`` with
+  ``negate``), computed in float32 as Nav2's Eigen code does; ``p ≥ occupied`` → 100,
+  ``p ≤ free`` → 0, else −1 (trinary) or ``round((p − free)/(occupied − free)·100)`` (scale);
+  any alpha < 255 → −1 in both modes; raw: the grey value if ≤ 100, else −1.
+* ``"humble"``: grey is the mean of R, G, B (plus alpha in trinary mode, when the image has
+  one); strict comparisons ``p > occupied`` → 100, ``p < free`` → 0; alpha < 255 → −1 in scale
+  mode only; ``rint`` in scale mode; raw: ``round(mean · 255)`` if ≤ 100, else −1.
+
+On every grey level :func:`save_map_server` writes, both give the same values.
 """
 
 from __future__ import annotations
@@ -23,21 +37,35 @@ from PIL import Image
 from sevnav.costmap.grid import Costmap
 from sevnav.costmap.nav2_io import OCC_LETHAL, OCC_UNKNOWN, to_occupancy_grid
 
-__all__ = ["MAP_MODES", "MAP_THRESHOLDS", "load_map_server", "save_map_server"]
+__all__ = [
+    "MAP_MODES",
+    "MAP_SAVER_THRESHOLDS",
+    "MAP_SEMANTICS",
+    "MAP_THRESHOLDS",
+    "load_map_server",
+    "save_map_server",
+]
 
 MAP_MODES = ("trinary", "scale")
 """Modes :func:`save_map_server` writes; :func:`load_map_server` also reads ``raw``."""
 
-MAP_THRESHOLDS = MappingProxyType({"trinary": (0.196, 0.65), "scale": (0.0, 1.0)})
-"""``(free_thresh, occupied_thresh)`` written per mode.
+MAP_SEMANTICS = ("jazzy", "humble")
+"""Versions of Nav2's ``map_io`` loader :func:`load_map_server` follows (module docstring)."""
 
-Trinary: map_saver's rule on the published values (``v ≤ 20`` → free pixel 254, ``v ≥ 65`` →
-occupied pixel 0, else unknown 205, thresholds ×100 rounded), and on loading 254 → p = 0.004 →
-free, 0 → p = 1 → occupied, 205 → p = 0.196078 → unknown (Nav2's default free_thresh 0.25 would
-load unknown as free). Scale: the loader's ``(p − free) / (occupied − free) · 100`` is then
-``p · 100``, which gives back every value 0..100 written as grey ``round((100 − v) · 2.55)``.
-On every grey level written, the loaders' strict comparisons (Nav2 ``map_io``: ``p > occupied``,
-``p < free``) and non-strict ones (``≥``, ``≤``, as other texts state them) give the same value.
+MAP_SAVER_THRESHOLDS = (0.25, 0.65)
+"""``(free_thresh, occupied_thresh)`` map_saver classifies trinary pixels with (its defaults
+``free_thresh_default`` and ``occupied_thresh_default``): occupancy ``v ≤ 25`` → free pixel
+254, ``v ≥ 65`` → occupied pixel 0, else unknown 205 (thresholds ×100, rounded)."""
+
+MAP_THRESHOLDS = MappingProxyType({"trinary": (0.196, 0.65), "scale": (0.0, 1.0)})
+"""``(free_thresh, occupied_thresh)`` the YAML records per mode, for the loader.
+
+Trinary: 254 → p = 0.004 → free, 0 → p = 1 → occupied, 205 → p = 0.196078 → unknown. map_saver
+itself records the 0.25 it classified with, and then its own loader reads every unknown pixel
+(p = 0.196 ≤ 0.25) as free space, so a planner with ``allow_unknown: false`` would drive into
+the unseen; 0.196 (ROS 1's map_saver value) keeps unknown unknown. Scale: the loader's
+``(p − free) / (occupied − free) · 100`` is then ``p · 100``, which gives back every value
+0..100 written as grey ``round((100 − v) · 2.55)``.
 """
 
 _TRINARY_FREE, _TRINARY_OCCUPIED, _TRINARY_UNKNOWN = 254, 0, 205
@@ -57,7 +85,7 @@ def _map_image(values: NDArray[np.int64], mode: str) -> Image.Image:
     v = values[::-1]
     known = v >= 0
     if mode == "trinary":
-        free, occupied = (int(np.rint(t * 100.0)) for t in MAP_THRESHOLDS["trinary"])
+        free, occupied = (int(np.rint(t * 100.0)) for t in MAP_SAVER_THRESHOLDS)
         grey = np.full(v.shape, _TRINARY_UNKNOWN, dtype=np.uint8)
         grey[known & (v <= free)] = _TRINARY_FREE
         grey[known & (v > free) & (v >= occupied)] = _TRINARY_OCCUPIED
@@ -80,9 +108,11 @@ def save_map_server(
     """Write the costmap as map_server files: a YAML file and its image, each atomically.
 
     The occupancy values are those of :func:`to_occupancy_grid`. ``trinary`` writes a binary
-    PGM (P5): free 254, occupied 0, unknown 205; graded values between the thresholds of
-    :data:`MAP_THRESHOLDS` become unknown, as map_saver does. ``scale`` writes an RGBA PNG with
-    grey ``round((100 − v) / 100 · 255)`` and alpha 0 for unknown, which keeps the gradient.
+    PGM (P5) as map_saver does with its default thresholds :data:`MAP_SAVER_THRESHOLDS`:
+    occupancy ≤ 25 → free 254, ≥ 65 → occupied 0, unknown and graded values between → 205;
+    the YAML records :data:`MAP_THRESHOLDS`, which keep 205 unknown on loading. ``scale``
+    writes an RGBA PNG with grey ``round((100 − v) / 100 · 255)`` and alpha 0 for unknown,
+    which keeps the gradient.
     The image is flipped vertically (its top row is the grid's max-y row) as map_server expects.
 
     Args:
@@ -173,8 +203,8 @@ def _read_yaml_params(path: Path) -> dict[str, Any]:
     }
 
 
-def _read_channels(path: Path) -> tuple[NDArray[np.float64], NDArray[np.uint8] | None]:
-    """``(h, w, 3)`` colour and ``(h, w)`` alpha (None without alpha) of an 8-bit image."""
+def _read_channels(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | None]:
+    """``(h, w, 3)`` uint8 colour and ``(h, w)`` alpha (None without alpha) of an 8-bit image."""
     if not path.is_file():
         raise FileNotFoundError(f"map image not found: {path}")
     try:
@@ -191,14 +221,14 @@ def _read_channels(path: Path) -> tuple[NDArray[np.float64], NDArray[np.uint8] |
         raise ValueError(f"map image {path} must be 8-bit grey or colour, got mode {mode}")
     arr = arr[..., None] if arr.ndim == 2 else arr
     alpha = arr[..., -1] if arr.shape[-1] in (2, 4) else None
-    colour = arr[..., : 3 if arr.shape[-1] >= 3 else 1].astype(np.float64)
+    colour = arr[..., : 3 if arr.shape[-1] >= 3 else 1]
     return np.broadcast_to(colour, arr.shape[:2] + (3,)), alpha
 
 
-def _occupancy_from_image(p: Mapping[str, Any]) -> NDArray[np.int64]:
-    """map_io's per-pixel rule; returns values with image rows (row 0 = top)."""
+def _occupancy_humble(p: Mapping[str, Any]) -> NDArray[np.int64]:
+    """Humble's ``map_io`` per-pixel rule; returns values with image rows (row 0 = top)."""
     colour, alpha = _read_channels(p["image"])
-    total = colour.sum(axis=-1)
+    total = colour.astype(np.float64).sum(axis=-1)
     count = 3
     if p["mode"] == "trinary" and alpha is not None:
         total, count = total + alpha, 4
@@ -219,17 +249,51 @@ def _occupancy_from_image(p: Mapping[str, Any]) -> NDArray[np.int64]:
     return out
 
 
-def load_map_server(yaml_path: str | os.PathLike[str]) -> dict[str, Any]:
+def _luminance(colour: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """Rec. 601 luma of ``(h, w, 3)`` uint8 RGB, rounded to 8 bits (exact for grey pixels)."""
+    rgb = colour.astype(np.float64)
+    luma = 0.299 * rgb[..., 0] + 0.587 * rgb[..., 1] + 0.114 * rgb[..., 2]
+    return np.clip(np.floor(luma + 0.5), 0, 255).astype(np.uint8)
+
+
+def _occupancy_jazzy(p: Mapping[str, Any]) -> NDArray[np.int64]:
+    """Jazzy's ``map_io`` per-pixel rule; returns values with image rows (row 0 = top)."""
+    colour, alpha = _read_channels(p["image"])
+    grey = _luminance(colour)
+    if p["mode"] == "raw":
+        return np.where(grey <= 100, grey.astype(np.int64), OCC_UNKNOWN)
+    f32 = np.float32
+    occ = grey.astype(f32) / f32(255.0)
+    if not p["negate"]:
+        occ = f32(1.0) - occ
+    free, occupied = f32(p["free"]), f32(p["occupied"])
+    out = np.full(occ.shape, OCC_UNKNOWN, dtype=np.int64)
+    out[occ >= occupied] = OCC_LETHAL
+    out[occ <= free] = 0
+    if p["mode"] == "scale":
+        between = (occ > free) & (occ < occupied)
+        scaled = (occ[between] - free) / (occupied - free) * f32(100.0)
+        out[between] = np.copysign(np.floor(np.abs(scaled) + f32(0.5)), scaled).astype(np.int64)
+    if alpha is not None:
+        out[alpha < 255] = OCC_UNKNOWN
+    return out
+
+
+def load_map_server(yaml_path: str | os.PathLike[str], semantics: str = "jazzy") -> dict[str, Any]:
     """Load map_server files into an OccupancyGrid dict, re-implementing Nav2's ``map_io``.
 
-    Per pixel: grey = mean of R, G, B (plus alpha in trinary mode, as Nav2 does for images with
-    alpha); ``p = 1 − grey/255`` (``grey/255`` with ``negate``). Trinary: ``p > occupied`` →
-    100, ``p < free`` → 0, else −1. Scale: alpha < 255 → −1, the same two thresholds, else
-    ``rint((p − free) / (occupied − free) · 100)``. Raw: ``round(grey)`` if ≤ 100 else −1. The
-    image is flipped so that its bottom row becomes grid row 0.
+    ``semantics="jazzy"`` (the default) follows Nav2 jazzy and later: luminance grey,
+    ``p ≥ occupied`` → 100 and ``p ≤ free`` → 0 in float32, scale mode
+    ``round((p − free) / (occupied − free) · 100)`` between, alpha < 255 → −1 in trinary and
+    scale mode, raw: the grey value if ≤ 100. ``semantics="humble"`` follows humble: the mean
+    of R, G, B (plus alpha in trinary mode), strict ``p > occupied`` / ``p < free``, alpha
+    only in scale mode. Both: ``p = 1 − grey/255`` (``grey/255`` with ``negate``), and the
+    image is flipped so that its bottom row becomes grid row 0. The module docstring has the
+    details.
 
     Args:
         yaml_path: A map_server YAML file (``image`` relative to it or absolute).
+        semantics: ``"jazzy"`` or ``"humble"`` (:data:`MAP_SEMANTICS`).
 
     Returns:
         The OccupancyGrid dict (layout of :func:`to_occupancy_grid`), ``frame_id`` ``"map"``,
@@ -238,10 +302,14 @@ def load_map_server(yaml_path: str | os.PathLike[str]) -> dict[str, Any]:
 
     Raises:
         FileNotFoundError: The YAML or image file does not exist.
-        ValueError: Invalid YAML, missing fields, bad thresholds or mode, or an unsupported image.
+        ValueError: Invalid YAML, missing fields, bad thresholds or mode, an unsupported image,
+            or an unknown ``semantics``.
     """
+    if semantics not in MAP_SEMANTICS:
+        raise ValueError(f"semantics must be one of {MAP_SEMANTICS}, got {semantics!r}")
     p = _read_yaml_params(Path(yaml_path))
-    values = _occupancy_from_image(p)[::-1]
+    occupancy = _occupancy_jazzy(p) if semantics == "jazzy" else _occupancy_humble(p)
+    values = occupancy[::-1]
     height, width = values.shape
     x, y, yaw = p["origin"]
     return {

@@ -10,14 +10,19 @@ from nav2_costmaps import asym_costmap, random_costmap
 from PIL import Image
 
 from sevnav.costmap.grid import Costmap
-from sevnav.costmap.map_server import MAP_THRESHOLDS, load_map_server, save_map_server
+from sevnav.costmap.map_server import (
+    MAP_SAVER_THRESHOLDS,
+    MAP_THRESHOLDS,
+    load_map_server,
+    save_map_server,
+)
 from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_occupancy_grid
 
 NAN = np.nan
 
 
 def _trinary(values):
-    free, occupied = (round(t * 100) for t in MAP_THRESHOLDS["trinary"])
+    free, occupied = (round(t * 100) for t in MAP_SAVER_THRESHOLDS)
     out = np.full(values.shape, -1)
     known = values >= 0
     out[known & (values <= free)] = 0
@@ -36,7 +41,9 @@ def test_save_map_server_trinary_writes_p5_pgm_flipped(tmp_path):
     assert img.shape == (3, 4)
     # image row 0 = grid row iy = 2 (max y): lethal at ix=3, unknown at ix=2
     assert img[0].tolist() == [205, 205, 205, 0]
-    assert img[2].tolist() == [254, 205, 205, 0]
+    # iy = 0: costs 0, 0.25, 0.5, 0.75 publish as 0, 24, 49, 73: map_saver's free_thresh 0.25
+    # makes 24 free (254), 49 stays unknown, 73 >= 65 is occupied
+    assert img[2].tolist() == [254, 254, 205, 0]
     assert set(np.unique(img).tolist()) <= {0, 205, 254}
 
 
@@ -103,67 +110,96 @@ def test_scale_grey_levels_follow_map_saver_formula(tmp_path):
     assert load_map_server(path)["data"] == written
 
 
-def _load(tmp_path, pixels, **fields):
+def _load(tmp_path, pixels, semantics="jazzy", **fields):
     Image.fromarray(np.asarray(pixels, dtype=np.uint8)).save(tmp_path / "x.png")
     doc = {"image": "x.png", "resolution": 0.5, "origin": [1.0, 2.0, 0.0], "negate": 0}
     doc.update({"occupied_thresh": 0.65, "free_thresh": 0.196})
     doc.update(fields)
     (tmp_path / "x.yaml").write_text(yaml.safe_dump(doc))
-    msg = load_map_server(tmp_path / "x.yaml")
+    msg = load_map_server(tmp_path / "x.yaml", semantics=semantics)
     return np.asarray(msg["data"]).reshape(msg["info"]["height"], msg["info"]["width"])
 
 
-def test_load_map_server_trinary_rule_and_flip(tmp_path):
-    got = _load(tmp_path, [[0, 254], [205, 100]], mode="trinary")
+@pytest.mark.parametrize("semantics", ["jazzy", "humble"])
+def test_load_map_server_trinary_rule_and_flip(tmp_path, semantics):
+    got = _load(tmp_path, [[0, 254], [205, 100]], semantics, mode="trinary")
     # bottom image row is grid row 0
     assert got.tolist() == [[-1, -1], [100, 0]]
-    assert _load(tmp_path, [[0, 254]], negate=1).tolist() == [[0, 100]]
+    assert _load(tmp_path, [[0, 254]], semantics, negate=1).tolist() == [[0, 100]]
 
 
-def test_load_map_server_thresholds_are_strict_like_nav2_map_io(tmp_path):
-    # p = 1 exactly at occupied_thresh = 1 and p = 0 exactly at free_thresh = 0: neither
-    # "p > occupied" nor "p < free" holds, so Nav2 reads both as unknown
-    got = _load(tmp_path, [[0, 255]], mode="trinary", free_thresh=0.0, occupied_thresh=1.0)
-    assert got.tolist() == [[-1, -1]]
+def test_load_map_server_thresholds_are_inclusive_in_jazzy_strict_in_humble(tmp_path):
+    # p = 1 exactly at occupied_thresh = 1 and p = 0 exactly at free_thresh = 0: jazzy's
+    # "p >= occupied" / "p <= free" classify both; humble's "p > occupied" / "p < free" neither
+    kw = {"mode": "trinary", "free_thresh": 0.0, "occupied_thresh": 1.0}
+    assert _load(tmp_path, [[0, 255]], "jazzy", **kw).tolist() == [[100, 0]]
+    assert _load(tmp_path, [[0, 255]], "humble", **kw).tolist() == [[-1, -1]]
+    # grey 89: p = 1 - 89/255 = 0.65098 > 0.65 in both; grey 204 at free 0.2: p = 0.2 (float)
+    kw = {"mode": "trinary", "free_thresh": 0.2}
+    assert _load(tmp_path, [[89, 204]], "jazzy", **kw).tolist() == [[100, 0]]
+    assert _load(tmp_path, [[89, 204]], "humble", **kw).tolist() == [[100, 0]]
 
 
-def test_load_map_server_scale_rule_with_alpha_and_colour(tmp_path):
+def test_load_map_server_grey_is_luminance_in_jazzy_and_the_mean_in_humble(tmp_path):
+    # yellow (255, 255, 0): luminance 226 -> p = 0.114 -> free; mean 170 -> p = 0.333 -> unknown
+    # green (0, 255, 0): luminance 150 -> p = 0.412 -> unknown; mean 85 -> p = 0.667 -> occupied
+    rgb = [[[255, 255, 0], [0, 255, 0], [40, 40, 40]]]
+    assert _load(tmp_path, rgb, "jazzy", mode="trinary").tolist() == [[0, -1, 100]]
+    assert _load(tmp_path, rgb, "humble", mode="trinary").tolist() == [[-1, 100, 100]]
+
+
+@pytest.mark.parametrize(("semantics", "grey"), [("jazzy", 151), ("humble", 140)])
+def test_load_map_server_scale_rule_with_alpha_and_colour(tmp_path, semantics, grey):
+    # (200, 140, 80): luminance 0.299·200 + 0.587·140 + 0.114·80 = 151.1; mean 140
     rgba = [[[128, 128, 128, 255], [200, 140, 80, 255], [0, 0, 0, 254], [255, 255, 255, 255]]]
-    got = _load(tmp_path, rgba, mode="scale", free_thresh=0.2, occupied_thresh=0.8)
-    p = [1 - 128 / 255, 1 - 140 / 255]
+    got = _load(tmp_path, rgba, semantics, mode="scale", free_thresh=0.2, occupied_thresh=0.8)
+    p = [1 - 128 / 255, 1 - grey / 255]
     expected = [round((x - 0.2) / 0.6 * 100) for x in p] + [-1, 0]
     assert got.tolist() == [expected]
 
 
-def test_load_map_server_trinary_averages_alpha_like_nav2(tmp_path):
-    # grey 0 fully transparent: (0 + 0 + 0 + 0) / 4 -> p = 1 -> occupied; grey 200 opaque:
-    # (600 + 255) / 4 = 213.75 -> p = 0.162 -> free
-    got = _load(tmp_path, [[[0, 0], [200, 255]]], mode="trinary")
-    assert got.tolist() == [[100, 0]]
+def test_load_map_server_trinary_alpha_is_unknown_in_jazzy_averaged_in_humble(tmp_path):
+    # grey 0 fully transparent, grey 200 opaque. jazzy: alpha < 255 -> unknown; 200 -> p = 0.216
+    # -> unknown at free 0.196. humble: (0 + 0 + 0 + 0) / 4 -> p = 1 -> occupied; (600 + 255) / 4
+    # = 213.75 -> p = 0.162 -> free
+    la = [[[0, 0], [200, 255]]]
+    assert _load(tmp_path, la, "jazzy", mode="trinary").tolist() == [[-1, -1]]
+    assert _load(tmp_path, la, "humble", mode="trinary").tolist() == [[100, 0]]
+    assert _load(tmp_path, [[[0, 0], [250, 255]]], "jazzy", mode="trinary").tolist() == [[-1, 0]]
 
 
-def test_load_map_server_raw_mode(tmp_path):
-    assert _load(tmp_path, [[0, 37, 100, 101, 250]], mode="raw").tolist() == [[0, 37, 100, -1, -1]]
+@pytest.mark.parametrize("semantics", ["jazzy", "humble"])
+def test_load_map_server_raw_mode(tmp_path, semantics):
+    got = _load(tmp_path, [[0, 37, 100, 101, 250]], semantics, mode="raw")
+    assert got.tolist() == [[0, 37, 100, -1, -1]]
 
 
-def _classify(p, mode, free, occ, strict):
-    above = p > occ if strict else p >= occ
-    below = p < free if strict else p <= free
-    if above:
-        return 100
-    if below:
-        return 0
-    return -1 if mode == "trinary" else round((p - free) / (occ - free) * 100)
+@pytest.mark.parametrize("semantics", ["jazzy", "humble"])
+@pytest.mark.parametrize("mode", ["trinary", "scale"])
+def test_both_semantics_read_back_what_save_writes(tmp_path, semantics, mode):
+    cm = random_costmap(np.random.default_rng(11))
+    written = np.asarray(to_occupancy_grid(cm)["data"])
+    msg = load_map_server(save_map_server(cm, tmp_path / "m.yaml", mode=mode), semantics)
+    expected = _trinary(written) if mode == "trinary" else written
+    np.testing.assert_array_equal(np.asarray(msg["data"]), expected)
 
 
-@pytest.mark.parametrize(
-    ("mode", "greys"), [("trinary", [0, 205, 254]), ("scale", [_grey(v) for v in range(101)])]
-)
-def test_loader_strict_and_non_strict_thresholds_agree_on_written_greys(mode, greys):
-    free, occ = MAP_THRESHOLDS[mode]
-    for g in greys:
-        p = 1 - g / 255
-        assert _classify(p, mode, free, occ, True) == _classify(p, mode, free, occ, False), g
+def test_trinary_file_keeps_unknown_unknown_where_map_savers_yaml_would_not(tmp_path):
+    cm = asym_costmap()
+    path = save_map_server(cm, tmp_path / "u.yaml")
+    doc = yaml.safe_load(path.read_text())
+    assert doc["free_thresh"] == 0.196 and doc["occupied_thresh"] == 0.65
+    assert -1 in load_map_server(path)["data"]
+    # with map_saver's own record (free_thresh 0.25), grey 205 (p = 0.196) would load as free
+    doc["free_thresh"] = MAP_SAVER_THRESHOLDS[0]
+    path.write_text(yaml.safe_dump(doc))
+    assert -1 not in load_map_server(path)["data"]
+
+
+def test_load_map_server_rejects_unknown_semantics(tmp_path):
+    path = save_map_server(asym_costmap(), tmp_path / "s.yaml")
+    with pytest.raises(ValueError, match="semantics"):
+        load_map_server(path, semantics="iron")
 
 
 def test_load_map_server_rotated_origin(tmp_path):
