@@ -13,6 +13,7 @@ Convention:
 from __future__ import annotations
 
 import contextlib
+import copy
 import importlib.resources
 import math
 import os
@@ -28,7 +29,7 @@ from torch import nn
 
 from sevnav.perception.checkpoint import load_model
 from sevnav.perception.model import SegNet
-from sevnav.perception.runtime import configure_runtime, cpu_has_native_bf16
+from sevnav.perception.runtime import cpu_has_native_bf16, inference_threads
 
 __all__ = ["Driveability", "Segmenter"]
 
@@ -82,6 +83,15 @@ def _inference_modes(model: nn.Module, mc_dropout: bool) -> Iterator[None]:
             m.training = training
 
 
+def _is_channels_last(model: nn.Module) -> bool:
+    """Whether every 4-D parameter of ``model`` is ``channels_last``-contiguous."""
+    return all(
+        p.is_contiguous(memory_format=torch.channels_last)
+        for p in model.parameters()
+        if p.dim() == 4
+    )
+
+
 def _check_image(image: object, index: int) -> NDArray[np.uint8]:
     if not isinstance(image, np.ndarray):
         raise ValueError(f"image {index} must be a numpy array, got {type(image).__name__}")
@@ -100,8 +110,10 @@ class Segmenter:
     """A SegNet wrapped for inference on images of any size.
 
     Attributes:
-        model: The network (3 classes). On the CPU its weights are put in ``channels_last``
-            memory format (values unchanged), measured faster (docs/benchmarks.md).
+        model: The network (3 classes). On the CPU its weights are in ``channels_last`` memory
+            format (values unchanged), measured faster (docs/benchmarks.md): the model passed
+            in when it already is, else a private copy converted (the caller's model is never
+            changed).
         input_size: ``(h, w)`` [px] the model runs at.
         in_channels: 1 (images converted to gray) or 3 (RGB).
         bf16: Whether the forward pass runs under bf16 autocast.
@@ -130,7 +142,6 @@ class Segmenter:
         if not (math.isfinite(temperature) and temperature > 0):
             raise ValueError(f"temperature must be a positive number, got {temperature!r}")
         self.temperature = float(temperature)
-        self.model = model
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self.in_channels = model.in_channels
         self.batch_size = batch_size
@@ -138,8 +149,9 @@ class Segmenter:
         cpu = self.device.type == "cpu"
         self.bf16 = (cpu and cpu_has_native_bf16()) if bf16 is None else bool(bf16)
         self._memory_format = torch.channels_last if cpu else torch.contiguous_format
-        if cpu:
-            model.to(memory_format=torch.channels_last)
+        if cpu and not _is_channels_last(model):
+            model = copy.deepcopy(model).to(memory_format=torch.channels_last)
+        self.model = model
 
     @classmethod
     def from_model(
@@ -166,8 +178,9 @@ class Segmenter:
                 model's input size (resizing back to the image may move a few boundary pixels).
 
         Returns:
-            The segmenter. It does not copy the model; on the CPU it converts the model's
-            weights to ``channels_last`` in place (same values, faster convolutions).
+            The segmenter. It shares ``model`` when that needs no conversion (not on the CPU, or
+            already ``channels_last``); otherwise it wraps a ``channels_last`` copy (same
+            values, faster convolutions), so the model passed in is never changed.
 
         Raises:
             ValueError: Not a 3-class SegNet, bad ``input_size`` or ``batch_size``.
@@ -180,18 +193,18 @@ class Segmenter:
         path: str | os.PathLike[str] | None = None,
         *,
         device: str | torch.device = "cpu",
-        threads: int | None = None,
         bf16: bool | None = None,
     ) -> Segmenter:
         """Load a model file (never downloads anything).
 
-        Also applies the process-wide CPU settings once (:func:`configure_runtime`).
+        Loading changes no process-wide state (threads, allocator, OpenMP): a program that
+        runs the model makes the one runtime call
+        :func:`sevnav.perception.runtime.configure_runtime` itself, as the CLI does.
 
         Args:
             path: A file written by ``save_model``; None = the bundled default
                 ``sevnav/perception/weights/default.pt``.
             device: Device to run on.
-            threads: torch intra-op threads; None = one per available CPU (first call only).
             bf16: bf16 autocast; see :meth:`from_model`.
 
         Returns:
@@ -202,9 +215,10 @@ class Segmenter:
             FileNotFoundError: No file at ``path``, or no bundled model installed.
             ValueError: The file is not a sevnav model file, or not a 3-class model.
         """
-        configure_runtime(threads)
         weights = _bundled_weights() if path is None else Path(path)
         model, info = load_model(weights, map_location=device)
+        if next(model.parameters()).device.type == "cpu":
+            model.to(memory_format=torch.channels_last)  # our own copy: converted in place
         h, w = info["config"]["input_size"]
         temperature = float((info.get("meta") or {}).get("temperature", 1.0))
         return cls(model, (h, w), bf16=bf16, temperature=temperature)
@@ -271,7 +285,7 @@ class Segmenter:
             ``(3, h, w)`` float32 with ``(h, w) = input_size``.
         """
         x = self._to_tensor(self._prepare(_check_image(image, 0))[None])
-        with _inference_modes(self.model, mc_dropout=False), torch.inference_mode():
+        with _inference_modes(self.model, False), torch.inference_mode(), inference_threads():
             return self._forward_logits(x)[0].cpu().numpy()
 
     def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -302,7 +316,8 @@ class Segmenter:
     ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
         """Softmax probabilities ``(N, 3, h, w)`` (MC mean) and the MC variance or None."""
         x = self._to_tensor(batch)
-        with _inference_modes(self.model, mc_dropout=samples > 0), torch.inference_mode():
+        modes = _inference_modes(self.model, mc_dropout=samples > 0)
+        with modes, torch.inference_mode(), inference_threads():
             if samples == 0:
                 return self._forward_probs(x).cpu().numpy(), None
             total = torch.zeros((x.shape[0], 3, *x.shape[2:]), dtype=torch.float64)

@@ -1,0 +1,199 @@
+"""``Segmenter.predict`` with and without one busy CPU-bound process beside it.
+
+One run measures, for each runtime setup, the median time of ``Segmenter.predict`` (bundled
+model, one 360×480 RGB frame) on the machine as it is ("idle") and with one busy-loop process
+(``while True: pass``) running beside it, and prints both medians and their ratio. Each setup
+runs in a fresh process (OpenMP reads its settings once, when torch loads), so the setups
+cannot leak into each other; the busy loop is one process for the whole run, stopped
+(``SIGSTOP``) during the idle blocks and resumed (``SIGCONT``) during the busy ones, and idle and
+busy blocks alternate so that a change in the machine's background load affects both alike.
+
+Setups:
+
+* ``old``: what ``Segmenter.load`` did before it stopped touching the process: glibc malloc
+  thresholds raised, torch intra-op threads = CPUs available, OpenMP's default wait policy.
+* ``new``: the documented runtime setup, :func:`sevnav.perception.runtime.configure_runtime`
+  called before torch is imported (as the CLI does).
+* ``env:NAME=VALUE,...`` and ``threads:N``, joined with ``+`` to ``old`` (the default base) or
+  ``new``, e.g. ``old+env:OMP_WAIT_POLICY=PASSIVE`` or ``new+threads:2``: variations to explore
+  (a thread count given to ``new`` turns adaptive threads off; the environment set here wins
+  over ``configure_runtime``'s choice).
+
+The machine's load average and each process's nice level are printed with the numbers: on a
+shared machine "idle" means "without the extra busy loop", not an idle machine.
+
+Usage::
+
+    python benchmarks/bench_busy.py                       # old and new, 6 rounds of 25 calls
+    python benchmarks/bench_busy.py --setups old,new,threads:1 --rounds 10 --calls 30
+    python benchmarks/bench_busy.py --pin-busy 0          # pin the busy loop to CPU 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+_REPO = Path(__file__).resolve().parents[1]
+_BUSY_LOOP = "while True:\n    pass\n"
+
+
+def _apply_setup(setup: str) -> dict[str, Any]:
+    """Make this (fresh) process's runtime setup; must run before torch is imported."""
+    parts = setup.split("+")
+    threads = None
+    for part in parts:
+        kind, _, value = part.partition(":")
+        if kind == "env":
+            for item in value.split(","):
+                name, _, val = item.partition("=")
+                os.environ[name] = val
+        elif kind == "threads":
+            threads = int(value)
+        elif kind not in ("old", "new"):
+            raise SystemExit(f"unknown setup part {part!r}")
+    if "new" in parts:
+        from sevnav.perception.runtime import configure_runtime
+
+        settings = configure_runtime(threads)
+        return {"threads": settings.threads, "malloc_tuned": settings.malloc_tuned,
+                "adaptive": settings.adaptive}  # fmt: skip
+    import torch
+
+    from sevnav.perception.runtime import tune_malloc
+
+    tuned = tune_malloc()
+    torch.set_num_threads(threads or len(os.sched_getaffinity(0)))
+    return {"threads": torch.get_num_threads(), "malloc_tuned": tuned, "adaptive": False}
+
+
+def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int) -> None:
+    info = _apply_setup(setup)
+    import numpy as np
+
+    from sevnav.perception import Segmenter
+
+    segmenter = Segmenter.load()
+    image = np.random.default_rng(0).integers(0, 256, (360, 480, 3), dtype=np.uint8)
+
+    def block(n: int) -> list[float]:
+        out = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            segmenter.predict(image)
+            out.append((time.perf_counter() - t0) * 1e3)
+        return out
+
+    idle: list[float] = []
+    busy: list[float] = []
+    block(warmup)
+    for _ in range(rounds):
+        os.kill(busy_pid, signal.SIGSTOP)
+        time.sleep(0.05)
+        idle += block(calls)
+        os.kill(busy_pid, signal.SIGCONT)
+        time.sleep(0.2)  # let the scheduler settle the busy loop on a core
+        busy += block(calls)
+    os.kill(busy_pid, signal.SIGSTOP)
+    info.update(
+        idle_ms=statistics.median(idle),
+        busy_ms=statistics.median(busy),
+        idle_p90_ms=float(np.percentile(idle, 90)),
+        busy_p90_ms=float(np.percentile(busy, 90)),
+        nice=os.nice(0),
+        omp_env={k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_", "KMP_"))},
+        final_threads=__import__("torch").get_num_threads(),
+    )
+    print(json.dumps(info))
+
+
+def _start_busy(pin: int | None) -> subprocess.Popen[bytes]:
+    code = _BUSY_LOOP if pin is None else f"import os\nos.sched_setaffinity(0, {{{pin}}})\n"
+    if pin is not None:
+        code += _BUSY_LOOP
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    os.kill(proc.pid, signal.SIGSTOP)
+    return proc
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--setups", default="old,new", help="comma-separated setups (see above)")
+    parser.add_argument("--rounds", type=int, default=6, help="idle/busy block pairs per setup")
+    parser.add_argument("--calls", type=int, default=25, help="predict calls per block")
+    parser.add_argument("--warmup", type=int, default=15, help="untimed calls first")
+    parser.add_argument("--repeat", type=int, default=1, help="run the setups this many times")
+    parser.add_argument("--pin-busy", type=int, default=None, metavar="CPU", help="pin the loop")
+    parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--busy-pid", type=int, default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child is not None:
+        _child(args.child, args.busy_pid, args.rounds, args.calls, args.warmup)
+        return 0
+
+    setups = args.setups.split(",")
+    busy = _start_busy(args.pin_busy)
+    results: list[tuple[str, dict[str, Any], tuple[float, ...], tuple[float, ...]]] = []
+    env = {**os.environ, "PYTHONPATH": str(_REPO)}
+    try:
+        for _ in range(args.repeat):
+            for setup in setups:
+                before = os.getloadavg()
+                cmd = [sys.executable, __file__, "--child", setup, "--busy-pid", str(busy.pid)]
+                cmd += ["--rounds", str(args.rounds), "--calls", str(args.calls)]
+                cmd += ["--warmup", str(args.warmup)]
+                out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+                if out.returncode != 0:
+                    print(out.stderr, file=sys.stderr)
+                    return 1
+                info = json.loads(out.stdout.strip().splitlines()[-1])
+                results.append((setup, info, before, os.getloadavg()))
+    finally:
+        os.kill(busy.pid, signal.SIGCONT)
+        busy.kill()
+        busy.wait()
+
+    pinned = "not pinned" if args.pin_busy is None else f"pinned to CPU {args.pin_busy}"
+    print(
+        f"Segmenter.predict, bundled model, 360x480 frame; {args.rounds} rounds x {args.calls} "
+        f"calls idle and busy per setup; CPUs {len(os.sched_getaffinity(0))}; busy loop "
+        f"{pinned}, nice {os.nice(0)} (same as the benchmark)"
+    )
+    print()
+    print(
+        "| setup | threads (end) | adaptive | OpenMP env | idle median ms | busy median ms | "
+        "busy / idle | idle p90 | busy p90 | load avg before → after |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for setup, info, before, after in results:
+        ratio = info["busy_ms"] / info["idle_ms"]
+        omp = " ".join(f"{k}={v}" for k, v in sorted(info["omp_env"].items())) or "default"
+        print(
+            f"| {setup} | {info['threads']} ({info['final_threads']}) | {info['adaptive']} | "
+            f"{omp} | {info['idle_ms']:.1f} | "
+            f"{info['busy_ms']:.1f} | {ratio:.2f} | {info['idle_p90_ms']:.1f} | "
+            f"{info['busy_p90_ms']:.1f} | {before[0]:.2f} → {after[0]:.2f} |"
+        )
+    by_setup = {s: [r[1] for r in results if r[0] == s] for s in setups}
+    if "old" in by_setup and "new" in by_setup:
+        old_idle = statistics.median(r["idle_ms"] for r in by_setup["old"])
+        new_idle = statistics.median(r["idle_ms"] for r in by_setup["new"])
+        new_ratio = statistics.median(r["busy_ms"] / r["idle_ms"] for r in by_setup["new"])
+        print()
+        print(
+            f"new idle / old idle = {new_idle / old_idle:.2f} (target <= 1.10); "
+            f"new busy / new idle = {new_ratio:.2f} (target <= 2.0)"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
