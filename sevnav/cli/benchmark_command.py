@@ -17,6 +17,7 @@ import argparse
 import functools
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -101,6 +102,14 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
+def _configured_env(make_env: Any, threads: int) -> Any:
+    """In a worker process: the runtime call (threads shared out), then the environment."""
+    from sevnav.perception.runtime import configure_runtime
+
+    configure_runtime(threads)
+    return make_env()
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; see the module docstring."""
     from sevnav.cli.errors import setup_logging
@@ -140,6 +149,9 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
         predictions=args.predictions,
     )
+    if args.perception == "model" and args.workers > 1:  # each worker runs the model
+        threads = max(1, len(os.sched_getaffinity(0)) // args.workers)
+        make_env = functools.partial(_configured_env, make_env, threads)
     make_env()  # fails early on bad weights or predictions, before the run is recorded
     _check_config(
         args.out,

@@ -15,6 +15,9 @@ from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded
 
 __all__ = ["main"]
 
+MODEL_COMMANDS = ("evaluate", "predict", "calibrate")
+"""Subcommands that always run the model (``benchmark`` does with ``--perception model``)."""
+
 SUBCOMMANDS = {
     "train": "train the driveability SegNet (stages, datasets, resume; runs under torchrun)",
     "evaluate": "evaluate a model on a labelled dataset (R, Rw, P, Pw, MS, RMSE)",
@@ -45,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
             if cmd == "train":
                 # Training shares the CPU with its data-loader processes by design: spinning
                 # OpenMP threads made steps 2.5× slower there (docs/training.md). Must be set
-                # before torch is imported; inference keeps OpenMP's default (3× faster idle).
+                # before torch is imported; inference commands get configure_runtime's short
+                # spin instead (PASSIVE made the idle forward 3× slower there).
                 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
             module = _load(cmd)
             if module is None:
@@ -57,6 +61,10 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse prints its own one-line usage error
         return int(exc.code or 0) and EXIT_BAD_INPUT
+    if args.command in MODEL_COMMANDS or getattr(args, "perception", None) == "model":
+        from sevnav.perception.runtime import configure_runtime
+
+        configure_runtime()  # the one runtime call, before the command imports torch
     return run_guarded(f"sevnav {args.command}", lambda: args._run(args))
 
 

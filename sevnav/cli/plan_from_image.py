@@ -162,6 +162,9 @@ def run(args: argparse.Namespace) -> int:
     """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
     t_total = time.perf_counter()
     _check_args(args)
+    from sevnav.perception.runtime import configure_runtime
+
+    configure_runtime()  # the one runtime call, before anything imports torch
     timings: dict[str, float] = {}
 
     def lap(name: str, t0: float) -> float:

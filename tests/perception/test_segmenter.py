@@ -214,7 +214,7 @@ def test_only_three_class_models():
 def test_load_reads_input_size_and_weights_from_the_file(tmp_path):
     model = _model()
     path = save_model(tmp_path / "m.pt", model, input_size=(32, 96))
-    seg = Segmenter.load(path, bf16=False, threads=1)
+    seg = Segmenter.load(path, bf16=False)
     assert seg.input_size == (32, 96)
     assert not seg.model.training
     ref = Segmenter.from_model(model, (32, 96), bf16=False)
@@ -272,3 +272,50 @@ def test_logits_are_raw_at_input_size():
         x = torch.from_numpy(cv2.resize(_image((48, 80)), SIZE[::-1])[None, None]).float()
         expected = torch.softmax(seg.model(x)[0] / 0.5, dim=0).numpy()
     assert np.allclose(probs, expected, atol=1e-4)
+
+
+# -- the library leaves the process and the caller's model alone (issue 10) --------------------
+
+
+def test_load_changes_neither_threads_nor_malloc(tmp_path, monkeypatch):
+    path = save_model(tmp_path / "m.pt", _model(), input_size=SIZE)
+    torch.set_num_threads(1)
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("Segmenter.load touched process-wide state")
+
+    from sevnav.perception import runtime
+
+    monkeypatch.setattr(torch, "set_num_threads", forbidden)
+    monkeypatch.setattr(runtime, "tune_malloc", forbidden)
+    monkeypatch.setattr(runtime.ctypes, "CDLL", forbidden)  # mallopt goes through ctypes
+    monkeypatch.setattr(runtime, "configure_runtime", forbidden)
+    seg = Segmenter.load(path)
+    assert torch.get_num_threads() == 1
+    assert seg.predict(_image((40, 56))).levels.shape == (40, 56)
+
+
+def test_constructor_does_not_convert_the_callers_model():
+    model = _model()
+    before = {name: (p.data_ptr(), p.stride(), p.detach().clone()) for name, p in
+              model.named_parameters()}  # fmt: skip
+    seg = Segmenter.from_model(model, SIZE, bf16=False)
+    for name, p in model.named_parameters():
+        ptr, stride, value = before[name]
+        assert (p.data_ptr(), p.stride()) == (ptr, stride), name
+        assert torch.equal(p.detach(), value), name
+        if p.dim() == 4 and p.shape[1] > 1 and p.shape[-1] > 1:
+            assert p.is_contiguous() and not p.is_contiguous(memory_format=torch.channels_last)
+    assert seg.model is not model
+    conv = next(p for p in seg.model.parameters() if p.dim() == 4 and p.shape[1] > 1)
+    assert conv.is_contiguous(memory_format=torch.channels_last)
+    # the private copy computes what the caller's model does
+    image = _image((48, 72))
+    with torch.no_grad():
+        ref = model.eval()(torch.from_numpy(seg._prepare(image)[None]).float())[0].numpy()
+    np.testing.assert_allclose(seg.logits(image), ref, rtol=1e-4, atol=1e-4)
+
+
+def test_a_channels_last_model_is_shared_not_copied():
+    model = _model().to(memory_format=torch.channels_last)
+    assert Segmenter.from_model(model, SIZE, bf16=False).model is model
