@@ -16,8 +16,7 @@ Setups:
   called before torch is imported (as the CLI does).
 * ``env:NAME=VALUE,...`` and ``threads:N``, joined with ``+`` to ``old`` (the default base) or
   ``new``, e.g. ``old+env:OMP_WAIT_POLICY=PASSIVE`` or ``new+threads:2``: variations to explore
-  (a thread count given to ``new`` turns adaptive threads off; the environment set here wins
-  over ``configure_runtime``'s choice).
+  (the environment set here wins over ``configure_runtime``'s choice).
 
 The machine's load average and each process's nice level are printed with the numbers: on a
 shared machine "idle" means "without the extra busy loop", not an idle machine.
@@ -64,15 +63,14 @@ def _apply_setup(setup: str) -> dict[str, Any]:
         from sevnav.perception.runtime import configure_runtime
 
         settings = configure_runtime(threads)
-        return {"threads": settings.threads, "malloc_tuned": settings.malloc_tuned,
-                "adaptive": settings.adaptive}  # fmt: skip
+        return {"threads": settings.threads, "malloc_tuned": settings.malloc_tuned}
     import torch
 
     from sevnav.perception.runtime import tune_malloc
 
     tuned = tune_malloc()
     torch.set_num_threads(threads or len(os.sched_getaffinity(0)))
-    return {"threads": torch.get_num_threads(), "malloc_tuned": tuned, "adaptive": False}
+    return {"threads": torch.get_num_threads(), "malloc_tuned": tuned}
 
 
 def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int) -> None:
@@ -110,7 +108,6 @@ def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int) -> N
         busy_p90_ms=float(np.percentile(busy, 90)),
         nice=os.nice(0),
         omp_env={k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_", "KMP_"))},
-        final_threads=__import__("torch").get_num_threads(),
     )
     print(json.dumps(info))
 
@@ -169,16 +166,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     print()
     print(
-        "| setup | threads (end) | adaptive | OpenMP env | idle median ms | busy median ms | "
+        "| setup | threads | OpenMP env | idle median ms | busy median ms | "
         "busy / idle | idle p90 | busy p90 | load avg before → after |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for setup, info, before, after in results:
         ratio = info["busy_ms"] / info["idle_ms"]
         omp = " ".join(f"{k}={v}" for k, v in sorted(info["omp_env"].items())) or "default"
         print(
-            f"| {setup} | {info['threads']} ({info['final_threads']}) | {info['adaptive']} | "
-            f"{omp} | {info['idle_ms']:.1f} | "
+            f"| {setup} | {info['threads']} | {omp} | {info['idle_ms']:.1f} | "
             f"{info['busy_ms']:.1f} | {ratio:.2f} | {info['idle_p90_ms']:.1f} | "
             f"{info['busy_p90_ms']:.1f} | {before[0]:.2f} → {after[0]:.2f} |"
         )

@@ -18,11 +18,6 @@ What it sets (reference ``machine-measurements.md`` §4; ``docs/benchmarks.md``)
   ``OMP_WAIT_POLICY`` (the user's choice wins).
 * **Threads.** One intra-op thread per CPU this process may run on (``os.sched_getaffinity``),
   unless ``OMP_NUM_THREADS`` says otherwise, or the number given.
-* **Adaptive threads** (on unless a thread count is given). Work is split evenly between the
-  threads, so one thread that shares its core with another process holds up every parallel
-  region. :func:`inference_threads` (the segmenter enters it around each forward pass) watches
-  how long this process's threads waited for a CPU (``/proc/self/task/*/schedstat``) and drops
-  to fewer threads while that share is high, probing the full count again every second.
 * **glibc malloc.** By default every forward pass re-``mmap``s its large activation buffers and
   page-faults them in again. Raising ``M_MMAP_THRESHOLD`` to its 32 MiB maximum and
   ``M_TRIM_THRESHOLD`` keeps the buffers on the heap (measured 10–35 % faster). Skipped where
@@ -33,23 +28,18 @@ This module imports torch only inside its functions, so importing it sets nothin
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import logging
 import os
 import platform
 import sys
-import time
-from collections.abc import Iterator
 from dataclasses import dataclass
-from types import ModuleType
 
 __all__ = [
     "INFERENCE_SPIN_COUNT",
     "RuntimeSettings",
     "configure_runtime",
     "cpu_has_native_bf16",
-    "inference_threads",
     "tune_malloc",
 ]
 
@@ -72,17 +62,15 @@ class RuntimeSettings:
     """What :func:`configure_runtime` set.
 
     Attributes:
-        threads: torch intra-op threads now in effect (the most, when adaptive).
+        threads: torch intra-op threads now in effect.
         malloc_tuned: Whether the glibc thresholds were set by this process.
         openmp_env: The OpenMP variables set by this process, as ``(name, value)`` pairs
             (empty when the environment already chose, or torch was imported first).
-        adaptive: Whether :func:`inference_threads` adapts the thread count to the load.
     """
 
     threads: int
     malloc_tuned: bool
     openmp_env: tuple[tuple[str, str], ...] = ()
-    adaptive: bool = False
 
 
 _state: dict[str, RuntimeSettings] = {}
@@ -135,9 +123,7 @@ def _set_openmp_env() -> tuple[tuple[str, str], ...]:
     return (("GOMP_SPINCOUNT", str(INFERENCE_SPIN_COUNT)),)
 
 
-def configure_runtime(
-    threads: int | None = None, *, adaptive: bool | None = None
-) -> RuntimeSettings:
+def configure_runtime(threads: int | None = None) -> RuntimeSettings:
     """Set this process up for torch on the CPU: OpenMP waiting, threads, malloc (see above).
 
     Call it once, early, before torch is imported (later calls only change the thread count
@@ -148,8 +134,6 @@ def configure_runtime(
         threads: Intra-op threads. None: on the first call, one per CPU available to this
             process (unless ``OMP_NUM_THREADS`` is set, which torch already honours); on later
             calls, leave the count as it is.
-        adaptive: Let :func:`inference_threads` lower the count while other processes keep
-            this one waiting for a CPU. None: on when ``threads`` is None.
 
     Returns:
         The settings now in effect.
@@ -167,124 +151,17 @@ def configure_runtime(
     import torch
 
     malloc_tuned = tune_malloc() if first else _state["settings"].malloc_tuned
-    if adaptive is None:
-        adaptive = threads is None if first else _state["settings"].adaptive
     if threads is None and first and "OMP_NUM_THREADS" not in os.environ:
         threads = _available_cpus()
     if threads is not None and threads != torch.get_num_threads():
         torch.set_num_threads(threads)
     settings = RuntimeSettings(
-        threads=torch.get_num_threads(),
-        malloc_tuned=malloc_tuned,
-        openmp_env=openmp_env,
-        adaptive=bool(adaptive),
+        threads=torch.get_num_threads(), malloc_tuned=malloc_tuned, openmp_env=openmp_env
     )
-    _GOVERNOR.reset(settings.threads if settings.adaptive else None)
     if first:
         _log.debug("torch runtime: %s", settings)
     _state["settings"] = settings
     return settings
-
-
-class _ThreadGovernor:
-    """Lowers torch's thread count while this process waits for CPUs; probes back up.
-
-    After each governed call, ``share`` = (time this process's threads spent runnable but
-    waiting for a CPU) / (wall time of the call). Two calls in a row above
-    :attr:`HIGH_SHARE` at the full count drop to one thread fewer; while lowered, one call
-    every :attr:`PROBE_INTERVAL_S` runs at the full count and stays there if its share is
-    below :attr:`LOW_SHARE`.
-    """
-
-    HIGH_SHARE = 0.2
-    LOW_SHARE = 0.1
-    PROBE_INTERVAL_S = 1.0
-
-    def __init__(self) -> None:
-        self.max_threads: int | None = None
-        self.current = 0
-        self.strikes = 0
-        self.next_probe = 0.0
-        self.probing = False
-
-    def reset(self, max_threads: int | None) -> None:
-        self.max_threads = max_threads if max_threads and max_threads > 1 else None
-        if self.max_threads is not None and _run_delay_ns() is None:
-            _log.debug("no /proc/self/task/*/schedstat: adaptive threads off")
-            self.max_threads = None
-        self.current = max_threads or 0
-        self.strikes = 0
-        self.probing = False
-
-    @contextlib.contextmanager
-    def govern(self) -> Iterator[None]:
-        if self.max_threads is None:
-            yield
-            return
-        import torch
-
-        now = time.monotonic()
-        if self.current < self.max_threads and now >= self.next_probe:
-            self.probing = True
-            torch.set_num_threads(self.max_threads)
-        threads = torch.get_num_threads()
-        delay0, wall0 = _run_delay_ns(), time.perf_counter_ns()
-        try:
-            yield
-        finally:
-            delay1, wall1 = _run_delay_ns(), time.perf_counter_ns()
-            if delay0 is not None and delay1 is not None and wall1 > wall0:
-                self._update((delay1 - delay0) / (wall1 - wall0), threads, torch)
-
-    def _update(self, share: float, threads: int, torch: ModuleType) -> None:
-        assert self.max_threads is not None
-        if self.probing:
-            self.probing = False
-            if share < self.LOW_SHARE:
-                self.current, self.strikes = self.max_threads, 0
-                _log.debug("adaptive threads: back to %d (wait share %.2f)", self.current, share)
-            else:
-                torch.set_num_threads(self.current)
-                self.next_probe = time.monotonic() + self.PROBE_INTERVAL_S
-            return
-        if threads == self.current and share > self.HIGH_SHARE and self.current > 1:
-            self.strikes += 1
-            if self.strikes >= 2:
-                self.current, self.strikes = self.current - 1, 0
-                torch.set_num_threads(self.current)
-                self.next_probe = time.monotonic() + self.PROBE_INTERVAL_S
-                _log.debug("adaptive threads: down to %d (wait share %.2f)", self.current, share)
-        else:
-            self.strikes = 0
-
-
-def _run_delay_ns() -> int | None:
-    """Total time [ns] this process's threads spent runnable but waiting for a CPU."""
-    try:
-        tids = os.listdir("/proc/self/task")
-    except OSError:
-        return None
-    total, seen = 0, False
-    for tid in tids:
-        try:
-            with open(f"/proc/self/task/{tid}/schedstat", "rb") as f:
-                total += int(f.read().split()[1])
-            seen = True
-        except (OSError, ValueError, IndexError):
-            continue
-    return total if seen else None
-
-
-_GOVERNOR = _ThreadGovernor()
-
-
-def inference_threads() -> contextlib.AbstractContextManager[None]:
-    """Context for one inference call: adapts the thread count when the runtime is adaptive.
-
-    A no-op unless :func:`configure_runtime` turned adaptive threads on; the segmenter enters
-    it around each forward pass.
-    """
-    return _GOVERNOR.govern()
 
 
 def cpu_has_native_bf16() -> bool:

@@ -48,7 +48,7 @@ def test_bf16_probe_agrees_with_cpu_flags():
     assert runtime.cpu_has_native_bf16() is bool({"amx_tile", "avx512_bf16"} & flags)
 
 
-# -- the one runtime call: OpenMP env before torch, adaptive threads (issue 10) -----------------
+# -- the one runtime call: OpenMP env before torch (issue 10) -----------------------------------
 
 
 def _fresh_python(code: str, **env: str) -> str:
@@ -72,81 +72,14 @@ def test_importing_the_runtime_module_imports_no_torch():
 def test_configure_runtime_sets_the_spin_count_before_torch_starts():
     code = (
         "import os; from sevnav.perception.runtime import configure_runtime as c; s = c(); "
-        "print(os.environ.get('GOMP_SPINCOUNT'), s.openmp_env, s.adaptive)"
+        "print(os.environ.get('GOMP_SPINCOUNT'), s.openmp_env)"
     )
-    expected = f"{runtime.INFERENCE_SPIN_COUNT} (('GOMP_SPINCOUNT', '1000'),) True"
-    assert _fresh_python(code) == expected
+    spin = str(runtime.INFERENCE_SPIN_COUNT)
+    assert _fresh_python(code) == f"{spin} (('GOMP_SPINCOUNT', '{spin}'),)"
     # the user's own choice wins
-    assert _fresh_python(code, OMP_WAIT_POLICY="PASSIVE") == "None () True"
+    assert _fresh_python(code, OMP_WAIT_POLICY="PASSIVE") == "None ()"
 
 
 def test_configure_runtime_after_torch_leaves_openmp_alone(restore_threads):
     settings = runtime.configure_runtime(1)
     assert settings.openmp_env == () or "GOMP_SPINCOUNT" in __import__("os").environ
-
-
-class _Threads:
-    """Records torch.set_num_threads calls."""
-
-    def __init__(self, monkeypatch, start):
-        self.value, self.calls = start, []
-        monkeypatch.setattr(torch, "set_num_threads", self.set)
-        monkeypatch.setattr(torch, "get_num_threads", lambda: self.value)
-
-    def set(self, n):
-        self.calls.append(n)
-        self.value = n
-
-
-def test_governor_drops_a_thread_under_contention_and_probes_back(monkeypatch):
-    threads = _Threads(monkeypatch, 2)
-    clock = [100.0]
-    monkeypatch.setattr(runtime.time, "monotonic", lambda: clock[0])
-    gov = runtime._ThreadGovernor()
-    gov.reset(2)
-    assert gov.max_threads == 2
-    gov._update(0.05, 2, torch)  # quiet: stays at 2
-    gov._update(0.6, 2, torch)  # one high-wait call is not enough
-    assert threads.calls == []
-    gov._update(0.6, 2, torch)
-    assert threads.calls == [1] and gov.current == 1
-    # while lowered, nothing changes before the probe is due
-    with gov.govern():
-        pass
-    assert threads.calls == [1]
-    clock[0] += gov.PROBE_INTERVAL_S
-    monkeypatch.setattr(runtime, "_run_delay_ns", iter([0, 0]).__next__)
-    with gov.govern():  # probe at 2 threads; no waiting measured: stays up
-        assert threads.value == 2
-    assert gov.current == 2 and threads.value == 2
-
-
-def test_governor_probe_under_contention_goes_back_down(monkeypatch):
-    threads = _Threads(monkeypatch, 2)
-    clock = [0.0]
-    monkeypatch.setattr(runtime.time, "monotonic", lambda: clock[0])
-    gov = runtime._ThreadGovernor()
-    gov.reset(2)
-    gov._update(0.5, 2, torch)
-    gov._update(0.5, 2, torch)
-    clock[0] += gov.PROBE_INTERVAL_S
-    gov.probing = True
-    threads.set(2)
-    gov._update(0.5, 2, torch)
-    assert gov.current == 1 and threads.value == 1
-
-
-def test_governor_is_off_unless_configured(monkeypatch):
-    threads = _Threads(monkeypatch, 2)
-    gov = runtime._ThreadGovernor()
-    gov.reset(None)
-    with gov.govern():
-        pass
-    assert threads.calls == [] and gov.max_threads is None
-
-
-def test_run_delay_is_read_from_schedstat():
-    if not Path("/proc/self/task").is_dir():
-        pytest.skip("needs Linux /proc")
-    first = runtime._run_delay_ns()
-    assert first is None or first >= 0
