@@ -7,6 +7,8 @@ runs in a fresh process (OpenMP reads its settings once, when torch loads), so t
 cannot leak into each other; the busy loop is one process for the whole run, stopped
 (``SIGSTOP``) during the idle blocks and resumed (``SIGCONT``) during the busy ones, and idle and
 busy blocks alternate so that a change in the machine's background load affects both alike.
+After each switch the calls of the first ``--settle`` seconds are not timed (the medians are
+of the steady state, for every setup alike).
 
 Setups:
 
@@ -73,7 +75,7 @@ def _apply_setup(setup: str) -> dict[str, Any]:
     return {"threads": torch.get_num_threads(), "malloc_tuned": tuned}
 
 
-def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int) -> None:
+def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int, settle: float) -> None:
     info = _apply_setup(setup)
     import numpy as np
 
@@ -82,24 +84,36 @@ def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int) -> N
     segmenter = Segmenter.load()
     image = np.random.default_rng(0).integers(0, 256, (360, 480, 3), dtype=np.uint8)
 
-    def block(n: int) -> list[float]:
+    import torch
+
+    full = torch.get_num_threads()
+    at_full = {"idle": 0, "busy": 0}
+
+    def block(n: int, phase: str = "") -> list[float]:
         out = []
         for _ in range(n):
             t0 = time.perf_counter()
             segmenter.predict(image)
             out.append((time.perf_counter() - t0) * 1e3)
+            if phase:
+                at_full[phase] += torch.get_num_threads() == full
         return out
+
+    def settle_for(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            segmenter.predict(image)
 
     idle: list[float] = []
     busy: list[float] = []
     block(warmup)
     for _ in range(rounds):
         os.kill(busy_pid, signal.SIGSTOP)
-        time.sleep(0.05)
-        idle += block(calls)
+        settle_for(settle)
+        idle += block(calls, "idle")
         os.kill(busy_pid, signal.SIGCONT)
-        time.sleep(0.2)  # let the scheduler settle the busy loop on a core
-        busy += block(calls)
+        settle_for(settle)
+        busy += block(calls, "busy")
     os.kill(busy_pid, signal.SIGSTOP)
     info.update(
         idle_ms=statistics.median(idle),
@@ -107,6 +121,8 @@ def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int) -> N
         idle_p90_ms=float(np.percentile(idle, 90)),
         busy_p90_ms=float(np.percentile(busy, 90)),
         nice=os.nice(0),
+        idle_full_share=at_full["idle"] / len(idle),
+        busy_full_share=at_full["busy"] / len(busy),
         omp_env={k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_", "KMP_"))},
     )
     print(json.dumps(info))
@@ -127,13 +143,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=6, help="idle/busy block pairs per setup")
     parser.add_argument("--calls", type=int, default=25, help="predict calls per block")
     parser.add_argument("--warmup", type=int, default=15, help="untimed calls first")
+    parser.add_argument(
+        "--settle", type=float, default=1.0, help="untimed calls for S seconds after each switch"
+    )
     parser.add_argument("--repeat", type=int, default=1, help="run the setups this many times")
     parser.add_argument("--pin-busy", type=int, default=None, metavar="CPU", help="pin the loop")
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--busy-pid", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child is not None:
-        _child(args.child, args.busy_pid, args.rounds, args.calls, args.warmup)
+        _child(args.child, args.busy_pid, args.rounds, args.calls, args.warmup, args.settle)
         return 0
 
     setups = args.setups.split(",")
@@ -146,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
                 before = os.getloadavg()
                 cmd = [sys.executable, __file__, "--child", setup, "--busy-pid", str(busy.pid)]
                 cmd += ["--rounds", str(args.rounds), "--calls", str(args.calls)]
-                cmd += ["--warmup", str(args.warmup)]
+                cmd += ["--warmup", str(args.warmup), "--settle", str(args.settle)]
                 out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
                 if out.returncode != 0:
                     print(out.stderr, file=sys.stderr)
@@ -161,22 +180,25 @@ def main(argv: list[str] | None = None) -> int:
     pinned = "not pinned" if args.pin_busy is None else f"pinned to CPU {args.pin_busy}"
     print(
         f"Segmenter.predict, bundled model, 360x480 frame; {args.rounds} rounds x {args.calls} "
-        f"calls idle and busy per setup; CPUs {len(os.sched_getaffinity(0))}; busy loop "
-        f"{pinned}, nice {os.nice(0)} (same as the benchmark)"
+        f"calls idle and busy per setup, {args.settle:g} s settling; "
+        f"CPUs {len(os.sched_getaffinity(0))}; busy loop {pinned}, "
+        f"nice {os.nice(0)} (same as the benchmark)"
     )
     print()
     print(
         "| setup | threads | OpenMP env | idle median ms | busy median ms | "
-        "busy / idle | idle p90 | busy p90 | load avg before → after |"
+        "busy / idle | idle p90 | busy p90 | calls at full threads idle / busy | "
+        "load avg before → after |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for setup, info, before, after in results:
         ratio = info["busy_ms"] / info["idle_ms"]
         omp = " ".join(f"{k}={v}" for k, v in sorted(info["omp_env"].items())) or "default"
         print(
             f"| {setup} | {info['threads']} | {omp} | {info['idle_ms']:.1f} | "
             f"{info['busy_ms']:.1f} | {ratio:.2f} | {info['idle_p90_ms']:.1f} | "
-            f"{info['busy_p90_ms']:.1f} | {before[0]:.2f} → {after[0]:.2f} |"
+            f"{info['busy_p90_ms']:.1f} | {info['idle_full_share']:.0%} / "
+            f"{info['busy_full_share']:.0%} | {before[0]:.2f} → {after[0]:.2f} |"
         )
     by_setup = {s: [r[1] for r in results if r[0] == s] for s in setups}
     if "old" in by_setup and "new" in by_setup:

@@ -8,16 +8,24 @@ torch loads it. The command line does this for every command that runs the model
 What it sets (reference ``machine-measurements.md`` §4; ``docs/benchmarks.md``):
 
 * **OpenMP waiting.** Between two parallel regions torch's OpenMP worker threads spin before
-  they sleep; GNU OpenMP's default is about 3 ms of spinning (``GOMP_SPINCOUNT`` 300000). On a
-  machine where another process wants a core, the spinning and preempted threads hold each
-  other up: ``Segmenter.predict`` took 3.5× longer with one busy-loop process beside it.
+  they sleep: GNU OpenMP's default is ``GOMP_SPINCOUNT`` 300000 spins (a few ms). While another
+  process wants a core, a spinning thread holds a core the preempted one could use, and the
+  preempted one holds up the whole parallel region: ``Segmenter.predict`` took 2–3.5× longer
+  with one busy-loop process beside it, with stalls of 0.7 s in the slowest tenth of calls.
   :func:`configure_runtime` sets ``GOMP_SPINCOUNT`` to :data:`INFERENCE_SPIN_COUNT`
-  (about 10 µs of spinning), long enough to bridge the gaps between the small parallel regions
-  of one forward pass, short enough not to fight another process for a core. It is set only
-  when torch is not imported yet and the environment sets neither ``GOMP_SPINCOUNT`` nor
-  ``OMP_WAIT_POLICY`` (the user's choice wins).
+  (30× fewer spins): still enough to bridge the gaps between the small parallel regions of one
+  forward pass (fewer, such as 1000, or ``OMP_WAIT_POLICY=PASSIVE``, made the idle forward up
+  to 2× slower). It is set only while torch is not imported yet and the environment sets
+  neither ``GOMP_SPINCOUNT`` nor ``OMP_WAIT_POLICY`` (the user's choice wins); child processes
+  inherit it.
 * **Threads.** One intra-op thread per CPU this process may run on (``os.sched_getaffinity``),
   unless ``OMP_NUM_THREADS`` says otherwise, or the number given.
+* **Adaptive threads** (on unless a thread count is given). Work is split evenly between the
+  threads, so a thread that shares its core with another process holds up every parallel
+  region, and one thread can then be faster than two; on an idle machine two are faster.
+  :func:`inference_threads`, which the segmenter enters around each forward pass, times the
+  calls of each workload (input shape) and every half second tries 1, half or all of the
+  threads for three calls, keeping the count that was clearly faster (:class:`_ThreadTuner`).
 * **glibc malloc.** By default every forward pass re-``mmap``s its large activation buffers and
   page-faults them in again. Raising ``M_MMAP_THRESHOLD`` to its 32 MiB maximum and
   ``M_TRIM_THRESHOLD`` keeps the buffers on the heap (measured 10–35 % faster). Skipped where
@@ -28,11 +36,16 @@ This module imports torch only inside its functions, so importing it sets nothin
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import ctypes
 import logging
+import math
 import os
 import platform
 import sys
+import time
+from collections.abc import Hashable, Iterator
 from dataclasses import dataclass
 
 __all__ = [
@@ -40,14 +53,15 @@ __all__ = [
     "RuntimeSettings",
     "configure_runtime",
     "cpu_has_native_bf16",
+    "inference_threads",
     "tune_malloc",
 ]
 
 _log = logging.getLogger(__name__)
 
-INFERENCE_SPIN_COUNT = 1000
-"""``GOMP_SPINCOUNT`` :func:`configure_runtime` sets: spins (about 10 µs) before a waiting
-OpenMP thread sleeps; GNU OpenMP's own default is 300000."""
+INFERENCE_SPIN_COUNT = 10000
+"""``GOMP_SPINCOUNT`` :func:`configure_runtime` sets: spins before a waiting OpenMP thread
+sleeps (GNU OpenMP's own default is 300000)."""
 
 _OPENMP_WAIT_VARIABLES = ("GOMP_SPINCOUNT", "OMP_WAIT_POLICY")
 
@@ -62,15 +76,17 @@ class RuntimeSettings:
     """What :func:`configure_runtime` set.
 
     Attributes:
-        threads: torch intra-op threads now in effect.
+        threads: torch intra-op threads configured (when adaptive, the most a call uses).
         malloc_tuned: Whether the glibc thresholds were set by this process.
         openmp_env: The OpenMP variables set by this process, as ``(name, value)`` pairs
             (empty when the environment already chose, or torch was imported first).
+        adaptive: Whether :func:`inference_threads` picks each call's thread count.
     """
 
     threads: int
     malloc_tuned: bool
     openmp_env: tuple[tuple[str, str], ...] = ()
+    adaptive: bool = False
 
 
 _state: dict[str, RuntimeSettings] = {}
@@ -123,7 +139,9 @@ def _set_openmp_env() -> tuple[tuple[str, str], ...]:
     return (("GOMP_SPINCOUNT", str(INFERENCE_SPIN_COUNT)),)
 
 
-def configure_runtime(threads: int | None = None) -> RuntimeSettings:
+def configure_runtime(
+    threads: int | None = None, *, adaptive: bool | None = None
+) -> RuntimeSettings:
     """Set this process up for torch on the CPU: OpenMP waiting, threads, malloc (see above).
 
     Call it once, early, before torch is imported (later calls only change the thread count
@@ -133,7 +151,10 @@ def configure_runtime(threads: int | None = None) -> RuntimeSettings:
     Args:
         threads: Intra-op threads. None: on the first call, one per CPU available to this
             process (unless ``OMP_NUM_THREADS`` is set, which torch already honours); on later
-            calls, leave the count as it is.
+            calls, the count configured before.
+        adaptive: Let :func:`inference_threads` run each inference call at the fastest of 1,
+            half and all of ``threads`` (module docstring). None: on when the first call gives
+            no ``threads``; later calls keep the setting.
 
     Returns:
         The settings now in effect.
@@ -151,17 +172,129 @@ def configure_runtime(threads: int | None = None) -> RuntimeSettings:
     import torch
 
     malloc_tuned = tune_malloc() if first else _state["settings"].malloc_tuned
-    if threads is None and first and "OMP_NUM_THREADS" not in os.environ:
+    if adaptive is None:
+        adaptive = threads is None if first else _state["settings"].adaptive
+    if threads is None and not first:
+        threads = _state["settings"].threads
+    elif threads is None and "OMP_NUM_THREADS" not in os.environ:
         threads = _available_cpus()
     if threads is not None and threads != torch.get_num_threads():
         torch.set_num_threads(threads)
     settings = RuntimeSettings(
-        threads=torch.get_num_threads(), malloc_tuned=malloc_tuned, openmp_env=openmp_env
+        threads=torch.get_num_threads(),
+        malloc_tuned=malloc_tuned,
+        openmp_env=openmp_env,
+        adaptive=bool(adaptive),
     )
+    _TUNER.reset(settings.threads if settings.adaptive else None)
     if first:
         _log.debug("torch runtime: %s", settings)
     _state["settings"] = settings
     return settings
+
+
+class _ThreadTuner:
+    """Picks, per workload, the intra-op thread count that is fastest now.
+
+    Each workload (e.g. one input shape) runs at its current count and keeps the times of its
+    last :attr:`WINDOW` calls. Every :attr:`EXPLORE_INTERVAL_S` it probes another candidate
+    count (1, half and all of the configured threads, the one probed longest ago) with
+    :attr:`PROBE_CALLS` timed calls, and takes that count when their fastest beat the current
+    count's fastest by the factor :attr:`MARGIN` (other processes only ever add time, so minima
+    are the least noisy). The first call after a change of count is never timed: it wakes or
+    parks OpenMP's threads.
+    """
+
+    WINDOW = 8
+    PROBE_CALLS = 2
+    EXPLORE_INTERVAL_S = 0.5
+    MARGIN = 0.9
+
+    def __init__(self) -> None:
+        self.candidates: tuple[int, ...] = ()
+        self.workloads: dict[Hashable, _Workload] = {}
+        self.last_threads = 0
+
+    def reset(self, max_threads: int | None) -> None:
+        n = max_threads or 1
+        self.candidates = tuple(sorted({1, max(1, n // 2), n})) if n > 1 else ()
+        self.workloads.clear()
+        self.last_threads = 0
+
+    @contextlib.contextmanager
+    def govern(self, key: Hashable) -> Iterator[None]:
+        if not self.candidates:
+            yield
+            return
+        import torch
+
+        work = self.workloads.get(key)
+        if work is None:
+            work = self.workloads[key] = _Workload(self.candidates)
+        threads = work.choose(time.monotonic(), self.EXPLORE_INTERVAL_S)
+        if threads != torch.get_num_threads():
+            torch.set_num_threads(threads)
+        timed = threads == self.last_threads
+        self.last_threads = threads
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            if timed:
+                work.record(threads, time.perf_counter() - t0, self.MARGIN)
+
+
+class _Workload:
+    """Recent call times [s] of one workload at its current count, and the probe schedule."""
+
+    def __init__(self, candidates: tuple[int, ...]) -> None:
+        self.current = max(candidates)
+        self.samples: collections.deque[float] = collections.deque(maxlen=_ThreadTuner.WINDOW)
+        self.last_probed = {n: -math.inf for n in candidates if n != self.current}
+        self.next_probe = -math.inf
+        self.probe: int | None = None
+        self.probe_times: list[float] = []
+
+    def choose(self, now: float, interval: float) -> int:
+        if self.probe is not None:
+            return self.probe
+        if len(self.samples) >= 3 and now >= self.next_probe:
+            self.probe = min(self.last_probed, key=self.last_probed.__getitem__)
+            self.last_probed[self.probe] = now
+            self.next_probe = now + interval
+            return self.probe
+        return self.current
+
+    def record(self, threads: int, seconds: float, margin: float) -> None:
+        if threads == self.current:
+            self.samples.append(seconds)
+            return
+        self.probe_times.append(seconds)
+        if len(self.probe_times) < _ThreadTuner.PROBE_CALLS:
+            return
+        # minima: other processes only ever add time, so the fastest call is the least noisy
+        faster = min(self.probe_times) < margin * min(self.samples)
+        self.probe, self.probe_times = None, []
+        if faster:
+            self.last_probed[self.current] = -math.inf
+            del self.last_probed[threads]
+            self.current = threads
+            self.samples.clear()
+
+
+_TUNER = _ThreadTuner()
+
+
+def inference_threads(key: Hashable = None) -> contextlib.AbstractContextManager[None]:
+    """Context for one inference call of workload ``key``; picks its thread count when adaptive.
+
+    A no-op unless :func:`configure_runtime` turned adaptive threads on. The segmenter enters it
+    around each forward pass with the batch's shape as the key.
+
+    Args:
+        key: Identifies calls of equal work (e.g. ``(input shape, MC samples)``).
+    """
+    return _TUNER.govern(key)
 
 
 def cpu_has_native_bf16() -> bool:

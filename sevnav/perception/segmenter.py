@@ -29,7 +29,7 @@ from torch import nn
 
 from sevnav.perception.checkpoint import load_model
 from sevnav.perception.model import SegNet
-from sevnav.perception.runtime import cpu_has_native_bf16
+from sevnav.perception.runtime import cpu_has_native_bf16, inference_threads
 
 __all__ = ["Driveability", "Segmenter"]
 
@@ -285,7 +285,8 @@ class Segmenter:
             ``(3, h, w)`` float32 with ``(h, w) = input_size``.
         """
         x = self._to_tensor(self._prepare(_check_image(image, 0))[None])
-        with _inference_modes(self.model, mc_dropout=False), torch.inference_mode():
+        modes = _inference_modes(self.model, mc_dropout=False)
+        with modes, torch.inference_mode(), inference_threads(x.shape):
             return self._forward_logits(x)[0].cpu().numpy()
 
     def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -316,7 +317,8 @@ class Segmenter:
     ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
         """Softmax probabilities ``(N, 3, h, w)`` (MC mean) and the MC variance or None."""
         x = self._to_tensor(batch)
-        with _inference_modes(self.model, mc_dropout=samples > 0), torch.inference_mode():
+        modes = _inference_modes(self.model, mc_dropout=samples > 0)
+        with modes, torch.inference_mode(), inference_threads((x.shape, samples)):
             if samples == 0:
                 return self._forward_probs(x).cpu().numpy(), None
             total = torch.zeros((x.shape[0], 3, *x.shape[2:]), dtype=torch.float64)

@@ -83,3 +83,96 @@ def test_configure_runtime_sets_the_spin_count_before_torch_starts():
 def test_configure_runtime_after_torch_leaves_openmp_alone(restore_threads):
     settings = runtime.configure_runtime(1)
     assert settings.openmp_env == () or "GOMP_SPINCOUNT" in __import__("os").environ
+
+
+# -- adaptive threads: the tuner (issue 10, speed under a busy machine) -------------------------
+
+
+class _FakeTorch:
+    """torch's thread count and a clock, for the tuner without timing anything."""
+
+    def __init__(self, monkeypatch, threads=2):
+        self.threads, self.now, self.sets = threads, 1000.0, []
+        monkeypatch.setattr(torch, "set_num_threads", self.set_num_threads)
+        monkeypatch.setattr(torch, "get_num_threads", lambda: self.threads)
+        monkeypatch.setattr(runtime.time, "perf_counter", lambda: self.now)
+        monkeypatch.setattr(runtime.time, "monotonic", lambda: self.now)
+
+    def set_num_threads(self, n):
+        self.sets.append(n)
+        self.threads = n
+
+    def run(self, tuner, cost_ms, calls, key="frame"):
+        """``calls`` governed calls; each takes ``cost_ms[threads]``; returns threads used."""
+        used = []
+        for _ in range(calls):
+            with tuner.govern(key):
+                used.append(self.threads)
+                self.now += cost_ms[self.threads] / 1e3
+        return used
+
+
+IDLE = {1: 13.0, 2: 9.0}  # ms per call: two threads win on an idle machine
+BUSY = {1: 14.0, 2: 30.0}  # one busy loop beside: one thread wins
+
+
+def test_tuner_follows_the_load_both_ways(monkeypatch):
+    fake = _FakeTorch(monkeypatch)
+    tuner = runtime._ThreadTuner()
+    tuner.reset(2)
+    assert tuner.candidates == (1, 2)
+    idle = fake.run(tuner, IDLE, 300)
+    assert idle[-100:].count(2) >= 90  # stays at 2, probing 1 now and then
+    busy = fake.run(tuner, BUSY, 300)
+    assert busy[-100:].count(1) >= 90
+    assert fake.run(tuner, IDLE, 300)[-100:].count(2) >= 90
+
+
+def test_tuner_probes_at_most_every_interval(monkeypatch):
+    fake = _FakeTorch(monkeypatch)
+    tuner = runtime._ThreadTuner()
+    tuner.reset(2)
+    used = fake.run(tuner, IDLE, 1000)  # 9 s of calls at 9 ms
+    probes = sum(1 for a, b in zip(used, used[1:], strict=False) if a == 2 and b == 1)
+    assert probes <= 9 / tuner.EXPLORE_INTERVAL_S + 1
+    assert used.count(1) <= (tuner.PROBE_CALLS + 1) * (probes + 1)
+
+
+def test_tuner_keeps_workloads_apart(monkeypatch):
+    fake = _FakeTorch(monkeypatch)
+    tuner = runtime._ThreadTuner()
+    tuner.reset(2)
+    for _ in range(100):
+        fake.run(tuner, BUSY, 1, key="small")
+        fake.run(tuner, {1: 40.0, 2: 21.0}, 1, key="batch of 8")
+    assert tuner.workloads["small"].current == 1
+    assert tuner.workloads["batch of 8"].current == 2
+
+
+def test_tuner_ignores_a_single_slow_call(monkeypatch):
+    fake = _FakeTorch(monkeypatch)
+    tuner = runtime._ThreadTuner()
+    tuner.reset(2)
+    fake.run(tuner, IDLE, 50)
+    fake.run(tuner, {1: 13.0, 2: 400.0}, 1)  # one stall at two threads
+    assert fake.run(tuner, IDLE, 50)[-20:].count(2) >= 18
+
+
+def test_tuner_is_off_unless_configured(monkeypatch):
+    fake = _FakeTorch(monkeypatch)
+    tuner = runtime._ThreadTuner()
+    for max_threads in (None, 1):
+        tuner.reset(max_threads)
+        assert fake.run(tuner, BUSY, 20) == [2] * 20
+    assert fake.sets == []
+
+
+def test_explicit_threads_turn_adaptivity_off_and_later_calls_keep_the_maximum(restore_threads):
+    assert runtime.configure_runtime(2).adaptive in (False, True)  # first call may be earlier
+    settings = runtime.configure_runtime(2, adaptive=True)
+    assert settings.adaptive and runtime._TUNER.candidates == (1, 2)
+    torch.set_num_threads(1)  # as the tuner may have left it
+    again = runtime.configure_runtime()
+    assert again.threads == 2 and again.adaptive and torch.get_num_threads() == 2
+    off = runtime.configure_runtime(1, adaptive=False)
+    assert not off.adaptive and runtime._TUNER.candidates == ()
