@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--calls", type=int, default=25, help="predict calls per block")
     parser.add_argument("--warmup", type=int, default=15, help="untimed calls first")
     parser.add_argument(
-        "--settle", type=float, default=1.0, help="untimed calls for S seconds after each switch"
+        "--settle", type=float, default=2.5, help="untimed calls for S seconds after each switch"
     )
     parser.add_argument("--repeat", type=int, default=1, help="run the setups this many times")
     parser.add_argument("--pin-busy", type=int, default=None, metavar="CPU", help="pin the loop")

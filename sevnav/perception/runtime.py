@@ -24,8 +24,9 @@ What it sets (reference ``machine-measurements.md`` §4; ``docs/benchmarks.md``)
   threads, so a thread that shares its core with another process holds up every parallel
   region, and one thread can then be faster than two; on an idle machine two are faster.
   :func:`inference_threads`, which the segmenter enters around each forward pass, times the
-  calls of each workload (input shape) and every half second tries 1, half or all of the
-  threads for three calls, keeping the count that was clearly faster (:class:`_ThreadTuner`).
+  calls of each workload (input shape) and now and then (every 0.5–2 s, and at once when its
+  calls get slower) tries 1, half or all of the threads for three calls, keeping the count
+  that was clearly faster (:class:`_ThreadTuner`).
 * **glibc malloc.** By default every forward pass re-``mmap``s its large activation buffers and
   page-faults them in again. Raising ``M_MMAP_THRESHOLD`` to its 32 MiB maximum and
   ``M_TRIM_THRESHOLD`` keeps the buffers on the heap (measured 10–35 % faster). Skipped where
@@ -197,18 +198,24 @@ class _ThreadTuner:
     """Picks, per workload, the intra-op thread count that is fastest now.
 
     Each workload (e.g. one input shape) runs at its current count and keeps the times of its
-    last :attr:`WINDOW` calls. Every :attr:`EXPLORE_INTERVAL_S` it probes another candidate
-    count (1, half and all of the configured threads, the one probed longest ago) with
-    :attr:`PROBE_CALLS` timed calls, and takes that count when their fastest beat the current
-    count's fastest by the factor :attr:`MARGIN` (other processes only ever add time, so minima
-    are the least noisy). The first call after a change of count is never timed: it wakes or
-    parks OpenMP's threads.
+    last :attr:`WINDOW` calls. Now and then it probes another candidate count (1, half and all
+    of the configured threads, the one probed longest ago) with :attr:`PROBE_CALLS` timed
+    calls, and takes that count when their fastest beat the fastest of the current count's last
+    :attr:`JUMP_CALLS` calls by the factor :attr:`MARGIN` (other processes only ever add time,
+    so minima are the least noisy).
+    Probes come :attr:`MIN_INTERVAL_S` apart, the interval doubling after each probe that
+    changed nothing up to :attr:`MAX_INTERVAL_S`, and at once when the current count's last
+    :attr:`JUMP_CALLS` calls all took :attr:`JUMP` times its fastest (the load changed). The
+    first call after a change of count is never timed: it wakes or parks OpenMP's threads.
     """
 
     WINDOW = 8
     PROBE_CALLS = 2
-    EXPLORE_INTERVAL_S = 0.5
+    MIN_INTERVAL_S = 0.5
+    MAX_INTERVAL_S = 2.0
     MARGIN = 0.9
+    JUMP = 1.5
+    JUMP_CALLS = 3
 
     def __init__(self) -> None:
         self.candidates: tuple[int, ...] = ()
@@ -231,7 +238,7 @@ class _ThreadTuner:
         work = self.workloads.get(key)
         if work is None:
             work = self.workloads[key] = _Workload(self.candidates)
-        threads = work.choose(time.monotonic(), self.EXPLORE_INTERVAL_S)
+        threads = work.choose(time.monotonic())
         if threads != torch.get_num_threads():
             torch.set_num_threads(threads)
         timed = threads == self.last_threads
@@ -241,7 +248,7 @@ class _ThreadTuner:
             yield
         finally:
             if timed:
-                work.record(threads, time.perf_counter() - t0, self.MARGIN)
+                work.record(threads, time.perf_counter() - t0)
 
 
 class _Workload:
@@ -251,35 +258,46 @@ class _Workload:
         self.current = max(candidates)
         self.samples: collections.deque[float] = collections.deque(maxlen=_ThreadTuner.WINDOW)
         self.last_probed = {n: -math.inf for n in candidates if n != self.current}
+        self.interval = _ThreadTuner.MIN_INTERVAL_S
         self.next_probe = -math.inf
         self.probe: int | None = None
         self.probe_times: list[float] = []
 
-    def choose(self, now: float, interval: float) -> int:
+    def _load_changed(self) -> bool:
+        recent = list(self.samples)[-_ThreadTuner.JUMP_CALLS :]
+        return len(self.samples) > len(recent) and min(recent) > _ThreadTuner.JUMP * min(
+            self.samples
+        )
+
+    def choose(self, now: float) -> int:
         if self.probe is not None:
             return self.probe
-        if len(self.samples) >= 3 and now >= self.next_probe:
+        if len(self.samples) >= 3 and (now >= self.next_probe or self._load_changed()):
             self.probe = min(self.last_probed, key=self.last_probed.__getitem__)
             self.last_probed[self.probe] = now
-            self.next_probe = now + interval
             return self.probe
         return self.current
 
-    def record(self, threads: int, seconds: float, margin: float) -> None:
+    def record(self, threads: int, seconds: float) -> None:
         if threads == self.current:
             self.samples.append(seconds)
             return
         self.probe_times.append(seconds)
         if len(self.probe_times) < _ThreadTuner.PROBE_CALLS:
             return
-        # minima: other processes only ever add time, so the fastest call is the least noisy
-        faster = min(self.probe_times) < margin * min(self.samples)
+        recent = list(self.samples)[-_ThreadTuner.JUMP_CALLS :]  # the load as it is now
+        faster = min(self.probe_times) < _ThreadTuner.MARGIN * min(recent)
         self.probe, self.probe_times = None, []
         if faster:
             self.last_probed[self.current] = -math.inf
             del self.last_probed[threads]
             self.current = threads
             self.samples.clear()
+            self.interval = _ThreadTuner.MIN_INTERVAL_S
+        else:
+            self.samples = collections.deque(recent, maxlen=_ThreadTuner.WINDOW)
+            self.interval = min(2 * self.interval, _ThreadTuner.MAX_INTERVAL_S)
+        self.next_probe = time.monotonic() + self.interval
 
 
 _TUNER = _ThreadTuner()

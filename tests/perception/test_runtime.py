@@ -125,17 +125,28 @@ def test_tuner_follows_the_load_both_ways(monkeypatch):
     assert idle[-100:].count(2) >= 90  # stays at 2, probing 1 now and then
     busy = fake.run(tuner, BUSY, 300)
     assert busy[-100:].count(1) >= 90
-    assert fake.run(tuner, IDLE, 300)[-100:].count(2) >= 90
+    # back at two within MAX_INTERVAL_S (2 s) of the load ending
+    assert fake.run(tuner, IDLE, 600)[-200:].count(2) >= 190
 
 
-def test_tuner_probes_at_most_every_interval(monkeypatch):
+def test_tuner_probes_less_often_while_nothing_changes(monkeypatch):
     fake = _FakeTorch(monkeypatch)
     tuner = runtime._ThreadTuner()
     tuner.reset(2)
     used = fake.run(tuner, IDLE, 1000)  # 9 s of calls at 9 ms
     probes = sum(1 for a, b in zip(used, used[1:], strict=False) if a == 2 and b == 1)
-    assert probes <= 9 / tuner.EXPLORE_INTERVAL_S + 1
-    assert used.count(1) <= (tuner.PROBE_CALLS + 1) * (probes + 1)
+    # intervals 0.5, 1, 2, 2, 2 s: at most 7 probes in 9 s, each PROBE_CALLS + 1 calls
+    assert 1 <= probes <= 7
+    assert used.count(1) == probes * (tuner.PROBE_CALLS + 1)
+
+
+def test_tuner_probes_at_once_when_the_calls_get_slower(monkeypatch):
+    fake = _FakeTorch(monkeypatch)
+    tuner = runtime._ThreadTuner()
+    tuner.reset(2)
+    fake.run(tuner, IDLE, 2000)  # long steady: the probe interval is at its maximum
+    used = fake.run(tuner, BUSY, 12)
+    assert used[-1] == 1  # switched within a dozen calls, not after MAX_INTERVAL_S
 
 
 def test_tuner_keeps_workloads_apart(monkeypatch):
