@@ -47,6 +47,8 @@ class CameraSetups:
         default: ``CameraModel.from_fov`` keywords of the default camera.
         grid: ``(resolution, x_range, y_range)`` of the projector.
         cost_model: The projector's cost model.
+        rectified: Frames are rectified: a ROS camera_info's ``projection_matrix`` is used,
+            without distortion.
 
     Raises:
         FileNotFoundError, ValueError: The camera file is missing or invalid (read here, once).
@@ -61,14 +63,22 @@ class CameraSetups:
         default: Mapping[str, float],
         grid: tuple[float, tuple[float, float], tuple[float, float]],
         cost_model: CostModel,
+        rectified: bool = False,
     ) -> None:
+        if rectified and camera_file is None:
+            raise ValueError("--rectified needs --camera with a ROS camera_info file")
+        self.rectified = rectified
         self.mounting: dict[str, float] = {}
         if height is not None:
             self.mounting["height"] = height
         if pitch_deg is not None:
             self.mounting["pitch_deg"] = pitch_deg
         self.file = camera_file
-        self.base = None if camera_file is None else CameraModel.load(camera_file, **self.mounting)
+        self.base = (
+            None
+            if camera_file is None
+            else CameraModel.load(camera_file, rectified=rectified, **self.mounting)
+        )
         self.default = dict(default)
         self.grid = grid
         self.cost_model = cost_model
@@ -88,14 +98,8 @@ class CameraSetups:
             source: dict[str, Any] = {"source": "default from_fov", **params}
         else:
             camera = self.base.scaled_to(size)
-            source = {"source": str(self.file), **self.mounting}
-        info = {
-            **source,
-            "image_size": list(camera.image_size),
-            "K": camera.K.tolist(),
-            "distortion": list(camera.distortion),
-            "base_from_camera": camera.base_from_camera.tolist(),
-        }
+            source = {"source": str(self.file), "rectified": self.rectified, **self.mounting}
+        info = {**source, **camera.to_json()}
         resolution, x_range, y_range = self.grid
         projector = GroundProjector(
             camera, resolution, x_range, y_range, cost_model=self.cost_model

@@ -72,6 +72,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
     p.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
+    p.add_argument(
+        "--rectified",
+        action="store_true",
+        help="frames are rectified: use the camera_info's projection_matrix, no distortion",
+    )
     p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="goal [m], base frame")
     p.add_argument("--planner", default=DEFAULT_PLANNER, help=f"default {DEFAULT_PLANNER}")
     p.add_argument("--space", default="r2", help="r2, se2, dubins or reeds_shepp")
@@ -218,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
         default=DEFAULT_CAMERA,
         grid=(RESOLUTION, X_RANGE, Y_RANGE),
         cost_model=cost_model,
+        rectified=args.rectified,
     )
     video = None
     if args.video_out is not None:
@@ -230,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
         # One torch thread: the other core renders and writes the previous frame (measured
         # faster than two torch threads competing with the writer; benchmarks/bench_sequence.py).
         configure_runtime(threads=1)
+    else:
+        configure_runtime()  # the one documented runtime setup
     t = time.perf_counter()
     segmenter = Segmenter.load(args.weights)
     load_s = time.perf_counter() - t

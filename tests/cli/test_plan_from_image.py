@@ -478,3 +478,59 @@ def test_a_bad_frame_later_in_the_list_exits_2_after_writing_the_earlier_ones(
     assert len(err) == 1 and "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
     assert not (out / "summary.csv").exists() and not list(out.glob(".*"))
+
+
+def _info_file(tmp_path, width, height, model_lines=""):
+    info = tmp_path / "info.yaml"
+    info.write_text(
+        f"image_width: {width}\nimage_height: {height}\n"
+        "camera_matrix: {rows: 3, cols: 3, data: [200, 0, 158, 0, 190, 99, 0, 0, 1]}\n"
+        + model_lines
+    )
+    return info
+
+
+def test_fisheye_camera_info_is_recorded_in_the_plan_json(frame, models, tmp_path):
+    fisheye = (
+        "distortion_model: equidistant\n"
+        "distortion_coefficients: {rows: 1, cols: 4, data: [0.05, -0.01, 0.002, 0.0]}\n"
+    )
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 192, fisheye)), "--height", "1.0", "--pitch", "10",
+            "--goal", "5", "0", "--planner", "grid"]  # fmt: skip
+    assert main(argv) == 0
+    cam = _read(frame.parent)["parameters"]["camera"]
+    assert cam["distortion_model"] == "equidistant"
+    assert cam["distortion"] == [0.05, -0.01, 0.002, 0.0]
+
+
+def test_camera_info_of_another_aspect_ratio_exits_2_naming_both_sizes(
+    frame, models, tmp_path, capsys
+):
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 240)), "--height", "1.0", "--goal", "5", "0"]  # fmt: skip
+    assert main(argv) == 2
+    _one_line_error(capsys, "320×240", f"{W}×{H}")
+
+
+def test_unknown_distortion_model_exits_2_naming_it(frame, models, tmp_path, capsys):
+    model = "distortion_model: kannala_brandt\n"
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 192, model)), "--height", "1.0"]  # fmt: skip
+    assert main(argv) == 2
+    _one_line_error(capsys, "kannala_brandt")
+
+
+def test_rectified_flag_reads_the_projection_matrix(frame, models, tmp_path):
+    extra = (
+        "distortion_model: plumb_bob\n"
+        "distortion_coefficients: {rows: 1, cols: 5, data: [-0.3, 0.1, 0, 0, 0]}\n"
+        "projection_matrix: {rows: 3, cols: 4, data: [180, 0, 161, 0, 0, 182, 97, 0, 0, 0, 1, 0]}\n"
+    )
+    argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
+            str(_info_file(tmp_path, 320, 192, extra)), "--rectified", "--height", "1.0",
+            "--goal", "5", "0", "--planner", "grid"]  # fmt: skip
+    assert main(argv) == 0
+    cam = _read(frame.parent)["parameters"]["camera"]
+    assert cam["rectified"] is True and cam["distortion"] == []
+    assert cam["K"][0][0] == pytest.approx(90.0)  # P's fx, halved with the image
