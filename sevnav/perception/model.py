@@ -23,10 +23,19 @@ classifier  64→num_classes          –
 
 The input is the raw 0..255 pixel values as float, without normalisation (the first BatchNorm
 does the scaling), as in the paper.
+
+MC dropout: everything before the first dropout (enc1, enc2 and enc3's convolutions, a third of
+the FLOPs) is deterministic, so :meth:`SegNet.forward_stem` runs it once and
+:meth:`SegNet.forward_tail` runs the rest on N copies batched in one forward, the stem's pooling
+indices shared by the copies; :class:`SampledDropout` draws the masks from random bits.
+``forward(x)`` is ``forward_tail(forward_stem(x), copies=1)``.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -34,7 +43,9 @@ from torch import Tensor, nn
 __all__ = [
     "FILTER_CONFIG",
     "MIN_INPUT_SIZE",
+    "SampledDropout",
     "SegNet",
+    "Stem",
     "build_segnet",
     "conv_flops",
     "segnet_channels",
@@ -70,6 +81,39 @@ def segnet_channels(width: float) -> tuple[int, ...]:
     return tuple(max(1, int(round(c * width))) for c in FILTER_CONFIG)
 
 
+class SampledDropout(nn.Dropout):
+    """``nn.Dropout`` whose masks for MC sampling at p = 0.5 come from random bits.
+
+    In training with autograd, and for any other ``p`` or device, it is ``nn.Dropout``. Without
+    autograd (``torch.inference_mode`` / ``no_grad``) in train mode at ``p = 0.5`` on the CPU it
+    keeps each element with probability 1/2 and scales the kept ones by 2, as ``nn.Dropout``
+    does, but draws one 64-bit integer from torch's generator per 64 elements (unpacked by
+    numpy) instead of one Bernoulli draw per element: about 13× faster, and it was the largest
+    single cost of MC dropout (``benchmarks/bench_mc_dropout.py``).
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Dropout of ``x`` (any shape); see the class docstring."""
+        if not (self.training and self.p == 0.5 and x.device.type == "cpu"):
+            return super().forward(x)
+        if torch.is_grad_enabled() or x.numel() == 0:
+            return super().forward(x)
+        return _half_dropout(x)
+
+
+def _half_dropout(x: Tensor) -> Tensor:
+    """Keep each element of ``x`` with probability 1/2, times 2 (dense ``x``, any layout)."""
+    n = x.numel()
+    words = torch.randint(-(2**63), 2**63 - 1, ((n + 63) // 64,), dtype=torch.int64)
+    bits = np.unpackbits(words.numpy().view(np.uint8), count=n)
+    strides = x.stride() if x.is_contiguous() or _is_channels_last(x) else None
+    if strides is None:  # an unusual layout: a plain contiguous copy
+        x = x.contiguous()
+        strides = x.stride()
+    mask = torch.from_numpy(bits).as_strided(x.shape, strides).to(x.dtype)
+    return x * mask * 2.0
+
+
 def _conv_bn_relu(n_in: int, n_out: int) -> list[nn.Module]:
     return [nn.Conv2d(n_in, n_out, 3, padding=1), nn.BatchNorm2d(n_out), nn.ReLU(inplace=True)]
 
@@ -81,7 +125,7 @@ class _Encoder(nn.Module):
         super().__init__()
         layers = _conv_bn_relu(n_in, n_out) + _conv_bn_relu(n_out, n_out)
         if drop_rate is not None:
-            layers.append(nn.Dropout(drop_rate))
+            layers.append(SampledDropout(drop_rate))
         self.features = nn.Sequential(*layers)
 
     def forward(self, x: Tensor) -> tuple[Tensor, Tensor, tuple[int, int]]:
@@ -99,12 +143,67 @@ class _Decoder(nn.Module):
         if n_convs == 2:
             layers += _conv_bn_relu(n_in, n_out)
         if drop_rate is not None:
-            layers.append(nn.Dropout(drop_rate))
+            layers.append(SampledDropout(drop_rate))
         self.features = nn.Sequential(*layers)
 
     def forward(self, x: Tensor, indices: Tensor, size: tuple[int, int]) -> Tensor:
         # Python ints for output_size: tensor sizes break ONNX export (machine-measurements §4).
-        return self.features(F.max_unpool2d(x, indices, 2, 2, output_size=size))
+        if x.device.type == "cpu" and torch.is_autocast_enabled("cpu"):
+            # CPU autocast runs max_unpool2d in fp32 (two extra conversions of the largest
+            # tensors); it only moves values, so in x's own dtype the result is the same.
+            with torch.autocast("cpu", enabled=False):
+                up = F.max_unpool2d(x, indices, 2, 2, output_size=size)
+        else:
+            up = F.max_unpool2d(x, indices, 2, 2, output_size=size)
+        return self.features(up)
+
+
+class Stem(NamedTuple):
+    """What :meth:`SegNet.forward_stem` computed: the deterministic part of a forward pass.
+
+    Attributes:
+        features: ``(B, C, h, w)`` output of the layers before the first dropout.
+        skips: ``(indices, pre-pool size)`` of the encoder blocks it completed, shallowest
+            first (the decoders unpool with them).
+    """
+
+    features: Tensor
+    skips: tuple[tuple[Tensor, tuple[int, int]], ...]
+
+
+def _dropout_index(layers: nn.Sequential) -> int:
+    """Position of the first dropout layer in a block's layers."""
+    return next(i for i, m in enumerate(layers) if isinstance(m, nn.Dropout))
+
+
+def _is_channels_last(t: Tensor) -> bool:
+    return t.ndim == 4 and t.is_contiguous(memory_format=torch.channels_last) and t.shape[1] > 1
+
+
+class _SharedUnpool:
+    """Max-unpooling of ``copies`` copies of a batch with the batch's one set of indices.
+
+    Unpooling moves each value to its window's argmax and leaves zeros elsewhere, which is
+    the nearest 2× upsampling times the 0/1 mask of the argmax positions: exactly the values
+    of ``max_unpool2d`` (finite inputs), without repeating the indices per copy.
+    """
+
+    def __init__(self, indices: Tensor, size: tuple[int, int], copies: int) -> None:
+        self.indices, self.size, self.copies = indices, size, copies
+
+    def __call__(self, x: Tensor) -> Tensor:
+        """Unpool ``(copies·B, C, h, w)`` (copy-major) to ``(copies·B, C, *size)``."""
+        with torch.autocast(x.device.type, enabled=False):  # keep x's dtype (values only move)
+            ones = torch.ones(self.indices.shape, dtype=x.dtype, device=x.device)
+            mask = F.max_unpool2d(ones, self.indices, 2, 2, output_size=self.size)
+            up = F.interpolate(x, scale_factor=2.0, mode="nearest")
+            pad_h, pad_w = self.size[0] - up.shape[-2], self.size[1] - up.shape[-1]
+            if pad_h or pad_w:  # odd sizes: the last row / column is outside every window
+                up = F.pad(up, (0, pad_w, 0, pad_h))
+            batch = self.indices.shape[0]
+            if batch == 1:  # a plain broadcast (a 5-D one is measured 2x slower)
+                return up * mask
+            return (up.view(self.copies, batch, *up.shape[1:]) * mask).view(up.shape)
 
 
 _GRAY_WEIGHTS = (0.299, 0.587, 0.114)
@@ -169,6 +268,21 @@ class SegNet(nn.Module):
         Raises:
             ValueError: Wrong rank, channel count, or a side below 32 px.
         """
+        return self.forward_tail(self.forward_stem(x), copies=1)
+
+    def forward_stem(self, x: Tensor) -> Stem:
+        """The layers before the first dropout: every input's deterministic part, run once.
+
+        That is the encoder blocks without dropout and the convolutions of the first block
+        with dropout. :meth:`forward_tail` runs the rest; ``forward(x)`` is
+        ``forward_tail(forward_stem(x), copies=1)``.
+
+        Args:
+            x: ``(B, in_channels, H, W)`` float, as in :meth:`forward`.
+
+        Returns:
+            The :class:`Stem`: features before the first dropout and the pooling indices.
+        """
         if x.ndim != 4 or x.shape[1] != self.in_channels:
             raise ValueError(
                 f"SegNet expects input (B, {self.in_channels}, H, W), got shape {tuple(x.shape)}"
@@ -180,13 +294,65 @@ class SegNet(nn.Module):
             )
         skips: list[tuple[Tensor, tuple[int, int]]] = []
         feat = x
-        for encoder in self.encoders:
+        first = self._first_dropout_block()
+        for encoder in self.encoders[:first]:
             feat, indices, size = encoder(feat)
             skips.append((indices, size))
+        if first < len(self.encoders):
+            layers = self.encoders[first].features
+            feat = layers[: _dropout_index(layers)](feat)
+        return Stem(feat, tuple(skips))
+
+    def forward_tail(self, stem: Stem, copies: int = 1) -> Tensor:
+        """The layers from the first dropout on, on ``copies`` copies of each input at once.
+
+        With dropout sampling (MC dropout) each copy draws its own masks, so one call gives
+        ``copies`` samples per input while the stem ran once.
+
+        Args:
+            stem: :meth:`forward_stem` of a batch of ``B`` inputs.
+            copies: Copies of each input, ≥ 1.
+
+        Returns:
+            ``(copies·B, num_classes, H, W)`` logits, copy-major: row ``k·B + b`` is copy ``k``
+            of input ``b``.
+        """
+        if not isinstance(copies, int) or copies < 1:
+            raise ValueError(f"copies must be an int >= 1, got {copies!r}")
+
+        feat = stem.features
+        if copies > 1:
+            fmt = torch.channels_last if _is_channels_last(feat) else torch.contiguous_format
+            feat = feat.repeat(copies, 1, 1, 1).contiguous(memory_format=fmt)
+        # The stem's skips serve every copy: unpooled by a mask shared by the copies rather
+        # than by repeated indices (the repeat cost more than the unpooling).
+        skips: list[tuple[Tensor, tuple[int, int]] | _SharedUnpool] = [
+            (indices, size) if copies == 1 else _SharedUnpool(indices, size, copies)
+            for indices, size in stem.skips
+        ]
+        first = len(stem.skips)
+        if first < len(self.encoders):
+            layers = self.encoders[first].features
+            out = layers[_dropout_index(layers) :](feat)
+            feat, indices = F.max_pool2d(out, 2, 2, return_indices=True)
+            skips.append((indices, (int(out.shape[-2]), int(out.shape[-1]))))
+            for encoder in self.encoders[first + 1 :]:
+                feat, indices, size = encoder(feat)
+                skips.append((indices, size))
         for decoder in self.decoders:
-            indices, size = skips.pop()
-            feat = decoder(feat, indices, size)
+            skip = skips.pop()
+            if isinstance(skip, _SharedUnpool):
+                feat = decoder.features(skip(feat))
+            else:
+                feat = decoder(feat, *skip)
         return self.classifier(feat)
+
+    def _first_dropout_block(self) -> int:
+        """Index of the first encoder block with a dropout layer (``len`` if none)."""
+        for i, encoder in enumerate(self.encoders):
+            if any(isinstance(m, nn.Dropout) for m in encoder.features):
+                return i
+        return len(self.encoders)
 
     def replace_head(self, num_classes: int) -> None:
         """Swap the classifier for a freshly initialised one (stage-2 transfer).

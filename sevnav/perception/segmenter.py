@@ -35,6 +35,8 @@ __all__ = ["Driveability", "Segmenter"]
 _BUNDLED_DIR = "weights"
 _BUNDLED_NAME = "default.pt"
 _DROPOUT = (nn.Dropout, nn.Dropout1d, nn.Dropout2d, nn.Dropout3d, nn.AlphaDropout)
+_MC_BATCH = 16
+"""Most images (inputs × MC copies) per forward of the layers after the first dropout."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +56,14 @@ class Driveability:
     levels: NDArray[np.uint8]
     expected: NDArray[np.float32]
     variance: NDArray[np.float32] | None = None
+
+    @property
+    def std(self) -> NDArray[np.float32] | None:
+        """``(3, H, W)`` float32 MC-dropout standard deviation of the probabilities, or None.
+
+        What ``sevnav.costmap.cautious_probs`` takes with :attr:`probs` for a cautious costmap.
+        """
+        return None if self.variance is None else np.sqrt(self.variance)
 
 
 def _bundled_weights() -> Path:
@@ -221,9 +231,11 @@ class Segmenter:
 
         Args:
             image: ``(H, W, 3)`` uint8 RGB or ``(H, W)`` uint8 gray, any size.
-            samples: 0 = one deterministic pass; K > 0 = MC dropout with K passes (dropout
+            samples: 0 = one deterministic pass; K > 0 = MC dropout with K samples (dropout
                 layers sampling, BatchNorm in eval; torch's global RNG), giving mean
-                probabilities and their variance.
+                probabilities and their variance. The layers before the first dropout run
+                once; only the rest runs K times, on the K copies batched (N = 8 costs about
+                2–3 one-pass times, ``benchmarks/bench_mc_dropout.py``).
 
         Returns:
             The result at the image's size.
@@ -290,8 +302,11 @@ class Segmenter:
         x = torch.from_numpy(batch).to(self.device, dtype=torch.float32)
         return x.contiguous(memory_format=self._memory_format)
 
+    def _autocast(self) -> torch.autocast:
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
+
     def _forward_logits(self, x: torch.Tensor) -> torch.Tensor:
-        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+        with self._autocast():
             return self.model(x).float()
 
     def _forward_probs(self, x: torch.Tensor) -> torch.Tensor:
@@ -305,15 +320,23 @@ class Segmenter:
         with _inference_modes(self.model, mc_dropout=samples > 0), torch.inference_mode():
             if samples == 0:
                 return self._forward_probs(x).cpu().numpy(), None
-            total = torch.zeros((x.shape[0], 3, *x.shape[2:]), dtype=torch.float64)
-            total_sq = torch.zeros_like(total)
-            for _ in range(samples):
-                p = self._forward_probs(x).cpu().double()
-                total += p
-                total_sq += p * p
-            mean = total / samples
-            var = (total_sq / samples - mean * mean).clamp(min=0.0)  # population variance
-            return mean.float().numpy(), var.float().numpy()
+            n = x.shape[0]
+            with self._autocast():
+                stem = self.model.forward_stem(x)  # the layers before the first dropout: once
+            group = max(1, _MC_BATCH // n)  # copies of the batch per forward of the tail
+            draws = []
+            for start in range(0, samples, group):
+                copies = min(group, samples - start)
+                with self._autocast():
+                    logits = self.model.forward_tail(stem, copies).float()
+                p = torch.softmax(logits / self.temperature, dim=1).cpu()
+                draws.append(p.view(copies, n, *p.shape[1:]))
+            # mean and population variance over the samples, float32, two-pass (stable; and
+            # measured 20x faster than torch.var_mean over dim 0)
+            stacked = torch.cat(draws)
+            mean = stacked.mean(dim=0)
+            var = (stacked - mean).square_().mean(dim=0)
+            return mean.numpy(), var.numpy()
 
     def _to_image_size(
         self,

@@ -154,6 +154,36 @@ def test_mc_dropout_is_reproducible_with_the_torch_seed():
     np.testing.assert_array_equal(a.variance, b.variance)
 
 
+def _without_dropout(seg: Segmenter) -> Segmenter:
+    for m in seg.model.modules():
+        if isinstance(m, torch.nn.Dropout):
+            m.p = 0.0
+    return seg
+
+
+def test_mc_dropout_without_dropout_equals_one_pass_with_zero_variance(monkeypatch):
+    # p = 0: every sample is the deterministic pass, so the batched copies, their grouping and
+    # the copy-major order are checked exactly (up to float rounding of batched convolutions).
+    seg = _without_dropout(_segmenter())
+    monkeypatch.setattr(segmenter_module, "_MC_BATCH", 2)  # 2 images: one copy per forward
+    images = [_image((30, 41, 3)), _image((50, 37), seed=1)]
+    plain = seg.predict_batch(images)
+    sampled = seg.predict_batch(images, samples=3)
+    for p, s in zip(plain, sampled, strict=True):
+        np.testing.assert_allclose(s.probs, p.probs, atol=1e-5)
+        assert s.variance is not None and s.variance.max() < 1e-9
+        assert s.std is not None and s.std.shape == s.probs.shape
+
+
+def test_driveability_std_is_the_square_root_of_the_variance():
+    seg = _segmenter()
+    torch.manual_seed(1)
+    d = seg.predict(_image((30, 41)), samples=4)
+    assert d.std is not None and d.std.dtype == np.float32
+    np.testing.assert_allclose(d.std**2, d.variance, rtol=1e-5, atol=1e-12)
+    assert seg.predict(_image((30, 41))).std is None
+
+
 def test_predict_restores_a_model_left_in_train_mode():
     model = _model()
     seg = Segmenter.from_model(model, SIZE, bf16=False)
