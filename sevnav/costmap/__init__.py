@@ -9,6 +9,7 @@ Convention:
 """
 
 from sevnav.costmap.camera import CameraModel, mounting_transform
+from sevnav.costmap.cautious import DEFAULT_CAUTION, cautious_probs
 from sevnav.costmap.grid import Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
 from sevnav.costmap.map_server import load_map_server, save_map_server
@@ -18,11 +19,13 @@ from sevnav.costmap.rolling import RollingCostmap
 from sevnav.costmap.severity import cost_from_levels, expected_driveability, severity_cost
 
 __all__ = [
+    "DEFAULT_CAUTION",
     "CameraModel",
     "Costmap",
     "GridSpec",
     "GroundProjector",
     "RollingCostmap",
+    "cautious_probs",
     "cost_from_levels",
     "expected_driveability",
     "inflate",

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from sevnav.costmap import Costmap
-from sevnav.planning.grid_planner import plan_grid, shortcut_indices
+from sevnav.planning.grid_planner import plan_grid
 from sevnav.planning.path import CURVED_SPACES, SPACES, NoPathFound, PlannedPath
 
 __all__ = ["PLANNERS", "PlannerSpec", "plan"]
@@ -131,8 +131,6 @@ def _check_options(
             raise ValueError(f"space {space!r} needs a turning_radius [m] > 0")
         if not (math.isfinite(turning_radius) and turning_radius > 0):
             raise ValueError(f"turning_radius must be > 0 m, got {turning_radius!r}")
-        if smooth:
-            raise ValueError(f"smooth=True would break the curvature bound of space {space!r}")
     elif turning_radius is not None:
         raise ValueError(f"turning_radius applies to {CURVED_SPACES} only, not to {space!r}")
     if goal_tolerance is not None and not (math.isfinite(goal_tolerance) and goal_tolerance > 0):
@@ -186,7 +184,8 @@ def plan(
         unknown_cost: Severity cost of unknown cells, or ``None`` to forbid them.
         turning_radius: Minimum turning radius [m], required for dubins and reeds_shepp.
         goal_tolerance: Goal radius in the space's metric [m] (OMPL); default half a cell.
-        smooth: Shortcut the path (never raises J); r2 and se2 only.
+        smooth: Smooth the path, never raising J (``smoothing.smooth_path``: shortcuts and
+            corner cutting; along the space's own curves for dubins and reeds_shepp).
         start_yaw: Start heading [rad] for SE2 spaces; default 0 (facing +x).
         goal_yaw: Goal heading [rad] for SE2 spaces; default the bearing from start to goal.
         robot_radius: If given [m], plan on ``sevnav.costmap.inflation.inflate(costmap,
@@ -256,9 +255,11 @@ def plan(
             sol.status,
         )
     if smooth:
-        kept = shortcut_indices(costmap, waypoints, **weights)
-        waypoints = waypoints[kept]
-        headings = None if headings is None else headings[kept]
+        from sevnav.planning.smoothing import smooth_path
+
+        waypoints, headings = smooth_path(
+            costmap, waypoints, headings, space=space, turning_radius=turning_radius, **weights
+        )
     return PlannedPath.from_waypoints(
         costmap,
         waypoints,

@@ -7,6 +7,7 @@ from ascii_maps import ascii_costmap, cells_of
 
 from sevnav.costmap import Costmap
 from sevnav.planning import PLANNERS, SPACES, NoPathFound, PlannedPath, path_cost, plan
+from sevnav.planning.smoothing import smoothness
 
 MAP = """
 S....
@@ -45,7 +46,7 @@ def test_smoothing_never_raises_cost():
     rough = plan(cm, (0.25, -0.25), (2.25, 0.75), planner="grid")
     smooth = plan(cm, (0.25, -0.25), (2.25, 0.75), planner="grid", smooth=True)
     assert smooth.cost <= rough.cost
-    assert len(smooth.waypoints) < len(rough.waypoints)
+    assert smoothness(smooth.waypoints).max_turn < smoothness(rough.waypoints).max_turn
     np.testing.assert_array_equal(smooth.waypoints[[0, -1]], rough.waypoints[[0, -1]])
 
 
@@ -86,7 +87,6 @@ BAD = [
     ({"planner": "rrtstar", "space": "dubins"}, "needs a turning_radius"),
     ({"planner": "rrtstar", "space": "dubins", "turning_radius": -1.0}, "turning_radius must be"),
     ({"turning_radius": 1.0}, "turning_radius applies to"),
-    ({"planner": "rrtstar", "space": "dubins", "turning_radius": 1.0, "smooth": True}, "smooth"),
     ({"goal_tolerance": 0.0}, "goal_tolerance"),
     ({"unknown_cost": -1.0}, "unknown_cost"),
     ({"length_weight": math.inf}, "length_weight"),
