@@ -154,33 +154,58 @@ def _curvature_ok(pts: np.ndarray, yaw: np.ndarray, radius: float) -> bool:
     return bool((turn <= chord / radius * 1.01 + 1e-9)[~cusp].all())
 
 
+def _wiggly_curve(space: str, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The space's curves through five zig-zag poses, sampled every 0.025 m (deterministic)."""
+    from ompl import base as ob
+
+    sp = (
+        ob.DubinsStateSpace(radius, False) if space == "dubins" else ob.ReedsSheppStateSpace(radius)
+    )
+    poses = [(0.3, 0.0, 0.0), (1.5, -0.8, 0.0), (3.0, 0.8, 0.0), (4.5, -0.8, 0.0), (5.5, 0.0, 0.0)]
+    a, b, tmp = sp.allocState(), sp.allocState(), sp.allocState()
+    out = [poses[0]]
+    for p, q in zip(poses[:-1], poses[1:], strict=True):
+        a.setXY(p[0], p[1])
+        a.setYaw(p[2])
+        b.setXY(q[0], q[1])
+        b.setYaw(q[2])
+        n = max(2, math.ceil(sp.distance(a, b) / 0.025) + 1)
+        for k in range(1, n):
+            sp.interpolate(a, b, k / (n - 1), tmp)
+            out.append((tmp.getX(), tmp.getY(), tmp.getYaw()))
+    arr = np.array(out)
+    return arr[:, :2], arr[:, 2]
+
+
 @pytest.mark.parametrize("space", ["dubins", "reeds_shepp"])
 def test_curved_smoothing_keeps_the_turning_radius_and_never_raises_j(space):
     pytest.importorskip("ompl")
     ny, nx = 40, 60
     cost = np.tile(np.linspace(0.0, 0.6, ny, dtype=np.float32)[:, None], (1, nx))
     lethal = np.zeros((ny, nx), bool)
-    lethal[12:28, 28:32] = True
+    lethal[30:, 28:32] = True  # a wall at y >= 1 m: some curves are refused
     cm = Costmap(cost, lethal, 0.1, origin=(0.0, -2.0))
     radius = 0.5
-    raw = plan(
-        cm, (0.3, 0.0), (5.5, 0.0), planner="rrtstar", space=space, turning_radius=radius,
-        time_limit=0.3, seed=1,
-    )  # fmt: skip
-    assert raw.headings is not None and _curvature_ok(raw.waypoints, raw.headings, radius)
-    pts, yaw = smooth_path(
-        cm, raw.waypoints, raw.headings, space=space, turning_radius=radius
-    )  # fmt: skip
+    raw_pts, raw_yaw = _wiggly_curve(space, radius)
+    assert _curvature_ok(raw_pts, raw_yaw, radius)
+    raw_cost = path_cost(cm, raw_pts)
+    assert math.isfinite(raw_cost)
+    pts, yaw = smooth_path(cm, raw_pts, raw_yaw, space=space, turning_radius=radius)
     assert yaw is not None and yaw.shape == (len(pts),)
-    np.testing.assert_array_equal(pts[[0, -1]], raw.waypoints[[0, -1]])
+    np.testing.assert_array_equal(pts[[0, -1]], raw_pts[[0, -1]])
     assert _curvature_ok(pts, yaw, radius)
-    assert path_cost(cm, pts) <= raw.cost
+    assert path_cost(cm, pts) < raw_cost  # the zig-zag is shortened
+    assert smoothness(pts).per_metre < smoothness(raw_pts).per_metre
     assert not cm.lethal_at(dense(pts, 0.01)).any()
-    # plan(smooth=True) takes curved spaces (an open map: any seed solves it)
-    open_map = Costmap(cost, np.zeros((ny, nx), bool), 0.1, origin=(0.0, -2.0))
-    smoothed = plan(
-        open_map, (0.3, 0.0), (5.5, 1.0), planner="rrtstar", space=space, turning_radius=radius,
-        time_limit=0.3, seed=2, smooth=True,
+
+
+@pytest.mark.parametrize("space", ["dubins", "reeds_shepp"])
+def test_plan_smooths_in_curved_spaces(space):
+    pytest.importorskip("ompl")
+    cm = Costmap(np.zeros((40, 60), np.float32), np.zeros((40, 60), bool), 0.1, (0.0, -2.0))
+    path = plan(
+        cm, (0.3, 0.0), (5.5, 1.0), planner="rrtconnect", space=space, turning_radius=0.5,
+        time_limit=1.0, smooth=True,
     )  # fmt: skip
-    assert smoothed.headings is not None
-    assert _curvature_ok(smoothed.waypoints, smoothed.headings, radius)
+    assert path.headings is not None
+    assert _curvature_ok(path.waypoints, path.headings, 0.5)
