@@ -74,6 +74,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--predictions", type=Path, help="`sevnav predict` folder (cached mode)")
     parser.add_argument("--camera", type=Path, help="sevnav camera YAML (default: the dataset's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of frames and goals (default 0)")
+    parser.add_argument(
+        "--samples",
+        type=int,
+        default=1,
+        help="MC-dropout samples of the model (model mode; default 1 = one pass); N > 1 plans "
+        "on the cautious costmap of the samples (sevnav.costmap.cautious_probs)",
+    )
+    parser.add_argument(
+        "--caution",
+        type=float,
+        default=None,
+        help="standard deviations k of the cautious costmap, with --samples N > 1 (default 1)",
+    )
+    parser.add_argument(
+        "--smooth",
+        action="store_true",
+        help="smooth the planned paths (cost-aware, never raises J; regret stays against the "
+        "unsmoothed grid optimum)",
+    )
     parser.add_argument("--ompl-log", action="store_true", help="also write OMPL benchmark logs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -101,6 +120,22 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
+def _check_sampling(args: argparse.Namespace) -> float:
+    """Validate ``--samples`` and ``--caution``; return the caution ``k`` to use."""
+    from sevnav.costmap import DEFAULT_CAUTION
+
+    if args.samples < 1:
+        raise ValueError(f"--samples must be >= 1, got {args.samples}")
+    if args.samples > 1 and args.perception != "model":
+        raise ValueError(f"--samples {args.samples} needs --perception model")
+    if args.caution is not None and args.samples == 1:
+        raise ValueError("--caution applies with --samples N > 1 only")
+    caution = DEFAULT_CAUTION if args.caution is None else args.caution
+    if not (caution >= 0 and caution < float("inf")):
+        raise ValueError(f"--caution must be a finite number >= 0, got {args.caution}")
+    return caution
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; see the module docstring."""
     from sevnav.cli.errors import setup_logging
@@ -122,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(
             f"--episodes and --workers must be >= 1, got {args.episodes}, {args.workers}"
         )
+    caution = _check_sampling(args)
     if args.weights is not None and not args.weights.is_file():
         raise FileNotFoundError(f"weights file not found: {args.weights}")
     kwargs = {"mapping": args.mapping} if args.mapping is not None else {}
@@ -139,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
         perception=args.perception,
         weights=args.weights,
         predictions=args.predictions,
+        samples=args.samples,
+        caution=caution,
     )
     make_env()  # fails early on bad weights or predictions, before the run is recorded
     _check_config(
@@ -152,6 +190,9 @@ def run(args: argparse.Namespace) -> int:
             "predictions": None if args.predictions is None else str(args.predictions.resolve()),
             "camera": None if args.camera is None else str(args.camera.resolve()),
             "seed": args.seed,
+            # only when set, so that runs from before these options still resume
+            **({"samples": args.samples, "caution": caution} if args.samples > 1 else {}),
+            **({"smooth": True} if args.smooth else {}),
         },
     )
     rows = run_benchmark(
@@ -163,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         seed=args.seed,
         progress=not args.no_progress,
+        smooth=args.smooth,
     )
     summary = report.summarize(rows)
     report.write_summary(summary, args.out / "summary.json")

@@ -31,6 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from sevnav.planning import PLANNERS, NoPathFound, plan
+from sevnav.planning.smoothing import smoothness
 from sevnav.sim_env.replay_env import ReplayEnv
 
 __all__ = ["COLUMNS", "EpisodeTask", "read_rows", "run_benchmark"]
@@ -62,28 +63,37 @@ COLUMNS = (
     "goal_x",
     "goal_y",
     "plan_time",
+    "heading_change_per_m",
+    "max_turn_deg",
 )
-"""Columns of ``episodes.csv``; ``plan_time`` is the wall time of ``plan()`` [s]."""
+"""Columns of ``episodes.csv``; ``plan_time`` is the wall time of ``plan()`` [s] (smoothing
+included); ``heading_change_per_m`` [rad/m] and ``max_turn_deg`` [°] are the planned path's
+:func:`~sevnav.planning.smoothing.smoothness`."""
 
 EpisodeTask = tuple[int, int, int, list[tuple[str, float]]]
 """``(episode, frame_index, seed, [(planner, time_limit), ...])`` still to run."""
 
 _WORKER_ENV: ReplayEnv | None = None
+_WORKER_SMOOTH = False
 
 
-def _init_worker(make_env: Callable[[], ReplayEnv]) -> None:
-    global _WORKER_ENV
+def _init_worker(make_env: Callable[[], ReplayEnv], smooth: bool = False) -> None:
+    global _WORKER_ENV, _WORKER_SMOOTH
     _WORKER_ENV = make_env()
+    _WORKER_SMOOTH = smooth
 
 
 def _worker_task(task: EpisodeTask) -> list[dict[str, Any]]:
     if _WORKER_ENV is None:
         raise RuntimeError("benchmark worker used before its environment was built")
-    return run_episode(_WORKER_ENV, task)
+    return run_episode(_WORKER_ENV, task, smooth=_WORKER_SMOOTH)
 
 
-def run_episode(env: ReplayEnv, task: EpisodeTask) -> list[dict[str, Any]]:
-    """Run the (planner, budget) pairs of one episode and return their rows."""
+def run_episode(env: ReplayEnv, task: EpisodeTask, *, smooth: bool = False) -> list[dict[str, Any]]:
+    """Run the (planner, budget) pairs of one episode and return their rows.
+
+    With ``smooth`` the planners smooth their paths (``plan(smooth=True)``).
+    """
     episode, index, seed, jobs = task
     base = {"episode": episode, "seed": seed, "frame": env.frame_name(index), "frame_index": index}
     if len(env.goal_candidates(index)) == 0:
@@ -96,16 +106,24 @@ def run_episode(env: ReplayEnv, task: EpisodeTask) -> list[dict[str, Any]]:
     for planner, time_limit in jobs:
         _, info = env.reset(seed=seed, options={"frame": index})
         cm, goal = env.predicted_costmap, env.goal
-        predicted_cost, status = math.nan, "ok"
+        predicted_cost, status, turning = math.nan, "ok", None
         t0 = time.perf_counter()
         if cm.lethal_at([env.start, goal]).any():
             action, status = env.no_path_action(), "blocked"
         else:
             try:
                 path = plan(
-                    cm, env.start, goal, planner=planner, time_limit=time_limit, seed=seed, **kw
+                    cm,
+                    env.start,
+                    goal,
+                    planner=planner,
+                    time_limit=time_limit,
+                    seed=seed,
+                    smooth=smooth,
+                    **kw,
                 )
                 action, predicted_cost = env.encode_path(path.waypoints), path.cost
+                turning = smoothness(path.waypoints)
             except NoPathFound:
                 action, status = env.no_path_action(), "no_path"
         plan_time = time.perf_counter() - t0
@@ -122,6 +140,8 @@ def run_episode(env: ReplayEnv, task: EpisodeTask) -> list[dict[str, Any]]:
                 goal_x=goal[0],
                 goal_y=goal[1],
                 plan_time=plan_time,
+                heading_change_per_m=math.nan if turning is None else turning.per_metre,
+                max_turn_deg=math.nan if turning is None else math.degrees(turning.max_turn),
             )
         )
     return rows
@@ -159,16 +179,19 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     header = next(reader, None)
     if header is None:
         return []
-    if tuple(header) != COLUMNS:
+    older = len(header) < len(COLUMNS) and tuple(header) == COLUMNS[: len(header)]
+    if tuple(header) != COLUMNS and not older:
         raise ValueError(
             f"{path} is not a sevnav benchmark file: expected columns {', '.join(COLUMNS)}, "
             f"got {', '.join(header)}"
         )
     rows = []
     for values in reader:
-        if len(values) != len(COLUMNS):
+        if len(values) != len(header):
             continue
-        rows.append({k: _parse(k, v) for k, v in zip(COLUMNS, values, strict=True)})
+        row = {k: math.nan for k in COLUMNS}  # a file from before the last columns: NaN
+        row.update({k: _parse(k, v) for k, v in zip(header, values, strict=True)})
+        rows.append(row)
     return rows
 
 
@@ -216,6 +239,7 @@ def run_benchmark(
     workers: int = 1,
     seed: int = 0,
     progress: bool = True,
+    smooth: bool = False,
 ) -> list[dict[str, Any]]:
     """Benchmark ``planners`` on ``episodes`` replayed episodes; rows go to ``episodes.csv``.
 
@@ -229,6 +253,7 @@ def run_benchmark(
         workers: Worker processes (1: run in this process).
         seed: Seed of the frame order and of the episodes.
         progress: Show a tqdm bar on stderr.
+        smooth: Plan with ``smooth=True`` (regret stays against the unsmoothed grid optimum).
 
     Returns:
         All rows of ``episodes.csv`` (resumed and new), sorted by episode, planner, budget.
@@ -278,7 +303,7 @@ def run_benchmark(
 
         if workers <= 1 or len(tasks) <= 1:
             for task in tasks:
-                record(run_episode(env, task))
+                record(run_episode(env, task, smooth=smooth))
         else:
             del env  # the workers build their own
             context = multiprocessing.get_context("spawn")
@@ -286,7 +311,7 @@ def run_benchmark(
                 max_workers=int(workers),
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(make_env,),
+                initargs=(make_env, smooth),
             ) as pool:
                 futures = [pool.submit(_worker_task, task) for task in tasks]
                 for future in as_completed(futures):

@@ -6,6 +6,9 @@ A predictor is a callable ``(frame, projector, ground_truth) -> Costmap``:
   uses (a pure planner comparison; the grid planner's regret is 1 by construction);
 * ``model``: a :class:`~sevnav.perception.Segmenter` predicts probabilities from the image and
   ``GroundProjector.costmap`` turns them into a costmap (torch is imported only here, lazily);
+  with ``samples > 1``, MC dropout with that many samples and the cautious rule of
+  :func:`sevnav.costmap.cautious_probs` (``caution`` standard deviations), the dropout masks
+  seeded by the frame's name so that a frame always gets the same costmap;
 * ``cached``: predictions written by ``sevnav predict``: per frame ``<name>_levels.png``
   (values 1..3) and ``<name>_expected.npy`` (``(H, W)`` float expected driveability in [1, 3]).
   The cost is the severity ``(3 − E) / 2`` of the projected expected driveability; a cell is
@@ -15,6 +18,7 @@ A predictor is a callable ``(frame, projector, ground_truth) -> Costmap``:
 from __future__ import annotations
 
 import os
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
@@ -23,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image
 
-from sevnav.costmap import Costmap, GroundProjector
+from sevnav.costmap import DEFAULT_CAUTION, Costmap, GroundProjector, cautious_probs
 
 __all__ = ["PERCEPTION_MODES", "FrameLike", "Predictor", "make_predictor"]
 
@@ -47,6 +51,8 @@ def make_predictor(
     weights: str | os.PathLike[str] | None = None,
     segmenter: Any = None,
     predictions: str | os.PathLike[str] | None = None,
+    samples: int = 1,
+    caution: float = DEFAULT_CAUTION,
 ) -> Predictor:
     """Build the predictor of a perception mode.
 
@@ -55,11 +61,18 @@ def make_predictor(
         weights: Model weights file for ``model`` (None: the bundled default model).
         segmenter: A ready ``Segmenter`` for ``model`` (takes precedence over ``weights``).
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
+        samples: MC-dropout samples for ``model``; 1 = one deterministic pass.
+        caution: ``k`` of the cautious rule with ``samples > 1``.
 
     Raises:
-        ValueError: Unknown mode, or ``cached`` without a predictions folder.
+        ValueError: Unknown mode, ``cached`` without a predictions folder, or ``samples`` not
+            an int >= 1 (> 1 only with ``model``).
         FileNotFoundError: The predictions folder or the weights do not exist.
     """
+    if not isinstance(samples, int) or samples < 1:
+        raise ValueError(f"samples must be an int >= 1, got {samples!r}")
+    if samples > 1 and mode != "model":
+        raise ValueError(f"samples > 1 (MC dropout) needs perception 'model', got {mode!r}")
     if mode == "oracle":
         return _oracle
     if mode == "model":
@@ -67,7 +80,7 @@ def make_predictor(
             from sevnav.perception import Segmenter  # torch: only in model mode
 
             segmenter = Segmenter.load(weights)
-        return _ModelPredictor(segmenter)
+        return _ModelPredictor(segmenter, samples, caution)
     if mode == "cached":
         if predictions is None:
             raise ValueError("perception 'cached' needs the folder written by `sevnav predict`")
@@ -83,15 +96,23 @@ def _oracle(frame: FrameLike, projector: GroundProjector, ground_truth: Costmap)
 
 
 class _ModelPredictor:
-    """Segmenter probabilities → projected costmap."""
+    """Segmenter probabilities (cautious ones from MC samples) → projected costmap."""
 
-    def __init__(self, segmenter: Any) -> None:
-        self.segmenter = segmenter
+    def __init__(self, segmenter: Any, samples: int = 1, caution: float = DEFAULT_CAUTION) -> None:
+        self.segmenter, self.samples, self.caution = segmenter, samples, caution
 
     def __call__(
         self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
     ) -> Costmap:
-        probs = self.segmenter.predict(frame.image).probs
+        if self.samples == 1:
+            probs = self.segmenter.predict(frame.image).probs
+        else:
+            import torch
+
+            with torch.random.fork_rng():  # the process's generator is left as it was
+                torch.manual_seed(zlib.crc32(frame.name.encode()))
+                d = self.segmenter.predict(frame.image, samples=self.samples)
+            probs = cautious_probs(d.probs, d.std, self.caution)
         return projector.costmap(probs, frame_id=ground_truth.frame_id)
 
 

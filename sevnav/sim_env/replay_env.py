@@ -33,7 +33,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import CameraModel, Costmap, GridSpec, GroundProjector
+from sevnav.costmap import DEFAULT_CAUTION, CameraModel, Costmap, GridSpec, GroundProjector
 from sevnav.planning import plan
 from sevnav.planning.cost import path_cost
 from sevnav.planning.grid_planner import cost_field
@@ -67,6 +67,9 @@ class ReplayEnv(gymnasium.Env):
         weights: Model weights for ``model`` (None: the bundled default).
         segmenter: A ready ``Segmenter`` for ``model``.
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
+        samples: MC-dropout samples for ``model`` (1: one pass; more: the cautious costmap,
+            see ``predictors``).
+        caution: ``k`` of the cautious rule (standard deviations).
         resolution: Grid cell edge [m/cell].
         x_range: Grid extent forward ``(low, high)`` [m].
         y_range: Grid extent left ``(low, high)`` [m].
@@ -99,6 +102,8 @@ class ReplayEnv(gymnasium.Env):
         weights: str | os.PathLike[str] | None = None,
         segmenter: Any = None,
         predictions: str | os.PathLike[str] | None = None,
+        samples: int = 1,
+        caution: float = DEFAULT_CAUTION,
         resolution: float = 0.1,
         x_range: tuple[float, float] = (0.0, 20.0),
         y_range: tuple[float, float] = (-10.0, 10.0),
@@ -156,7 +161,12 @@ class ReplayEnv(gymnasium.Env):
         self.failure_penalty = float(failure_penalty)
         self.render_mode = render_mode
         self._predict = make_predictor(
-            perception, weights=weights, segmenter=segmenter, predictions=predictions
+            perception,
+            weights=weights,
+            segmenter=segmenter,
+            predictions=predictions,
+            samples=samples,
+            caution=caution,
         )
         self._projectors: dict[tuple[int, int], GroundProjector] = {}
         self._cache: dict[int, dict[str, Any]] = {}  # a few frames: name, costmaps, goals

@@ -8,7 +8,9 @@ Per (planner, time budget), over the episodes that had a goal:
   episodes (regret of a failed episode is infinite and would only repeat the success rate);
 * ``impossible_length_mean``: mean length inside ground-truth impossible cells [m] over the
   episodes with a path; ``unknown_share_mean``: mean share of the path the prediction did not
-  see; ``plan_time_median`` and ``plan_time_mean`` [s].
+  see; ``plan_time_median`` and ``plan_time_mean`` [s];
+* ``heading_change_per_m_median`` [rad/m] and ``max_turn_deg_median`` [°]: medians of the
+  planned paths' smoothness over the episodes with a path.
 
 Episodes without a goal are counted in ``no_goal_episodes`` and listed by number.
 """
@@ -79,6 +81,10 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
                 "unknown_share_mean": _mean([r["unknown_share"] for r in solved]),
                 "plan_time_median": _stat([r["plan_time"] for r in valid], 50),
                 "plan_time_mean": _mean([r["plan_time"] for r in valid]),
+                "heading_change_per_m_median": _stat(
+                    [r.get("heading_change_per_m", math.nan) for r in solved], 50
+                ),
+                "max_turn_deg_median": _stat([r.get("max_turn_deg", math.nan) for r in solved], 50),
             }
         )
     return {
@@ -119,8 +125,9 @@ def markdown_table(summary: dict[str, Any]) -> str:
     """The summary as a Markdown table (one line per planner and budget)."""
     lines = [
         "| planner | budget [s] | episodes | solved | success | regret median | regret IQR "
-        "| impossible length [m] | unseen share | plan time median [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| impossible length [m] | unseen share | plan time median [s] | turning [rad/m] "
+        "| largest turn [°] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for g in summary["groups"]:
         iqr = f"{_fmt(g['regret_p25'])}–{_fmt(g['regret_p75'])}"
@@ -128,7 +135,8 @@ def markdown_table(summary: dict[str, Any]) -> str:
             f"| {g['planner']} | {g['time_limit']:g} | {g['episodes']} | "
             f"{_fmt(100 * g['solved_rate'], 1)} % | {_fmt(100 * g['success_rate'], 1)} % | "
             f"{_fmt(g['regret_median'])} | {iqr} | {_fmt(g['impossible_length_mean'], 2)} | "
-            f"{_fmt(g['unknown_share_mean'], 2)} | {_fmt(g['plan_time_median'], 3)} |"
+            f"{_fmt(g['unknown_share_mean'], 2)} | {_fmt(g['plan_time_median'], 3)} | "
+            f"{_fmt(g['heading_change_per_m_median'], 3)} | {_fmt(g['max_turn_deg_median'], 1)} |"
         )
     lines.append("")
     lines.append(

@@ -85,6 +85,9 @@ def test_rerun_resumes_and_extends(dataset, tmp_path):
         ({"root": "empty"}, "mapping"),
         ({"root": "camvid_layout"}, "mapping"),
         ({"extra": ("--weights", "nope.pt")}, "weights file not found"),
+        ({"extra": ("--samples", "4")}, "--samples 4 needs --perception model"),
+        ({"extra": ("--samples", "0")}, "--samples must be >= 1"),
+        ({"extra": ("--caution", "2")}, "--caution applies with --samples N > 1 only"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(dataset, tmp_path, capsys, change, message):
@@ -136,3 +139,27 @@ def test_missing_predictions_fail_before_the_run_is_recorded(dataset, tmp_path, 
     assert main(args) == 2
     assert "predictions folder not found" in capsys.readouterr().err
     assert not (out / "config.json").exists()
+
+
+def test_smooth_is_recorded_in_the_config_and_the_rows(dataset, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(_args(dataset, out, "--smooth")) == 0
+    assert json.loads((out / "config.json").read_text())["smooth"] is True
+    rows = read_rows(out / "episodes.csv")
+    assert all(r["success"] and r["regret"] <= 1.0 for r in rows)  # vs the unsmoothed optimum
+    assert all(r["heading_change_per_m"] >= 0.0 for r in rows)
+    assert "largest turn [°]" in capsys.readouterr().out
+    assert main(_args(dataset, out)) == 2  # the unsmoothed run is another run
+    assert "other settings (smooth)" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_model_mode_with_samples(dataset, tmp_path):
+    pytest.importorskip("torch")
+    out = tmp_path / "out"
+    args = _args(dataset, out, "--samples", "2", "--caution", "0.5", episodes="1")
+    args[args.index("oracle")] = "model"
+    assert main(args) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["samples"] == 2 and config["caution"] == 0.5
+    assert len(read_rows(out / "episodes.csv")) == 1

@@ -178,3 +178,32 @@ def test_bad_arguments(tmp_path, small_frames, small_env_kwargs):
     (tmp_path / "episodes.csv").write_text("a,b,c\n1,2,3\n")
     with pytest.raises(ValueError, match="not a sevnav benchmark file"):
         run_benchmark(make, ["grid"], 1, tmp_path, progress=False)
+
+
+def test_smooth_rows_carry_the_smoothness_and_never_lose_to_the_raw_grid_path(
+    tmp_path, small_frames, small_env_kwargs
+):
+    make = _make_env(small_frames, small_env_kwargs)
+    raw = run_benchmark(make, ["grid"], 3, tmp_path / "raw", progress=False)
+    smooth = run_benchmark(make, ["grid"], 3, tmp_path / "smooth", progress=False, smooth=True)
+    for r, s in zip(raw, smooth, strict=True):
+        assert r["frame"] == s["frame"] and s["success"]
+        assert s["gt_cost"] <= r["gt_cost"] and s["regret"] <= 1.0  # against the raw optimum
+        assert 0.0 <= s["heading_change_per_m"] <= r["heading_change_per_m"]
+        assert 0.0 <= s["max_turn_deg"] <= 180.0
+
+
+def test_a_file_from_before_the_smoothness_columns_is_resumed(
+    tmp_path, small_frames, small_env_kwargs
+):
+    make = _make_env(small_frames, small_env_kwargs)
+    run_benchmark(make, ["grid"], 1, tmp_path, progress=False)
+    path = tmp_path / "episodes.csv"
+    old = [line.split(",")[:-2] for line in path.read_text().splitlines()]
+    path.write_text("".join(",".join(cells) + "\n" for cells in old))
+    assert math.isnan(read_rows(path)[0]["max_turn_deg"])
+    rows = run_benchmark(make, ["grid"], 2, tmp_path, progress=False)
+    assert [r["episode"] for r in rows] == [0, 1]
+    assert math.isnan(rows[0]["max_turn_deg"]) and math.isfinite(rows[1]["max_turn_deg"])
+    with path.open() as fh:
+        assert tuple(next(csv.reader(fh))) == COLUMNS

@@ -64,3 +64,53 @@ def test_cached_prediction_errors(tmp_path, small_frames, projector):
         make_predictor("cached", predictions=tmp_path / "missing")
     with pytest.raises(ValueError, match="needs the folder"):
         make_predictor("cached")
+
+
+class _NoisySegmenter:
+    """Stands in for a Segmenter: MC samples from torch's generator around a fixed mean."""
+
+    def __init__(self, shape):
+        h, w = shape
+        self.mean = np.zeros((3, h, w), np.float32)
+        self.mean[0, :, : w // 2] = 0.4  # left half: unsure between impossible and preferable
+        self.mean[2] = 1.0 - self.mean[0]
+        self.calls = []
+
+    def predict(self, image, samples=0):
+        import torch
+
+        self.calls.append(samples)
+        spread = 0.0 if samples == 0 else 0.1 + 0.1 * torch.rand(1).item()
+        std = np.zeros_like(self.mean)
+        std[0] = std[2] = np.where(self.mean[0] > 0, spread, 0.0)
+        return type("D", (), {"probs": self.mean, "std": std})()
+
+
+def test_model_with_samples_plans_on_the_cautious_costmap(small_frames, projector):
+    torch = pytest.importorskip("torch")
+    from sevnav.costmap import cautious_probs
+
+    frame = small_frames[0]
+    gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
+    fake = _NoisySegmenter(frame.levels.shape)
+    plain = make_predictor("model", segmenter=fake)(frame, projector, gt)
+    torch.manual_seed(0)
+    state = torch.random.get_rng_state()
+    predict = make_predictor("model", segmenter=fake, samples=8, caution=2.0)
+    first, again = predict(frame, projector, gt), predict(frame, projector, gt)
+    assert fake.calls == [0, 8, 8]
+    assert torch.equal(torch.random.get_rng_state(), state)  # the generator is left alone
+    np.testing.assert_array_equal(first.cost, again.cost)  # seeded by the frame's name
+    assert first.lethal.sum() > plain.lethal.sum()  # 0.4 + 2 × (≥ 0.1) passes 0.5
+    d = fake.predict(frame.image, samples=8)  # any spread ≥ 0.1 gives the same lethal cells
+    expected = projector.costmap(cautious_probs(d.probs, d.std, 2.0))
+    np.testing.assert_array_equal(first.lethal, expected.lethal)
+
+
+@pytest.mark.parametrize(
+    ("mode", "samples", "message"),
+    [("oracle", 4, "needs perception 'model'"), ("model", 0, "samples must be an int >= 1")],
+)
+def test_bad_samples(mode, samples, message):
+    with pytest.raises(ValueError, match=message):
+        make_predictor(mode, samples=samples, segmenter=object())
