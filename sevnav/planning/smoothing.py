@@ -8,8 +8,10 @@ integrated exactly. Since J is additive along the path, J never rises; a last ch
 
 * ``r2`` and ``se2`` (straight motions):
 
-  1. **shortcuts**: from each kept waypoint the path jumps straight to the farthest following
-     waypoint it may (scanning on past a few refusals), in passes until none is found;
+  1. **shortcuts**: on the path with points added every cell along its segments (so a shortcut
+     may start or end inside a segment), from each kept point the path jumps straight to the
+     farthest following point it may (scanning on past a few refusals), in passes until none is
+     found;
   2. **corner cutting** (Chaikin): an interior corner ``v`` between ``a`` and ``b`` becomes the
      two points ``v + α(a − v)`` and ``v + α(b − v)`` when the straight cut is allowed and costs
      no more than the corner; each pass roughly halves the largest turn.
@@ -53,6 +55,7 @@ CORNER_PASSES = 3
 """Rounds of corner cutting."""
 
 _PATIENCE = 8  # refused shortcuts in a row before the scan from a waypoint stops
+_STRAIGHT = 1e-9  # |sin| of a turn [rad] below which a point is not a corner
 
 
 @dataclass(frozen=True)
@@ -145,11 +148,48 @@ def smooth_path(
         assert yaw is not None and turning_radius is not None
         new_pts, new_yaw = _curve_shortcuts(costmap, grid, pts, yaw, space, turning_radius, weights)
     else:
-        new_pts, new_yaw = _straight_shortcuts(costmap, grid, pts, yaw, weights)
+        dense_pts, dense_yaw = _densify(pts, yaw, costmap.resolution)
+        new_pts, new_yaw = _straight_shortcuts(costmap, grid, dense_pts, dense_yaw, weights)
         new_pts, new_yaw = _cut_corners(grid, new_pts, new_yaw)
+        new_cost = path_cost(costmap, new_pts, **weights)
+        keep = _not_collinear(new_pts)  # points left on straight runs (rounding refused a jump)
+        if not keep.all() and path_cost(costmap, new_pts[keep], **weights) <= new_cost:
+            new_pts, new_yaw = new_pts[keep], None if new_yaw is None else new_yaw[keep]
     if path_cost(costmap, new_pts, **weights) > path_cost(costmap, pts, **weights):
         return pts, yaw  # rounding disagreed with the step-wise comparison: keep the input
     return new_pts, new_yaw
+
+
+def _not_collinear(pts: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Mask of the points to keep: the ends and every point where the path turns."""
+    keep = np.ones(len(pts), dtype=bool)
+    d = np.diff(pts, axis=0)
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    dot = np.einsum("ij,ij->i", d[:-1], d[1:])
+    scale = np.hypot(d[:-1, 0], d[:-1, 1]) * np.hypot(d[1:, 0], d[1:, 1])
+    keep[1:-1] = ~((np.abs(cross) <= _STRAIGHT * scale) & (dot > 0))
+    return keep
+
+
+def _densify(
+    pts: NDArray[np.float64], yaw: NDArray[np.float64] | None, step: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """Points every ``step`` [m] or closer along each segment, the original ones kept.
+
+    Shortcuts may then start and end inside a segment (a planner's few vertices alone leave
+    little to choose from).
+    """
+    d = np.diff(pts, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(d[:, 0], d[:, 1]) / step).astype(np.int64))
+    seg = np.repeat(np.arange(len(d)), n)
+    t = (np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)) / n[seg]
+    out = np.vstack((pts[seg] + t[:, None] * d[seg], pts[-1:]))
+    if yaw is None:
+        return out, None
+    turn = np.angle(np.exp(1j * np.diff(yaw)))  # the shorter way, as OMPL's SE2 interpolates
+    out_yaw = np.append(np.angle(np.exp(1j * (yaw[seg] + t * turn[seg]))), yaw[-1])
+    out_yaw[np.concatenate(([0], np.cumsum(n)))] = yaw  # the original states exactly
+    return out, out_yaw
 
 
 def _straight_shortcuts(
@@ -188,8 +228,14 @@ def _cut_corners(
     seg, a = grid.segment_cost, CORNER_FRACTION
     for _ in range(CORNER_PASSES):
         out, out_yaw, changed = [pts[0]], [] if yaw is None else [yaw[0]], False
+        straight = ~_not_collinear(pts)
         for k in range(1, len(pts) - 1):
             prev, v, nxt = out[-1], pts[k], pts[k + 1]
+            if straight[k]:  # not a corner
+                out.append(v)
+                if yaw is not None:
+                    out_yaw.append(yaw[k])
+                continue
             p, q = v + a * (prev - v), v + a * (nxt - v)
             cut = seg(p[0], p[1], q[0], q[1])
             corner = seg(p[0], p[1], v[0], v[1]) + seg(v[0], v[1], q[0], q[1])

@@ -104,7 +104,8 @@ def test_shortcuts_keep_a_cheap_detour():
     pts, _ = smooth_path(cm, raw.waypoints, length_weight=0.01)
     assert path_cost(cm, pts, length_weight=0.01) <= raw.cost
     assert path_cost(cm, pts, length_weight=0.01) < 0.5  # still around the dear block
-    assert smoothness(pts).max_turn <= smoothness(raw.waypoints).max_turn
+    # hugging the cheap cells may sharpen single turns, but the path turns less in total
+    assert smoothness(pts).heading_change <= smoothness(raw.waypoints).heading_change
 
 
 def test_corner_cutting_lowers_the_largest_turn():
