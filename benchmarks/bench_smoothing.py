@@ -11,8 +11,9 @@ the median of the per-path ratio of heading change, the number of paths whose J 
 
 Usage::
 
-    python benchmarks/bench_smoothing.py --dataset camvid --root ../shared/data/camvid \\
+    python benchmarks/bench_smoothing.py --dataset camvid --root ../shared/data/camvid
         --split val --planners grid,bitstar,rrtstar --time-limit 0.25 --episodes 40
+        # (one command line)
 """
 
 from __future__ import annotations
