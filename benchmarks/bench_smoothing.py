@@ -6,8 +6,8 @@ plans once; the path is then smoothed with ``sevnav.planning.smoothing.smooth_pa
 versions come from the same solve (``sevnav benchmark --smooth`` compares separate solves,
 which differ for OMPL's planners). Per planner it prints the medians of regret (J / J of the
 unsmoothed grid optimum), heading change per metre and largest turn, unsmoothed and smoothed,
-the median of the per-path ratio of heading change, the number of paths whose J rose (must be
-0) and the median smoothing time.
+the pooled heading change per metre (all paths' heading change over all their length), the
+number of paths whose J rose (must be 0) and the median smoothing time.
 
 Usage::
 
@@ -84,7 +84,10 @@ def main(argv: list[str] | None = None) -> int:
                 ("turn_smooth", smooth_s.per_metre),
                 ("max_raw", math.degrees(raw_s.max_turn)),
                 ("max_smooth", math.degrees(smooth_s.max_turn)),
-                ("turn_ratio", smooth_s.per_metre / raw_s.per_metre if raw_s.per_metre else 1.0),
+                ("heading_raw", raw_s.heading_change),
+                ("heading_smooth", smooth_s.heading_change),
+                ("length_raw", path.length),
+                ("length_smooth", float(np.hypot(*np.diff(pts, axis=0).T).sum())),
                 ("rose", float(smooth_j > raw_j)),
                 ("time", dt),
             ):
@@ -96,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         "| planner | paths | regret raw | regret smoothed | turning raw [rad/m] "
-        "| turning smoothed [rad/m] | per-path turning ratio | largest turn raw [°] "
+        "| turning smoothed [rad/m] | pooled turning raw → smoothed [rad/m] | largest turn raw [°] "
         "| largest turn smoothed [°] | J rose | smoothing time [s] |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -105,10 +108,13 @@ def main(argv: list[str] | None = None) -> int:
         if not s:
             print(f"| {name} | 0 | – | – | – | – | – | – | – | – | – |")
             continue
+        pooled_raw = sum(s["heading_raw"]) / sum(s["length_raw"])
+        pooled_smooth = sum(s["heading_smooth"]) / sum(s["length_smooth"])
         print(
             f"| {name} | {len(s['time'])} | {_median(s['regret_raw']):.3f} "
             f"| {_median(s['regret_smooth']):.3f} | {_median(s['turn_raw']):.3f} "
-            f"| {_median(s['turn_smooth']):.3f} | {_median(s['turn_ratio']):.2f} "
+            f"| {_median(s['turn_smooth']):.3f} | {pooled_raw:.3f} → {pooled_smooth:.3f} "
+            f"(× {pooled_smooth / pooled_raw:.2f}) "
             f"| {_median(s['max_raw']):.1f} | {_median(s['max_smooth']):.1f} "
             f"| {int(sum(s['rose']))} | {_median(s['time']):.3f} |"
         )

@@ -14,7 +14,8 @@ integrated exactly. Since J is additive along the path, J never rises; a last ch
      found;
   2. **corner cutting** (Chaikin): an interior corner ``v`` between ``a`` and ``b`` becomes the
      two points ``v + α(a − v)`` and ``v + α(b − v)`` when the straight cut is allowed and costs
-     no more than the corner; each pass roughly halves the largest turn.
+     no more than the corner (the widest of ``CORNER_FRACTIONS`` that is); each pass roughly
+     halves the largest turn. It spreads a turn over two; the total heading change stays.
 
 * ``dubins`` and ``reeds_shepp``: **shortcuts along the space's own curves** (OMPL's state
   space, sampled every quarter cell as the planners' solutions are), between two states of the
@@ -48,8 +49,8 @@ from sevnav.planning.path import CURVED_SPACES
 
 __all__ = ["Smoothness", "smooth_path", "smoothness"]
 
-CORNER_FRACTION = 0.25
-"""α of the corner cutting: the cut starts a quarter of each side away from the corner."""
+CORNER_FRACTIONS = (0.25, 0.1, 0.04)
+"""α of the corner cutting, widest first: the cut starts α of each side away from the corner."""
 
 CORNER_PASSES = 3
 """Rounds of corner cutting."""
@@ -225,7 +226,7 @@ def _straight_shortcuts(
 def _cut_corners(
     grid: CellGrid, pts: NDArray[np.float64], yaw: NDArray[np.float64] | None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    seg, a = grid.segment_cost, CORNER_FRACTION
+    seg = grid.segment_cost
     for _ in range(CORNER_PASSES):
         out, out_yaw, changed = [pts[0]], [] if yaw is None else [yaw[0]], False
         straight = ~_not_collinear(pts)
@@ -236,10 +237,15 @@ def _cut_corners(
                 if yaw is not None:
                     out_yaw.append(yaw[k])
                 continue
-            p, q = v + a * (prev - v), v + a * (nxt - v)
-            cut = seg(p[0], p[1], q[0], q[1])
-            corner = seg(p[0], p[1], v[0], v[1]) + seg(v[0], v[1], q[0], q[1])
-            if cut <= corner and cut < math.inf:
+            for a in CORNER_FRACTIONS:  # the widest cut that is allowed and no dearer
+                p, q = v + a * (prev - v), v + a * (nxt - v)
+                cut = seg(p[0], p[1], q[0], q[1])
+                corner = seg(p[0], p[1], v[0], v[1]) + seg(v[0], v[1], q[0], q[1])
+                if cut <= corner and cut < math.inf:
+                    break
+            else:
+                p = q = None
+            if p is not None and q is not None:
                 out += [p, q]
                 if yaw is not None:
                     out_yaw += [yaw[k], yaw[k]]
