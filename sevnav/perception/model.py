@@ -33,12 +33,17 @@ indices shared by the copies; :class:`SampledDropout` draws the masks from rando
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+from sevnav.perception.mc_dropout import (
+    SampledDropout,
+    SharedUnpool,
+    Stem,
+    dropout_index,
+    is_channels_last,
+)
 
 __all__ = [
     "FILTER_CONFIG",
@@ -79,39 +84,6 @@ def segnet_channels(width: float) -> tuple[int, ...]:
     if not (isinstance(width, (int, float)) and 0.0 < float(width) < float("inf")):
         raise ValueError(f"width must be a positive finite number, got {width!r}")
     return tuple(max(1, int(round(c * width))) for c in FILTER_CONFIG)
-
-
-class SampledDropout(nn.Dropout):
-    """``nn.Dropout`` whose masks for MC sampling at p = 0.5 come from random bits.
-
-    In training with autograd, and for any other ``p`` or device, it is ``nn.Dropout``. Without
-    autograd (``torch.inference_mode`` / ``no_grad``) in train mode at ``p = 0.5`` on the CPU it
-    keeps each element with probability 1/2 and scales the kept ones by 2, as ``nn.Dropout``
-    does, but draws one 64-bit integer from torch's generator per 64 elements (unpacked by
-    numpy) instead of one Bernoulli draw per element: about 13× faster, and it was the largest
-    single cost of MC dropout (``benchmarks/bench_mc_dropout.py``).
-    """
-
-    def forward(self, x: Tensor) -> Tensor:
-        """Dropout of ``x`` (any shape); see the class docstring."""
-        if not (self.training and self.p == 0.5 and x.device.type == "cpu"):
-            return super().forward(x)
-        if torch.is_grad_enabled() or x.numel() == 0:
-            return super().forward(x)
-        return _half_dropout(x)
-
-
-def _half_dropout(x: Tensor) -> Tensor:
-    """Keep each element of ``x`` with probability 1/2, times 2 (dense ``x``, any layout)."""
-    n = x.numel()
-    words = torch.randint(-(2**63), 2**63 - 1, ((n + 63) // 64,), dtype=torch.int64)
-    bits = np.unpackbits(words.numpy().view(np.uint8), count=n)
-    strides = x.stride() if x.is_contiguous() or _is_channels_last(x) else None
-    if strides is None:  # an unusual layout: a plain contiguous copy
-        x = x.contiguous()
-        strides = x.stride()
-    mask = torch.from_numpy(bits).as_strided(x.shape, strides).to(x.dtype)
-    return x * mask * 2.0
 
 
 def _conv_bn_relu(n_in: int, n_out: int) -> list[nn.Module]:
@@ -156,54 +128,6 @@ class _Decoder(nn.Module):
         else:
             up = F.max_unpool2d(x, indices, 2, 2, output_size=size)
         return self.features(up)
-
-
-class Stem(NamedTuple):
-    """What :meth:`SegNet.forward_stem` computed: the deterministic part of a forward pass.
-
-    Attributes:
-        features: ``(B, C, h, w)`` output of the layers before the first dropout.
-        skips: ``(indices, pre-pool size)`` of the encoder blocks it completed, shallowest
-            first (the decoders unpool with them).
-    """
-
-    features: Tensor
-    skips: tuple[tuple[Tensor, tuple[int, int]], ...]
-
-
-def _dropout_index(layers: nn.Sequential) -> int:
-    """Position of the first dropout layer in a block's layers."""
-    return next(i for i, m in enumerate(layers) if isinstance(m, nn.Dropout))
-
-
-def _is_channels_last(t: Tensor) -> bool:
-    return t.ndim == 4 and t.is_contiguous(memory_format=torch.channels_last) and t.shape[1] > 1
-
-
-class _SharedUnpool:
-    """Max-unpooling of ``copies`` copies of a batch with the batch's one set of indices.
-
-    Unpooling moves each value to its window's argmax and leaves zeros elsewhere, which is
-    the nearest 2× upsampling times the 0/1 mask of the argmax positions: exactly the values
-    of ``max_unpool2d`` (finite inputs), without repeating the indices per copy.
-    """
-
-    def __init__(self, indices: Tensor, size: tuple[int, int], copies: int) -> None:
-        self.indices, self.size, self.copies = indices, size, copies
-
-    def __call__(self, x: Tensor) -> Tensor:
-        """Unpool ``(copies·B, C, h, w)`` (copy-major) to ``(copies·B, C, *size)``."""
-        with torch.autocast(x.device.type, enabled=False):  # keep x's dtype (values only move)
-            ones = torch.ones(self.indices.shape, dtype=x.dtype, device=x.device)
-            mask = F.max_unpool2d(ones, self.indices, 2, 2, output_size=self.size)
-            up = F.interpolate(x, scale_factor=2.0, mode="nearest")
-            pad_h, pad_w = self.size[0] - up.shape[-2], self.size[1] - up.shape[-1]
-            if pad_h or pad_w:  # odd sizes: the last row / column is outside every window
-                up = F.pad(up, (0, pad_w, 0, pad_h))
-            batch = self.indices.shape[0]
-            if batch == 1:  # a plain broadcast (a 5-D one is measured 2x slower)
-                return up * mask
-            return (up.view(self.copies, batch, *up.shape[1:]) * mask).view(up.shape)
 
 
 _GRAY_WEIGHTS = (0.299, 0.587, 0.114)
@@ -300,7 +224,7 @@ class SegNet(nn.Module):
             skips.append((indices, size))
         if first < len(self.encoders):
             layers = self.encoders[first].features
-            feat = layers[: _dropout_index(layers)](feat)
+            feat = layers[: dropout_index(layers)](feat)
         return Stem(feat, tuple(skips))
 
     def forward_tail(self, stem: Stem, copies: int = 1) -> Tensor:
@@ -322,18 +246,18 @@ class SegNet(nn.Module):
 
         feat = stem.features
         if copies > 1:
-            fmt = torch.channels_last if _is_channels_last(feat) else torch.contiguous_format
+            fmt = torch.channels_last if is_channels_last(feat) else torch.contiguous_format
             feat = feat.repeat(copies, 1, 1, 1).contiguous(memory_format=fmt)
         # The stem's skips serve every copy: unpooled by a mask shared by the copies rather
         # than by repeated indices (the repeat cost more than the unpooling).
-        skips: list[tuple[Tensor, tuple[int, int]] | _SharedUnpool] = [
-            (indices, size) if copies == 1 else _SharedUnpool(indices, size, copies)
+        skips: list[tuple[Tensor, tuple[int, int]] | SharedUnpool] = [
+            (indices, size) if copies == 1 else SharedUnpool(indices, size, copies)
             for indices, size in stem.skips
         ]
         first = len(stem.skips)
         if first < len(self.encoders):
             layers = self.encoders[first].features
-            out = layers[_dropout_index(layers) :](feat)
+            out = layers[dropout_index(layers) :](feat)
             feat, indices = F.max_pool2d(out, 2, 2, return_indices=True)
             skips.append((indices, (int(out.shape[-2]), int(out.shape[-1]))))
             for encoder in self.encoders[first + 1 :]:
@@ -341,7 +265,7 @@ class SegNet(nn.Module):
                 skips.append((indices, size))
         for decoder in self.decoders:
             skip = skips.pop()
-            if isinstance(skip, _SharedUnpool):
+            if isinstance(skip, SharedUnpool):
                 feat = decoder.features(skip(feat))
             else:
                 feat = decoder(feat, *skip)

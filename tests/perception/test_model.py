@@ -2,17 +2,9 @@ from __future__ import annotations
 
 import pytest
 import torch
-import torch.nn.functional as F
 from torch import nn
 
-from sevnav.perception.model import (
-    SampledDropout,
-    SegNet,
-    _SharedUnpool,
-    build_segnet,
-    conv_flops,
-    segnet_channels,
-)
+from sevnav.perception.model import SegNet, build_segnet, conv_flops, segnet_channels
 
 
 @pytest.fixture(autouse=True)
@@ -167,41 +159,3 @@ def test_forward_tail_rejects_bad_copies():
     stem = model.forward_stem(torch.rand(1, 1, 32, 32) * 255)
     with pytest.raises(ValueError, match="copies must be an int >= 1"):
         model.forward_tail(stem, copies=0)
-
-
-@pytest.mark.parametrize(("batch", "size"), [(1, (6, 8)), (2, (7, 9)), (3, (5, 4))])
-def test_shared_unpool_equals_max_unpool_of_repeated_indices(batch, size):
-    torch.manual_seed(1)
-    pre = torch.randn(batch, 4, *size)
-    _, indices = F.max_pool2d(pre, 2, 2, return_indices=True)
-    x = torch.randn(3 * batch, 4, size[0] // 2, size[1] // 2)  # 3 copies, copy-major
-    expected = F.max_unpool2d(x, indices.repeat(3, 1, 1, 1), 2, 2, output_size=size)
-    assert torch.equal(_SharedUnpool(indices, size, 3)(x), expected)
-
-
-def test_sampled_dropout_at_inference_keeps_half_and_doubles():
-    drop = SampledDropout(0.5).train()
-    x = (torch.rand(4, 8, 30, 20) + 1.0).contiguous(memory_format=torch.channels_last)
-    with torch.inference_mode():
-        torch.manual_seed(5)
-        a = drop(x)
-        torch.manual_seed(5)
-        b = drop(x)
-        c = drop(x)
-    kept = a != 0
-    assert torch.equal(a[kept], 2 * x[kept])
-    assert abs(kept.float().mean().item() - 0.5) < 0.01  # 19,200 fair coins
-    assert torch.equal(a, b) and not torch.equal(a, c)  # torch's generator decides
-    assert a.is_contiguous(memory_format=torch.channels_last)
-    # per-channel masks are not correlated with the layout: every channel keeps about half
-    per_channel = kept.float().mean(dim=(0, 2, 3))
-    assert per_channel.min() > 0.4 and per_channel.max() < 0.6
-
-
-def test_sampled_dropout_is_torch_dropout_with_autograd_and_in_eval():
-    drop = SampledDropout(0.5).train()
-    x = torch.rand(3, 5, requires_grad=True)
-    y = drop(x)
-    y.sum().backward()
-    assert torch.equal(x.grad, (y != 0).float() * 2)
-    assert torch.equal(drop.eval()(x), x)
