@@ -234,8 +234,8 @@ class Segmenter:
             samples: 0 = one deterministic pass; K > 0 = MC dropout with K samples (dropout
                 layers sampling, BatchNorm in eval; torch's global RNG), giving mean
                 probabilities and their variance. The layers before the first dropout run
-                once; only the rest runs K times, on the K copies batched (N = 8 costs about
-                2–3 one-pass times, ``benchmarks/bench_mc_dropout.py``).
+                once; only the rest runs K times, on the K copies batched (K = 8 costs
+                about 3.6–3.9 one passes on 2 CPU cores, ``benchmarks/bench_mc_dropout.py``).
 
         Returns:
             The result at the image's size.
