@@ -9,6 +9,7 @@ Convention:
 """
 
 from sevnav.costmap.camera import CameraModel, mounting_transform
+from sevnav.costmap.cautious import DEFAULT_CAUTION, cautious_probs
 from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
 from sevnav.costmap.grid import Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
@@ -20,12 +21,14 @@ from sevnav.levels import cost_from_levels, expected_driveability, severity_cost
 
 __all__ = [
     "DEFAULT_COST_MODEL",
+    "DEFAULT_CAUTION",
     "CameraModel",
     "CostModel",
     "Costmap",
     "GridSpec",
     "GroundProjector",
     "RollingCostmap",
+    "cautious_probs",
     "cost_from_levels",
     "expected_driveability",
     "inflate",

@@ -23,6 +23,12 @@ classifier  64→num_classes          –
 
 The input is the raw 0..255 pixel values as float, without normalisation (the first BatchNorm
 does the scaling), as in the paper.
+
+MC dropout: everything before the first dropout (enc1, enc2 and enc3's convolutions, a third of
+the FLOPs) is deterministic, so :meth:`SegNet.forward_stem` runs it once and
+:meth:`SegNet.forward_tail` runs the rest on N copies batched in one forward, the stem's pooling
+indices shared by the copies; :class:`SampledDropout` draws the masks from random bits.
+``forward(x)`` is ``forward_tail(forward_stem(x), copies=1)``.
 """
 
 from __future__ import annotations
@@ -31,10 +37,20 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from sevnav.perception.mc_dropout import (
+    SampledDropout,
+    SharedUnpool,
+    Stem,
+    dropout_index,
+    is_channels_last,
+)
+
 __all__ = [
     "FILTER_CONFIG",
     "MIN_INPUT_SIZE",
+    "SampledDropout",
     "SegNet",
+    "Stem",
     "build_segnet",
     "conv_flops",
     "segnet_channels",
@@ -81,7 +97,7 @@ class _Encoder(nn.Module):
         super().__init__()
         layers = _conv_bn_relu(n_in, n_out) + _conv_bn_relu(n_out, n_out)
         if drop_rate is not None:
-            layers.append(nn.Dropout(drop_rate))
+            layers.append(SampledDropout(drop_rate))
         self.features = nn.Sequential(*layers)
 
     def forward(self, x: Tensor) -> tuple[Tensor, Tensor, tuple[int, int]]:
@@ -99,12 +115,19 @@ class _Decoder(nn.Module):
         if n_convs == 2:
             layers += _conv_bn_relu(n_in, n_out)
         if drop_rate is not None:
-            layers.append(nn.Dropout(drop_rate))
+            layers.append(SampledDropout(drop_rate))
         self.features = nn.Sequential(*layers)
 
     def forward(self, x: Tensor, indices: Tensor, size: tuple[int, int]) -> Tensor:
         # Python ints for output_size: tensor sizes break ONNX export (machine-measurements §4).
-        return self.features(F.max_unpool2d(x, indices, 2, 2, output_size=size))
+        if x.device.type == "cpu" and torch.is_autocast_enabled("cpu"):
+            # CPU autocast runs max_unpool2d in fp32 (two extra conversions of the largest
+            # tensors); it only moves values, so in x's own dtype the result is the same.
+            with torch.autocast("cpu", enabled=False):
+                up = F.max_unpool2d(x, indices, 2, 2, output_size=size)
+        else:
+            up = F.max_unpool2d(x, indices, 2, 2, output_size=size)
+        return self.features(up)
 
 
 _GRAY_WEIGHTS = (0.299, 0.587, 0.114)
@@ -169,6 +192,21 @@ class SegNet(nn.Module):
         Raises:
             ValueError: Wrong rank, channel count, or a side below 32 px.
         """
+        return self.forward_tail(self.forward_stem(x), copies=1)
+
+    def forward_stem(self, x: Tensor) -> Stem:
+        """The layers before the first dropout: every input's deterministic part, run once.
+
+        That is the encoder blocks without dropout and the convolutions of the first block
+        with dropout. :meth:`forward_tail` runs the rest; ``forward(x)`` is
+        ``forward_tail(forward_stem(x), copies=1)``.
+
+        Args:
+            x: ``(B, in_channels, H, W)`` float, as in :meth:`forward`.
+
+        Returns:
+            The :class:`Stem`: features before the first dropout and the pooling indices.
+        """
         if x.ndim != 4 or x.shape[1] != self.in_channels:
             raise ValueError(
                 f"SegNet expects input (B, {self.in_channels}, H, W), got shape {tuple(x.shape)}"
@@ -180,13 +218,65 @@ class SegNet(nn.Module):
             )
         skips: list[tuple[Tensor, tuple[int, int]]] = []
         feat = x
-        for encoder in self.encoders:
+        first = self._first_dropout_block()
+        for encoder in self.encoders[:first]:
             feat, indices, size = encoder(feat)
             skips.append((indices, size))
+        if first < len(self.encoders):
+            layers = self.encoders[first].features
+            feat = layers[: dropout_index(layers)](feat)
+        return Stem(feat, tuple(skips))
+
+    def forward_tail(self, stem: Stem, copies: int = 1) -> Tensor:
+        """The layers from the first dropout on, on ``copies`` copies of each input at once.
+
+        With dropout sampling (MC dropout) each copy draws its own masks, so one call gives
+        ``copies`` samples per input while the stem ran once.
+
+        Args:
+            stem: :meth:`forward_stem` of a batch of ``B`` inputs.
+            copies: Copies of each input, ≥ 1.
+
+        Returns:
+            ``(copies·B, num_classes, H, W)`` logits, copy-major: row ``k·B + b`` is copy ``k``
+            of input ``b``.
+        """
+        if not isinstance(copies, int) or copies < 1:
+            raise ValueError(f"copies must be an int >= 1, got {copies!r}")
+
+        feat = stem.features
+        if copies > 1:
+            fmt = torch.channels_last if is_channels_last(feat) else torch.contiguous_format
+            feat = feat.repeat(copies, 1, 1, 1).contiguous(memory_format=fmt)
+        # The stem's skips serve every copy: unpooled by a mask shared by the copies rather
+        # than by repeated indices (the repeat cost more than the unpooling).
+        skips: list[tuple[Tensor, tuple[int, int]] | SharedUnpool] = [
+            (indices, size) if copies == 1 else SharedUnpool(indices, size, copies)
+            for indices, size in stem.skips
+        ]
+        first = len(stem.skips)
+        if first < len(self.encoders):
+            layers = self.encoders[first].features
+            out = layers[dropout_index(layers) :](feat)
+            feat, indices = F.max_pool2d(out, 2, 2, return_indices=True)
+            skips.append((indices, (int(out.shape[-2]), int(out.shape[-1]))))
+            for encoder in self.encoders[first + 1 :]:
+                feat, indices, size = encoder(feat)
+                skips.append((indices, size))
         for decoder in self.decoders:
-            indices, size = skips.pop()
-            feat = decoder(feat, indices, size)
+            skip = skips.pop()
+            if isinstance(skip, SharedUnpool):
+                feat = decoder.features(skip(feat))
+            else:
+                feat = decoder(feat, *skip)
         return self.classifier(feat)
+
+    def _first_dropout_block(self) -> int:
+        """Index of the first encoder block with a dropout layer (``len`` if none)."""
+        for i, encoder in enumerate(self.encoders):
+            if any(isinstance(m, nn.Dropout) for m in encoder.features):
+                return i
+        return len(self.encoders)
 
     def replace_head(self, num_classes: int) -> None:
         """Swap the classifier for a freshly initialised one (stage-2 transfer).

@@ -23,6 +23,7 @@ costmap, lethal cells included.
 from __future__ import annotations
 
 import os
+import zlib
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -30,7 +31,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import Costmap, GroundProjector
+from sevnav.costmap import DEFAULT_CAUTION, Costmap, GroundProjector, cautious_probs
 
 __all__ = [
     "PERCEPTION_MODES",
@@ -107,21 +108,40 @@ class ModelPredictor(ProbabilityPredictor):
     Args:
         segmenter: Anything with ``predict(image).probs`` ``(3, H, W)`` at the image's size,
             e.g. :class:`~sevnav.perception.Segmenter`.
+        samples: 1: one deterministic pass; N > 1: N Monte-Carlo dropout passes, turned into
+            cautious probabilities by :func:`sevnav.costmap.cautious_probs` with ``caution``
+            standard deviations, the dropout masks seeded by the frame's name so that a frame
+            always gets the same costmap.
+        caution: ``k`` of the cautious rule (``samples > 1`` only).
     """
 
-    def __init__(self, segmenter: Any) -> None:
-        self.segmenter = segmenter
+    def __init__(self, segmenter: Any, samples: int = 1, caution: float = DEFAULT_CAUTION) -> None:
+        if samples < 1:
+            raise ValueError(f"samples must be >= 1, got {samples}")
+        self.segmenter, self.samples, self.caution = segmenter, samples, caution
 
     @classmethod
-    def load(cls, weights: str | os.PathLike[str] | None = None) -> ModelPredictor:
+    def load(
+        cls,
+        weights: str | os.PathLike[str] | None = None,
+        samples: int = 1,
+        caution: float = DEFAULT_CAUTION,
+    ) -> ModelPredictor:
         """Load ``Segmenter.load(weights)`` (None: the bundled default model)."""
         from sevnav.perception import Segmenter  # torch: only here
 
-        return cls(Segmenter.load(weights))
+        return cls(Segmenter.load(weights), samples, caution)
 
     def probabilities(self, frame: FrameLike) -> NDArray[np.float32]:
-        """The model's probabilities of ``frame.image``, at the frame's size."""
-        return np.asarray(self.segmenter.predict(frame.image).probs, dtype=np.float32)
+        """The model's (cautious, with ``samples > 1``) probabilities of ``frame.image``."""
+        if self.samples == 1:
+            return np.asarray(self.segmenter.predict(frame.image).probs, dtype=np.float32)
+        import torch
+
+        with torch.random.fork_rng():  # the process's generator is left as it was
+            torch.manual_seed(zlib.crc32(frame.name.encode()))
+            d = self.segmenter.predict(frame.image, samples=self.samples)
+        return np.asarray(cautious_probs(d.probs, d.std, self.caution), dtype=np.float32)
 
     def __repr__(self) -> str:
         return f"ModelPredictor({type(self.segmenter).__name__})"
@@ -206,6 +226,8 @@ def make_predictor(
     *,
     weights: str | os.PathLike[str] | None = None,
     predictions: str | os.PathLike[str] | None = None,
+    samples: int = 1,
+    caution: float = DEFAULT_CAUTION,
 ) -> Predictor:
     """Build the predictor of a perception mode (the ``perception=`` shorthand).
 
@@ -213,15 +235,22 @@ def make_predictor(
         mode: ``"oracle"``, ``"model"`` or ``"cached"``.
         weights: Model weights file for ``model`` (None: the bundled default model).
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
+        samples: MC-dropout samples for ``model``; 1 = one deterministic pass.
+        caution: ``k`` of the cautious rule with ``samples > 1``.
 
     Raises:
-        ValueError: Unknown mode, or ``cached`` without a predictions folder.
+        ValueError: Unknown mode, ``cached`` without a predictions folder, or ``samples`` not
+            an int >= 1 (> 1 only with ``model``).
         FileNotFoundError: The predictions folder or the weights do not exist.
     """
+    if not isinstance(samples, int) or samples < 1:
+        raise ValueError(f"samples must be an int >= 1, got {samples!r}")
+    if samples > 1 and mode != "model":
+        raise ValueError(f"samples > 1 (MC dropout) needs perception 'model', got {mode!r}")
     if mode == "oracle":
         return OraclePredictor()
     if mode == "model":
-        return ModelPredictor.load(weights)
+        return ModelPredictor.load(weights, samples, caution)
     if mode == "cached":
         if predictions is None:
             raise ValueError("perception 'cached' needs the folder written by `sevnav predict`")

@@ -41,7 +41,14 @@ import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import CameraModel, Costmap, CostModel, GridSpec, GroundProjector
+from sevnav.costmap import (
+    DEFAULT_CAUTION,
+    CameraModel,
+    Costmap,
+    CostModel,
+    GridSpec,
+    GroundProjector,
+)
 from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
 from sevnav.planning import plan
 from sevnav.planning.cost import path_cost
@@ -79,6 +86,9 @@ class ReplayEnv(gymnasium.Env):
             ``weights``) or ``"cached"`` (with ``predictions``); not with ``predictor``.
         weights: Model weights for ``perception="model"`` (None: the bundled default).
         predictions: Folder of ``sevnav predict`` outputs for ``perception="cached"``.
+        samples: MC-dropout samples for ``perception="model"`` (1: one pass; more: the
+            cautious costmap of :class:`~sevnav.sim_env.predictors.ModelPredictor`).
+        caution: ``k`` of the cautious rule (standard deviations), with ``samples > 1``.
         dataset: Dataset name: read with ``open_dataset(dataset, root, split)`` when ``frames``
             is None, and the name of the default camera (``cameras.DATASET_CAMERAS``).
         root: Dataset folder.
@@ -118,6 +128,8 @@ class ReplayEnv(gymnasium.Env):
         perception: str | None = None,
         weights: str | os.PathLike[str] | None = None,
         predictions: str | os.PathLike[str] | None = None,
+        samples: int = 1,
+        caution: float = DEFAULT_CAUTION,
         dataset: str | None = None,
         root: str | os.PathLike[str] | None = None,
         split: str | None = None,
@@ -177,7 +189,7 @@ class ReplayEnv(gymnasium.Env):
         self.frames = frames
         self.dataset = dataset
         self.camera = camera
-        self.predictor = _predictor(predictor, perception, weights, predictions)
+        self.predictor = _predictor(predictor, perception, weights, predictions, samples, caution)
         self.grid_spec = grid if grid is not None else GridSpec.from_ranges()
         self.start = (float(start[0]), float(start[1]))
         self.goal_range = (float(lo), float(hi))
@@ -450,11 +462,19 @@ def _predictor(
     perception: str | None,
     weights: str | os.PathLike[str] | None,
     predictions: str | os.PathLike[str] | None,
+    samples: int = 1,
+    caution: float = DEFAULT_CAUTION,
 ) -> Predictor:
     """The predictor object, or the one the ``perception`` shorthand names."""
     if predictor is None:
-        return make_predictor(perception or "oracle", weights=weights, predictions=predictions)
-    if perception is not None or weights is not None or predictions is not None:
+        return make_predictor(
+            perception or "oracle",
+            weights=weights,
+            predictions=predictions,
+            samples=samples,
+            caution=caution,
+        )
+    if perception is not None or weights is not None or predictions is not None or samples != 1:
         raise ValueError(
             "give a predictor object or the perception shorthand (with weights / predictions), "
             "not both"

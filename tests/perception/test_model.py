@@ -129,3 +129,33 @@ def test_conv_flops_matches_hook_count():
         model(torch.zeros(1, 1, 60, 90))
     assert len(counted) == 20
     assert conv_flops(model, (60, 90)) == sum(counted)
+
+
+@pytest.mark.parametrize("size", [(64, 96), (33, 47)])
+def test_split_forward_equals_the_plain_forward(size):
+    model = _tiny().eval()
+    x = torch.rand(2, 1, *size) * 255
+    with torch.no_grad():
+        plain = model(x)
+        stem = model.forward_stem(x)
+        once = model.forward_tail(stem, copies=1)
+        three = model.forward_tail(stem, copies=3)
+    assert torch.equal(once, plain)  # the same layers in the same order: bit for bit
+    assert three.shape == (6, 3, *size)
+    for k in range(3):  # copy-major; batched convolutions may round differently
+        torch.testing.assert_close(three[2 * k : 2 * k + 2], plain, rtol=1e-5, atol=1e-5)
+
+
+def test_stem_stops_at_the_first_dropout():
+    model = _tiny()
+    stem = model.forward_stem(torch.rand(1, 1, 64, 64) * 255)
+    assert len(stem.skips) == 2  # enc1 and enc2 complete; enc3's convs only
+    assert stem.features.shape == (1, model.channels[2], 16, 16)
+    assert [size for _, size in stem.skips] == [(64, 64), (32, 32)]
+
+
+def test_forward_tail_rejects_bad_copies():
+    model = _tiny().eval()
+    stem = model.forward_stem(torch.rand(1, 1, 32, 32) * 255)
+    with pytest.raises(ValueError, match="copies must be an int >= 1"):
+        model.forward_tail(stem, copies=0)
