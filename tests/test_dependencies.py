@@ -17,6 +17,9 @@ ALLOWED = {
     "sim_env": {"costmap", "planning", "perception"},
 }
 
+# modules of ours that every component may import: each imports nothing of ours
+SHARED = {"levels", "errors", "files"}
+
 
 def _imported_components(path: Path) -> set[tuple[str, str]]:
     tree = ast.parse(path.read_text(), filename=str(path))
@@ -38,12 +41,21 @@ def _imported_components(path: Path) -> set[tuple[str, str]]:
 def test_dependency_direction(component):
     for path in (PACKAGE / component).rglob("*.py"):
         for target, name in _imported_components(path):
-            if target == component or target not in ALLOWED:
+            if target == component or target in SHARED:
                 continue
+            assert target in ALLOWED, f"{path.name} imports {name}, which no component may import"
             assert target in ALLOWED[component], f"{path.name} imports {name}"
             if component == "sim_env" and target == "perception":
                 # only the dataset readers at module level; the Segmenter lazily
                 assert name.startswith(("sevnav.perception.datasets", "sevnav.perception"))
+
+
+@pytest.mark.parametrize("module", sorted(SHARED))
+def test_shared_modules_import_nothing_of_ours(module):
+    path = PACKAGE / f"{module}.py"
+    if not path.is_file():
+        pytest.skip(f"sevnav/{module}.py does not exist on this branch")
+    assert _imported_components(path) == set()
 
 
 def _modules_after(statement: str) -> set[str]:

@@ -21,6 +21,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sevnav.files import write_atomic
+
 __all__ = ["add_arguments", "run"]
 
 _log = logging.getLogger(__name__)
@@ -83,7 +85,7 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     path = out / "config.json"
     if path.is_file():
         try:
-            previous = json.loads(path.read_text())
+            previous = json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise ValueError(f"{path} is not a sevnav benchmark config ({exc})") from exc
         if previous != config:
@@ -95,10 +97,7 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
                 "use another --out to start a new run"
             )
         return
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(config, indent=2) + "\n")
-    tmp.replace(path)
+    write_atomic(path, json.dumps(config, indent=2) + "\n")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
+from sevnav.files import write_atomic
 
 __all__ = ["add_arguments", "format_table", "run"]
 
@@ -111,10 +112,8 @@ def run(args: argparse.Namespace) -> int:
     )
     print(format_table(label, metrics))
     if args.json is not None:
-        out = Path(args.json)
-        out.parent.mkdir(parents=True, exist_ok=True)
         safe = {
             k: None if isinstance(v, float) and math.isnan(v) else v for k, v in metrics.items()
         }
-        out.write_text(json.dumps(safe, indent=2) + "\n")
+        write_atomic(Path(args.json), json.dumps(safe, indent=2) + "\n")
     return EXIT_OK

@@ -11,7 +11,7 @@ import importlib
 import os
 import sys
 
-from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded
+from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded, setup_logging
 
 __all__ = ["main"]
 
@@ -38,9 +38,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(prog="sevnav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "-v", "--verbose", action="store_true", help="debug logging, library messages, tracebacks"
+    )
     name = argv[0] if argv and argv[0] in SUBCOMMANDS else None
     for cmd, help_text in SUBCOMMANDS.items():
-        p = sub.add_parser(cmd, help=help_text, description=help_text)
+        p = sub.add_parser(cmd, help=help_text, description=help_text, parents=[common])
         if cmd == name:
             if cmd == "train":
                 # Training shares the CPU with its data-loader processes by design: spinning
@@ -57,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse prints its own one-line usage error
         return int(exc.code or 0) and EXIT_BAD_INPUT
-    return run_guarded(f"sevnav {args.command}", lambda: args._run(args))
+    setup_logging(args.verbose)
+    return run_guarded(f"sevnav {args.command}", lambda: args._run(args), verbose=args.verbose)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ YAML plus ``--height``/``--pitch``; it is rescaled to the frame's size. Without 
 Writes ``<stem>_plan.png`` and ``<stem>_plan.json`` (atomically) into ``--out`` (default: beside
 the frame), also when no path is found; ``--nav2`` adds map_server files
 ``<stem>_costmap.yaml`` + ``.png`` (scale mode, graded costs kept). One summary line goes to
-stdout, logs to stderr. Exit 0 solved, 1 no path, 2 bad input (one line on stderr).
+stdout, logs to stderr. Exit 0 solved, 1 no path, 2 bad input or a failing environment (one line
+on stderr), 3 an internal error (``-v`` shows the traceback).
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ import argparse
 import json
 import logging
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -62,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--space", default="r2", help="r2, se2, dubins or reeds_shepp")
     p.add_argument("--turning-radius", type=float, help="[m], for dubins and reeds_shepp")
     p.add_argument("--robot-radius", type=float, help="[m]: plan on the inflated costmap")
-    p.add_argument("--time-limit", type=float, default=0.25, help="planner budget [s]")
+    p.add_argument("--time-limit", type=float, default=0.25, help="planner budget [s], at most 60")
     p.add_argument("--seed", type=int, default=0, help="OMPL random seed")
     p.add_argument("--out", type=Path, help="output folder (default: beside the frame)")
     p.add_argument("--nav2", action="store_true", help="also write Nav2 map_server files")
@@ -77,20 +77,24 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)
-    return run_guarded(PROG, lambda: run(args))
+    return run_guarded(PROG, lambda: run(args), verbose=args.verbose)
 
 
 def _check_args(args: argparse.Namespace) -> None:
-    from sevnav.planning import PLANNERS, SPACES
+    from sevnav.errors import InputError
+    from sevnav.planning import MAX_SEED, MAX_TIME_LIMIT, PLANNERS, SPACES
 
     if args.planner not in PLANNERS:
         raise ValueError(f"unknown planner {args.planner!r}; valid names: {', '.join(PLANNERS)}")
     if args.space not in SPACES:
         raise ValueError(f"unknown space {args.space!r}; valid spaces: {', '.join(SPACES)}")
-    if not (math.isfinite(args.time_limit) and args.time_limit > 0):
-        raise ValueError(
-            f"--time-limit must be a positive number of seconds, got {args.time_limit}"
+    if not 0 < args.time_limit <= MAX_TIME_LIMIT:
+        raise InputError(
+            f"--time-limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
+            f"got {args.time_limit}"
         )
+    if not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
     if args.goal is not None:
         (x0, x1), (y0, y1) = GRID["x_range"], GRID["y_range"]
         x, y = args.goal
@@ -142,9 +146,9 @@ def _camera(args: argparse.Namespace, size: tuple[int, int]) -> tuple[Any, dict[
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    from sevnav.files import write_atomic
+
+    write_atomic(path, data)  # a unique temporary name, removed on failure
 
 
 def _json_safe(value: Any) -> Any:

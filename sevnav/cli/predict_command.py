@@ -12,12 +12,14 @@ level, values 1..3) and ``<name>_expected.npy`` (float32 expected driveability i
 from __future__ import annotations
 
 import argparse
+import errno
 from pathlib import Path
 
 import numpy as np
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
 from sevnav.cli.evaluate_command import add_dataset_arguments, open_split
+from sevnav.files import atomic_path, open_atomic
 
 __all__ = ["add_arguments", "run"]
 
@@ -49,9 +51,12 @@ def run(args: argparse.Namespace) -> int:
     ):
         if "/" in frame.name or "\\" in frame.name:
             raise ValueError(f"frame name {frame.name!r} must not contain a path separator")
-        if not cv2.imwrite(str(out / f"{frame.name}_levels.png"), pred.levels):
-            raise ValueError(f"could not write {out / f'{frame.name}_levels.png'}")
-        np.save(out / f"{frame.name}_expected.npy", pred.expected.astype(np.float32))
+        levels_png = out / f"{frame.name}_levels.png"
+        with atomic_path(levels_png) as tmp:
+            if not cv2.imwrite(str(tmp), pred.levels):
+                raise OSError(errno.EIO, "OpenCV could not write the level map", str(levels_png))
+        with open_atomic(out / f"{frame.name}_expected.npy", "wb") as f:
+            np.save(f, pred.expected.astype(np.float32))
         count += 1
     print(f"{count} frames: {out}")
     return EXIT_OK

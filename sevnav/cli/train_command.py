@@ -10,7 +10,9 @@ Examples::
     sevnav train ... --out runs/sord --resume            # continue after a kill
     torchrun --nproc_per_node=4 -m sevnav.cli.main train ...   # data-parallel, same flags
 
-Progress and logs go to stderr; the last line on stdout names the best model file.
+Progress and logs go to stderr; the last line on stdout names the best model file. Exit 1 when
+the loss becomes NaN or infinite (training diverged): one line on stderr says where, and names the
+best model of earlier epochs if there is one; stdout stays empty.
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import sys
+from pathlib import Path
 
-from sevnav.cli.errors import EXIT_OK, setup_logging
+from sevnav.cli.errors import EXIT_NO_RESULT, EXIT_OK, setup_logging
 
 __all__ = ["add_arguments", "run"]
 
@@ -148,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
     from sevnav.perception.runtime import configure_runtime
     from sevnav.perception.train_config import TrainConfig
     from sevnav.perception.train_data import parse_dataset_specs
+    from sevnav.perception.train_state import BEST_FILE
     from sevnav.perception.training import train
 
     rank = int(os.environ.get("RANK", "0"))
@@ -186,7 +191,14 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         progress=not args.no_progress,
     )
-    result = train(config)
+    try:
+        result = train(config)
+    except FloatingPointError as exc:  # the loss became NaN or infinite
+        if rank == 0:
+            best = Path(args.out) / BEST_FILE
+            kept = f"; {best} of an earlier epoch is kept" if best.is_file() else "; no model saved"
+            print(f"sevnav train: {' '.join(str(exc).split())}{kept}", file=sys.stderr)
+        return EXIT_NO_RESULT
     if rank == 0:
         print(
             f"best epoch {result.best_epoch}, val loss {result.best_val_loss:.4f}: "

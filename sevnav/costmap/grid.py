@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sevnav.files import open_atomic
+
 __all__ = ["Costmap", "GridSpec"]
 
 
@@ -235,16 +237,15 @@ class Costmap:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(
-            tmp,
-            cost=self.cost,
-            lethal=self.lethal,
-            resolution=np.float64(self.resolution),
-            origin=np.asarray(self.origin, dtype=np.float64),
-            frame_id=np.asarray(self.frame_id),
-        )
-        os.replace(tmp, path)
+        with open_atomic(path, "wb") as f:
+            np.savez_compressed(
+                f,
+                cost=self.cost,
+                lethal=self.lethal,
+                resolution=np.float64(self.resolution),
+                origin=np.asarray(self.origin, dtype=np.float64),
+                frame_id=np.asarray(self.frame_id),
+            )
         return path
 
     @classmethod

@@ -19,9 +19,11 @@ Example:
 from sevnav.planning.cost import PathMetrics, path_cost, path_metrics
 from sevnav.planning.goal import default_goal
 from sevnav.planning.path import SPACES, NoPathFound, PlannedPath
-from sevnav.planning.planners import PLANNERS, PlannerSpec, plan
+from sevnav.planning.planners import MAX_SEED, MAX_TIME_LIMIT, PLANNERS, PlannerSpec, plan
 
 __all__ = [
+    "MAX_SEED",
+    "MAX_TIME_LIMIT",
     "PLANNERS",
     "SPACES",
     "NoPathFound",

@@ -103,13 +103,15 @@ class CellGrid:
     Attributes:
         res: Cell edge [m].
         min_cost: Least cost per metre of any allowed cell (for admissible heuristics).
+        max_cost: Largest cost per metre of any allowed cell (for pessimistic bounds).
         segment_cost: Exact J [m] of a straight segment, see :func:`segment_cost_fn`.
     """
 
     def __init__(self, costmap: Costmap, length_weight: float, unknown_cost: float | None):
         costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
         self.res = costmap.resolution
-        self.min_cost = float(costs[np.isfinite(costs)].min())
+        allowed = costs[np.isfinite(costs)]
+        self.min_cost, self.max_cost = float(allowed.min()), float(allowed.max())
         self._rows = costs.tolist()
         self._forbidden = ~np.isfinite(costs)
         self._clear: list[list[bool]] | None = None

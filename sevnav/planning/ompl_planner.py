@@ -14,9 +14,20 @@ nothing leaks at interpreter exit. What the bindings allow and how this module u
   segment crosses, so a path never cuts the corner of a lethal cell. For curves the stock
   Dubins / Reeds-Shepp validators check states every quarter cell along the curve, and a state
   is valid only a quarter cell away from forbidden cells, so the curve between checks stays
-  clear as well.
+  clear as well; a curve too long to stay on the map is invalid before any check.
 * Validity checkers return Python ``bool`` (``numpy.bool_`` makes ``solve`` fail);
   ``solve()`` holds the GIL; PRM / PRM* deadlock with a Python objective and are not offered.
+* **Time bound**: OMPL checks its termination condition between iterations only, and cannot
+  interrupt a Python callback. So the motion callbacks check the clock themselves: after the
+  budget every motion is invalid, and costs the pessimistic bound
+  ``max cell cost × length`` instead of its integral (finite: FMT* crashes on an infinite cost
+  of a valid motion), which ends a planner's last iteration (FMT*'s batch in particular) at
+  once; a curve's cost integral stops at its first forbidden sample (a turning radius far
+  larger than the map sends curves off the grid). Measured with
+  ``benchmarks/bench_time_bound.py``: ``plan()`` ends within the budget + 0.1 s in r2 / se2 and
+  + 0.2 s in Dubins / Reeds–Shepp.
+* **Messages**: OMPL's log level follows this module's logger: errors only, unless the logger is
+  enabled for DEBUG (the command line's ``-v``), which shows OMPL's informational messages too.
 
 Convention:
     World (x, y) [m] in the costmap's frame, yaw [rad] counter-clockwise from +x. Grid units
@@ -25,6 +36,7 @@ Convention:
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -44,6 +56,7 @@ from sevnav.planning.path import CURVED_SPACES
 __all__ = ["OmplSolution", "solve_ompl"]
 
 _INF = math.inf
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -93,18 +106,37 @@ def _make_state(sp: Any, space: str, xy: tuple[float, float], yaw: float) -> Any
     return state
 
 
+class _Deadline:
+    """The wall-clock end of a solve [s, ``time.perf_counter``]; ``inf`` until started."""
+
+    def __init__(self) -> None:
+        self.at = _INF
+
+    def start(self, budget: float) -> None:
+        self.at = time.perf_counter() + budget
+
+
 class _StraightObjective(ob.OptimizationObjective):
     """J of straight motions, exact; ``getxy`` reads (x, y) [m] from a state."""
 
-    def __init__(self, si: Any, grid: CellGrid, getxy: Callable[[Any], tuple[float, float]]):
+    def __init__(
+        self,
+        si: Any,
+        grid: CellGrid,
+        getxy: Callable[[Any], tuple[float, float]],
+        deadline: _Deadline,
+    ):
         super().__init__(si)
-        self._grid, self._xy, self._seg = grid, getxy, grid.segment_cost
+        self._grid, self._xy, self._seg, self._deadline = grid, getxy, grid.segment_cost, deadline
 
     def stateCost(self, s: Any) -> Any:  # noqa: N802 - OMPL's names
         return ob.Cost(self._grid.cost_at(*self._xy(s)))
 
     def motionCost(self, s1: Any, s2: Any) -> Any:  # noqa: N802
-        return ob.Cost(self._seg(*self._xy(s1), *self._xy(s2)))
+        (x0, y0), (x1, y1) = self._xy(s1), self._xy(s2)
+        if time.perf_counter() > self._deadline.at:  # past the budget: the cheap upper bound
+            return ob.Cost(self._grid.max_cost * math.hypot(x1 - x0, y1 - y0))
+        return ob.Cost(self._seg(x0, y0, x1, y1))
 
     def motionCostHeuristic(self, s1: Any, s2: Any) -> Any:  # noqa: N802
         (x0, y0), (x1, y1) = self._xy(s1), self._xy(s2)
@@ -112,22 +144,39 @@ class _StraightObjective(ob.OptimizationObjective):
 
 
 class _CurveObjective(ob.OptimizationObjective):
-    """J along Dubins / Reeds-Shepp curves: midpoint rule, about one sample per cell."""
+    """J along Dubins / Reeds-Shepp curves: midpoint rule, about one sample per cell.
 
-    def __init__(self, si: Any, grid: CellGrid, sp: Any):
+    The integral stops at the first forbidden sample, and a curve longer than
+    :func:`_max_curve_length` leaves the map (J ``inf`` for both); after
+    the deadline (checked every 64 samples) a motion costs the upper bound
+    ``max cell cost × length``.
+    """
+
+    def __init__(self, si: Any, grid: CellGrid, sp: Any, max_length: float, deadline: _Deadline):
         super().__init__(si)
-        self._grid, self._sp, self._tmp = grid, sp, sp.allocState()
+        self._grid, self._sp, self._tmp, self._deadline = grid, sp, sp.allocState(), deadline
+        self._max_length = max_length
 
     def stateCost(self, s: Any) -> Any:  # noqa: N802
         return ob.Cost(self._grid.cost_at(s.getX(), s.getY()))
 
     def motionCost(self, s1: Any, s2: Any) -> Any:  # noqa: N802
+        clock, end = time.perf_counter, self._deadline.at
         length = self._sp.distance(s1, s2)
+        if not length <= self._max_length:  # leaves the map (or NaN)
+            return ob.Cost(_INF)
+        if clock() > end:
+            return ob.Cost(self._grid.max_cost * length)
         n = max(1, math.ceil(length / self._grid.res))
-        cost_at, tmp, acc = self._grid.cost_at, self._tmp, 0.0
+        cost_at, interpolate, tmp, acc = self._grid.cost_at, self._sp.interpolate, self._tmp, 0.0
         for k in range(n):
-            self._sp.interpolate(s1, s2, (k + 0.5) / n, tmp)
-            acc += cost_at(tmp.getX(), tmp.getY())
+            interpolate(s1, s2, (k + 0.5) / n, tmp)
+            c = cost_at(tmp.getX(), tmp.getY())
+            if c == _INF:
+                return ob.Cost(_INF)
+            if k & 63 == 63 and clock() > end:
+                return ob.Cost(self._grid.max_cost * length)
+            acc += c
         return ob.Cost(acc * length / n)
 
     def motionCostHeuristic(self, s1: Any, s2: Any) -> Any:  # noqa: N802
@@ -135,14 +184,60 @@ class _CurveObjective(ob.OptimizationObjective):
         return ob.Cost(self._grid.min_cost * chord)
 
 
-class _StraightMotionValidator(ob.MotionValidator):
-    """Checks every cell a straight motion crosses (exact: it never cuts a corner)."""
+class _CurveMotionValidator(ob.MotionValidator):
+    """OMPL's Dubins / Reeds-Shepp validator, guarded by the curve's length and the deadline.
 
-    def __init__(self, si: Any, grid: CellGrid, getxy: Callable[[Any], tuple[float, float]]):
+    A curve that stays on the map is shorter than :func:`_max_curve_length`, so a longer one is
+    invalid without checking its states. (OMPL counts those checks in 32 bits: a curve of 1e8 m,
+    which a huge turning radius makes, wraps the count and would pass unchecked.) After the
+    deadline every motion is invalid.
+    """
+
+    def __init__(self, si: Any, sp: Any, space: str, max_length: float, deadline: _Deadline):
         super().__init__(si)
-        self._xy, self._seg = getxy, grid.segment_cost
+        stock = ob.DubinsMotionValidator if space == "dubins" else ob.ReedsSheppMotionValidator
+        self._stock, self._distance = stock(si), sp.distance
+        self._max_length, self._deadline = max_length, deadline
 
     def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802
+        if time.perf_counter() > self._deadline.at:
+            return False
+        if not self._distance(s1, s2) <= self._max_length:
+            return False
+        return bool(self._stock.checkMotion(s1, s2))
+
+
+def _max_curve_length(costmap: Costmap) -> float:
+    """Upper bound [m] on the length of a Dubins / Reeds-Shepp curve that stays on the map.
+
+    A curve is at most four arcs and one straight (Reeds-Shepp); a straight inside the map is at
+    most its diagonal ``D`` long, an arc at most ``π·D`` (a circle inside the map has ``2r ≤ D``;
+    a shorter arc of a larger circle is at most ``π/2`` times its chord). So ``(4π + 1)·D``,
+    rounded up to ``16·D``.
+    """
+    ny, nx = costmap.shape
+    return 16.0 * math.hypot(nx, ny) * costmap.resolution
+
+
+class _StraightMotionValidator(ob.MotionValidator):
+    """Checks every cell a straight motion crosses (exact: it never cuts a corner).
+
+    After the deadline every motion is invalid, so a planner's last iteration ends at once.
+    """
+
+    def __init__(
+        self,
+        si: Any,
+        grid: CellGrid,
+        getxy: Callable[[Any], tuple[float, float]],
+        deadline: _Deadline,
+    ):
+        super().__init__(si)
+        self._xy, self._seg, self._deadline = getxy, grid.segment_cost, deadline
+
+    def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802
+        if time.perf_counter() > self._deadline.at:
+            return False
         return bool(self._seg(*self._xy(s1), *self._xy(s2)) < _INF)
 
 
@@ -154,22 +249,23 @@ def _xy_se2(s: Any) -> tuple[float, float]:
     return s.getX(), s.getY()
 
 
-def _space_information(grid: CellGrid, sp: Any, space: str) -> tuple[Any, Any, Any]:
+def _space_information(
+    costmap: Costmap, grid: CellGrid, sp: Any, space: str, deadline: _Deadline
+) -> tuple[Any, Any, Any]:
     """``(si, objective, motion validator)``; keep all three alive while planning."""
     si = ob.SpaceInformation(sp)
     if space in CURVED_SPACES:
         si.setStateValidityChecker(grid.clear_of_forbidden)
-        validator = (
-            ob.DubinsMotionValidator if space == "dubins" else ob.ReedsSheppMotionValidator
-        )(si)
         si.setStateValidityCheckingResolution(grid.res / SUBCELLS / sp.getMaximumExtent())
-        objective = _CurveObjective(si, grid, sp)
+        max_length = _max_curve_length(costmap)
+        validator = _CurveMotionValidator(si, sp, space, max_length, deadline)
+        objective = _CurveObjective(si, grid, sp, max_length, deadline)
     else:
         getxy = _xy_r2 if space == "r2" else _xy_se2
         cost_at = grid.cost_at
         si.setStateValidityChecker(lambda s: bool(cost_at(*getxy(s)) < _INF))
-        validator = _StraightMotionValidator(si, grid, getxy)
-        objective = _StraightObjective(si, grid, getxy)
+        validator = _StraightMotionValidator(si, grid, getxy, deadline)
+        objective = _StraightObjective(si, grid, getxy, deadline)
     si.setMotionValidator(validator)
     si.setup()
     return si, objective, validator
@@ -186,11 +282,17 @@ def _solution_states(pdef: Any, space: str, res: float) -> tuple[NDArray, NDArra
     return xyyaw[:, :2], xyyaw[:, 2]
 
 
+def _log_level() -> Any:
+    """OMPL's log level for a solve: errors only, everything when our logger shows DEBUG."""
+    return ou.LOG_DEBUG if _log.isEnabledFor(logging.DEBUG) else ou.LOG_ERROR
+
+
 def _seed(seed: int) -> None:
     """Seed OMPL quietly (it logs an error when a process seeds it a second time)."""
-    ou.setLogLevel(ou.LOG_NONE)
+    level = _log_level()
+    ou.setLogLevel(ou.LOG_NONE if level == ou.LOG_ERROR else level)
     ou.RNG.setSeed(int(seed))
-    ou.setLogLevel(ou.LOG_ERROR)
+    ou.setLogLevel(level)
 
 
 def solve_ompl(
@@ -242,7 +344,8 @@ def solve_ompl(
     _seed(seed)
     try:
         sp = _make_space(costmap, space, turning_radius)
-        si, objective, validator = _space_information(grid, sp, space)
+        deadline = _Deadline()
+        si, objective, validator = _space_information(costmap, grid, sp, space, deadline)
         pdef = ob.ProblemDefinition(si)
         radius = 0.5 * grid.res if goal_tolerance is None else goal_tolerance
         pdef.setStartAndGoalStates(
@@ -253,6 +356,7 @@ def solve_ompl(
         planner.setProblemDefinition(pdef)
         planner.setup()
         t0 = time.perf_counter()
+        deadline.start(float(time_limit))
         status = planner.solve(float(time_limit)).asString()
         solve_time = time.perf_counter() - t0
         if not pdef.hasExactSolution():

@@ -12,6 +12,7 @@ OMPL is imported only when an OMPL planner runs, so the grid planner works witho
 from __future__ import annotations
 
 import math
+import operator
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,10 +21,17 @@ from typing import Any
 import numpy as np
 
 from sevnav.costmap import Costmap
+from sevnav.errors import InputError
 from sevnav.planning.grid_planner import plan_grid, shortcut_indices
 from sevnav.planning.path import CURVED_SPACES, SPACES, NoPathFound, PlannedPath
 
-__all__ = ["PLANNERS", "PlannerSpec", "plan"]
+__all__ = ["MAX_SEED", "MAX_TIME_LIMIT", "PLANNERS", "PlannerSpec", "plan"]
+
+MAX_TIME_LIMIT = 60.0
+"""Largest planner budget [s] that :func:`plan` and the commands accept."""
+
+MAX_SEED = 2**64 - 1
+"""Largest seed of OMPL's random generator (an unsigned 64-bit integer); the least is 0."""
 
 
 @dataclass(frozen=True)
@@ -124,8 +132,11 @@ def _check_options(
     spec = PLANNERS[name]
     if spec.make_ompl is None and space != "r2":
         raise ValueError(f"the grid planner plans in space 'r2' only, got space={space!r}")
-    if not (isinstance(time_limit, int | float) and math.isfinite(time_limit) and time_limit > 0):
-        raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+    if not (isinstance(time_limit, int | float) and 0 < time_limit <= MAX_TIME_LIMIT):
+        raise InputError(
+            f"time_limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
+            f"got {time_limit!r}"
+        )
     if space in CURVED_SPACES:
         if turning_radius is None:
             raise ValueError(f"space {space!r} needs a turning_radius [m] > 0")
@@ -138,6 +149,17 @@ def _check_options(
     if goal_tolerance is not None and not (math.isfinite(goal_tolerance) and goal_tolerance > 0):
         raise ValueError(f"goal_tolerance must be > 0 [m] or None, got {goal_tolerance!r}")
     return spec
+
+
+def _check_seed(seed: Any) -> int:
+    """The seed as an int in [0, :data:`MAX_SEED`] (OMPL's bindings raise TypeError otherwise)."""
+    try:
+        value = operator.index(seed)
+    except TypeError:
+        raise InputError(f"seed must be an integer in [0, {MAX_SEED}], got {seed!r}") from None
+    if isinstance(seed, bool) or not 0 <= value <= MAX_SEED:
+        raise InputError(f"seed must be an integer in [0, {MAX_SEED}], got {seed!r}")
+    return value
 
 
 def _yaw(value: float | None, default: float, space: str, name: str) -> float:
@@ -180,8 +202,10 @@ def plan(
         goal: World (x, y) [m]; ``None`` picks one by ``goal.default_goal``.
         planner: A key of :data:`PLANNERS`.
         space: ``"r2"``, ``"se2"``, ``"dubins"`` or ``"reeds_shepp"`` (OMPL planners only).
-        time_limit: Budget of an OMPL solve [s] (the anytime planners use all of it).
-        seed: Seed of OMPL's random generator.
+        time_limit: Budget of an OMPL solve [s], at most :data:`MAX_TIME_LIMIT` (the anytime
+            planners use all of it; ``plan()`` returns within about 0.1 s more in r2 / se2 and
+            0.2 s more in the curved spaces).
+        seed: Seed of OMPL's random generator, an integer in [0, :data:`MAX_SEED`].
         length_weight: Cost per metre added everywhere, ≥ 0.
         unknown_cost: Severity cost of unknown cells, or ``None`` to forbid them.
         turning_radius: Minimum turning radius [m], required for dubins and reeds_shepp.
@@ -196,11 +220,13 @@ def plan(
         The :class:`PlannedPath`; its cost is ``cost.path_cost`` of its waypoints.
 
     Raises:
-        ValueError: Unknown planner or space, bad time limit, missing turning radius, or a
-            start or goal outside the map, in a lethal cell, or in forbidden unknown space.
+        ValueError: Unknown planner or space, bad time limit or seed, missing turning radius,
+            or a start or goal outside the map, in a lethal cell, or in forbidden unknown space
+            (an :class:`~sevnav.errors.InputError` for the time limit and the seed).
         NoPathFound: No exact path within the budget (OMPL status in ``.status``).
     """
     spec = _check_options(planner, space, time_limit, turning_radius, goal_tolerance, smooth)
+    seed = _check_seed(seed)
     if not isinstance(costmap, Costmap):
         raise TypeError(f"costmap must be a sevnav Costmap, got {type(costmap).__name__}")
     if unknown_cost is not None and not (math.isfinite(unknown_cost) and unknown_cost >= 0):

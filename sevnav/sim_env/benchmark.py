@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from sevnav.files import open_atomic
 from sevnav.planning import PLANNERS, NoPathFound, plan
 from sevnav.sim_env.replay_env import ReplayEnv
 
@@ -151,7 +152,7 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     path = Path(csv_path)
     if not path.is_file():
         return []
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     lines = text.splitlines(keepends=True)
     if lines and not lines[-1].endswith("\n"):
         lines = lines[:-1]  # killed mid-write
@@ -184,13 +185,11 @@ def _parse(key: str, value: str) -> Any:
 
 def _rewrite(csv_path: Path, rows: Iterable[dict[str, Any]]) -> None:
     """Write ``rows`` to ``csv_path`` atomically (header first)."""
-    tmp = csv_path.with_name(csv_path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with open_atomic(csv_path, newline="") as fh:
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(COLUMNS)
         for row in rows:
             writer.writerow([_format(row[k]) for k in COLUMNS])
-    os.replace(tmp, csv_path)
 
 
 def _check(planners: Sequence[str], time_limits: Sequence[float], episodes: int) -> None:
@@ -265,7 +264,7 @@ def run_benchmark(
 
     new_rows: list[dict[str, Any]] = []
     bar = tqdm(total=len(tasks), desc="benchmark", unit="episode", disable=not progress)
-    with csv_path.open("a", newline="") as fh:
+    with csv_path.open("a", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh, lineterminator="\n")
 
         def record(rows: list[dict[str, Any]]) -> None:

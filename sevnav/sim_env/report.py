@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from sevnav.files import atomic_path, write_atomic
+
 __all__ = [
     "markdown_table",
     "summarize",
@@ -100,10 +102,7 @@ def _json_safe(value: Any) -> Any:
 
 
 def _atomic_write(path: Path, text: str) -> Path:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, text)  # UTF-8, whatever the locale
 
 
 def write_summary(summary: dict[str, Any], path: str | os.PathLike[str]) -> Path:
@@ -175,7 +174,8 @@ def write_plots(rows: Sequence[dict[str, Any]], out_dir: str | os.PathLike[str])
     ax.set_title(f"Regret at a {largest:g} s budget")
     fig.tight_layout()
     regret_png = out / "regret.png"
-    fig.savefig(regret_png, dpi=120)
+    with atomic_path(regret_png) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
 
     fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(9.0, 3.6))
@@ -198,7 +198,8 @@ def write_plots(rows: Sequence[dict[str, Any]], out_dir: str | os.PathLike[str])
     ax_r.legend(fontsize=8)
     fig.tight_layout()
     budget_png = out / "budget.png"
-    fig.savefig(budget_png, dpi=120)
+    with atomic_path(budget_png) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
     return [regret_png, budget_png]
 

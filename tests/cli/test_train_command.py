@@ -91,3 +91,27 @@ def _swap(argv, flag, value):
     argv = list(argv)
     argv[argv.index(flag) + 1] = value
     return argv
+
+
+@pytest.mark.parametrize("lr", ["inf", "nan", "-1"])
+def test_non_finite_learning_rate_exits_2_before_any_file(camvid, tmp_path, capsys, lr):
+    assert main([*_args(camvid, tmp_path / "run"), "--lr", lr]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "learning rate" in err[0]
+    assert not (tmp_path / "run").exists()
+
+
+def test_diverged_training_exits_1_and_names_no_missing_model(
+    camvid, tmp_path, capsys, monkeypatch
+):
+    from sevnav.perception import training
+
+    real_loss = training._loss
+    monkeypatch.setattr(training, "_loss", lambda *a: real_loss(*a) * float("nan"))
+    assert main(_args(camvid, tmp_path / "run")) == 1
+    captured = capsys.readouterr()
+    assert "best.pt" not in captured.out
+    err = [line for line in captured.err.splitlines() if line.startswith("sevnav train")]
+    assert len(err) == 1 and "training diverged" in err[0] and "no model saved" in err[0]
+    assert "Traceback" not in captured.err
+    assert not (tmp_path / "run" / "best.pt").exists()

@@ -140,3 +140,89 @@ def test_never_passes_between_obstacles_touching_at_a_corner():
     cm = Costmap(cost, lethal, RES)
     with pytest.raises(NoPathFound):
         plan(cm, (0.5, 0.5), (0.5, 1.5), planner="rrtconnect", time_limit=0.1)
+
+
+def _motion_parts(space, radius, deadline_at):
+    from sevnav.planning import ompl_planner as op
+    from sevnav.planning.cell_walk import CellGrid
+
+    cm = _walls()
+    grid = CellGrid(cm, 0.1, 1.0)
+    sp = op._make_space(cm, space, radius)
+    deadline = op._Deadline()
+    deadline.at = deadline_at
+    si, objective, validator = op._space_information(cm, grid, sp, space, deadline)
+    return cm, grid, sp, si, objective, validator
+
+
+def test_a_curve_too_long_to_stay_on_the_map_is_invalid_without_a_state_check(monkeypatch):
+    from sevnav.planning import ompl_planner as op
+    from sevnav.planning.cell_walk import CellGrid
+
+    cm, grid, sp, si, objective, validator = _motion_parts("dubins", 1e9, math.inf)
+    a = op._make_state(sp, "dubins", (0.5, -1.5), 0.0)
+    b = op._make_state(sp, "dubins", (1.5, -1.5), math.pi / 2)  # a quarter turn at r = 1e9 m
+    assert sp.distance(a, b) > op._max_curve_length(cm) > 0
+    calls = []
+    real = CellGrid.clear_of_forbidden
+    monkeypatch.setattr(CellGrid, "clear_of_forbidden", lambda g, s: calls.append(1) or real(g, s))
+    assert validator.checkMotion(a, b) is False
+    assert objective.motionCost(a, b).value() == math.inf
+    assert calls == []
+
+
+def test_a_curve_integral_stops_at_the_first_sample_off_the_map(monkeypatch):
+    from sevnav.planning import ompl_planner as op
+    from sevnav.planning.cell_walk import CellGrid
+
+    cm, grid, sp, si, objective, validator = _motion_parts("dubins", 1.0, math.inf)
+    a = op._make_state(sp, "dubins", (5.5, 1.5), 0.0)  # heading out of the map at x = 6 m
+    b = op._make_state(sp, "dubins", (5.5, 1.0), math.pi)
+    calls = []
+    real = CellGrid.cost_at
+    monkeypatch.setattr(CellGrid, "cost_at", lambda g, x, y: calls.append(1) or real(g, x, y))
+    assert objective.motionCost(a, b).value() == math.inf
+    samples = math.ceil(sp.distance(a, b) / RES)
+    assert 0 < len(calls) < samples
+
+
+@pytest.mark.parametrize("space", ["r2", "dubins"])
+def test_after_the_deadline_motions_are_invalid_and_cost_the_upper_bound(space):
+    from sevnav.planning import ompl_planner as op
+
+    radius = 1.0 if space == "dubins" else None
+    for at, expect_valid in ((math.inf, True), (-math.inf, False)):
+        cm, grid, sp, si, objective, validator = _motion_parts(space, radius, at)
+        a = op._make_state(sp, space, (0.5, -1.5), 0.0)
+        b = op._make_state(sp, space, (1.5, -1.5), 0.0)
+        assert validator.checkMotion(a, b) is expect_valid
+        cost = objective.motionCost(a, b).value()
+        if expect_valid:  # the exact integral: length weight 0.1 + the cell cost gradient
+            assert cost == pytest.approx(path_cost(cm, [(0.5, -1.5), (1.5, -1.5)]), rel=0.05)
+        else:
+            assert cost == pytest.approx(grid.max_cost * 1.0)
+            assert cost > path_cost(cm, [(0.5, -1.5), (1.5, -1.5)])
+
+
+@pytest.mark.parametrize("space", ["dubins", "reeds_shepp"])
+def test_a_huge_turning_radius_ends_the_solve_with_bounded_work(space, monkeypatch):
+    from sevnav.planning.cell_walk import CellGrid
+
+    # Before the time bound, one motion's cost integral took ~1e10 cell lookups (minutes).
+    calls = [0]
+    real = CellGrid.cost_at
+
+    def counted(grid, x, y):
+        calls[0] += 1
+        if calls[0] > 2_000_000:
+            raise RuntimeError("unbounded cost integral")
+        return real(grid, x, y)
+
+    monkeypatch.setattr(CellGrid, "cost_at", counted)
+    for name in ("bitstar", "fmtstar", "rrtstar"):
+        try:
+            plan(_walls(), (0.5, -1.5), (5.5, -1.0), planner=name, space=space,
+                 turning_radius=1e9, time_limit=0.05, seed=1)  # fmt: skip
+        except NoPathFound:
+            pass
+    assert calls[0] < 2_000_000

@@ -6,7 +6,16 @@ import pytest
 from ascii_maps import ascii_costmap, cells_of
 
 from sevnav.costmap import Costmap
-from sevnav.planning import PLANNERS, SPACES, NoPathFound, PlannedPath, path_cost, plan
+from sevnav.errors import InputError
+from sevnav.planning import (
+    MAX_SEED,
+    PLANNERS,
+    SPACES,
+    NoPathFound,
+    PlannedPath,
+    path_cost,
+    plan,
+)
 
 MAP = """
 S....
@@ -83,6 +92,12 @@ BAD = [
     ({"time_limit": 0.0}, "time_limit must be a positive"),
     ({"time_limit": -1.0}, "time_limit must be a positive"),
     ({"time_limit": math.nan}, "time_limit must be a positive"),
+    ({"time_limit": math.inf}, "time_limit must be a positive number of seconds, at most 60"),
+    ({"time_limit": 1e300}, "at most 60"),
+    ({"seed": -1}, "seed must be an integer in [0, 18446744073709551615], got -1"),
+    ({"seed": 2**64}, "seed must be an integer"),
+    ({"seed": 1.5}, "seed must be an integer"),
+    ({"seed": True}, "seed must be an integer"),
     ({"planner": "rrtstar", "space": "dubins"}, "needs a turning_radius"),
     ({"planner": "rrtstar", "space": "dubins", "turning_radius": -1.0}, "turning_radius must be"),
     ({"turning_radius": 1.0}, "turning_radius applies to"),
@@ -98,6 +113,20 @@ BAD = [
 def test_bad_options(kwargs, message):
     with pytest.raises(ValueError, match=re.escape(message)):
         plan(_cm(), (0.25, -0.25), (2.25, 0.75), **{"planner": "grid", **kwargs})
+
+
+@pytest.mark.parametrize("seed", [-1, 2**64])
+def test_an_out_of_range_seed_is_an_input_error_before_ompl_runs(seed):
+    pytest.importorskip("ompl")
+    with pytest.raises(InputError, match="seed must be an integer"):
+        plan(_cm(), (0.25, -0.25), (2.25, 0.75), planner="rrtstar", seed=seed, time_limit=0.05)
+
+
+def test_the_largest_seed_and_a_numpy_seed_plan():
+    pytest.importorskip("ompl")
+    for seed in (MAX_SEED, np.int64(7)):
+        path = plan(_cm(), (0.25, -0.25), (2.25, 0.75), planner="rrtconnect", seed=seed)
+        assert math.isfinite(path.cost)
 
 
 @pytest.mark.parametrize(

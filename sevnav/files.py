@@ -1,0 +1,159 @@
+"""Writing files safely: atomic replacement, UTF-8 text, and a lock on an output folder.
+
+Imports nothing of ours, so every part may use it. An atomic write goes to a temporary file with a
+unique name in the target's own folder (so two processes writing into one folder never share
+one, and ``os.replace`` stays on one file system), then replaces the target in one step. When
+anything fails — a full disk, no permission, an interrupt — the temporary file is removed and
+the target keeps its old content (or stays absent): no ``.tmp`` leftovers, no zero-byte outputs.
+Text is always UTF-8, whatever the locale.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = ["FolderInUseError", "atomic_path", "lock_folder", "open_atomic", "write_atomic"]
+
+ENCODING = "utf-8"
+LOCK_NAME = ".sevnav.lock"
+
+
+def _parent_folder(path: Path) -> Path:
+    """Create the target's folder; a file in the way is a ``NotADirectoryError`` naming it."""
+    parent = path.parent
+    for folder in (parent, *parent.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                raise NotADirectoryError(
+                    errno.ENOTDIR, f"not a folder (cannot write {path} below it)", str(folder)
+                )
+            break
+    parent.mkdir(parents=True, exist_ok=True)
+    return parent
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A unique temporary path beside ``path``; on a clean exit it replaces ``path``.
+
+    For writers that want a file name (``np.savez``, ``PIL.Image.save``, ``cv2.imwrite``). The
+    temporary name keeps the target's suffix, so writers that pick the format from it still do.
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "a.txt"
+        >>> with atomic_path(out) as tmp:
+        ...     _ = tmp.write_text("done", encoding="utf-8")
+        >>> out.read_text(encoding="utf-8"), sorted(p.name for p in out.parent.iterdir())
+        ('done', ['a.txt'])
+    """
+    target = Path(path)
+    parent = _parent_folder(target)
+    tmp = _create_unique(parent, target)
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _create_unique(parent: Path, target: Path) -> Path:
+    """Create an empty file with a unique name beside ``target`` (mode 0666 less the umask)."""
+    for _ in range(100):
+        tmp = parent / f".{target.name}.{uuid.uuid4().hex[:12]}.tmp{target.suffix}"
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            continue
+        return tmp
+    raise FileExistsError(errno.EEXIST, "no unique temporary name is free", str(target))
+
+
+@contextlib.contextmanager
+def open_atomic(
+    path: str | os.PathLike[str], mode: str = "w", *, newline: str | None = None
+) -> Iterator[IO[Any]]:
+    """Open a temporary file beside ``path`` (text in UTF-8); on a clean exit it replaces ``path``.
+
+    Args:
+        path: The target file; missing folders are created.
+        mode: ``"w"`` (text, UTF-8) or ``"wb"``.
+        newline: As for :func:`open` (text mode only; ``""`` for the csv module).
+
+    Raises:
+        ValueError: A mode other than ``"w"`` or ``"wb"``.
+        OSError: The write failed (the target is untouched, the temporary file removed).
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    with atomic_path(path) as tmp:
+        if mode == "w":
+            f = open(tmp, "w", encoding=ENCODING, newline=newline)
+        else:
+            f = open(tmp, "wb")
+        with f:
+            yield f
+
+
+def write_atomic(path: str | os.PathLike[str], data: bytes | str) -> Path:
+    """Write ``data`` (``str`` as UTF-8) to ``path`` atomically and return the path.
+
+    Raises:
+        OSError: The write failed (full disk, permission, a file where a folder should be);
+            the target keeps its old content and no temporary file is left.
+    """
+    with open_atomic(path, "wb") as f:
+        f.write(data.encode(ENCODING) if isinstance(data, str) else data)
+    return Path(path)
+
+
+class FolderInUseError(OSError):
+    """Another process holds the lock of an output folder (see :func:`lock_folder`)."""
+
+
+@contextlib.contextmanager
+def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> Iterator[Path]:
+    """Hold an exclusive lock on ``folder`` (created) while the block runs.
+
+    The lock is ``fcntl.flock`` on ``folder/.sevnav.lock``, which holds the owner's process id;
+    the operating system releases it when the owner exits, even by ``kill -9``, so a stale lock
+    file never blocks a later run. Not available on Windows (the block runs unlocked there).
+
+    Args:
+        folder: The output folder.
+        what: What holds the lock, for the message (``"sevnav benchmark run"``).
+
+    Raises:
+        FolderInUseError: Another process holds the lock; the message names the folder and
+            the other process.
+    """
+    path = Path(folder)
+    path.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield path
+        return
+    lock = path / LOCK_NAME
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 32, 0).decode(ENCODING, "replace").strip() or "unknown"
+            raise FolderInUseError(
+                errno.EBUSY,
+                f"in use by another {what} (process {owner}); wait for it or use another folder",
+                str(path),
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(ENCODING), 0)
+        yield path
+    finally:
+        os.close(fd)  # releases the lock
