@@ -180,7 +180,9 @@ def e2e_table(data: Path | None, runs: int) -> str:
             t0 = time.perf_counter()
             rc = main(argv)
             wall = time.perf_counter() - t0
-            record = json.loads((tmp / "out" / f"{frame.stem}_plan.json").read_text())
+            record = json.loads(
+                (tmp / "out" / f"{frame.stem}_plan.json").read_text(encoding="utf-8")
+            )
             if i:  # the first call is the warm-up
                 timings.append(record["timings_s"])
                 walls.append(wall)

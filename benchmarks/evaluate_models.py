@@ -60,7 +60,7 @@ def main() -> None:
             ]
             print(f"| {label} | {set_name} | {m['n_images']} | " + " | ".join(cells) + " |")
     if args.json:
-        args.json.write_text(json.dumps(results, indent=2, default=float) + "\n")
+        args.json.write_text(json.dumps(results, indent=2, default=float) + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":

@@ -66,7 +66,7 @@ def write_dataset(root: Path, frames: int, seed: int, val_fraction: float) -> No
             {"value": 3, "level": 3, "name": "preferable"},
         ]
     }
-    (root / "mapping.yaml").write_text(yaml.safe_dump(mapping, sort_keys=False))
+    (root / "mapping.yaml").write_text(yaml.safe_dump(mapping, sort_keys=False), encoding="utf-8")
 
 
 def main() -> None:

@@ -55,12 +55,24 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """
     target = Path(path)
     parent = _parent_folder(target)
-    tmp = _create_unique(parent, target)
+    try:
+        tmp = _create_unique(parent, target)
+    except OSError as exc:
+        raise _naming(exc, target) from None
     try:
         yield tmp
         os.replace(tmp, target)
+    except OSError as exc:
+        raise _naming(exc, target) from None
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _naming(exc: OSError, target: Path) -> OSError:
+    """The error with the target as its file (a write error names none, or the temporary)."""
+    if exc.errno is None or exc.filename == str(target):
+        return exc
+    return type(exc)(exc.errno, exc.strerror or str(exc), str(target))
 
 
 def _create_unique(parent: Path, target: Path) -> Path:

@@ -8,7 +8,9 @@ checked on resume) and, with ``--ompl-log``, OMPL benchmark logs. The summary ta
 to stdout; progress and logs go to stderr.
 
 Exit codes: 0 done; 2 bad input — unknown planner, an empty or wrong-layout dataset folder,
-missing weights, a foreign ``--out``, or no episode with a goal (the summary still lists them).
+missing weights, a foreign ``--out``, an ``--out`` another run is using (the folder is locked
+while a run writes to it), or no episode with a goal (the summary still lists them); 3 an internal
+error. Every file is written atomically in UTF-8.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sevnav.files import write_atomic
+from sevnav.files import lock_folder, write_atomic
+from sevnav.planning import MAX_TIME_LIMIT
 
 __all__ = ["add_arguments", "run"]
 
@@ -39,8 +42,10 @@ def _budgets(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(
             f"expected seconds like 0.5 or 0.1,0.5, got {text!r}"
         ) from None
-    if not values or not all(v > 0 for v in values):
-        raise argparse.ArgumentTypeError(f"time limits must be positive seconds, got {text!r}")
+    if not values or not all(0 < v <= MAX_TIME_LIMIT for v in values):
+        raise argparse.ArgumentTypeError(
+            f"time limits must be positive seconds, at most {MAX_TIME_LIMIT:g}, got {text!r}"
+        )
     return values
 
 
@@ -106,8 +111,6 @@ def run(args: argparse.Namespace) -> int:
     from sevnav.costmap import CameraModel
     from sevnav.perception import open_dataset
     from sevnav.planning import PLANNERS
-    from sevnav.sim_env import report
-    from sevnav.sim_env.benchmark import run_benchmark
     from sevnav.sim_env.replay_env import ReplayEnv
 
     setup_logging()
@@ -140,6 +143,15 @@ def run(args: argparse.Namespace) -> int:
         predictions=args.predictions,
     )
     make_env()  # fails early on bad weights or predictions, before the run is recorded
+    with lock_folder(args.out, what="sevnav benchmark run"):  # one run per folder at a time
+        return _run_locked(args, make_env)
+
+
+def _run_locked(args: argparse.Namespace, make_env: Any) -> int:
+    """Record the run's config, run the episodes, write the reports (``--out`` locked)."""
+    from sevnav.sim_env import report
+    from sevnav.sim_env.benchmark import run_benchmark
+
     _check_config(
         args.out,
         {

@@ -46,7 +46,12 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from sevnav.perception import Segmenter, open_dataset
-    from sevnav.perception.calibration import collect_logits, fit_temperature, level_nll
+    from sevnav.perception.calibration import (
+        collect_logits,
+        fit_temperature,
+        lethal_recall,
+        level_nll,
+    )
     from sevnav.perception.checkpoint import load_model, save_model
     from sevnav.perception.train_data import holdout_frames, parse_dataset_specs
 
@@ -67,19 +72,14 @@ def run(args: argparse.Namespace) -> int:
         targets.append(t)
     z, t = np.concatenate(logits), np.concatenate(targets)
     temperature = fit_temperature(z, t)
-    impossible = t == 0
-
-    def lethal_hit(temp: float) -> float:
-        p = np.exp(z[impossible] / temp)
-        return float((p[:, 0] / p.sum(axis=1) >= 0.5).mean()) if impossible.any() else float("nan")
 
     report = {
         "temperature": temperature,
         "pixels": int(len(t)),
         "nll_before": level_nll(z, t, 1.0),
         "nll_after": level_nll(z, t, temperature),
-        "impossible_p_ge_0.5_before": lethal_hit(1.0),
-        "impossible_p_ge_0.5_after": lethal_hit(temperature),
+        "impossible_p_ge_0.5_before": lethal_recall(z, t, 1.0),
+        "impossible_p_ge_0.5_after": lethal_recall(z, t, temperature),
         "datasets": [str(s) for s in specs],
         "holdout": args.holdout,
     }

@@ -30,6 +30,7 @@ __all__ = [
     "error_line",
     "run_guarded",
     "setup_logging",
+    "setup_output",
 ]
 
 EXIT_OK = 0
@@ -100,6 +101,19 @@ def run_guarded(prog: str, fn: Callable[[], int], *, verbose: bool = False) -> i
         if verbose:
             traceback.print_exception(exc, file=sys.stderr)
         return EXIT_INTERNAL
+
+
+def setup_output() -> None:
+    r"""Let stdout and stderr print any character, whatever the locale's encoding.
+
+    Files are always written in UTF-8 (``sevnav.files``); a terminal whose encoding lacks a
+    character (an ASCII or cp1252 locale) shows it as a ``\u`` escape instead of failing.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        encoding = (getattr(stream, "encoding", None) or "").lower().replace("-", "")
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None and encoding != "utf8":
+            reconfigure(errors="backslashreplace")
 
 
 def setup_logging(verbose: bool | None = None) -> None:

@@ -11,7 +11,7 @@ import importlib
 import os
 import sys
 
-from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded, setup_logging
+from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded, setup_logging, setup_output
 
 __all__ = ["main"]
 
@@ -36,6 +36,7 @@ def _load(name: str):  # noqa: ANN202 - returns a module
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run one subcommand; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    setup_output()
     parser = argparse.ArgumentParser(prog="sevnav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     common = argparse.ArgumentParser(add_help=False)

@@ -4,6 +4,10 @@ Stages: read the frame → ``Segmenter`` (driveability per pixel) → ``GroundPr
 (bird's-eye costmap, 0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m) → ``planning.plan`` from
 the robot at (0, 0) to ``--goal`` or the default goal (``sevnav.planning.goal``) → files.
 
+Frames larger than 2048 px on their longer side are shrunk while they are decoded
+(``sevnav.perception.image_files``: JPEG at 1/2–1/8 by the decoder itself); frames that would
+decode to more than 100 MP are refused (exit 2). The camera follows the frame's size.
+
 Camera: ``--camera FILE`` is a sevnav camera YAML (intrinsics + mounting) or a ROS camera_info
 YAML plus ``--height``/``--pitch``; it is rescaled to the frame's size. Without it the camera is
 ``CameraModel.from_fov((h, w), hfov_deg=60, height=1.2, pitch_deg=5)`` at the frame's own size
@@ -29,7 +33,14 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from sevnav.cli.errors import EXIT_BAD_INPUT, EXIT_NO_PATH, EXIT_OK, run_guarded, setup_logging
+from sevnav.cli.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_NO_PATH,
+    EXIT_OK,
+    run_guarded,
+    setup_logging,
+    setup_output,
+)
 
 __all__ = ["main"]
 
@@ -71,7 +82,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command; returns the exit code (0 solved, 1 no path, 2 bad input)."""
+    """Run the command; returns the exit code (0 solved, 1 no path, 2 bad input, 3 a bug)."""
+    setup_output()
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
@@ -111,13 +123,9 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 def _read_frame(path: Path) -> np.ndarray:
-    import cv2
+    from sevnav.perception.image_files import read_frame
 
-    data = np.fromfile(path, dtype=np.uint8)
-    bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
-    if bgr is None:
-        raise ValueError(f"cannot decode {path} as an image (corrupt or not an image file)")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return read_frame(path)  # longer side at most MAX_FRAME_SIDE px, shrunk while decoding
 
 
 def _camera(args: argparse.Namespace, size: tuple[int, int]) -> tuple[Any, dict[str, Any]]:

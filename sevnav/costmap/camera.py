@@ -27,6 +27,8 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
+from sevnav.files import write_atomic
+
 __all__ = ["CameraModel", "mounting_transform"]
 
 # Rotation taking optical-frame axes to base-frame axes for a level, forward-looking camera:
@@ -274,7 +276,7 @@ class CameraModel:
                 return cls((h, w), fx, fy, cx, cy, T, dist)
             mount = {k: float(v) for k, v in data["mounting"].items()}
             return cls.from_intrinsics((h, w), fx, fy, cx, cy, distortion=dist, **mount)
-        except (KeyError, TypeError, AttributeError) as exc:
+        except (KeyError, TypeError, AttributeError, OverflowError) as exc:
             raise ValueError(
                 f"{path} is not a sevnav camera file: expected image_size, intrinsics "
                 f"(fx, fy, cx, cy) and base_from_camera or mounting ({exc!r} missing or invalid)"
@@ -289,7 +291,7 @@ class CameraModel:
             K = np.asarray(data["camera_matrix"]["data"], dtype=np.float64).reshape(3, 3)
             dist_block = data.get("distortion_coefficients") or {}
             dist = tuple(float(d) for d in (dist_block.get("data") or ()))
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise ValueError(
                 f"{path} is not a ROS camera_info file: expected image_width, image_height and "
                 f"camera_matrix.data with 9 values ({exc!r})"
@@ -307,14 +309,12 @@ class CameraModel:
             "distortion": list(self.distortion),
             "base_from_camera": self.base_from_camera.tolist(),
         }
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(
+        return write_atomic(
+            path,
             "# sevnav camera: image_size (h, w) [px], intrinsics [px], OpenCV distortion,\n"
             "# base_from_camera: optical frame (z fwd, x right, y down) -> base (x fwd, y left,"
-            " z up) [m]\n" + yaml.safe_dump(doc, sort_keys=False)
+            " z up) [m]\n" + yaml.safe_dump(doc, sort_keys=False),
         )
-        os.replace(tmp, path)
-        return path
 
     # -- derived quantities -------------------------------------------------------------------
 
@@ -450,7 +450,7 @@ def _read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"camera file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise ValueError(
             f"camera file {path} is not valid YAML ({exc.__class__.__name__})"

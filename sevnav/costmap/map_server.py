@@ -122,7 +122,7 @@ def save_map_server(
         "free_thresh": free,
     }
     text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
-    _replace_atomically(path, lambda tmp: tmp.write_text(text))
+    _replace_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return path
 
 
@@ -130,7 +130,7 @@ def _read_yaml_params(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"map_server YAML file not found: {path}")
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path} is not valid YAML ({exc.__class__.__name__})") from exc
     if not isinstance(doc, dict):

@@ -25,7 +25,7 @@ from scipy.optimize import minimize_scalar
 from sevnav.perception.datasets import Frame
 from sevnav.perception.segmenter import Segmenter
 
-__all__ = ["collect_logits", "fit_temperature", "level_nll"]
+__all__ = ["collect_logits", "fit_temperature", "lethal_recall", "level_nll", "level_probs"]
 
 _T_BOUNDS = (0.02, 20.0)
 
@@ -71,6 +71,39 @@ def collect_logits(
     if not all_logits:
         raise ValueError("calibration frames hold no labelled (non-void) pixel")
     return np.concatenate(all_logits).astype(np.float32), np.concatenate(all_targets)
+
+
+def level_probs(logits: NDArray[np.float32], temperature: float = 1.0) -> NDArray[np.float32]:
+    """``softmax(logits / T)`` over the last axis, numerically stable for any finite logits.
+
+    Args:
+        logits: ``(..., 3)`` raw logits.
+        temperature: ``T`` > 0.
+
+    Returns:
+        ``(..., 3)`` float32 probabilities (each row sums to 1; no NaN for large logits).
+
+    Example:
+        >>> level_probs(np.array([[100.0, 0.0, 0.0]], np.float32), 0.15).round(3).tolist()
+        [[1.0, 0.0, 0.0]]
+    """
+    z = torch.from_numpy(np.asarray(logits, dtype=np.float32)) / float(temperature)
+    return torch.softmax(z, dim=-1).numpy()
+
+
+def lethal_recall(
+    logits: NDArray[np.float32], target: NDArray[np.int64], temperature: float
+) -> float:
+    """Share of truly impossible pixels whose ``P(impossible) ≥ 0.5`` at temperature ``T``.
+
+    That is the costmap's per-pixel lethal test (DESIGN: lethal cells), so this is how many
+    obstacle pixels it keeps. NaN when no pixel is impossible.
+    """
+    impossible = np.asarray(target) == 0
+    if not impossible.any():
+        return float("nan")
+    probs = level_probs(np.asarray(logits)[impossible], temperature)
+    return float((probs[:, 0] >= 0.5).mean())
 
 
 def level_nll(logits: NDArray[np.float32], target: NDArray[np.int64], temperature: float) -> float:

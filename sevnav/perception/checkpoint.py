@@ -11,6 +11,11 @@ File layout (``version`` 1)::
 Only plain types and tensors are stored, so ``torch.load(weights_only=True)`` reads the file
 without unpickling arbitrary objects. Writes are atomic (a temporary file in the same folder,
 then ``os.replace``), so a crash never leaves a half-written model behind.
+
+Reading validates the config before any model is built: its values must lie in the ranges of
+:data:`CONFIG_LIMITS`, and the network it describes (built on PyTorch's ``meta`` device, which
+allocates nothing) must have exactly the file's tensor shapes. So a small file whose config
+claims a huge network is refused at once instead of allocating gigabytes.
 """
 
 from __future__ import annotations
@@ -24,14 +29,24 @@ from typing import Any
 
 import torch
 
+from sevnav.errors import InputError
 from sevnav.perception.model import SegNet
 
-__all__ = ["FORMAT", "VERSION", "load_model", "save_model"]
+__all__ = ["CONFIG_LIMITS", "FORMAT", "VERSION", "load_model", "save_model"]
 
 FORMAT = "sevnav-segnet"
 VERSION = 1
 _CONFIG_KEYS = ("num_classes", "width", "in_channels", "input_size")
 _PLAIN = (str, int, float, bool, type(None))
+
+CONFIG_LIMITS = {
+    "num_classes": (1, 1024),
+    "width": (1e-3, 8.0),
+    "in_channels": (1, 4),
+    "drop_rate": (0.0, 0.999),
+    "input_size": (32, 4096),
+}
+"""Inclusive ranges a model file's config must lie in (``input_size``: each side [px])."""
 
 
 def _check_plain(value: Any, where: str) -> None:
@@ -54,13 +69,56 @@ def _check_plain(value: Any, where: str) -> None:
 
 
 def _check_size(input_size: Any) -> tuple[int, int]:
+    low, high = CONFIG_LIMITS["input_size"]
     if (
         not isinstance(input_size, (tuple, list))
         or len(input_size) != 2
-        or not all(isinstance(s, int) and s >= 32 for s in input_size)
+        or not all(isinstance(s, int) and low <= s <= high for s in input_size)
     ):
-        raise ValueError(f"input_size must be (h, w) ints >= 32 [px], got {input_size!r}")
+        raise InputError(
+            f"input_size must be (h, w) ints in [{low}, {high}] [px], got {input_size!r}"
+        )
     return int(input_size[0]), int(input_size[1])
+
+
+def _model_args(config: dict[str, Any], path: Path) -> dict[str, Any]:
+    """The SegNet arguments of a config, each checked against :data:`CONFIG_LIMITS`."""
+    args: dict[str, Any] = {}
+    for key, kind in (("num_classes", int), ("width", float), ("in_channels", int)):
+        value = config[key]
+        low, high = CONFIG_LIMITS[key]
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        ok = ok and (kind is float or float(value).is_integer()) and low <= value <= high
+        if not ok:
+            raise InputError(
+                f"{path} is not a usable sevnav model file: config {key} must be in "
+                f"[{low:g}, {high:g}], got {value!r}"
+            )
+        args[key] = kind(value)
+    drop = config.get("drop_rate", 0.5)
+    low, high = CONFIG_LIMITS["drop_rate"]
+    if not (isinstance(drop, int | float) and low <= drop <= high):
+        raise InputError(f"{path}: config drop_rate must be in [{low}, {high}], got {drop!r}")
+    args["drop_rate"] = float(drop)
+    try:
+        _check_size(config["input_size"])
+    except InputError as exc:
+        raise InputError(f"{path} is not a usable sevnav model file: config {exc}") from None
+    return args
+
+
+def _check_shapes(args: dict[str, Any], state: dict[str, Any], path: Path) -> None:
+    """Refuse a config whose network does not have the file's tensor shapes (nothing allocated)."""
+    with torch.device("meta"):
+        expected = {k: tuple(v.shape) for k, v in SegNet(**args).state_dict().items()}
+    found = {k: tuple(v.shape) for k, v in state.items() if isinstance(v, torch.Tensor)}
+    if expected != found or len(found) != len(state):
+        wrong = sorted(k for k in expected.keys() | state.keys() if expected.get(k) != found.get(k))
+        raise InputError(
+            f"{path} is not a sevnav model file: its weights do not fit its config "
+            f"({len(wrong)} tensors differ, e.g. {wrong[0]!r}: config {expected.get(wrong[0])}, "
+            f"file {found.get(wrong[0])})"
+        )
 
 
 def save_model(
@@ -159,19 +217,16 @@ def load_model(
 
     Raises:
         FileNotFoundError: No file at ``path``.
-        ValueError: The file is not a sevnav model file, or its weights do not fit its config.
+        ValueError: The file is not a sevnav model file, its config lies outside
+            :data:`CONFIG_LIMITS`, or its weights do not fit its config
+            (:class:`~sevnav.errors.InputError`, checked before any model is built).
     """
     path = Path(path)
     payload = _read(path, map_location)
-    config = payload["config"]
+    args = _model_args(payload["config"], path)
+    _check_shapes(args, payload["state_dict"], path)
     try:
-        model = SegNet(
-            num_classes=int(config["num_classes"]),
-            width=float(config["width"]),
-            in_channels=int(config["in_channels"]),
-            drop_rate=float(config.get("drop_rate", 0.5)),
-        )
-        _check_size(config["input_size"])
+        model = SegNet(**args)
         model.load_state_dict(payload["state_dict"], strict=True)
     except (RuntimeError, TypeError, ValueError) as exc:
         raise ValueError(

@@ -7,7 +7,9 @@ predicted costmap; the path is scored by :meth:`ReplayEnv.step`.
 
 Episodes run in worker processes (OMPL holds the GIL during a solve), each worker with its own
 environment; rows are appended to ``episodes.csv`` as episodes finish, so a killed run resumes
-where it stopped: rows already in the file are skipped, a torn last line is dropped.
+where it stopped: rows already in the file are skipped, a torn last line is dropped. A worker
+ends when the benchmark's process does, even after ``kill -9`` (Linux: the kernel's
+parent-death signal; elsewhere a thread that polls the parent process id).
 
 Row ``status``: ``ok`` (a path was planned), ``no_path`` (the planner found none in the budget),
 ``blocked`` (the start or goal is lethal in the prediction, so no planner can be asked),
@@ -17,10 +19,14 @@ Row ``status``: ``ok`` (a path was planned), ``no_path`` (the planner found none
 from __future__ import annotations
 
 import csv
+import ctypes
 import logging
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -72,8 +78,36 @@ EpisodeTask = tuple[int, int, int, list[tuple[str, float]]]
 _WORKER_ENV: ReplayEnv | None = None
 
 
-def _init_worker(make_env: Callable[[], ReplayEnv]) -> None:
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """End this worker process when ``parent_pid`` ends, even by ``kill -9``.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``), also
+    in the middle of an OMPL solve; everywhere a daemon thread polls the parent id once a second.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no libc symbol: poll only
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="sevnav-parent-watch", daemon=True).start()
+
+
+def _init_worker(make_env: Callable[[], ReplayEnv], parent_pid: int | None = None) -> None:
     global _WORKER_ENV
+    if parent_pid is not None:
+        _exit_with_parent(parent_pid)
     _WORKER_ENV = make_env()
 
 
@@ -285,7 +319,7 @@ def run_benchmark(
                 max_workers=int(workers),
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(make_env,),
+                initargs=(make_env, os.getpid()),
             ) as pool:
                 futures = [pool.submit(_worker_task, task) for task in tasks]
                 for future in as_completed(futures):

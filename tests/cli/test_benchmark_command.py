@@ -136,3 +136,40 @@ def test_missing_predictions_fail_before_the_run_is_recorded(dataset, tmp_path, 
     assert main(args) == 2
     assert "predictions folder not found" in capsys.readouterr().err
     assert not (out / "config.json").exists()
+
+
+def test_a_second_run_on_a_folder_in_use_exits_2_with_one_line(dataset, tmp_path, capsys):
+    import os
+
+    from sevnav.files import lock_folder
+
+    out = tmp_path / "out"
+    with lock_folder(out, what="sevnav benchmark run"):  # another run holds the folder
+        assert main(_args(dataset, out)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"sevnav benchmark: error: {out}: in use by")
+    assert f"(process {os.getpid()})" in err[0]
+    assert not (out / "episodes.csv").exists() and not (out / "config.json").exists()
+    assert main(_args(dataset, out)) == 0  # free again; the stale lock file does not block
+
+
+@pytest.mark.parametrize("locale", ["C", "POSIX"])
+def test_ascii_locale_writes_utf8_files_and_prints_escapes(dataset, tmp_path, locale):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = tmp_path / "out"
+    env = {**os.environ, "LC_ALL": locale, "LANG": locale, "PYTHONUTF8": "0"}
+    env["PYTHONCOERCECLOCALE"] = "0"  # keep the ASCII locale (no C.UTF-8 coercion)
+    env.pop("PYTHONIOENCODING", None)
+    argv = [sys.executable, "-m", "sevnav.cli.main", *_args(dataset, out, "--ompl-log")]
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.run(argv, capture_output=True, env=env, cwd=repo)
+    assert proc.returncode == 0, proc.stderr.decode("ascii", "replace")
+    log = (out / "ompl_0.1s.log").read_bytes().decode("utf-8")
+    assert "J = ∫ (length_weight + c) ds" in log
+    table = (out / "summary.md").read_text(encoding="utf-8")
+    assert "1.000–1.000" in table  # the regret IQR's en dash, in UTF-8
+    assert proc.stdout.decode("ascii") == table.replace("–", "\\u2013")

@@ -50,3 +50,18 @@ def test_calibrate_bad_input_exits_2(camvid, weights, tmp_path, capsys, extra, m
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_the_report_is_finite_for_a_model_with_large_logits(camvid, tmp_path, capsys):
+    torch.manual_seed(0)
+    model = build_segnet(3, width=0.125)
+    with torch.no_grad():
+        model.classifier.weight.zero_()
+        model.classifier.bias.copy_(torch.tensor([100.0, 0.0, 0.0]))  # "impossible", certain
+    weights = save_model(tmp_path / "sure.pt", model, input_size=(32, 64))
+    args = ["calibrate", "--weights", str(weights), "--out", str(tmp_path / "out.pt"),
+            "--datasets", f"camvid:{camvid}:val", "--pixels-per-frame", "200"]  # fmt: skip
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["impossible_p_ge_0.5_before"] == 1.0  # exp(100) overflowed float32 here
+    assert report["impossible_p_ge_0.5_after"] == 1.0

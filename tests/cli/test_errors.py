@@ -81,3 +81,175 @@ def test_bad_input_with_verbose_stays_one_line(capsys):
 def test_ctrl_c_exits_130(capsys):
     assert run_guarded("prog", _raise(KeyboardInterrupt())) == 130
     assert capsys.readouterr().err == "prog: interrupted\n"
+
+
+# -- end to end: the commands' exit codes ------------------------------------------------------
+
+H, W = 96, 160
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory):
+    torch = pytest.importorskip("torch")
+    from sevnav.perception.checkpoint import save_model
+    from sevnav.perception.model import build_segnet
+
+    torch.manual_seed(0)
+    model = build_segnet(width=0.125)
+    with torch.no_grad():
+        model.classifier.weight.zero_()
+        model.classifier.bias.copy_(torch.tensor([-2.0, 0.0, 2.0]))  # preferable everywhere
+    return save_model(tmp_path_factory.mktemp("model") / "m.pt", model, input_size=(32, 64))
+
+
+@pytest.fixture
+def frame(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+
+    path = tmp_path / "in" / "frame01.png"
+    path.parent.mkdir()
+    cv2.imwrite(str(path), np.random.default_rng(0).integers(0, 256, (H, W, 3), dtype=np.uint8))
+    return path
+
+
+def _plan(frame, model_file, out, *extra):
+    pytest.importorskip("ompl")
+    from sevnav.cli.plan_from_image import main
+
+    argv = [str(frame), "--weights", str(model_file), "--goal", "8", "1.5", "--out", str(out)]
+    return main([*argv, "--planner", "grid", *extra])
+
+
+def _errors(capsys):
+    err = capsys.readouterr().err.splitlines()
+    return [line for line in err if not line.startswith(("INFO", "DEBUG", "WARNING"))]
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--seed", "-1"], "--seed must be an integer in [0, 18446744073709551615], got -1"),
+        (["--time-limit", "1e9"], "--time-limit must be a positive number of seconds, at most 60"),
+        (["--time-limit", "inf"], "at most 60"),
+    ],
+)
+def test_plan_from_image_bad_options_exit_2(frame, model_file, tmp_path, capsys, extra, needle):
+    assert _plan(frame, model_file, tmp_path / "out", *extra) == 2
+    err = _errors(capsys)
+    assert len(err) == 1 and err[0].startswith("plan-from-image: error: ") and needle in err[0]
+
+
+def test_the_ompl_seed_is_validated_before_ompl_sees_it(frame, model_file, tmp_path, capsys):
+    rc = _plan(frame, model_file, tmp_path / "out", "--planner", "rrtconnect", "--seed", "-1")
+    assert rc == 2 and "Traceback" not in capsys.readouterr().err
+
+
+def test_an_infinite_image_size_in_a_camera_file_exits_2_naming_it(
+    frame, model_file, tmp_path, capsys
+):
+    camera = tmp_path / "cam.yaml"
+    camera.write_text(
+        "image_size: [.inf, 640]\nintrinsics: {fx: 400, fy: 400, cx: 320, cy: 180}\n"
+        "mounting: {height: 1.2, pitch_deg: 5}\n",
+        encoding="utf-8",
+    )
+    assert _plan(frame, model_file, tmp_path / "out", "--camera", str(camera)) == 2
+    err = _errors(capsys)
+    assert len(err) == 1 and str(camera) in err[0] and "OverflowError" in err[0]
+
+
+def test_a_frame_too_large_to_decode_exits_2_at_once(model_file, tmp_path, capsys):
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        crc = struct.pack(">I", zlib.crc32(kind + data))
+        return struct.pack(">I", len(data)) + kind + data + crc
+
+    ihdr = struct.pack(">IIBBBBB", 20000, 20000, 8, 2, 0, 0, 0)  # 20000 × 20000 RGB, 8 bit
+    big = tmp_path / "big.png"
+    big.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b""))
+    assert _plan(big, model_file, tmp_path / "out") == 2
+    err = _errors(capsys)
+    assert len(err) == 1 and "20000×20000 px (400 MP)" in err[0] and "up to 100 MP" in err[0]
+
+
+def test_a_full_disk_exits_2_and_leaves_no_temporary_or_empty_file(
+    frame, model_file, tmp_path, capsys, monkeypatch
+):
+    import os
+
+    def full_disk(src, dst):
+        raise OSError(errno.ENOSPC, "No space left on device", str(dst))
+
+    monkeypatch.setattr(os, "replace", full_disk)
+    out = tmp_path / "out"
+    assert _plan(frame, model_file, out) == 2
+    err = _errors(capsys)
+    assert len(err) == 1 and err[0].endswith("frame01_plan.png: No space left on device")
+    assert sorted(p.name for p in out.iterdir()) == []
+
+
+def test_a_full_disk_during_the_write_names_the_output(
+    frame, model_file, tmp_path, capsys, monkeypatch
+):
+    from sevnav import files
+
+    class FullDisk:
+        def __init__(self, path, mode, **kwargs):
+            self._f = open(path, mode, **kwargs)  # noqa: SIM115
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self._f.close()
+
+    monkeypatch.setattr(files, "open", FullDisk, raising=False)
+    out = tmp_path / "out"
+    assert _plan(frame, model_file, out) == 2
+    err = _errors(capsys)
+    assert err == [f"plan-from-image: error: {out / 'frame01_plan.png'}: No space left on device"]
+    assert sorted(p.name for p in out.iterdir()) == []
+
+
+def test_an_internal_error_exits_3_and_shows_the_traceback_with_v(
+    frame, model_file, tmp_path, capsys, monkeypatch
+):
+    from sevnav.cli import viz
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("drawing failed")
+
+    monkeypatch.setattr(viz, "draw_plan", broken)
+    assert _plan(frame, model_file, tmp_path / "out") == 3
+    err = _errors(capsys)
+    assert err == [
+        "plan-from-image: internal error (a bug): RuntimeError: drawing failed "
+        "(run with -v for the traceback)"
+    ]
+    assert _plan(frame, model_file, tmp_path / "out", "-v") == 3
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and "in broken" in err
+
+
+def test_sevnav_v_shows_an_internal_errors_traceback(monkeypatch, capsys):
+    from types import SimpleNamespace
+
+    from sevnav.cli import main as sevnav_main
+
+    def run(args):
+        raise ZeroDivisionError("bug")
+
+    fake = SimpleNamespace(add_arguments=lambda parser: None, run=run)
+    monkeypatch.setattr(sevnav_main, "_load", lambda name: fake)
+    assert sevnav_main.main(["predict"]) == 3
+    assert "(run with -v for the traceback)" in capsys.readouterr().err
+    assert sevnav_main.main(["predict", "-v"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("sevnav predict: internal error (a bug): ZeroDivisionError: bug\n")
+    assert "Traceback (most recent call last)" in err

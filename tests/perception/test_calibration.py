@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 import torch
 
-from sevnav.perception.calibration import collect_logits, fit_temperature, level_nll
+from sevnav.perception.calibration import (
+    collect_logits,
+    fit_temperature,
+    lethal_recall,
+    level_nll,
+    level_probs,
+)
 from sevnav.perception.datasets import Frame
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Segmenter
@@ -50,3 +56,21 @@ def test_collect_logits_skips_void_and_samples_per_frame():
     assert (t == 2).all()
     with pytest.raises(ValueError, match="no labelled"):
         collect_logits(seg, [Frame(frames[0].image, np.zeros_like(levels), "v")])
+
+
+@pytest.mark.parametrize("temperature", [0.15, 1.0, 20.0])
+def test_level_probs_stay_finite_for_large_logits(temperature):
+    z = np.array([[100.0, 0.0, 0.0], [13.7, 13.6, -5.0], [-200.0, 300.0, 0.0]], np.float32)
+    p = level_probs(z, temperature)
+    assert p.dtype == np.float32 and np.isfinite(p).all()
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-6)
+    expected = torch.softmax(torch.from_numpy(z).double() / temperature, dim=1).numpy()
+    np.testing.assert_allclose(p, expected, atol=1e-6)
+
+
+def test_lethal_recall_counts_impossible_pixels_past_half_also_for_large_logits():
+    rows = [[100.0, 0.0, 0.0], [14.0, 0.0, 0.0], [0.0, 5.0, 0.0], [9.0, 0.0, 0.0]]
+    z = np.array(rows, np.float32)
+    t = np.array([0, 0, 0, 1])  # three impossible pixels, the last one is not
+    assert lethal_recall(z, t, 0.15) == pytest.approx(2 / 3)  # exp(100/0.15) overflows float32
+    assert np.isnan(lethal_recall(z, np.array([1, 2, 1, 2]), 1.0))

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from sevnav.errors import InputError
+from sevnav.perception import checkpoint
 from sevnav.perception.checkpoint import FORMAT, VERSION, load_model, save_model
 from sevnav.perception.model import build_segnet
 
@@ -110,7 +112,69 @@ def test_non_plain_meta_is_refused(tmp_path, meta):
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("size", [(240,), (16, 480), (240.0, 480)])
+@pytest.mark.parametrize("size", [(240,), (16, 480), (240.0, 480), (240, 100_000)])
 def test_bad_input_size_is_refused(tmp_path, size):
     with pytest.raises(ValueError, match="input_size"):
         save_model(tmp_path / "m.pt", build_segnet(width=0.125), input_size=size)
+
+
+def _tiny_file(path, **config):
+    """A model file of a few hundred bytes: one tensor, and a config as given."""
+    base = {"num_classes": 3, "width": 1.0, "in_channels": 1, "drop_rate": 0.5}
+    payload = {
+        "format": FORMAT,
+        "version": VERSION,
+        "state_dict": {"classifier.bias": torch.zeros(3)},
+        "config": {**base, "input_size": [240, 480], **config},
+        "meta": {},
+    }
+    torch.save(payload, path)
+    return path
+
+
+@pytest.fixture
+def real_builds(monkeypatch):
+    """Records every SegNet built outside the meta device (which allocates nothing)."""
+    built = []
+    real = checkpoint.SegNet
+
+    def recording(*args, **kwargs):
+        model = real(*args, **kwargs)
+        if next(model.parameters()).device.type != "meta":
+            built.append(kwargs)
+        return model
+
+    monkeypatch.setattr(checkpoint, "SegNet", recording)
+    return built
+
+
+@pytest.mark.parametrize(
+    ("config", "message"),
+    [
+        ({"width": 1e6}, "config width must be in [0.001, 8], got 1000000.0"),
+        ({"width": float("nan")}, "config width"),
+        ({"num_classes": 10**9}, "config num_classes"),
+        ({"num_classes": 2.5}, "config num_classes"),
+        ({"in_channels": True}, "config in_channels"),
+        ({"drop_rate": 1.0}, "drop_rate"),
+        ({"input_size": [100_000, 100_000]}, "input_size must be (h, w) ints in [32, 4096]"),
+    ],
+)
+def test_a_tiny_file_with_a_huge_config_is_refused_before_building(
+    tmp_path, real_builds, config, message
+):
+    path = _tiny_file(tmp_path / "bomb.pt", **config)
+    assert path.stat().st_size < 2000
+    with pytest.raises(InputError) as info:
+        load_model(path)
+    assert message in str(info.value) and str(path) in str(info.value)
+    assert real_builds == []
+
+
+def test_a_config_in_range_that_does_not_fit_the_tensors_is_refused_before_building(
+    tmp_path, real_builds
+):
+    path = _tiny_file(tmp_path / "m.pt", width=8.0)  # 1.9e9 parameters if it were built
+    with pytest.raises(InputError, match="weights do not fit its config"):
+        load_model(path)
+    assert real_builds == []

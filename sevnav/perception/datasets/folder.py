@@ -98,7 +98,7 @@ def load_mapping(path: str | Path) -> ClassTable:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"folder: expected a mapping file at {path}, found none")
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     try:
         doc = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:

@@ -124,7 +124,7 @@ def _rellis_list(root: Path, split: str) -> list[Sample]:
             f"or split 'all'; available lists: {found or 'none'}"
         )
     samples: list[Sample] = []
-    for n, line in enumerate(lst.read_text().splitlines(), start=1):
+    for n, line in enumerate(lst.read_text(encoding="utf-8").splitlines(), start=1):
         parts = line.split()
         if not parts:
             continue

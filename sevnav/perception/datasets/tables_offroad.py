@@ -131,7 +131,7 @@ def rugd_table(colormap: Path) -> ClassTable:
     if not colormap.is_file():
         raise FileNotFoundError(f"expected the RUGD colormap file at {colormap}, found none")
     rows: list[tuple[int, str, tuple[int, int, int]]] = []
-    for n, line in enumerate(colormap.read_text().splitlines(), start=1):
+    for n, line in enumerate(colormap.read_text(encoding="utf-8").splitlines(), start=1):
         parts = line.split()
         if not parts:
             continue

@@ -1,0 +1,154 @@
+import errno
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from sevnav import files
+from sevnav.files import FolderInUseError, atomic_path, lock_folder, open_atomic, write_atomic
+
+REPO = Path(__file__).resolve().parents[1]  # subprocesses import this checkout's sevnav
+
+
+def _names(folder):
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_write_atomic_writes_utf8_bytes_and_str(tmp_path):
+    write_atomic(tmp_path / "a.txt", "J = ∫ (0.1 + c) ds – ok")
+    write_atomic(tmp_path / "b.bin", b"\x00\xff")
+    assert (tmp_path / "a.txt").read_bytes() == "J = ∫ (0.1 + c) ds – ok".encode()
+    assert (tmp_path / "b.bin").read_bytes() == b"\x00\xff"
+    assert _names(tmp_path) == ["a.txt", "b.bin"]
+
+
+def test_missing_folders_are_created_and_a_file_in_the_way_is_named(tmp_path):
+    write_atomic(tmp_path / "x" / "y" / "z.json", "{}")
+    assert (tmp_path / "x" / "y" / "z.json").read_text(encoding="utf-8") == "{}"
+    blocker = tmp_path / "frame.png"
+    blocker.write_bytes(b"png")
+    with pytest.raises(NotADirectoryError) as info:
+        write_atomic(blocker / "metrics.json", "{}")
+    assert info.value.filename == str(blocker) and "not a folder" in str(info.value)
+
+
+class _FullDisk:
+    """A binary file whose writes fail as on a full disk, after writing a few bytes."""
+
+    def __init__(self, path, mode, **kwargs):
+        self._f = open(path, mode, **kwargs)  # noqa: SIM115
+
+    def write(self, data):
+        self._f.write(data[:3])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._f.close()
+
+
+@pytest.mark.parametrize("mode", ["w", "wb"])
+def test_a_full_disk_leaves_the_old_file_and_no_temporary_file(tmp_path, monkeypatch, mode):
+    target = tmp_path / "summary.json"
+    target.write_text("old", encoding="utf-8")
+    monkeypatch.setattr(files, "open", _FullDisk, raising=False)
+    with pytest.raises(OSError) as info:
+        with open_atomic(target, mode) as f:
+            f.write("new" if mode == "w" else b"new")
+    assert info.value.errno == errno.ENOSPC and info.value.filename == str(target)
+    assert target.read_text(encoding="utf-8") == "old"
+    assert _names(tmp_path) == ["summary.json"]
+
+
+def test_a_full_disk_on_a_new_file_leaves_nothing(tmp_path, monkeypatch):
+    monkeypatch.setattr(files, "open", _FullDisk, raising=False)
+    with pytest.raises(OSError):
+        write_atomic(tmp_path / "plan.png", b"\x89PNG" * 100)
+    assert _names(tmp_path) == []
+
+
+def test_an_exception_inside_atomic_path_keeps_the_target(tmp_path):
+    target = tmp_path / "plot.png"
+    target.write_bytes(b"old")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(target) as tmp:
+            tmp.write_bytes(b"half")
+            raise KeyboardInterrupt
+    assert target.read_bytes() == b"old" and _names(tmp_path) == ["plot.png"]
+
+
+def test_temporary_names_are_unique_in_the_targets_folder_and_keep_its_suffix(tmp_path):
+    target = tmp_path / "plan.png"
+    with atomic_path(target) as a, atomic_path(target) as b:
+        assert a != b and a.parent == b.parent == tmp_path
+        assert a.suffix == b.suffix == ".png" and a.name.startswith(".plan.png.")
+        a.write_bytes(b"first")
+        b.write_bytes(b"second")
+    assert target.read_bytes() in (b"first", b"second")
+    assert _names(tmp_path) == ["plan.png"]
+
+
+def test_outputs_get_the_usual_permissions(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        write_atomic(tmp_path / "a.txt", "x")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="fcntl locks")
+def test_a_locked_folder_refuses_a_second_holder_and_names_the_first(tmp_path):
+    with lock_folder(tmp_path / "out", what="sevnav benchmark run"):
+        code = textwrap.dedent(
+            f"""
+            from sevnav.files import lock_folder
+            with lock_folder({str(tmp_path / "out")!r}, what="sevnav benchmark run"):
+                pass
+            """
+        )
+        proc = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO
+        )
+        assert proc.returncode != 0 and "FolderInUseError" in proc.stderr
+        assert f"in use by another sevnav benchmark run (process {os.getpid()})" in proc.stderr
+        with pytest.raises(FolderInUseError) as info:  # also within one process
+            with lock_folder(tmp_path / "out"):
+                pass
+        assert info.value.errno == errno.EBUSY and info.value.filename == str(tmp_path / "out")
+    with lock_folder(tmp_path / "out"):  # released
+        pass
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="fcntl locks")
+def test_the_lock_of_a_killed_holder_is_released(tmp_path):
+    code = textwrap.dedent(
+        f"""
+        import sys, time
+        from sevnav.files import lock_folder
+        with lock_folder({str(tmp_path)!r}):
+            print("locked", flush=True)
+            time.sleep(60)
+        """
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=REPO
+    )
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        with pytest.raises(FolderInUseError):
+            with lock_folder(tmp_path):
+                pass
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        proc.stdout.close()
+    assert (tmp_path / files.LOCK_NAME).is_file()  # the stale file stays, unlocked
+    with lock_folder(tmp_path):
+        pass
