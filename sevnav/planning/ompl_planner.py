@@ -26,8 +26,9 @@ nothing leaks at interpreter exit. What the bindings allow and how this module u
   larger than the map sends curves off the grid). Measured with
   ``benchmarks/bench_time_bound.py``: ``plan()`` ends within the budget + 0.1 s in r2 / se2 and
   + 0.2 s in Dubins / Reeds–Shepp.
-* **Messages**: OMPL's log level follows this module's logger: errors only, unless the logger is
-  enabled for DEBUG (the command line's ``-v``), which shows OMPL's informational messages too.
+* **Messages**: OMPL's own messages go into this module's logger (``ompl_messages``): errors
+  as warnings, and everything at DEBUG when the logger shows DEBUG (the command line's ``-v``);
+  never on stdout.
 
 Convention:
     World (x, y) [m] in the costmap's frame, yaw [rad] counter-clockwise from +x. Grid units
@@ -51,6 +52,7 @@ from ompl import util as ou
 
 from sevnav.costmap import Costmap
 from sevnav.planning.cell_walk import SUBCELLS, CellGrid
+from sevnav.planning.ompl_messages import ompl_messages, quiet_level
 from sevnav.planning.path import CURVED_SPACES
 
 __all__ = ["OmplSolution", "solve_ompl"]
@@ -282,15 +284,13 @@ def _solution_states(pdef: Any, space: str, res: float) -> tuple[NDArray, NDArra
     return xyyaw[:, :2], xyyaw[:, 2]
 
 
-def _log_level() -> Any:
-    """OMPL's log level for a solve: errors only, everything when our logger shows DEBUG."""
-    return ou.LOG_DEBUG if _log.isEnabledFor(logging.DEBUG) else ou.LOG_ERROR
-
-
 def _seed(seed: int) -> None:
-    """Seed OMPL quietly (it logs an error when a process seeds it a second time)."""
-    level = _log_level()
-    ou.setLogLevel(ou.LOG_NONE if level == ou.LOG_ERROR else level)
+    """Seed OMPL; quietly unless verbose (it logs an error when a process seeds it again)."""
+    if not quiet_level(_log):
+        ou.RNG.setSeed(int(seed))
+        return
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(int(seed))
     ou.setLogLevel(level)
 
@@ -340,9 +340,8 @@ def solve_ompl(
             (``planning.plan`` turns this into ``NoPathFound``).
     """
     grid = CellGrid(costmap, length_weight, unknown_cost)
-    level = ou.getLogLevel()
-    _seed(seed)
-    try:
+    with ompl_messages(_log):
+        _seed(seed)
         sp = _make_space(costmap, space, turning_radius)
         deadline = _Deadline()
         si, objective, validator = _space_information(costmap, grid, sp, space, deadline)
@@ -363,8 +362,6 @@ def solve_ompl(
             raise RuntimeError(status)
         xy, yaw = _solution_states(pdef, space, grid.res)
         del planner, pdef, objective, validator, si, sp  # free OMPL objects in this scope
-    finally:
-        ou.setLogLevel(level)
     end = (float(xy[-1, 0]), float(xy[-1, 1]))
     goal = (float(goal[0]), float(goal[1]))
     if space not in CURVED_SPACES and end != goal and grid.segment_cost(*end, *goal) < _INF:

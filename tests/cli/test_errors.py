@@ -78,6 +78,26 @@ def test_bad_input_with_verbose_stays_one_line(capsys):
     assert capsys.readouterr().err == "prog: error: bad\n"
 
 
+def test_setup_logging_quiets_opencv_unless_verbose():
+    cv2 = pytest.importorskip("cv2")
+    from sevnav.cli.errors import setup_logging
+
+    levels = cv2.utils.logging
+    before = levels.getLogLevel()
+    try:
+        setup_logging(False)
+        assert levels.getLogLevel() == levels.LOG_LEVEL_ERROR
+        setup_logging()  # a subcommand's own call keeps the command line's choice
+        assert levels.getLogLevel() == levels.LOG_LEVEL_ERROR
+        setup_logging(True)
+        assert levels.getLogLevel() == levels.LOG_LEVEL_INFO
+        setup_logging()
+        assert levels.getLogLevel() == levels.LOG_LEVEL_INFO
+    finally:
+        setup_logging(False)
+        levels.setLogLevel(before)
+
+
 def test_ctrl_c_exits_130(capsys):
     assert run_guarded("prog", _raise(KeyboardInterrupt())) == 130
     assert capsys.readouterr().err == "prog: interrupted\n"

@@ -86,6 +86,7 @@ def test_evaluate_holdout_takes_the_training_hold_out(camvid, weights, tmp_path)
         (lambda a, t: _swap(a, "--weights", str(t / "none.pt")), "not found"),
         (lambda a, t: [*a, "--limit", "0"], "--limit"),
         (lambda a, t: [*a, "--holdout", "1.5"], "--holdout"),
+        (lambda a, t: [*a, "--json", str(t / "garbage.pt" / "m.json")], "garbage.pt: not a folder"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(camvid, weights, tmp_path, capsys, change, message):

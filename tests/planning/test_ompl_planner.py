@@ -226,3 +226,23 @@ def test_a_huge_turning_radius_ends_the_solve_with_bounded_work(space, monkeypat
         except NoPathFound:
             pass
     assert calls[0] < 2_000_000
+
+
+def test_ompl_messages_go_to_our_log_at_debug_and_never_to_stdout(capfd, caplog):
+    import logging
+
+    from ompl import util as ou
+
+    cm = _walls()
+    level = ou.getLogLevel()
+    capfd.readouterr()
+    caplog.set_level(logging.INFO, logger="sevnav.planning.ompl_planner")
+    plan(cm, (0.5, -1.5), (5.5, -1.0), planner="rrtstar", time_limit=0.05, seed=1)
+    assert capfd.readouterr() == ("", "")  # OMPL's "Info: RRTstar: ..." lines are silenced
+    assert not [r for r in caplog.records if "OMPL" in r.getMessage()]
+    caplog.set_level(logging.DEBUG, logger="sevnav.planning.ompl_planner")
+    plan(cm, (0.5, -1.5), (5.5, -1.0), planner="rrtstar", time_limit=0.05, seed=1)
+    assert capfd.readouterr() == ("", "")  # -v: still nothing on stdout or stderr directly
+    messages = [r.getMessage() for r in caplog.records if r.levelno == logging.DEBUG]
+    assert any(m.startswith("OMPL Info: RRTstar: Started planning") for m in messages)
+    assert ou.getLogLevel() == level  # the process's OMPL settings are left as they were
