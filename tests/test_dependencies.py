@@ -13,7 +13,6 @@ PACKAGE = Path(__file__).resolve().parents[1] / "sevnav"
 # module is the one thing costmap and perception share; the pipeline sits above perception,
 # costmap and planning and below the CLI and the replay environment.
 ALLOWED = {
-    "levels": set(),
     "costmap": {"levels"},
     "perception": {"levels"},
     "planning": {"costmap", "levels"},
@@ -21,6 +20,9 @@ ALLOWED = {
     "sim_env": {"costmap", "levels", "perception", "pipeline", "planning"},
     "rosbag": {"costmap", "levels"},
 }
+
+# modules of ours that every component may import: each imports nothing of ours
+SHARED = {"levels", "errors", "files"}  # the levels module, the input-error type, atomic writes
 
 
 def _files(part: str) -> list[Path]:
@@ -48,7 +50,7 @@ def test_every_part_is_checked():
     parts = {
         p.stem for p in PACKAGE.iterdir() if p.suffix == ".py" or (p / "__init__.py").is_file()
     }
-    assert parts - {"__init__", "cli"} == set(ALLOWED)
+    assert parts - {"__init__", "cli"} == set(ALLOWED) | SHARED
 
 
 @pytest.mark.parametrize("component", sorted(ALLOWED))
@@ -57,12 +59,21 @@ def test_dependency_direction(component):
     assert paths and all(p.is_file() for p in paths)
     for path in paths:
         for target, name in _imported_components(path):
-            if target == component or target not in ALLOWED:
+            if target == component or target in SHARED:
                 continue
+            assert target in ALLOWED, f"{path.name} imports {name}, which no component may import"
             assert target in ALLOWED[component], f"{path.name} imports {name}"
             if component == "sim_env" and target == "perception":
                 # only the dataset readers at module level; the Segmenter lazily
                 assert name.startswith(("sevnav.perception.datasets", "sevnav.perception"))
+
+
+@pytest.mark.parametrize("module", sorted(SHARED))
+def test_shared_modules_import_nothing_of_ours(module):
+    path = PACKAGE / f"{module}.py"
+    if not path.is_file():
+        pytest.skip(f"sevnav/{module}.py does not exist on this branch")
+    assert _imported_components(path) == set()
 
 
 def _modules_after(statement: str) -> set[str]:

@@ -98,7 +98,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="1: one pass; N > 1: MC dropout with N passes",
     )
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,7 +8,9 @@ checked on resume) and, with ``--ompl-log``, OMPL benchmark logs. The summary ta
 to stdout; progress and logs go to stderr.
 
 Exit codes: 0 done; 2 bad input — unknown planner, an empty or wrong-layout dataset folder,
-missing weights, a foreign ``--out``, or no episode with a goal (the summary still lists them).
+missing weights, a foreign ``--out``, an ``--out`` another run is using (the folder is locked
+while a run writes to it), or no episode with a goal (the summary still lists them); 3 an internal
+error. Every file is written atomically in UTF-8.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ import os
 import sys
 from pathlib import Path
 from typing import Any
+
+from sevnav.files import lock_folder, write_atomic
+from sevnav.planning import MAX_TIME_LIMIT
 
 __all__ = ["add_arguments", "run"]
 
@@ -38,8 +43,10 @@ def _budgets(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(
             f"expected seconds like 0.5 or 0.1,0.5, got {text!r}"
         ) from None
-    if not values or not all(v > 0 for v in values):
-        raise argparse.ArgumentTypeError(f"time limits must be positive seconds, got {text!r}")
+    if not values or not all(0 < v <= MAX_TIME_LIMIT for v in values):
+        raise argparse.ArgumentTypeError(
+            f"time limits must be positive seconds, at most {MAX_TIME_LIMIT:g}, got {text!r}"
+        )
     return values
 
 
@@ -110,7 +117,7 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     path = out / "config.json"
     if path.is_file():
         try:
-            previous = json.loads(path.read_text())
+            previous = json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise ValueError(f"{path} is not a sevnav benchmark config ({exc})") from exc
         if previous != config:
@@ -122,10 +129,7 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
                 "use another --out to start a new run"
             )
         return
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(config, indent=2) + "\n")
-    tmp.replace(path)
+    write_atomic(path, json.dumps(config, indent=2) + "\n")
 
 
 def _configured_env(make_env: Any, threads: int) -> Any:
@@ -158,8 +162,6 @@ def run(args: argparse.Namespace) -> int:
     from sevnav.costmap import CameraModel
     from sevnav.perception import open_dataset
     from sevnav.planning import PLANNERS
-    from sevnav.sim_env import report
-    from sevnav.sim_env.benchmark import run_benchmark
     from sevnav.sim_env.replay_env import ReplayEnv
 
     setup_logging()
@@ -202,6 +204,15 @@ def run(args: argparse.Namespace) -> int:
         threads = max(1, len(os.sched_getaffinity(0)) // args.workers)
         make_env = functools.partial(_configured_env, make_env, threads)
     make_env()  # fails early on bad weights or predictions, before the run is recorded
+    with lock_folder(args.out, what="sevnav benchmark run"):  # one run per folder at a time
+        return _run_locked(args, make_env, caution)
+
+
+def _run_locked(args: argparse.Namespace, make_env: Any, caution: float) -> int:
+    """Record the run's config, run the episodes, write the reports (``--out`` locked)."""
+    from sevnav.sim_env import report
+    from sevnav.sim_env.benchmark import run_benchmark
+
     _check_config(
         args.out,
         {

@@ -108,16 +108,18 @@ class FrameSource:
 
 
 def read_image(path: Path) -> NDArray[np.uint8]:
-    """Decode an image file to ``(H, W, 3)`` uint8 RGB.
+    """Decode an image file to ``(H, W, 3)`` uint8 RGB, bounded in size.
+
+    The frame is shrunk while decoding to a longer side of at most
+    ``sevnav.perception.image_files.MAX_FRAME_SIDE`` px (``read_frame``), so an oversized file
+    costs bounded time and memory.
 
     Raises:
-        ValueError: The file is not a decodable image.
+        ValueError: The file is not a decodable image, or is beyond the hard size limit.
     """
-    data = np.fromfile(path, dtype=np.uint8)
-    bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
-    if bgr is None:
-        raise ValueError(f"cannot decode {path} as an image (corrupt or not an image file)")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    from sevnav.perception.image_files import read_frame
+
+    return read_frame(path)
 
 
 def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:

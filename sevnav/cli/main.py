@@ -11,7 +11,7 @@ import importlib
 import os
 import sys
 
-from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded
+from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded, setup_logging, setup_output
 
 __all__ = ["main"]
 
@@ -40,11 +40,16 @@ def _load(name: str):  # noqa: ANN202 - returns a module
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run one subcommand; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    setup_output()
     parser = argparse.ArgumentParser(prog="sevnav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "-v", "--verbose", action="store_true", help="debug logging, library messages, tracebacks"
+    )
     name = argv[0] if argv and argv[0] in SUBCOMMANDS else None
     for cmd, help_text in SUBCOMMANDS.items():
-        p = sub.add_parser(cmd, help=help_text, description=help_text)
+        p = sub.add_parser(cmd, help=help_text, description=help_text, parents=[common])
         if cmd == name:
             if cmd == "train":
                 # Training shares the CPU with its data-loader processes by design: spinning
@@ -62,11 +67,12 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse prints its own one-line usage error
         return int(exc.code or 0) and EXIT_BAD_INPUT
+    setup_logging(args.verbose)
     if args.command in MODEL_COMMANDS or getattr(args, "perception", None) == "model":
         from sevnav.perception.runtime import configure_runtime
 
         configure_runtime()  # the one runtime call, before the command imports torch
-    return run_guarded(f"sevnav {args.command}", lambda: args._run(args))
+    return run_guarded(f"sevnav {args.command}", lambda: args._run(args), verbose=args.verbose)
 
 
 if __name__ == "__main__":

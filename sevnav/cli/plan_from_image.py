@@ -13,6 +13,10 @@ Inputs (``INPUT...``): image files, folders of images and video files (what Open
 ``VideoCapture`` reads: mp4, avi, ...); ``--every N`` keeps frames 0, N, 2N, … of each video and
 each folder (see ``sevnav.cli.frame_sources``).
 
+Frames larger than 2048 px on their longer side are shrunk while they are decoded
+(``sevnav.perception.image_files``: JPEG at 1/2–1/8 by the decoder itself); frames that would
+decode to more than 100 MP are refused (exit 2). The camera follows the frame's size.
+
 Camera: ``--camera FILE`` is a sevnav camera YAML (intrinsics + mounting) or a ROS camera_info
 YAML plus ``--height``/``--pitch``; it is rescaled to the frame's size. Without it the camera is
 ``CameraModel.from_fov((h, w), hfov_deg=60, height=1.2, pitch_deg=5)`` at the frame's own size
@@ -24,8 +28,8 @@ per frame, also when no path is found, where ``<name>`` is an image's stem or
 (scale mode, graded costs kept). More than one frame adds ``summary.csv`` (one row per processed
 frame, in ``--out`` or the first frame's folder); ``--video-out FILE.mp4`` (or ``.avi``) writes
 the panels as a video. One summary line per frame goes to stdout, logs and progress to stderr.
-Exit 0 every frame solved, 1 some frame without a path (all files still written), 2 bad input
-(one line on stderr).
+Exit 0 every frame solved, 1 some frame without a path (all files still written), 2 bad input or
+a failing environment (one line on stderr), 3 an internal error (``-v`` shows the traceback).
 """
 
 from __future__ import annotations
@@ -39,7 +43,14 @@ import time
 from pathlib import Path
 from typing import Any, NoReturn
 
-from sevnav.cli.errors import EXIT_BAD_INPUT, EXIT_NO_PATH, EXIT_OK, run_guarded, setup_logging
+from sevnav.cli.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_NO_PATH,
+    EXIT_OK,
+    run_guarded,
+    setup_logging,
+    setup_output,
+)
 
 __all__ = ["main"]
 
@@ -89,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--unknown-cost", help="cost of unknown cells (default 1), or 'forbid'", metavar="C"
     )
-    p.add_argument("--time-limit", type=float, default=0.25, help="planner budget [s]")
+    p.add_argument("--time-limit", type=float, default=0.25, help="planner budget [s], at most 60")
     p.add_argument("--seed", type=int, default=0, help="OMPL random seed")
     p.add_argument("--every", type=int, default=1, help="frames 0, N, 2N, ... of videos/folders")
     p.add_argument("--out", type=Path, help="output folder (default: beside each input)")
@@ -100,26 +111,31 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command; returns the exit code (0 all solved, 1 some frame unsolved, 2 bad input)."""
+    """Run the command; returns the exit code (0 solved, 1 a frame unsolved, 2 bad input, 3 bug)."""
+    setup_output()
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)
-    return run_guarded(PROG, lambda: run(args))
+    return run_guarded(PROG, lambda: run(args), verbose=args.verbose)
 
 
 def _check_args(args: argparse.Namespace) -> None:
-    from sevnav.planning import PLANNERS, SPACES
+    from sevnav.errors import InputError
+    from sevnav.planning import MAX_SEED, MAX_TIME_LIMIT, PLANNERS, SPACES
 
     if args.planner not in PLANNERS:
         raise ValueError(f"unknown planner {args.planner!r}; valid names: {', '.join(PLANNERS)}")
     if args.space not in SPACES:
         raise ValueError(f"unknown space {args.space!r}; valid spaces: {', '.join(SPACES)}")
-    if not (math.isfinite(args.time_limit) and args.time_limit > 0):
-        raise ValueError(
-            f"--time-limit must be a positive number of seconds, got {args.time_limit}"
+    if not 0 < args.time_limit <= MAX_TIME_LIMIT:
+        raise InputError(
+            f"--time-limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
+            f"got {args.time_limit}"
         )
+    if not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
     if args.goal is not None:
         (x0, x1), (y0, y1) = X_RANGE, Y_RANGE
         x, y = args.goal

@@ -26,7 +26,6 @@ import io
 import json
 import math
 import os
-import tempfile
 from collections import deque
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -38,8 +37,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav import files as sevnav_files
+from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
-from sevnav.cli.viz import draw_plan
 from sevnav.costmap import CameraModel
 from sevnav.pipeline import FramePlan
 
@@ -83,15 +83,8 @@ VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a unique temporary file in the same folder."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``data`` to ``path`` atomically (:func:`sevnav.files.write_atomic`)."""
+    sevnav_files.write_atomic(path, data)
 
 
 def json_safe(value: Any) -> Any:
@@ -335,7 +328,7 @@ class FrameWriter:
         out.mkdir(parents=True, exist_ok=True)
         files = {"png": out / f"{frame.name}_plan.png", "json": out / f"{frame.name}_plan.json"}
         path = result.path
-        panel = draw_plan(
+        panel = viz.draw_plan(
             frame.image,
             result.prediction.levels,
             job.camera,

@@ -38,6 +38,7 @@ from sevnav.costmap.camera_info import (
     checked_distortion,
     read_camera_info,
 )
+from sevnav.files import write_atomic
 
 __all__ = ["ASPECT_TOLERANCE_PX", "DISTORTION_MODELS", "CameraModel", "mounting_transform"]
 
@@ -330,7 +331,7 @@ class CameraModel:
             return cls.from_intrinsics(
                 (h, w), fx, fy, cx, cy, distortion=dist, distortion_model=model, **mount
             )
-        except (KeyError, TypeError, AttributeError) as exc:
+        except (KeyError, TypeError, AttributeError, OverflowError) as exc:
             raise ValueError(
                 f"{path} is not a sevnav camera file: expected image_size, intrinsics "
                 f"(fx, fy, cx, cy) and base_from_camera or mounting ({exc!r} missing or invalid)"
@@ -389,15 +390,13 @@ class CameraModel:
         """Write this camera as a sevnav camera YAML file (atomically) and return its path."""
         path = Path(path)
         doc = {k: v for k, v in self.to_json().items() if k != "K"}
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(
+        return write_atomic(
+            path,
             "# sevnav camera: image_size (h, w) [px], intrinsics [px], distortion model (ROS\n"
             "# name) and its OpenCV coefficients,\n"
             "# base_from_camera: optical frame (z fwd, x right, y down) -> base (x fwd, y left,"
-            " z up) [m]\n" + yaml.safe_dump(doc, sort_keys=False)
+            " z up) [m]\n" + yaml.safe_dump(doc, sort_keys=False),
         )
-        os.replace(tmp, path)
-        return path
 
     # -- derived quantities -------------------------------------------------------------------
 
@@ -564,7 +563,7 @@ def _read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"camera file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise ValueError(
             f"camera file {path} is not valid YAML ({exc.__class__.__name__})"

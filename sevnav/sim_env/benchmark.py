@@ -7,7 +7,9 @@ predicted costmap; the path is scored by :meth:`ReplayEnv.step`.
 
 Episodes run in worker processes (OMPL holds the GIL during a solve), each worker with its own
 environment; rows are appended to ``episodes.csv`` as episodes finish, so a killed run resumes
-where it stopped: rows already in the file are skipped, a torn last line is dropped.
+where it stopped: rows already in the file are skipped, a torn last line is dropped. A worker
+ends when the benchmark's process does, even after ``kill -9`` (Linux: the kernel's
+parent-death signal; elsewhere a thread that polls the parent process id).
 
 Row ``status``: ``ok`` (a path was planned), ``no_path`` (the planner found none in the budget),
 ``blocked`` (the start or goal is lethal in the prediction, so no planner can be asked),
@@ -22,10 +24,14 @@ summary can pool ``far_lethal`` and ``near_missed`` over the replayed frames.
 from __future__ import annotations
 
 import csv
+import ctypes
 import logging
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -35,6 +41,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from sevnav.files import open_atomic
 from sevnav.planning import PLANNERS, NoPathFound, plan
 from sevnav.planning.smoothing import smoothness
 from sevnav.sim_env.grid_metrics import GRID_COUNT_KEYS, grid_counts
@@ -89,8 +96,38 @@ _WORKER_ENV: ReplayEnv | None = None
 _WORKER_SMOOTH = False
 
 
-def _init_worker(make_env: Callable[[], ReplayEnv], smooth: bool = False) -> None:
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """End this worker process when ``parent_pid`` ends, even by ``kill -9``.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``), also
+    in the middle of an OMPL solve; everywhere a daemon thread polls the parent id once a second.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no libc symbol: poll only
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="sevnav-parent-watch", daemon=True).start()
+
+
+def _init_worker(
+    make_env: Callable[[], ReplayEnv], smooth: bool = False, parent_pid: int | None = None
+) -> None:
     global _WORKER_ENV, _WORKER_SMOOTH
+    if parent_pid is not None:
+        _exit_with_parent(parent_pid)
     _WORKER_ENV = make_env()
     _WORKER_SMOOTH = smooth
 
@@ -185,7 +222,7 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     path = Path(csv_path)
     if not path.is_file():
         return []
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     lines = text.splitlines(keepends=True)
     if lines and not lines[-1].endswith("\n"):
         lines = lines[:-1]  # killed mid-write
@@ -221,13 +258,11 @@ def _parse(key: str, value: str) -> Any:
 
 def _rewrite(csv_path: Path, rows: Iterable[dict[str, Any]]) -> None:
     """Write ``rows`` to ``csv_path`` atomically (header first)."""
-    tmp = csv_path.with_name(csv_path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with open_atomic(csv_path, newline="") as fh:
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(COLUMNS)
         for row in rows:
             writer.writerow([_format(row[k]) for k in COLUMNS])
-    os.replace(tmp, csv_path)
 
 
 def _check(planners: Sequence[str], time_limits: Sequence[float], episodes: int) -> None:
@@ -304,7 +339,7 @@ def run_benchmark(
 
     new_rows: list[dict[str, Any]] = []
     bar = tqdm(total=len(tasks), desc="benchmark", unit="episode", disable=not progress)
-    with csv_path.open("a", newline="") as fh:
+    with csv_path.open("a", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh, lineterminator="\n")
 
         def record(rows: list[dict[str, Any]]) -> None:
@@ -325,7 +360,7 @@ def run_benchmark(
                 max_workers=int(workers),
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(make_env, smooth),
+                initargs=(make_env, smooth, os.getpid()),
             ) as pool:
                 futures = [pool.submit(_worker_task, task) for task in tasks]
                 for future in as_completed(futures):
