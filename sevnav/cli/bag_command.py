@@ -55,9 +55,9 @@ if TYPE_CHECKING:
 
 __all__ = ["FUSED", "GRID", "PLANNER", "TOPICS", "add_arguments", "run"]
 
-GRID = {"resolution": 0.1, "x_range": (0.0, 20.0), "y_range": (-10.0, 10.0)}
-FUSED = {"size_m": (40.0, 40.0), "resolution": 0.1, "decay": 0.9}
-PLANNER = {"planner": "bitstar", "time_limit": 0.25, "seed": 0}
+GRID: dict[str, Any] = {"resolution": 0.1, "x_range": (0.0, 20.0), "y_range": (-10.0, 10.0)}
+FUSED: dict[str, Any] = {"size_m": (40.0, 40.0), "resolution": 0.1, "decay": 0.9}
+PLANNER: dict[str, Any] = {"planner": "bitstar", "time_limit": 0.25, "seed": 0}
 START = (0.0, 0.0)
 TOPICS = {
     "costmap": "/sevnav/costmap",
@@ -143,7 +143,7 @@ def _file_camera(args: argparse.Namespace) -> tuple[CameraModel | None, bool]:
     if not is_ros:
         return CameraModel.load(args.camera), True
     # a ROS camera_info file holds intrinsics only; its mounting comes from elsewhere
-    mounting = {"height": args.height if args.height is not None else 1.0}
+    mounting: dict[str, Any] = {"height": args.height if args.height is not None else 1.0}
     return CameraModel.load(args.camera, pitch_deg=args.pitch or 0.0, **mounting), False
 
 

@@ -80,7 +80,7 @@ class GroundProjector:
     ) -> None:
         if not isinstance(camera, CameraModel):
             raise ValueError(f"camera must be a CameraModel, got {type(camera).__name__}")
-        rule = {"lethal_share": lethal_share, "lethal_probability": lethal_prob}
+        rule: dict[str, Any] = {"lethal_share": lethal_share, "lethal_probability": lethal_prob}
         rule = {k: v for k, v in rule.items() if v is not None}
         model = _cost_model(cost_model)
         model = replace(model, **rule) if rule else model

@@ -186,7 +186,7 @@ def shortcut_indices(
     pts = np.asarray(waypoints, dtype=np.float64)
     if len(pts) < 3:
         return np.arange(len(pts))
-    kw = {"length_weight": length_weight, "unknown_cost": unknown_cost}
+    kw: dict[str, Any] = {"length_weight": length_weight, "unknown_cost": unknown_cost}
     cumulative = np.concatenate(([0.0], np.cumsum(segment_costs(costmap, pts, **kw))))
     kept, i = [0], 0
     while i < len(pts) - 1:

@@ -216,7 +216,7 @@ def plan(
         from sevnav.costmap.inflation import inflate
 
         costmap = inflate(costmap, inscribed_radius=robot_radius)
-    weights = {"length_weight": model.length_weight, "unknown_cost": unknown_cost}
+    weights: dict[str, Any] = {"length_weight": model.length_weight, "unknown_cost": unknown_cost}
     s = _point(costmap, start, "start", unknown_cost)
     if goal is None:
         from sevnav.planning.goal import default_goal

@@ -106,7 +106,7 @@ def run_episode(env: ReplayEnv, task: EpisodeTask) -> list[dict[str, Any]]:
             _row(base, planner=p, time_limit=t, status="no_goal", solved=False, success=False)
             for p, t in jobs
         ]
-    kw = {"length_weight": env.length_weight, "unknown_cost": env.unknown_cost}
+    kw: dict[str, Any] = {"length_weight": env.length_weight, "unknown_cost": env.unknown_cost}
     rows = []
     for planner, time_limit in jobs:
         _, info = env.reset(seed=seed, options={"frame": index})

@@ -9,7 +9,7 @@ worker processes. Sky (and ground beyond the scene map) is level 1, as in the pa
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import overload
+from typing import Any, overload
 
 from sevnav.costmap.camera import CameraModel
 from sevnav.perception.datasets import Frame
@@ -54,7 +54,7 @@ class SyntheticFrames(Sequence[Frame]):
         self._n = int(n)
         self.camera = camera if camera is not None else default_camera("synthetic", image_size)
         self.seed = int(seed)
-        self._layout = {"resolution": resolution, "x_range": x_range, "y_range": y_range}
+        self._layout: dict[str, Any] = {"resolution": resolution, "x_range": x_range, "y_range": y_range}
 
     def __len__(self) -> int:
         return self._n
