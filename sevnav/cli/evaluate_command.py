@@ -26,7 +26,7 @@ __all__ = ["JSON_KEYS", "add_arguments", "format_table", "run"]
 _PERCENT = ("R", "Rw", "P", "Pw", "MS")
 _GRID = ("far_lethal", "near_missed")
 JSON_KEYS = ("R", "Rw", "P", "Pw", "MS", "RMSE", *_GRID, "n_images", "n_pixels")
-"""Keys of the ``--json`` file, in order (DESIGN)."""
+"""Keys of the ``--json`` file, in order."""
 
 
 def _device(text: str) -> str:

@@ -1,6 +1,6 @@
 """Export a costmap to a Nav2 navigation stack: uint8 Nav2 costs and OccupancyGrid messages.
 
-Convention (DESIGN.md, "Nav2 export"):
+Convention:
     * Nav2 costs (uint8): ``round(c · 252)`` for a graded cost ``c ∈ [0, 1]`` (0..252),
       253 inscribed (only from an explicit ``inscribed`` mask), 254 lethal, 255 unknown (NaN).
     * ``nav_msgs/OccupancyGrid`` as Nav2's ``Costmap2DPublisher`` fills it: 0 → 0,

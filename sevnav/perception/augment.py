@@ -1,6 +1,6 @@
 """Augmentation pipelines for training and validation (albumentations).
 
-The training recipe is the paper's (reference: paper-method.md §6): every random transform fires
+The training recipe is the paper's: every random transform fires
 with probability 0.5 —
 
 1. ``Resize`` to the input size (always);

@@ -2,8 +2,8 @@
 
 Every frame is segmented at the model's input size and the prediction resized back to the frame
 (``Segmenter.predict``); the metrics compare it with the ground-truth levels at the frame's
-size, void pixels excluded, summed per pixel over the whole dataset (reference
-``paper-method.md`` §4). Rw and Pw weigh pixels with the LW map of the ground truth normalised
+size, void pixels excluded, summed per pixel over the whole dataset, as
+the paper did. Rw and Pw weigh pixels with the LW map of the ground truth normalised
 to (0.1, 1), as the paper's evaluation did.
 """
 

@@ -1,6 +1,6 @@
 """The paper's SegNet variant: 20 convolutions, pooling indices, dropout in the deepest blocks.
 
-Architecture (reference ``paper-method.md`` §5, from ``trypag/pytorch-unet-segnet``): every conv
+Architecture (the paper's, from ``trypag/pytorch-unet-segnet``): every conv
 is 3×3, stride 1, padding 1, with bias, followed by BatchNorm and ReLU (except the classifier).
 Each encoder block ends with a 2×2 max-pool that keeps its indices; each decoder block starts
 with a max-unpool to the pre-pool size, so odd sizes (60 → 30 → 15 → 7 → 3 → 1) round-trip.
@@ -103,7 +103,7 @@ class _Decoder(nn.Module):
         self.features = nn.Sequential(*layers)
 
     def forward(self, x: Tensor, indices: Tensor, size: tuple[int, int]) -> Tensor:
-        # Python ints for output_size: tensor sizes break ONNX export (machine-measurements §4).
+        # Python ints for output_size: tensor sizes break ONNX export.
         return self.features(F.max_unpool2d(x, indices, 2, 2, output_size=size))
 
 

@@ -1,6 +1,6 @@
 """Process-wide CPU settings for torch inference and training: allocator and thread count.
 
-Two settings matter on the project's CPU machines (reference ``machine-measurements.md`` §4):
+Two settings matter on the project's CPU machines (measured on them):
 
 * **glibc malloc.** By default every forward pass re-``mmap``s its large activation buffers and
   page-faults them in again (tens of thousands of minor faults per forward). Raising

@@ -1,6 +1,6 @@
 """Driveability inference: image in, per-pixel probabilities over the 3 levels out.
 
-:class:`Segmenter` does everything inference needs in one place (style.md §10.12): colour
+:class:`Segmenter` does everything inference needs in one place: colour
 conversion, resizing to the model's input size (bilinear, aspect not kept, as the paper) and
 back, eval mode, ``torch.inference_mode()``, softmax, and optional MC dropout. The model's
 train/eval flags are restored after every call, so inference never leaves a side effect.

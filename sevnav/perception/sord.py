@@ -1,4 +1,4 @@
-"""SORD soft ordinal labels and the driveability KL loss (reference ``paper-method.md`` §2).
+"""SORD soft ordinal labels and the driveability KL loss (the paper's).
 
 For a pixel of true rank ``r_t`` the soft label is ``q_k = softmax_k(−φ(r_t, r_k))`` over the
 ranks ``r_k`` = (1, 2, 3); the paper uses ``φ = (α·(ln r_t − ln r_k))²`` with α = 1. The loss is

@@ -1,6 +1,6 @@
 """Training data: dataset specs, a deterministic validation hold-out, samples and balanced batches.
 
-Cross-dataset batches follow the paper (reference ``paper-method.md`` §6): every batch holds the
+Cross-dataset batches follow the paper: every batch holds the
 same number of samples from every training dataset, and an epoch is as long as the smallest
 dataset allows (``min_size // per_source`` batches); each epoch draws a fresh random subset of
 the larger datasets. Under data-parallel training the batches of an epoch are dealt out to the

@@ -1,6 +1,6 @@
 """Training the driveability SegNet: the paper's three stages, resumable, data-parallel.
 
-Stages (reference ``paper-method.md`` §6):
+Stages (the paper's):
 
 * ``pretrain``: the dataset's own classes, one-hot KL loss (= cross-entropy), Adam lr 1e-3;
   all training datasets must share one class list.

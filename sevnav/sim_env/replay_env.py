@@ -342,7 +342,10 @@ class ReplayEnv(gymnasium.Env):
             )
         record = self.replay_frame(index)
         goal_xy = (float(goal[0]), float(goal[1]))
-        kw: dict[str, Any] = {"length_weight": self.length_weight, "unknown_cost": self.unknown_cost}
+        kw: dict[str, Any] = {
+            "length_weight": self.length_weight,
+            "unknown_cost": self.unknown_cost,
+        }
         optimum = plan(record.ground_truth, self.start, goal_xy, planner="grid", **kw)
         self._episode = Episode(
             frame=record,

@@ -54,7 +54,11 @@ class SyntheticFrames(Sequence[Frame]):
         self._n = int(n)
         self.camera = camera if camera is not None else default_camera("synthetic", image_size)
         self.seed = int(seed)
-        self._layout: dict[str, Any] = {"resolution": resolution, "x_range": x_range, "y_range": y_range}
+        self._layout: dict[str, Any] = {
+            "resolution": resolution,
+            "x_range": x_range,
+            "y_range": y_range,
+        }
 
     def __len__(self) -> int:
         return self._n

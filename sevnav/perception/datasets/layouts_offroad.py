@@ -22,7 +22,7 @@ __all__ = [
     "ycor_samples",
 ]
 
-# RUGD's sequence split, hard-coded in the paper's loader (reference paper-method.md §1.3).
+# RUGD's sequence split, hard-coded in the paper's loader.
 RUGD_SPLITS: dict[str, tuple[str, ...]] = {
     "train": (
         "park-2",

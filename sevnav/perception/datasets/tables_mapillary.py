@@ -3,9 +3,9 @@
 Ids are the positions in ``config_v2.0.json`` (v2.0 label PNGs are palette images whose index is
 that id); names and colours are the config's (as mirrored in openvinotoolkit/datumaro
 ``plugins/mapillary_vistas_format/format.py``). Levels: the paper's token lists applied to the
-v2.0 names, project ``reference/paper-method.md`` §1.3 (all ``marking--*`` / ``marking-only--*``
-→ preferable; ``void--ground`` → preferable by its token ``ground``, which the reference marks as
-inferred; ``void--car-mount`` / ``dynamic`` / ``static`` → impossible).
+v2.0 names (all ``marking--*`` / ``marking-only--*``
+→ preferable; ``void--ground`` → preferable by its token ``ground``, an inferred
+match; ``void--car-mount`` / ``dynamic`` / ``static`` → impossible).
 
 Reading the palette indices avoids the v2.0 colour collisions; if a label file holds RGB instead,
 colours shared by classes of equal level decode to the first of them, and the one collision

@@ -1,9 +1,9 @@
 """Class → level tables of the off-road datasets: YCOR, RUGD, TAS500, Freiburg Forest, RELLIS-3D.
 
 Levels: 0 void, 1 impossible, 2 possible, 3 preferable. YCOR, RUGD, TAS500 and Freiburg follow
-the paper's token lists (Humblot-Renaux et al., RA-L 2022) as compiled in the project's
-``reference/paper-method.md`` §1.3; the paper did not use RELLIS-3D, whose levels apply the same
-token lists to its names (the three names without a token are marked below).
+the paper's token lists (Humblot-Renaux et al., RA-L 2022); the paper did not use RELLIS-3D,
+whose levels apply the same token lists to its names
+(the three names without a token are marked below).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ __all__ = ["FREIBURG", "RELLIS", "RUGD", "RUGD_LEVELS", "TAS500", "YCOR", "rugd_
 X, P, G = IMPOSSIBLE, POSSIBLE, PREFERABLE  # red, yellow, green
 
 # YCOR (Yamaha-CMU Off-Road, yamaha_v0): palette index = class, colours of the palette; names
-# and levels from the project's data/README.md. "puddle" (slippery trail) has no token in the
-# paper's lists; the README maps it to possible, like paper-method.md's inferred "between".
+# and levels by the paper's token lists. "puddle" (slippery trail) has no token in the paper's
+# lists; it maps to possible, an inferred "between" level.
 YCOR = ClassTable(
     "ycor",
     (
@@ -43,7 +43,7 @@ YCOR = ClassTable(
     ),
 )
 
-# RUGD: level per class name (names as in RUGD_annotation-colormap.txt); paper-method.md §1.3
+# RUGD: level per class name (names as in RUGD_annotation-colormap.txt); the paper's token lists
 # ("water" → possible).
 RUGD_LEVELS: dict[str, int] = {
     "void": VOID,
@@ -147,7 +147,7 @@ def rugd_table(colormap: Path) -> ClassTable:
     return _rugd_from_rows(rows, str(colormap))
 
 
-# TAS500 v1.1 label ids (*_labels_ids PNGs); paper-method.md §1.3 ("high grass" → possible).
+# TAS500 v1.1 label ids (*_labels_ids PNGs); the paper's token lists ("high grass" → possible).
 TAS500 = id_table(
     "tas500",
     [
@@ -178,7 +178,7 @@ TAS500 = id_table(
     ],
 )
 
-# Freiburg Forest GT_color palette; paper-method.md §1.3 (white = void, black = obstacle).
+# Freiburg Forest GT_color palette; the paper's token lists (white = void, black = obstacle).
 FREIBURG = colour_table(
     "freiburg",
     [

@@ -4,9 +4,8 @@ CamVid, IDD-Lite, Cityscapes (also KITTI semantics and ACDC), WildDash 2, BDD100
 
 Levels: 0 void, 1 impossible, 2 possible, 3 preferable. Every level is the paper's token list
 (Humblot-Renaux et al., RA-L 2022, code ``glhr/lightning-segnet`` branch ``vap_ral``,
-``dataloader.py``) applied to the dataset's official class names, as compiled in the project's
-``reference/paper-method.md`` §1.2–1.3; CamVid and IDD-Lite (which the paper did not use) follow
-the mapping of the project's ``data/README.md``, which applies the same token lists.
+``dataloader.py``) applied to the dataset's official class names; CamVid and IDD-Lite (which the
+paper did not use) follow the same token lists applied to their class names.
 """
 
 from __future__ import annotations
@@ -54,7 +53,7 @@ IDD_LITE = id_table(
     ],
 )
 
-# Cityscapes labelIds (cityscapesScripts labels.py); levels: paper-method.md §1.3
+# Cityscapes labelIds (cityscapesScripts labels.py); levels: the paper's token lists
 # ("ground" → preferable, "static"/"dynamic" → impossible). KITTI semantics and ACDC use the
 # same labelIds. License plate (id -1) is never written to labelId PNGs.
 _CITYSCAPES_ROWS = [
@@ -96,7 +95,7 @@ _CITYSCAPES_ROWS = [
 CITYSCAPES = id_table("cityscapes", _CITYSCAPES_ROWS)
 
 # WildDash 2 (wd_public_02 labels): ids 0–33 as Cityscapes plus five extra classes;
-# paper-method.md §1.3.
+# the paper's token lists.
 WILDDASH = id_table(
     "wilddash",
     [
@@ -109,7 +108,7 @@ WILDDASH = id_table(
     ],
 )
 
-# BDD100K 10k sem_seg masks: Cityscapes trainIds 0–18, 255 unknown; paper-method.md §1.3.
+# BDD100K 10k sem_seg masks: Cityscapes trainIds 0–18, 255 unknown; the paper's token lists.
 BDD = id_table(
     "bdd",
     [
@@ -137,7 +136,7 @@ BDD = id_table(
 )
 
 # IDD (full) gtFine labelColors: names and colours from IDD's labels.py in official id order
-# (0..39); levels: paper-method.md §1.3 ("non-drivable fallback" → possible, "curb" →
+# (0..39); levels: the paper's token lists ("non-drivable fallback" → possible, "curb" →
 # impossible). Shared colours (pole/polegroup, obs-str-bar/fallback background, car/license
 # plate, the void classes) have equal levels; such a colour decodes to the first class.
 IDD = colour_table(
