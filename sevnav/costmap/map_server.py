@@ -43,7 +43,7 @@ On every grey level written, the loaders' strict comparisons (Nav2 ``map_io``: `
 _TRINARY_FREE, _TRINARY_OCCUPIED, _TRINARY_UNKNOWN = 254, 0, 205
 
 
-def _replace_atomically(path: Path, write: Callable[[Path], None]) -> None:
+def _replace_atomically(path: Path, write: Callable[[Path], object]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         write(tmp)

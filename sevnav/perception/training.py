@@ -334,7 +334,7 @@ def train(config: TrainConfig, ctx: DistContext | None = None) -> TrainResult:
         ValueError: Inconsistent configuration, datasets or files (the message says which).
     """
     own = ctx is None
-    ctx = init_distributed(config.device) if own else ctx
+    ctx = init_distributed(config.device) if ctx is None else ctx
     try:
         return _run(config, ctx)
     finally:
