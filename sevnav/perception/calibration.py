@@ -96,7 +96,7 @@ def lethal_recall(
 ) -> float:
     """Share of truly impossible pixels whose ``P(impossible) ≥ 0.5`` at temperature ``T``.
 
-    That is the costmap's per-pixel lethal test (DESIGN: lethal cells), so this is how many
+    That is the costmap's per-pixel lethal test (the README: lethal cells), so this is how many
     obstacle pixels it keeps. NaN when no pixel is impossible.
     """
     impossible = np.asarray(target) == 0

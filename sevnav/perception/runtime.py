@@ -5,7 +5,7 @@ process alone. A program that runs the model makes one call, :func:`configure_ru
 early as it can: before torch is imported, because OpenMP reads its environment once, when
 torch loads it. The command line does this for every command that runs the model.
 
-What it sets (reference ``machine-measurements.md`` §4; ``docs/benchmarks.md``):
+What it sets (measured: ``docs/benchmarks.md``):
 
 * **OpenMP waiting.** Between two parallel regions torch's OpenMP worker threads spin before
   they sleep: GNU OpenMP's default is ``GOMP_SPINCOUNT`` 300000 spins (a few ms). While another

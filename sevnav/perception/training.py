@@ -1,6 +1,6 @@
 """Training the driveability SegNet: the paper's three stages, resumable, data-parallel.
 
-Stages (reference ``paper-method.md`` §6):
+Stages (the paper's):
 
 * ``pretrain``: the dataset's own classes, one-hot KL loss (= cross-entropy), Adam lr 1e-3;
   all training datasets must share one class list.
@@ -334,7 +334,7 @@ def train(config: TrainConfig, ctx: DistContext | None = None) -> TrainResult:
         ValueError: Inconsistent configuration, datasets or files (the message says which).
     """
     own = ctx is None
-    ctx = init_distributed(config.device) if own else ctx
+    ctx = init_distributed(config.device) if ctx is None else ctx
     try:
         return _run(config, ctx)
     finally:
