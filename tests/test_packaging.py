@@ -1,0 +1,33 @@
+"""The distribution's metadata: licence, notices, and what ships in the wheel."""
+
+import fnmatch
+from pathlib import Path
+
+import pytest
+
+tomllib = pytest.importorskip("tomllib")
+
+REPO = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+
+
+def test_license_is_an_spdx_expression_with_its_files():
+    project = PYPROJECT["project"]
+    assert project["license"] == "BSD-3-Clause"
+    assert not any(c.startswith("License ::") for c in project["classifiers"])  # PEP 639
+    assert project["license-files"] == ["LICENSE", "NOTICE"]
+    assert (REPO / "LICENSE").read_text(encoding="utf-8").startswith("BSD 3-Clause License")
+    requires = PYPROJECT["build-system"]["requires"]
+    assert requires == ["setuptools>=77"]  # the first setuptools that reads PEP 639 licences
+
+
+def test_the_model_terms_are_stated_where_an_installing_user_sees_them():
+    project = PYPROJECT["project"]
+    assert "non-commercial research use only" in project["description"]
+    notice = (REPO / "NOTICE").read_text(encoding="utf-8")
+    assert "default.pt" in notice and "non-commercial research use only" in notice
+    card = REPO / "sevnav" / "perception" / "weights" / "MODEL_CARD.md"
+    assert "non-commercial" in card.read_text(encoding="utf-8")
+    shipped = PYPROJECT["tool"]["setuptools"]["package-data"]["sevnav"]
+    for name in ("perception/weights/MODEL_CARD.md", "perception/weights/default.pt", "py.typed"):
+        assert any(fnmatch.fnmatch(name, pattern) for pattern in shipped), name
