@@ -105,6 +105,7 @@ def open_atomic(
     if mode not in ("w", "wb"):
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
     with atomic_path(path) as tmp:
+        f: IO[Any]
         if mode == "w":
             f = open(tmp, "w", encoding=ENCODING, newline=newline)
         else:

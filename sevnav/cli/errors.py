@@ -119,10 +119,10 @@ def setup_output() -> None:
 def setup_logging(verbose: bool | None = None) -> None:
     """Log to stderr (results go to stdout or files); quiet the libraries unless ``verbose``.
 
-    The command line's one runtime-wide logging setup: the root logger at INFO (DEBUG with
-    ``verbose``), and OpenCV's own log at ERROR (INFO with ``verbose``), so its known benign
-    warnings stay hidden. OMPL's messages follow the ``sevnav.planning`` logger's level (see
-    ``sevnav.planning.ompl_planner``).
+    The command line's one runtime-wide logging setup: the root logger at INFO, sevnav's own
+    loggers at DEBUG with ``verbose``; OpenCV's own log at ERROR (WARNING with ``verbose``), so
+    its known benign warnings stay hidden. OMPL's messages go into ``sevnav.planning``'s log
+    (``sevnav.planning.ompl_messages``): at DEBUG, so ``verbose`` shows them.
 
     Args:
         verbose: Debug logging and the libraries' messages; ``None`` keeps what the last call
@@ -133,15 +133,12 @@ def setup_logging(verbose: bool | None = None) -> None:
         _verbose_requested = bool(verbose)
     verbose = _verbose_requested
     logging.basicConfig(
-        level=logging.DEBUG if verbose else logging.INFO,
-        format="%(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
+        level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
     )
-    if verbose:
-        logging.getLogger().setLevel(logging.DEBUG)
+    logging.getLogger("sevnav").setLevel(logging.DEBUG if verbose else logging.NOTSET)
     try:
         import cv2
     except ImportError:  # pragma: no cover - a dependency; only the grid planner needs none
         return
-    levels = cv2.utils.logging
-    levels.setLogLevel(levels.LOG_LEVEL_INFO if verbose else levels.LOG_LEVEL_ERROR)
+    levels = cv2.utils.logging  # OpenCV prints INFO and DEBUG on stdout: never those
+    levels.setLogLevel(levels.LOG_LEVEL_WARNING if verbose else levels.LOG_LEVEL_ERROR)

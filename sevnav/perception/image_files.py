@@ -64,15 +64,16 @@ def _header(fp: BinaryIO, name: str) -> tuple[str | None, tuple[int, int] | None
         if prefix.startswith(_JPEG_SIGNATURE)
         else None
     )
+    fmt: str | None
     try:
         if plugin is not None:  # no decompression-bomb limit: ours is checked below
-            im = plugin(fp)
-            fmt, (w, h) = im.format, im.size
+            header = plugin(fp)
+            fmt, (w, h) = header.format, header.size
         else:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-                with Image.open(fp) as im:
-                    fmt, (w, h) = im.format, im.size
+                with Image.open(fp) as opened:
+                    fmt, (w, h) = opened.format, opened.size
     except Image.DecompressionBombError as exc:
         raise InputError(f"{name} is too large to read as a frame ({exc})") from None
     except (UnidentifiedImageError, SyntaxError, OSError, ValueError):
@@ -125,7 +126,7 @@ def _shrink(image: NDArray[np.uint8], max_side: int) -> NDArray[np.uint8]:
         return image
     s = max_side / max(h, w)
     size = (max(1, round(w * s)), max(1, round(h * s)))
-    return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    return np.asarray(cv2.resize(image, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
 
 
 def _decode(fp: BinaryIO, name: str, max_side: int) -> NDArray[np.uint8]:
@@ -143,10 +144,11 @@ def _decode(fp: BinaryIO, name: str, max_side: int) -> NDArray[np.uint8]:
         _check_png(fp, name)
     flag = _REDUCED[k] if k > 1 else cv2.IMREAD_COLOR  # JPEG: decoded at 1/k by libjpeg
     data = np.frombuffer(fp.read(), dtype=np.uint8)
-    bgr = cv2.imdecode(data, flag) if data.size else None
-    if bgr is None:
+    decoded = cv2.imdecode(data, flag) if data.size else None
+    if decoded is None:
         raise InputError(f"cannot decode {name} as an image (corrupt or not an image file)")
-    return cv2.cvtColor(_shrink(bgr, max_side), cv2.COLOR_BGR2RGB)
+    bgr: NDArray[np.uint8] = np.asarray(decoded, dtype=np.uint8)
+    return np.asarray(cv2.cvtColor(_shrink(bgr, max_side), cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
 def read_frame(

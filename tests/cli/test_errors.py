@@ -79,6 +79,8 @@ def test_bad_input_with_verbose_stays_one_line(capsys):
 
 
 def test_setup_logging_quiets_opencv_unless_verbose():
+    import logging
+
     cv2 = pytest.importorskip("cv2")
     from sevnav.cli.errors import setup_logging
 
@@ -89,10 +91,13 @@ def test_setup_logging_quiets_opencv_unless_verbose():
         assert levels.getLogLevel() == levels.LOG_LEVEL_ERROR
         setup_logging()  # a subcommand's own call keeps the command line's choice
         assert levels.getLogLevel() == levels.LOG_LEVEL_ERROR
+        assert not logging.getLogger("sevnav.planning").isEnabledFor(logging.DEBUG)
         setup_logging(True)
-        assert levels.getLogLevel() == levels.LOG_LEVEL_INFO
+        assert levels.getLogLevel() == levels.LOG_LEVEL_WARNING  # INFO would go to stdout
         setup_logging()
-        assert levels.getLogLevel() == levels.LOG_LEVEL_INFO
+        assert levels.getLogLevel() == levels.LOG_LEVEL_WARNING
+        assert logging.getLogger("sevnav.planning").isEnabledFor(logging.DEBUG)
+        assert not logging.getLogger("PIL").isEnabledFor(logging.DEBUG)  # ours only
     finally:
         setup_logging(False)
         levels.setLogLevel(before)
