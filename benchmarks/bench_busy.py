@@ -15,18 +15,24 @@ Setups:
 * ``old``: what ``Segmenter.load`` did before it stopped touching the process: glibc malloc
   thresholds raised, torch intra-op threads = CPUs available, OpenMP's default wait policy.
 * ``new``: the documented runtime setup, :func:`sevnav.perception.runtime.configure_runtime`
-  called before torch is imported (as the CLI does).
+  called before torch is imported (as the CLI does): a shorter OpenMP spin and adaptive
+  threads. The column "calls at full threads" says how often it ran at all the threads.
 * ``env:NAME=VALUE,...`` and ``threads:N``, joined with ``+`` to ``old`` (the default base) or
   ``new``, e.g. ``old+env:OMP_WAIT_POLICY=PASSIVE`` or ``new+threads:2``: variations to explore
   (the environment set here wins over ``configure_runtime``'s choice).
 
-The machine's load average and each process's nice level are printed with the numbers: on a
-shared machine "idle" means "without the extra busy loop", not an idle machine.
+The machine's load average and the nice level are printed with the numbers: on a shared
+machine "idle" means "without the extra busy loop", not an idle machine. The busy loop runs in
+the benchmark's own session, so under Linux's autogroup scheduling it shares the benchmark's
+CPU share against other sessions; on a machine that other sessions keep busy, give the
+benchmark's session priority (as root, second form) so that it sees the machine as if it
+were idle apart from the one busy loop.
 
 Usage::
 
     python benchmarks/bench_busy.py                       # old and new, 6 rounds of 25 calls
-    python benchmarks/bench_busy.py --setups old,new,threads:1 --rounds 10 --calls 30
+    setsid sh -c 'echo -20 > /proc/self/autogroup; exec python benchmarks/bench_busy.py'
+    python benchmarks/bench_busy.py --setups old,new,old+threads:1 --rounds 10 --calls 30
     python benchmarks/bench_busy.py --pin-busy 0          # pin the busy loop to CPU 0
 """
 
