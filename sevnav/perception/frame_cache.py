@@ -173,13 +173,8 @@ def cache_frames(
     classes = np.full((n, h, w), _NO_CLASSES, np.uint8)
     names: list[str] = []
     has_classes = True
-    bar = tqdm(
-        range(n),
-        desc=f"caching {getattr(frames, 'name', 'frames')}",
-        file=sys.stderr,
-        disable=not progress,
-        dynamic_ncols=True,
-    )
+    bar = tqdm(range(n), desc=f"caching {getattr(frames, 'name', 'frames')}", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)
     for i in bar:
         f = frames[i]
         names.append(f.name)
