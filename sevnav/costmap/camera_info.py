@@ -168,9 +168,9 @@ def read_camera_info(
         ) from exc
     if not (np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.isclose(np.linalg.det(R), 1.0)):
         raise ValueError(f"rectification_matrix in {path} must be a rotation, got {R.tolist()}")
-    if rectified:
-        model, dist = "plumb_bob", ()
-    else:
+    dist: tuple[float, ...] = ()
+    model = "plumb_bob"
+    if not rectified:
         model = _model_name(data, raw)
         try:
             dist = checked_distortion(model, raw)
