@@ -135,7 +135,7 @@ def setup_logging(verbose: bool | None = None) -> None:
     logging.basicConfig(
         level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
     )
-    logging.getLogger("sevnav").setLevel(logging.DEBUG if verbose else logging.NOTSET)
+    logging.getLogger("sevnav").setLevel(logging.DEBUG if verbose else logging.INFO)
     try:
         import cv2
     except ImportError:  # pragma: no cover - a dependency; only the grid planner needs none
