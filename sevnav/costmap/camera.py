@@ -25,7 +25,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypedDict, cast
 
 import cv2
 import numpy as np
@@ -40,12 +40,26 @@ from sevnav.costmap.camera_info import (
 )
 from sevnav.files import write_atomic
 
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
 __all__ = ["ASPECT_TOLERANCE_PX", "DISTORTION_MODELS", "CameraModel", "mounting_transform"]
 
 DISTORTION_MODELS = SUPPORTED_MODELS
 """Distortion models :class:`CameraModel` supports, by their ROS ``camera_info`` names."""
 
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+
+
+class _Mounting(TypedDict, total=False):
+    """Mounting keywords of :func:`mounting_transform` beside height and pitch."""
+
+    roll_deg: float
+    yaw_deg: float
+    x: float
+    y: float
+
+
 ASPECT_TOLERANCE_PX = 1.0
 """How far [px] a frame's size may be from the uniformly scaled calibration size in
 :meth:`CameraModel.scaled_to`: what rounding one resized side to whole pixels explains."""
@@ -203,7 +217,16 @@ class CameraModel:
     ) -> CameraModel:
         """Camera from intrinsics [px] and its mounting (see :func:`mounting_transform`)."""
         T = mounting_transform(height, pitch_deg, roll_deg, yaw_deg, x, y)
-        return cls(tuple(image_size), fx, fy, cx, cy, T, tuple(distortion), distortion_model)
+        return cls(
+            cast("tuple[int, int]", tuple(image_size)),
+            fx,
+            fy,
+            cx,
+            cy,
+            T,
+            tuple(distortion),
+            distortion_model,
+        )
 
     @classmethod
     def from_fov(
@@ -212,7 +235,7 @@ class CameraModel:
         hfov_deg: float = 60.0,
         height: float = 1.2,
         pitch_deg: float = 5.0,
-        **mounting: float,
+        **mounting: Unpack[_Mounting],
     ) -> CameraModel:
         """Undistorted camera with square pixels from a horizontal field of view.
 

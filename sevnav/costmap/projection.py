@@ -256,8 +256,8 @@ class GroundProjector:
         out = np.empty((flat.shape[0], ny * nx), dtype=np.float32)
         for c in range(flat.shape[0]):
             np.multiply(self._matrix @ flat[c], self._known_or_nan, out=out[c])
-        out = out.reshape(flat.shape[0], ny, nx)
-        return out[0] if arr.ndim == 2 else out
+        planes = out.reshape(flat.shape[0], ny, nx)
+        return planes[0] if arr.ndim == 2 else planes
 
     def project_labels(self, labels: ArrayLike) -> NDArray[np.uint8]:
         """Project a label map with nearest-pixel lookup (for ground-truth levels).

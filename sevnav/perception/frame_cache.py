@@ -50,9 +50,10 @@ def _fingerprint(frames: Sequence[Frame], size: tuple[int, int]) -> str:
     h = hashlib.sha256()
     h.update(json.dumps({"size": list(size), "version": 1}).encode())
     h.update(repr(frames).encode())
-    paths = getattr(frames, "image_path", None), getattr(frames, "label_path", None)
+    image_path = getattr(frames, "image_path", None)
+    label_path = getattr(frames, "label_path", None)
     names = getattr(frames, "names", None)
-    if names is None or paths[0] is None or paths[1] is None:
+    if names is None or image_path is None or label_path is None:
         # not a file-backed dataset: fingerprint the content itself
         for f in frames:
             h.update(f.name.encode())
@@ -60,7 +61,7 @@ def _fingerprint(frames: Sequence[Frame], size: tuple[int, int]) -> str:
         return h.hexdigest()[:16]
     for i, name in enumerate(names):
         h.update(name.encode())
-        for getter in paths:
+        for getter in (image_path, label_path):
             st = os.stat(getter(i))
             h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
     return h.hexdigest()[:16]
@@ -83,7 +84,7 @@ class CachedFrames(Sequence[Frame]):
         self._classes: NDArray[np.uint8] | None = None
         self.size: tuple[int, int] = tuple(
             np.load(self._folder / "levels.npy", mmap_mode="r").shape[1:3]
-        )  # type: ignore[assignment]
+        )
 
     def _open(self) -> None:
         # opened lazily, so a pickled copy in a loader worker maps the files itself
@@ -173,8 +174,13 @@ def cache_frames(
     classes = np.full((n, h, w), _NO_CLASSES, np.uint8)
     names: list[str] = []
     has_classes = True
-    bar = tqdm(range(n), desc=f"caching {getattr(frames, 'name', 'frames')}", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True)
+    bar = tqdm(
+        range(n),
+        desc=f"caching {getattr(frames, 'name', 'frames')}",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     for i in bar:
         f = frames[i]
         names.append(f.name)

@@ -91,7 +91,7 @@ class SharedUnpool:
         """Unpool ``(copies·B, C, h, w)`` (copy-major) to ``(copies·B, C, *size)``."""
         with torch.autocast(x.device.type, enabled=False):  # keep x's dtype (values only move)
             ones = torch.ones(self.indices.shape, dtype=x.dtype, device=x.device)
-            mask = F.max_unpool2d(ones, self.indices, 2, 2, output_size=self.size)
+            mask = F.max_unpool2d(ones, self.indices, (2, 2), (2, 2), output_size=self.size)
             up = F.interpolate(x, scale_factor=2.0, mode="nearest")
             pad_h, pad_w = self.size[0] - up.shape[-2], self.size[1] - up.shape[-1]
             if pad_h or pad_w:  # odd sizes: the last row / column is outside every window

@@ -33,6 +33,8 @@ indices shared by the copies; :class:`SampledDropout` draws the masks from rando
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -124,9 +126,9 @@ class _Decoder(nn.Module):
             # CPU autocast runs max_unpool2d in fp32 (two extra conversions of the largest
             # tensors); it only moves values, so in x's own dtype the result is the same.
             with torch.autocast("cpu", enabled=False):
-                up = F.max_unpool2d(x, indices, 2, 2, output_size=size)
+                up = F.max_unpool2d(x, indices, (2, 2), (2, 2), output_size=size)
         else:
-            up = F.max_unpool2d(x, indices, 2, 2, output_size=size)
+            up = F.max_unpool2d(x, indices, (2, 2), (2, 2), output_size=size)
         return self.features(up)
 
 
@@ -223,7 +225,7 @@ class SegNet(nn.Module):
             feat, indices, size = encoder(feat)
             skips.append((indices, size))
         if first < len(self.encoders):
-            layers = self.encoders[first].features
+            layers = cast(_Encoder, self.encoders[first]).features
             feat = layers[: dropout_index(layers)](feat)
         return Stem(feat, tuple(skips))
 
@@ -256,7 +258,7 @@ class SegNet(nn.Module):
         ]
         first = len(stem.skips)
         if first < len(self.encoders):
-            layers = self.encoders[first].features
+            layers = cast(_Encoder, self.encoders[first]).features
             out = layers[dropout_index(layers) :](feat)
             feat, indices = F.max_pool2d(out, 2, 2, return_indices=True)
             skips.append((indices, (int(out.shape[-2]), int(out.shape[-1]))))
@@ -266,7 +268,7 @@ class SegNet(nn.Module):
         for decoder in self.decoders:
             skip = skips.pop()
             if isinstance(skip, SharedUnpool):
-                feat = decoder.features(skip(feat))
+                feat = cast(_Decoder, decoder).features(skip(feat))
             else:
                 feat = decoder(feat, *skip)
         return self.classifier(feat)
@@ -274,7 +276,7 @@ class SegNet(nn.Module):
     def _first_dropout_block(self) -> int:
         """Index of the first encoder block with a dropout layer (``len`` if none)."""
         for i, encoder in enumerate(self.encoders):
-            if any(isinstance(m, nn.Dropout) for m in encoder.features):
+            if any(isinstance(m, nn.Dropout) for m in cast(_Encoder, encoder).features):
                 return i
         return len(self.encoders)
 
@@ -310,7 +312,8 @@ class SegNet(nn.Module):
         """
         if self.in_channels != 1:
             raise ValueError(f"expand_gray_to_rgb needs a 1-channel model, got {self.in_channels}")
-        first = self.encoders[0].features[0]
+        stem_block = cast(_Encoder, self.encoders[0])
+        first = stem_block.features[0]
         assert isinstance(first, nn.Conv2d)
         new = nn.Conv2d(3, first.out_channels, 3, padding=1).to(
             device=first.weight.device, dtype=first.weight.dtype
@@ -320,7 +323,7 @@ class SegNet(nn.Module):
             new.weight.copy_(first.weight * coef.view(1, 3, 1, 1))
             assert first.bias is not None and new.bias is not None
             new.bias.copy_(first.bias)
-        self.encoders[0].features[0] = new
+        stem_block.features[0] = new
         self.in_channels = 3
 
     def extra_repr(self) -> str:
@@ -377,9 +380,9 @@ def conv_flops(model: SegNet, input_size: tuple[int, int]) -> int:
         sizes.append((h, w))
     total = 0
     for level, encoder in enumerate(model.encoders):
-        total += _block_flops(encoder.features, sizes[level])
+        total += _block_flops(cast(_Encoder, encoder).features, sizes[level])
     for i, decoder in enumerate(model.decoders):
-        total += _block_flops(decoder.features, sizes[len(model.decoders) - 1 - i])
+        total += _block_flops(cast(_Decoder, decoder).features, sizes[len(model.decoders) - 1 - i])
     total += _block_flops(nn.Sequential(model.classifier), sizes[0])
     return total
 

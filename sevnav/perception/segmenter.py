@@ -161,7 +161,8 @@ class Segmenter:
         self.bf16 = (cpu and cpu_has_native_bf16()) if bf16 is None else bool(bf16)
         self._memory_format = torch.channels_last if cpu else torch.contiguous_format
         if cpu and not _is_channels_last(model):
-            model = copy.deepcopy(model).to(memory_format=torch.channels_last)
+            # torch's stubs lack the memory_format overload of Module.to
+            model = copy.deepcopy(model).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.model = model
 
     @classmethod
@@ -229,7 +230,8 @@ class Segmenter:
         weights = _bundled_weights() if path is None else Path(path)
         model, info = load_model(weights, map_location=device)
         if next(model.parameters()).device.type == "cpu":
-            model.to(memory_format=torch.channels_last)  # our own copy: converted in place
+            # our own copy: converted in place (torch's stubs lack the memory_format overload)
+            model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         h, w = info["config"]["input_size"]
         temperature = float((info.get("meta") or {}).get("temperature", 1.0))
         return cls(model, (h, w), bf16=bf16, temperature=temperature)
@@ -305,12 +307,13 @@ class Segmenter:
     def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """To the model's channels and input size: ``(C, h, w)`` uint8."""
         if self.in_channels == 1 and image.ndim == 3:
-            image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+            image = np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), dtype=np.uint8)
         elif self.in_channels == 3 and image.ndim == 2:
-            image = cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
+            image = np.asarray(cv2.cvtColor(image, cv2.COLOR_GRAY2RGB), dtype=np.uint8)
         h, w = self.input_size
         if image.shape[:2] != (h, w):
-            image = cv2.resize(image, (w, h), interpolation=cv2.INTER_LINEAR)
+            resized = cv2.resize(image, (w, h), interpolation=cv2.INTER_LINEAR)
+            image = np.asarray(resized, dtype=np.uint8)
         return image[None] if image.ndim == 2 else np.ascontiguousarray(image.transpose(2, 0, 1))
 
     def _to_tensor(self, batch: NDArray[np.uint8]) -> torch.Tensor:

@@ -175,7 +175,7 @@ class SegmentationSamples(Dataset):
     def __init__(
         self,
         sources: Sequence[Sequence[Frame]],
-        positions: Sequence[Sequence[int]],
+        positions: Sequence[Sequence[int] | NDArray[np.integer]],
         *,
         target: Target,
         input_size: tuple[int, int],

@@ -25,7 +25,7 @@ from sevnav.perception.datasets import Frame, open_dataset
 from sevnav.perception.loss_weights import TRAIN_RANGE
 from sevnav.perception.model import SegNet, build_segnet
 from sevnav.perception.train_config import TrainConfig
-from sevnav.perception.train_data import SplitSpec, holdout_mask
+from sevnav.perception.train_data import SplitSpec, Target, holdout_mask
 from sevnav.perception.train_state import RESUME_FILE, load_state, optimizer_file
 
 __all__ = [
@@ -175,7 +175,7 @@ class RunSetup:
     class_names: tuple[str, ...] = field(default=())
 
     @property
-    def target(self) -> str:
+    def target(self) -> Target:
         """``"classes"`` when pretraining, else ``"levels"``."""
         return "classes" if self.config.stage == "pretrain" else "levels"
 
@@ -241,7 +241,8 @@ def _fresh_model(
             width=1.0 if config.width is None else config.width,
             in_channels=3 if config.rgb else 1,
         )
-        return model, tuple(config.input_size or DEFAULT_INPUT_SIZE), 0, None
+        h, w = config.input_size or DEFAULT_INPUT_SIZE
+        return model, (h, w), 0, None
     model, info = load_model(config.init)
     if config.rgb and model.in_channels == 1:
         _log.info("init model %s takes gray input: expanding its first conv to RGB", config.init)
@@ -330,7 +331,7 @@ def prepare_model(
         state = _new_state(config, model, size, epoch)
     model.to(device)
     if config.bf16:
-        model.to(memory_format=torch.channels_last)
+        model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # torch stubs
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=config.effective_lr, weight_decay=config.weight_decay
     )

@@ -122,7 +122,9 @@ def load_state(path: str | os.PathLike[str], *, kind: str) -> dict[str, Any]:
 
 def capture_rng() -> dict[str, Any]:
     """The random states of Python, NumPy's global generator and torch (CPU and CUDA)."""
-    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    state = np.random.get_state()
+    assert isinstance(state, tuple)  # the legacy tuple form (the default)
+    kind, keys, pos, has_gauss, gauss = state
     return {
         "python": random.getstate(),
         "numpy": [kind, keys.tolist(), int(pos), int(has_gauss), float(gauss)],

@@ -66,7 +66,10 @@ def _pixels(msg: Any, channels: int, depth: int) -> NDArray[Any]:
     if h <= 0 or w <= 0:
         raise ValueError(f"image message has no pixels ({w}×{h}, w×h)")
     row = w * channels * depth
-    data = np.frombuffer(memoryview(np.ascontiguousarray(msg.data)), dtype=np.uint8)
+    data = np.frombuffer(
+        memoryview(np.ascontiguousarray(msg.data)),  # type: ignore[arg-type]  # numpy<3.12 stubs
+        dtype=np.uint8,
+    )
     if step < row or data.size < step * (h - 1) + row:
         raise ValueError(
             f"image message of {w}×{h} {msg.encoding} needs a row step >= {row} bytes and "
@@ -112,7 +115,9 @@ def decode_image(msg: Any) -> NDArray[np.uint8]:
         if int(msg.width) % 2:
             raise ValueError(f"{encoding} image must have an even width, got {msg.width}")
         packed = _pixels(msg, 2, 1)
-        return cv2.cvtColor(np.ascontiguousarray(packed), _YUV[encoding])
+        return np.asarray(
+            cv2.cvtColor(np.ascontiguousarray(packed), _YUV[encoding]), dtype=np.uint8
+        )
     raise ValueError(
         f"image encoding {encoding!r} is not supported (depth, float and other encodings are "
         f"no camera frames); supported: {', '.join(IMAGE_ENCODINGS)}"
@@ -131,7 +136,10 @@ def decode_compressed_image(msg: Any) -> NDArray[np.uint8]:
             OpenCV cannot decode.
     """
     fmt = str(msg.format)
-    data = np.frombuffer(memoryview(np.ascontiguousarray(msg.data)), dtype=np.uint8)
+    data = np.frombuffer(
+        memoryview(np.ascontiguousarray(msg.data)),  # type: ignore[arg-type]  # numpy<3.12 stubs
+        dtype=np.uint8,
+    )
     if "compresseddepth" in fmt.lower():
         raise ValueError(f"compressed image format {fmt!r} is a depth image, not a camera frame")
     head = data[:8].tobytes()
@@ -145,9 +153,9 @@ def decode_compressed_image(msg: Any) -> NDArray[np.uint8]:
         raise ValueError(f"compressed image (format {fmt!r}) cannot be decoded (corrupt data)")
     decoded = _to_8bit(decoded)
     if decoded.ndim == 2:
-        return cv2.cvtColor(decoded, cv2.COLOR_GRAY2RGB)
+        return np.asarray(cv2.cvtColor(decoded, cv2.COLOR_GRAY2RGB), dtype=np.uint8)
     code = cv2.COLOR_BGRA2RGB if decoded.shape[2] == 4 else cv2.COLOR_BGR2RGB
-    return cv2.cvtColor(decoded, code)
+    return np.asarray(cv2.cvtColor(decoded, code), dtype=np.uint8)
 
 
 def encode_rgb8(image: NDArray[np.uint8]) -> dict[str, Any]:

@@ -175,9 +175,9 @@ class PoseTrack:
         t, p = t[order], p[order]
         last = np.append(t[1:] != t[:-1], True)  # keep the last of equal stamps
         self.times_ns = t[last]
-        poses = p[last]
-        poses[:, 2] = np.unwrap(poses[:, 2])
-        self._poses = poses
+        kept = p[last]
+        kept[:, 2] = np.unwrap(kept[:, 2])
+        self._poses = kept
 
     def __len__(self) -> int:
         return len(self.times_ns)

@@ -15,20 +15,22 @@ import os
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
 from sevnav.rosbag.messages import COSTMAP_METADATA_MSG, COSTMAP_MSG
 
 if TYPE_CHECKING:
-    from rosbags.interfaces import Connection, Typestore
+    from rosbags.interfaces import Connection
+    from rosbags.typesys.store import Typestore
 
 __all__ = ["BagWriter"]
 
 _log = logging.getLogger(__name__)
 
-ROS2_VERSION = 8  # the oldest rosbag2 metadata version rosbags writes: read by the most releases
+# the oldest rosbag2 metadata version rosbags writes: read by the most releases
+ROS2_VERSION: Final = 8
 _DTYPES = {"bool": np.bool_, "byte": np.uint8, "char": np.uint8}
 
 

@@ -120,6 +120,7 @@ class Obstacle:
         normal[top, 2] = np.where(r[top, 2] < 0, 1.0, -1.0)
         side = hit & ~top
         if side_axis is None:
+            assert self.radius is not None
             p = o[:2] + t[side, None] * r[side, :2]
             normal[side, :2] = (p - (self.x, self.y)) / self.radius
         else:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -152,7 +153,7 @@ def _ground_colours(
     """
     ny, nx = scene.levels.shape
     coarse = rng.normal(0.0, 1.0, size=(max(ny // 6, 2), max(nx // 6, 2))).astype(np.float32)
-    noise = cv2.resize(coarse, (nx, ny), interpolation=cv2.INTER_LINEAR)
+    noise = np.asarray(cv2.resize(coarse, (nx, ny), interpolation=cv2.INTER_LINEAR), np.float32)
     noise = 0.7 * noise + 0.3 * rng.normal(0.0, 1.0, size=(ny, nx)).astype(np.float32)
     frac = (xy - scene.origin) / scene.resolution - 0.5  # continuous (ix, iy) of cell centres
     level = scene.levels[cells[:, 1], cells[:, 0]]
@@ -267,8 +268,12 @@ def random_scene(
         curvature=rng.uniform(-0.025, 0.025),
         half_width=rng.uniform(1.6, 3.5),
     )
-    walls = tuple(
-        road.half_width + rng.uniform(2.0, 7.0) if rng.random() < 0.6 else None for _ in range(2)
+    walls = cast(
+        "tuple[float | None, float | None]",
+        tuple(
+            road.half_width + rng.uniform(2.0, 7.0) if rng.random() < 0.6 else None
+            for _ in range(2)
+        ),
     )
     (x_lo, x_hi), (y_lo, y_hi) = x_range, y_range
     patches: list[tuple[float, float, float, float, int]] = []

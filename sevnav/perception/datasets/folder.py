@@ -30,6 +30,7 @@ colour-coded. Mixing the two kinds is an error, as is any label value the file d
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -88,7 +89,7 @@ def _entry(raw: Any, where: str) -> ClassDef:
     return ClassDef(name, level, colour=value)
 
 
-def load_mapping(path: str | Path) -> ClassTable:
+def load_mapping(path: str | os.PathLike[str]) -> ClassTable:
     """Class table from a mapping file (schema in the module docstring).
 
     Raises:

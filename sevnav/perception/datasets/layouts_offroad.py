@@ -77,13 +77,11 @@ def rugd_samples(root: Path, split: str) -> list[Sample]:
         raise ValueError(f"rugd: no sequence folders in {label_root}")
     samples: list[Sample] = []
     for seq in sequences:
-        samples += pair_labels(
-            "rugd",
-            label_root / seq,
-            "*.png",
-            lambda p, seq=seq: [image_root / seq / p.stem],
-            lambda p: p.stem,
-        )
+
+        def image_bases(p: Path, seq: str = seq) -> list[Path]:
+            return [image_root / seq / p.stem]
+
+        samples += pair_labels("rugd", label_root / seq, "*.png", image_bases, lambda p: p.stem)
     return samples
 
 

@@ -58,11 +58,11 @@ def read_image(path: str | Path, size: tuple[int, int] | None = None) -> NDArray
         raise ValueError(f"{path}: not a readable image file")
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     if size is None or rgb.shape[:2] == tuple(size):
-        return rgb
+        return np.asarray(rgb, dtype=np.uint8)
     h, w = size
     shrink = h <= rgb.shape[0] and w <= rgb.shape[1]
     interp = cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
-    return cv2.resize(rgb, (w, h), interpolation=interp)
+    return np.asarray(cv2.resize(rgb, (w, h), interpolation=interp), dtype=np.uint8)
 
 
 def _pil_indices(path: Path, *, allow_rgb: bool) -> NDArray[np.uint8]:
@@ -93,7 +93,7 @@ def _read_id(path: Path) -> NDArray[np.uint8]:
         return arr.astype(np.uint8)
     if arr.dtype != np.uint8:
         raise ValueError(f"{path}: expected an 8-bit id label, got dtype {arr.dtype}")
-    return arr
+    return np.asarray(arr, dtype=np.uint8)
 
 
 def read_label(path: str | Path, coding: LabelCoding) -> NDArray[np.uint8]:
@@ -122,4 +122,4 @@ def read_label(path: str | Path, coding: LabelCoding) -> NDArray[np.uint8]:
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise ValueError(f"{path}: not a readable label image")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)

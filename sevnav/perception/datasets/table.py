@@ -76,7 +76,7 @@ class ClassDef(NamedTuple):
 def _pack(rgb: NDArray[np.uint8]) -> NDArray[np.uint32]:
     """Pack ``(..., 3)`` uint8 RGB into ``(...)`` uint32 ``(R << 16) | (G << 8) | B``."""
     c = rgb.astype(np.uint32)
-    return (c[..., 0] << 16) | (c[..., 1] << 8) | c[..., 2]
+    return np.asarray((c[..., 0] << 16) | (c[..., 1] << 8) | c[..., 2], dtype=np.uint32)
 
 
 def _unpack(key: int) -> RGB:
