@@ -21,6 +21,7 @@ import json
 import logging
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -160,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark; see the module docstring."""
     from sevnav.cli.errors import setup_logging
     from sevnav.costmap import CameraModel
-    from sevnav.perception import open_dataset
+    from sevnav.perception import Frame, open_dataset
     from sevnav.planning import PLANNERS
     from sevnav.sim_env.replay_env import ReplayEnv
 
@@ -179,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
     if args.weights is not None and not args.weights.is_file():
         raise FileNotFoundError(f"weights file not found: {args.weights}")
     kwargs = {"mapping": args.mapping} if args.mapping is not None else {}
-    frames = open_dataset(args.dataset, args.root, args.split, **kwargs)
+    frames: Sequence[Frame] = open_dataset(args.dataset, args.root, args.split, **kwargs)
     if args.holdout is not None:
         from sevnav.perception.train_data import holdout_frames
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
 
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``sevnav calibrate`` with parsed arguments; returns the exit code."""
     import numpy as np
 
-    from sevnav.perception import Segmenter, open_dataset
+    from sevnav.perception import Frame, Segmenter, open_dataset
     from sevnav.perception.calibration import (
         collect_logits,
         fit_temperature,
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     specs = parse_dataset_specs(args.datasets)
     logits, targets = [], []
     for spec in specs:
-        frames = open_dataset(spec.name, spec.root, split=spec.split)
+        frames: Sequence[Frame] = open_dataset(spec.name, spec.root, split=spec.split)
         if args.holdout is not None:
             frames = holdout_frames(frames, args.holdout, dataset=spec.name, split=spec.split)
         z, t = collect_logits(

@@ -135,7 +135,7 @@ def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:
                 if not ok:
                     break
                 count += 1
-                rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+                rgb = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
                 yield InputFrame(rgb, f"{path.stem}_{index:06d}", path, index, True)
             elif not capture.grab():  # skipped frames are not converted
                 break

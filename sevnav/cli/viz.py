@@ -53,7 +53,8 @@ def bev_image(costmap: Costmap, height: int) -> NDArray[np.uint8]:
     top = rgb[::-1, ::-1].transpose(1, 0, 2)  # row = nx − 1 − ix, column = ny − 1 − iy
     ny, nx = costmap.shape
     width = max(1, round(height * ny / nx))
-    return cv2.resize(np.ascontiguousarray(top), (width, height), interpolation=cv2.INTER_NEAREST)
+    scaled = cv2.resize(np.ascontiguousarray(top), (width, height), interpolation=cv2.INTER_NEAREST)
+    return np.asarray(scaled, dtype=np.uint8)
 
 
 def world_to_bev(costmap: Costmap, xy: ArrayLike, height: int) -> NDArray[np.float64]:
@@ -82,7 +83,7 @@ def _densify(xy: NDArray[np.float64], step: float) -> NDArray[np.float64]:
 
 def _polyline(img: NDArray[np.uint8], uv: NDArray[np.float64], colour, thickness: int) -> None:
     """Draw consecutive finite points as polylines (NaN splits them); OpenCV clips the rest."""
-    finite = np.isfinite(uv).all(axis=1)
+    finite = np.asarray(np.isfinite(uv).all(axis=1), dtype=np.bool_)
     runs = np.split(np.arange(len(uv)), np.flatnonzero(np.diff(finite.astype(int))) + 1)
     for run in runs:
         if finite[run[0]] and len(run) > 1:
@@ -179,8 +180,9 @@ def draw_plan(
     frame = _overlay(image, levels, alpha)
     bev = bev_image(costmap, h)
     thick = max(1, round(h / 160))
-    if waypoints is not None and len(waypoints) > 1:
-        xy = _densify(np.asarray(waypoints, dtype=np.float64), 0.5 * costmap.resolution)
+    path = None if waypoints is None else np.asarray(waypoints, dtype=np.float64)
+    if path is not None and len(path) > 1:
+        xy = _densify(path, 0.5 * costmap.resolution)
         uv, _ = camera.project(np.column_stack((xy, np.zeros(len(xy)))))
         _polyline(frame, uv, _PATH, thick + 1)
         _polyline(bev, world_to_bev(costmap, xy, h), _PATH, thick)

@@ -141,10 +141,11 @@ def smooth_path(
         raise ValueError(f"headings must have shape ({len(pts)},), got {yaw.shape}")
     if space in CURVED_SPACES and (yaw is None or turning_radius is None):
         raise ValueError(f"smoothing in space {space!r} needs the headings and turning_radius")
-    weights = {"length_weight": length_weight, "unknown_cost": unknown_cost}
+    weights: dict[str, Any] = {"length_weight": length_weight, "unknown_cost": unknown_cost}
     if len(pts) < 3 or not math.isfinite(path_cost(costmap, pts, **weights)):
         return pts, yaw
     grid = CellGrid(costmap, length_weight, unknown_cost)
+    new_yaw: NDArray[np.float64] | None
     if space in CURVED_SPACES:
         assert yaw is not None and turning_radius is not None
         new_pts, new_yaw = _curve_shortcuts(costmap, grid, pts, yaw, space, turning_radius, weights)

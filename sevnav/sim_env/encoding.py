@@ -18,6 +18,8 @@ Convention:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
@@ -107,7 +109,7 @@ def no_path_action(max_waypoints: int) -> dict[str, NDArray]:
     return {"waypoints": np.zeros((max_waypoints, 2)), "count": np.int64(0)}
 
 
-def decode_path(action: dict[str, ArrayLike]) -> NDArray[np.float64]:
+def decode_path(action: Mapping[str, ArrayLike]) -> NDArray[np.float64]:
     """``(count, 2)`` float64 waypoints of an action (fewer than 2 rows: no path).
 
     Raises:

@@ -50,11 +50,22 @@ PERCEPTION_MODES = ("oracle", "model", "cached")
 
 
 class FrameLike(Protocol):
-    """What the environment needs of a frame (``sevnav.perception.Frame`` has it)."""
+    """What the environment needs of a frame (``sevnav.perception.Frame`` has it), read-only."""
 
-    image: NDArray[np.uint8]  # (H, W, 3) uint8 RGB
-    levels: NDArray[np.uint8]  # (H, W) uint8, 0 void, 1..3
-    name: str
+    @property
+    def image(self) -> NDArray[np.uint8]:
+        """``(H, W, 3)`` uint8 RGB."""
+        ...
+
+    @property
+    def levels(self) -> NDArray[np.uint8]:
+        """``(H, W)`` uint8, 0 void, 1..3."""
+        ...
+
+    @property
+    def name(self) -> str:
+        """The frame's name."""
+        ...
 
 
 @runtime_checkable

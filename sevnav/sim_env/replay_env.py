@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium
@@ -186,7 +186,7 @@ class ReplayEnv(gymnasium.Env):
             raise ValueError(f"max_waypoints must be >= 2, got {max_waypoints!r}")
         if not (math.isfinite(failure_penalty) and failure_penalty > 0):
             raise ValueError(f"failure_penalty must be > 0, got {failure_penalty!r}")
-        self.frames = frames
+        self.frames: Sequence[FrameLike] = frames
         self.dataset = dataset
         self.camera = camera
         self.predictor = _predictor(predictor, perception, weights, predictions, samples, caution)
@@ -376,7 +376,7 @@ class ReplayEnv(gymnasium.Env):
         return self._observation(), info
 
     def step(
-        self, action: dict[str, ArrayLike]
+        self, action: Mapping[str, ArrayLike]
     ) -> tuple[dict[str, NDArray], float, bool, bool, dict[str, Any]]:
         """Score the path of ``action`` once and end the episode.
 
