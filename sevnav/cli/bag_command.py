@@ -163,6 +163,7 @@ def _mounting(
             _log.warning("the mounting comes from /tf_static; --camera/--height/--pitch ignored")
         return chain, f"/tf_static {base} -> {camera_frame}"
     if own:
+        assert file_camera is not None  # only a --camera file holds its own mounting
         return file_camera.base_from_camera, f"--camera {args.camera}"
     if args.height is not None:
         pitch = 0.0 if args.pitch is None else args.pitch
@@ -298,6 +299,7 @@ class _FrameWriter:
         intrinsics = s.infos.nearest(frame.stamp_ns) if s.infos is not None else s.intrinsics
         key = (intrinsics, frame.image.shape[:2])
         if key not in self._cameras:
+            assert intrinsics is not None  # without CameraInfo, --camera is required
             camera = intrinsics.camera(s.mounting, frame.image.shape[:2])
             self._cameras[key] = (camera, GroundProjector(camera, **GRID))
         return self._cameras[key]
@@ -349,6 +351,7 @@ class _FrameWriter:
         self.frames += 1
 
     def _fuse(self, frame: BagFrame, projector: GroundProjector, probs: np.ndarray) -> None:
+        assert self.setup.motion is not None and self.rolling is not None  # fused only then
         track = self.setup.motion.track
         self.outside_motion += not track.covers(frame.stamp_ns)
         self.rolling.update(
