@@ -166,6 +166,8 @@ def test_holdout_replays_only_the_training_hold_out(dataset, tmp_path):
 def test_bad_holdout_exits_2(dataset, tmp_path, capsys):
     assert main(_args(dataset, tmp_path / "out", "--holdout", "1.5")) == 2
     assert "--holdout" in capsys.readouterr().err
+
+
 def test_smooth_is_recorded_in_the_config_and_the_rows(dataset, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(_args(dataset, out, "--smooth")) == 0

@@ -265,6 +265,8 @@ def test_a_file_without_grid_counts_is_resumed(tmp_path, small_frames, small_env
     rows = run_benchmark(make, ["grid"], 2, tmp_path, progress=False)
     assert _keys(rows) == [(0, "grid", 0.5), (1, "grid", 0.5)]
     assert math.isnan(rows[0]["far_free_cells"]) and rows[1]["far_free_cells"] >= 0
+
+
 def test_smooth_rows_carry_the_smoothness_and_never_lose_to_the_raw_grid_path(
     tmp_path, small_frames, small_env_kwargs
 ):
