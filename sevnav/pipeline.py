@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from sevnav.costmap import CameraModel, Costmap, CostModel, GroundProjector, inflate
 from sevnav.costmap.cost_model import resolve_cost_model
+from sevnav.errors import InputError
 from sevnav.planning import PLANNERS, NoPathFound, PlannedPath, default_goal, plan
 
 __all__ = ["FramePlan", "SegmenterLike", "plan_from_frame"]
@@ -92,13 +93,13 @@ class FramePlan:
 def _check_options(planner: str, robot_radius: float, samples: int) -> None:
     """Fail before perception on options the planner would only refuse after it."""
     if planner not in PLANNERS:
-        raise ValueError(f"unknown planner {planner!r}; valid names: {', '.join(PLANNERS)}")
+        raise InputError(f"unknown planner {planner!r}; valid names: {', '.join(PLANNERS)}")
     if not (isinstance(robot_radius, int | float) and math.isfinite(robot_radius)):
-        raise ValueError(f"robot_radius must be a finite radius >= 0 m, got {robot_radius!r}")
+        raise InputError(f"robot_radius must be a finite radius >= 0 m, got {robot_radius!r}")
     if robot_radius < 0:
-        raise ValueError(f"robot_radius must be >= 0 m, got {robot_radius!r}")
+        raise InputError(f"robot_radius must be >= 0 m, got {robot_radius!r}")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise ValueError(f"samples must be an int >= 1, got {samples!r}")
+        raise InputError(f"samples must be an int >= 1, got {samples!r}")
 
 
 def _projector(
@@ -109,15 +110,15 @@ def _projector(
 ) -> GroundProjector:
     if projector is not None:
         if not isinstance(projector, GroundProjector):
-            raise ValueError(f"projector must be a GroundProjector, got {type(projector).__name__}")
+            raise InputError(f"projector must be a GroundProjector, got {type(projector).__name__}")
         if projector.image_size != image_size:
-            raise ValueError(
+            raise InputError(
                 f"the image has size {image_size} (h, w) but the projector's camera expects "
                 f"{projector.image_size}"
             )
         return projector
     if not isinstance(camera, CameraModel):
-        raise ValueError(f"camera must be a CameraModel, got {type(camera).__name__}")
+        raise InputError(f"camera must be a CameraModel, got {type(camera).__name__}")
     if camera.image_size != image_size:
         camera = camera.scaled_to(image_size)
     return GroundProjector(camera, cost_model=cost_model)
@@ -129,18 +130,18 @@ def _given_goal(
     """Validate a given goal against the map, its obstacles and their inflation."""
     arr = np.asarray(goal, dtype=np.float64).reshape(-1)
     if arr.shape != (2,) or not np.isfinite(arr).all():
-        raise ValueError(f"goal must be a finite (x, y) [m], got {goal!r}")
+        raise InputError(f"goal must be a finite (x, y) [m], got {goal!r}")
     x, y = float(arr[0]), float(arr[1])
     if not costmap.contains(arr)[0]:
         x0, x1, y0, y1 = costmap.extent
-        raise ValueError(
+        raise InputError(
             f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
             f"y ∈ [{y0:g}, {y1:g}) m"
         )
     if costmap.lethal_at(arr)[0]:
-        raise ValueError(f"goal ({x:g}, {y:g}) m lies in a lethal cell (an obstacle)")
+        raise InputError(f"goal ({x:g}, {y:g}) m lies in a lethal cell (an obstacle)")
     if planning.lethal_at(arr)[0]:
-        raise ValueError(
+        raise InputError(
             f"goal ({x:g}, {y:g}) m lies within the robot radius ({radius:g} m) of an obstacle"
         )
     return x, y
@@ -150,11 +151,11 @@ def _check_start(start: Any, planning: Costmap, model: CostModel) -> None:
     """The start must lie on the map, and in known space when unknown is forbidden."""
     arr = np.asarray(start, dtype=np.float64).reshape(-1)
     if arr.shape != (2,) or not np.isfinite(arr).all():
-        raise ValueError(f"start must be a finite (x, y) [m], got {start!r}")
+        raise InputError(f"start must be a finite (x, y) [m], got {start!r}")
     if not planning.contains(arr)[0]:
-        raise ValueError(f"start ({arr[0]:g}, {arr[1]:g}) m lies outside the map")
+        raise InputError(f"start ({arr[0]:g}, {arr[1]:g}) m lies outside the map")
     if model.unknown_cost is None and np.isnan(planning.cost_at(arr)[0]):
-        raise ValueError(
+        raise InputError(
             f"start ({arr[0]:g}, {arr[1]:g}) m lies in unknown space, which unknown_cost=None "
             "forbids; give an unknown_cost to allow it"
         )
@@ -221,7 +222,7 @@ def plan_from_frame(
     _check_options(planner, robot_radius, samples)
     arr = np.asarray(image)
     if arr.ndim not in (2, 3):
-        raise ValueError(f"image must be (H, W, 3) RGB or (H, W) gray, got shape {arr.shape}")
+        raise InputError(f"image must be (H, W, 3) RGB or (H, W) gray, got shape {arr.shape}")
     size = (int(arr.shape[0]), int(arr.shape[1]))
     timings: dict[str, float] = {}
     t = time.perf_counter()

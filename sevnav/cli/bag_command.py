@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
+from sevnav.errors import InputError
 
 if TYPE_CHECKING:
     from sevnav.costmap import CameraModel, Costmap, GroundProjector
@@ -116,13 +117,13 @@ class _Setup:
 
 def _check_args(args: argparse.Namespace) -> None:
     if args.every < 1:
-        raise ValueError(f"--every must be a positive number of frames, got {args.every}")
+        raise InputError(f"--every must be a positive number of frames, got {args.every}")
     if args.samples < 1:
-        raise ValueError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
+        raise InputError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
     if not args.input.exists():
         raise FileNotFoundError(f"bag not found: {args.input}")
     if args.out.exists() or args.out.is_symlink():
-        raise ValueError(f"output {args.out} exists already; sevnav bag never overwrites")
+        raise InputError(f"output {args.out} exists already; sevnav bag never overwrites")
 
 
 def _file_camera(args: argparse.Namespace) -> tuple[CameraModel | None, bool]:
@@ -168,7 +169,7 @@ def _mounting(
     if args.height is not None:
         pitch = 0.0 if args.pitch is None else args.pitch
         return mounting_transform(args.height, pitch), f"--height {args.height} --pitch {pitch}"
-    raise ValueError(
+    raise InputError(
         f"no camera mounting: the bag has no /tf_static chain from {base} to the camera frame "
         f"{camera_frame!r}; give --height H --pitch P or --camera CAM.yaml (a sevnav camera)"
     )
@@ -200,10 +201,10 @@ def _setup(bag: BagReader, args: argparse.Namespace) -> _Setup:
             infos = CameraInfoTrack.read(bag, info_topic, topic)
         except ValueError as exc:
             if file_camera is None:
-                raise ValueError(f"{exc}; give the intrinsics with --camera") from exc
+                raise InputError(f"{exc}; give the intrinsics with --camera") from exc
             _log.warning("%s: using the intrinsics of --camera %s", exc, args.camera)
     if infos is None and file_camera is None:
-        raise ValueError(
+        raise InputError(
             f"no camera: {bag.path} has no sensor_msgs/CameraInfo on "
             f"{args.camera_info_topic or camera_info_topic_for(topic)} (pick one with "
             "--camera-info-topic) and no --camera was given"

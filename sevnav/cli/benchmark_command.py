@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sevnav.errors import InputError
 from sevnav.files import lock_folder, write_atomic
 from sevnav.planning import MAX_TIME_LIMIT
 
@@ -120,12 +121,12 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
         try:
             previous = json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{path} is not a sevnav benchmark config ({exc})") from exc
+            raise InputError(f"{path} is not a sevnav benchmark config ({exc})") from exc
         if previous != config:
             diff = sorted(
                 k for k in config.keys() | previous.keys() if config.get(k) != previous.get(k)
             )
-            raise ValueError(
+            raise InputError(
                 f"{out} holds a benchmark run with other settings ({', '.join(diff)}); "
                 "use another --out to start a new run"
             )
@@ -146,14 +147,14 @@ def _check_sampling(args: argparse.Namespace) -> float:
     from sevnav.costmap import DEFAULT_CAUTION
 
     if args.samples < 1:
-        raise ValueError(f"--samples must be >= 1, got {args.samples}")
+        raise InputError(f"--samples must be >= 1, got {args.samples}")
     if args.samples > 1 and args.perception != "model":
-        raise ValueError(f"--samples {args.samples} needs --perception model")
+        raise InputError(f"--samples {args.samples} needs --perception model")
     if args.caution is not None and args.samples == 1:
-        raise ValueError("--caution applies with --samples N > 1 only")
+        raise InputError("--caution applies with --samples N > 1 only")
     caution = DEFAULT_CAUTION if args.caution is None else args.caution
     if not (caution >= 0 and caution < float("inf")):
-        raise ValueError(f"--caution must be a finite number >= 0, got {args.caution}")
+        raise InputError(f"--caution must be a finite number >= 0, got {args.caution}")
     return caution
 
 
@@ -168,12 +169,12 @@ def run(args: argparse.Namespace) -> int:
     setup_logging()
     unknown = [p for p in args.planners if p not in PLANNERS]
     if unknown or not args.planners:
-        raise ValueError(
+        raise InputError(
             f"unknown planner {', '.join(map(repr, unknown)) or '(none given)'}; "
             f"valid names: {', '.join(PLANNERS)}"
         )
     if args.episodes < 1 or args.workers < 1:
-        raise ValueError(
+        raise InputError(
             f"--episodes and --workers must be >= 1, got {args.episodes}, {args.workers}"
         )
     caution = _check_sampling(args)
@@ -186,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
 
         frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
     if len(frames) == 0:
-        raise ValueError(f"{args.dataset} split {args.split!r} in {args.root} has no frames")
+        raise InputError(f"{args.dataset} split {args.split!r} in {args.root} has no frames")
     camera = CameraModel.load(args.camera) if args.camera is not None else None
     make_env = functools.partial(
         ReplayEnv,
@@ -256,7 +257,7 @@ def _run_locked(args: argparse.Namespace, make_env: Any, caution: float) -> int:
             summary["episodes"],
         )
     if summary["no_goal_episodes"] == summary["episodes"]:
-        raise ValueError(
+        raise InputError(
             f"no goal can be sampled in any of the {summary['episodes']} episodes: no reachable "
             "ground-truth level 2/3 cell in the goal distance range (check the dataset's labels "
             "and camera)"

@@ -16,6 +16,7 @@ import json
 from collections.abc import Sequence
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
+from sevnav.errors import InputError
 
 __all__ = ["add_arguments", "run"]
 
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
 
     setup_logging()
     if args.pixels_per_frame < 1:
-        raise ValueError(f"--pixels-per-frame must be >= 1, got {args.pixels_per_frame}")
+        raise InputError(f"--pixels-per-frame must be >= 1, got {args.pixels_per_frame}")
     segmenter = Segmenter.load(args.weights)
     specs = parse_dataset_specs(args.datasets)
     logits, targets = [], []

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from sevnav.costmap import CameraModel, CostModel, GroundProjector
+from sevnav.errors import InputError
 
 __all__ = ["CameraSetups", "SizeSetup"]
 
@@ -66,7 +67,7 @@ class CameraSetups:
         rectified: bool = False,
     ) -> None:
         if rectified and camera_file is None:
-            raise ValueError("--rectified needs --camera with a ROS camera_info file")
+            raise InputError("--rectified needs --camera with a ROS camera_info file")
         self.rectified = rectified
         self.mounting: dict[str, float] = {}
         if height is not None:

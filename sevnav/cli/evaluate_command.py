@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
+from sevnav.errors import InputError
 from sevnav.files import write_atomic
 
 __all__ = ["JSON_KEYS", "add_arguments", "format_table", "run"]
@@ -86,14 +87,14 @@ def open_split(args: argparse.Namespace):  # noqa: ANN201 - (segmenter, frames)
     from sevnav.perception import Segmenter, open_dataset
 
     if args.limit is not None and args.limit < 1:
-        raise ValueError(f"--limit must be >= 1, got {args.limit}")
+        raise InputError(f"--limit must be >= 1, got {args.limit}")
     if args.batch_size < 1:
-        raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
+        raise InputError(f"--batch-size must be >= 1, got {args.batch_size}")
     if args.device.startswith("cuda"):
         import torch
 
         if not torch.cuda.is_available():
-            raise ValueError(f"--device {args.device} asked for, but torch sees no CUDA device")
+            raise InputError(f"--device {args.device} asked for, but torch sees no CUDA device")
     frames = open_dataset(args.dataset, args.root, split=args.split)
     segmenter = Segmenter.load(args.weights, device=args.device)
     segmenter.batch_size = args.batch_size

@@ -31,6 +31,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
+
 __all__ = [
     "IMAGE_SUFFIXES",
     "VIDEO_SUFFIXES",
@@ -126,7 +128,7 @@ def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:
     capture = cv2.VideoCapture(str(path))
     if not capture.isOpened():
         capture.release()
-        raise ValueError(f"cannot open {path} as a video (corrupt, or a codec OpenCV lacks)")
+        raise InputError(f"cannot open {path} as a video (corrupt, or a codec OpenCV lacks)")
     try:
         index, count = 0, 0
         while True:
@@ -143,7 +145,7 @@ def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:
     finally:
         capture.release()
     if count == 0:
-        raise ValueError(f"the video {path} has no frame OpenCV can decode")
+        raise InputError(f"the video {path} has no frame OpenCV can decode")
 
 
 def _folder_images(folder: Path) -> list[Path]:
@@ -156,7 +158,7 @@ def _folder_images(folder: Path) -> list[Path]:
         and not p.name.startswith(".")
     ]
     if not images:
-        raise ValueError(
+        raise InputError(
             f"the folder {folder} holds no image files ({', '.join(IMAGE_SUFFIXES)}); "
             "for a video give the video file itself"
         )
@@ -178,7 +180,7 @@ def expand_inputs(inputs: Sequence[Path], every: int = 1) -> list[FrameSource]:
         ValueError: ``every < 1``, or an empty folder.
     """
     if every < 1:
-        raise ValueError(f"--every must be >= 1, got {every}")
+        raise InputError(f"--every must be >= 1, got {every}")
     sources: list[FrameSource] = []
     for path in inputs:
         if path.is_dir():
@@ -208,7 +210,7 @@ def check_output_names(sources: Sequence[FrameSource], out: Path | None) -> None
         folder = (out if out is not None else source.path.parent).resolve()
         key = (folder, f"{source.path.stem}_*" if source.video else source.path.stem)
         if key in seen:
-            raise ValueError(
+            raise InputError(
                 f"{seen[key]} and {source.path} would write the same output files "
                 f"({source.path.stem}_plan.*) in {folder}; rename one or plan them separately"
             )

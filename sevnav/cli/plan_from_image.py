@@ -51,6 +51,7 @@ from sevnav.cli.errors import (
     setup_logging,
     setup_output,
 )
+from sevnav.errors import InputError
 
 __all__ = ["main"]
 
@@ -126,9 +127,9 @@ def _check_args(args: argparse.Namespace) -> None:
     from sevnav.planning import MAX_SEED, MAX_TIME_LIMIT, PLANNERS, SPACES
 
     if args.planner not in PLANNERS:
-        raise ValueError(f"unknown planner {args.planner!r}; valid names: {', '.join(PLANNERS)}")
+        raise InputError(f"unknown planner {args.planner!r}; valid names: {', '.join(PLANNERS)}")
     if args.space not in SPACES:
-        raise ValueError(f"unknown space {args.space!r}; valid spaces: {', '.join(SPACES)}")
+        raise InputError(f"unknown space {args.space!r}; valid spaces: {', '.join(SPACES)}")
     if not 0 < args.time_limit <= MAX_TIME_LIMIT:
         raise InputError(
             f"--time-limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
@@ -140,12 +141,12 @@ def _check_args(args: argparse.Namespace) -> None:
         (x0, x1), (y0, y1) = X_RANGE, Y_RANGE
         x, y = args.goal
         if not (x0 <= x < x1 and y0 <= y < y1):
-            raise ValueError(
+            raise InputError(
                 f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
                 f"y ∈ [{y0:g}, {y1:g}) m"
             )
     if args.samples < 1:
-        raise ValueError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
+        raise InputError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise NotADirectoryError(f"--out must be a folder, got the file {args.out}")
     if args.video_out is not None and args.video_out.is_dir():
@@ -162,11 +163,11 @@ def _cost_model(args: argparse.Namespace) -> Any:
         try:
             text = args.cost_model.read_text(encoding="utf-8")
         except UnicodeDecodeError:
-            raise ValueError(f"--cost-model {args.cost_model} is not UTF-8 JSON text") from None
+            raise InputError(f"--cost-model {args.cost_model} is not UTF-8 JSON text") from None
         try:
             base = CostModel.from_json(text)
         except ValueError as exc:
-            raise ValueError(f"--cost-model {args.cost_model}: {exc}") from None
+            raise InputError(f"--cost-model {args.cost_model}: {exc}") from None
     unknown: Any = UNSET
     if args.unknown_cost is not None:
         unknown = None if args.unknown_cost == "forbid" else _float_option(args.unknown_cost)
@@ -178,7 +179,7 @@ def _float_option(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise ValueError(f"--unknown-cost must be a number or 'forbid', got {text!r}") from None
+        raise InputError(f"--unknown-cost must be a number or 'forbid', got {text!r}") from None
 
 
 def _smooth(args: argparse.Namespace) -> bool:

@@ -41,6 +41,7 @@ from sevnav import files as sevnav_files
 from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
 from sevnav.costmap import CameraModel
+from sevnav.errors import InputError
 from sevnav.pipeline import FramePlan
 
 __all__ = [
@@ -200,11 +201,11 @@ class PanelVideo:
     def __init__(self, path: Path, fps: float) -> None:
         suffix = path.suffix.lower()
         if suffix not in VIDEO_CODECS:
-            raise ValueError(
+            raise InputError(
                 f"--video-out must end in {' or '.join(VIDEO_CODECS)}, got {path.name!r}"
             )
         if not (math.isfinite(fps) and fps > 0):
-            raise ValueError(f"the panel video needs a frame rate > 0, got {fps!r}")
+            raise InputError(f"the panel video needs a frame rate > 0, got {fps!r}")
         self.path = path
         self.fps = float(fps)
         self._tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}")
@@ -222,7 +223,7 @@ class PanelVideo:
             self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, self._size)
             if not self._writer.isOpened():
                 self._writer = None
-                raise ValueError(f"OpenCV cannot write the video {self.path}")
+                raise InputError(f"OpenCV cannot write the video {self.path}")
         assert self._size is not None
         bgr = cv2.cvtColor(panel, cv2.COLOR_RGB2BGR)
         if (w, h) != self._size:

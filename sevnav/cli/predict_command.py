@@ -21,6 +21,7 @@ import numpy as np
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
 from sevnav.cli.evaluate_command import add_dataset_arguments, open_split
+from sevnav.errors import InputError
 from sevnav.files import atomic_path, open_atomic
 
 __all__ = ["add_arguments", "run"]
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         desc=f"predict {args.dataset}:{args.split}",
     ):
         if "/" in frame.name or "\\" in frame.name:
-            raise ValueError(f"frame name {frame.name!r} must not contain a path separator")
+            raise InputError(f"frame name {frame.name!r} must not contain a path separator")
         levels_png = out / f"{frame.name}_levels.png"
         with atomic_path(levels_png) as tmp:
             if not cv2.imwrite(str(tmp), pred.levels):

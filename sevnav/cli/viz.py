@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import CameraModel, Costmap
+from sevnav.errors import InputError
 
 __all__ = ["LEVEL_COLOURS", "bev_image", "draw_plan", "world_to_bev"]
 
@@ -173,7 +174,7 @@ def draw_plan(
     """
     h, w = camera.image_size
     if image.shape != (h, w, 3) or levels.shape != (h, w):
-        raise ValueError(
+        raise InputError(
             f"image {image.shape} and levels {levels.shape} must be ({h}, {w}, 3) and "
             f"({h}, {w}), the camera's image size"
         )

@@ -38,6 +38,7 @@ from sevnav.costmap.camera_info import (
     checked_distortion,
     read_camera_info,
 )
+from sevnav.errors import InputError
 from sevnav.files import write_atomic
 
 if TYPE_CHECKING:
@@ -117,9 +118,9 @@ def mounting_transform(
     }
     for name, value in values.items():
         if not math.isfinite(float(value)):
-            raise ValueError(f"camera mounting {name} must be finite, got {value!r}")
+            raise InputError(f"camera mounting {name} must be finite, got {value!r}")
     if height <= 0:
-        raise ValueError(f"camera height must be > 0 m above the ground, got {height!r}")
+        raise InputError(f"camera height must be > 0 m above the ground, got {height!r}")
     rot = (
         _rot_z(math.radians(yaw_deg))
         @ _rot_y(math.radians(pitch_deg))
@@ -164,31 +165,31 @@ class CameraModel:
     def __post_init__(self) -> None:
         h, w = (int(v) for v in self.image_size)
         if h <= 0 or w <= 0 or (h, w) != tuple(self.image_size):
-            raise ValueError(f"image_size must be positive integers (h, w), got {self.image_size}")
+            raise InputError(f"image_size must be positive integers (h, w), got {self.image_size}")
         for name in ("fx", "fy", "cx", "cy"):
             value = float(getattr(self, name))
             if not math.isfinite(value):
-                raise ValueError(f"camera {name} must be finite, got {value!r}")
+                raise InputError(f"camera {name} must be finite, got {value!r}")
             object.__setattr__(self, name, value)
         if self.fx <= 0 or self.fy <= 0:
-            raise ValueError(f"focal lengths must be > 0 px, got fx={self.fx}, fy={self.fy}")
+            raise InputError(f"focal lengths must be > 0 px, got fx={self.fx}, fy={self.fy}")
         if not (-0.5 <= self.cx <= w - 0.5 and -0.5 <= self.cy <= h - 0.5):
-            raise ValueError(
+            raise InputError(
                 f"principal point (cx, cy) = ({self.cx}, {self.cy}) lies outside the "
                 f"{w}×{h} (w×h) image"
             )
         T = np.array(self.base_from_camera, dtype=np.float64)
         if T.shape != (4, 4) or not np.isfinite(T).all():
-            raise ValueError(f"base_from_camera must be a finite 4×4 matrix, got shape {T.shape}")
+            raise InputError(f"base_from_camera must be a finite 4×4 matrix, got shape {T.shape}")
         R = T[:3, :3]
         if not (
             np.allclose(R @ R.T, np.eye(3), atol=1e-6)
             and np.isclose(np.linalg.det(R), 1.0)
             and np.allclose(T[3], (0, 0, 0, 1))
         ):
-            raise ValueError("base_from_camera must be a rigid transform (rotation + translation)")
+            raise InputError("base_from_camera must be a rigid transform (rotation + translation)")
         if T[2, 3] <= 0:
-            raise ValueError(f"camera must be above the ground (z > 0 m), got z = {T[2, 3]}")
+            raise InputError(f"camera must be above the ground (z > 0 m), got z = {T[2, 3]}")
         dist = checked_distortion(self.distortion_model, self.distortion)
         T.setflags(write=False)
         object.__setattr__(self, "image_size", (h, w))
@@ -254,7 +255,7 @@ class CameraModel:
             (240.0, 239.5, 119.5)
         """
         if not (math.isfinite(hfov_deg) and 0.0 < hfov_deg < 180.0):
-            raise ValueError(f"hfov_deg must be in (0, 180) degrees, got {hfov_deg!r}")
+            raise InputError(f"hfov_deg must be in (0, 180) degrees, got {hfov_deg!r}")
         h, w = image_size
         f = (w / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
         return cls.from_intrinsics(
@@ -323,15 +324,15 @@ class CameraModel:
         data = _read_yaml(path)
         if "camera_matrix" in data or "projection_matrix" in data:
             if "height" not in mounting:
-                raise ValueError(
+                raise InputError(
                     f"{path} is a ROS camera_info file: it needs the mounting too "
                     "(height [m] and pitch [deg], e.g. --height 1.2 --pitch 5)"
                 )
             return cls._from_camera_info_dict(data, path, rectified=rectified, **mounting)
         if mounting:
-            raise ValueError(f"{path} is a sevnav camera file; it already holds its mounting")
+            raise InputError(f"{path} is a sevnav camera file; it already holds its mounting")
         if rectified:
-            raise ValueError(
+            raise InputError(
                 f"{path} is a sevnav camera file: rectified=True applies to ROS camera_info "
                 "files only"
             )
@@ -355,7 +356,7 @@ class CameraModel:
                 (h, w), fx, fy, cx, cy, distortion=dist, distortion_model=model, **mount
             )
         except (KeyError, TypeError, AttributeError, OverflowError) as exc:
-            raise ValueError(
+            raise InputError(
                 f"{path} is not a sevnav camera file: expected image_size, intrinsics "
                 f"(fx, fy, cx, cy) and base_from_camera or mounting ({exc!r} missing or invalid)"
             ) from exc
@@ -464,10 +465,10 @@ class CameraModel:
         h, w = self.image_size
         nh, nw = (int(v) for v in image_size)
         if nh <= 0 or nw <= 0:
-            raise ValueError(f"image_size must be positive (h, w), got {image_size}")
+            raise InputError(f"image_size must be positive (h, w), got {image_size}")
         sx, sy = nw / w, nh / h
         if min(abs(nw - w * sy), abs(nh - h * sx)) > ASPECT_TOLERANCE_PX:
-            raise ValueError(
+            raise InputError(
                 f"the camera is calibrated for {w}×{h} (w×h) images but the frame is {nw}×{nh}: "
                 f"the aspect ratios differ ({w / h:.4f} vs {nw / nh:.4f}), so the frame is not a "
                 "resized calibration image; crop it to the calibrated aspect ratio or calibrate "
@@ -588,9 +589,9 @@ def _read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ValueError(
+        raise InputError(
             f"camera file {path} is not valid YAML ({exc.__class__.__name__})"
         ) from exc
     if not isinstance(data, dict):
-        raise ValueError(f"camera file {path} must hold a YAML mapping, got {type(data).__name__}")
+        raise InputError(f"camera file {path} must hold a YAML mapping, got {type(data).__name__}")
     return data

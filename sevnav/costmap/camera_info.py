@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
+
 __all__ = ["CameraInfo", "checked_distortion", "read_camera_info"]
 
 FISHEYE_MODEL = "equidistant"
@@ -80,7 +82,7 @@ def checked_distortion(model: str, coefficients: Sequence[float]) -> tuple[float
         ()
     """
     if model not in SUPPORTED_MODELS:
-        raise ValueError(
+        raise InputError(
             f"unsupported distortion model {model!r}: sevnav reads plumb_bob and "
             "rational_polynomial (OpenCV's standard model) and equidistant (OpenCV's fisheye "
             "model); rectify the frames and pass the rectified calibration instead"
@@ -88,18 +90,18 @@ def checked_distortion(model: str, coefficients: Sequence[float]) -> tuple[float
     try:
         dist = tuple(float(d) for d in coefficients)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"distortion coefficients must be numbers, got {coefficients!r}") from exc
+        raise InputError(f"distortion coefficients must be numbers, got {coefficients!r}") from exc
     if not all(math.isfinite(d) for d in dist):
-        raise ValueError(f"distortion coefficients must be finite, got {dist}")
+        raise InputError(f"distortion coefficients must be finite, got {dist}")
     if model == FISHEYE_MODEL:
         if len(dist) not in (0, 4):
-            raise ValueError(
+            raise InputError(
                 f"the equidistant (fisheye) model takes 4 coefficients (k1, k2, k3, k4), "
                 f"got {len(dist)}: {dist}"
             )
         return dist or (0.0, 0.0, 0.0, 0.0)
     if len(dist) not in _STANDARD_COUNTS:
-        raise ValueError(
+        raise InputError(
             f"the {model} model takes 4, 5, 8, 12 or 14 OpenCV coefficients, got {len(dist)}"
         )
     return dist if any(dist) else ()
@@ -110,7 +112,7 @@ def _matrix(data: Mapping[str, Any], key: str, shape: tuple[int, int]) -> NDArra
     values = block["data"] if isinstance(block, Mapping) else block
     out = np.asarray(values, dtype=np.float64).reshape(shape)
     if not np.isfinite(out).all():
-        raise ValueError(f"{key} must hold finite numbers")
+        raise InputError(f"{key} must hold finite numbers")
     return out
 
 
@@ -162,12 +164,12 @@ def read_camera_info(
             if rectified
             else ("camera_matrix.data with 9 values")
         )
-        raise ValueError(
+        raise InputError(
             f"{path} is not a ROS camera_info file: expected image_width, image_height and "
             f"{needed} ({exc!r})"
         ) from exc
     if not (np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.isclose(np.linalg.det(R), 1.0)):
-        raise ValueError(f"rectification_matrix in {path} must be a rotation, got {R.tolist()}")
+        raise InputError(f"rectification_matrix in {path} must be a rotation, got {R.tolist()}")
     dist: tuple[float, ...] = ()
     model = "plumb_bob"
     if not rectified:
@@ -175,5 +177,5 @@ def read_camera_info(
         try:
             dist = checked_distortion(model, raw)
         except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from exc
+            raise InputError(f"{path}: {exc}") from exc
     return CameraInfo((h, w), K, dist, model, R.T.copy())

@@ -34,6 +34,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sevnav.errors import InputError
+
 __all__ = ["DEFAULT_CAUTION", "cautious_probs"]
 
 DEFAULT_CAUTION = 1.0
@@ -43,11 +45,11 @@ DEFAULT_CAUTION = 1.0
 def _check(name: str, a: ArrayLike) -> NDArray[np.float32]:
     arr = np.asarray(a, dtype=np.float32)
     if arr.ndim != 3 or arr.shape[0] != 3:
-        raise ValueError(
+        raise InputError(
             f"{name} must be (3, H, W) [impossible, possible, preferable], got shape {arr.shape}"
         )
     if not np.isfinite(arr).all() or arr.min() < -1e-4:
-        raise ValueError(f"{name} must be finite and >= 0")
+        raise InputError(f"{name} must be finite and >= 0")
     return arr
 
 
@@ -76,9 +78,9 @@ def cautious_probs(
     p = _check("probs", probs)
     s = _check("std", std)
     if s.shape != p.shape:
-        raise ValueError(f"std has shape {s.shape}, probs {p.shape}: they must match")
+        raise InputError(f"std has shape {s.shape}, probs {p.shape}: they must match")
     if not (isinstance(k, int | float) and math.isfinite(k) and k >= 0):
-        raise ValueError(f"k must be a finite number >= 0, got {k!r}")
+        raise InputError(f"k must be a finite number >= 0, got {k!r}")
     f1 = np.minimum(p[0] + k * s[0], 1.0)
     f2 = np.minimum(np.maximum(p[0] + p[1] + k * s[2], f1), 1.0)
     return np.stack((f1, f2 - f1, 1.0 - f2)).astype(np.float32)

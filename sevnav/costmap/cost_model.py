@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sevnav.errors import InputError
 from sevnav.levels import DEFAULT_LEVEL_COSTS, LEVEL_NAMES, cost_from_levels, level_bins
 from sevnav.levels import severity_cost as _severity_cost
 
@@ -40,10 +41,10 @@ __all__ = ["DEFAULT_COST_MODEL", "UNSET", "CostModel", "Unset", "resolve_cost_mo
 
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, Real | np.floating | np.integer):
-        raise ValueError(f"{name} must be a number, got {value!r}")
+        raise InputError(f"{name} must be a number, got {value!r}")
     out = float(value)
     if not math.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise InputError(f"{name} must be finite, got {value!r}")
     return out
 
 
@@ -74,27 +75,27 @@ class CostModel:
         set_ = object.__setattr__
         weight = _number("length_weight", self.length_weight)
         if weight < 0.0:
-            raise ValueError(f"length_weight must be >= 0, got {self.length_weight!r}")
+            raise InputError(f"length_weight must be >= 0, got {self.length_weight!r}")
         set_(self, "length_weight", weight)
         if self.unknown_cost is not None:
             unknown = _number("unknown_cost", self.unknown_cost)
             if unknown < 0.0:
-                raise ValueError(
+                raise InputError(
                     f"unknown_cost must be >= 0 or None (forbidden), got {self.unknown_cost!r}"
                 )
             set_(self, "unknown_cost", unknown)
         costs = self.level_costs
         if isinstance(costs, str | bytes | Mapping) or not isinstance(costs, Sequence):
-            raise ValueError(f"level_costs must be 3 numbers, got {costs!r}")
+            raise InputError(f"level_costs must be 3 numbers, got {costs!r}")
         if len(costs) != 3:
-            raise ValueError(f"level_costs must be 3 numbers {LEVEL_NAMES}, got {costs!r}")
+            raise InputError(f"level_costs must be 3 numbers {LEVEL_NAMES}, got {costs!r}")
         values = tuple(
             _number(f"level_costs[{n}]", c) for n, c in zip(LEVEL_NAMES, costs, strict=True)
         )
         if not all(0.0 <= c <= 1.0 for c in values):
-            raise ValueError(f"level_costs must lie in [0, 1], got {costs!r}")
+            raise InputError(f"level_costs must lie in [0, 1], got {costs!r}")
         if not values[0] >= values[1] >= values[2]:
-            raise ValueError(
+            raise InputError(
                 "level_costs must not increase from impossible to preferable, got "
                 f"{dict(zip(LEVEL_NAMES, values, strict=True))}"
             )
@@ -102,7 +103,7 @@ class CostModel:
         for name in ("lethal_share", "lethal_probability"):
             value = _number(name, getattr(self, name))
             if not 0.0 < value <= 1.0:
-                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)!r}")
+                raise InputError(f"{name} must be in (0, 1], got {getattr(self, name)!r}")
             set_(self, name, value)
 
     # -- what the model computes ----------------------------------------------------------------
@@ -148,13 +149,13 @@ class CostModel:
             try:
                 data = json.loads(data)
             except json.JSONDecodeError as exc:
-                raise ValueError(f"cost model is not valid JSON: {exc}") from None
+                raise InputError(f"cost model is not valid JSON: {exc}") from None
         if not isinstance(data, Mapping):
-            raise ValueError(f"cost model must be a JSON object, got {type(data).__name__}")
+            raise InputError(f"cost model must be a JSON object, got {type(data).__name__}")
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ValueError(
+            raise InputError(
                 f"unknown cost model key(s) {', '.join(map(repr, unknown))}; "
                 f"valid keys: {', '.join(sorted(known))}"
             )
@@ -163,7 +164,7 @@ class CostModel:
         if isinstance(costs, Mapping):
             extra = sorted(set(costs) - set(LEVEL_NAMES))
             if extra or len(costs) != 3:
-                raise ValueError(
+                raise InputError(
                     f"level_costs must name the levels {', '.join(LEVEL_NAMES)}, got {list(costs)}"
                 )
             kwargs["level_costs"] = tuple(costs[name] for name in LEVEL_NAMES)
@@ -215,7 +216,7 @@ def resolve_cost_model(
     if cost_model is None:
         cost_model = DEFAULT_COST_MODEL
     elif not isinstance(cost_model, CostModel):
-        raise ValueError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
+        raise InputError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
     changes: dict[str, Any] = {}
     if length_weight is not UNSET:
         changes["length_weight"] = length_weight

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sevnav.errors import InputError
 from sevnav.files import open_atomic
 
 __all__ = ["Costmap", "GridSpec"]
@@ -53,14 +54,14 @@ class GridSpec:
             GridSpec(shape=(4, 4), resolution=0.5, origin=(0.0, -1.0))
         """
         if not (np.isfinite(resolution) and resolution > 0):
-            raise ValueError(f"resolution must be a positive number of metres, got {resolution!r}")
+            raise InputError(f"resolution must be a positive number of metres, got {resolution!r}")
         for name, (lo, hi) in (("x_range", x_range), ("y_range", y_range)):
             if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-                raise ValueError(f"{name} must be (low, high) with high > low [m], got {(lo, hi)}")
+                raise InputError(f"{name} must be (low, high) with high > low [m], got {(lo, hi)}")
         nx = int(round((x_range[1] - x_range[0]) / resolution))
         ny = int(round((y_range[1] - y_range[0]) / resolution))
         if nx < 1 or ny < 1:
-            raise ValueError(
+            raise InputError(
                 f"grid of {x_range} × {y_range} m at {resolution} m/cell has no cells; "
                 "use a finer resolution"
             )
@@ -84,7 +85,7 @@ def _as_xy(xy: ArrayLike, name: str) -> NDArray[np.float64]:
     if arr.ndim == 1 and arr.shape[0] == 2:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"{name} must have shape (N, 2) with columns (x, y), got {arr.shape}")
+        raise InputError(f"{name} must have shape (N, 2) with columns (x, y), got {arr.shape}")
     return arr
 
 
@@ -112,18 +113,18 @@ class Costmap:
         cost = np.array(self.cost, dtype=np.float32)
         lethal = np.array(self.lethal, dtype=bool)
         if cost.ndim != 2:
-            raise ValueError(f"cost must be a 2-D (ny, nx) array, got shape {cost.shape}")
+            raise InputError(f"cost must be a 2-D (ny, nx) array, got shape {cost.shape}")
         if lethal.shape != cost.shape:
-            raise ValueError(
+            raise InputError(
                 f"lethal mask shape {lethal.shape} does not match cost shape {cost.shape}"
             )
         if not (np.isfinite(self.resolution) and self.resolution > 0):
-            raise ValueError(f"resolution must be positive [m/cell], got {self.resolution!r}")
+            raise InputError(f"resolution must be positive [m/cell], got {self.resolution!r}")
         finite = cost[np.isfinite(cost)]
         if finite.size and (finite.min() < 0.0):
-            raise ValueError(f"cost must be >= 0 (lower is better), got minimum {finite.min()}")
+            raise InputError(f"cost must be >= 0 (lower is better), got minimum {finite.min()}")
         if np.isinf(cost).any():
-            raise ValueError("cost contains infinite values; use NaN for unknown and `lethal`")
+            raise InputError("cost contains infinite values; use NaN for unknown and `lethal`")
         origin = (float(self.origin[0]), float(self.origin[1]))
         cost.setflags(write=False)
         lethal.setflags(write=False)
@@ -269,4 +270,4 @@ class Costmap:
                     str(data["frame_id"]),
                 )
         except (KeyError, OSError, ValueError) as exc:
-            raise ValueError(f"{path} is not a sevnav costmap .npz file ({exc})") from exc
+            raise InputError(f"{path} is not a sevnav costmap .npz file ({exc})") from exc

@@ -50,6 +50,7 @@ from sevnav.costmap.nav2_io import (
     LETHAL_OBSTACLE,
     MAX_NON_OBSTACLE,
 )
+from sevnav.errors import InputError
 
 __all__ = [
     "DEFAULT_INFLATION_RADIUS",
@@ -83,16 +84,16 @@ def _check_radii(
     inscribed_radius: float, inflation_radius: float, cost_scaling_factor: float
 ) -> None:
     if not (math.isfinite(inscribed_radius) and inscribed_radius >= 0.0):
-        raise ValueError(
+        raise InputError(
             f"inscribed_radius must be a finite radius >= 0 m, got {inscribed_radius!r}"
         )
     if not (math.isfinite(inflation_radius) and inflation_radius >= inscribed_radius):
-        raise ValueError(
+        raise InputError(
             f"inflation_radius must be finite and >= inscribed_radius ({inscribed_radius} m), "
             f"got {inflation_radius!r}"
         )
     if not (math.isfinite(cost_scaling_factor) and cost_scaling_factor >= 0.0):
-        raise ValueError(
+        raise InputError(
             f"cost_scaling_factor must be a finite number >= 0 [1/m], got {cost_scaling_factor!r}"
         )
 
@@ -105,7 +106,7 @@ def ring_cells(inflation_radius: float, resolution: float) -> int:
         (6, 3)
     """
     if not (math.isfinite(resolution) and resolution > 0):
-        raise ValueError(f"resolution must be positive [m/cell], got {resolution!r}")
+        raise InputError(f"resolution must be positive [m/cell], got {resolution!r}")
     return max(0, math.ceil(inflation_radius / resolution))
 
 
@@ -134,9 +135,9 @@ def lethal_distance(lethal: ArrayLike, resolution: float) -> NDArray[np.float64]
     """
     mask = np.asarray(lethal, dtype=bool)
     if mask.ndim != 2:
-        raise ValueError(f"lethal must be a 2-D (ny, nx) mask, got shape {mask.shape}")
+        raise InputError(f"lethal must be a 2-D (ny, nx) mask, got shape {mask.shape}")
     if not (math.isfinite(resolution) and resolution > 0):
-        raise ValueError(f"resolution must be positive [m/cell], got {resolution!r}")
+        raise InputError(f"resolution must be positive [m/cell], got {resolution!r}")
     if not mask.any():
         return np.full(mask.shape, np.inf)
     return _cell_distance(mask) * resolution
@@ -181,7 +182,7 @@ def inflation_cost(
     _check_radii(inscribed_radius, inflation_radius, cost_scaling_factor)
     d = np.asarray(distance_m, dtype=np.float64)
     if np.isnan(d).any() or (d < 0).any():
-        raise ValueError("distance_m must hold distances >= 0 m (inf allowed), got NaN or < 0")
+        raise InputError("distance_m must hold distances >= 0 m (inf allowed), got NaN or < 0")
     if resolution is None:
         ring = d <= inflation_radius
     else:

@@ -36,6 +36,7 @@ from PIL import Image
 
 from sevnav.costmap.grid import Costmap
 from sevnav.costmap.nav2_io import OCC_LETHAL, OCC_UNKNOWN, to_occupancy_grid
+from sevnav.errors import InputError
 
 __all__ = [
     "MAP_MODES",
@@ -130,10 +131,10 @@ def save_map_server(
         FileNotFoundError: The target folder does not exist.
     """
     if mode not in MAP_MODES:
-        raise ValueError(f"map_server mode must be one of {MAP_MODES}, got {mode!r}")
+        raise InputError(f"map_server mode must be one of {MAP_MODES}, got {mode!r}")
     path = Path(yaml_path)
     if path.suffix.lower() not in (".yaml", ".yml"):
-        raise ValueError(f"map_server metadata must be a .yaml or .yml file, got {path}")
+        raise InputError(f"map_server metadata must be a .yaml or .yml file, got {path}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"folder for the map files does not exist: {path.parent}")
     values = np.asarray(to_occupancy_grid(costmap, inscribed=inscribed)["data"], dtype=np.int64)
@@ -162,32 +163,32 @@ def _read_yaml_params(path: Path) -> dict[str, Any]:
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path} is not valid YAML ({exc.__class__.__name__})") from exc
+        raise InputError(f"{path} is not valid YAML ({exc.__class__.__name__})") from exc
     if not isinstance(doc, dict):
-        raise ValueError(f"{path} must hold a YAML mapping, got {type(doc).__name__}")
+        raise InputError(f"{path} must hold a YAML mapping, got {type(doc).__name__}")
     missing = [
         k
         for k in ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
         if k not in doc
     ]
     if missing:
-        raise ValueError(f"map_server YAML {path} lacks fields {missing}")
+        raise InputError(f"map_server YAML {path} lacks fields {missing}")
     origin = doc["origin"]
     if not isinstance(origin, list) or len(origin) != 3:
-        raise ValueError(f"origin in {path} must be [x, y, yaw], got {origin!r}")
+        raise InputError(f"origin in {path} must be [x, y, yaw], got {origin!r}")
     try:
         numbers = [float(doc[k]) for k in ("resolution", "free_thresh", "occupied_thresh")]
         origin = [float(o) for o in origin]
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"resolution, thresholds and origin in {path} must be numbers") from exc
+        raise InputError(f"resolution, thresholds and origin in {path} must be numbers") from exc
     resolution, free, occupied = numbers
     if not (math.isfinite(resolution) and resolution > 0):
-        raise ValueError(f"resolution in {path} must be positive [m/cell], got {resolution}")
+        raise InputError(f"resolution in {path} must be positive [m/cell], got {resolution}")
     mode = str(doc.get("mode", "trinary")).lower()
     if mode not in ("trinary", "scale", "raw"):
-        raise ValueError(f"mode in {path} must be trinary, scale or raw, got {mode!r}")
+        raise InputError(f"mode in {path} must be trinary, scale or raw, got {mode!r}")
     if not 0.0 <= free < occupied <= 1.0:
-        raise ValueError(
+        raise InputError(
             f"thresholds in {path} must satisfy 0 <= free_thresh < occupied_thresh <= 1, "
             f"got free {free}, occupied {occupied}"
         )
@@ -216,9 +217,9 @@ def _read_channels(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | N
                 im = im.convert("L")
             mode, arr = im.mode, np.asarray(im)
     except OSError as exc:
-        raise ValueError(f"map image {path} is not a readable image ({exc})") from exc
+        raise InputError(f"map image {path} is not a readable image ({exc})") from exc
     if mode not in ("L", "LA", "RGB", "RGBA"):
-        raise ValueError(f"map image {path} must be 8-bit grey or colour, got mode {mode}")
+        raise InputError(f"map image {path} must be 8-bit grey or colour, got mode {mode}")
     arr = arr[..., None] if arr.ndim == 2 else arr
     alpha = arr[..., -1] if arr.shape[-1] in (2, 4) else None
     colour = arr[..., : 3 if arr.shape[-1] >= 3 else 1]
@@ -306,7 +307,7 @@ def load_map_server(yaml_path: str | os.PathLike[str], semantics: str = "jazzy")
             or an unknown ``semantics``.
     """
     if semantics not in MAP_SEMANTICS:
-        raise ValueError(f"semantics must be one of {MAP_SEMANTICS}, got {semantics!r}")
+        raise InputError(f"semantics must be one of {MAP_SEMANTICS}, got {semantics!r}")
     p = _read_yaml_params(Path(yaml_path))
     occupancy = _occupancy_jazzy(p) if semantics == "jazzy" else _occupancy_humble(p)
     values = occupancy[::-1]

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap.grid import Costmap
+from sevnav.errors import InputError
 
 __all__ = [
     "FREE_SPACE",
@@ -95,7 +96,7 @@ def to_nav2_costmap(costmap: Costmap, *, inscribed: ArrayLike | None = None) -> 
     cost = costmap.cost
     known = np.isfinite(cost)
     if known.any() and float(cost[known].max()) > 1.0 + 1e-6:
-        raise ValueError(
+        raise InputError(
             f"Nav2 export needs graded costs in [0, 1], got maximum {float(cost[known].max())}"
         )
     out = np.full(cost.shape, NO_INFORMATION, dtype=np.uint8)
@@ -105,14 +106,14 @@ def to_nav2_costmap(costmap: Costmap, *, inscribed: ArrayLike | None = None) -> 
     if inscribed is not None:
         mask = np.asarray(inscribed, dtype=bool)
         if mask.shape != cost.shape:
-            raise ValueError(f"inscribed mask shape {mask.shape} does not match grid {cost.shape}")
+            raise InputError(f"inscribed mask shape {mask.shape} does not match grid {cost.shape}")
         out[mask] = INSCRIBED_INFLATED_OBSTACLE
     return out
 
 
 def _time_msg(stamp: float) -> dict[str, int]:
     if not (math.isfinite(stamp) and stamp >= 0.0):
-        raise ValueError(f"stamp must be a time >= 0 s, got {stamp!r}")
+        raise InputError(f"stamp must be a time >= 0 s, got {stamp!r}")
     sec = math.floor(stamp)
     nanosec = min(round((stamp - sec) * 1e9), 999_999_999)
     return {"sec": int(sec), "nanosec": int(nanosec)}
@@ -175,7 +176,7 @@ def cost_from_occupancy(values: ArrayLike) -> NDArray[np.uint8]:
     """
     v = np.asarray(values)
     if v.size and (not np.issubdtype(v.dtype, np.integer) or v.min() < -1 or v.max() > 100):
-        raise ValueError(
+        raise InputError(
             f"OccupancyGrid values must be integers in -1..100, got dtype {v.dtype} with range "
             f"[{v.min()}, {v.max()}]"
         )
@@ -191,7 +192,7 @@ def _field(msg: Mapping[str, Any], *keys: str) -> Any:
     node: Any = msg
     for i, key in enumerate(keys):
         if not isinstance(node, Mapping) or key not in node:
-            raise ValueError(f"OccupancyGrid message lacks field {'.'.join(keys[: i + 1])!r}")
+            raise InputError(f"OccupancyGrid message lacks field {'.'.join(keys[: i + 1])!r}")
         node = node[key]
     return node
 
@@ -224,13 +225,13 @@ def occupancy_grid_to_costmap(msg: Mapping[str, Any]) -> Costmap:
     quat = _field(msg, "info", "origin", "orientation")
     qx, qy, qz, qw = (float(quat.get(k, 0.0)) for k in ("x", "y", "z", "w"))
     if abs(qx) + abs(qy) + abs(qz) > 1e-9 or abs(abs(qw) - 1.0) > 1e-9:
-        raise ValueError(
+        raise InputError(
             "only unrotated grids are supported: origin orientation must be the identity "
             f"quaternion, got (x, y, z, w) = {(qx, qy, qz, qw)}"
         )
     data = np.asarray(_field(msg, "data"))
     if data.ndim != 1 or data.size != width * height:
-        raise ValueError(
+        raise InputError(
             f"OccupancyGrid data must hold width · height = {width * height} values, "
             f"got shape {data.shape}"
         )

@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from sevnav.costmap.camera import CameraModel
 from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
 from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.errors import InputError
 
 __all__ = ["GroundProjector"]
 
@@ -80,13 +81,13 @@ class GroundProjector:
         cost_model: CostModel | None = None,
     ) -> None:
         if not isinstance(camera, CameraModel):
-            raise ValueError(f"camera must be a CameraModel, got {type(camera).__name__}")
+            raise InputError(f"camera must be a CameraModel, got {type(camera).__name__}")
         rule: dict[str, Any] = {"lethal_share": lethal_share, "lethal_probability": lethal_prob}
         rule = {k: v for k, v in rule.items() if v is not None}
         model = _cost_model(cost_model)
         model = replace(model, **rule) if rule else model
         if max_range is not None and not (max_range > 0):
-            raise ValueError(f"max_range must be > 0 m or None, got {max_range!r}")
+            raise InputError(f"max_range must be > 0 m or None, got {max_range!r}")
         self.camera = camera
         self.spec = GridSpec.from_ranges(resolution, x_range, y_range)
         self.cost_model = model
@@ -137,7 +138,7 @@ class GroundProjector:
         sampled = inside & (counts == 0)
         aggregated = counts > 0
         if not (sampled.any() or aggregated.any()):
-            raise ValueError(
+            raise InputError(
                 "the camera sees no ground inside the grid "
                 f"(x {self.spec.origin[0]}..{self.spec.origin[0] + nx * res} m, "
                 f"y {self.spec.origin[1]}..{self.spec.origin[1] + ny * res} m): check its height, "
@@ -225,7 +226,7 @@ class GroundProjector:
 
     def _check_image_shape(self, shape: tuple[int, ...], what: str) -> None:
         if tuple(shape) != self.image_size:
-            raise ValueError(
+            raise InputError(
                 f"{what} has image size {tuple(shape)} (h, w) but the camera expects "
                 f"{self.image_size}; resize it or use camera.scaled_to({tuple(shape)})"
             )
@@ -242,12 +243,12 @@ class GroundProjector:
         """
         arr = np.asarray(values)
         if arr.ndim not in (2, 3) or arr.size == 0:
-            raise ValueError(f"values must be (H, W) or (C, H, W), got shape {arr.shape}")
+            raise InputError(f"values must be (H, W) or (C, H, W), got shape {arr.shape}")
         if not np.issubdtype(arr.dtype, np.floating):
             if arr.dtype == np.bool_ or np.issubdtype(arr.dtype, np.integer):
                 arr = arr.astype(np.float32)
             else:
-                raise ValueError(f"values must be numeric, got dtype {arr.dtype}")
+                raise InputError(f"values must be numeric, got dtype {arr.dtype}")
         self._check_image_shape(arr.shape[-2:], "values")
         flat = np.ascontiguousarray(arr, dtype=np.float32).reshape(
             -1, arr.shape[-2] * arr.shape[-1]
@@ -270,9 +271,9 @@ class GroundProjector:
         """
         arr = np.asarray(labels)
         if arr.ndim != 2:
-            raise ValueError(f"labels must be a 2-D (H, W) map, got shape {arr.shape}")
+            raise InputError(f"labels must be a 2-D (H, W) map, got shape {arr.shape}")
         if arr.dtype != np.uint8:
-            raise ValueError(f"labels must be uint8, got {arr.dtype}")
+            raise InputError(f"labels must be uint8, got {arr.dtype}")
         self._check_image_shape(arr.shape, "labels")
         flat = arr.ravel()
         out = np.zeros(self._nearest.shape, dtype=np.uint8)
@@ -304,12 +305,12 @@ class GroundProjector:
         threshold, min_share = model.lethal_probability, model.lethal_share
         p = np.asarray(probs, dtype=np.float32)
         if p.ndim != 3 or p.shape[0] != 3:
-            raise ValueError(
+            raise InputError(
                 f"probs must be (3, H, W) [impossible, possible, preferable], got shape {p.shape}"
             )
         self._check_image_shape(p.shape[1:], "probs")
         if not np.isfinite(p).all() or p.min() < -1e-4 or p.max() > 1 + 1e-4:
-            raise ValueError("probs must be finite probabilities in [0, 1]")
+            raise InputError("probs must be finite probabilities in [0, 1]")
         grid = self.project(p)
         cost = model.severity(grid)
         share = self._matrix @ (p[0] >= threshold).astype(np.float32).ravel()
@@ -324,5 +325,5 @@ def _cost_model(cost_model: CostModel | None) -> CostModel:
     if cost_model is None:
         return DEFAULT_COST_MODEL
     if not isinstance(cost_model, CostModel):
-        raise ValueError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
+        raise InputError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
     return cost_model

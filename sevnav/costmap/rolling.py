@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.errors import InputError
 from sevnav.levels import severity_cost
 
 __all__ = ["RollingCostmap"]
@@ -82,18 +83,18 @@ class RollingCostmap:
         frame_id: str = "odom",
     ) -> None:
         if not (math.isfinite(resolution) and resolution > 0):
-            raise ValueError(f"resolution must be positive [m/cell], got {resolution!r}")
+            raise InputError(f"resolution must be positive [m/cell], got {resolution!r}")
         nx, ny = (int(round(float(s) / resolution)) for s in size_m)
         if nx < 1 or ny < 1:
-            raise ValueError(f"size_m {size_m} holds no cell at {resolution} m/cell")
+            raise InputError(f"size_m {size_m} holds no cell at {resolution} m/cell")
         if not 0.0 < decay <= 1.0:
-            raise ValueError(f"decay must be in (0, 1] per update, got {decay!r}")
+            raise InputError(f"decay must be in (0, 1] per update, got {decay!r}")
         if not 0.0 < lethal_share <= 1.0:
-            raise ValueError(f"lethal_share must be in (0, 1], got {lethal_share!r}")
+            raise InputError(f"lethal_share must be in (0, 1], got {lethal_share!r}")
         if not (math.isfinite(min_weight) and min_weight >= 0.0):
-            raise ValueError(f"min_weight must be >= 0, got {min_weight!r}")
+            raise InputError(f"min_weight must be >= 0, got {min_weight!r}")
         if interpolation not in _INTERPOLATION:
-            raise ValueError(
+            raise InputError(
                 f"interpolation must be one of {sorted(_INTERPOLATION)}, got {interpolation!r}"
             )
         self.resolution = float(resolution)
@@ -178,7 +179,7 @@ class RollingCostmap:
         """
         values = np.asarray(pose, dtype=np.float64).ravel()
         if values.shape != (3,) or not np.isfinite(values).all():
-            raise ValueError(f"pose must be 3 finite numbers (x [m], y [m], yaw [rad]), got {pose}")
+            raise InputError(f"pose must be 3 finite numbers (x [m], y [m], yaw [rad]), got {pose}")
         x, y, yaw = (float(v) for v in values)
         src = self._observation(probs, spec, weight, lethal)
         self._recentre(x, y)
@@ -208,7 +209,7 @@ class RollingCostmap:
         p = np.ascontiguousarray(probs, dtype=np.float32)
         shape = tuple(spec.shape)
         if p.shape != (3, *shape):
-            raise ValueError(
+            raise InputError(
                 f"probs must have shape (3, ny, nx) = {(3, *shape)} of the grid spec, got {p.shape}"
             )
         seen = np.isfinite(p[0] + p[1] + p[2])
@@ -217,17 +218,17 @@ class RollingCostmap:
         else:
             w = np.asarray(weight, dtype=np.float32)
             if w.shape != shape or not np.isfinite(w).all() or (w < 0).any():
-                raise ValueError(f"weight must be finite, >= 0 and of shape {shape}")
+                raise InputError(f"weight must be finite, >= 0 and of shape {shape}")
             w = np.where(seen, w, np.float32(0.0))
         if lethal is None:
             share = (p[0] >= 0.5).astype(np.float32)
         else:
             share = np.asarray(lethal, dtype=np.float32)
             if share.shape != shape:
-                raise ValueError(f"lethal must have shape {shape}, got {share.shape}")
+                raise InputError(f"lethal must have shape {shape}, got {share.shape}")
             share = np.where(seen, share, np.float32(0.0))
             if not ((share >= 0.0) & (share <= 1.0)).all():
-                raise ValueError("lethal must hold shares in [0, 1] where the cell is seen")
+                raise InputError("lethal must hold shares in [0, 1] where the cell is seen")
         wp = np.where(seen, p, np.float32(0.0)) * w
         return cv2.merge([wp[0], wp[1], wp[2], w, w * share])
 

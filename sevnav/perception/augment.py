@@ -29,6 +29,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
+
 __all__ = ["apply_transform", "train_transform", "val_transform"]
 
 #: Crop side ratio range of the paper's random crop.
@@ -37,13 +39,13 @@ CROP_RATIO = (0.8, 0.9)
 
 def _check_size(input_size: tuple[int, int]) -> tuple[int, int]:
     if len(input_size) != 2 or min(int(s) for s in input_size) < 8:
-        raise ValueError(f"input_size must be (height, width) of at least 8 px, got {input_size!r}")
+        raise InputError(f"input_size must be (height, width) of at least 8 px, got {input_size!r}")
     return int(input_size[0]), int(input_size[1])
 
 
 def _check_void(void: int) -> int:
     if not 0 <= int(void) <= 255:
-        raise ValueError(f"void must be a uint8 mask value in 0..255, got {void!r}")
+        raise InputError(f"void must be a uint8 mask value in 0..255, got {void!r}")
     return int(void)
 
 
@@ -143,11 +145,11 @@ def apply_transform(
         ValueError: If the arrays have the wrong shape or dtype.
     """
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise ValueError(
+        raise InputError(
             f"image must be (H, W, 3) uint8 RGB, got shape {image.shape} dtype {image.dtype}"
         )
     if mask.shape != image.shape[:2] or mask.dtype != np.uint8:
-        raise ValueError(
+        raise InputError(
             f"mask must be (H, W) uint8 of the image's size {image.shape[:2]}, got shape "
             f"{mask.shape} dtype {mask.dtype}"
         )

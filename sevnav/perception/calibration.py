@@ -22,6 +22,7 @@ import torch
 from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 
+from sevnav.errors import InputError
 from sevnav.perception.datasets import Frame
 from sevnav.perception.segmenter import Segmenter
 
@@ -55,7 +56,7 @@ def collect_logits(
         ValueError: No frame or no labelled pixel.
     """
     if len(frames) == 0:
-        raise ValueError("calibration needs at least one labelled frame")
+        raise InputError("calibration needs at least one labelled frame")
     rng = np.random.default_rng(seed)
     h, w = segmenter.input_size
     all_logits, all_targets = [], []
@@ -69,7 +70,7 @@ def collect_logits(
         all_logits.append(logits[:, pick].T)
         all_targets.append(levels[pick].astype(np.int64) - 1)
     if not all_logits:
-        raise ValueError("calibration frames hold no labelled (non-void) pixel")
+        raise InputError("calibration frames hold no labelled (non-void) pixel")
     return np.concatenate(all_logits).astype(np.float32), np.concatenate(all_targets)
 
 
@@ -131,7 +132,7 @@ def fit_temperature(logits: NDArray[np.float32], target: NDArray[np.int64]) -> f
         True
     """
     if len(logits) == 0 or len(logits) != len(target):
-        raise ValueError(
+        raise InputError(
             f"need matching non-empty logits and targets, got {len(logits)} and {len(target)}"
         )
     result = minimize_scalar(

@@ -59,10 +59,10 @@ def _check_plain(value: Any, where: str) -> None:
     if isinstance(value, Mapping):
         for key, item in value.items():
             if not isinstance(key, str):
-                raise ValueError(f"{where} keys must be str, got {key!r}")
+                raise InputError(f"{where} keys must be str, got {key!r}")
             _check_plain(item, f"{where}[{key!r}]")
         return
-    raise ValueError(
+    raise InputError(
         f"{where} must hold only str/int/float/bool/None, lists and dicts "
         f"(weights_only loading), got {type(value).__name__}"
     )
@@ -143,7 +143,7 @@ def save_model(
         ValueError: ``input_size`` is not two ints ≥ 32, or ``meta`` holds non-plain values.
     """
     if not isinstance(model, SegNet):
-        raise ValueError(f"model must be a SegNet, got {type(model).__name__}")
+        raise InputError(f"model must be a SegNet, got {type(model).__name__}")
     h, w = _check_size(input_size)
     meta = dict(meta or {})
     _check_plain(meta, "meta")
@@ -179,23 +179,23 @@ def _read(path: Path, map_location: str | torch.device) -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location=map_location, weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, OSError) as exc:
-        raise ValueError(
+        raise InputError(
             f"{path} is not a sevnav model file (torch.load failed: {type(exc).__name__})"
         ) from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise ValueError(
+        raise InputError(
             f"{path} is not a sevnav model file (expected format {FORMAT!r}, got {found!r})"
         )
     if payload.get("version") != VERSION:
-        raise ValueError(
+        raise InputError(
             f"{path} is a sevnav model file of version {payload.get('version')!r}; "
             f"this sevnav reads version {VERSION}"
         )
     config = payload.get("config")
     missing = [k for k in _CONFIG_KEYS if not isinstance(config, dict) or k not in config]
     if missing or not isinstance(payload.get("state_dict"), dict):
-        raise ValueError(
+        raise InputError(
             f"{path} is not a sevnav model file (config keys missing: {missing}, "
             f"state_dict present: {isinstance(payload.get('state_dict'), dict)})"
         )
@@ -229,7 +229,7 @@ def load_model(
         model = SegNet(**args)
         model.load_state_dict(payload["state_dict"], strict=True)
     except (RuntimeError, TypeError, ValueError) as exc:
-        raise ValueError(
+        raise InputError(
             f"{path} is not a sevnav model file: its weights do not fit its config ({exc})"
         ) from exc
     model.to(map_location).eval()

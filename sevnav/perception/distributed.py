@@ -18,6 +18,8 @@ from typing import Any
 import torch
 import torch.distributed as dist
 
+from sevnav.errors import InputError
+
 __all__ = ["DistContext", "init_distributed", "shutdown_distributed"]
 
 _log = logging.getLogger(__name__)
@@ -91,7 +93,7 @@ def _env_int(name: str, default: int) -> int:
     try:
         return int(text)
     except ValueError:
-        raise ValueError(f"environment variable {name} must be an integer, got {text!r}") from None
+        raise InputError(f"environment variable {name} must be an integer, got {text!r}") from None
 
 
 def _pick_device(device: str, local_rank: int) -> torch.device:
@@ -99,11 +101,11 @@ def _pick_device(device: str, local_rank: int) -> torch.device:
         device = "cuda" if torch.cuda.is_available() else "cpu"
     if device == "cuda":
         if not torch.cuda.is_available():
-            raise ValueError("device 'cuda' was asked for, but torch sees no CUDA device")
+            raise InputError("device 'cuda' was asked for, but torch sees no CUDA device")
         return torch.device("cuda", local_rank % torch.cuda.device_count())
     if device == "cpu":
         return torch.device("cpu")
-    raise ValueError(f"device must be 'auto', 'cpu' or 'cuda', got {device!r}")
+    raise InputError(f"device must be 'auto', 'cpu' or 'cuda', got {device!r}")
 
 
 def init_distributed(device: str = "auto") -> DistContext:
@@ -124,7 +126,7 @@ def init_distributed(device: str = "auto") -> DistContext:
     rank = _env_int("RANK", 0)
     local_rank = _env_int("LOCAL_RANK", 0)
     if world_size < 1 or not 0 <= rank < world_size:
-        raise ValueError(f"need 0 <= RANK < WORLD_SIZE, got RANK={rank} WORLD_SIZE={world_size}")
+        raise InputError(f"need 0 <= RANK < WORLD_SIZE, got RANK={rank} WORLD_SIZE={world_size}")
     torch_device = _pick_device(device, local_rank)
     if torch_device.type == "cuda":
         torch.cuda.set_device(torch_device)

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
+from sevnav.errors import InputError
 from sevnav.perception.datasets import Frame
 from sevnav.perception.loss_weights import EVAL_RANGE, loss_weight_map
 from sevnav.perception.metrics import DriveabilityMetrics
@@ -54,9 +55,9 @@ def iter_predictions(
         ValueError: ``limit`` or ``batch_size`` below 1.
     """
     if limit is not None and limit < 1:
-        raise ValueError(f"limit must be >= 1 or None, got {limit}")
+        raise InputError(f"limit must be >= 1 or None, got {limit}")
     if batch_size < 1:
-        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        raise InputError(f"batch_size must be >= 1, got {batch_size}")
     n = len(frames) if limit is None else min(limit, len(frames))
     with tqdm(total=n, desc=desc, unit="frame", file=sys.stderr, disable=not progress) as bar:
         for start in range(0, n, batch_size):

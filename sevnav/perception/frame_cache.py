@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from sevnav.errors import InputError
 from sevnav.perception.datasets import Frame
 
 __all__ = ["CachedFrames", "cache_frames", "cache_size_for"]
@@ -157,10 +158,10 @@ def cache_frames(
         ValueError: ``frames`` is empty or ``size`` is not positive.
     """
     if len(frames) == 0:
-        raise ValueError("cannot cache an empty frame sequence")
+        raise InputError("cannot cache an empty frame sequence")
     h, w = (int(v) for v in size)
     if h < 1 or w < 1:
-        raise ValueError(f"cache size must be positive (h, w), got {size}")
+        raise InputError(f"cache size must be positive (h, w), got {size}")
     key = _fingerprint(frames, (h, w))
     folder = Path(cache_root) / key
     meta_path = folder / "meta.json"

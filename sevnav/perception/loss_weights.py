@@ -29,6 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from skimage.filters import roberts
 
+from sevnav.errors import InputError
+
 __all__ = ["EVAL_RANGE", "TRAIN_RANGE", "loss_weight_map"]
 
 TRAIN_RANGE = (0.0, 10.0)
@@ -71,14 +73,14 @@ def loss_weight_map(
     """
     lv = np.asarray(levels)
     if lv.ndim != 2 or lv.size == 0:
-        raise ValueError(f"levels must be a non-empty (H, W) map, got shape {lv.shape}")
+        raise InputError(f"levels must be a non-empty (H, W) map, got shape {lv.shape}")
     if lv.dtype.kind not in "iu":
-        raise ValueError(f"levels must be an integer (uint8) level map, got dtype {lv.dtype}")
+        raise InputError(f"levels must be an integer (uint8) level map, got dtype {lv.dtype}")
     low, high = (float(v) for v in out_range)
     if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise ValueError(f"out_range must be finite (low, high) with low < high, got {out_range}")
+        raise InputError(f"out_range must be finite (low, high) with low < high, got {out_range}")
     if not (math.isfinite(beta) and beta >= 0):
-        raise ValueError(f"beta must be a finite number >= 0, got {beta!r}")
+        raise InputError(f"beta must be a finite number >= 0, got {beta!r}")
     height = lv.shape[0]
     binary = np.where(_edges(lv), 0, 255).astype(np.uint8)
     dist = cv2.distanceTransform(binary, cv2.DIST_L2, cv2.DIST_MASK_5).astype(np.float64)

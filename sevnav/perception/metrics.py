@@ -21,6 +21,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
 from sevnav.perception.loss_weights import EVAL_RANGE, loss_weight_map
 
 __all__ = ["DriveabilityMetrics"]
@@ -66,21 +67,21 @@ class DriveabilityMetrics:
         for name, a in (("pred_levels", pred_levels), ("gt_levels", gt_levels)):
             if not isinstance(a, np.ndarray) or a.ndim != 2 or a.dtype.kind not in "iu":
                 desc = (a.shape, a.dtype) if isinstance(a, np.ndarray) else type(a).__name__
-                raise ValueError(f"{name} must be an (H, W) integer (uint8) array, got {desc}")
+                raise InputError(f"{name} must be an (H, W) integer (uint8) array, got {desc}")
         if pred_levels.shape != gt_levels.shape:
-            raise ValueError(
+            raise InputError(
                 f"pred_levels {pred_levels.shape} and gt_levels {gt_levels.shape} differ in shape"
             )
         if pred_levels.size and (pred_levels.min() < 1 or pred_levels.max() > 3):
-            raise ValueError(
+            raise InputError(
                 f"pred_levels must hold 1..3, got range [{pred_levels.min()}, {pred_levels.max()}]"
             )
         if gt_levels.size and (gt_levels.min() < 0 or gt_levels.max() > 3):
-            raise ValueError(
+            raise InputError(
                 f"gt_levels must hold 0 (void)..3, got range [{gt_levels.min()}, {gt_levels.max()}]"
             )
         if weights is not None and np.shape(weights) != gt_levels.shape:
-            raise ValueError(
+            raise InputError(
                 f"weights must have the labels' shape {gt_levels.shape}, got {np.shape(weights)}"
             )
 
@@ -110,7 +111,7 @@ class DriveabilityMetrics:
         gt = gt_levels[valid].astype(np.int64)
         w = np.asarray(weights, dtype=np.float64)[valid]
         if not np.isfinite(w).all():
-            raise ValueError("weights must be finite on valid (non-void) pixels")
+            raise InputError("weights must be finite on valid (non-void) pixels")
         red_gt, green_pred = gt == 1, pred == 3
         red_hit, green_hit = red_gt & (pred == 1), green_pred & (gt == 3)
         diff = np.abs(pred - gt)

@@ -39,6 +39,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from sevnav.errors import InputError
 from sevnav.perception.mc_dropout import (
     SampledDropout,
     SharedUnpool,
@@ -84,7 +85,7 @@ def segnet_channels(width: float) -> tuple[int, ...]:
         (16, 32, 64, 128, 128)
     """
     if not (isinstance(width, (int, float)) and 0.0 < float(width) < float("inf")):
-        raise ValueError(f"width must be a positive finite number, got {width!r}")
+        raise InputError(f"width must be a positive finite number, got {width!r}")
     return tuple(max(1, int(round(c * width))) for c in FILTER_CONFIG)
 
 
@@ -153,9 +154,9 @@ class SegNet(nn.Module):
         super().__init__()
         for name, value in (("num_classes", num_classes), ("in_channels", in_channels)):
             if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive int, got {value!r}")
+                raise InputError(f"{name} must be a positive int, got {value!r}")
         if not 0.0 <= drop_rate < 1.0:
-            raise ValueError(f"drop_rate must be in [0, 1), got {drop_rate!r}")
+            raise InputError(f"drop_rate must be in [0, 1), got {drop_rate!r}")
         self.num_classes = num_classes
         self.width = float(width)
         self.in_channels = in_channels
@@ -210,11 +211,11 @@ class SegNet(nn.Module):
             The :class:`Stem`: features before the first dropout and the pooling indices.
         """
         if x.ndim != 4 or x.shape[1] != self.in_channels:
-            raise ValueError(
+            raise InputError(
                 f"SegNet expects input (B, {self.in_channels}, H, W), got shape {tuple(x.shape)}"
             )
         if x.shape[-2] < MIN_INPUT_SIZE or x.shape[-1] < MIN_INPUT_SIZE:
-            raise ValueError(
+            raise InputError(
                 f"SegNet needs H, W >= {MIN_INPUT_SIZE} px (five 2x2 poolings), "
                 f"got {tuple(x.shape[-2:])}"
             )
@@ -244,7 +245,7 @@ class SegNet(nn.Module):
             of input ``b``.
         """
         if not isinstance(copies, int) or copies < 1:
-            raise ValueError(f"copies must be an int >= 1, got {copies!r}")
+            raise InputError(f"copies must be an int >= 1, got {copies!r}")
 
         feat = stem.features
         if copies > 1:
@@ -292,7 +293,7 @@ class SegNet(nn.Module):
             ValueError: ``num_classes`` is not a positive int.
         """
         if not isinstance(num_classes, int) or num_classes < 1:
-            raise ValueError(f"num_classes must be a positive int, got {num_classes!r}")
+            raise InputError(f"num_classes must be a positive int, got {num_classes!r}")
         old = self.classifier
         self.classifier = nn.Conv2d(old.in_channels, num_classes, 3, padding=1).to(
             device=old.weight.device, dtype=old.weight.dtype
@@ -311,7 +312,7 @@ class SegNet(nn.Module):
             ValueError: The model does not take one gray channel.
         """
         if self.in_channels != 1:
-            raise ValueError(f"expand_gray_to_rgb needs a 1-channel model, got {self.in_channels}")
+            raise InputError(f"expand_gray_to_rgb needs a 1-channel model, got {self.in_channels}")
         stem_block = cast(_Encoder, self.encoders[0])
         first = stem_block.features[0]
         assert isinstance(first, nn.Conv2d)

@@ -49,6 +49,8 @@ import time
 from collections.abc import Hashable, Iterator
 from dataclasses import dataclass
 
+from sevnav.errors import InputError
+
 __all__ = [
     "INFERENCE_SPIN_COUNT",
     "RuntimeSettings",
@@ -167,7 +169,7 @@ def configure_runtime(
         >>> settings = configure_runtime()  # doctest: +SKIP
     """
     if threads is not None and (not isinstance(threads, int) or threads < 1):
-        raise ValueError(f"threads must be a positive int or None, got {threads!r}")
+        raise InputError(f"threads must be a positive int or None, got {threads!r}")
     first = "settings" not in _state
     openmp_env = _set_openmp_env() if first else _state["settings"].openmp_env
     import torch

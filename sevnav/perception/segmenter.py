@@ -27,6 +27,7 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from sevnav.errors import InputError
 from sevnav.levels import expected_driveability
 from sevnav.perception.checkpoint import load_model
 from sevnav.perception.model import SegNet
@@ -105,15 +106,15 @@ def _is_channels_last(model: nn.Module) -> bool:
 
 def _check_image(image: object, index: int) -> NDArray[np.uint8]:
     if not isinstance(image, np.ndarray):
-        raise ValueError(f"image {index} must be a numpy array, got {type(image).__name__}")
+        raise InputError(f"image {index} must be a numpy array, got {type(image).__name__}")
     if image.dtype != np.uint8:
-        raise ValueError(f"image {index} must be uint8, got dtype {image.dtype}")
+        raise InputError(f"image {index} must be uint8, got dtype {image.dtype}")
     if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
-        raise ValueError(
+        raise InputError(
             f"image {index} must be (H, W, 3) RGB or (H, W) gray, got shape {image.shape}"
         )
     if image.shape[0] == 0 or image.shape[1] == 0:
-        raise ValueError(f"image {index} is empty, got shape {image.shape}")
+        raise InputError(f"image {index} is empty, got shape {image.shape}")
     return image
 
 
@@ -143,15 +144,15 @@ class Segmenter:
         """Wrap a model; see :meth:`from_model`."""
         if not isinstance(model, SegNet) or model.num_classes != 3:
             got = model.num_classes if isinstance(model, SegNet) else type(model).__name__
-            raise ValueError(f"Segmenter needs a 3-class SegNet, got {got}")
+            raise InputError(f"Segmenter needs a 3-class SegNet, got {got}")
         if model.in_channels not in (1, 3):
-            raise ValueError(f"Segmenter supports 1 or 3 input channels, got {model.in_channels}")
+            raise InputError(f"Segmenter supports 1 or 3 input channels, got {model.in_channels}")
         if len(input_size) != 2 or min(input_size) < 32:
-            raise ValueError(f"input_size must be (h, w) >= 32 px, got {tuple(input_size)}")
+            raise InputError(f"input_size must be (h, w) >= 32 px, got {tuple(input_size)}")
         if not isinstance(batch_size, int) or batch_size < 1:
-            raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
+            raise InputError(f"batch_size must be a positive int, got {batch_size!r}")
         if not (math.isfinite(temperature) and temperature > 0):
-            raise ValueError(f"temperature must be a positive number, got {temperature!r}")
+            raise InputError(f"temperature must be a positive number, got {temperature!r}")
         self.temperature = float(temperature)
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self.in_channels = model.in_channels
@@ -279,7 +280,7 @@ class Segmenter:
             ValueError: As in :meth:`predict`; the message names the image's index.
         """
         if not isinstance(samples, int) or samples < 0:
-            raise ValueError(f"samples must be an int >= 0, got {samples!r}")
+            raise InputError(f"samples must be an int >= 0, got {samples!r}")
         checked = [_check_image(im, i) for i, im in enumerate(images)]
         results: list[Driveability] = []
         for start in range(0, len(checked), self.batch_size):

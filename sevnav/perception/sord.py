@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from numpy.typing import NDArray
 from torch import Tensor
 
+from sevnav.errors import InputError
 from sevnav.levels import LEVEL_RANKS
 
 __all__ = ["DISTANCES", "RANKS", "driveability_loss", "levels_to_target", "sord_soft_labels"]
@@ -41,7 +42,7 @@ def _phi(ranks: Tensor, alpha: float, distance: str) -> Tensor:
         return (alpha * t - alpha * k).abs()
     if distance == "l2":
         return (alpha * t - alpha * k) ** 2
-    raise ValueError(f"distance must be one of {DISTANCES}, got {distance!r}")
+    raise InputError(f"distance must be one of {DISTANCES}, got {distance!r}")
 
 
 def sord_table(
@@ -67,22 +68,22 @@ def sord_table(
     """
     r = torch.as_tensor([float(v) for v in ranks], dtype=torch.float64)
     if r.numel() < 2 or not torch.isfinite(r).all():
-        raise ValueError(f"ranks must be at least 2 finite numbers, got {tuple(ranks)}")
+        raise InputError(f"ranks must be at least 2 finite numbers, got {tuple(ranks)}")
     if distance == "logl2" and (r <= 0).any():
-        raise ValueError(f"logl2 needs positive ranks, got {tuple(ranks)}")
+        raise InputError(f"logl2 needs positive ranks, got {tuple(ranks)}")
     if not math.isfinite(alpha):
-        raise ValueError(f"alpha must be finite, got {alpha!r}")
+        raise InputError(f"alpha must be finite, got {alpha!r}")
     return torch.softmax(-_phi(r, float(alpha), distance), dim=1)
 
 
 def _check_target(target: Tensor, num_classes: int) -> None:
     if not isinstance(target, Tensor) or target.ndim != 3:
         shape = tuple(target.shape) if isinstance(target, Tensor) else type(target).__name__
-        raise ValueError(f"target must be a (B, H, W) integer tensor, got {shape}")
+        raise InputError(f"target must be a (B, H, W) integer tensor, got {shape}")
     if target.dtype.is_floating_point or target.dtype.is_complex or target.dtype == torch.bool:
-        raise ValueError(f"target must hold integer class indices, got dtype {target.dtype}")
+        raise InputError(f"target must hold integer class indices, got dtype {target.dtype}")
     if target.numel() and (int(target.min()) < -1 or int(target.max()) >= num_classes):
-        raise ValueError(
+        raise InputError(
             f"target values must be -1 (void) or 0..{num_classes - 1}, "
             f"got range [{int(target.min())}, {int(target.max())}]"
         )
@@ -151,18 +152,18 @@ def driveability_loss(
         ValueError: Shapes, dtypes or values that do not fit together.
     """
     if logits.ndim != 4:
-        raise ValueError(f"logits must be (B, C, H, W), got shape {tuple(logits.shape)}")
+        raise InputError(f"logits must be (B, C, H, W), got shape {tuple(logits.shape)}")
     num_classes = logits.shape[1]
     _check_target(target, num_classes)
     if target.shape != logits.shape[:1] + logits.shape[2:]:
-        raise ValueError(
+        raise InputError(
             f"target shape {tuple(target.shape)} does not match logits (B, H, W) = "
             f"{(logits.shape[0], *logits.shape[2:])}"
         )
     if weights is not None and not isinstance(weights, Tensor):
-        raise ValueError(f"weights must be a tensor or None, got {type(weights).__name__}")
+        raise InputError(f"weights must be a tensor or None, got {type(weights).__name__}")
     if weights is not None and weights.shape != target.shape:
-        raise ValueError(
+        raise InputError(
             f"weights must have the target's shape {tuple(target.shape)}, "
             f"got {tuple(weights.shape)}"
         )
@@ -170,7 +171,7 @@ def driveability_loss(
     log_p = F.log_softmax(logits.float(), dim=1)
     if soft:
         if len(ranks) != num_classes:
-            raise ValueError(
+            raise InputError(
                 f"soft labels need one rank per class: {num_classes} classes, ranks {tuple(ranks)}"
             )
         q = sord_soft_labels(target, ranks, alpha, distance)
@@ -204,16 +205,16 @@ def levels_to_target(levels: Tensor | NDArray[np.integer]) -> Tensor:
     """
     if isinstance(levels, np.ndarray):
         if levels.dtype.kind not in "iu":
-            raise ValueError(f"levels must be an integer (uint8) map, got dtype {levels.dtype}")
+            raise InputError(f"levels must be an integer (uint8) map, got dtype {levels.dtype}")
         t = torch.from_numpy(levels.astype(np.int64))  # a copy: also fine for read-only arrays
     elif isinstance(levels, Tensor):
         if levels.dtype.is_floating_point or levels.dtype.is_complex or levels.dtype == torch.bool:
-            raise ValueError(f"levels must be an integer (uint8) map, got dtype {levels.dtype}")
+            raise InputError(f"levels must be an integer (uint8) map, got dtype {levels.dtype}")
         t = levels.to(torch.int64)
     else:
-        raise ValueError(f"levels must be a numpy array or a tensor, got {type(levels).__name__}")
+        raise InputError(f"levels must be a numpy array or a tensor, got {type(levels).__name__}")
     if t.numel() and (int(t.min()) < 0 or int(t.max()) > 3):
-        raise ValueError(
+        raise InputError(
             f"levels must hold 0 (void) .. 3, got range [{int(t.min())}, {int(t.max())}]"
         )
     return t - 1

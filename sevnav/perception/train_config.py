@@ -6,6 +6,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from sevnav.errors import InputError
 from sevnav.perception.model import MIN_INPUT_SIZE
 from sevnav.perception.train_data import SplitSpec
 
@@ -101,45 +102,45 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         if self.stage not in STAGES:
-            raise ValueError(f"stage must be one of {STAGES}, got {self.stage!r}")
+            raise InputError(f"stage must be one of {STAGES}, got {self.stage!r}")
         if self.loss not in LOSSES:
-            raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
+            raise InputError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if not self.datasets:
-            raise ValueError("at least one training dataset is needed")
+            raise InputError("at least one training dataset is needed")
         if self.epochs < 1:
-            raise ValueError(f"epochs must be >= 1, got {self.epochs}")
+            raise InputError(f"epochs must be >= 1, got {self.epochs}")
         n = len(self.datasets)
         if self.batch_size is not None and (self.batch_size < 1 or self.batch_size % n):
-            raise ValueError(
+            raise InputError(
                 f"batch size must be a positive multiple of the {n} training datasets "
                 f"(balanced batches), got {self.batch_size}"
             )
         size = self.input_size
         if size is not None and (len(size) != 2 or min(size) < MIN_INPUT_SIZE):
-            raise ValueError(
+            raise InputError(
                 f"input size must be (h, w) of at least {MIN_INPUT_SIZE} px (five 2x2 poolings), "
                 f"got {tuple(size)}"
             )
         if self.width is not None and not (math.isfinite(self.width) and self.width > 0):
-            raise ValueError(f"width must be > 0, got {self.width}")
+            raise InputError(f"width must be > 0, got {self.width}")
         if self.lr is not None and not (math.isfinite(self.lr) and self.lr > 0):
-            raise ValueError(f"learning rate must be a finite number > 0, got {self.lr}")
+            raise InputError(f"learning rate must be a finite number > 0, got {self.lr}")
         for name in ("max_steps_per_epoch", "max_val_frames"):
             value = getattr(self, name)
             if value is not None and value < 1:
-                raise ValueError(f"{name} must be >= 1 or None, got {value}")
+                raise InputError(f"{name} must be >= 1 or None, got {value}")
         self._check_optimisation()
         if self.workers < 0:
-            raise ValueError(f"workers must be >= 0, got {self.workers}")
+            raise InputError(f"workers must be >= 0, got {self.workers}")
         if self.stage == "finetune-lw" and self.init is None and not self.resume:
-            raise ValueError("stage finetune-lw continues a transfer model: give init (--init)")
+            raise InputError("stage finetune-lw continues a transfer model: give init (--init)")
 
     def _check_optimisation(self) -> None:
         """Validate the schedule, regularisation and selection settings."""
         if self.schedule not in SCHEDULES:
-            raise ValueError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
+            raise InputError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
         if self.select not in SELECTIONS:
-            raise ValueError(f"select must be one of {SELECTIONS}, got {self.select!r}")
+            raise InputError(f"select must be one of {SELECTIONS}, got {self.select!r}")
         finite = {
             "weight_decay": (self.weight_decay, 0.0),
             "warmup_epochs": (self.warmup_epochs, 0.0),
@@ -147,11 +148,11 @@ class TrainConfig:
         }
         for name, (value, low) in finite.items():
             if not (math.isfinite(value) and value >= low):
-                raise ValueError(f"{name} must be a finite number >= {low}, got {value}")
+                raise InputError(f"{name} must be a finite number >= {low}, got {value}")
         if not self.min_lr_ratio <= 1.0:
-            raise ValueError(f"min_lr_ratio must be <= 1, got {self.min_lr_ratio}")
+            raise InputError(f"min_lr_ratio must be <= 1, got {self.min_lr_ratio}")
         if not (math.isfinite(self.sord_alpha) and self.sord_alpha > 0):
-            raise ValueError(f"sord_alpha must be a finite number > 0, got {self.sord_alpha}")
+            raise InputError(f"sord_alpha must be a finite number > 0, got {self.sord_alpha}")
 
     @property
     def effective_batch_size(self) -> int:

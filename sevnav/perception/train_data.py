@@ -24,6 +24,7 @@ import torch
 from numpy.typing import NDArray
 from torch.utils.data import Dataset
 
+from sevnav.errors import InputError
 from sevnav.perception.augment import apply_transform, train_transform, val_transform
 from sevnav.perception.datasets import Frame
 from sevnav.perception.loss_weights import loss_weight_map
@@ -74,7 +75,7 @@ class SplitSpec:
         name, sep1, rest = text.strip().partition(":")
         root, sep2, split = rest.rpartition(":")
         if not (sep1 and sep2 and name and root and split):
-            raise ValueError(f"a dataset must be given as NAME:ROOT:SPLIT, got {text!r}")
+            raise InputError(f"a dataset must be given as NAME:ROOT:SPLIT, got {text!r}")
         return cls(name=name, root=root, split=split)
 
 
@@ -88,7 +89,7 @@ def parse_dataset_specs(texts: Iterable[str]) -> tuple[SplitSpec, ...]:
     seen = [str(s) for s in specs]
     dup = sorted({s for s in seen if seen.count(s) > 1})
     if dup:
-        raise ValueError(f"each dataset split may be given once, got {dup} more than once")
+        raise InputError(f"each dataset split may be given once, got {dup} more than once")
     return specs
 
 
@@ -111,7 +112,7 @@ def holdout_mask(names: Sequence[str], fraction: float, *, salt: str) -> NDArray
         ValueError: ``fraction`` outside [0, 1).
     """
     if not 0.0 <= fraction < 1.0:
-        raise ValueError(f"validation fraction must be in [0, 1), got {fraction!r}")
+        raise InputError(f"validation fraction must be in [0, 1), got {fraction!r}")
     u = [
         int.from_bytes(hashlib.sha256(f"{salt}/{n}".encode()).digest()[:8], "big") / 2.0**64
         for n in names
@@ -155,7 +156,7 @@ def holdout_frames(
         The held-out frames, in split order.
     """
     if not 0.0 < fraction < 1.0:
-        raise ValueError(f"hold-out fraction (--holdout) must be in (0, 1), got {fraction!r}")
+        raise InputError(f"hold-out fraction (--holdout) must be in (0, 1), got {fraction!r}")
     names = getattr(frames, "names", None)
     names = names if names is not None else [f.name for f in frames]
     held = holdout_mask(names, fraction, salt=f"{dataset}:{split}")
@@ -197,9 +198,9 @@ class SegmentationSamples(Dataset):
             ValueError: ``sources`` and ``positions`` differ in length, or ``target`` is unknown.
         """
         if len(sources) != len(positions):
-            raise ValueError(f"{len(sources)} sources but {len(positions)} position lists")
+            raise InputError(f"{len(sources)} sources but {len(positions)} position lists")
         if target not in ("levels", "classes"):
-            raise ValueError(f"target must be 'levels' or 'classes', got {target!r}")
+            raise InputError(f"target must be 'levels' or 'classes', got {target!r}")
         self.sources = list(sources)
         self.positions = [np.asarray(p, dtype=np.int64) for p in positions]
         self.target: Target = target
@@ -221,7 +222,7 @@ class SegmentationSamples(Dataset):
         if self.target == "levels":
             mask = frame.levels
         elif frame.classes is None:
-            raise ValueError(f"frame {frame.name!r} has no class map; pretraining needs one")
+            raise InputError(f"frame {frame.name!r} has no class map; pretraining needs one")
         else:
             mask = frame.classes
         if seed >= 0:
@@ -238,7 +239,7 @@ class SegmentationSamples(Dataset):
             item["target"] = torch.from_numpy(target)
         if self.lw_range is not None:
             if self.target != "levels":
-                raise ValueError("loss weights are computed from level maps, not class maps")
+                raise InputError("loss weights are computed from level maps, not class maps")
             item["weights"] = torch.from_numpy(loss_weight_map(mask, self.lw_range))
         return item
 
@@ -277,15 +278,15 @@ class BalancedBatchSampler:
             ValueError: A source too small for one batch on every rank, or bad counts.
         """
         if per_source < 1 or world_size < 1 or not 0 <= rank < world_size:
-            raise ValueError(
+            raise InputError(
                 f"need per_source >= 1 and 0 <= rank < world_size, got per_source={per_source} "
                 f"rank={rank} world_size={world_size}"
             )
         if max_steps is not None and max_steps < 1:
-            raise ValueError(f"max_steps must be >= 1 or None, got {max_steps}")
+            raise InputError(f"max_steps must be >= 1 or None, got {max_steps}")
         self.sizes = [int(s) for s in sizes]
         if not self.sizes or min(self.sizes) < per_source * world_size:
-            raise ValueError(
+            raise InputError(
                 f"every training dataset needs at least per_source x world_size = "
                 f"{per_source * world_size} frames for one batch per rank, got sizes {self.sizes}"
             )

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
 from sevnav.perception.checkpoint import load_model
 from sevnav.perception.datasets import Frame, open_dataset
 from sevnav.perception.loss_weights import TRAIN_RANGE
@@ -92,11 +93,11 @@ def _check_one_class_list(splits: list[tuple[str, Sequence[Frame]]]) -> None:
     first_label, first = splits[0]
     names = tuple(getattr(first, "class_names", ()))
     if not names:
-        raise ValueError(f"{first_label} has no class list to pretrain on")
+        raise InputError(f"{first_label} has no class list to pretrain on")
     for label, frames in splits[1:]:
         other = tuple(getattr(frames, "class_names", ()))
         if other != names:
-            raise ValueError(
+            raise InputError(
                 f"pretraining needs one class list for all splits; {label} has {list(other)}, "
                 f"{first_label} has {list(names)}"
             )
@@ -118,7 +119,7 @@ def prepare_sources(config: TrainConfig) -> Sources:
         frames = _open(spec)
         held = holdout_mask(_names(frames), fraction, salt=f"{spec.name}:{spec.split}")
         if held.all():
-            raise ValueError(f"validation hold-out took every frame of {spec}")
+            raise InputError(f"validation hold-out took every frame of {spec}")
         train.append(frames)
         positions.append(np.flatnonzero(~held))
         if held.any():
@@ -127,7 +128,7 @@ def prepare_sources(config: TrainConfig) -> Sources:
         frames = _open(spec)
         val.append(ValSource(f"{spec.name}:{spec.split}", frames, np.arange(len(frames))))
     if not val:
-        raise ValueError(
+        raise InputError(
             "no validation frames: give validation datasets (--val-datasets) or a larger "
             f"hold-out fraction (--val-fraction, now {fraction})"
         )
@@ -221,9 +222,9 @@ def _model_config(model: SegNet, input_size: tuple[int, int]) -> dict[str, Any]:
 
 def _check_like(config: TrainConfig, model: SegNet, origin: str) -> None:
     if config.width is not None and not math.isclose(config.width, model.width):
-        raise ValueError(f"width {config.width} given, but {origin} has width {model.width}")
+        raise InputError(f"width {config.width} given, but {origin} has width {model.width}")
     if config.rgb is not None and config.rgb != (model.in_channels == 3):
-        raise ValueError(
+        raise InputError(
             f"{'RGB' if config.rgb else 'gray'} input asked for, but {origin} takes "
             f"{model.in_channels} channel(s)"
         )
@@ -258,7 +259,7 @@ def _fresh_model(
             model.replace_head(num_classes)
         return model, size, 0, None
     if model.num_classes != NUM_LEVELS:
-        raise ValueError(
+        raise InputError(
             f"finetune-lw continues a 3-level model; {config.init} has {model.num_classes} outputs"
         )
     opt_path = optimizer_file(config.init)
@@ -289,7 +290,7 @@ def _resume(config: TrainConfig, out_dir: Path) -> tuple[SegNet, dict[str, Any]]
     saved, now = state["config"], config.to_json()
     diff = [k for k in _RESUME_KEYS if saved.get(k) != now.get(k)]
     if diff:
-        raise ValueError(
+        raise InputError(
             f"--resume with settings that differ from the run in {out_dir}: "
             + ", ".join(f"{k}: {saved.get(k)!r} there, {now.get(k)!r} now" for k in diff)
         )
@@ -323,7 +324,7 @@ def prepare_model(
         _log.info("resuming %s after epoch %d", out_dir, state["epoch"])
     else:
         if (out_dir / RESUME_FILE).exists():
-            raise ValueError(
+            raise InputError(
                 f"{out_dir} already holds a training run; pass --resume to continue it "
                 "or choose another --out"
             )
@@ -339,7 +340,7 @@ def prepare_model(
         try:
             optimizer.load_state_dict(opt_state)
         except (ValueError, KeyError, RuntimeError) as exc:
-            raise ValueError(f"optimizer state does not fit the model: {exc}") from exc
+            raise InputError(f"optimizer state does not fit the model: {exc}") from exc
     for group in optimizer.param_groups:
         group["lr"] = config.effective_lr
         group["weight_decay"] = config.weight_decay

@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from sevnav.errors import InputError
+
 __all__ = [
     "BEST_FILE",
     "CONFIG_FILE",
@@ -109,11 +111,11 @@ def load_state(path: str | os.PathLike[str], *, kind: str) -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, OSError) as exc:
-        raise ValueError(f"{path} is not a sevnav training state file ({exc})") from exc
+        raise InputError(f"{path} is not a sevnav training state file ({exc})") from exc
     if not isinstance(payload, dict) or payload.get("format") != STATE_FORMAT:
-        raise ValueError(f"{path} is not a sevnav training state file")
+        raise InputError(f"{path} is not a sevnav training state file")
     if payload.get("version") != STATE_VERSION or payload.get("kind") != kind:
-        raise ValueError(
+        raise InputError(
             f"{path} is a training state file of kind {payload.get('kind')!r} version "
             f"{payload.get('version')!r}; expected kind {kind!r} version {STATE_VERSION}"
         )

@@ -32,6 +32,7 @@ from scipy import ndimage
 
 from sevnav.costmap import Costmap, CostModel
 from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.errors import InputError
 from sevnav.levels import LEVEL_BINS
 
 __all__ = ["LEVEL_BINS", "MIN_PIECE", "PathMetrics", "path_cost", "path_metrics", "segment_costs"]
@@ -86,9 +87,9 @@ class _Pieces:
 def _as_waypoints(waypoints: ArrayLike) -> NDArray[np.float64]:
     pts = np.asarray(waypoints, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0:
-        raise ValueError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
+        raise InputError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
     if not np.isfinite(pts).all():
-        raise ValueError("waypoints must be finite (x, y) [m]")
+        raise InputError("waypoints must be finite (x, y) [m]")
     return pts
 
 
@@ -158,9 +159,9 @@ def _piece_costs(
 
 def _check_weights(length_weight: float, unknown_cost: float | None) -> None:
     if not (math.isfinite(length_weight) and length_weight >= 0.0):
-        raise ValueError(f"length_weight must be a finite number >= 0, got {length_weight!r}")
+        raise InputError(f"length_weight must be a finite number >= 0, got {length_weight!r}")
     if unknown_cost is not None and not (math.isfinite(unknown_cost) and unknown_cost >= 0.0):
-        raise ValueError(
+        raise InputError(
             f"unknown_cost must be a finite number >= 0 or None (forbidden), got {unknown_cost!r}"
         )
 

@@ -28,6 +28,7 @@ from scipy import ndimage
 
 from sevnav.costmap import Costmap, CostModel
 from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.errors import InputError
 from sevnav.planning.grid_planner import cost_field
 from sevnav.planning.path import NoPathFound
 
@@ -67,9 +68,9 @@ def default_goal(
         NoPathFound: No known, non-lethal cell is reachable from the start.
     """
     if not 0.0 < far_fraction <= 1.0:
-        raise ValueError(f"far_fraction must be in (0, 1], got {far_fraction!r}")
+        raise InputError(f"far_fraction must be in (0, 1], got {far_fraction!r}")
     if not clearance >= 0.0:
-        raise ValueError(f"clearance must be >= 0 m, got {clearance!r}")
+        raise InputError(f"clearance must be >= 0 m, got {clearance!r}")
     model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
     field = cost_field(
         costmap, start, length_weight=model.length_weight, unknown_cost=model.unknown_cost

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap, CostModel
+from sevnav.errors import InputError
 from sevnav.planning.cost import PathMetrics, path_metrics
 
 __all__ = ["CURVED_SPACES", "NoPathFound", "PlannedPath", "SPACES"]
@@ -81,13 +82,13 @@ class PlannedPath:
     def __post_init__(self) -> None:
         pts = np.array(self.waypoints, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 1:
-            raise ValueError(f"waypoints must have shape (N, 2), got {pts.shape}")
+            raise InputError(f"waypoints must have shape (N, 2), got {pts.shape}")
         pts.setflags(write=False)
         object.__setattr__(self, "waypoints", pts)
         if self.headings is not None:
             yaw = np.array(self.headings, dtype=np.float64)
             if yaw.shape != (len(pts),):
-                raise ValueError(
+                raise InputError(
                     f"headings must have shape ({len(pts)},) like the waypoints, got {yaw.shape}"
                 )
             yaw.setflags(write=False)

@@ -101,17 +101,17 @@ def _point(costmap: Costmap, xy: Any, name: str, unknown_cost: float | None) -> 
     """Validate a start or goal point and return it as floats."""
     arr = np.asarray(xy, dtype=np.float64).reshape(-1)
     if arr.shape != (2,) or not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be a finite (x, y) [m], got {xy!r}")
+        raise InputError(f"{name} must be a finite (x, y) [m], got {xy!r}")
     x0, x1, y0, y1 = costmap.extent
     if not costmap.contains(arr)[0]:
-        raise ValueError(
+        raise InputError(
             f"{name} ({arr[0]:g}, {arr[1]:g}) m lies outside the map "
             f"x ∈ [{x0:g}, {x1:g}), y ∈ [{y0:g}, {y1:g}) m"
         )
     if costmap.lethal_at(arr)[0]:
-        raise ValueError(f"{name} ({arr[0]:g}, {arr[1]:g}) m lies in a lethal cell (an obstacle)")
+        raise InputError(f"{name} ({arr[0]:g}, {arr[1]:g}) m lies in a lethal cell (an obstacle)")
     if unknown_cost is None and np.isnan(costmap.cost_at(arr)[0]):
-        raise ValueError(
+        raise InputError(
             f"{name} ({arr[0]:g}, {arr[1]:g}) m lies in unknown space, which unknown_cost=None "
             "forbids; give an unknown_cost to allow it"
         )
@@ -127,12 +127,12 @@ def _check_options(
     smooth: bool,
 ) -> PlannerSpec:
     if name not in PLANNERS:
-        raise ValueError(f"unknown planner {name!r}; valid names: {', '.join(PLANNERS)}")
+        raise InputError(f"unknown planner {name!r}; valid names: {', '.join(PLANNERS)}")
     if space not in SPACES:
-        raise ValueError(f"unknown space {space!r}; valid spaces: {', '.join(SPACES)}")
+        raise InputError(f"unknown space {space!r}; valid spaces: {', '.join(SPACES)}")
     spec = PLANNERS[name]
     if spec.make_ompl is None and space != "r2":
-        raise ValueError(f"the grid planner plans in space 'r2' only, got space={space!r}")
+        raise InputError(f"the grid planner plans in space 'r2' only, got space={space!r}")
     if not (isinstance(time_limit, int | float) and 0 < time_limit <= MAX_TIME_LIMIT):
         raise InputError(
             f"time_limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
@@ -140,13 +140,13 @@ def _check_options(
         )
     if space in CURVED_SPACES:
         if turning_radius is None:
-            raise ValueError(f"space {space!r} needs a turning_radius [m] > 0")
+            raise InputError(f"space {space!r} needs a turning_radius [m] > 0")
         if not (math.isfinite(turning_radius) and turning_radius > 0):
-            raise ValueError(f"turning_radius must be > 0 m, got {turning_radius!r}")
+            raise InputError(f"turning_radius must be > 0 m, got {turning_radius!r}")
     elif turning_radius is not None:
-        raise ValueError(f"turning_radius applies to {CURVED_SPACES} only, not to {space!r}")
+        raise InputError(f"turning_radius applies to {CURVED_SPACES} only, not to {space!r}")
     if goal_tolerance is not None and not (math.isfinite(goal_tolerance) and goal_tolerance > 0):
-        raise ValueError(f"goal_tolerance must be > 0 [m] or None, got {goal_tolerance!r}")
+        raise InputError(f"goal_tolerance must be > 0 [m] or None, got {goal_tolerance!r}")
     return spec
 
 
@@ -165,9 +165,9 @@ def _yaw(value: float | None, default: float, space: str, name: str) -> float:
     if value is None:
         return default
     if space == "r2":
-        raise ValueError(f"{name} applies to the SE2 spaces only, not to 'r2'")
+        raise InputError(f"{name} applies to the SE2 spaces only, not to 'r2'")
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite [rad], got {value!r}")
+        raise InputError(f"{name} must be finite [rad], got {value!r}")
     return float(value)
 
 

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap
+from sevnav.errors import InputError
 from sevnav.planning.cell_walk import SUBCELLS, CellGrid
 from sevnav.planning.cost import path_cost, segment_costs
 from sevnav.planning.path import CURVED_SPACES
@@ -92,7 +93,7 @@ def smoothness(waypoints: ArrayLike) -> Smoothness:
     """
     pts = np.asarray(waypoints, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0:
-        raise ValueError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
+        raise InputError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
     d = np.diff(pts, axis=0)
     step = np.hypot(d[:, 0], d[:, 1])
     length = float(step.sum())
@@ -135,12 +136,12 @@ def smooth_path(
     """
     pts = np.asarray(waypoints, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0:
-        raise ValueError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
+        raise InputError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
     yaw = None if headings is None else np.asarray(headings, dtype=np.float64)
     if yaw is not None and yaw.shape != (len(pts),):
-        raise ValueError(f"headings must have shape ({len(pts)},), got {yaw.shape}")
+        raise InputError(f"headings must have shape ({len(pts)},), got {yaw.shape}")
     if space in CURVED_SPACES and (yaw is None or turning_radius is None):
-        raise ValueError(f"smoothing in space {space!r} needs the headings and turning_radius")
+        raise InputError(f"smoothing in space {space!r} needs the headings and turning_radius")
     weights: dict[str, Any] = {"length_weight": length_weight, "unknown_cost": unknown_cost}
     if len(pts) < 3 or not math.isfinite(path_cost(costmap, pts, **weights)):
         return pts, yaw

@@ -21,6 +21,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
+
 __all__ = ["IMAGE_ENCODINGS", "decode_compressed_image", "decode_image", "encode_rgb8"]
 
 # encoding -> (channels, bytes per channel, OpenCV conversion to RGB or None for RGB already)
@@ -64,14 +66,14 @@ def _pixels(msg: Any, channels: int, depth: int) -> NDArray[Any]:
     """``(H, W, C)`` array of the message's pixels, padding dropped, native byte order."""
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     if h <= 0 or w <= 0:
-        raise ValueError(f"image message has no pixels ({w}×{h}, w×h)")
+        raise InputError(f"image message has no pixels ({w}×{h}, w×h)")
     row = w * channels * depth
     data = np.frombuffer(
         memoryview(np.ascontiguousarray(msg.data)),  # type: ignore[arg-type]  # numpy<3.12 stubs
         dtype=np.uint8,
     )
     if step < row or data.size < step * (h - 1) + row:
-        raise ValueError(
+        raise InputError(
             f"image message of {w}×{h} {msg.encoding} needs a row step >= {row} bytes and "
             f"{step * (h - 1) + row} bytes of data, got step {step} and {data.size} bytes"
         )
@@ -113,12 +115,12 @@ def decode_image(msg: Any) -> NDArray[np.uint8]:
         return _to_8bit(cv2.cvtColor(np.ascontiguousarray(raw), _BAYER[encoding[6:10]]))
     if encoding in _YUV:
         if int(msg.width) % 2:
-            raise ValueError(f"{encoding} image must have an even width, got {msg.width}")
+            raise InputError(f"{encoding} image must have an even width, got {msg.width}")
         packed = _pixels(msg, 2, 1)
         return np.asarray(
             cv2.cvtColor(np.ascontiguousarray(packed), _YUV[encoding]), dtype=np.uint8
         )
-    raise ValueError(
+    raise InputError(
         f"image encoding {encoding!r} is not supported (depth, float and other encodings are "
         f"no camera frames); supported: {', '.join(IMAGE_ENCODINGS)}"
     )
@@ -141,16 +143,16 @@ def decode_compressed_image(msg: Any) -> NDArray[np.uint8]:
         dtype=np.uint8,
     )
     if "compresseddepth" in fmt.lower():
-        raise ValueError(f"compressed image format {fmt!r} is a depth image, not a camera frame")
+        raise InputError(f"compressed image format {fmt!r} is a depth image, not a camera frame")
     head = data[:8].tobytes()
     if not (head.startswith(b"\xff\xd8\xff") or head.startswith(b"\x89PNG\r\n\x1a\n")):
-        raise ValueError(
+        raise InputError(
             f"compressed image (format {fmt!r}) is neither JPEG nor PNG "
             f"(first bytes {head[:4].hex()})"
         )
     decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if decoded is None:
-        raise ValueError(f"compressed image (format {fmt!r}) cannot be decoded (corrupt data)")
+        raise InputError(f"compressed image (format {fmt!r}) cannot be decoded (corrupt data)")
     decoded = _to_8bit(decoded)
     if decoded.ndim == 2:
         return np.asarray(cv2.cvtColor(decoded, cv2.COLOR_GRAY2RGB), dtype=np.uint8)
@@ -166,7 +168,7 @@ def encode_rgb8(image: NDArray[np.uint8]) -> dict[str, Any]:
         ``data`` a flat uint8 array, rows without padding.
     """
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
-        raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {image.shape} {image.dtype}")
+        raise InputError(f"expected an (H, W, 3) uint8 RGB image, got {image.shape} {image.dtype}")
     h, w = image.shape[:2]
     return {
         "height": h,

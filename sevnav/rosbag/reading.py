@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
 from sevnav.rosbag.images import decode_compressed_image, decode_image
 from sevnav.rosbag.transforms import (
     PoseTrack,
@@ -193,7 +194,7 @@ class BagReader:
             try:
                 image = decode_compressed_image(msg) if compressed else decode_image(msg)
             except ValueError as exc:
-                raise ValueError(f"{topic} message {index}: {exc}") from exc
+                raise InputError(f"{topic} message {index}: {exc}") from exc
             stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
             yield BagFrame(index, stamp, log_time, frame_name(msg.header.frame_id), image)
 
@@ -201,7 +202,7 @@ class BagReader:
         """``header.frame_id`` of the first message on ``topic`` (no leading ``/``)."""
         for _, msg in self.messages(topic):
             return frame_name(msg.header.frame_id)
-        raise ValueError(f"topic {topic} of {self.path} holds no message")
+        raise InputError(f"topic {topic} of {self.path} holds no message")
 
     def camera_infos(self, topic: str) -> list[tuple[int, Any]]:
         """``(stamp_ns, sensor_msgs/CameraInfo)`` of every message on ``topic``."""
@@ -250,6 +251,6 @@ class BagReader:
             poses.append(planar_pose(matrix_from_transform(pose.position, pose.orientation)))
             frames = (frame_name(msg.header.frame_id), frame_name(msg.child_frame_id))
         if not times:
-            raise ValueError(f"odometry topic {topic} of {self.path} holds no message")
+            raise InputError(f"odometry topic {topic} of {self.path} holds no message")
         odom, base = frames
         return Odometry(topic, odom or "odom", base or "base_link", PoseTrack(times, poses))

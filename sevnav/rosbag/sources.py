@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.costmap import CameraModel
+from sevnav.errors import InputError
 from sevnav.rosbag.reading import CAMERA_INFO, IMAGE_TYPES, ODOMETRY, BagReader
 from sevnav.rosbag.transforms import PoseTrack, TransformTree
 
@@ -83,12 +84,12 @@ class Intrinsics:
         p = np.asarray(_field(msg, "p"), dtype=np.float64).reshape(3, 4)
         d = tuple(float(v) for v in _field(msg, "d"))
         if not k.any():
-            raise ValueError("the CameraInfo is uncalibrated (K = 0)")
+            raise InputError("the CameraInfo is uncalibrated (K = 0)")
         model = str(msg.distortion_model)
         if rectified:
             k, d = p[:, :3], ()
         elif model not in _OPENCV_MODELS and any(d):
-            raise ValueError(
+            raise InputError(
                 f"CameraInfo distortion model {model!r} is not supported "
                 "(plumb_bob or rational_polynomial, or rectified images)"
             )
@@ -125,7 +126,7 @@ class CameraInfoTrack:
 
     def __init__(self, topic: str, infos: Sequence[tuple[int, Intrinsics]]) -> None:
         if not infos:
-            raise ValueError(f"camera info topic {topic} holds no message")
+            raise InputError(f"camera info topic {topic} holds no message")
         ordered = sorted(infos, key=lambda item: item[0])
         self.topic = topic
         self._times = [t for t, _ in ordered]
@@ -150,7 +151,7 @@ class CameraInfoTrack:
             try:
                 infos.append((stamp, Intrinsics.from_camera_info(msg, rectified=rectified)))
             except ValueError as exc:
-                raise ValueError(f"{topic}: {exc}") from exc
+                raise InputError(f"{topic}: {exc}") from exc
         return cls(topic, infos)
 
 
@@ -184,19 +185,19 @@ def choose_image_topic(reader: BagReader, requested: str | None) -> str:
     listed = ", ".join(found) or "none"
     if requested is not None:
         if requested not in reader.topics:
-            raise ValueError(f"{reader.path} has no topic {requested}; image topics: {listed}")
+            raise InputError(f"{reader.path} has no topic {requested}; image topics: {listed}")
         if requested not in found:
-            raise ValueError(
+            raise InputError(
                 f"topic {requested} of {reader.path} holds {reader.topics[requested]}, not "
                 f"sensor_msgs/Image or CompressedImage; image topics: {listed}"
             )
         return requested
     if not found:
-        raise ValueError(
+        raise InputError(
             f"{reader.path} holds no images (no sensor_msgs/Image or CompressedImage topic)"
         )
     if len(found) > 1:
-        raise ValueError(
+        raise InputError(
             f"{reader.path} has several image topics ({listed}); pick one with --image-topic"
         )
     return found[0]
@@ -216,7 +217,7 @@ def choose_camera_info_topic(
     if reader.topics.get(requested) != CAMERA_INFO:
         infos = ", ".join(reader.topics_of(CAMERA_INFO)) or "none"
         what = "no topic" if requested not in reader.topics else "no CameraInfo topic"
-        raise ValueError(f"{reader.path} has {what} {requested}; CameraInfo topics: {infos}")
+        raise InputError(f"{reader.path} has {what} {requested}; CameraInfo topics: {infos}")
     return requested
 
 
@@ -243,9 +244,9 @@ def find_motion(
     if odom_topic is not None and odom_topic not in found:
         what = "no topic" if odom_topic not in reader.topics else "no nav_msgs/Odometry topic"
         listed = ", ".join(found) or "none"
-        raise ValueError(f"{reader.path} has {what} {odom_topic}; Odometry topics: {listed}")
+        raise InputError(f"{reader.path} has {what} {odom_topic}; Odometry topics: {listed}")
     if odom_topic is None and len(found) > 1:
-        raise ValueError(
+        raise InputError(
             f"{reader.path} has several odometry topics ({', '.join(found)}); pick one with "
             "--odom-topic"
         )

@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
+
 __all__ = [
     "PoseTrack",
     "TransformTree",
@@ -55,7 +57,7 @@ def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> NDArray[
     q = np.array([x, y, z, w], dtype=np.float64)
     n = float(np.linalg.norm(q))
     if not (math.isfinite(n) and n > 1e-12):
-        raise ValueError(f"quaternion (x, y, z, w) = {tuple(q)} is not a rotation")
+        raise InputError(f"quaternion (x, y, z, w) = {tuple(q)} is not a rotation")
     x, y, z, w = q / n
     return np.array(
         [
@@ -107,7 +109,7 @@ class TransformTree:
         """Add (or replace) the transform ``parent_from_child``."""
         parent, child = frame_name(parent), frame_name(child)
         if parent == child:
-            raise ValueError(f"a transform from frame {parent!r} to itself is not a TF edge")
+            raise InputError(f"a transform from frame {parent!r} to itself is not a TF edge")
         self._parent[child] = (parent, np.asarray(matrix, dtype=np.float64))
 
     @property
@@ -167,7 +169,7 @@ class PoseTrack:
         t = np.asarray(times_ns, dtype=np.int64)
         p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         if t.ndim != 1 or len(t) == 0 or len(t) != len(p) or not np.isfinite(p).all():
-            raise ValueError(
+            raise InputError(
                 f"a pose track needs N >= 1 stamps and N finite (x, y, yaw) poses, "
                 f"got {t.shape} stamps and {p.shape} poses"
             )

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
+from sevnav.errors import InputError
 from sevnav.rosbag.messages import COSTMAP_METADATA_MSG, COSTMAP_MSG
 
 if TYPE_CHECKING:
@@ -88,7 +89,7 @@ class BagWriter:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         if self.path.exists() or self.path.is_symlink():
-            raise ValueError(f"output {self.path} exists already; sevnav bag never overwrites")
+            raise InputError(f"output {self.path} exists already; sevnav bag never overwrites")
         self.ros_version = 1 if self.path.suffix == ".bag" else 2
         self._writer: Any = None
         self._store: Typestore | None = None
@@ -152,13 +153,13 @@ class BagWriter:
             ValueError: The bag is not open, or the topic was first written with another type.
         """
         if self._writer is None or self._store is None:
-            raise ValueError(f"bag {self.path} is not open for writing")
+            raise InputError(f"bag {self.path} is not open for writing")
         if topic not in self._connections:
             connection = self._writer.add_connection(topic, msgtype, typestore=self._store)
             self._connections[topic] = (msgtype, connection)
         known, connection = self._connections[topic]
         if known != msgtype:
-            raise ValueError(f"topic {topic} holds {known}, not {msgtype}")
+            raise InputError(f"topic {topic} holds {known}, not {msgtype}")
         message = _build(self._store, msgtype, fields)
         if self.ros_version == 1:
             raw = self._store.serialize_ros1(message, msgtype)

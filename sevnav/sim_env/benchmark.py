@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from sevnav.errors import InputError
 from sevnav.files import open_atomic
 from sevnav.planning import PLANNERS, NoPathFound, plan
 from sevnav.planning.smoothing import smoothness
@@ -232,7 +233,7 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
         return []
     older = len(header) < len(COLUMNS) and tuple(header) == COLUMNS[: len(header)]
     if tuple(header) != COLUMNS and not older:
-        raise ValueError(
+        raise InputError(
             f"{path} is not a sevnav benchmark file: expected columns {', '.join(COLUMNS)}, "
             f"got {', '.join(header)}"
         )
@@ -268,14 +269,14 @@ def _rewrite(csv_path: Path, rows: Iterable[dict[str, Any]]) -> None:
 def _check(planners: Sequence[str], time_limits: Sequence[float], episodes: int) -> None:
     unknown = [p for p in planners if p not in PLANNERS]
     if unknown or not planners:
-        raise ValueError(
+        raise InputError(
             f"unknown planner {', '.join(map(repr, unknown)) or '(none given)'}; "
             f"valid names: {', '.join(PLANNERS)}"
         )
     if not time_limits or not all(math.isfinite(t) and t > 0 for t in time_limits):
-        raise ValueError(f"time limits must be positive seconds, got {list(time_limits)}")
+        raise InputError(f"time limits must be positive seconds, got {list(time_limits)}")
     if int(episodes) != episodes or episodes < 1:
-        raise ValueError(f"episodes must be a count >= 1, got {episodes!r}")
+        raise InputError(f"episodes must be a count >= 1, got {episodes!r}")
 
 
 def run_benchmark(

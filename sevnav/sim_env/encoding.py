@@ -25,6 +25,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap, GridSpec
+from sevnav.errors import InputError
 
 __all__ = ["decode_path", "encode_observation", "encode_path", "make_spaces", "no_path_action"]
 
@@ -90,11 +91,11 @@ def encode_path(waypoints: ArrayLike, max_waypoints: int) -> dict[str, NDArray]:
     """
     pts = np.asarray(waypoints, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0:
-        raise ValueError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
+        raise InputError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
     if len(pts) > max_waypoints:
         pts = _drop_collinear(pts)
     if len(pts) > max_waypoints:
-        raise ValueError(
+        raise InputError(
             f"the path has {len(pts)} waypoints after dropping those on straight runs, "
             f"more than max_waypoints={max_waypoints}"
         )
@@ -119,11 +120,11 @@ def decode_path(action: Mapping[str, ArrayLike]) -> NDArray[np.float64]:
         count = int(np.asarray(action["count"]))
         waypoints = np.asarray(action["waypoints"], dtype=np.float64)
     except (KeyError, TypeError) as exc:
-        raise ValueError(
+        raise InputError(
             f"an action is a dict with 'waypoints' (M, 2) and 'count', got {action!r:.80}"
         ) from exc
     if waypoints.ndim != 2 or waypoints.shape[1] != 2 or not 0 <= count <= len(waypoints):
-        raise ValueError(
+        raise InputError(
             f"action count {count} must be within 0..{len(waypoints)} and waypoints (M, 2), "
             f"got shape {waypoints.shape}"
         )

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import CameraModel, Costmap, GroundProjector
+from sevnav.errors import InputError
 
 __all__ = [
     "FAR_BAND",
@@ -66,7 +67,7 @@ GRID_COUNT_KEYS = (
 def _check_band(name: str, band: tuple[float, float]) -> tuple[float, float]:
     lo, hi = float(band[0]), float(band[1])
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise ValueError(f"{name} must be (low, high) [m] with low < high, got {band!r}")
+        raise InputError(f"{name} must be (low, high) [m] with low < high, got {band!r}")
     return lo, hi
 
 
@@ -103,11 +104,11 @@ def grid_counts(
     """
     levels = np.asarray(gt_levels)
     if levels.shape != costmap.shape:
-        raise ValueError(
+        raise InputError(
             f"ground-truth level grid has shape {levels.shape}, the costmap {costmap.shape}"
         )
     if levels.dtype != np.uint8:
-        raise ValueError(f"ground-truth levels must be uint8 (0..3), got {levels.dtype}")
+        raise InputError(f"ground-truth levels must be uint8 (0..3), got {levels.dtype}")
     far_lo, far_hi = _check_band("far_band", far_band)
     near_lo, near_hi = _check_band("near_band", near_band)
     x_centres = costmap.origin[0] + (np.arange(costmap.shape[1]) + 0.5) * costmap.resolution
@@ -159,7 +160,7 @@ class GridMetrics:
         """Add the counts of one frame (see :func:`grid_counts`)."""
         far_free, far_lethal, near_impossible, near_missed = (int(c) for c in counts)
         if not (0 <= far_lethal <= far_free and 0 <= near_missed <= near_impossible):
-            raise ValueError(f"inconsistent grid counts {tuple(counts)}")
+            raise InputError(f"inconsistent grid counts {tuple(counts)}")
         self.far_free += far_free
         self.far_lethal += far_lethal
         self.near_impossible += near_impossible

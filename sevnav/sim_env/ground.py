@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.costmap.grid import GridSpec
+from sevnav.errors import InputError
 
 __all__ = ["GroundScene", "Obstacle"]
 
@@ -47,25 +48,25 @@ class Obstacle:
     def __post_init__(self) -> None:
         for name in ("x", "y", "height"):
             if not math.isfinite(float(getattr(self, name))):
-                raise ValueError(f"obstacle {name} must be finite, got {getattr(self, name)!r}")
+                raise InputError(f"obstacle {name} must be finite, got {getattr(self, name)!r}")
         if self.height <= 0:
-            raise ValueError(f"obstacle height must be > 0 m, got {self.height!r}")
+            raise InputError(f"obstacle height must be > 0 m, got {self.height!r}")
         if (self.radius is None) == (self.half_size is None):
-            raise ValueError(
+            raise InputError(
                 "an obstacle needs exactly one of radius (cylinder) and half_size (box), got "
                 f"radius={self.radius!r}, half_size={self.half_size!r}"
             )
         if self.radius is not None and not (math.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"obstacle radius must be > 0 m, got {self.radius!r}")
+            raise InputError(f"obstacle radius must be > 0 m, got {self.radius!r}")
         if self.half_size is not None:
             hx, hy = (float(v) for v in self.half_size)
             if not (math.isfinite(hx) and math.isfinite(hy) and hx > 0 and hy > 0):
-                raise ValueError(
+                raise InputError(
                     f"obstacle half_size must be two values > 0 m, got {self.half_size}"
                 )
             object.__setattr__(self, "half_size", (hx, hy))
         if len(self.colour) != 3 or not all(0 <= int(c) <= 255 for c in self.colour):
-            raise ValueError(f"obstacle colour must be RGB in 0..255, got {self.colour!r}")
+            raise InputError(f"obstacle colour must be RGB in 0..255, got {self.colour!r}")
 
     def footprint(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether ground points lie inside the obstacle's base.
@@ -190,27 +191,27 @@ class GroundScene:
     def __post_init__(self) -> None:
         levels = np.asarray(self.levels)
         if levels.ndim != 2 or levels.size == 0:
-            raise ValueError(f"levels must be a non-empty (ny, nx) array, got shape {levels.shape}")
+            raise InputError(f"levels must be a non-empty (ny, nx) array, got shape {levels.shape}")
         bad = ~np.isin(levels, (1, 2, 3))
         if bad.any():
-            raise ValueError(f"scene levels must be 1, 2 or 3, got value {levels[bad].flat[0]!r}")
+            raise InputError(f"scene levels must be 1, 2 or 3, got value {levels[bad].flat[0]!r}")
         if not (np.isfinite(self.resolution) and self.resolution > 0):
-            raise ValueError(f"resolution must be positive [m/cell], got {self.resolution!r}")
+            raise InputError(f"resolution must be positive [m/cell], got {self.resolution!r}")
         levels = levels.astype(np.uint8)
         levels.setflags(write=False)
         marking = None
         if self.marking is not None:
             marking = np.asarray(self.marking, dtype=np.float32)
             if marking.shape != levels.shape:
-                raise ValueError(
+                raise InputError(
                     f"marking shape {marking.shape} does not match levels shape {levels.shape}"
                 )
             if not (np.isfinite(marking).all() and marking.min() >= 0 and marking.max() <= 1):
-                raise ValueError("marking must hold paint coverage in [0, 1]")
+                raise InputError("marking must hold paint coverage in [0, 1]")
             marking.setflags(write=False)
         obstacles = tuple(self.obstacles)
         if not all(isinstance(o, Obstacle) for o in obstacles):
-            raise ValueError("obstacles must be Obstacle instances")
+            raise InputError("obstacles must be Obstacle instances")
         object.__setattr__(self, "levels", levels)
         object.__setattr__(self, "marking", marking)
         object.__setattr__(self, "obstacles", obstacles)

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import DEFAULT_CAUTION, Costmap, GroundProjector, cautious_probs
+from sevnav.errors import InputError
 
 __all__ = [
     "PERCEPTION_MODES",
@@ -128,7 +129,7 @@ class ModelPredictor(ProbabilityPredictor):
 
     def __init__(self, segmenter: Any, samples: int = 1, caution: float = DEFAULT_CAUTION) -> None:
         if samples < 1:
-            raise ValueError(f"samples must be >= 1, got {samples}")
+            raise InputError(f"samples must be >= 1, got {samples}")
         self.segmenter, self.samples, self.caution = segmenter, samples, caution
 
     @classmethod
@@ -161,7 +162,7 @@ class ModelPredictor(ProbabilityPredictor):
 def probabilities_path(folder: str | os.PathLike[str], name: str) -> Path:
     """Where the cached probabilities of frame ``name`` live: ``folder/<name>_probs.npy``."""
     if "/" in name or "\\" in name:
-        raise ValueError(f"frame name {name!r} must not contain a path separator")
+        raise InputError(f"frame name {name!r} must not contain a path separator")
     return Path(folder) / f"{name}_probs.npy"
 
 
@@ -180,7 +181,7 @@ def save_probabilities(folder: str | os.PathLike[str], name: str, probs: ArrayLi
     path = probabilities_path(folder, name)
     array = np.asarray(probs, dtype=np.float32)
     if array.ndim != 3 or array.shape[0] != 3:
-        raise ValueError(f"probs must be (3, H, W), got shape {array.shape}")
+        raise InputError(f"probs must be (3, H, W), got shape {array.shape}")
     np.save(path, array)
     return path
 
@@ -216,16 +217,16 @@ class CachedPredictor(ProbabilityPredictor):
         probs = np.load(path, allow_pickle=False)
         size = tuple(frame.levels.shape)
         if probs.shape != (3, *size):
-            raise ValueError(
+            raise InputError(
                 f"{path} has shape {probs.shape}, expected (3, {size[0]}, {size[1]}): "
                 "probabilities at the frame's size (h, w)"
             )
         if probs.dtype != np.float32:
-            raise ValueError(f"{path} must hold float32 probabilities, got {probs.dtype}")
+            raise InputError(f"{path} must hold float32 probabilities, got {probs.dtype}")
         if not np.isfinite(probs).all() or probs.min() < -1e-4 or probs.max() > 1 + 1e-4:
-            raise ValueError(f"{path} must hold finite probabilities in [0, 1]")
+            raise InputError(f"{path} must hold finite probabilities in [0, 1]")
         if np.abs(probs.sum(axis=0) - 1.0).max() > 1e-3:
-            raise ValueError(f"{path}: the probabilities of a pixel must sum to 1")
+            raise InputError(f"{path}: the probabilities of a pixel must sum to 1")
         return probs
 
     def __repr__(self) -> str:
@@ -255,15 +256,15 @@ def make_predictor(
         FileNotFoundError: The predictions folder or the weights do not exist.
     """
     if not isinstance(samples, int) or samples < 1:
-        raise ValueError(f"samples must be an int >= 1, got {samples!r}")
+        raise InputError(f"samples must be an int >= 1, got {samples!r}")
     if samples > 1 and mode != "model":
-        raise ValueError(f"samples > 1 (MC dropout) needs perception 'model', got {mode!r}")
+        raise InputError(f"samples > 1 (MC dropout) needs perception 'model', got {mode!r}")
     if mode == "oracle":
         return OraclePredictor()
     if mode == "model":
         return ModelPredictor.load(weights, samples, caution)
     if mode == "cached":
         if predictions is None:
-            raise ValueError("perception 'cached' needs the folder written by `sevnav predict`")
+            raise InputError("perception 'cached' needs the folder written by `sevnav predict`")
         return CachedPredictor(predictions)
-    raise ValueError(f"perception must be one of {', '.join(PERCEPTION_MODES)}, got {mode!r}")
+    raise InputError(f"perception must be one of {', '.join(PERCEPTION_MODES)}, got {mode!r}")

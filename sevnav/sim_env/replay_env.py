@@ -50,6 +50,7 @@ from sevnav.costmap import (
     GroundProjector,
 )
 from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.errors import InputError
 from sevnav.planning import plan
 from sevnav.planning.cost import path_cost
 from sevnav.planning.grid_planner import cost_field
@@ -147,12 +148,12 @@ class ReplayEnv(gymnasium.Env):
         cost_model: CostModel | None = None,
     ) -> None:
         if render_mode is not None:
-            raise ValueError(
+            raise InputError(
                 f"ReplayEnv does not render; render_mode must be None, got {render_mode!r}"
             )
         if frames is None:
             if dataset is None or root is None or split is None:
-                raise ValueError("give frames, or dataset, root and split to read them")
+                raise InputError("give frames, or dataset, root and split to read them")
             from sevnav.perception import open_dataset
 
             frames = open_dataset(dataset, root, split)
@@ -163,12 +164,12 @@ class ReplayEnv(gymnasium.Env):
             )
         if len(frames) == 0:
             where = f" ({dataset} {split} in {root})" if root is not None else ""
-            raise ValueError(f"the dataset has no frames{where}")
+            raise InputError(f"the dataset has no frames{where}")
         if grid is not None and not isinstance(grid, GridSpec):
-            raise ValueError(f"grid must be a GridSpec, got {type(grid).__name__}")
+            raise InputError(f"grid must be a GridSpec, got {type(grid).__name__}")
         lo, hi = goal_range
         if not (0.0 <= lo < hi):
-            raise ValueError(
+            raise InputError(
                 f"goal_range must be (min, max) [m] with 0 <= min < max, got {goal_range}"
             )
         for name, value in (
@@ -176,16 +177,16 @@ class ReplayEnv(gymnasium.Env):
             ("start_tolerance", start_tolerance),
         ):
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite distance >= 0 m, got {value!r}")
+                raise InputError(f"{name} must be a finite distance >= 0 m, got {value!r}")
         model = resolve_cost_model(
             cost_model, length_weight=length_weight, unknown_cost=unknown_cost
         )
         if model.unknown_cost is None:
-            raise ValueError("unknown_cost must be a finite number >= 0, got None")
+            raise InputError("unknown_cost must be a finite number >= 0, got None")
         if int(max_waypoints) < 2:
-            raise ValueError(f"max_waypoints must be >= 2, got {max_waypoints!r}")
+            raise InputError(f"max_waypoints must be >= 2, got {max_waypoints!r}")
         if not (math.isfinite(failure_penalty) and failure_penalty > 0):
-            raise ValueError(f"failure_penalty must be > 0, got {failure_penalty!r}")
+            raise InputError(f"failure_penalty must be > 0, got {failure_penalty!r}")
         self.frames: Sequence[FrameLike] = frames
         self.dataset = dataset
         self.camera = camera
@@ -240,7 +241,7 @@ class ReplayEnv(gymnasium.Env):
                 cost_model=self.cost_model,
             )
             if projector.spec != self.grid_spec:
-                raise ValueError(f"grid {self.grid_spec} is not one a projector can build")
+                raise InputError(f"grid {self.grid_spec} is not one a projector can build")
             self._projectors[size] = projector
         return self._projectors[size]
 
@@ -334,7 +335,7 @@ class ReplayEnv(gymnasium.Env):
         if "frame" in options:
             index = int(options["frame"])
             if not 0 <= index < len(self.frames):
-                raise ValueError(f"frame index {index} out of range for {len(self.frames)} frames")
+                raise InputError(f"frame index {index} out of range for {len(self.frames)} frames")
             order = [index]
         else:
             order = [int(i) for i in self.np_random.permutation(len(self.frames))]
@@ -348,7 +349,7 @@ class ReplayEnv(gymnasium.Env):
                 break
         else:
             which = f"frame {self.frame_name(order[0])!r}" if len(order) == 1 else "any frame"
-            raise ValueError(
+            raise InputError(
                 f"no goal can be sampled in {which}: no ground-truth level 2/3 cell at "
                 f"{self.goal_range[0]}..{self.goal_range[1]} m is reachable from {self.start}"
             )
@@ -478,12 +479,12 @@ def _predictor(
             caution=caution,
         )
     if perception is not None or weights is not None or predictions is not None or samples != 1:
-        raise ValueError(
+        raise InputError(
             "give a predictor object or the perception shorthand (with weights / predictions), "
             "not both"
         )
     if not isinstance(predictor, Predictor):
-        raise ValueError(
+        raise InputError(
             "predictor must have a costmap(frame, projector, ground_truth) method, got "
             f"{type(predictor).__name__}"
         )

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from sevnav.costmap.camera import CameraModel
 from sevnav.costmap.grid import GridSpec
+from sevnav.errors import InputError
 from sevnav.sim_env.ground import GroundScene, Obstacle
 
 __all__ = [
@@ -90,7 +91,7 @@ def render_scene(
         ValueError: ``sky_level`` is not 0 or 1.
     """
     if sky_level not in (0, 1):
-        raise ValueError(f"sky_level must be 1 (impossible) or 0 (void), got {sky_level!r}")
+        raise InputError(f"sky_level must be 1 (impossible) or 0 (void), got {sky_level!r}")
     h, w = camera.image_size
     rng = np.random.default_rng(seed)
     vv, uu = np.mgrid[0:h, 0:w]

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap, CostModel, GridSpec
 from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.errors import InputError
 from sevnav.levels import IMPOSSIBLE
 from sevnav.planning.cost import path_metrics
 
@@ -67,7 +68,7 @@ def ground_truth_costmap(
     """
     lv = np.asarray(levels)
     if lv.shape != tuple(spec.shape):
-        raise ValueError(f"levels shape {lv.shape} does not match the grid shape {spec.shape}")
+        raise InputError(f"levels shape {lv.shape} does not match the grid shape {spec.shape}")
     cost = resolve_cost_model(cost_model).level_cost_map(lv)
     return Costmap(cost, lv == IMPOSSIBLE, spec.resolution, spec.origin, frame_id)
 
@@ -206,9 +207,9 @@ def score_path(
     origin = _point(start, "start")
     for name, value in (("goal_tolerance", goal_tolerance), ("start_tolerance", start_tolerance)):
         if not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be >= 0 m, got {value!r}")
+            raise InputError(f"{name} must be >= 0 m, got {value!r}")
     if pts.ndim != 2 or pts.shape[1:] != (2,) or len(pts) == 0:
-        raise ValueError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
+        raise InputError(f"waypoints must have shape (N, 2) with N >= 1, got {pts.shape}")
     start_error = float(np.hypot(*(pts[0] - origin)))
     started = start_error <= start_tolerance
     if started and start_error > 0.0:
@@ -242,5 +243,5 @@ def score_path(
 def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
     point = np.asarray(value, dtype=np.float64).reshape(-1)
     if point.shape != (2,) or not np.isfinite(point).all():
-        raise ValueError(f"{name} must be a finite (x, y) [m], got {value!r}")
+        raise InputError(f"{name} must be a finite (x, y) [m], got {value!r}")
     return point

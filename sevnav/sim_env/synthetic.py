@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Any, overload
 
 from sevnav.costmap.camera import CameraModel
+from sevnav.errors import InputError
 from sevnav.perception.datasets import Frame
 from sevnav.sim_env.cameras import default_camera
 from sevnav.sim_env.scene import random_scene, render_scene
@@ -50,7 +51,7 @@ class SyntheticFrames(Sequence[Frame]):
         y_range: tuple[float, float] = (-15.0, 15.0),
     ) -> None:
         if int(n) != n or n < 0:
-            raise ValueError(f"n must be a count of frames >= 0, got {n!r}")
+            raise InputError(f"n must be a count of frames >= 0, got {n!r}")
         self._n = int(n)
         self.camera = camera if camera is not None else default_camera("synthetic", image_size)
         self.seed = int(seed)

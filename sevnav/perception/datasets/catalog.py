@@ -32,6 +32,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from sevnav.errors import InputError
+
 from .folder import find_mapping, folder_samples, load_mapping
 from .frame import LabelledDataset, Sample
 from .layouts_offroad import (
@@ -150,12 +152,12 @@ def open_dataset(
     """
     spec = DATASETS.get(name)
     if spec is None:
-        raise ValueError(f"unknown dataset {name!r}; valid names: {', '.join(DATASETS)}")
+        raise InputError(f"unknown dataset {name!r}; valid names: {', '.join(DATASETS)}")
     root = Path(root).expanduser()
     if not root.is_dir():
         raise FileNotFoundError(f"{name}: expected the dataset root folder at {root}, found none")
     if mapping is not None and name != "folder":
-        raise ValueError(f"mapping= is for the 'folder' dataset only, got it for {name!r}")
+        raise InputError(f"mapping= is for the 'folder' dataset only, got it for {name!r}")
     table = load_mapping(mapping) if mapping is not None else spec.table(root)
     if table.dataset != name:  # KITTI and ACDC share Cityscapes' table; errors name the dataset
         table = replace(table, dataset=name)

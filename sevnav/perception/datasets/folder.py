@@ -36,6 +36,8 @@ from typing import Any
 
 import yaml
 
+from sevnav.errors import InputError
+
 from .frame import Sample
 from .pairing import available_splits, label_name, require_dir
 from .reading import IMAGE_SUFFIXES
@@ -71,17 +73,17 @@ def _value(raw: Any, where: str) -> int | tuple[int, int, int]:
         and all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255 for v in raw)
     ):
         return (raw[0], raw[1], raw[2])
-    raise ValueError(f"{where}: value must be an id 0..255 or [R, G, B] in 0..255, got {raw!r}")
+    raise InputError(f"{where}: value must be an id 0..255 or [R, G, B] in 0..255, got {raw!r}")
 
 
 def _entry(raw: Any, where: str) -> ClassDef:
     if not isinstance(raw, dict) or not {"value", "level"} <= raw.keys() or raw.keys() - _KEYS:
-        raise ValueError(
+        raise InputError(
             f"{where}: expected a mapping with keys value, level (and optionally name), got {raw!r}"
         )
     level = raw["level"]
     if not isinstance(level, int) or isinstance(level, bool) or level not in (0, 1, 2, 3):
-        raise ValueError(f"{where}: level must be 0 (void), 1, 2 or 3, got {level!r}")
+        raise InputError(f"{where}: level must be 0 (void), 1, 2 or 3, got {level!r}")
     value = _value(raw["value"], where)
     name = str(raw.get("name", value))
     if isinstance(value, int):
@@ -103,19 +105,19 @@ def load_mapping(path: str | os.PathLike[str]) -> ClassTable:
     try:
         doc = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise ValueError(f"{path}: not a valid {path.suffix.lstrip('.')} file: {exc}") from None
+        raise InputError(f"{path}: not a valid {path.suffix.lstrip('.')} file: {exc}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("classes"), list) or not doc["classes"]:
-        raise ValueError(f"{path}: expected a top-level 'classes' list of value/level entries")
+        raise InputError(f"{path}: expected a top-level 'classes' list of value/level entries")
     if doc.keys() - {"classes"}:
-        raise ValueError(f"{path}: unknown top-level keys {sorted(doc.keys() - {'classes'})}")
+        raise InputError(f"{path}: unknown top-level keys {sorted(doc.keys() - {'classes'})}")
     classes = tuple(_entry(raw, f"{path}: classes[{i}]") for i, raw in enumerate(doc["classes"]))
     kinds = {c.id is not None for c in classes}
     if len(kinds) > 1:
-        raise ValueError(f"{path}: values must be all ids or all [R, G, B] colours, not both")
+        raise InputError(f"{path}: values must be all ids or all [R, G, B] colours, not both")
     try:
         return ClassTable("folder", classes)
     except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        raise InputError(f"{path}: {exc}") from None
 
 
 def _image_index(image_dir: Path) -> dict[str, Path]:
@@ -125,7 +127,7 @@ def _image_index(image_dir: Path) -> dict[str, Path]:
             continue
         key = p.relative_to(image_dir).with_suffix("").as_posix()
         if key in index:
-            raise ValueError(f"folder: two images for one label stem: {index[key]} and {p}")
+            raise InputError(f"folder: two images for one label stem: {index[key]} and {p}")
         index[key] = p
     return index
 
@@ -146,7 +148,7 @@ def folder_samples(root: Path, split: str) -> list[Sample]:
     index = _image_index(image_dir) if image_dir.is_dir() else {}
     found = sorted(label_dir.rglob("*.png"), key=lambda p: p.relative_to(label_dir).as_posix())
     if not found:
-        raise ValueError(f"folder: no label files (*.png) under {label_dir}")
+        raise InputError(f"folder: no label files (*.png) under {label_dir}")
     samples: list[Sample] = []
     for p in found:
         rel = p.relative_to(label_dir)

@@ -21,6 +21,8 @@ from typing import NamedTuple, overload
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
+
 from .reading import LabelCoding, read_image, read_label
 from .table import ClassTable
 
@@ -47,18 +49,18 @@ class Frame:
     def __post_init__(self) -> None:
         img, lv = self.image, self.levels
         if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-            raise ValueError(
+            raise InputError(
                 f"Frame {self.name!r}: image must be (H, W, 3) uint8 RGB, "
                 f"got shape {img.shape} dtype {img.dtype}"
             )
         if lv.shape != img.shape[:2] or lv.dtype != np.uint8:
-            raise ValueError(
+            raise InputError(
                 f"Frame {self.name!r}: levels must be {img.shape[:2]} uint8 (the image's size), "
                 f"got shape {lv.shape} dtype {lv.dtype}"
             )
         cls = self.classes
         if cls is not None and (cls.shape != lv.shape or cls.dtype != np.uint8):
-            raise ValueError(
+            raise InputError(
                 f"Frame {self.name!r}: classes must be {lv.shape} uint8, "
                 f"got shape {cls.shape} dtype {cls.dtype}"
             )
@@ -96,10 +98,10 @@ class LabelledDataset(Sequence[Frame]):
         coding: LabelCoding,
     ) -> None:
         if not samples:
-            raise ValueError(f"{name}: split {split!r} under {root} holds no labelled frames")
+            raise InputError(f"{name}: split {split!r} under {root} holds no labelled frames")
         dup = [n for n, k in Counter(s.name for s in samples).items() if k > 1]
         if dup:
-            raise ValueError(
+            raise InputError(
                 f"{name}: frame names must be unique within split {split!r}, "
                 f"got {dup[:5]} more than once"
             )

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from sevnav.errors import InputError
+
 from .frame import Sample
 from .pairing import label_name, pair_labels, require_dir, require_split, strip_end
 
@@ -69,12 +71,12 @@ def rugd_samples(root: Path, split: str) -> list[Sample]:
                 f"rugd: split {split!r} needs the sequence folders {missing} in {label_root}"
             )
     else:
-        raise ValueError(
+        raise InputError(
             f"rugd: split must be one of {[*RUGD_SPLITS, 'all']} (the paper's sequence split), "
             f"got {split!r}"
         )
     if not sequences:
-        raise ValueError(f"rugd: no sequence folders in {label_root}")
+        raise InputError(f"rugd: no sequence folders in {label_root}")
     samples: list[Sample] = []
     for seq in sequences:
 
@@ -127,14 +129,14 @@ def _rellis_list(root: Path, split: str) -> list[Sample]:
         if not parts:
             continue
         if len(parts) != 2:
-            raise ValueError(f"{lst}:{n}: expected 'IMAGE LABEL' paths, got {line.strip()!r}")
+            raise InputError(f"{lst}:{n}: expected 'IMAGE LABEL' paths, got {line.strip()!r}")
         image, label = root / parts[0], root / parts[1]
         for path in (image, label):
             if not path.is_file():
                 raise FileNotFoundError(f"{lst}:{n}: expected a file at {path}, found none")
         samples.append(Sample(image, label, label_name(Path(parts[1]))))
     if not samples:
-        raise ValueError(f"rellis: split list {lst} names no frames")
+        raise InputError(f"rellis: split list {lst} names no frames")
     return sorted(samples, key=lambda s: s.label.relative_to(root).as_posix())
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from sevnav.errors import InputError
+
 from .frame import Sample
 from .pairing import (
     available_splits,
@@ -182,7 +184,7 @@ def mapillary_samples(root: Path, split: str) -> list[Sample]:
 def wilddash_samples(root: Path, split: str) -> list[Sample]:
     """WildDash 2 (``wd_public_02``): ``images/*.jpg`` + ``labels/*.png``; one split, ``all``."""
     if split != "all":
-        raise ValueError(
+        raise InputError(
             f"wilddash: the public WildDash 2 set has one split, 'all' (every labelled frame), "
             f"got {split!r}"
         )

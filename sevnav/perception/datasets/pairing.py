@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path, PurePath
 
+from sevnav.errors import InputError
+
 from .frame import Sample
 from .reading import IMAGE_SUFFIXES
 
@@ -113,6 +115,6 @@ def pair_labels(
     labels = sorted(label_dir.glob(pattern), key=lambda p: p.relative_to(label_dir).as_posix())
     labels = [p for p in labels if p.is_file()]
     if not labels:
-        raise ValueError(f"{dataset}: no label files match {label_dir / pattern}")
+        raise InputError(f"{dataset}: no label files match {label_dir / pattern}")
     naming = name or (lambda p: label_name(p.relative_to(label_dir)))
     return [Sample(_find_image(image_bases(p), p, dataset), p, naming(p)) for p in labels]

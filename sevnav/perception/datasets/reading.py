@@ -22,6 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
 
+from sevnav.errors import InputError
+
 __all__ = ["IMAGE_SUFFIXES", "LabelCoding", "read_image", "read_label"]
 
 LabelCoding = Literal["id", "palette", "colour"]
@@ -55,7 +57,7 @@ def read_image(path: str | Path, size: tuple[int, int] | None = None) -> NDArray
     _require_file(path)
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
-        raise ValueError(f"{path}: not a readable image file")
+        raise InputError(f"{path}: not a readable image file")
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     if size is None or rgb.shape[:2] == tuple(size):
         return np.asarray(rgb, dtype=np.uint8)
@@ -74,25 +76,25 @@ def _pil_indices(path: Path, *, allow_rgb: bool) -> NDArray[np.uint8]:
             if allow_rgb and mode in ("RGB", "RGBA"):
                 return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
     except (UnidentifiedImageError, OSError) as exc:
-        raise ValueError(f"{path}: not a readable label image ({exc})") from None
+        raise InputError(f"{path}: not a readable label image ({exc})") from None
     kinds = "single-channel, palette or RGB" if allow_rgb else "single-channel or palette"
-    raise ValueError(f"{path}: expected a {kinds} label PNG, got Pillow mode {mode!r}")
+    raise InputError(f"{path}: expected a {kinds} label PNG, got Pillow mode {mode!r}")
 
 
 def _read_id(path: Path) -> NDArray[np.uint8]:
     arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if arr is None:
-        raise ValueError(f"{path}: not a readable label image")
+        raise InputError(f"{path}: not a readable label image")
     if arr.ndim == 3:
         # OpenCV expands palette PNGs to colour; Pillow keeps the indices.
         return _pil_indices(path, allow_rgb=False)
     if arr.dtype == np.uint16:
         top = int(arr.max(initial=0))
         if top > 255:
-            raise ValueError(f"{path}: 16-bit label holds id {top}; ids must be in 0..255")
+            raise InputError(f"{path}: 16-bit label holds id {top}; ids must be in 0..255")
         return arr.astype(np.uint8)
     if arr.dtype != np.uint8:
-        raise ValueError(f"{path}: expected an 8-bit id label, got dtype {arr.dtype}")
+        raise InputError(f"{path}: expected an 8-bit id label, got dtype {arr.dtype}")
     return np.asarray(arr, dtype=np.uint8)
 
 
@@ -113,7 +115,7 @@ def read_label(path: str | Path, coding: LabelCoding) -> NDArray[np.uint8]:
     """
     path = Path(path)
     if coding not in LABEL_CODINGS:
-        raise ValueError(f"label coding must be one of {LABEL_CODINGS}, got {coding!r}")
+        raise InputError(f"label coding must be one of {LABEL_CODINGS}, got {coding!r}")
     _require_file(path)
     if coding == "id":
         return _read_id(path)
@@ -121,5 +123,5 @@ def read_label(path: str | Path, coding: LabelCoding) -> NDArray[np.uint8]:
         return _pil_indices(path, allow_rgb=True)
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
-        raise ValueError(f"{path}: not a readable label image")
+        raise InputError(f"{path}: not a readable label image")
     return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)

@@ -30,6 +30,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.errors import InputError
+
 __all__ = [
     "IMPOSSIBLE",
     "POSSIBLE",
@@ -115,18 +117,18 @@ class ClassTable:
 
     def __post_init__(self) -> None:
         if not self.classes:
-            raise ValueError(f"class table of {self.dataset!r} is empty")
+            raise InputError(f"class table of {self.dataset!r} is empty")
         class_of: list[int] = []
         count = 0
         for c in self.classes:
             if c.level not in (VOID, IMPOSSIBLE, POSSIBLE, PREFERABLE):
-                raise ValueError(
+                raise InputError(
                     f"{self.dataset}: class {c.name!r} has level {c.level!r}, expected 0..3"
                 )
             class_of.append(VOID_CLASS if c.level == VOID else count)
             count += c.level != VOID
         if count > 255:
-            raise ValueError(f"{self.dataset}: {count} non-void classes, at most 255 fit in uint8")
+            raise InputError(f"{self.dataset}: {count} non-void classes, at most 255 fit in uint8")
         object.__setattr__(self, "_class_of", tuple(class_of))
         object.__setattr__(self, "_id_lut", self._build_id_lut())
         object.__setattr__(self, "_colour_lut", self._build_colour_lut())
@@ -136,13 +138,13 @@ class ClassTable:
         if not ids:
             return None
         if len(ids) != len(self.classes):
-            raise ValueError(f"{self.dataset}: either every class has an id or none does")
+            raise InputError(f"{self.dataset}: either every class has an id or none does")
         bad = [i for i in ids if not 0 <= i <= 255]
         if bad:
-            raise ValueError(f"{self.dataset}: ids must be in 0..255, got {bad}")
+            raise InputError(f"{self.dataset}: ids must be in 0..255, got {bad}")
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
-            raise ValueError(f"{self.dataset}: ids {dup} are given to more than one class")
+            raise InputError(f"{self.dataset}: ids {dup} are given to more than one class")
         level = np.zeros(256, np.uint8)
         cls = np.full(256, VOID_CLASS, np.uint8)
         known = np.zeros(256, bool)
@@ -155,10 +157,10 @@ class ClassTable:
         if not colours:
             return None
         if len(colours) != len(self.classes):
-            raise ValueError(f"{self.dataset}: either every class has a colour or none does")
+            raise InputError(f"{self.dataset}: either every class has a colour or none does")
         bad = [c for c in colours if len(c) != 3 or not all(0 <= v <= 255 for v in c)]
         if bad:
-            raise ValueError(f"{self.dataset}: colours must be (R, G, B) in 0..255, got {bad}")
+            raise InputError(f"{self.dataset}: colours must be (R, G, B) in 0..255, got {bad}")
         packed = [(r << 16) | (g << 8) | b for r, g, b in colours]
         keys = np.unique(np.array(packed, np.uint32))
         level = np.zeros(len(keys), np.uint8)
@@ -223,22 +225,22 @@ class ClassTable:
                 colour) the table does not know.
         """
         if label.dtype != np.uint8:
-            raise ValueError(f"{path}: expected a uint8 label image, got dtype {label.dtype}")
+            raise InputError(f"{path}: expected a uint8 label image, got dtype {label.dtype}")
         if label.ndim == 2:
             if self._id_lut is None:
-                raise ValueError(
+                raise InputError(
                     f"{path}: {self.dataset} labels are colour-coded (H, W, 3), "
                     f"got a single-channel image of shape {label.shape}"
                 )
             return self._decode_ids(label, path, self._id_lut)
         if label.ndim == 3 and label.shape[2] == 3:
             if self._colour_lut is None:
-                raise ValueError(
+                raise InputError(
                     f"{path}: {self.dataset} labels are id-coded (H, W), "
                     f"got a colour image of shape {label.shape}"
                 )
             return self._decode_colours(label, path, self._colour_lut)
-        raise ValueError(f"{path}: expected an (H, W) or (H, W, 3) label, got shape {label.shape}")
+        raise InputError(f"{path}: expected an (H, W) or (H, W, 3) label, got shape {label.shape}")
 
     def _decode_ids(
         self, label: NDArray[np.uint8], path: str | Path, lut: _IdLut
@@ -246,7 +248,7 @@ class ClassTable:
         level, cls, known = lut
         if not known[label].all():
             unknown = np.unique(label[~known[label]]).tolist()
-            raise ValueError(
+            raise InputError(
                 f"{path}: label {_plural('value', unknown)} {unknown[:_MAX_LISTED]} "
                 f"{'is' if len(unknown) == 1 else 'are'} not in the {self.dataset!r} class table "
                 f"(known ids: {_ranges(int(i) for i in np.flatnonzero(known))})"
@@ -262,7 +264,7 @@ class ClassTable:
         found = keys[idx] == packed
         if not found.all():
             unknown = [_unpack(int(k)) for k in np.unique(packed[~found])]
-            raise ValueError(
+            raise InputError(
                 f"{path}: label {_plural('colour', unknown)} {unknown[:_MAX_LISTED]} "
                 f"{'is' if len(unknown) == 1 else 'are'} not in the {self.dataset!r} class table "
                 f"({len(keys)} known colours)"
@@ -271,7 +273,7 @@ class ClassTable:
         if (level == _AMBIGUOUS).any() and (levels == _AMBIGUOUS).any():
             key = int(np.unique(keys[idx[levels == _AMBIGUOUS]])[0])
             names = [c.name for c in self.classes if c.colour == _unpack(key)]
-            raise ValueError(
+            raise InputError(
                 f"{path}: colour {_unpack(key)} is shared by {self.dataset} classes {names} of "
                 "different levels; read the palette indices (or ids) of these labels instead"
             )

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from sevnav.errors import InputError
+
 from .table import (
     IMPOSSIBLE,
     POSSIBLE,
@@ -106,7 +108,7 @@ _RUGD_COLOURS = [
 def _rugd_from_rows(rows: list[tuple[int, str, tuple[int, int, int]]], source: str) -> ClassTable:
     unknown = [name for _, name, _ in rows if name not in RUGD_LEVELS]
     if unknown:
-        raise ValueError(
+        raise InputError(
             f"{source}: RUGD class names {unknown} have no driveability level; "
             f"known names: {sorted(RUGD_LEVELS)}"
         )
@@ -139,11 +141,11 @@ def rugd_table(colormap: Path) -> ClassTable:
             i, name, r, g, b = parts
             rows.append((int(i), name, (int(r), int(g), int(b))))
         except ValueError:
-            raise ValueError(
+            raise InputError(
                 f"{colormap}:{n}: expected 'id name R G B', got {line.strip()!r}"
             ) from None
     if not rows:
-        raise ValueError(f"{colormap}: no 'id name R G B' lines")
+        raise InputError(f"{colormap}: no 'id name R G B' lines")
     return _rugd_from_rows(rows, str(colormap))
 
 
