@@ -7,14 +7,17 @@ For each input size it measures, in one process:
   paper's augmentation, resize, target), samples/s;
 * ``cached+augment``: the same sample served from the decoded-frame cache
   (``--cache-dir``; frames decoded once at a fixed size), samples/s;
-* ``step`` (per width): forward, SORD loss, backward and Adam on a batch of random inputs,
-  samples/s (the network alone, no data loading).
+* ``step`` (per width and ``--variants``): forward, SORD loss, backward and AdamW on a batch
+  of random inputs, samples/s (the network alone, no data loading): ``fp32`` NCHW,
+  ``channels_last``, and ``bf16`` (channels-last under bfloat16 autocast, as ``--bf16``).
 
 A step is data-bound when the loader's samples/s (with ``--workers`` processes) is below the
 network's. Usage::
 
     python benchmarks/bench_training.py --data ../shared/data --sizes 120x240 240x480 \
         --widths 0.25 0.375 --batch 8 --samples 40
+    python benchmarks/bench_training.py --data ../shared/data --no-data --widths 0.25 \
+        --variants fp32 channels_last bf16
 """
 
 from __future__ import annotations
@@ -69,16 +72,26 @@ def data_rates(data: Path, size: tuple[int, int], n: int, cache_dir: Path | None
     return out
 
 
-def step_rate(width: float, size: tuple[int, int], batch: int, steps: int) -> float:
+VARIANTS = ("fp32", "channels_last", "bf16")
+
+
+def step_rate(
+    width: float, size: tuple[int, int], batch: int, steps: int, variant: str = "fp32"
+) -> float:
     torch.manual_seed(0)
     model = build_segnet(in_channels=1, num_classes=3, width=width)
     model.train()
-    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
     x = torch.rand(batch, 1, *size) * 255
+    if variant != "fp32":
+        model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        x = x.contiguous(memory_format=torch.channels_last)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
     y = torch.randint(0, 3, (batch, *size))
 
     def one(_: int) -> None:
-        loss = driveability_loss(model(x), y, soft=True)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=variant == "bf16"):
+            logits = model(x)
+        loss = driveability_loss(logits.float(), y, soft=True)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -104,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=5, help="steps timed per width")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--no-cache", action="store_true", help="skip the decoded-frame cache variant")
+    p.add_argument("--no-data", action="store_true", help="time the steps only")
+    p.add_argument("--variants", nargs="+", choices=VARIANTS, default=["fp32"])
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {args.threads} threads, batch {args.batch}")
@@ -113,11 +128,13 @@ def main(argv: list[str] | None = None) -> int:
         for text in args.sizes:
             h, w = (int(v) for v in text.split("x"))
             cache = None if args.no_cache else Path(tmp) / text
-            for name, rate in data_rates(args.data, (h, w), args.samples, cache).items():
-                print(f"| {h}x{w} | {name} (1 process) | {rate:.1f} |", flush=True)
+            if not args.no_data:
+                for name, rate in data_rates(args.data, (h, w), args.samples, cache).items():
+                    print(f"| {h}x{w} | {name} (1 process) | {rate:.1f} |", flush=True)
             for width in args.widths:
-                rate = step_rate(width, (h, w), args.batch, args.steps)
-                print(f"| {h}x{w} | step, width {width} | {rate:.1f} |", flush=True)
+                for variant in args.variants:
+                    rate = step_rate(width, (h, w), args.batch, args.steps, variant)
+                    print(f"| {h}x{w} | step {variant}, width {width} | {rate:.1f} |", flush=True)
     return 0
 
 

@@ -37,11 +37,11 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from sevnav import files as sevnav_files
 from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
 from sevnav.costmap import CameraModel
 from sevnav.errors import InputError
+from sevnav.files import write_atomic
 from sevnav.pipeline import FramePlan
 
 __all__ = [
@@ -81,11 +81,6 @@ SUMMARY_COLUMNS = (
 
 VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
 """``--video-out`` suffix → FourCC that OpenCV's bundled FFmpeg writes."""
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (:func:`sevnav.files.write_atomic`)."""
-    sevnav_files.write_atomic(path, data)
 
 
 def json_safe(value: Any) -> Any:

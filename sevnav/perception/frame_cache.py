@@ -22,7 +22,6 @@ import json
 import logging
 import os
 import sys
-import uuid
 from collections.abc import Sequence
 from pathlib import Path
 from typing import overload
@@ -33,6 +32,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from sevnav.errors import InputError
+from sevnav.files import open_atomic, write_atomic
 from sevnav.perception.datasets import Frame
 
 __all__ = ["CachedFrames", "cache_frames", "cache_size_for"]
@@ -125,16 +125,6 @@ class CachedFrames(Sequence[Frame]):
         return f"CachedFrames({str(self._folder)!r}, frames={len(self)}, size={self.size})"
 
 
-def _save_npy(path: Path, array: NDArray) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            np.save(f, array)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def cache_frames(
     frames: Sequence[Frame],
     cache_root: str | Path,
@@ -192,10 +182,9 @@ def cache_frames(
         else:
             classes[i] = cv2.resize(f.classes, (w, h), interpolation=cv2.INTER_NEAREST)
     for name, array in (("images", images), ("levels", levels), ("classes", classes)):
-        _save_npy(folder / f"{name}.npy", array)
+        with open_atomic(folder / f"{name}.npy", "wb") as out:
+            np.save(out, array)
     meta = {"names": names, "has_classes": has_classes, "size": [h, w], "source": repr(frames)}
-    tmp = meta_path.with_name(f".meta.{uuid.uuid4().hex}.tmp")
-    tmp.write_text(json.dumps(meta), encoding="utf-8")
-    os.replace(tmp, meta_path)
+    write_atomic(meta_path, json.dumps(meta))  # last: its presence marks a complete cache
     _log.info("cached %d frames of %r at %dx%d in %s", n, frames, h, w, folder)
     return CachedFrames(folder, names, has_classes)

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -159,3 +160,24 @@ def test_forward_tail_rejects_bad_copies():
     stem = model.forward_stem(torch.rand(1, 1, 32, 32) * 255)
     with pytest.raises(ValueError, match="copies must be an int >= 1"):
         model.forward_tail(stem, copies=0)
+
+
+def test_gray_model_expanded_to_rgb_computes_the_same_function():
+    import cv2
+
+    torch.manual_seed(0)
+    gray = build_segnet(num_classes=3, width=0.125, in_channels=1).eval()
+    rgb = build_segnet(num_classes=3, width=0.125, in_channels=1).eval()
+    rgb.load_state_dict(gray.state_dict())
+    rgb.expand_gray_to_rgb()
+    assert rgb.in_channels == 3
+    image = np.random.default_rng(1).integers(0, 256, (64, 96, 3), dtype=np.uint8)
+    image[:, :40] = (250, 20, 90)  # a saturated block: colour channels far apart
+    gray_image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    with torch.no_grad():
+        a = gray(torch.from_numpy(gray_image)[None, None])
+        b = rgb(torch.from_numpy(image.astype(np.float32)).permute(2, 0, 1)[None])
+    assert (a.argmax(1) == b.argmax(1)).float().mean() > 0.99  # gray rounding only
+    torch.testing.assert_close(a, b, atol=0.05, rtol=0.01)
+    with pytest.raises(ValueError, match="1-channel"):
+        rgb.expand_gray_to_rgb()
