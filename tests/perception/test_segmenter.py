@@ -194,9 +194,17 @@ def test_predict_restores_a_model_left_in_train_mode():
     assert all(m.training for m in model.modules())  # and left as it was
 
 
+def _noise(shape, seed: int) -> np.ndarray:
+    """Pixel noise: no two 3×3 patches alike, so no max-pool window holds a tie."""
+    return np.random.default_rng(seed).integers(0, 256, shape, dtype=np.uint8)
+
+
 def test_predict_batch_equals_single_predictions():
+    # Noise, not smooth blobs: in flat regions the first convolution's outputs tie exactly,
+    # and oneDNN sums in a batch-size-dependent order on some CPUs, which breaks those ties
+    # (and so the max-pool indices the decoder unpools with) differently in a batch.
     seg = _segmenter(batch_size=2)
-    images = [_image((37, 53), 1), _image((64, 64, 3), 2), _image((20, 90), 3)]
+    images = [_noise((97, 53), 1), _noise((64, 64, 3), 2), _noise((70, 190), 3)]
     batch = seg.predict_batch(images)
     assert len(batch) == 3
     for im, d in zip(images, batch, strict=True):
