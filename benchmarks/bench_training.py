@@ -34,8 +34,8 @@ import torch
 
 from sevnav.perception.datasets import open_dataset
 from sevnav.perception.model import build_segnet
-from sevnav.perception.sord import driveability_loss
-from sevnav.perception.train_data import SegmentationSamples
+from sevnav.perception.training.data import SegmentationSamples
+from sevnav.perception.training.sord import driveability_loss
 
 
 def _rate(fn, n: int) -> float:
@@ -62,7 +62,7 @@ def data_rates(data: Path, size: tuple[int, int], n: int, cache_dir: Path | None
     samples = SegmentationSamples(sources, positions, target="levels", input_size=size, rgb=False)
     out["decode+augment"] = _rate(lambda i: samples[(i % 3, i % 300, i)], n)
     if cache_dir is not None:
-        from sevnav.perception.frame_cache import cache_frames
+        from sevnav.perception.training.frame_cache import cache_frames
 
         cached = [cache_frames(s, cache_dir, size=size, progress=False) for s in sources]
         samples_c = SegmentationSamples(

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from sevnav.perception import Segmenter, open_dataset
 from sevnav.perception.evaluation import evaluate
-from sevnav.perception.train_data import holdout_frames
+from sevnav.perception.training.data import holdout_frames
 
 KEYS = ("R", "Rw", "P", "Pw", "MS", "RMSE")
 

@@ -183,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     kwargs = {"mapping": args.mapping} if args.mapping is not None else {}
     frames: Sequence[Frame] = open_dataset(args.dataset, args.root, args.split, **kwargs)
     if args.holdout is not None:
-        from sevnav.perception.train_data import holdout_frames
+        from sevnav.perception.training.data import holdout_frames
 
         frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
     if len(frames) == 0:

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         level_nll,
     )
     from sevnav.perception.checkpoint import load_model, save_model
-    from sevnav.perception.train_data import holdout_frames, parse_dataset_specs
+    from sevnav.perception.training.data import holdout_frames, parse_dataset_specs
 
     setup_logging()
     if args.pixels_per_frame < 1:

@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     segmenter, frames = open_split(args)
     label = f"{args.dataset}:{args.split}"
     if args.holdout is not None:
-        from sevnav.perception.train_data import holdout_frames
+        from sevnav.perception.training.data import holdout_frames
 
         frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
         label += f"+holdout{args.holdout:g}"

@@ -150,10 +150,9 @@ def _threads(requested: int | None) -> int:
 def run(args: argparse.Namespace) -> int:
     """Run ``sevnav train`` with parsed arguments; returns the exit code."""
     from sevnav.perception.runtime import configure_runtime
-    from sevnav.perception.train_config import TrainConfig
-    from sevnav.perception.train_data import parse_dataset_specs
-    from sevnav.perception.train_state import BEST_FILE
-    from sevnav.perception.training import train
+    from sevnav.perception.training import TrainConfig, train
+    from sevnav.perception.training.data import parse_dataset_specs
+    from sevnav.perception.training.state import BEST_FILE
 
     rank = int(os.environ.get("RANK", "0"))
     setup_logging()

@@ -2,6 +2,10 @@
 
 The only subpackage that imports torch — and only when a model is used: ``open_dataset`` and
 ``Frame`` are torch-free, ``Segmenter`` and ``Driveability`` are loaded lazily on first access.
+
+Inference: ``model``, ``checkpoint``, ``segmenter`` (with ``runtime`` and ``mc_dropout``);
+evaluation: ``metrics``, ``loss_weights``, ``evaluation``, ``calibration``; training, which
+nothing of the inference path imports: the :mod:`sevnav.perception.training` subpackage.
 """
 
 from __future__ import annotations

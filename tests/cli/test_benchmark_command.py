@@ -143,7 +143,7 @@ def test_missing_predictions_fail_before_the_run_is_recorded(dataset, tmp_path, 
 
 def test_holdout_replays_only_the_training_hold_out(dataset, tmp_path):
     from sevnav.perception import open_dataset
-    from sevnav.perception.train_data import holdout_mask
+    from sevnav.perception.training.data import holdout_mask
 
     names = [
         f.name for f in open_dataset("folder", dataset, "val", mapping=dataset / "mapping.yaml")

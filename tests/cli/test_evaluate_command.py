@@ -84,7 +84,7 @@ def test_evaluate_limit(camvid, weights, tmp_path):
 
 
 def test_evaluate_holdout_takes_the_training_hold_out(camvid, weights, tmp_path):
-    from sevnav.perception.train_data import holdout_mask
+    from sevnav.perception.training.data import holdout_mask
 
     frames = open_dataset("camvid", camvid, split="val")
     held = holdout_mask([f.name for f in frames], 0.5, salt="camvid:val")

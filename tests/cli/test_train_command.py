@@ -104,10 +104,10 @@ def test_non_finite_learning_rate_exits_2_before_any_file(camvid, tmp_path, caps
 def test_diverged_training_exits_1_and_names_no_missing_model(
     camvid, tmp_path, capsys, monkeypatch
 ):
-    from sevnav.perception import training
+    from sevnav.perception.training import loop
 
-    real_loss = training._loss
-    monkeypatch.setattr(training, "_loss", lambda *a: real_loss(*a) * float("nan"))
+    real_loss = loop._loss
+    monkeypatch.setattr(loop, "_loss", lambda *a: real_loss(*a) * float("nan"))
     assert main(_args(camvid, tmp_path / "run")) == 1
     captured = capsys.readouterr()
     assert "best.pt" not in captured.out

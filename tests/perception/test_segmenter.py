@@ -12,7 +12,7 @@ from sevnav.perception import segmenter as segmenter_module
 from sevnav.perception.checkpoint import save_model
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Driveability, Segmenter
-from sevnav.perception.sord import driveability_loss
+from sevnav.perception.training.sord import driveability_loss
 
 SIZE = (64, 64)
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 from synthetic_camvid import write_camvid
 
-from sevnav.perception.distributed import DistContext, init_distributed
+from sevnav.perception.training.distributed import DistContext, init_distributed
 
 WORKER = Path(__file__).with_name("ddp_worker.py")
 

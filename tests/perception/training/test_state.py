@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from sevnav.perception.train_state import (
+from sevnav.perception.training.state import (
     capture_rng,
     load_state,
     optimizer_file,

@@ -2,8 +2,8 @@ import math
 
 import pytest
 
-from sevnav.perception.train_config import TrainConfig
-from sevnav.perception.train_data import SplitSpec
+from sevnav.perception.training.config import TrainConfig
+from sevnav.perception.training.data import SplitSpec
 
 SPLIT = (SplitSpec("camvid", "root", "train"),)
 

@@ -11,10 +11,11 @@ Stages (the paper's):
   file next to ``init`` (``best.pt`` → ``best_optimizer.pt``) when there is one.
 
 Adam (AdamW with ``weight_decay``), a constant or warm-up + cosine learning rate set per step,
-optional bfloat16 autocast and a decoded-frame cache (:mod:`frame_cache`); batches balanced
-across datasets (:mod:`train_data`); the best model by validation loss or validation RMSE
-(``best.pt``) and the last one (``last.pt``) are model files that
-``Segmenter.load`` reads; ``resume.pt`` continues a killed run (:mod:`train_state`). Under
+optional bfloat16 autocast and a decoded-frame cache
+(:mod:`~sevnav.perception.training.frame_cache`); batches balanced across datasets
+(:mod:`~sevnav.perception.training.data`); the best model by validation loss or validation RMSE
+(``best.pt``) and the last one (``last.pt``) are model files that ``Segmenter.load`` reads;
+``resume.pt`` continues a killed run (:mod:`~sevnav.perception.training.state`). Under
 ``torchrun`` every process trains on its share of the batches with ``DistributedDataParallel``;
 rank 0 validates and writes all files while the others wait.
 """
@@ -37,13 +38,17 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from sevnav.perception.checkpoint import save_model
-from sevnav.perception.distributed import DistContext, init_distributed, shutdown_distributed
 from sevnav.perception.model import SegNet
-from sevnav.perception.sord import driveability_loss
-from sevnav.perception.train_config import TrainConfig
-from sevnav.perception.train_data import BalancedBatchSampler, SegmentationSamples
-from sevnav.perception.train_setup import RunSetup, log_sources, prepare_model, prepare_sources
-from sevnav.perception.train_state import (
+from sevnav.perception.training.config import TrainConfig
+from sevnav.perception.training.data import BalancedBatchSampler, SegmentationSamples
+from sevnav.perception.training.distributed import (
+    DistContext,
+    init_distributed,
+    shutdown_distributed,
+)
+from sevnav.perception.training.setup import RunSetup, log_sources, prepare_model, prepare_sources
+from sevnav.perception.training.sord import driveability_loss
+from sevnav.perception.training.state import (
     BEST_FILE,
     CONFIG_FILE,
     LAST_FILE,
@@ -56,7 +61,7 @@ from sevnav.perception.train_state import (
     write_json_atomic,
     write_metrics_log,
 )
-from sevnav.perception.train_validation import validate
+from sevnav.perception.training.validation import validate
 
 __all__ = ["TrainConfig", "TrainResult", "train"]
 
@@ -235,7 +240,7 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
         torch.manual_seed(config.seed + 1 + ctx.rank)  # dropout differs between ranks
     train_frames = sources.train
     if config.cache_dir is not None:
-        from sevnav.perception.frame_cache import cache_frames, cache_size_for
+        from sevnav.perception.training.frame_cache import cache_frames, cache_size_for
 
         size = cache_size_for(setup.input_size)
         if ctx.is_main:  # rank 0 builds missing caches, the others open them after
@@ -326,7 +331,7 @@ def train(config: TrainConfig, ctx: DistContext | None = None) -> TrainResult:
             world of one) and leaves it at the end.
 
     Returns:
-        The result; files are in ``config.out_dir`` (see :mod:`train_state`).
+        The result; files are in ``config.out_dir`` (see :mod:`~sevnav.perception.training.state`).
 
     Raises:
         FileNotFoundError: A dataset root, the init model or (``resume``) ``resume.pt``

@@ -25,10 +25,10 @@ from numpy.typing import NDArray
 from torch.utils.data import Dataset
 
 from sevnav.errors import InputError
-from sevnav.perception.augment import apply_transform, train_transform, val_transform
 from sevnav.perception.datasets import Frame
 from sevnav.perception.loss_weights import loss_weight_map
-from sevnav.perception.sord import levels_to_target
+from sevnav.perception.training.augment import apply_transform, train_transform, val_transform
+from sevnav.perception.training.sord import levels_to_target
 
 __all__ = [
     "BalancedBatchSampler",

@@ -21,12 +21,12 @@ from tqdm import tqdm
 
 from sevnav.perception.metrics import DriveabilityMetrics
 from sevnav.perception.model import SegNet
-from sevnav.perception.sord import driveability_loss
-from sevnav.perception.train_data import SegmentationSamples, sequential_batches
+from sevnav.perception.training.data import SegmentationSamples, sequential_batches
+from sevnav.perception.training.sord import driveability_loss
 
 if TYPE_CHECKING:
-    from sevnav.perception.train_config import TrainConfig
-    from sevnav.perception.train_setup import RunSetup, ValSource
+    from sevnav.perception.training.config import TrainConfig
+    from sevnav.perception.training.setup import RunSetup, ValSource
 
 __all__ = ["validate"]
 

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from sevnav.perception.augment import apply_transform, train_transform, val_transform
+from sevnav.perception.training.augment import apply_transform, train_transform, val_transform
 
 SEEDS = range(24)
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from sevnav.perception.datasets import Frame
-from sevnav.perception.train_data import (
+from sevnav.perception.training.data import (
     BalancedBatchSampler,
     SegmentationSamples,
     SplitSpec,

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from sevnav.perception.datasets import Frame
-from sevnav.perception.frame_cache import cache_frames, cache_size_for
+from sevnav.perception.training.frame_cache import cache_frames, cache_size_for
 
 
 def _frames(shift=0):

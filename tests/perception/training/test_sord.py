@@ -5,7 +5,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from sevnav.perception.sord import (
+from sevnav.perception.training.sord import (
     driveability_loss,
     levels_to_target,
     sord_soft_labels,

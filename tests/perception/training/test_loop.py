@@ -6,15 +6,15 @@ import pytest
 import torch
 from synthetic_camvid import write_camvid
 
-from sevnav.perception import training
 from sevnav.perception.checkpoint import load_model, save_model
 from sevnav.perception.datasets import open_dataset
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Segmenter
-from sevnav.perception.sord import driveability_loss
-from sevnav.perception.train_config import TrainConfig
-from sevnav.perception.train_data import SegmentationSamples, holdout_mask, parse_dataset_specs
-from sevnav.perception.train_state import load_state
+from sevnav.perception.training import loop
+from sevnav.perception.training.config import TrainConfig
+from sevnav.perception.training.data import SegmentationSamples, holdout_mask, parse_dataset_specs
+from sevnav.perception.training.sord import driveability_loss
+from sevnav.perception.training.state import load_state
 
 SIZE = (32, 64)
 
@@ -34,6 +34,14 @@ def camvid(tmp_path_factory):
     write_camvid(root, "train", 12, seed=0)
     write_camvid(root, "val", 4, seed=1)
     return root
+
+
+def test_the_package_exports_the_loop_and_its_config():
+    from sevnav.perception import training
+
+    assert training.__all__ == ["TrainConfig", "TrainResult", "train"]
+    assert training.train is loop.train and training.TrainResult is loop.TrainResult
+    assert training.TrainConfig is TrainConfig
 
 
 def _config(camvid, out, **kw):
@@ -80,7 +88,7 @@ def test_one_epoch_lowers_the_loss_on_a_tiny_overfit_set(camvid, tmp_path):
         lr=1e-2,
         max_steps_per_epoch=None,  # 12 frames, 12 steps
     )
-    result = training.train(config)
+    result = loop.train(config)
     frames = open_dataset("camvid", camvid, split="train")
     before = _class_loss(load_model(init)[0], frames)
     after = _class_loss(load_model(tmp_path / "run" / "last.pt")[0], frames)
@@ -90,7 +98,7 @@ def test_one_epoch_lowers_the_loss_on_a_tiny_overfit_set(camvid, tmp_path):
 
 
 def test_run_files_and_metrics_log(camvid, tmp_path):
-    result = training.train(_config(camvid, tmp_path, epochs=2))
+    result = loop.train(_config(camvid, tmp_path, epochs=2))
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == sorted(
         ["best.pt", "best_optimizer.pt", "last.pt", "resume.pt", "metrics.jsonl", "config.json"]
@@ -116,9 +124,9 @@ def test_run_files_and_metrics_log(camvid, tmp_path):
 def test_resume_after_a_kill_continues_at_the_right_epoch_identically(
     camvid, tmp_path, monkeypatch
 ):
-    straight = training.train(_config(camvid, tmp_path / "a", epochs=2))
+    straight = loop.train(_config(camvid, tmp_path / "a", epochs=2))
 
-    real = training._train_epoch
+    real = loop._train_epoch
     calls = []
 
     def killed_in_epoch_2(*args, **kwargs):
@@ -127,14 +135,14 @@ def test_resume_after_a_kill_continues_at_the_right_epoch_identically(
             raise KeyboardInterrupt("simulated kill")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(training, "_train_epoch", killed_in_epoch_2)
+    monkeypatch.setattr(loop, "_train_epoch", killed_in_epoch_2)
     with pytest.raises(KeyboardInterrupt):
-        training.train(_config(camvid, tmp_path / "b", epochs=2))
+        loop.train(_config(camvid, tmp_path / "b", epochs=2))
     assert load_state(tmp_path / "b" / "resume.pt", kind="resume")["epoch"] == 1
     monkeypatch.setattr(
-        training, "_train_epoch", lambda *a, **k: (calls.append(a[-1]), real(*a, **k))[1]
+        loop, "_train_epoch", lambda *a, **k: (calls.append(a[-1]), real(*a, **k))[1]
     )
-    resumed = training.train(_config(camvid, tmp_path / "b", epochs=2, resume=True))
+    resumed = loop.train(_config(camvid, tmp_path / "b", epochs=2, resume=True))
     assert calls == [1, 2, 2], "the resumed run trains epoch 2 only"
     assert resumed.epoch == 2 and [h["epoch"] for h in resumed.history] == [1, 2]
     a = load_state(tmp_path / "a" / "resume.pt", kind="resume")
@@ -151,21 +159,21 @@ def test_resume_after_a_kill_continues_at_the_right_epoch_identically(
 
 def test_resume_guards(camvid, tmp_path):
     with pytest.raises(FileNotFoundError, match="resume.pt"):
-        training.train(_config(camvid, tmp_path, resume=True))
-    training.train(_config(camvid, tmp_path))
+        loop.train(_config(camvid, tmp_path, resume=True))
+    loop.train(_config(camvid, tmp_path))
     with pytest.raises(ValueError, match="already holds a training run"):
-        training.train(_config(camvid, tmp_path))
+        loop.train(_config(camvid, tmp_path))
     with pytest.raises(ValueError, match="loss: 'sord' there, 'onehot' now"):
-        training.train(_config(camvid, tmp_path, loss="onehot", resume=True))
+        loop.train(_config(camvid, tmp_path, loss="onehot", resume=True))
 
 
 def test_stage_transitions_replace_the_head_and_use_loss_weights(camvid, tmp_path, monkeypatch):
-    pre = training.train(_config(camvid, tmp_path / "pre", stage="pretrain", max_steps_per_epoch=1))
+    pre = loop.train(_config(camvid, tmp_path / "pre", stage="pretrain", max_steps_per_epoch=1))
     assert pre.model.num_classes == 11  # CamVid's own classes
     pre_model, _ = load_model(tmp_path / "pre" / "last.pt")
 
     tiny_lr = 1e-12  # Adam steps of ~1e-12: the encoder must still be the pretrained one
-    transfer = training.train(
+    transfer = loop.train(
         _config(
             camvid, tmp_path / "tr", init=str(tmp_path / "pre" / "last.pt"), lr=tiny_lr, epochs=2
         )
@@ -178,14 +186,14 @@ def test_stage_transitions_replace_the_head_and_use_loss_weights(camvid, tmp_pat
     )
 
     seen = []
-    real = training.driveability_loss
+    real = loop.driveability_loss
 
     def spy(logits, target, **kwargs):
         seen.append(kwargs.get("weights"))
         return real(logits, target, **kwargs)
 
-    monkeypatch.setattr(training, "driveability_loss", spy)
-    lw = training.train(
+    monkeypatch.setattr(loop, "driveability_loss", spy)
+    lw = loop.train(
         _config(camvid, tmp_path / "lw", stage="finetune-lw", init=str(tmp_path / "tr" / "best.pt"))
     )
     assert seen and all(w is not None for w in seen)
@@ -206,14 +214,14 @@ def test_transfer_from_a_level_model_keeps_its_head(camvid, tmp_path):
         meta={"outputs": "levels"},
     )  # fmt: skip
     head = load_model(init)[0].classifier.weight.detach().clone()
-    run = training.train(_config(camvid, tmp_path / "cont", init=str(init), lr=1e-12, epochs=1))
+    run = loop.train(_config(camvid, tmp_path / "cont", init=str(init), lr=1e-12, epochs=1))
     assert torch.allclose(run.model.classifier.weight.detach().cpu(), head, atol=1e-9)
 
 
 def test_finetune_lw_rejects_a_model_that_is_not_3_level(camvid, tmp_path):
     init = save_model(tmp_path / "m.pt", build_segnet(11, width=0.125), input_size=SIZE)
     with pytest.raises(ValueError, match="3-level"):
-        training.train(_config(camvid, tmp_path / "run", stage="finetune-lw", init=str(init)))
+        loop.train(_config(camvid, tmp_path / "run", stage="finetune-lw", init=str(init)))
     with pytest.raises(ValueError, match="init"):
         _config(camvid, tmp_path / "run", stage="finetune-lw")
 
@@ -226,19 +234,19 @@ def test_config_rejects_unbalanced_batch_size_small_input_and_width_mismatch(cam
         _config(camvid, tmp_path, input_size=(16, 64))
     init = save_model(tmp_path / "m.pt", build_segnet(3, width=0.125), input_size=SIZE)
     with pytest.raises(ValueError, match="width 0.25 given"):
-        training.train(_config(camvid, tmp_path / "r", init=str(init), width=0.25))
+        loop.train(_config(camvid, tmp_path / "r", init=str(init), width=0.25))
 
 
 def test_two_datasets_one_sample_each_per_step_with_a_holdout(camvid, tmp_path, monkeypatch):
     two = parse_dataset_specs([f"camvid:{camvid}:train", f"camvid:{camvid}:val"])
     sizes = []
-    real = training.driveability_loss
+    real = loop.driveability_loss
 
     def spy(logits, target, **kwargs):
         sizes.append(target.shape[0])
         return real(logits, target, **kwargs)
 
-    monkeypatch.setattr(training, "driveability_loss", spy)
+    monkeypatch.setattr(loop, "driveability_loss", spy)
     config = _config(
         camvid,
         tmp_path,
@@ -248,7 +256,7 @@ def test_two_datasets_one_sample_each_per_step_with_a_holdout(camvid, tmp_path, 
         batch_size=None,  # default with two datasets: one sample of each per step
         max_steps_per_epoch=None,
     )
-    result = training.train(config)
+    result = loop.train(config)
     kept = []
     for split in ("train", "val"):
         frames = open_dataset("camvid", camvid, split=split)

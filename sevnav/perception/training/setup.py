@@ -25,9 +25,9 @@ from sevnav.perception.checkpoint import load_model
 from sevnav.perception.datasets import Frame, open_dataset
 from sevnav.perception.loss_weights import TRAIN_RANGE
 from sevnav.perception.model import SegNet, build_segnet
-from sevnav.perception.train_config import TrainConfig
-from sevnav.perception.train_data import SplitSpec, Target, holdout_mask
-from sevnav.perception.train_state import RESUME_FILE, load_state, optimizer_file
+from sevnav.perception.training.config import TrainConfig
+from sevnav.perception.training.data import SplitSpec, Target, holdout_mask
+from sevnav.perception.training.state import RESUME_FILE, load_state, optimizer_file
 
 __all__ = [
     "RunSetup",

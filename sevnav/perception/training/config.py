@@ -8,7 +8,7 @@ from typing import Any
 
 from sevnav.errors import InputError
 from sevnav.perception.model import MIN_INPUT_SIZE
-from sevnav.perception.train_data import SplitSpec
+from sevnav.perception.training.data import SplitSpec
 
 __all__ = ["DEFAULT_LR", "LOSSES", "SCHEDULES", "SELECTIONS", "STAGES", "TrainConfig"]
 
@@ -61,8 +61,8 @@ class TrainConfig:
         sord_alpha: SORD sharpness α inside φ (the paper's ``--dist_alpha``, 1).
         bf16: Run forward and backward under CPU/CUDA bfloat16 autocast, channels-last
             (weights and optimizer stay float32).
-        cache_dir: Folder of decoded-frame caches (:mod:`sevnav.perception.frame_cache`) for
-            the training splits; None reads the dataset files every time.
+        cache_dir: Folder of decoded-frame caches (:mod:`~sevnav.perception.training.frame_cache`)
+            for the training splits; None reads the dataset files every time.
         select: What picks ``best.pt``: ``"loss"`` (validation loss) or ``"rmse"`` (mean of
             the per-split validation RMSE).
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
