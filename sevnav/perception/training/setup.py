@@ -249,7 +249,8 @@ def _fresh_model(
         _log.info("init model %s takes gray input: expanding its first conv to RGB", config.init)
         model.expand_gray_to_rgb()
     _check_like(config, model, f"init model {config.init}")
-    size = tuple(config.input_size or info["config"]["input_size"])
+    h, w = config.input_size or info["config"]["input_size"]
+    size = (int(h), int(w))
     if config.stage != "finetune-lw":
         # transfer from a class model (pretrain) gets a new 3-level head; a 3-level init keeps
         # its head, so transfer can also continue a level model (e.g. at a lower lr).
