@@ -25,9 +25,9 @@ from sevnav.perception.checkpoint import load_model
 from sevnav.perception.datasets import Frame, open_dataset
 from sevnav.perception.loss_weights import TRAIN_RANGE
 from sevnav.perception.model import SegNet, build_segnet
-from sevnav.perception.train_config import TrainConfig
-from sevnav.perception.train_data import SplitSpec, Target, holdout_mask
-from sevnav.perception.train_state import RESUME_FILE, load_state, optimizer_file
+from sevnav.perception.training.config import TrainConfig
+from sevnav.perception.training.data import SplitSpec, Target, holdout_mask
+from sevnav.perception.training.state import RESUME_FILE, load_state, optimizer_file
 
 __all__ = [
     "RunSetup",
@@ -249,7 +249,8 @@ def _fresh_model(
         _log.info("init model %s takes gray input: expanding its first conv to RGB", config.init)
         model.expand_gray_to_rgb()
     _check_like(config, model, f"init model {config.init}")
-    size = tuple(config.input_size or info["config"]["input_size"])
+    h, w = config.input_size or info["config"]["input_size"]
+    size = (int(h), int(w))
     if config.stage != "finetune-lw":
         # transfer from a class model (pretrain) gets a new 3-level head; a 3-level init keeps
         # its head, so transfer can also continue a level model (e.g. at a lower lr).
