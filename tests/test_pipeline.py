@@ -8,8 +8,14 @@ import numpy as np
 import pytest
 
 import sevnav
-from sevnav.costmap import CameraModel, CostModel, GroundProjector, inflate
-from sevnav.pipeline import FramePlan, plan_from_frame
+from sevnav.costmap import CameraModel, CostModel, GroundProjector, cautious_probs, inflate
+from sevnav.pipeline import (
+    FrameCostmap,
+    FramePlan,
+    costmap_from_frame,
+    costmap_from_probabilities,
+    plan_from_frame,
+)
 from sevnav.planning import default_goal, path_cost
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -161,3 +167,64 @@ def test_a_prediction_made_ahead_skips_perception(demo):
     result = _run(demo, seg, prediction=ahead)
     assert result.prediction is ahead and len(seg.calls) == 1  # no second call
     assert result.timings["perception_s"] < 0.01 and result.solved
+
+
+class SpreadSegmenter(OracleSegmenter):
+    """An oracle with an MC spread: σ = 0.6 on the left third of the image, 0 elsewhere."""
+
+    def predict(self, image, samples=0):
+        d = super().predict(image, samples)
+        if samples == 0:
+            return d
+        std = np.zeros_like(self.probs)
+        std[:, :, : self.probs.shape[2] // 3] = 0.6
+        return SimpleNamespace(probs=d.probs, levels=d.levels, expected=None, std=std)
+
+
+def test_costmap_from_frame_is_the_plan_costmap_before_inflation(demo):
+    model = CostModel(level_costs=(1.0, 0.8, 0.05))
+    frame = costmap_from_frame(
+        demo.image, demo.camera, OracleSegmenter(demo.levels), cost_model=model
+    )
+    assert isinstance(frame, FrameCostmap) and frame.cost_model is model
+    assert list(frame.timings) == ["perception_s", "projection_s"]
+    assert frame.projector.image_size == demo.levels.shape
+    np.testing.assert_array_equal(frame.probs, OracleSegmenter(demo.levels).probs)
+    planned = plan_from_frame(
+        demo.image, demo.camera, OracleSegmenter(demo.levels), cost_model=model,
+        planner="grid", robot_radius=0.5,
+    )  # fmt: skip
+    np.testing.assert_array_equal(frame.costmap.cost, planned.costmap.cost)
+    np.testing.assert_array_equal(frame.costmap.lethal, planned.costmap.lethal)
+    assert planned.planning_costmap.lethal.sum() > planned.costmap.lethal.sum()
+
+
+def test_caution_projects_the_cautious_probabilities_of_the_samples(demo):
+    seg = SpreadSegmenter(demo.levels)
+    d = seg.predict(demo.image, samples=4)
+    cautious = demo.projector.costmap(cautious_probs(d.probs, d.std, 1.0))
+    mean = demo.projector.costmap(d.probs)
+    assert cautious.lethal.sum() > mean.lethal.sum()  # σ = 0.6 > 0.5: the left third is lethal
+    for kw, expected in [
+        ({"samples": 4, "caution": 1.0}, cautious),
+        ({"samples": 4}, mean),  # no caution: the mean of the samples
+        ({"caution": 1.0}, mean),  # one pass has no spread: the caution does not apply
+    ]:
+        got = costmap_from_frame(demo.image, demo.camera, seg, projector=demo.projector, **kw)
+        np.testing.assert_array_equal(got.costmap.lethal, expected.lethal)
+        np.testing.assert_array_equal(got.costmap.cost, expected.cost)
+    result = _run(demo, seg, samples=4, caution=1.0)  # plan_from_frame plans on it
+    np.testing.assert_array_equal(result.costmap.lethal, cautious.lethal)
+
+
+def test_bad_caution_fails_before_perception_and_a_spread_is_needed(demo):
+    seg = SpreadSegmenter(demo.levels)
+    for caution in (-0.5, float("nan"), float("inf"), True, "1"):
+        with pytest.raises(ValueError, match="caution must be a finite number"):
+            _run(demo, seg, samples=4, caution=caution)
+    assert seg.calls == []
+    no_spread = OracleSegmenter(demo.levels)  # its prediction has no std
+    with pytest.raises(ValueError, match="needs the MC-dropout spread"):
+        _run(demo, no_spread, samples=4, caution=1.0)
+    with pytest.raises(ValueError, match="must be a GroundProjector"):
+        costmap_from_probabilities(no_spread.probs, demo.camera)

@@ -237,13 +237,16 @@ def _plan_frame(
 
     With ``--plan`` this is :func:`sevnav.pipeline.plan_from_frame` (predicted probabilities →
     ground-projected costmap → default goal → plan, smoothed unless ``--no-smooth``); without
-    it, the same prediction and projection stop before planning.
+    it, :func:`sevnav.pipeline.costmap_from_frame`: the same prediction and projection, stopped
+    before planning.
     """
-    samples = 0 if args.samples == 1 else args.samples
+    from sevnav.pipeline import costmap_from_frame, plan_from_frame
+
     if not args.plan:
-        prediction = segmenter.predict(image, samples=samples)
-        return prediction, projector.costmap(prediction.probs), None
-    from sevnav.pipeline import plan_from_frame
+        frame = costmap_from_frame(
+            image, camera, segmenter, projector=projector, samples=args.samples
+        )
+        return frame.prediction, frame.costmap, None
 
     result = plan_from_frame(
         image,

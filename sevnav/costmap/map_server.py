@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -37,6 +37,7 @@ from PIL import Image
 from sevnav.costmap.grid import Costmap
 from sevnav.costmap.nav2_io import OCC_LETHAL, OCC_UNKNOWN, to_occupancy_grid
 from sevnav.errors import InputError
+from sevnav.files import atomic_path, write_atomic
 
 __all__ = [
     "MAP_MODES",
@@ -72,15 +73,6 @@ the unseen; 0.196 (ROS 1's map_saver value) keeps unknown unknown. Scale: the lo
 _TRINARY_FREE, _TRINARY_OCCUPIED, _TRINARY_UNKNOWN = 254, 0, 205
 
 
-def _replace_atomically(path: Path, write: Callable[[Path], object]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def _map_image(values: NDArray[np.int64], mode: str) -> Image.Image:
     """The map_saver image of ``(ny, nx)`` occupancy values, row 0 = top = max y."""
     v = values[::-1]
@@ -108,6 +100,10 @@ def save_map_server(
 ) -> Path:
     """Write the costmap as map_server files: a YAML file and its image, each atomically.
 
+    Each file goes through :mod:`sevnav.files`: a temporary file with a unique name beside the
+    target, then one ``os.replace``; so two writers into one folder never share a temporary
+    file, and a failed write leaves the old file (or none) and no temporary file behind.
+
     The occupancy values are those of :func:`to_occupancy_grid`. ``trinary`` writes a binary
     PGM (P5) as map_saver does with its default thresholds :data:`MAP_SAVER_THRESHOLDS`:
     occupancy ≤ 25 → free 254, ≥ 65 → occupied 0, unknown and graded values between → 205;
@@ -129,6 +125,7 @@ def save_map_server(
     Raises:
         ValueError: Unknown mode or a path not ending in .yaml/.yml.
         FileNotFoundError: The target folder does not exist.
+        OSError: A write failed (full disk, permission); see :func:`sevnav.files.write_atomic`.
     """
     if mode not in MAP_MODES:
         raise InputError(f"map_server mode must be one of {MAP_MODES}, got {mode!r}")
@@ -141,7 +138,8 @@ def save_map_server(
     image = _map_image(values.reshape(costmap.shape), mode)
     image_path = path.with_suffix(".pgm" if mode == "trinary" else ".png")
     fmt = "PPM" if mode == "trinary" else "PNG"
-    _replace_atomically(image_path, lambda tmp: image.save(tmp, format=fmt))
+    with atomic_path(image_path) as tmp:
+        image.save(tmp, format=fmt)
     free, occupied = MAP_THRESHOLDS[mode]
     doc = {
         "image": image_path.name,
@@ -153,7 +151,7 @@ def save_map_server(
         "free_thresh": free,
     }
     text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
-    _replace_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    write_atomic(path, text)
     return path
 
 

@@ -12,9 +12,13 @@ A predictor has one method, ``costmap(frame, projector, ground_truth) -> Costmap
   at the frame's size; :func:`save_probabilities`).
 
 Model and cached predictors are both :class:`ProbabilityPredictor`: they differ only in where
-the probabilities come from, and the costmap is one call, ``GroundProjector.costmap(probs)``
-(severity cost, the projector's lethal rule). So for the same model both modes give the same
-costmap, lethal cells included.
+the probabilities come from. Their costmaps come from the frame → plan pipeline
+(:mod:`sevnav.pipeline`), not from a conversion of their own: the model predictor's costmap is
+:func:`~sevnav.pipeline.costmap_from_frame` (what :func:`~sevnav.pipeline.plan_from_frame`
+plans on, before inflation), the cached one's :func:`~sevnav.pipeline.costmap_from_probabilities`
+(its projection step). So a frame gets the same costmap in model mode, in cached mode with the
+same model's probabilities, and from ``plan_from_frame``: caution rule, camera, cost model and
+lethal rule included.
 
 ``make_predictor("oracle" | "model" | "cached", ...)`` builds one from the shorthand that
 ``ReplayEnv(perception=...)`` and ``sevnav benchmark --perception`` take.
@@ -22,17 +26,21 @@ costmap, lethal cells included.
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
 import zlib
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import DEFAULT_CAUTION, Costmap, GroundProjector, cautious_probs
+from sevnav.costmap import DEFAULT_CAUTION, Costmap, GroundProjector
 from sevnav.errors import InputError
+from sevnav.pipeline import costmap_from_frame, costmap_from_probabilities, frame_probabilities
 
 __all__ = [
     "PERCEPTION_MODES",
@@ -101,7 +109,7 @@ class OraclePredictor:
 
 
 class ProbabilityPredictor(ABC):
-    """A predictor of per-pixel probabilities; the costmap is ``projector.costmap(probs)``."""
+    """A predictor of per-pixel probabilities, projected by the pipeline's projection step."""
 
     @abstractmethod
     def probabilities(self, frame: FrameLike) -> NDArray[np.float32]:
@@ -110,8 +118,13 @@ class ProbabilityPredictor(ABC):
     def costmap(
         self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
     ) -> Costmap:
-        """``projector.costmap`` of :meth:`probabilities` (the projector's lethal rule)."""
-        return projector.costmap(self.probabilities(frame), frame_id=ground_truth.frame_id)
+        """:func:`~sevnav.pipeline.costmap_from_probabilities` of :meth:`probabilities`.
+
+        The projector's cost model (level costs, lethal rule); the ground truth's frame.
+        """
+        return costmap_from_probabilities(
+            self.probabilities(frame), projector, frame_id=ground_truth.frame_id
+        )
 
 
 class ModelPredictor(ProbabilityPredictor):
@@ -130,6 +143,8 @@ class ModelPredictor(ProbabilityPredictor):
     def __init__(self, segmenter: Any, samples: int = 1, caution: float = DEFAULT_CAUTION) -> None:
         if samples < 1:
             raise InputError(f"samples must be >= 1, got {samples}")
+        if not (isinstance(caution, int | float) and math.isfinite(caution) and caution >= 0):
+            raise InputError(f"caution must be a finite number >= 0, got {caution!r}")
         self.segmenter, self.samples, self.caution = segmenter, samples, caution
 
     @classmethod
@@ -144,16 +159,45 @@ class ModelPredictor(ProbabilityPredictor):
 
         return cls(Segmenter.load(weights), samples, caution)
 
+    def costmap(
+        self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
+    ) -> Costmap:
+        """:func:`~sevnav.pipeline.costmap_from_frame` of ``frame.image`` on ``projector``.
+
+        The costmap :func:`~sevnav.pipeline.plan_from_frame` gives for the same image, camera,
+        model, samples and caution (before its inflation by a robot radius).
+        """
+        with self._seeded(frame):
+            return costmap_from_frame(
+                frame.image,
+                projector.camera,
+                self.segmenter,
+                samples=self.samples,
+                caution=self.caution,
+                projector=projector,
+                frame_id=ground_truth.frame_id,
+            ).costmap
+
     def probabilities(self, frame: FrameLike) -> NDArray[np.float32]:
         """The model's (cautious, with ``samples > 1``) probabilities of ``frame.image``."""
+        with self._seeded(frame):
+            if self.samples == 1:
+                d = self.segmenter.predict(frame.image)
+            else:
+                d = self.segmenter.predict(frame.image, samples=self.samples)
+        return frame_probabilities(d, samples=self.samples, caution=self.caution)
+
+    @contextlib.contextmanager
+    def _seeded(self, frame: FrameLike) -> Iterator[None]:
+        """Seed the dropout masks by the frame's name (``samples > 1``), then restore torch's."""
         if self.samples == 1:
-            return np.asarray(self.segmenter.predict(frame.image).probs, dtype=np.float32)
+            yield
+            return
         import torch
 
-        with torch.random.fork_rng():  # the process's generator is left as it was
+        with torch.random.fork_rng():
             torch.manual_seed(zlib.crc32(frame.name.encode()))
-            d = self.segmenter.predict(frame.image, samples=self.samples)
-        return np.asarray(cautious_probs(d.probs, d.std, self.caution), dtype=np.float32)
+            yield
 
     def __repr__(self) -> str:
         return f"ModelPredictor({type(self.segmenter).__name__})"

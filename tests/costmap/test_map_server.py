@@ -1,7 +1,9 @@
 from __future__ import annotations
 
+import errno
 import math
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,6 +61,65 @@ def test_save_map_server_yaml_fields(tmp_path):
         "occupied_thresh": MAP_THRESHOLDS["scale"][1],
         "free_thresh": MAP_THRESHOLDS["scale"][0],
     }
+
+
+def _occupancy(path):
+    return np.asarray(load_map_server(path)["data"]).tolist()
+
+
+def test_two_writers_into_one_folder_never_share_a_temporary_file(tmp_path, monkeypatch):
+    # a second writer saves into the same folder (same targets) while the first is mid-image
+    first, second = asym_costmap(), random_costmap(np.random.default_rng(0), (3, 4))
+    target = tmp_path / "site.yaml"
+    save = Image.Image.save
+    written = []
+
+    def save_with_a_second_writer_inside(image, fp, *args, **kwargs):
+        written.append(Path(fp))
+        if len(written) == 1:
+            save_map_server(second, target)
+        return save(image, fp, *args, **kwargs)
+
+    monkeypatch.setattr(Image.Image, "save", save_with_a_second_writer_inside)
+    save_map_server(first, target)
+    assert len(written) == 2 and written[0] != written[1]
+    assert all(p.parent == tmp_path and p.name.startswith(".site.pgm.") for p in written)
+    # both writes completed; the first writer, replacing last, wins with a whole map
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["site.pgm", "site.yaml"]
+    assert _occupancy(target) == _trinary(np.asarray(to_occupancy_grid(first)["data"])).tolist()
+
+
+@pytest.mark.parametrize("failing", ["image", "yaml"])
+def test_a_failed_write_keeps_the_old_map_and_leaves_no_temporary_file(
+    tmp_path, monkeypatch, failing
+):
+    from sevnav import files
+
+    target = tmp_path / "site.yaml"
+    old = asym_costmap()
+    save_map_server(old, target, mode="scale")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+
+    def full_disk(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    if failing == "image":
+
+        def half_an_image(image, fp, *args, **kwargs):
+            Path(fp).write_bytes(b"\x89PNG half")
+            full_disk()
+
+        monkeypatch.setattr(Image.Image, "save", half_an_image)
+    else:
+        monkeypatch.setattr(files, "open", full_disk, raising=False)
+    new = random_costmap(np.random.default_rng(1), (3, 4))
+    with pytest.raises(OSError) as info:
+        save_map_server(new, target, mode="scale")
+    assert info.value.errno == errno.ENOSPC
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["site.png", "site.yaml"]
+    assert (tmp_path / "site.yaml").read_bytes() == before["site.yaml"]
+    if failing == "image":
+        assert (tmp_path / "site.png").read_bytes() == before["site.png"]
 
 
 def test_trinary_round_trip_reads_back_map_saver_values(tmp_path):

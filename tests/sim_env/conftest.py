@@ -19,3 +19,21 @@ def small_env_kwargs(small_frames) -> dict:
         "goal_range": (4.0, 10.0),
         "max_waypoints": 256,
     }
+
+
+@pytest.fixture(scope="session")
+def tiny_segmenter():
+    """A real ``Segmenter`` on an untrained width-0.125 SegNet at 32×64, fast on a CPU.
+
+    Its P(impossible) is spread around 0.5, so a frame's costmap has lethal cells and free
+    ones (neither all nor none).
+    """
+    torch = pytest.importorskip("torch")
+    from sevnav.perception.model import build_segnet
+    from sevnav.perception.segmenter import Segmenter
+
+    torch.manual_seed(3)
+    model = build_segnet(3, width=0.125).eval()
+    with torch.no_grad():  # an untrained net answers about 1/3 everywhere: spread it around 0.5
+        model.classifier.bias[0] -= 0.052
+    return Segmenter(model, input_size=(32, 64), temperature=0.01)

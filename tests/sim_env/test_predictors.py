@@ -87,17 +87,9 @@ def test_model_and_cached_give_the_same_costmap(tmp_path, small_frames, projecto
 
 
 def test_a_real_segmenter_gives_the_same_lethal_cells_model_and_cached(
-    tmp_path, small_frames, small_env_kwargs
+    tmp_path, small_frames, small_env_kwargs, tiny_segmenter
 ):
-    torch = pytest.importorskip("torch")
-    from sevnav.perception.model import build_segnet
-    from sevnav.perception.segmenter import Segmenter
-
-    torch.manual_seed(3)
-    model = build_segnet(3, width=0.125).eval()
-    with torch.no_grad():  # an untrained net answers about 1/3 everywhere: spread it around 0.5
-        model.classifier.bias[0] -= 0.052
-    segmenter = Segmenter(model, input_size=(32, 64), temperature=0.01)
+    segmenter = tiny_segmenter
     for frame in small_frames:
         save_probabilities(tmp_path, frame.name, segmenter.predict(frame.image).probs)
     from_model = ReplayEnv(small_frames, ModelPredictor(segmenter), **small_env_kwargs)
@@ -213,3 +205,9 @@ def test_model_with_samples_plans_on_the_cautious_costmap(small_frames, projecto
 def test_bad_samples(mode, samples, message):
     with pytest.raises(ValueError, match=message):
         make_predictor(mode, samples=samples)
+
+
+@pytest.mark.parametrize("caution", [-1.0, float("nan"), float("inf")])
+def test_bad_caution_is_refused_when_the_predictor_is_made(caution):
+    with pytest.raises(ValueError, match="caution must be a finite number >= 0"):
+        ModelPredictor(object(), samples=4, caution=caution)

@@ -9,8 +9,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import sevnav.sim_env  # noqa: F401  (registers sevnav/Replay-v0)
-from sevnav.costmap import GridSpec
+from sevnav.costmap import CostModel, GridSpec
 from sevnav.perception import Frame
+from sevnav.pipeline import plan_from_frame
 from sevnav.planning import plan
 from sevnav.planning.cost import path_cost
 from sevnav.sim_env.predictors import ModelPredictor
@@ -193,6 +194,53 @@ def test_model_mode_uses_the_segmenter_prediction(small_frames, small_env_kwargs
     assert AllRoad.calls == 1 and not cm.lethal.any()
     assert np.nanmax(cm.cost) < 1e-6
     assert env.ground_truth_costmap.lethal.any()  # the scorer still uses the ground truth
+
+
+class _Spread:
+    """MC dropout without randomness: a real model's probabilities with a fixed spread."""
+
+    def __init__(self, segmenter):
+        self.segmenter = segmenter
+
+    def predict(self, image, samples=0):
+        d = self.segmenter.predict(image)
+        if samples == 0:
+            return d
+        std = np.empty_like(d.probs)
+        std[:] = np.linspace(0.0, 0.12, d.probs.shape[2], dtype=np.float32)  # grows to the right
+        return SimpleNamespace(probs=d.probs, levels=d.levels, expected=d.expected, std=std)
+
+
+@pytest.mark.parametrize("mc", [False, True], ids=["one-pass", "mc-caution"])
+def test_model_mode_costmap_is_the_pipelines_costmap(small_frames, tiny_segmenter, mc):
+    # the same frame, camera, model and cost model through the env's model predictor and
+    # through plan_from_frame: one conversion, so the costmaps agree bit for bit
+    camera = small_frames.camera.scaled_to((90, 180))  # not the frames' size: both scale it
+    model = CostModel(level_costs=(1.0, 0.7, 0.1), lethal_probability=0.45, lethal_share=0.4)
+    segmenter = _Spread(tiny_segmenter) if mc else tiny_segmenter
+    options = {"samples": 4, "caution": 1.5} if mc else {}
+    env = ReplayEnv(
+        small_frames, ModelPredictor(segmenter, **options), camera=camera, cost_model=model
+    )
+    for index in (0, 3):
+        frame = small_frames[index]
+        ours = env.costmaps(index)[1]
+        theirs = plan_from_frame(
+            frame.image, camera, segmenter, planner="grid", cost_model=model, **options
+        ).costmap
+        assert 0 < ours.lethal.sum() < ours.known.sum()  # not trivially all or nothing
+        np.testing.assert_array_equal(ours.cost, theirs.cost)  # NaN where unknown, on both
+        np.testing.assert_array_equal(ours.lethal, theirs.lethal)
+        assert (ours.resolution, ours.origin, ours.frame_id) == (
+            theirs.resolution,
+            theirs.origin,
+            theirs.frame_id,
+        )
+        if mc:  # the caution took part: the mean of the samples has fewer lethal cells
+            mean = plan_from_frame(
+                frame.image, camera, segmenter, planner="grid", cost_model=model, samples=4
+            ).costmap
+            assert mean.lethal.sum() < ours.lethal.sum()
 
 
 def test_bad_arguments_raise(small_frames, small_env_kwargs):
