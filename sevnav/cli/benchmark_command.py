@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
 from sevnav.errors import InputError
 from sevnav.files import lock_folder, write_atomic
 from sevnav.planning import MAX_TIME_LIMIT
@@ -91,19 +92,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--predictions", type=Path, help="`sevnav predict` folder (cached mode)")
     parser.add_argument("--camera", type=Path, help="sevnav camera YAML (default: the dataset's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of frames and goals (default 0)")
-    parser.add_argument(
-        "--samples",
-        type=int,
-        default=1,
-        help="MC-dropout samples of the model (model mode; default 1 = one pass); N > 1 plans "
-        "on the cautious costmap of the samples (sevnav.costmap.cautious_probs)",
-    )
-    parser.add_argument(
-        "--caution",
-        type=float,
-        default=None,
-        help="standard deviations k of the cautious costmap, with --samples N > 1 (default 1)",
-    )
+    add_sampling_arguments(parser, model_mode_note=" (model mode)")
     parser.add_argument(
         "--smooth",
         action="store_true",
@@ -146,16 +135,10 @@ def _check_sampling(args: argparse.Namespace) -> float:
     """Validate ``--samples`` and ``--caution``; return the caution ``k`` to use."""
     from sevnav.costmap import DEFAULT_CAUTION
 
-    if args.samples < 1:
-        raise InputError(f"--samples must be >= 1, got {args.samples}")
+    caution = caution_from_args(args)
     if args.samples > 1 and args.perception != "model":
         raise InputError(f"--samples {args.samples} needs --perception model")
-    if args.caution is not None and args.samples == 1:
-        raise InputError("--caution applies with --samples N > 1 only")
-    caution = DEFAULT_CAUTION if args.caution is None else args.caution
-    if not (caution >= 0 and caution < float("inf")):
-        raise InputError(f"--caution must be a finite number >= 0, got {args.caution}")
-    return caution
+    return DEFAULT_CAUTION if caution is None else caution
 
 
 def run(args: argparse.Namespace) -> int:

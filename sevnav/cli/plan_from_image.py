@@ -51,6 +51,7 @@ from sevnav.cli.errors import (
     setup_logging,
     setup_output,
 )
+from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
 from sevnav.errors import InputError
 
 __all__ = ["main"]
@@ -94,7 +95,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--space", default="r2", help="r2, se2, dubins or reeds_shepp")
     p.add_argument("--turning-radius", type=float, help="[m], for dubins and reeds_shepp")
     p.add_argument("--robot-radius", type=float, help="[m]: plan on the inflated costmap")
-    p.add_argument("--samples", type=int, default=1, help="1 pass, or N MC-dropout passes")
+    add_sampling_arguments(p)
     p.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
     p.add_argument("--cost-model", type=Path, help="cost model JSON (as in a plan's JSON)")
     p.add_argument("--length-weight", type=float, help="cost per metre of J (default 0.1)")
@@ -145,8 +146,7 @@ def _check_args(args: argparse.Namespace) -> None:
                 f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
                 f"y ∈ [{y0:g}, {y1:g}) m"
             )
-    if args.samples < 1:
-        raise InputError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
+    caution_from_args(args)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise NotADirectoryError(f"--out must be a folder, got the file {args.out}")
     if args.video_out is not None and args.video_out.is_dir():
@@ -199,6 +199,7 @@ def _parameters(args: argparse.Namespace, segmenter: Any, smooth: bool) -> dict[
         "robot_radius_m": args.robot_radius,
         "smooth": smooth,
         "samples": args.samples,
+        "caution": caution_from_args(args),
         "every": args.every,
         "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
         "weights": "bundled" if args.weights is None else str(args.weights),
@@ -338,6 +339,7 @@ def _plan_frames(
                 robot_radius=0.0 if args.robot_radius is None else args.robot_radius,
                 smooth=smooth,
                 samples=args.samples,
+                caution=caution_from_args(args),
                 projector=setup.projector,
                 space=args.space,
                 turning_radius=args.turning_radius,

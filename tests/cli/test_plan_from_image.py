@@ -534,3 +534,44 @@ def test_rectified_flag_reads_the_projection_matrix(frame, models, tmp_path):
     cam = _read(frame.parent)["parameters"]["camera"]
     assert cam["rectified"] is True and cam["distortion"] == []
     assert cam["K"][0][0] == pytest.approx(90.0)  # P's fx, halved with the image
+
+
+def test_samples_plan_on_the_cautious_costmap(tmp_path, monkeypatch):
+    """Mean P(impossible) 0.3 with spread 0.3: cautious (k = 1) it is lethal, by the mean not."""
+    from types import SimpleNamespace
+
+    from sevnav.perception import Segmenter
+
+    class Unsure:
+        input_size = (32, 64)
+
+        def predict(self, image, samples=1):
+            h, w = image.shape[:2]
+            probs = np.empty((3, h, w), np.float32)
+            probs[0], probs[1], probs[2] = 0.3, 0.1, 0.6
+            std = np.full((3, h, w), 0.3 if samples > 1 else 0.0, np.float32)
+            return SimpleNamespace(
+                probs=probs, levels=np.full((h, w), 3, np.uint8), std=std if samples > 1 else None
+            )
+
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: Unsure()))
+    frame = tmp_path / "frame01.png"
+    cv2.imwrite(str(frame), np.full((H, W, 3), 90, np.uint8))
+    grid = [str(frame), "--planner", "grid"]
+    assert main(grid) == 0
+    assert _read(tmp_path)["parameters"]["caution"] is None
+    assert main([*grid, "--samples", "4"]) == 1  # every cell lethal: no goal
+    assert _read(tmp_path)["parameters"]["caution"] == 1.0
+    assert main([*grid, "--samples", "4", "--caution", "0"]) == 0  # k = 0: the mean again
+    assert _read(tmp_path)["parameters"]["samples"] == 4
+
+
+def test_bad_caution_exits_2(frame, models, capsys):
+    w = [str(frame), "--weights", str(models["preferable"]), "--planner", "grid"]
+    for argv, needle in (
+        ([*w, "--caution", "1"], "--caution applies with --samples N > 1 only"),
+        ([*w, "--samples", "2", "--caution", "-1"], "--caution must be a finite number >= 0"),
+        ([*w, "--samples", "2", "--caution", "inf"], "--caution must be a finite number >= 0"),
+    ):
+        assert main(argv) == 2, argv
+        _one_line_error(capsys, needle)
