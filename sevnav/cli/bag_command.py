@@ -22,9 +22,19 @@ Per used frame (0, N, 2N, … with ``--every N``), stamped with the frame's head
 * ``/sevnav/plan`` — ``nav_msgs/Path`` in the base frame with ``--plan`` (empty: no path),
 * ``/sevnav/overlay`` — ``sensor_msgs/Image`` (rgb8) of the frame under the driveability
   overlay (and the path), in the camera's frame;
+* ``/tf`` — ``tf2_msgs/TFMessage``: the odometry frame → the base frame at the frame's stamp
+  (the planar pose the fused grid used), when the bag has motion;
 
-and once, ``/sevnav/info`` (``std_msgs/String``): the settings as JSON (smoothing, samples,
-planner, weights, sources), also in the rosbag2 metadata's ``custom_data["sevnav"]``.
+and once, at the first used frame: ``/tf_static`` (``tf2_msgs/TFMessage``, latched: ROS 1
+``latching=1``, rosbag2 QoS ``transient_local``) with the mounting as used — the input's
+``/tf_static`` edges from the base frame to the camera's optical frame, unchanged, or one edge
+base → optical frame from ``--camera`` or ``--height``/``--pitch`` — and ``/sevnav/info``
+(``std_msgs/String``): the settings as JSON (smoothing, samples, planner, weights, sources),
+also in the rosbag2 metadata's ``custom_data["sevnav"]``. The frames of the TF edges are the
+grids', the path's and the overlay's ``header.frame_id``, so a replay into RViz places them all.
+
+Perception runs one frame ahead on a thread with one torch thread while this thread plans and
+writes the frame before (as ``plan-from-image`` does for sequences).
 Exit 0 done, 1 with ``--plan`` when some frame has no path (the bag is still written), 2 bad
 input (one line on stderr).
 """
@@ -67,6 +77,8 @@ TOPICS = {
     "plan": "/sevnav/plan",
     "overlay": "/sevnav/overlay",
     "info": "/sevnav/info",
+    "tf": "/tf",
+    "tf_static": "/tf_static",
 }
 
 _log = logging.getLogger(__name__)
@@ -111,6 +123,7 @@ class _Setup:
     infos: CameraInfoTrack | None
     intrinsics: Intrinsics | None  # of --camera, used without CameraInfo
     mounting: np.ndarray  # base_from_optical, 4×4
+    mounting_edges: list[tuple[str, str, np.ndarray]]  # (parent, child, parent_from_child)
     motion: Motion | None
     sources: dict[str, Any]
 
@@ -154,21 +167,30 @@ def _mounting(
     camera_frame: str,
     file_camera: CameraModel | None,
     own: bool,
-) -> tuple[np.ndarray, str]:
-    """``(base_from_optical, source)`` by the rules of :mod:`sevnav.rosbag.sources`."""
+) -> tuple[np.ndarray, str, list[tuple[str, str, np.ndarray]]]:
+    """``(base_from_optical, source, TF edges)`` by the rules of :mod:`sevnav.rosbag.sources`.
+
+    The edges are what the output's ``/tf_static`` holds: the input's own edges from the base
+    to the camera frame, or one edge ``base -> camera_frame`` of the mounting from the options.
+    """
     from sevnav.costmap import mounting_transform
 
-    chain = tree.lookup(base, camera_frame) if camera_frame in tree.frames else None
+    chain = tree.chain(base, camera_frame) if camera_frame in tree.frames else None
     if chain is not None:
         if args.height is not None or args.pitch is not None or own:
             _log.warning("the mounting comes from /tf_static; --camera/--height/--pitch ignored")
-        return chain, f"/tf_static {base} -> {camera_frame}"
+        matrix = tree.lookup(base, camera_frame)
+        assert matrix is not None  # linked: the chain exists
+        return matrix, f"/tf_static {base} -> {camera_frame}", chain
     if own:
         assert file_camera is not None  # only a --camera file holds its own mounting
-        return file_camera.base_from_camera, f"--camera {args.camera}"
+        matrix = file_camera.base_from_camera
+        return matrix, f"--camera {args.camera}", [(base, camera_frame, matrix)]
     if args.height is not None:
         pitch = 0.0 if args.pitch is None else args.pitch
-        return mounting_transform(args.height, pitch), f"--height {args.height} --pitch {pitch}"
+        matrix = mounting_transform(args.height, pitch)
+        source = f"--height {args.height} --pitch {pitch}"
+        return matrix, source, [(base, camera_frame, matrix)]
     raise InputError(
         f"no camera mounting: the bag has no /tf_static chain from {base} to the camera frame "
         f"{camera_frame!r}; give --height H --pitch P or --camera CAM.yaml (a sevnav camera)"
@@ -209,7 +231,15 @@ def _setup(bag: BagReader, args: argparse.Namespace) -> _Setup:
             f"{args.camera_info_topic or camera_info_topic_for(topic)} (pick one with "
             "--camera-info-topic) and no --camera was given"
         )
-    mounting, mounting_source = _mounting(args, tree, base, camera_frame, file_camera, own_mounting)
+    mounting, mounting_source, edges = _mounting(
+        args, tree, base, camera_frame, file_camera, own_mounting
+    )
+    if not camera_frame or camera_frame == base:
+        _log.warning(
+            "the images' frame_id is %s: no /tf_static written",
+            repr(camera_frame) if camera_frame else "empty",
+        )
+        edges = []
     sources = {
         "image_topic": topic,
         "calibration": f"CameraInfo on {infos.topic}" if infos else f"--camera {args.camera}",
@@ -222,7 +252,7 @@ def _setup(bag: BagReader, args: argparse.Namespace) -> _Setup:
     for key, value in sources.items():
         _log.info("%s: %s", key.replace("_", " "), value or "none (no fused costmap)")
     intrinsics = None if file_camera is None else Intrinsics.of_camera(file_camera)
-    return _Setup(topic, camera_frame, base, infos, intrinsics, mounting, motion, sources)
+    return _Setup(topic, camera_frame, base, infos, intrinsics, mounting, edges, motion, sources)
 
 
 def _plan_frame(
@@ -232,16 +262,15 @@ def _plan_frame(
     args: argparse.Namespace,
     *,
     projector: GroundProjector,
+    prediction: Driveability,
 ) -> tuple[Driveability, Costmap, PlannedPath | None]:
-    """Prediction, costmap and (with ``--plan``) path of one frame; path None when none found.
+    """Costmap and (with ``--plan``) path of one predicted frame; path None when none found.
 
     With ``--plan`` this is :func:`sevnav.pipeline.plan_from_frame` (predicted probabilities →
     ground-projected costmap → default goal → plan, smoothed unless ``--no-smooth``); without
-    it, the same prediction and projection stop before planning.
+    it, the same projection stops before planning.
     """
-    samples = 0 if args.samples == 1 else args.samples
     if not args.plan:
-        prediction = segmenter.predict(image, samples=samples)
         return prediction, projector.costmap(prediction.probs), None
     from sevnav.pipeline import plan_from_frame
 
@@ -253,6 +282,7 @@ def _plan_frame(
         samples=args.samples,
         smooth=not args.no_smooth,
         start=START,
+        prediction=prediction,
         **PLANNER,
     )
     if result.path is None:
@@ -292,6 +322,21 @@ class _FrameWriter:
             self.rolling = RollingCostmap(size, res, decay=decay, frame_id=frame_id)
         self.frames = self.unsolved = self.outside_motion = 0
 
+    def start(self, frame: BagFrame, settings: dict[str, Any]) -> None:
+        """The messages written once, at the first frame: the static TF and the settings."""
+        from sevnav.rosbag import messages
+
+        s, t = self.setup, frame.log_time_ns
+        if s.mounting_edges:
+            edges = [
+                messages.transform_stamped(matrix, frame.stamp, parent, child)
+                for parent, child, matrix in s.mounting_edges
+            ]
+            tf = messages.tf_message(edges)
+            self.out.write(TOPICS["tf_static"], messages.TF_MESSAGE, tf, t, latched=True)
+        info = {"data": json.dumps(settings)}
+        self.out.write(TOPICS["info"], "std_msgs/msg/String", info, t)
+
     def camera(self, frame: BagFrame) -> tuple[CameraModel, GroundProjector]:
         """``(camera, projector)`` of a frame (its nearest CameraInfo), built once each."""
         from sevnav.costmap import GroundProjector
@@ -316,9 +361,18 @@ class _FrameWriter:
         """Write the messages of one frame (its costmaps, path and overlay)."""
         from sevnav.cli.viz import draw_plan
         from sevnav.rosbag import messages
+        from sevnav.rosbag.transforms import matrix_from_planar_pose
 
         prediction, costmap, path = result
         s, t = self.setup, frame.log_time_ns
+        pose = None
+        if s.motion is not None:  # the odometry → base edge first: RViz places what follows
+            pose = s.motion.track.at(frame.stamp_ns)
+            self.outside_motion += not s.motion.track.covers(frame.stamp_ns)
+            edge = messages.transform_stamped(
+                matrix_from_planar_pose(pose), frame.stamp, s.motion.odom_frame, s.base_frame
+            )
+            self.out.write(TOPICS["tf"], messages.TF_MESSAGE, messages.tf_message([edge]), t)
         if costmap.frame_id != s.base_frame:
             costmap = dataclasses.replace(costmap, frame_id=s.base_frame)
         grid = messages.occupancy_grid_message(costmap, frame.stamp)
@@ -326,8 +380,8 @@ class _FrameWriter:
         if self.out.supports(messages.COSTMAP):
             raw = messages.nav2_costmap_message(costmap, frame.stamp)
             self.out.write(TOPICS["costmap_raw"], messages.COSTMAP, raw, t)
-        if self.rolling is not None:
-            self._fuse(frame, projector, prediction.probs)
+        if self.rolling is not None and pose is not None:
+            self._fuse(pose, projector, prediction.probs)
             fused = messages.occupancy_grid_message(self.rolling.window(), frame.stamp)
             self.out.write(TOPICS["fused"], messages.OCCUPANCY_GRID, fused, t)
         waypoints = None if path is None else path.waypoints
@@ -351,14 +405,14 @@ class _FrameWriter:
         self.out.write(TOPICS["overlay"], "sensor_msgs/msg/Image", msg, t)
         self.frames += 1
 
-    def _fuse(self, frame: BagFrame, projector: GroundProjector, probs: np.ndarray) -> None:
-        assert self.setup.motion is not None and self.rolling is not None  # fused only then
-        track = self.setup.motion.track
-        self.outside_motion += not track.covers(frame.stamp_ns)
+    def _fuse(
+        self, pose: tuple[float, float, float], projector: GroundProjector, probs: np.ndarray
+    ) -> None:
+        assert self.rolling is not None  # fused only with motion
         self.rolling.update(
             projector.project(probs),
             projector.spec,
-            track.at(frame.stamp_ns),
+            pose,
             weight=np.maximum(projector.pixel_counts, 1),
             # the mean of ones may round above 1 in float32: clip to valid shares (NaN stays)
             lethal=np.clip(projector.project((probs[0] >= 0.5).astype(np.float32)), 0.0, 1.0),
@@ -369,13 +423,20 @@ def run(args: argparse.Namespace) -> int:
     """Run ``sevnav bag`` with parsed arguments; returns the exit code."""
     from tqdm import tqdm
 
-    from sevnav.perception import Segmenter
+    from sevnav.cli.frame_sources import predict_ahead
+    from sevnav.perception.runtime import configure_runtime
     from sevnav.rosbag import BagReader, BagWriter
 
     setup_logging(args.verbose)
     _check_args(args)
     with BagReader(args.input) as bag:
         setup = _setup(bag, args)
+        # The one runtime call, before torch is imported. One torch thread: perception runs
+        # ahead on its own thread while this one plans and writes (measured faster than
+        # running them in turn; docs/benchmarks.md, "sevnav bag").
+        configure_runtime(threads=1)
+        from sevnav.perception import Segmenter
+
         segmenter = Segmenter.load(args.weights)
         settings = _settings(args, setup, segmenter)
         if args.plan:
@@ -385,14 +446,23 @@ def run(args: argparse.Namespace) -> int:
             writer = _FrameWriter(out, setup)
             out.set_metadata("sevnav", json.dumps(settings))
             frames = bag.frames(setup.image_topic, args.every)
-            for frame in tqdm(
-                frames, total=total, desc="sevnav bag", unit="frame", file=sys.stderr
+            # each frame's camera and projector are built as it is queued, while its
+            # prediction runs (the first pass, the slowest, overlaps the projector's set-up)
+            predicted = predict_ahead(frames, segmenter, args.samples, writer.camera)
+            for frame, prediction, _, _ in tqdm(
+                predicted, total=total, desc="sevnav bag", unit="frame", file=sys.stderr
             ):
                 if writer.frames == 0:
-                    info = {"data": json.dumps(settings)}
-                    out.write(TOPICS["info"], "std_msgs/msg/String", info, frame.log_time_ns)
+                    writer.start(frame, settings)
                 camera, projector = writer.camera(frame)
-                result = _plan_frame(frame.image, camera, segmenter, args, projector=projector)
+                result = _plan_frame(
+                    frame.image,
+                    camera,
+                    segmenter,
+                    args,
+                    projector=projector,
+                    prediction=prediction,
+                )
                 writer.write(frame, camera, projector, result, args.plan)
     if writer.outside_motion:
         _log.warning(

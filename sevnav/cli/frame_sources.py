@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import cv2
 import numpy as np
@@ -217,17 +217,30 @@ def check_output_names(sources: Sequence[FrameSource], out: Path | None) -> None
         seen[key] = source.path
 
 
+class _Picture(Protocol):
+    """A frame of any source: what :func:`predict_ahead` needs of it."""
+
+    @property
+    def image(self) -> NDArray[np.uint8]:
+        """``(H, W, 3)`` uint8 RGB (or ``(H, W)`` gray)."""
+        ...
+
+
+FrameT = TypeVar("FrameT", bound=_Picture)
+
+
 def predict_ahead(
-    frames: Iterator[InputFrame],
+    frames: Iterator[FrameT],
     segmenter: Any,
     samples: int,
-    on_read: Callable[[InputFrame], object],
+    on_read: Callable[[FrameT], object],
     ahead: int = 2,
-) -> Iterator[tuple[InputFrame, Any, float, float]]:
+) -> Iterator[tuple[FrameT, Any, float, float]]:
     """``(frame, prediction, read_s, perception_s)`` with perception running ahead on a thread.
 
     Args:
-        frames: The frames, read lazily.
+        frames: The frames, read lazily: :class:`InputFrame` or anything with an ``image``
+            (``sevnav bag`` passes its ``BagFrame``).
         segmenter: Anything with ``predict(image, samples)`` (a ``Segmenter``).
         samples: 1 = one deterministic pass, N ≥ 2 = N Monte-Carlo dropout passes.
         on_read: Called with each frame on the caller's thread once its prediction is queued.
@@ -245,15 +258,15 @@ def predict_ahead(
         out = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
         return out, time.perf_counter() - t0
 
-    Entry = tuple[InputFrame, float, Future[tuple[Any, float]]]
-
-    def ready(entry: Entry) -> tuple[InputFrame, Any, float, float]:
+    def ready(
+        entry: tuple[FrameT, float, Future[tuple[Any, float]]],
+    ) -> tuple[FrameT, Any, float, float]:
         frame, read_s, future = entry
         prediction, perception_s = future.result()
         return frame, prediction, read_s, perception_s
 
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="perception") as pool:
-        pending: deque[Entry] = deque()
+        pending: deque[tuple[FrameT, float, Future[tuple[Any, float]]]] = deque()
         t = time.perf_counter()
         while True:
             try:

@@ -122,15 +122,26 @@ class _Decoder(nn.Module):
         self.features = nn.Sequential(*layers)
 
     def forward(self, x: Tensor, indices: Tensor, size: tuple[int, int]) -> Tensor:
-        # Python ints for output_size: tensor sizes break ONNX export.
         if x.device.type == "cpu" and torch.is_autocast_enabled("cpu"):
             # CPU autocast runs max_unpool2d in fp32 (two extra conversions of the largest
             # tensors); it only moves values, so in x's own dtype the result is the same.
             with torch.autocast("cpu", enabled=False):
-                up = F.max_unpool2d(x, indices, (2, 2), (2, 2), output_size=size)
+                up = _max_unpool(x, indices, size)
         else:
-            up = F.max_unpool2d(x, indices, (2, 2), (2, 2), output_size=size)
+            up = _max_unpool(x, indices, size)
         return self.features(up)
+
+
+def _max_unpool(x: Tensor, indices: Tensor, size: tuple[int, int]) -> Tensor:
+    """``F.max_unpool2d(x, indices, 2, 2, output_size=size)`` without its Python-side checks.
+
+    The size is the pre-pool size, valid by construction. ``F.max_unpool2d`` checks it with
+    ``torch._check``, whose first call imports ``torch.fx.experimental.symbolic_shapes``
+    (0.6–1.2 s measured on 2 loaded cores, once per process, on the first frame of every
+    command); the operator itself checks sizes and indices as well. Python ints for the size:
+    tensor sizes break ONNX export.
+    """
+    return torch.ops.aten.max_unpool2d(x, indices, [int(size[0]), int(size[1])])
 
 
 _GRAY_WEIGHTS = (0.299, 0.587, 0.114)

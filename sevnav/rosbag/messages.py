@@ -12,6 +12,9 @@ Convention:
       both row-major from cell (0, 0), the origin the outer corner of that cell, unrotated.
     * Paths: ``nav_msgs/Path`` of the waypoints (x, y) [m] at z = 0, each pose heading along
       the path (the planner's headings where it has them).
+    * TF: ``tf2_msgs/TFMessage`` of ``geometry_msgs/TransformStamped``, each a 4×4
+      ``parent_from_child`` (``header.frame_id`` the parent, ``child_frame_id`` the child) as
+      a translation [m] and a unit quaternion ``(x, y, z, w)`` with ``w >= 0``.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap, to_nav2_costmap, to_occupancy_grid
 from sevnav.rosbag.images import encode_rgb8
+from sevnav.rosbag.transforms import quaternion_from_rotation
 
 __all__ = [
     "COSTMAP",
@@ -31,16 +35,20 @@ __all__ = [
     "COSTMAP_MSG",
     "OCCUPANCY_GRID",
     "PATH",
+    "TF_MESSAGE",
     "header",
     "image_message",
     "nav2_costmap_message",
     "occupancy_grid_message",
     "path_message",
+    "tf_message",
+    "transform_stamped",
 ]
 
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 COSTMAP = "nav2_msgs/msg/Costmap"
 PATH = "nav_msgs/msg/Path"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 
 COSTMAP_METADATA_MSG = """\
 builtin_interfaces/Time map_load_time
@@ -144,3 +152,25 @@ def path_message(
 def image_message(image: NDArray[np.uint8], stamp: tuple[int, int], frame_id: str) -> dict:
     """``sensor_msgs/Image`` (``rgb8``) of an ``(H, W, 3)`` uint8 RGB picture."""
     return {"header": header(stamp, frame_id), **encode_rgb8(image)}
+
+
+def transform_stamped(
+    parent_from_child: ArrayLike, stamp: tuple[int, int], parent: str, child: str
+) -> dict[str, Any]:
+    """``geometry_msgs/TransformStamped`` of a 4×4 rigid ``parent_from_child`` at ``stamp``."""
+    matrix = np.asarray(parent_from_child, dtype=np.float64)
+    x, y, z = (float(v) for v in matrix[:3, 3])
+    qx, qy, qz, qw = quaternion_from_rotation(matrix[:3, :3])
+    return {
+        "header": header(stamp, parent),
+        "child_frame_id": child,
+        "transform": {
+            "translation": {"x": x, "y": y, "z": z},
+            "rotation": {"x": qx, "y": qy, "z": qz, "w": qw},
+        },
+    }
+
+
+def tf_message(transforms: list[dict[str, Any]]) -> dict[str, Any]:
+    """``tf2_msgs/TFMessage`` of :func:`transform_stamped` dicts (``/tf`` and ``/tf_static``)."""
+    return {"transforms": list(transforms)}

@@ -26,8 +26,10 @@ __all__ = [
     "PoseTrack",
     "TransformTree",
     "frame_name",
+    "matrix_from_planar_pose",
     "matrix_from_transform",
     "planar_pose",
+    "quaternion_from_rotation",
     "rotation_from_quaternion",
     "stamp_ns",
 ]
@@ -66,6 +68,60 @@ def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> NDArray[
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+def quaternion_from_rotation(rotation: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(x, y, z, w)`` of a 3×3 rotation, with ``w >= 0``.
+
+    The inverse of :func:`rotation_from_quaternion` (Shepperd's method: the largest of the four
+    diagonal combinations is taken as the pivot, so it stays accurate near 180° turns).
+
+    Raises:
+        ValueError: Not a 3×3 rotation (non-finite, or far from orthonormal).
+
+    Example:
+        >>> R = rotation_from_quaternion(0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
+        >>> np.round(quaternion_from_rotation(R), 6).tolist()
+        [0.0, 0.0, 0.707107, 0.707107]
+    """
+    m = np.asarray(rotation, dtype=np.float64)
+    if (
+        m.shape != (3, 3)
+        or not np.isfinite(m).all()
+        or not np.allclose(m @ m.T, np.eye(3), atol=1e-6)
+    ):
+        raise InputError(f"expected a 3x3 rotation matrix, got {m.tolist()}")
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    pivots = (trace, m[0, 0], m[1, 1], m[2, 2])
+    k = int(np.argmax(pivots))
+    if k == 0:
+        s = 2.0 * math.sqrt(max(1.0 + trace, 0.0))
+        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4)
+    elif k == 1:
+        s = 2.0 * math.sqrt(max(1.0 + m[0, 0] - m[1, 1] - m[2, 2], 0.0))
+        q = (s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
+    elif k == 2:
+        s = 2.0 * math.sqrt(max(1.0 + m[1, 1] - m[0, 0] - m[2, 2], 0.0))
+        q = ((m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
+    else:
+        s = 2.0 * math.sqrt(max(1.0 + m[2, 2] - m[0, 0] - m[1, 1], 0.0))
+        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s)
+    arr = np.asarray(q, dtype=np.float64)
+    arr /= np.linalg.norm(arr)
+    if arr[3] < 0:
+        arr = -arr
+    x, y, z, w = (float(v) for v in arr)
+    return x, y, z, w
+
+
+def matrix_from_planar_pose(pose: Sequence[float]) -> NDArray[np.float64]:
+    """4×4 ``odom_from_base`` of a planar pose ``(x, y, yaw)`` [m, m, rad] (z = 0, level)."""
+    x, y, yaw = (float(v) for v in pose)
+    out = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    out[:2, :2] = ((c, -s), (s, c))
+    out[:2, 3] = (x, y)
+    return out
 
 
 def matrix_from_transform(translation: Any, rotation: Any) -> NDArray[np.float64]:
@@ -135,23 +191,51 @@ class TransformTree:
         Edges are followed in either direction (inverting child → parent steps), so any two
         frames of one tree are linked.
         """
+        edges = self.chain(target, source)
+        if edges is None:
+            return None
+        out = np.eye(4)
+        frame = frame_name(target)
+        for parent, child, parent_from_child in edges:
+            if parent == frame:  # down the tree
+                out, frame = out @ parent_from_child, child
+            else:  # up: the edge inverted
+                out, frame = out @ _inverse(parent_from_child), parent
+        return out
+
+    def chain(self, target: str, source: str) -> list[tuple[str, str, NDArray[np.float64]]] | None:
+        """The edges linking ``target`` to ``source``, in order from ``target``; None if none.
+
+        Each edge is ``(parent, child, parent_from_child)`` as it was added (not inverted),
+        so writing them out again keeps every frame's parent; an empty list when
+        ``target == source``.
+        """
         target, source = frame_name(target), frame_name(source)
         if target == source:
-            return np.eye(4)
-        neighbours: dict[str, list[tuple[str, NDArray[np.float64]]]] = {}
-        for child, (parent, matrix) in self._parent.items():
-            neighbours.setdefault(parent, []).append((child, matrix))  # parent_from_child
-            neighbours.setdefault(child, []).append((parent, _inverse(matrix)))
-        # breadth-first from the target: best[f] = target_from_f
-        best = {target: np.eye(4)}
-        queue = deque([target])
-        while queue:
+            return []
+        neighbours: dict[str, list[tuple[str, str]]] = {}  # frame -> [(other, child of edge)]
+        for child, (parent, _) in self._parent.items():
+            neighbours.setdefault(parent, []).append((child, child))
+            neighbours.setdefault(child, []).append((parent, child))
+        # breadth-first from the target: came[f] = (previous frame, the edge's child)
+        came: dict[str, tuple[str, str]] = {}
+        seen, queue = {target}, deque([target])
+        while queue and source not in seen:
             frame = queue.popleft()
-            for other, frame_from_other in neighbours.get(frame, ()):
-                if other not in best:
-                    best[other] = best[frame] @ frame_from_other
+            for other, child in neighbours.get(frame, ()):
+                if other not in seen:
+                    seen.add(other)
+                    came[other] = (frame, child)
                     queue.append(other)
-        return best.get(source)
+        if source not in seen:
+            return None
+        edges = []
+        frame = source
+        while frame != target:
+            frame, child = came[frame]
+            parent, matrix = self._parent[child]
+            edges.append((parent, child, matrix))
+        return edges[::-1]
 
 
 class PoseTrack:

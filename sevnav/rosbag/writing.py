@@ -3,7 +3,14 @@
 Messages are given as nested dicts with the ROS 2 field names (:mod:`sevnav.rosbag.messages`)
 and converted with the message definitions of the bag's ROS version (``rosbags``' ROS 2 Humble
 or ROS 1 Noetic type store, plus ``nav2_msgs/Costmap`` registered from its definition for
-ROS 2): a field the type lacks is dropped, a field the dict lacks is zero or empty.
+ROS 2 and ``tf2_msgs/TFMessage`` for ROS 1): a field the type lacks is dropped, a field the
+dict lacks is zero or empty.
+
+A **latched** topic (``/tf_static``) is recorded the way its publisher offered it, so that a
+replay hands its last message to late subscribers: in a ROS 1 bag its connection has
+``latching=1``; in a rosbag2 bag its ``offered_qos_profiles`` is :data:`LATCHED_QOS` (reliable,
+``transient_local``, keep the last 1, as tf2's static broadcaster offers it), which
+``ros2 bag play`` takes as the topic's QoS.
 
 A bag that fails while it is written is removed, so a bag on disk is always complete.
 """
@@ -20,19 +27,59 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 
 from sevnav.errors import InputError
-from sevnav.rosbag.messages import COSTMAP_METADATA_MSG, COSTMAP_MSG
+from sevnav.rosbag.messages import COSTMAP_METADATA_MSG, COSTMAP_MSG, TF_MESSAGE
 
 if TYPE_CHECKING:
-    from rosbags.interfaces import Connection
+    from rosbags.interfaces import Connection, Qos
     from rosbags.typesys.store import Typestore
 
-__all__ = ["BagWriter"]
+__all__ = ["BagWriter", "latched_qos", "ros1_typestore", "ros2_typestore"]
 
 _log = logging.getLogger(__name__)
 
 # the oldest rosbag2 metadata version rosbags writes: read by the most releases
 ROS2_VERSION: Final = 8
 _DTYPES = {"bool": np.bool_, "byte": np.uint8, "char": np.uint8}
+TF_MESSAGE_MSG: Final = "geometry_msgs/TransformStamped[] transforms\n"
+"""Definition of ``tf2_msgs/TFMessage`` (ROS 1 md5 ``94810edda583a504dfda3829e70d7eec``)."""
+
+
+def latched_qos() -> Qos:
+    """The rosbag2 QoS of a latched topic: reliable, transient_local, keep last 1.
+
+    Durations 0 mean "unspecified" (no deadline, lifespan or lease).
+    """
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    never = QosTime(sec=0, nsec=0)
+    return Qos(
+        history=QosHistory.KEEP_LAST,
+        depth=1,
+        reliability=QosReliability.RELIABLE,
+        durability=QosDurability.TRANSIENT_LOCAL,
+        deadline=never,
+        lifespan=never,
+        liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=never,
+        avoid_ros_namespace_conventions=False,
+    )
+
+
+def ros1_typestore() -> Typestore:
+    """``rosbags``' ROS 1 Noetic type store with ``tf2_msgs/msg/TFMessage`` registered."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    if TF_MESSAGE not in store.fielddefs:
+        store.register(get_types_from_msg(TF_MESSAGE_MSG, TF_MESSAGE))
+    return store
 
 
 def ros2_typestore() -> Typestore:
@@ -93,18 +140,17 @@ class BagWriter:
         self.ros_version = 1 if self.path.suffix == ".bag" else 2
         self._writer: Any = None
         self._store: Typestore | None = None
-        self._connections: dict[str, tuple[str, Connection]] = {}
+        self._connections: dict[str, tuple[str, bool, Connection]] = {}
         self._custom: dict[str, str] = {}
 
     def __enter__(self) -> BagWriter:
         from rosbags.rosbag1 import Writer as Writer1
         from rosbags.rosbag2 import StoragePlugin
         from rosbags.rosbag2 import Writer as Writer2
-        from rosbags.typesys import Stores, get_typestore
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.ros_version == 1:
-            self._store = get_typestore(Stores.ROS1_NOETIC)
+            self._store = ros1_typestore()
             self._writer = Writer1(self.path)
         else:
             self._store = ros2_typestore()
@@ -140,7 +186,15 @@ class BagWriter:
         """Record ``key: value`` in the rosbag2 metadata's ``custom_data`` (ROS 2 bags only)."""
         self._custom[key] = value
 
-    def write(self, topic: str, msgtype: str, fields: Mapping[str, Any], log_time_ns: int) -> None:
+    def write(
+        self,
+        topic: str,
+        msgtype: str,
+        fields: Mapping[str, Any],
+        log_time_ns: int,
+        *,
+        latched: bool = False,
+    ) -> None:
         """Write one message (its connection is added on the topic's first message).
 
         Args:
@@ -148,18 +202,28 @@ class BagWriter:
             msgtype: ROS 2 style type name (``nav_msgs/msg/OccupancyGrid``).
             fields: The message as a nested dict (ROS 2 field names).
             log_time_ns: Recording time [ns].
+            latched: Record the topic as latched (module docstring); every message of a
+                topic must agree.
 
         Raises:
-            ValueError: The bag is not open, or the topic was first written with another type.
+            ValueError: The bag is not open, or the topic was first written with another type
+                or latching.
         """
         if self._writer is None or self._store is None:
             raise InputError(f"bag {self.path} is not open for writing")
         if topic not in self._connections:
-            connection = self._writer.add_connection(topic, msgtype, typestore=self._store)
-            self._connections[topic] = (msgtype, connection)
-        known, connection = self._connections[topic]
+            if self.ros_version == 1:
+                extra: dict[str, Any] = {"latching": 1} if latched else {}
+            else:
+                extra = {"offered_qos_profiles": [latched_qos()]} if latched else {}
+            connection = self._writer.add_connection(topic, msgtype, typestore=self._store, **extra)
+            self._connections[topic] = (msgtype, latched, connection)
+        known, was_latched, connection = self._connections[topic]
         if known != msgtype:
             raise InputError(f"topic {topic} holds {known}, not {msgtype}")
+        if was_latched != latched:
+            what = "latched" if was_latched else "not latched"
+            raise InputError(f"topic {topic} was first written {what}")
         message = _build(self._store, msgtype, fields)
         if self.ros_version == 1:
             raw = self._store.serialize_ros1(message, msgtype)

@@ -9,12 +9,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
+from scipy.spatial.transform import Rotation
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("rosbags")
 
 from mcap.reader import make_reader  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.interfaces import QosDurability  # noqa: E402
 
 from sevnav.cli.bag_command import FUSED, GRID, TOPICS  # noqa: E402
 from sevnav.cli.main import main  # noqa: E402
@@ -22,6 +25,7 @@ from sevnav.costmap import (  # noqa: E402
     CameraModel,
     GroundProjector,
     RollingCostmap,
+    mounting_transform,
     to_nav2_costmap,
     to_occupancy_grid,
 )
@@ -95,6 +99,74 @@ def _read(path):
     return out, types
 
 
+def _connections(path):
+    """``{topic: connection}`` of a bag, via rosbags (QoS and latching in ``ext``)."""
+    with AnyReader([Path(path)]) as reader:
+        return {c.topic: c for c in reader.connections}
+
+
+def _edge(tf):
+    """``(parent, child, stamp, translation (3,), quaternion (x, y, z, w))`` of a transform."""
+    t, q = tf.transform.translation, tf.transform.rotation
+    stamp = (tf.header.stamp.sec, tf.header.stamp.nanosec)
+    return (
+        tf.header.frame_id,
+        tf.child_frame_id,
+        stamp,
+        np.array([t.x, t.y, t.z]),
+        (q.x, q.y, q.z, q.w),
+    )
+
+
+def _matrix(translation, quaternion):
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_quat(quaternion).as_matrix()
+    out[:3, 3] = translation
+    return out
+
+
+def _same_rotation(quaternion, matrix):
+    """The quaternion is the rotation of ``matrix`` (either sign), unit, with w >= 0."""
+    ref = Rotation.from_matrix(matrix[:3, :3]).as_quat()
+    q = np.asarray(quaternion)
+    assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-12) and q[3] >= 0
+    assert np.allclose(q, ref, atol=1e-9) or np.allclose(q, -ref, atol=1e-9)
+
+
+def _check_static_tf(message, mounting_edges, stamp, base="base_link", camera="cam_optical"):
+    """One ``/tf_static`` message: the given edges in order, composing to ``base_from_camera``."""
+    edges = [_edge(tf) for tf in message.transforms]
+    assert [(p, c) for p, c, *_ in edges] == [(p, c) for p, c, _ in mounting_edges]
+    composed = np.eye(4)
+    for (_, _, s, t, q), (_, _, matrix) in zip(edges, mounting_edges, strict=True):
+        assert s == stamp
+        assert np.allclose(t, matrix[:3, 3], atol=1e-12)
+        _same_rotation(q, matrix)
+        composed = composed @ _matrix(t, q)
+    assert (edges[0][0], edges[-1][1]) == (base, camera)  # the grids' and the overlay's frames
+    return composed
+
+
+def _check_odom_tf(message, pose, stamp):
+    """One ``/tf`` message: odom -> base_link at ``stamp``, the planar ``pose`` (x, y, yaw)."""
+    ((parent, child, s, t, q),) = [_edge(tf) for tf in message.transforms]
+    x, y, yaw = pose
+    assert (parent, child, s) == ("odom", "base_link", stamp)
+    assert np.allclose(t, (x, y, 0.0), atol=1e-9)
+    assert np.allclose(q, (0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)), atol=1e-9)
+
+
+def _input_mounting():
+    """The input bags' /tf_static edges: base_link -> cam_link -> cam_optical."""
+    base_from_optical = sb.known_camera().base_from_camera
+    link_from_optical = np.linalg.inv(sb.BASE_FROM_LINK) @ base_from_optical
+    edges = [
+        ("base_link", "cam_link", sb.BASE_FROM_LINK),
+        ("cam_link", "cam_optical", link_from_optical),
+    ]
+    return edges, base_from_optical
+
+
 def _expected(bag, frames, model, camera=None, every=1, n=N):
     """Costmaps and fused windows computed here from the same frames, camera and poses."""
     with BagReader(bag) as reader:
@@ -152,6 +224,8 @@ def test_grids_stamps_and_frame_ids(converted, frames, models):
         **({TOPICS["costmap_raw"]: "nav2_msgs/msg/Costmap"} if ros2 else {}),
         TOPICS["fused"]: "nav_msgs/msg/OccupancyGrid",
         TOPICS["overlay"]: "sensor_msgs/msg/Image",
+        TOPICS["tf"]: "tf2_msgs/msg/TFMessage",
+        TOPICS["tf_static"]: "tf2_msgs/msg/TFMessage",
     }
     grids, fused = _expected(bag, frames, models["random"])
     assert len(msgs[TOPICS["costmap"]]) == len(msgs[TOPICS["fused"]]) == N
@@ -186,7 +260,7 @@ def test_ros2_output_read_with_the_mcap_reader(converted, frames, models):
     store = ros2_typestore()
     with open(out / "out.mcap", "rb") as f:
         reader = make_reader(f)
-        counts, costmaps = {}, []
+        counts, costmaps, tfs = {}, [], {TOPICS["tf"]: [], TOPICS["tf_static"]: []}
         for schema, channel, message in reader.iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == TOPICS["costmap"]:
@@ -194,16 +268,68 @@ def test_ros2_output_read_with_the_mcap_reader(converted, frames, models):
                 costmaps.append(
                     (message.log_time, store.deserialize_cdr(message.data, schema.name))
                 )
+            if channel.topic in tfs:
+                assert schema.name == "tf2_msgs/msg/TFMessage"
+                tfs[channel.topic].append(
+                    (message.log_time, store.deserialize_cdr(message.data, schema.name))
+                )
+        channels = {c.topic: c for c in reader.get_summary().channels.values()}
     assert counts == {
         TOPICS["info"]: 1,
         TOPICS["costmap"]: N,
         TOPICS["costmap_raw"]: N,
         TOPICS["fused"]: N,
         TOPICS["overlay"]: N,
+        TOPICS["tf"]: N,
+        TOPICS["tf_static"]: 1,
     }
     for i, (log_time, msg) in enumerate(costmaps):
         assert log_time == sb.stamp_ns(sb.stamp(i)) + 1_000_000
         _check_grid(msg, grids[i], sb.stamp(i))
+    # the static TF: latched as tf2's static broadcaster offers it, the mounting as used
+    (qos,) = yaml.safe_load(channels[TOPICS["tf_static"]].metadata["offered_qos_profiles"])
+    assert (qos["durability"], qos["reliability"], qos["history"], qos["depth"]) == (1, 1, 1, 1)
+    assert channels[TOPICS["tf"]].metadata["offered_qos_profiles"] == ""
+    edges, base_from_optical = _input_mounting()
+    ((log_time, static),) = tfs[TOPICS["tf_static"]]
+    assert log_time == sb.stamp_ns(sb.stamp(0)) + 1_000_000
+    composed = _check_static_tf(static, edges, sb.stamp(0))
+    assert np.allclose(composed, base_from_optical, atol=1e-9)
+    poses = sb.poses(N)
+    for i, (log_time, msg) in enumerate(tfs[TOPICS["tf"]]):
+        assert log_time == sb.stamp_ns(sb.stamp(i)) + 1_000_000
+        _check_odom_tf(msg, poses[i], sb.stamp(i))
+
+
+def test_tf_places_the_grids_in_ros1_and_rosbag2_outputs(converted):
+    """/tf_static once and first (latched), /tf odom -> base per frame, the grids' frame ids."""
+    _, out = converted
+    msgs, _ = _read(out)
+    connection = _connections(out)[TOPICS["tf_static"]]
+    if out.suffix == ".bag":
+        assert connection.ext.latching == 1
+    else:
+        (qos,) = connection.ext.offered_qos_profiles
+        assert qos.durability == QosDurability.TRANSIENT_LOCAL and qos.depth == 1
+    assert len(msgs[TOPICS["tf_static"]]) == 1
+    first_log_time = min(t for topic in msgs.values() for t, _ in topic)
+    log_time, static = msgs[TOPICS["tf_static"]][0]
+    assert log_time == first_log_time
+    edges, base_from_optical = _input_mounting()
+    composed = _check_static_tf(static, edges, sb.stamp(0))
+    assert np.allclose(composed, base_from_optical, atol=1e-9)  # the known camera mounting
+    frame_ids = {m.header.frame_id for _, m in msgs[TOPICS["costmap"]]}
+    assert frame_ids == {static.transforms[0].header.frame_id}
+    assert {m.header.frame_id for _, m in msgs[TOPICS["overlay"]]} == {
+        static.transforms[-1].child_frame_id
+    }
+    poses = sb.poses(N)
+    assert len(msgs[TOPICS["tf"]]) == N
+    for i, (log_time, msg) in enumerate(msgs[TOPICS["tf"]]):
+        assert log_time == msgs[TOPICS["costmap"]][i][0]  # beside the frame's grids
+        _check_odom_tf(msg, poses[i], sb.stamp(i))
+        assert msg.transforms[0].header.frame_id == msgs[TOPICS["fused"]][i][1].header.frame_id
+        assert msg.transforms[0].child_frame_id == msgs[TOPICS["costmap"]][i][1].header.frame_id
 
 
 def test_every_n_and_sources_logged(tmp_path, frames, models, caplog):
@@ -218,6 +344,11 @@ def test_every_n_and_sources_logged(tmp_path, frames, models, caplog):
     grids, fused = _expected(bag, frames, models["random"], every=2, n=3)
     for msg, grid in zip(msgs[TOPICS["costmap"]], grids, strict=True):
         _check_grid(msg[1], grid, (msg[1].header.stamp.sec, msg[1].header.stamp.nanosec))
+    # motion from /tf: only odom -> base_link is written back (the input's map -> odom is not)
+    poses = sb.poses(3)
+    assert len(msgs[TOPICS["tf"]]) == 2
+    for (_, msg), i in zip(msgs[TOPICS["tf"]], (0, 2), strict=True):
+        _check_odom_tf(msg, poses[i], sb.stamp(i))
 
 
 def test_compressed_images_without_motion(tmp_path, frames, models):
@@ -231,7 +362,9 @@ def test_compressed_images_without_motion(tmp_path, frames, models):
     )
     assert _run(bag, tmp_path / "out", models["random"]) == 0
     msgs, types = _read(tmp_path / "out")
-    assert TOPICS["fused"] not in types  # no motion, no fused grid
+    assert TOPICS["fused"] not in types and TOPICS["tf"] not in types  # no motion
+    edges, base_from_optical = _input_mounting()
+    _check_static_tf(msgs[TOPICS["tf_static"]][0][1], edges, sb.stamp(0))
     grids, _ = _expected(bag, frames, models["random"])  # PNG is lossless: the same frames
     for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
         _check_grid(msg, grids[i], sb.stamp(i))
@@ -250,10 +383,16 @@ def test_mounting_and_calibration_from_the_options(tmp_path, frames, models, cap
         k.image_size, k.fx, k.fy, k.cx, k.cy, height=1.3, pitch_deg=8.0
     )
     projector = GroundProjector(camera, **GRID)
-    msgs, _ = _read(tmp_path / "out")
+    msgs, types = _read(tmp_path / "out")
     for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
         ref = projector.costmap(_probs(models["random"], frames, i), frame_id="base_link")
         _check_grid(msg, ref, sb.stamp(i))
+    # no /tf_static in the input: the one edge of the options' mounting, no /tf without motion
+    assert TOPICS["tf"] not in types
+    mounting = mounting_transform(1.3, 8.0)
+    ((_, static),) = msgs[TOPICS["tf_static"]]
+    edges = [("base_link", "cam_optical", mounting)]
+    assert np.allclose(_check_static_tf(static, edges, sb.stamp(0)), mounting, atol=1e-12)
 
 
 def test_camera_file_without_camera_info(tmp_path, frames, models):
@@ -264,10 +403,17 @@ def test_camera_file_without_camera_info(tmp_path, frames, models):
     out = tmp_path / "out.bag"
     assert _run(bag, out, models["random"], "--camera", str(tmp_path / "cam.yaml")) == 0
     msgs, _ = _read(out)
-    projector = GroundProjector(CameraModel.load(tmp_path / "cam.yaml"), **GRID)
+    loaded = CameraModel.load(tmp_path / "cam.yaml")
+    projector = GroundProjector(loaded, **GRID)
     for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
         ref = projector.costmap(_probs(models["random"], frames, i), frame_id="base_link")
         _check_grid(msg, ref, sb.stamp(i))
+    # ROS 1 output: the --camera file's mounting as /tf_static, latched
+    assert _connections(out)[TOPICS["tf_static"]].ext.latching == 1
+    edges = [("base_link", "cam_optical", loaded.base_from_camera)]
+    _check_static_tf(msgs[TOPICS["tf_static"]][0][1], edges, sb.stamp(0))
+    for i, (_, msg) in enumerate(msgs[TOPICS["tf"]]):
+        _check_odom_tf(msg, sb.poses(N)[i], sb.stamp(i))
     info = json.loads(msgs[TOPICS["info"]][0][1].data)
     assert info["sources"]["calibration"] == f"--camera {tmp_path / 'cam.yaml'}"
 
@@ -365,3 +511,13 @@ def test_the_shipped_example_recording(tmp_path, models, caplog):
     assert [m.header.frame_id for _, m in msgs[TOPICS["costmap"]]] == ["base_footprint"] * 2
     assert [m.header.frame_id for _, m in msgs[TOPICS["fused"]]] == ["odom"] * 2
     assert msgs[TOPICS["overlay"]][0][1].width == 640
+    static = msgs[TOPICS["tf_static"]][0][1]
+    assert [(tf.header.frame_id, tf.child_frame_id) for tf in static.transforms] == [
+        ("base_footprint", "camera_link"),
+        ("camera_link", "camera_optical_frame"),
+    ]
+    frames = [
+        (m.transforms[0].header.frame_id, m.transforms[0].child_frame_id)
+        for _, m in msgs[TOPICS["tf"]]
+    ]
+    assert frames == [("odom", "base_footprint")] * 2

@@ -59,6 +59,23 @@ def test_odd_sizes_round_trip_through_unpool(size):
     assert out.shape == (1, 3, *size)
 
 
+@pytest.mark.parametrize("size", [(7, 9), (8, 10), (15, 30)])
+def test_unpool_is_max_unpool2d_with_its_gradient(size):
+    from sevnav.perception.model import _max_unpool
+
+    x = torch.randn(2, 3, *size, requires_grad=True)
+    pooled, indices = torch.nn.functional.max_pool2d(x, 2, 2, return_indices=True)
+    ref = torch.nn.functional.max_unpool2d(pooled, indices, (2, 2), (2, 2), output_size=size)
+    out = _max_unpool(pooled, indices, size)
+    assert torch.equal(out, ref)
+    weights = torch.arange(out.numel(), dtype=out.dtype).view_as(out)
+    (grad,) = torch.autograd.grad((out * weights).sum(), x, retain_graph=True)
+    (ref_grad,) = torch.autograd.grad((ref * weights).sum(), x)
+    assert torch.equal(grad, ref_grad) and grad.abs().sum() > 0
+    half = pooled.detach().to(torch.bfloat16)
+    assert _max_unpool(half, indices, size).dtype == torch.bfloat16
+
+
 def test_rgb_input_and_channel_mismatch():
     model = _tiny(in_channels=3).eval()
     with torch.no_grad():

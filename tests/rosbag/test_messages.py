@@ -9,6 +9,8 @@ from sevnav.rosbag.messages import (
     nav2_costmap_message,
     occupancy_grid_message,
     path_message,
+    tf_message,
+    transform_stamped,
 )
 
 
@@ -66,3 +68,17 @@ def test_image_message():
     msg = image_message(rgb, (7, 8), "cam")
     assert (msg["encoding"], msg["step"], msg["header"]["frame_id"]) == ("rgb8", 9, "cam")
     assert msg["data"].tolist() == list(range(18))
+
+
+def test_transform_stamped_is_the_parent_from_child_matrix():
+    m = np.eye(4)
+    m[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # 90° about z
+    m[:3, 3] = (0.5, -0.25, 1.5)
+    msg = transform_stamped(m, (3, 4), "base_link", "cam")
+    assert msg["header"] == {"stamp": {"sec": 3, "nanosec": 4}, "frame_id": "base_link"}
+    assert msg["child_frame_id"] == "cam"
+    assert msg["transform"]["translation"] == {"x": 0.5, "y": -0.25, "z": 1.5}
+    q = msg["transform"]["rotation"]
+    assert (q["x"], q["y"]) == (0.0, 0.0)
+    assert (q["z"], q["w"]) == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)))
+    assert tf_message([msg]) == {"transforms": [msg]}

@@ -9,11 +9,14 @@ from sevnav.rosbag.messages import (
     COSTMAP,
     OCCUPANCY_GRID,
     PATH,
+    TF_MESSAGE,
     nav2_costmap_message,
     occupancy_grid_message,
     path_message,
+    tf_message,
+    transform_stamped,
 )
-from sevnav.rosbag.writing import BagWriter, ros2_typestore
+from sevnav.rosbag.writing import BagWriter, ros1_typestore, ros2_typestore
 
 
 @pytest.fixture
@@ -124,3 +127,46 @@ def test_a_topic_keeps_its_type(tmp_path, costmap):
 def test_write_needs_an_open_bag(tmp_path):
     with pytest.raises(ValueError, match="not open"):
         BagWriter(tmp_path / "out").write("/a", "std_msgs/msg/String", {"data": ""}, 0)
+
+
+@pytest.mark.parametrize("name", ["out", "out.bag"])
+def test_a_latched_topic_is_recorded_latched(tmp_path, name):
+    from rosbags.interfaces import QosDurability, QosReliability
+
+    m = np.eye(4)
+    m[:3, 3] = (0.1, 0.2, 1.3)
+    with BagWriter(tmp_path / name) as out:
+        tf = tf_message([transform_stamped(m, (1, 2), "base_link", "cam")])
+        out.write("/tf_static", TF_MESSAGE, tf, 10, latched=True)
+        out.write("/tf", TF_MESSAGE, tf, 11)
+    with AnyReader([tmp_path / name]) as reader:
+        ext = {c.topic: c.ext for c in reader.connections}
+        (msg,) = [
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages()
+            if c.topic == "/tf_static"
+        ]
+    if name == "out.bag":
+        assert ext["/tf_static"].latching == 1 and not ext["/tf"].latching
+    else:
+        (qos,) = ext["/tf_static"].offered_qos_profiles
+        assert qos.durability == QosDurability.TRANSIENT_LOCAL
+        assert qos.reliability == QosReliability.RELIABLE and qos.depth == 1
+        assert ext["/tf"].offered_qos_profiles == []
+    (edge,) = msg.transforms
+    assert (edge.header.frame_id, edge.child_frame_id) == ("base_link", "cam")
+    assert edge.transform.translation.z == 1.3 and edge.transform.rotation.w == 1.0
+
+
+def test_ros1_tf_message_has_the_ros1_md5():
+    store = ros1_typestore()
+    assert store.generate_msgdef(TF_MESSAGE, ros_version=1)[1] == "94810edda583a504dfda3829e70d7eec"
+
+
+def test_a_topic_keeps_its_latching(tmp_path):
+    tf = tf_message([])
+    with pytest.raises(ValueError, match="first written latched"):
+        with BagWriter(tmp_path / "out") as out:
+            out.write("/tf_static", TF_MESSAGE, tf, 1, latched=True)
+            out.write("/tf_static", TF_MESSAGE, tf, 2)
+    assert not (tmp_path / "out").exists()
