@@ -457,7 +457,7 @@ def test_no_path_is_exit_1_with_the_bag_written(tmp_path, frames, models):
     msgs, _ = _read(out)
     assert [len(p.poses) for _, p in msgs[TOPICS["plan"]]] == [0] * N
     info = json.loads(msgs[TOPICS["info"]][0][1].data)
-    assert info["smooth"] is False and info["samples"] == 3
+    assert info["smooth"] is False and info["samples"] == 3 and info["caution"] == 1.0
 
 
 @pytest.mark.parametrize(
@@ -467,6 +467,8 @@ def test_no_path_is_exit_1_with_the_bag_written(tmp_path, frames, models):
         ({}, ["--camera-info-topic", "/nope"], "no topic /nope; CameraInfo topics"),
         ({}, ["--odom-topic", "/nope"], "no topic /nope; Odometry topics: /odom"),
         ({}, ["--every", "0"], "--every must be a positive"),
+        ({}, ["--caution", "2"], "--caution applies with --samples N > 1 only"),
+        ({}, ["--samples", "2", "--caution", "nan"], "--caution must be a finite number >= 0"),
         ({"encoding": "16UC1"}, [], "image encoding '16UC1' is not supported"),
         ({"camera_info": False}, [], "no camera: .* no sensor_msgs/CameraInfo on /cam/camera_info"),
         ({"n": 0, "extra_topics": {"/note": "std_msgs/msg/String"}}, [], "holds no images"),
