@@ -12,6 +12,9 @@ It prints the wall-time median and minimum [ms] of each, the process CPU-time me
 ratios of the medians to one pass. On a shared machine the CPU time (with ``--threads 1``) is
 the steadier figure: other processes stretch the wall time, not the work done.
 
+It makes the documented runtime set-up (:func:`sevnav.perception.runtime.configure_runtime`,
+``--threads`` passed on) before torch is imported, as the command line does.
+
 Usage::
 
     python benchmarks/bench_mc_dropout.py --samples 8 --repeats 21 --threads 1
@@ -27,13 +30,17 @@ import statistics
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from PIL import Image
 
-from sevnav.perception.model import SampledDropout
-from sevnav.perception.segmenter import Segmenter, _inference_modes
+from sevnav.perception.runtime import configure_runtime
+
+if TYPE_CHECKING:
+    import torch
+
+    from sevnav.perception.segmenter import Segmenter
 
 _DEMO = Path(__file__).resolve().parents[1] / "examples" / "demo_frame.png"
 
@@ -41,6 +48,10 @@ _DEMO = Path(__file__).resolve().parents[1] / "examples" / "demo_frame.png"
 @contextlib.contextmanager
 def _torch_dropout(model: torch.nn.Module) -> Iterator[None]:
     """Temporarily make every ``SampledDropout`` a plain ``nn.Dropout`` (per-element draws)."""
+    import torch
+
+    from sevnav.perception.model import SampledDropout
+
     swapped = [m for m in model.modules() if isinstance(m, SampledDropout)]
     try:
         for m in swapped:
@@ -53,6 +64,10 @@ def _torch_dropout(model: torch.nn.Module) -> Iterator[None]:
 
 def _sequential(seg: Segmenter, image: np.ndarray, samples: int) -> Callable[[], object]:
     """The previous ``predict(samples=N)``: N full passes, one after the other, nn.Dropout."""
+    import torch
+
+    from sevnav.perception.segmenter import _inference_modes
+
     x = seg._to_tensor(seg._prepare(image)[None])
 
     def run() -> None:
@@ -77,7 +92,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=None, help="torch threads")
     args = parser.parse_args(argv)
 
-    seg = Segmenter.load(args.weights, threads=args.threads)
+    configure_runtime(args.threads)  # the documented set-up, before torch is imported
+    import torch
+
+    from sevnav.perception.segmenter import Segmenter
+
+    seg = Segmenter.load(args.weights)
     image = np.asarray(Image.open(args.image).convert("RGB"))
     n = args.samples
     cases: dict[str, Callable[[], object]] = {
