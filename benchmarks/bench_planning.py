@@ -138,16 +138,17 @@ def quality_table(rows) -> str:
     return "\n".join(lines)
 
 
-def _frame(data: Path | None, tmp: Path) -> Path:
+def _frame(data: Path | None, tmp: Path) -> tuple[Path, str]:
+    """The frame of the end-to-end run and where it comes from."""
     if data is not None and (data / "camvid" / "val").is_dir():
-        return sorted((data / "camvid" / "val").glob("*.png"))[0]  # read in place
+        return sorted((data / "camvid" / "val").glob("*.png"))[0], "CamVid val, read in place"
     img = np.full((240, 480, 3), (90, 140, 200), np.uint8)  # sky
     img[110:] = (60, 120, 60)  # grass
     road = np.array([[100, 239], [380, 239], [255, 110], [225, 110]], np.int32)
     cv2.fillPoly(img, [road], (110, 110, 110))
     path = tmp / "synthetic_road.png"
     cv2.imwrite(str(path), img)
-    return path
+    return path, "synthetic"
 
 
 def _weights(tmp: Path) -> tuple[Path | None, str]:
@@ -170,7 +171,7 @@ def e2e_table(data: Path | None, runs: int) -> str:
 
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
-        frame = _frame(data, tmp)
+        frame, source = _frame(data, tmp)
         weights, model_note = _weights(tmp)
         argv = [str(frame), "--out", str(tmp / "out")]  # the default goal rule
         if weights is not None:
@@ -189,7 +190,7 @@ def e2e_table(data: Path | None, runs: int) -> str:
                 solved += rc == 0
     stages = list(timings[0])
     lines = [
-        f"Frame `{frame.name}` ({'CamVid val, read in place' if data else 'synthetic'}), "
+        f"Frame `{frame.name}` ({source}), "
         f"{model_note}; default planner, `--time-limit 0.25`, default goal; "
         f"{runs} warm runs ({solved} solved), medians:",
         "",

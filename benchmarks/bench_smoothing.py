@@ -110,11 +110,12 @@ def main(argv: list[str] | None = None) -> int:
             continue
         pooled_raw = sum(s["heading_raw"]) / sum(s["length_raw"])
         pooled_smooth = sum(s["heading_smooth"]) / sum(s["length_smooth"])
+        change = f"× {pooled_smooth / pooled_raw:.2f}" if pooled_raw > 0 else "straight"
         print(
             f"| {name} | {len(s['time'])} | {_median(s['regret_raw']):.3f} "
             f"| {_median(s['regret_smooth']):.3f} | {_median(s['turn_raw']):.3f} "
             f"| {_median(s['turn_smooth']):.3f} | {pooled_raw:.3f} → {pooled_smooth:.3f} "
-            f"(× {pooled_smooth / pooled_raw:.2f}) "
+            f"({change}) "
             f"| {_median(s['max_raw']):.1f} | {_median(s['max_smooth']):.1f} "
             f"| {int(sum(s['rose']))} | {_median(s['time']):.3f} |"
         )

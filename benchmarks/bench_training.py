@@ -5,8 +5,9 @@ For each input size it measures, in one process:
 * ``decode``: reading one frame from disk (image decode + label remap), samples/s;
 * ``decode+augment``: a training sample as ``SegmentationSamples`` serves it (decode, the
   paper's augmentation, resize, target), samples/s;
-* ``cached+augment``: the same sample served from the decoded-frame cache
-  (``--cache-dir``; frames decoded once at a fixed size), samples/s;
+* ``cached+augment``: the same sample served from the decoded-frame cache (as ``sevnav
+  train --cache-dir``; frames decoded once at a fixed size, into a temporary folder;
+  ``--no-cache`` skips it), samples/s;
 * ``step`` (per width and ``--variants``): forward, SORD loss, backward and AdamW on a batch
   of random inputs, samples/s (the network alone, no data loading): ``fp32`` NCHW,
   ``channels_last``, and ``bf16`` (channels-last under bfloat16 autocast, as ``--bf16``).
@@ -18,6 +19,9 @@ network's. Usage::
         --widths 0.25 0.375 --batch 8 --samples 40
     python benchmarks/bench_training.py --data ../shared/data --no-data --widths 0.25 \
         --variants fp32 channels_last bf16
+
+``--frames N`` uses the first N frames of each split only (the cache variant decodes every
+frame it uses once, before timing).
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ import torch
 
 from sevnav.perception.datasets import open_dataset
 from sevnav.perception.model import build_segnet
-from sevnav.perception.training.data import SegmentationSamples
+from sevnav.perception.training.data import FrameSubset, SegmentationSamples
 from sevnav.perception.training.sord import driveability_loss
 
 
@@ -46,21 +50,31 @@ def _rate(fn, n: int) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def _frames(data: Path):
-    return [
+def _frames(data: Path, limit: int | None = None) -> list:
+    """The three training splits; with ``limit``, the first ``limit`` frames of each."""
+    splits = [
         open_dataset("camvid", data / "camvid", split="train"),
         open_dataset("idd-lite", data / "idd20k_lite", split="train"),
         open_dataset("ycor", data / "yamaha_v0", split="train"),
     ]
+    if limit is None:
+        return splits
+    return [FrameSubset(s, np.arange(min(limit, len(s)))) for s in splits]
 
 
-def data_rates(data: Path, size: tuple[int, int], n: int, cache_dir: Path | None) -> dict:
-    sources = _frames(data)
+def data_rates(
+    data: Path, size: tuple[int, int], n: int, cache_dir: Path | None, limit: int | None = None
+) -> dict:
+    sources = _frames(data, limit)
     positions = [np.arange(len(s)) for s in sources]
     out = {}
     out["decode"] = _rate(lambda i: sources[i % 3][i % len(sources[i % 3])].levels, n)
     samples = SegmentationSamples(sources, positions, target="levels", input_size=size, rgb=False)
-    out["decode+augment"] = _rate(lambda i: samples[(i % 3, i % 300, i)], n)
+
+    def key(i: int) -> tuple[int, int, int]:  # source, position (of the first 300), seed
+        return i % 3, i % min(300, len(positions[i % 3])), i
+
+    out["decode+augment"] = _rate(lambda i: samples[key(i)], n)
     if cache_dir is not None:
         from sevnav.perception.training.frame_cache import cache_frames
 
@@ -68,7 +82,7 @@ def data_rates(data: Path, size: tuple[int, int], n: int, cache_dir: Path | None
         samples_c = SegmentationSamples(
             cached, positions, target="levels", input_size=size, rgb=False
         )
-        out["cached+augment"] = _rate(lambda i: samples_c[(i % 3, i % 300, i)], n)
+        out["cached+augment"] = _rate(lambda i: samples_c[key(i)], n)
     return out
 
 
@@ -118,6 +132,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--no-cache", action="store_true", help="skip the decoded-frame cache variant")
     p.add_argument("--no-data", action="store_true", help="time the steps only")
+    p.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        help="use the first N frames of each split (default: all; the cache decodes them all)",
+    )
     p.add_argument("--variants", nargs="+", choices=VARIANTS, default=["fp32"])
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -129,7 +149,9 @@ def main(argv: list[str] | None = None) -> int:
             h, w = (int(v) for v in text.split("x"))
             cache = None if args.no_cache else Path(tmp) / text
             if not args.no_data:
-                for name, rate in data_rates(args.data, (h, w), args.samples, cache).items():
+                for name, rate in data_rates(
+                    args.data, (h, w), args.samples, cache, args.frames
+                ).items():
                     print(f"| {h}x{w} | {name} (1 process) | {rate:.1f} |", flush=True)
             for width in args.widths:
                 for variant in args.variants:

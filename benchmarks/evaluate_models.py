@@ -9,6 +9,8 @@ Usage::
 
     python benchmarks/evaluate_models.py --data ../shared/data --synthetic runs/synthetic \
         --model bundled=sevnav/perception/weights/default.pt --model onehot=runs/a/best.pt
+
+``--max-frames N`` evaluates the first N frames of each set only (a quick check).
 """
 
 from __future__ import annotations
@@ -43,6 +45,9 @@ def main() -> None:
     parser.add_argument("--synthetic", type=Path, help="synthetic folder dataset")
     parser.add_argument("--model", action="append", required=True, metavar="LABEL=FILE")
     parser.add_argument("--json", type=Path, help="also write all metrics here")
+    parser.add_argument(
+        "--max-frames", type=int, default=None, metavar="N", help="first N frames of each set"
+    )
     args = parser.parse_args()
     sets = validation_sets(args.data, args.synthetic)
     results: dict[str, dict[str, dict[str, float]]] = {}
@@ -52,7 +57,7 @@ def main() -> None:
         label, _, path = spec.partition("=")
         segmenter = Segmenter.load(path)
         for set_name, frames in sets.items():
-            m = evaluate(segmenter, frames, progress=False)
+            m = evaluate(segmenter, frames, limit=args.max_frames, progress=False)
             results.setdefault(label, {})[set_name] = m
             cells = [
                 "n/a" if math.isnan(m[k]) else (f"{m[k]:.3f}" if k == "RMSE" else f"{m[k]:.1%}")
