@@ -7,6 +7,10 @@ Example::
 
 Writes a copy of the model file whose ``meta`` holds ``temperature`` (used by
 ``Segmenter.load``) and the fit's numbers; prints them. See :mod:`sevnav.perception.calibration`.
+With ``--batchnorm-frames N`` it first re-estimates the BatchNorm running statistics with
+dropout off on up to N frames of each split (:mod:`sevnav.perception.batchnorm`): with
+``--holdout``, frames the training run trained on, so the hold-out stays unseen; without it,
+the same frames the temperature is fitted on.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Sequence
+from typing import Any
 
 from sevnav.cli.errors import EXIT_OK, setup_logging
 from sevnav.errors import InputError
@@ -40,6 +45,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="use only the frames `sevnav train --val-fraction F` held out of each split",
     )
     parser.add_argument("--pixels-per-frame", type=int, default=4000, metavar="N")
+    parser.add_argument(
+        "--batchnorm-frames",
+        type=int,
+        default=0,
+        metavar="N",
+        help="first re-estimate the BatchNorm statistics, dropout off, on up to N frames per "
+        "split (with --holdout: of the frames not held out), evenly spaced (default 0: keep)",
+    )
     parser.add_argument("--seed", type=int, default=0)
 
 
@@ -60,8 +73,15 @@ def run(args: argparse.Namespace) -> int:
     setup_logging()
     if args.pixels_per_frame < 1:
         raise InputError(f"--pixels-per-frame must be >= 1, got {args.pixels_per_frame}")
-    segmenter = Segmenter.load(args.weights)
+    if args.batchnorm_frames < 0:
+        raise InputError(f"--batchnorm-frames must be >= 0, got {args.batchnorm_frames}")
     specs = parse_dataset_specs(args.datasets)
+    model, info = load_model(args.weights)
+    input_size = tuple(info["config"]["input_size"])
+    batchnorm = None
+    if args.batchnorm_frames:
+        model, batchnorm = _reestimate_batchnorm(model, input_size, specs, args)
+    segmenter = Segmenter.from_model(model, (int(input_size[0]), int(input_size[1])))
     logits, targets = [], []
     for spec in specs:
         frames: Sequence[Frame] = open_dataset(spec.name, spec.root, split=spec.split)
@@ -84,11 +104,46 @@ def run(args: argparse.Namespace) -> int:
         "impossible_p_ge_0.5_after": lethal_recall(z, t, temperature),
         "datasets": [str(s) for s in specs],
         "holdout": args.holdout,
+        **({} if batchnorm is None else {"batchnorm": batchnorm}),
     }
-    model, info = load_model(args.weights)
     meta = dict(info.get("meta") or {})
     meta["temperature"] = temperature
     meta["calibration"] = report
-    save_model(args.out, model, input_size=tuple(info["config"]["input_size"]), meta=meta)
+    save_model(args.out, model, input_size=input_size, meta=meta)
     print(json.dumps(report, indent=2))
     return EXIT_OK
+
+
+def _reestimate_batchnorm(
+    model: Any, input_size: tuple[int, ...], specs: Sequence[Any], args: argparse.Namespace
+) -> tuple[Any, dict[str, Any]]:
+    """A copy of ``model`` with BatchNorm statistics re-estimated on frames of ``specs``.
+
+    Returns the model and a record of the frames used.
+    """
+    import numpy as np
+
+    from sevnav.perception import Segmenter, open_dataset
+    from sevnav.perception.batchnorm import interleave, reestimate_batchnorm
+    from sevnav.perception.training.data import trained_frames
+
+    splits, picks = [], []
+    for spec in specs:
+        frames: Sequence[Any] = open_dataset(spec.name, spec.root, split=spec.split)
+        if args.holdout is not None:
+            frames = trained_frames(frames, args.holdout, dataset=spec.name, split=spec.split)
+        n = len(frames)
+        keep = range(n)
+        if n > args.batchnorm_frames:  # evenly spaced, deterministic
+            keep = np.linspace(0, n - 1, args.batchnorm_frames).round().astype(int).tolist()
+        splits.append(frames)
+        picks.append([(len(splits) - 1, int(i)) for i in keep])
+    segmenter = Segmenter.from_model(model, (int(input_size[0]), int(input_size[1])), bf16=False)
+    images = (splits[k][i].image for k, i in interleave(*picks))  # read as they are used
+    used = reestimate_batchnorm(segmenter, images)  # updates the segmenter's own copy
+    return segmenter.model, {
+        "frames": used,
+        "frames_per_split": {str(s): len(p) for s, p in zip(specs, picks, strict=True)},
+        "frames_from": "not held out" if args.holdout is not None else "the fitted frames",
+        "dropout": "off",
+    }

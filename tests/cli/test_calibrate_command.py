@@ -65,3 +65,47 @@ def test_the_report_is_finite_for_a_model_with_large_logits(camvid, tmp_path, ca
     report = json.loads(capsys.readouterr().out)
     assert report["impossible_p_ge_0.5_before"] == 1.0  # exp(100) overflowed float32 here
     assert report["impossible_p_ge_0.5_after"] == 1.0
+
+
+@pytest.fixture(scope="module")
+def camvid_train(tmp_path_factory, write_camvid):
+    root = tmp_path_factory.mktemp("camvid_train")
+    write_camvid(root, "train", 12, seed=5)
+    return root
+
+
+def test_batchnorm_frames_reestimate_on_the_frames_not_held_out(
+    camvid_train, weights, tmp_path, capsys
+):
+    out = tmp_path / "bn.pt"
+    args = ["calibrate", "--weights", str(weights), "--out", str(out), "--holdout", "0.3",
+            "--datasets", f"camvid:{camvid_train}:train", "--pixels-per-frame", "200",
+            "--batchnorm-frames", "5"]  # fmt: skip
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)
+    from sevnav.perception import open_dataset
+    from sevnav.perception.training.data import holdout_frames, trained_frames
+
+    frames = open_dataset("camvid", camvid_train, split="train")
+    held = holdout_frames(frames, 0.3, dataset="camvid", split="train")
+    kept = trained_frames(frames, 0.3, dataset="camvid", split="train")
+    assert len(held) + len(kept) == 12 and not {f.name for f in held} & {f.name for f in kept}
+    assert report["batchnorm"]["frames"] == min(5, len(kept))
+    assert report["batchnorm"]["frames_from"] == "not held out"
+    assert report["pixels"] == len(held) * 200  # the temperature is fitted on the hold-out
+    before, _ = load_model(weights)
+    after, info = load_model(out)
+    norm = "encoders.0.features.1"
+    b, a = before.state_dict(), after.state_dict()
+    assert not torch.equal(b[f"{norm}.running_mean"], a[f"{norm}.running_mean"])
+    assert torch.equal(
+        b["encoders.0.features.0.weight"], a["encoders.0.features.0.weight"]
+    )  # weights kept
+    assert info["meta"]["calibration"]["batchnorm"]["frames"] == report["batchnorm"]["frames"]
+
+
+def test_bad_batchnorm_frames_exit_2(camvid, weights, tmp_path, capsys):
+    args = ["calibrate", "--weights", str(weights), "--out", str(tmp_path / "x.pt"),
+            "--datasets", f"camvid:{camvid}:val", "--batchnorm-frames", "-1"]  # fmt: skip
+    assert main(args) == 2
+    assert "--batchnorm-frames must be >= 0" in capsys.readouterr().err

@@ -36,6 +36,7 @@ __all__ = [
     "SampleKey",
     "SegmentationSamples",
     "holdout_frames",
+    "trained_frames",
     "holdout_mask",
     "parse_dataset_specs",
     "sequential_batches",
@@ -161,6 +162,21 @@ def holdout_frames(
     names = names if names is not None else [f.name for f in frames]
     held = holdout_mask(names, fraction, salt=f"{dataset}:{split}")
     return FrameSubset(frames, np.flatnonzero(held))
+
+
+def trained_frames(
+    frames: Sequence[Frame], fraction: float, *, dataset: str, split: str
+) -> FrameSubset:
+    """The frames ``sevnav train --val-fraction fraction`` trains on: all but the hold-out.
+
+    The complement of :func:`holdout_frames` with the same arguments (same errors).
+    """
+    if not 0.0 < fraction < 1.0:
+        raise InputError(f"hold-out fraction (--holdout) must be in (0, 1), got {fraction!r}")
+    names = getattr(frames, "names", None)
+    names = names if names is not None else [f.name for f in frames]
+    held = holdout_mask(names, fraction, salt=f"{dataset}:{split}")
+    return FrameSubset(frames, np.flatnonzero(~held))
 
 
 class SegmentationSamples(Dataset):
