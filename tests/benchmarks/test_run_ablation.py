@@ -23,7 +23,7 @@ RUNS = ["onehot", "sord", "sord4", "sord-lw"]
 
 @pytest.fixture
 def ablation(tmp_path):
-    """``ablation()`` runs the script once; returns the recorded calls (argument lists)."""
+    """``ablation(**env)`` runs the script once; returns the recorded calls (argument lists)."""
     stub_dir, log = tmp_path / "bin", tmp_path / "calls.jsonl"
     stub_dir.mkdir()
     stub = stub_dir / "sevnav"
@@ -38,10 +38,12 @@ def ablation(tmp_path):
     env = {**os.environ, "PATH": f"{stub_dir}{os.pathsep}{os.environ['PATH']}"}
     env["ABLATION_LOG"] = str(log)
 
-    def run() -> list[list[str]]:
+    def run(**extra: str) -> list[list[str]]:
         log.unlink(missing_ok=True)
         args = ["bash", SCRIPT, str(tmp_path / "data"), str(tmp_path / "synth"), str(tmp_path)]
-        done = subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True, timeout=30)
+        done = subprocess.run(
+            args, cwd=REPO, env={**env, **extra}, capture_output=True, text=True, timeout=30
+        )
         assert done.returncode == 0, done.stderr
         if not log.exists():
             return []
@@ -84,3 +86,25 @@ def test_rerun_skips_finished_runs_and_resumes_started_ones(ablation, tmp_path):
     (tmp_path / "sord-lw" / "config.json").write_text("{}", encoding="utf-8")
     calls = [_parse(c) for c in ablation()]
     assert [(os.path.basename(a.out), a.resume) for a in calls] == [("sord-lw", True)]
+
+
+def test_the_cosine_rgb_recipe_keeps_the_budgets_equal(ablation, tmp_path):
+    calls = [_parse(c) for c in ablation(RECIPE="cosine-rgb", EPOCHS="9", LW_EPOCHS="2")]
+    assert [(a.stage, a.loss, a.epochs) for a in calls] == [
+        ("transfer", "onehot", 9),
+        ("transfer", "sord", 9),
+        ("transfer", "sord", 7),
+        ("finetune-lw", "sord", 2),
+    ]
+    for a in calls:
+        assert a.rgb and a.input_size == [120, 240] and a.schedule == "cosine" and a.bf16
+        assert a.select == "rmse" and a.weight_decay == 1e-4
+        assert a.cache_dir == str(tmp_path / "cache")
+
+
+def test_an_unknown_recipe_is_refused(tmp_path):
+    args = ["bash", SCRIPT, str(tmp_path), str(tmp_path), str(tmp_path / "out")]
+    done = subprocess.run(
+        args, cwd=REPO, env={**os.environ, "RECIPE": "nope"}, capture_output=True, text=True
+    )
+    assert done.returncode == 2 and "unknown RECIPE=nope" in done.stderr
