@@ -105,6 +105,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--every", type=int, default=1, metavar="N", help="use frames 0, N, 2N…")
     parser.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
     parser.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
+    parser.add_argument(
+        "--planner", default=PLANNER["planner"], help=f"with --plan (default {PLANNER['planner']})"
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=PLANNER["time_limit"],
+        help=f"planner budget [s] per frame, at most 60 (default {PLANNER['time_limit']:g})",
+    )
+    parser.add_argument("--seed", type=int, default=PLANNER["seed"], help="OMPL random seed")
     add_sampling_arguments(parser)
 
 
@@ -124,6 +134,17 @@ class _Setup:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    from sevnav.planning import MAX_SEED, MAX_TIME_LIMIT, PLANNERS
+
+    if args.planner not in PLANNERS:
+        raise InputError(f"unknown planner {args.planner!r}; valid names: {', '.join(PLANNERS)}")
+    if not 0 < args.time_limit <= MAX_TIME_LIMIT:
+        raise InputError(
+            f"--time-limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
+            f"got {args.time_limit}"
+        )
+    if not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
     if args.every < 1:
         raise InputError(f"--every must be a positive number of frames, got {args.every}")
     caution_from_args(args)
@@ -290,11 +311,16 @@ def _plan_frame(
         smooth=not args.no_smooth,
         start=START,
         prediction=prediction,
-        **PLANNER,
+        **_planner(args),
     )
     if result.path is None:
         _log.info("no path: %s", result.failure)
     return result.prediction, result.costmap, result.path
+
+
+def _planner(args: argparse.Namespace) -> dict[str, Any]:
+    """The planner settings of ``--plan``: :data:`PLANNER`'s keys, from the options."""
+    return {"planner": args.planner, "time_limit": args.time_limit, "seed": args.seed}
 
 
 def _settings(args: argparse.Namespace, setup: _Setup, segmenter: Segmenter) -> dict[str, Any]:
@@ -305,7 +331,7 @@ def _settings(args: argparse.Namespace, setup: _Setup, segmenter: Segmenter) -> 
         "caution": caution_from_args(args),
         "plan": args.plan,
         "smooth": not args.no_smooth,
-        **({"planner": PLANNER} if args.plan else {}),
+        **({"planner": _planner(args)} if args.plan else {}),
         "weights": "bundled" if args.weights is None else str(args.weights),
         "model_input_size": list(segmenter.input_size),
         "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in GRID.items()},

@@ -450,6 +450,16 @@ def test_plan_writes_a_path_per_frame(tmp_path, frames, models):
     assert info["smooth"] is True and info["planner"]["planner"] == "bitstar"
 
 
+def test_plan_with_the_grid_planner_and_a_budget(tmp_path, frames, models):
+    bag = _write_input(tmp_path, "mcap", frames)
+    argv = ["--plan", "--planner", "grid", "--time-limit", "0.5", "--seed", "3"]
+    assert _run(bag, tmp_path / "out", models["preferable"], *argv) == 0
+    msgs, _ = _read(tmp_path / "out")
+    assert all(len(p.poses) >= 2 for _, p in msgs[TOPICS["plan"]])
+    info = json.loads(msgs[TOPICS["info"]][0][1].data)
+    assert info["planner"] == {"planner": "grid", "time_limit": 0.5, "seed": 3}
+
+
 def test_no_path_is_exit_1_with_the_bag_written(tmp_path, frames, models):
     bag = _write_input(tmp_path, "mcap", frames)
     out = tmp_path / "out"
@@ -468,6 +478,9 @@ def test_no_path_is_exit_1_with_the_bag_written(tmp_path, frames, models):
         ({}, ["--odom-topic", "/nope"], "no topic /nope; Odometry topics: /odom"),
         ({}, ["--every", "0"], "--every must be a positive"),
         ({}, ["--caution", "2"], "--caution applies with --samples N > 1 only"),
+        ({}, ["--planner", "astar"], "unknown planner 'astar'; valid names:"),
+        ({}, ["--time-limit", "0"], "--time-limit must be a positive number of seconds"),
+        ({}, ["--seed", "-1"], "--seed must be an integer in"),
         ({}, ["--samples", "2", "--caution", "nan"], "--caution must be a finite number >= 0"),
         ({"encoding": "16UC1"}, [], "image encoding '16UC1' is not supported"),
         ({"camera_info": False}, [], "no camera: .* no sensor_msgs/CameraInfo on /cam/camera_info"),
