@@ -54,6 +54,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
+from sevnav.cli.planner_options import check_planner_options
 from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
 from sevnav.errors import InputError
 
@@ -134,17 +135,7 @@ class _Setup:
 
 
 def _check_args(args: argparse.Namespace) -> None:
-    from sevnav.planning import MAX_SEED, MAX_TIME_LIMIT, PLANNERS
-
-    if args.planner not in PLANNERS:
-        raise InputError(f"unknown planner {args.planner!r}; valid names: {', '.join(PLANNERS)}")
-    if not 0 < args.time_limit <= MAX_TIME_LIMIT:
-        raise InputError(
-            f"--time-limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
-            f"got {args.time_limit}"
-        )
-    if not 0 <= args.seed <= MAX_SEED:
-        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
+    check_planner_options(args)
     if args.every < 1:
         raise InputError(f"--every must be a positive number of frames, got {args.every}")
     caution_from_args(args)

@@ -51,6 +51,7 @@ from sevnav.cli.errors import (
     setup_logging,
     setup_output,
 )
+from sevnav.cli.planner_options import check_planner_options
 from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
 from sevnav.errors import InputError
 
@@ -125,19 +126,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _check_args(args: argparse.Namespace) -> None:
     from sevnav.errors import InputError
-    from sevnav.planning import MAX_SEED, MAX_TIME_LIMIT, PLANNERS, SPACES
+    from sevnav.planning import SPACES
 
-    if args.planner not in PLANNERS:
-        raise InputError(f"unknown planner {args.planner!r}; valid names: {', '.join(PLANNERS)}")
+    check_planner_options(args)
     if args.space not in SPACES:
         raise InputError(f"unknown space {args.space!r}; valid spaces: {', '.join(SPACES)}")
-    if not 0 < args.time_limit <= MAX_TIME_LIMIT:
-        raise InputError(
-            f"--time-limit must be a positive number of seconds, at most {MAX_TIME_LIMIT:g}, "
-            f"got {args.time_limit}"
-        )
-    if not 0 <= args.seed <= MAX_SEED:
-        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
     if args.goal is not None:
         (x0, x1), (y0, y1) = X_RANGE, Y_RANGE
         x, y = args.goal
