@@ -419,16 +419,16 @@ def plan_from_frame(
     )
     costmap, model, timings = frame.costmap, frame.cost_model, dict(frame.timings)
     t = time.perf_counter()
-    planning = inflate(costmap, inscribed_radius=robot_radius) if robot_radius > 0 else costmap
-    now = time.perf_counter()
-    timings["projection_s"] += now - t  # the inflation counts as projection
-    t = now
 
     def lap(name: str) -> None:
+        """Add the time since the last lap to ``timings[name]``."""
         nonlocal t
         now = time.perf_counter()
-        timings[name] = now - t
+        timings[name] = timings.get(name, 0.0) + now - t
         t = now
+
+    planning = inflate(costmap, inscribed_radius=robot_radius) if robot_radius > 0 else costmap
+    lap("projection_s")  # the inflation counts as projection
 
     def result(
         target: tuple[float, float] | None,

@@ -156,12 +156,7 @@ def holdout_frames(
     Returns:
         The held-out frames, in split order.
     """
-    if not 0.0 < fraction < 1.0:
-        raise InputError(f"hold-out fraction (--holdout) must be in (0, 1), got {fraction!r}")
-    names = getattr(frames, "names", None)
-    names = names if names is not None else [f.name for f in frames]
-    held = holdout_mask(names, fraction, salt=f"{dataset}:{split}")
-    return FrameSubset(frames, np.flatnonzero(held))
+    return FrameSubset(frames, np.flatnonzero(_split_holdout(frames, fraction, dataset, split)))
 
 
 def trained_frames(
@@ -171,12 +166,18 @@ def trained_frames(
 
     The complement of :func:`holdout_frames` with the same arguments (same errors).
     """
+    return FrameSubset(frames, np.flatnonzero(~_split_holdout(frames, fraction, dataset, split)))
+
+
+def _split_holdout(
+    frames: Sequence[Frame], fraction: float, dataset: str, split: str
+) -> NDArray[np.bool_]:
+    """:func:`holdout_mask` of a split's frame names, salted as training salts them."""
     if not 0.0 < fraction < 1.0:
         raise InputError(f"hold-out fraction (--holdout) must be in (0, 1), got {fraction!r}")
     names = getattr(frames, "names", None)
     names = names if names is not None else [f.name for f in frames]
-    held = holdout_mask(names, fraction, salt=f"{dataset}:{split}")
-    return FrameSubset(frames, np.flatnonzero(~held))
+    return holdout_mask(names, fraction, salt=f"{dataset}:{split}")
 
 
 class SegmentationSamples(Dataset):
