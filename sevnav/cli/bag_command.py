@@ -279,29 +279,23 @@ def _plan_frame(
     """
     from sevnav.pipeline import costmap_from_frame, plan_from_frame
 
-    caution = caution_from_args(args)
+    common: dict[str, Any] = {  # the keywords both take
+        "projector": projector,
+        "samples": args.samples,
+        "caution": caution_from_args(args),
+        "prediction": prediction,
+    }
     if not args.plan:
-        frame = costmap_from_frame(
-            image,
-            camera,
-            segmenter,
-            projector=projector,
-            samples=args.samples,
-            caution=caution,
-            prediction=prediction,
-        )
-        return frame.prediction, frame.costmap, None
+        out = costmap_from_frame(image, camera, segmenter, **common)
+        return out.prediction, out.costmap, None
 
     result = plan_from_frame(
         image,
         camera,
         segmenter,
-        projector=projector,
-        samples=args.samples,
-        caution=caution,
         smooth=not args.no_smooth,
         start=START,
-        prediction=prediction,
+        **common,
         **_planner(args),
     )
     if result.path is None:
