@@ -32,6 +32,7 @@ from make_examples import DEMO_CAMERA as CAMERA  # the camera of demo_camera.yam
 from sevnav.costmap import CameraModel
 from sevnav.rosbag import BagWriter
 from sevnav.rosbag.messages import header
+from sevnav.rosbag.transforms import matrix_from_planar_pose
 from sevnav.sim_env.scene import demo_scene, render_scene
 
 HERE = Path(__file__).resolve().parent
@@ -116,10 +117,7 @@ def write_example(path: Path) -> Path:
                 out.write("/tf", "tf2_msgs/msg/TFMessage", {"transforms": [tf]}, t)
                 if k % ODOM_PER_FRAME:
                     continue
-                odom_from_base = np.eye(4)
-                c, s = math.cos(yaw), math.sin(yaw)
-                odom_from_base[:2, :2] = [[c, -s], [s, c]]
-                odom_from_base[:2, 3] = (x, y)
+                odom_from_base = matrix_from_planar_pose((x, y, yaw))
                 world = CameraModel(
                     camera.image_size,
                     camera.fx,
