@@ -13,8 +13,8 @@ import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-import cv2
 import numpy as np
 import pytest
 from PIL import Image
@@ -23,19 +23,8 @@ REPO = Path(__file__).resolve().parents[2]
 DATA = Path(os.environ.get("SEVNAV_DATA", REPO.parent / "shared" / "data"))
 """The real datasets (``$SEVNAV_DATA``, default ``../shared/data`` from the repository root)."""
 
-_CAMVID_HELPER = REPO / "tests" / "perception" / "synthetic_camvid.py"
+_HELPERS = REPO / "tests" / "perception"
 _LEVELS_AS_IDS = "classes:\n" + "".join(f"  - {{value: {v}, level: {v}}}\n" for v in range(4))
-_YCOR_PALETTE = [
-    (255, 255, 255),
-    (178, 176, 153),
-    (128, 255, 0),
-    (156, 76, 30),
-    (255, 0, 128),
-    (255, 0, 0),
-    (0, 160, 0),
-    (40, 80, 0),
-    (1, 88, 255),
-]
 
 RunScript = Callable[..., subprocess.CompletedProcess]
 
@@ -99,9 +88,13 @@ def _bands(values: list[int], h: int, w: int, rng: np.random.Generator) -> np.nd
     return label
 
 
-def _write_rgb(path: Path, rgb: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    assert cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+def _helper(name: str, path: Path) -> Any:
+    """The shared test helper module at ``path`` (``tests/`` is no package)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture(scope="session")
@@ -109,10 +102,8 @@ def synthetic_data(tmp_path_factory) -> Path:
     """A data folder in the real data's layout: ``camvid/`` (train, val), ``idd20k_lite/``
     and ``yamaha_v0/`` (train), 10 frames of 48×96 per split, every level present."""
     root = tmp_path_factory.mktemp("data")
-    spec = importlib.util.spec_from_file_location("synthetic_camvid", _CAMVID_HELPER)
-    assert spec is not None and spec.loader is not None
-    camvid = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(camvid)
+    camvid = _helper("synthetic_camvid", _HELPERS / "synthetic_camvid.py")
+    files = _helper("dataset_fixtures", _HELPERS / "datasets" / "fixtures.py")
     for seed, split in enumerate(("train", "val")):
         camvid.write_camvid(root / "camvid", split, 10, seed=seed, size=(48, 96))
     rng = np.random.default_rng(0)
@@ -120,19 +111,13 @@ def synthetic_data(tmp_path_factory) -> Path:
     for i in range(10):
         seq, frame = str(i % 3), f"frame{1000 + i}"
         ids = _bands([255, 6, 2, 1, 0], h, w, rng)  # void, sky, living, non-drivable, drivable
-        label = root / "idd20k_lite" / "gtFine" / "train" / seq / f"{frame}_label.png"
-        label.parent.mkdir(parents=True, exist_ok=True)
-        assert cv2.imwrite(str(label), ids)
+        files.write_ids(root / "idd20k_lite" / "gtFine" / "train" / seq / f"{frame}_label.png", ids)
         image = root / "idd20k_lite" / "leftImg8bit" / "train" / seq / f"{frame}_image.jpg"
-        _write_rgb(image, _photo(rng, h, w))
+        files.write_rgb(image, _photo(rng, h, w))
         idx = _bands([8, 7, 2, 1], h, w, rng)  # sky, high vegetation, grass, smooth trail
         folder = root / "yamaha_v0" / "train" / f"iid{i:06d}"
-        folder.mkdir(parents=True)
-        pal = Image.frombytes("P", (w, h), np.ascontiguousarray(idx).tobytes())
-        flat = [c for rgb in _YCOR_PALETTE for c in rgb]
-        pal.putpalette(flat + [0] * (768 - len(flat)))
-        pal.save(folder / "labels.png")
-        _write_rgb(folder / "rgb.jpg", _photo(rng, h, w))
+        files.write_palette(folder / "labels.png", idx, files.YCOR_PALETTE)
+        files.write_rgb(folder / "rgb.jpg", _photo(rng, h, w))
     return root
 
 

@@ -10,6 +10,18 @@ import numpy as np
 from PIL import Image
 
 H, W = 8, 12  # label size of the synthetic frames
+# the palette of YCOR (yamaha_v0) label PNGs: index = class
+YCOR_PALETTE = [
+    (255, 255, 255),
+    (178, 176, 153),
+    (128, 255, 0),
+    (156, 76, 30),
+    (255, 0, 128),
+    (255, 0, 0),
+    (0, 160, 0),
+    (40, 80, 0),
+    (1, 88, 255),
+]
 
 
 def pattern(values: Sequence[int], h: int = H, w: int = W) -> np.ndarray:

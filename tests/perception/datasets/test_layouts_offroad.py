@@ -7,6 +7,7 @@ from sevnav.perception.datasets import open_dataset
 from sevnav.perception.datasets.layouts_offroad import RUGD_SPLITS
 
 from .fixtures import (
+    YCOR_PALETTE,
     H,
     W,
     assert_unknown_value,
@@ -18,18 +19,6 @@ from .fixtures import (
     write_photo,
     write_rgb,
 )
-
-YCOR_PALETTE = [
-    (255, 255, 255),
-    (178, 176, 153),
-    (128, 255, 0),
-    (156, 76, 30),
-    (255, 0, 128),
-    (255, 0, 0),
-    (0, 160, 0),
-    (40, 80, 0),
-    (1, 88, 255),
-]
 
 
 def test_ycor_palette_labels(tmp_path):
