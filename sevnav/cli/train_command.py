@@ -121,6 +121,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--select", choices=("loss", "rmse"), default="loss",
         help="what picks best.pt: validation loss or mean per-split validation RMSE",
     )  # fmt: skip
+    o.add_argument(
+        "--batchnorm-frames", type=int, default=0, metavar="N",
+        help="before each validation, re-estimate the BatchNorm statistics on N unaugmented "
+        "training frames with dropout off (default 0: keep training's running averages)",
+    )  # fmt: skip
     r = parser.add_argument_group("runtime")
     r.add_argument("--workers", type=int, default=2, help="data loader processes (default 2)")
     r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
@@ -186,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
         bf16=args.bf16,
         cache_dir=args.cache_dir,
         select=args.select,
+        batchnorm_frames=args.batchnorm_frames,
         device=args.device,
         resume=args.resume,
         progress=not args.no_progress,

@@ -51,6 +51,11 @@ def test_pretrain_then_transfer_writes_loadable_models(camvid, tmp_path, capsys)
     assert config["loss"] == "onehot" and config["init"] == init
 
 
+def test_batchnorm_frames_reach_the_run_configuration(camvid, tmp_path):
+    assert main([*_args(camvid, tmp_path), "--batchnorm-frames", "4"]) == 0
+    assert json.loads((tmp_path / "config.json").read_text())["batchnorm_frames"] == 4
+
+
 def test_resume_continues_to_more_epochs(camvid, tmp_path):
     assert main(_args(camvid, tmp_path)) == 0
     assert main([*_args(camvid, tmp_path), "--resume", "--epochs", "2"]) == 0
@@ -69,6 +74,7 @@ def test_resume_continues_to_more_epochs(camvid, tmp_path):
         (lambda a, t: [*a, "--stage", "finetune-lw"], "init"),
         (lambda a, t: _swap(a, "--batch-size", "0"), "batch size"),
         (lambda a, t: [*a, "--epochs", "0"], "epochs"),
+        (lambda a, t: [*a, "--batchnorm-frames", "-1"], "batchnorm_frames"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(camvid, tmp_path, capsys, change, message):

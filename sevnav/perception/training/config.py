@@ -65,6 +65,10 @@ class TrainConfig:
             for the training splits; None reads the dataset files every time.
         select: What picks ``best.pt``: ``"loss"`` (validation loss) or ``"rmse"`` (mean of
             the per-split validation RMSE).
+        batchnorm_frames: Before each validation, re-estimate every BatchNorm layer's running
+            statistics on this many unaugmented training frames with dropout off
+            (:func:`~sevnav.perception.batchnorm.reestimate_batchnorm_stats`), so validation,
+            selection and the saved models use them; 0 keeps the running averages of training.
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
         resume: Continue the run in ``out_dir`` from its ``resume.pt``.
         progress: Show tqdm progress bars on stderr (rank 0 only).
@@ -96,6 +100,7 @@ class TrainConfig:
     bf16: bool = False
     cache_dir: str | None = None
     select: str = "loss"
+    batchnorm_frames: int = 0
     device: str = "auto"
     resume: bool = False
     progress: bool = True
@@ -132,6 +137,8 @@ class TrainConfig:
         self._check_optimisation()
         if self.workers < 0:
             raise InputError(f"workers must be >= 0, got {self.workers}")
+        if self.batchnorm_frames < 0:
+            raise InputError(f"batchnorm_frames must be >= 0, got {self.batchnorm_frames}")
         if self.stage == "finetune-lw" and self.init is None and not self.resume:
             raise InputError("stage finetune-lw continues a transfer model: give init (--init)")
 

@@ -61,7 +61,10 @@ from sevnav.perception.training.state import (
     write_json_atomic,
     write_metrics_log,
 )
-from sevnav.perception.training.validation import validate
+from sevnav.perception.training.validation import (
+    reestimate_batchnorm_on_training_frames,
+    validate,
+)
 
 __all__ = ["TrainConfig", "TrainResult", "train"]
 
@@ -289,11 +292,17 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
             config, ctx, wrapped, optimizer, loader, epoch, stage_start=state["stage_start_epoch"]
         )
         ctx.broadcast_buffers(model)
-        val = (
-            validate(model, sources.val, setup, config, epoch=epoch, device=ctx.device)
-            if ctx.is_main
-            else {}
-        )
+        val: dict[str, Any] = {}
+        if ctx.is_main:
+            if config.batchnorm_frames:
+                reestimate_batchnorm_on_training_frames(
+                    model,
+                    train_samples,
+                    config.batchnorm_frames,
+                    batch_size=config.effective_batch_size,
+                    device=ctx.device,
+                )
+            val = validate(model, sources.val, setup, config, epoch=epoch, device=ctx.device)
         # after validation: its loaders draw from torch's RNG too, and a resumed run skips them
         rng = ctx.all_gather_object(capture_rng())
         if ctx.is_main:

@@ -5,6 +5,11 @@ pixels and divided by their number (LW weights included in ``finetune-lw``, as i
 compare validation losses only within one stage); the run's ``val_loss`` is the unweighted mean
 over the splits, so every dataset counts the same. Levels stages also report the paper's
 metrics (R, Rw, P, Pw, MS, RMSE) over all validation frames; pretraining reports pixel accuracy.
+
+With ``batchnorm_frames`` set, :func:`reestimate_batchnorm_on_training_frames` first replaces
+the BatchNorm running statistics by their average over that many unaugmented training frames
+with dropout off (why: :mod:`sevnav.perception.batchnorm`), so what is validated, selected and
+saved is the model as inference will use it.
 """
 
 from __future__ import annotations
@@ -19,16 +24,71 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from sevnav.perception.batchnorm import reestimate_batchnorm_stats
 from sevnav.perception.metrics import DriveabilityMetrics
 from sevnav.perception.model import SegNet
-from sevnav.perception.training.data import SegmentationSamples, sequential_batches
+from sevnav.perception.training.data import SampleKey, SegmentationSamples, sequential_batches
 from sevnav.perception.training.sord import driveability_loss
 
 if TYPE_CHECKING:
     from sevnav.perception.training.config import TrainConfig
     from sevnav.perception.training.setup import RunSetup, ValSource
 
-__all__ = ["validate"]
+__all__ = ["batchnorm_keys", "reestimate_batchnorm_on_training_frames", "validate"]
+
+
+def batchnorm_keys(sizes: Sequence[int], count: int) -> list[SampleKey]:
+    """Unaugmented sample keys of ``count`` training frames spread over every source.
+
+    Each source gives an equal share (its frames evenly spaced over its positions, all of them
+    when it has fewer), and the keys alternate between sources (a0, b0, c0, a1, ...) so that
+    every batch mixes the datasets as the balanced training batches do.
+
+    Args:
+        sizes: Frames per source (:meth:`SegmentationSamples.sizes`).
+        count: Frames wanted in all (fewer when the sources hold fewer).
+
+    Returns:
+        Keys ``(source, position, -1)``.
+
+    Example:
+        >>> batchnorm_keys([3, 10], 4)
+        [(0, 0, -1), (1, 0, -1), (0, 2, -1), (1, 9, -1)]
+    """
+    share = -(-count // max(len(sizes), 1))
+    per_source = [
+        sorted({int(round(p)) for p in np.linspace(0, n - 1, min(share, n))}) if n else []
+        for n in sizes
+    ]
+    keys: list[SampleKey] = []
+    for i in range(max((len(p) for p in per_source), default=0)):
+        keys.extend((s, p[i], -1) for s, p in enumerate(per_source) if i < len(p))
+    return keys[:count]
+
+
+@torch.inference_mode()
+def reestimate_batchnorm_on_training_frames(
+    model: SegNet,
+    samples: SegmentationSamples,
+    count: int,
+    *,
+    batch_size: int,
+    device: torch.device,
+) -> int:
+    """Re-estimate ``model``'s BatchNorm statistics on ``count`` unaugmented training frames.
+
+    The frames are :func:`batchnorm_keys` of ``samples``, run in float32 batches of
+    ``batch_size`` through :func:`~sevnav.perception.batchnorm.reestimate_batchnorm_stats`
+    (dropout off); weights and module modes are unchanged. Draws nothing from torch's RNG.
+
+    Returns:
+        The number of frames used.
+    """
+    keys = batchnorm_keys(samples.sizes(), count)
+    chunks = [keys[i : i + batch_size] for i in range(0, len(keys), batch_size)]
+    batches = (torch.stack([samples[k]["image"] for k in chunk]).to(device) for chunk in chunks)
+    reestimate_batchnorm_stats(model, batches)
+    return len(keys)
 
 
 def _update_metrics(

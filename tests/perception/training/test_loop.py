@@ -266,3 +266,52 @@ def test_two_datasets_one_sample_each_per_step_with_a_holdout(camvid, tmp_path, 
             {f"camvid:{split}+holdout"} if held.any() else set()
         )
     assert sizes == [2] * min(kept)  # the smaller split decides the epoch length
+
+
+def test_batchnorm_frames_reestimate_the_statistics_before_validation_without_touching_training(
+    camvid, tmp_path
+):
+    from torch import nn
+
+    from sevnav.perception.batchnorm import reestimate_batchnorm_stats
+    from sevnav.perception.training.validation import batchnorm_keys
+
+    plain = loop.train(_config(camvid, tmp_path / "plain", epochs=2))
+    fresh = loop.train(_config(camvid, tmp_path / "bn", epochs=2, batchnorm_frames=5))
+    a = load_state(tmp_path / "plain" / "resume.pt", kind="resume")["model"]
+    b = load_state(tmp_path / "bn" / "resume.pt", kind="resume")["model"]
+    stats = ("running_mean", "running_var", "num_batches_tracked")
+    weights = [k for k in a if not k.endswith(stats)]
+    assert weights and all(torch.equal(a[k], b[k]) for k in weights), "training is unchanged"
+    first_var = next(k for k in a if k.endswith("running_var"))
+    assert not torch.allclose(a[first_var], b[first_var])
+
+    # the saved statistics are those of 5 unaugmented training frames, in batches of 2
+    model, _ = load_model(tmp_path / "plain" / "last.pt")
+    frames = open_dataset("camvid", camvid, split="train")
+    samples = SegmentationSamples(
+        [frames], [range(len(frames))], target="levels", input_size=SIZE, rgb=False
+    )
+    keys = batchnorm_keys(samples.sizes(), 5)
+    assert keys == [(0, p, -1) for p in (0, 3, 6, 8, 11)]
+    images = [samples[k]["image"] for k in keys]
+    reestimate_batchnorm_stats(
+        model, [torch.stack(images[i : i + 2]) for i in range(0, len(images), 2)]
+    )
+    expected = load_model(tmp_path / "bn" / "last.pt")[0]
+    for mine, theirs in zip(model.modules(), expected.modules(), strict=True):
+        if isinstance(mine, nn.BatchNorm2d):
+            torch.testing.assert_close(mine.running_mean, theirs.running_mean)
+            torch.testing.assert_close(mine.running_var, theirs.running_var)
+    assert fresh.history[1]["val_loss"] != plain.history[1]["val_loss"]
+
+
+def test_batchnorm_keys_mix_the_sources_and_cover_each_evenly():
+    from sevnav.perception.training.validation import batchnorm_keys
+
+    keys = batchnorm_keys([100, 4, 50], 9)
+    assert [k[0] for k in keys] == [0, 1, 2] * 3
+    assert [k[1] for k in keys if k[0] == 0] == [0, 50, 99]
+    assert all(seed == -1 for *_, seed in keys)
+    assert batchnorm_keys([2, 1], 10) == [(0, 0, -1), (1, 0, -1), (0, 1, -1)]
+    assert batchnorm_keys([5], 0) == []
