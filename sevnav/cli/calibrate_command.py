@@ -11,6 +11,11 @@ With ``--batchnorm-frames N`` it first re-estimates the BatchNorm running statis
 dropout off on up to N frames of each split (:mod:`sevnav.perception.batchnorm`): with
 ``--holdout``, frames the training run trained on, so the hold-out stays unseen; without it,
 the same frames the temperature is fitted on.
+
+``--objective costmap`` keeps the NLL fit as the centre of a ladder of temperatures (0.5× to 8×
+in steps of 2^(1/4)) and writes the one whose costmaps best trade the two grid metrics on the
+same frames (:mod:`sevnav.sim_env.operating_point`): a temperature for the costmap's lethal
+rule rather than for the probabilities' likelihood. The argmax levels do not change.
 """
 
 from __future__ import annotations
@@ -53,6 +58,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="first re-estimate the BatchNorm statistics, dropout off, on up to N frames per "
         "split (with --holdout: of the frames not held out), evenly spaced (default 0: keep)",
     )
+    parser.add_argument(
+        "--objective",
+        choices=("nll", "costmap"),
+        default="nll",
+        help="what the temperature minimises: the level NLL (default), or the grid metrics' "
+        "errors of the costmaps (far_lethal / FAR + near_missed / NEAR, mean over splits)",
+    )
+    parser.add_argument(
+        "--tolerances",
+        type=float,
+        nargs=2,
+        default=(0.10, 0.20),
+        metavar=("FAR", "NEAR"),
+        help="scales of far_lethal and near_missed in --objective costmap (default 0.10 0.20)",
+    )
     parser.add_argument("--seed", type=int, default=0)
 
 
@@ -60,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``sevnav calibrate`` with parsed arguments; returns the exit code."""
     import numpy as np
 
+    from sevnav.cli.plan_outputs import json_safe
     from sevnav.perception import Frame, Segmenter, open_dataset
     from sevnav.perception.calibration import (
         collect_logits,
@@ -75,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--pixels-per-frame must be >= 1, got {args.pixels_per_frame}")
     if args.batchnorm_frames < 0:
         raise InputError(f"--batchnorm-frames must be >= 0, got {args.batchnorm_frames}")
+    if not all(t > 0 for t in args.tolerances):
+        raise InputError(f"--tolerances must be > 0, got {' '.join(map(str, args.tolerances))}")
     specs = parse_dataset_specs(args.datasets)
     model, info = load_model(args.weights)
     input_size = tuple(info["config"]["input_size"])
@@ -83,20 +106,35 @@ def run(args: argparse.Namespace) -> int:
         model, batchnorm = _reestimate_batchnorm(model, input_size, specs, args)
     segmenter = Segmenter.from_model(model, (int(input_size[0]), int(input_size[1])))
     logits, targets = [], []
+    fitted: list[tuple[str, str, Sequence[Frame]]] = []
     for spec in specs:
         frames: Sequence[Frame] = open_dataset(spec.name, spec.root, split=spec.split)
         if args.holdout is not None:
             frames = holdout_frames(frames, args.holdout, dataset=spec.name, split=spec.split)
+        fitted.append((str(spec), spec.name, frames))
         z, t = collect_logits(
             segmenter, frames, pixels_per_frame=args.pixels_per_frame, seed=args.seed
         )
         logits.append(z)
         targets.append(t)
     z, t = np.concatenate(logits), np.concatenate(targets)
-    temperature = fit_temperature(z, t)
+    temperature = nll_temperature = fit_temperature(z, t)
+    costmap_fit = None
+    if args.objective == "costmap":
+        from sevnav.sim_env.operating_point import fit_costmap_temperature, temperature_ladder
+
+        costmap_fit = fit_costmap_temperature(
+            segmenter,
+            fitted,
+            temperatures=temperature_ladder(nll_temperature),
+            tolerances=tuple(args.tolerances),
+        )
+        temperature = costmap_fit.temperature
 
     report = {
         "temperature": temperature,
+        "objective": args.objective,
+        "nll_temperature": nll_temperature,
         "pixels": int(len(t)),
         "nll_before": level_nll(z, t, 1.0),
         "nll_after": level_nll(z, t, temperature),
@@ -106,11 +144,18 @@ def run(args: argparse.Namespace) -> int:
         "holdout": args.holdout,
         **({} if batchnorm is None else {"batchnorm": batchnorm}),
     }
+    if costmap_fit is not None:
+        report["costmap_fit"] = {
+            "tolerances": list(args.tolerances),
+            "objective": costmap_fit.objective,
+            "table": costmap_fit.table,
+        }
+    report = json_safe(report)  # NaN (an empty grid band) → null
     meta = dict(info.get("meta") or {})
     meta["temperature"] = temperature
     meta["calibration"] = report
     save_model(args.out, model, input_size=input_size, meta=meta)
-    print(json.dumps(report, indent=2))
+    print(json.dumps(report, indent=2, allow_nan=False))
     return EXIT_OK
 
 

@@ -288,7 +288,8 @@ class Segmenter:
             batch = np.stack([self._prepare(im) for im in chunk])
             mean, var = self._probs_at_input_size(batch, samples)
             for i, im in enumerate(chunk):
-                results.append(self._to_image_size(mean[i], None if var is None else var[i], im))
+                variance = None if var is None else var[i]
+                results.append(self._to_image_size(mean[i], variance, im.shape[:2]))
         return results
 
     def logits(self, image: NDArray[np.uint8]) -> NDArray[np.float32]:
@@ -304,6 +305,43 @@ class Segmenter:
         modes = _inference_modes(self.model, mc_dropout=False)
         with modes, torch.inference_mode(), inference_threads(x.shape):
             return self._forward_logits(x)[0].cpu().numpy()
+
+    def from_logits(
+        self,
+        logits: NDArray[np.float32],
+        image_size: tuple[int, int],
+        temperature: float | None = None,
+    ) -> Driveability:
+        """The result :meth:`predict` gives for an image whose raw logits are ``logits``.
+
+        ``predict(image)`` equals ``from_logits(logits(image), image.shape[:2])`` (one pass);
+        with another ``temperature`` it is what the model would give calibrated at that
+        temperature, without running the network again.
+
+        Args:
+            logits: ``(3, h, w)`` raw logits at the model's input size (:meth:`logits`).
+            image_size: ``(H, W)`` [px] of the result.
+            temperature: Divides the logits before the softmax; None = :attr:`temperature`.
+
+        Returns:
+            The result at ``image_size``.
+
+        Raises:
+            ValueError: ``logits`` not of shape ``(3, *input_size)``, a bad size or
+                temperature.
+        """
+        z = np.asarray(logits, dtype=np.float32)
+        if z.shape != (3, *self.input_size):
+            raise InputError(f"logits must have shape (3, {self.input_size[0]}, "
+                             f"{self.input_size[1]}), got {z.shape}")  # fmt: skip
+        size = tuple(int(v) for v in image_size)
+        if len(size) != 2 or min(size) < 1:
+            raise InputError(f"image_size must be (H, W) >= 1 px, got {image_size!r}")
+        t = self.temperature if temperature is None else float(temperature)
+        if not (math.isfinite(t) and t > 0):
+            raise InputError(f"temperature must be a positive number, got {temperature!r}")
+        probs = torch.softmax(torch.from_numpy(z)[None] / t, dim=1)[0].numpy()
+        return self._to_image_size(probs, None, (size[0], size[1]))
 
     def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """To the model's channels and input size: ``(C, h, w)`` uint8."""
@@ -363,9 +401,8 @@ class Segmenter:
         self,
         probs: NDArray[np.float32],
         variance: NDArray[np.float32] | None,
-        image: NDArray[np.uint8],
+        size: tuple[int, int],
     ) -> Driveability:
-        size = image.shape[:2]
         probs = _resize_channels(probs, size)
         np.maximum(probs, 0.0, out=probs)
         p1, p2, p3 = probs

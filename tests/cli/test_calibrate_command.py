@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -109,3 +110,34 @@ def test_bad_batchnorm_frames_exit_2(camvid, weights, tmp_path, capsys):
             "--datasets", f"camvid:{camvid}:val", "--batchnorm-frames", "-1"]  # fmt: skip
     assert main(args) == 2
     assert "--batchnorm-frames must be >= 0" in capsys.readouterr().err
+
+
+def test_costmap_objective_writes_the_ladder_temperature_with_the_lowest_objective(
+    camvid, weights, tmp_path, capsys
+):
+    out = tmp_path / "calibrated.pt"
+    args = ["calibrate", "--weights", str(weights), "--out", str(out), "--objective", "costmap",
+            "--datasets", f"camvid:{camvid}:val", "--pixels-per-frame", "500"]  # fmt: skip
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["objective"] == "costmap"
+    table = report["costmap_fit"]["table"]
+    assert len(table) == 17 and report["costmap_fit"]["tolerances"] == [0.1, 0.2]
+    temperatures = [row["temperature"] for row in table]
+    ratios = np.array(temperatures[1:]) / np.array(temperatures[:-1])
+    assert ratios == pytest.approx([2**0.25] * 16)
+    assert table[4]["temperature"] == pytest.approx(report["nll_temperature"])
+    best = min(table, key=lambda row: row["objective"])
+    assert report["temperature"] == pytest.approx(best["temperature"])
+    assert set(table[0]["splits"][f"camvid:{camvid}:val"]) == {"far_lethal", "near_missed"}
+    assert Segmenter.load(out).temperature == pytest.approx(report["temperature"])
+
+
+def test_bad_tolerances_exit_2(camvid, weights, tmp_path, capsys):
+    args = ["calibrate", "--weights", str(weights), "--out", str(tmp_path / "x.pt"),
+            "--datasets", f"camvid:{camvid}:val", "--objective", "costmap",
+            "--tolerances", "0.1", "0"]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--tolerances" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x.pt").exists()

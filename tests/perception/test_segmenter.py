@@ -357,3 +357,31 @@ def test_constructor_does_not_convert_the_callers_model():
 def test_a_channels_last_model_is_shared_not_copied():
     model = _model().to(memory_format=torch.channels_last)
     assert Segmenter.from_model(model, SIZE, bf16=False).model is model
+
+
+def test_from_logits_gives_what_predict_gives_at_any_temperature():
+    image = _image((90, 120, 3), seed=7)  # not the input size: the result is resized back
+    seg = _segmenter(temperature=0.3)
+    logits = seg.logits(image)
+    same = seg.from_logits(logits, image.shape[:2])
+    direct = seg.predict(image)
+    np.testing.assert_allclose(same.probs, direct.probs, atol=1e-6)
+    np.testing.assert_array_equal(same.levels, direct.levels)
+    softer = seg.from_logits(logits, image.shape[:2], temperature=0.9)
+    reference = _segmenter(temperature=0.9).predict(image)
+    np.testing.assert_allclose(softer.probs, reference.probs, atol=1e-6)
+    assert softer.probs[0].max() < same.probs[0].max()  # softer: less certain everywhere
+    assert seg.temperature == 0.3  # the segmenter is unchanged
+
+
+@pytest.mark.parametrize(
+    ("logits_shape", "size", "temperature", "message"),
+    [
+        ((3, 32, 32), (10, 10), None, "logits must have shape"),
+        ((3, *SIZE), (0, 10), None, "image_size"),
+        ((3, *SIZE), (10, 10), 0.0, "temperature"),
+    ],
+)
+def test_from_logits_rejects_bad_input(logits_shape, size, temperature, message):
+    with pytest.raises(ValueError, match=message):
+        _segmenter().from_logits(np.zeros(logits_shape, np.float32), size, temperature)

@@ -1,0 +1,171 @@
+"""The costmap's operating point: a softmax temperature chosen for the lethal rule.
+
+``sevnav calibrate`` fits the temperature ``T`` by the negative log-likelihood of the true
+level (:mod:`sevnav.perception.calibration`). That makes the pixel probabilities calibrated on
+average, but the costmap uses them through a threshold (a cell is lethal when a share of its
+pixels has ``P(impossible) ≥ 0.5``), and where that threshold falls is a trade between two
+errors the planner feels: free road far ahead turned into a wall (``far_lethal``) and obstacles
+near by left passable (``near_missed``, both :mod:`sevnav.sim_env.grid_metrics`). A single
+positive ``T`` moves that trade without changing any pixel's argmax at the input size, so the
+pixel metrics (R, P, MS, RMSE) stay as they are.
+
+:func:`fit_costmap_temperature` evaluates both grid metrics on labelled frames for a geometric
+ladder of temperatures around a starting one and keeps the ``T`` minimising
+
+    mean over the splits of ( far_lethal / far_tolerance + near_missed / near_tolerance ),
+
+each error scaled by what the project accepts of it (defaults 0.10 and 0.20, the targets of
+the model issue), so each split counts the same and a split whose band holds no cell drops that
+term. The network runs once per frame (:meth:`Segmenter.logits`); each temperature re-uses the
+logits (:meth:`Segmenter.from_logits`), so the ladder costs projections, not forward passes.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sevnav.errors import InputError
+from sevnav.sim_env.cameras import default_camera
+from sevnav.sim_env.grid_metrics import GridMetrics, ProjectedGridMetrics
+
+if TYPE_CHECKING:
+    from sevnav.perception.datasets import Frame
+    from sevnav.perception.segmenter import Segmenter
+
+__all__ = [
+    "DEFAULT_TOLERANCES",
+    "CostmapTemperatureFit",
+    "costmap_objective",
+    "fit_costmap_temperature",
+    "temperature_ladder",
+]
+
+DEFAULT_TOLERANCES = (0.10, 0.20)
+"""``(far_lethal, near_missed)`` the project accepts: the targets of the model issue."""
+
+
+@dataclass(frozen=True)
+class CostmapTemperatureFit:
+    """Result of :func:`fit_costmap_temperature`.
+
+    Attributes:
+        temperature: The chosen ``T``.
+        objective: Its objective value (lower is better).
+        table: One row per temperature tried, in increasing ``T``: ``{"temperature",
+            "objective", "splits": {label: {"far_lethal", "near_missed"}}}`` (NaN for an
+            empty band).
+    """
+
+    temperature: float
+    objective: float
+    table: list[dict[str, Any]]
+
+
+def temperature_ladder(
+    around: float, *, low: float = 0.5, high: float = 8.0, steps_per_doubling: int = 4
+) -> list[float]:
+    """Temperatures ``around · 2^(k / steps_per_doubling)`` from ``low·around`` to ``high·around``.
+
+    Example:
+        >>> [round(t, 3) for t in temperature_ladder(0.2, low=1, high=4, steps_per_doubling=2)]
+        [0.2, 0.283, 0.4, 0.566, 0.8]
+    """
+    if not (math.isfinite(around) and around > 0):
+        raise InputError(f"the ladder's centre temperature must be > 0, got {around!r}")
+    if not (0 < low <= 1 <= high) or steps_per_doubling < 1:
+        raise InputError(
+            f"need 0 < low <= 1 <= high and steps_per_doubling >= 1, got {low}, {high}, "
+            f"{steps_per_doubling}"
+        )
+    first = math.floor(math.log2(low) * steps_per_doubling + 1e-9)
+    last = math.ceil(math.log2(high) * steps_per_doubling - 1e-9)
+    return [around * 2.0 ** (k / steps_per_doubling) for k in range(first, last + 1)]
+
+
+def costmap_objective(
+    per_split: dict[str, dict[str, float]], tolerances: tuple[float, float] = DEFAULT_TOLERANCES
+) -> float:
+    """Mean over splits of ``far_lethal / tol_far + near_missed / tol_near`` (NaN terms dropped).
+
+    Example:
+        >>> costmap_objective({"a": {"far_lethal": 0.2, "near_missed": 0.1},
+        ...                    "b": {"far_lethal": float("nan"), "near_missed": 0.4}})
+        2.25
+    """
+    tol_far, tol_near = tolerances
+    if not (tol_far > 0 and tol_near > 0):
+        raise InputError(f"tolerances must be > 0, got {tolerances}")
+    scores = []
+    for metrics in per_split.values():
+        terms = [
+            value / tol
+            for value, tol in ((metrics["far_lethal"], tol_far), (metrics["near_missed"], tol_near))
+            if math.isfinite(value)
+        ]
+        if terms:
+            scores.append(sum(terms))
+    if not scores:
+        raise InputError("no split has a ground-truth cell in either grid metric's band")
+    return float(np.mean(scores))
+
+
+def fit_costmap_temperature(
+    segmenter: Segmenter,
+    splits: Sequence[tuple[str, str, Sequence[Frame]]],
+    *,
+    temperatures: Sequence[float],
+    tolerances: tuple[float, float] = DEFAULT_TOLERANCES,
+) -> CostmapTemperatureFit:
+    """The temperature of ``temperatures`` whose costmaps minimise :func:`costmap_objective`.
+
+    Each frame is projected with its dataset's documented camera for its size
+    (:func:`~sevnav.sim_env.cameras.default_camera`) on the default grid (0.1 m, x 0–20 m,
+    y ±10 m), as ``sevnav evaluate`` computes the grid metrics.
+
+    Args:
+        segmenter: The model; its own temperature is ignored.
+        splits: ``(label, dataset name, frames)`` per labelled split.
+        temperatures: Candidate temperatures (> 0), e.g. :func:`temperature_ladder`.
+        tolerances: ``(far_lethal, near_missed)`` scales of :func:`costmap_objective`.
+
+    Returns:
+        The chosen temperature (the lowest on ties), its objective and the whole table.
+
+    Raises:
+        ValueError: No split, no frames, a bad temperature, or a dataset without a camera.
+    """
+    ladder = sorted(float(t) for t in temperatures)
+    if not ladder or not all(math.isfinite(t) and t > 0 for t in ladder):
+        raise InputError(f"temperatures must be positive numbers, got {list(temperatures)}")
+    if not splits:
+        raise InputError("fitting a costmap temperature needs at least one labelled split")
+    metrics = {t: {label: GridMetrics() for label, _, _ in splits} for t in ladder}
+    for label, dataset, frames in splits:
+        try:
+            default_camera(dataset, (480, 640))
+        except KeyError as exc:
+            raise InputError(str(exc.args[0])) from None
+        if len(frames) == 0:
+            raise InputError(f"split {label} has no frames")
+        projected = ProjectedGridMetrics(functools.partial(default_camera, dataset))
+        for frame in frames:
+            size = frame.levels.shape
+            projector = projected.projector(size)
+            truth = projector.project_labels(frame.levels)
+            logits = segmenter.logits(frame.image)
+            for t in ladder:
+                probs = segmenter.from_logits(logits, size, temperature=t).probs
+                metrics[t][label].update(truth, projector.costmap(probs))
+    objectives, table = [], []
+    for t in ladder:
+        per_split = {label: m.compute() for label, m in metrics[t].items()}
+        objectives.append(costmap_objective(per_split, tolerances))
+        table.append({"temperature": t, "objective": objectives[-1], "splits": per_split})
+    best = int(np.argmin(objectives))  # the first minimum: the lowest T on ties
+    return CostmapTemperatureFit(ladder[best], objectives[best], table)
