@@ -1,4 +1,4 @@
-"""Writing files safely: atomic replacement, UTF-8 text, and a lock on an output folder.
+"""Writing files safely: atomic replacement, UTF-8 text, JSON-safe values, a folder lock.
 
 Imports nothing of ours, so every part may use it. An atomic write goes to a temporary file with a
 unique name in the target's own folder (so two processes writing into one folder never share
@@ -12,16 +12,42 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import os
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["FolderInUseError", "atomic_path", "lock_folder", "open_atomic", "write_atomic"]
+__all__ = [
+    "FolderInUseError",
+    "atomic_path",
+    "json_safe",
+    "lock_folder",
+    "open_atomic",
+    "write_atomic",
+]
 
 ENCODING = "utf-8"
 LOCK_NAME = ".sevnav.lock"
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as None (JSON has no NaN or infinity), tuples as lists.
+
+    Mappings and sequences are converted recursively; everything else is returned as is.
+
+    Example:
+        >>> json_safe({"a": float("nan"), "b": (1.0, float("inf"))})
+        {'a': None, 'b': [1.0, None]}
+    """
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Mapping):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    return value
 
 
 def _parent_folder(path: Path) -> Path:

@@ -1,4 +1,5 @@
 import errno
+import math
 import os
 import signal
 import subprocess
@@ -9,7 +10,14 @@ from pathlib import Path
 import pytest
 
 from sevnav import files
-from sevnav.files import FolderInUseError, atomic_path, lock_folder, open_atomic, write_atomic
+from sevnav.files import (
+    FolderInUseError,
+    atomic_path,
+    json_safe,
+    lock_folder,
+    open_atomic,
+    write_atomic,
+)
 
 REPO = Path(__file__).resolve().parents[1]  # subprocesses import this checkout's sevnav
 
@@ -152,3 +160,8 @@ def test_the_lock_of_a_killed_holder_is_released(tmp_path):
     assert (tmp_path / files.LOCK_NAME).is_file()  # the stale file stays, unlocked
     with lock_folder(tmp_path):
         pass
+
+
+def test_json_safe_turns_non_finite_into_null_recursively():
+    value = {"a": math.inf, "b": [1.0, math.nan, (2, -math.inf)], "c": "x", "d": {"e": math.nan}}
+    assert json_safe(value) == {"a": None, "b": [1.0, None, [2, None]], "c": "x", "d": {"e": None}}

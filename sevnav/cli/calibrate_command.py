@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``sevnav calibrate`` with parsed arguments; returns the exit code."""
     import numpy as np
 
-    from sevnav.cli.plan_outputs import json_safe
+    from sevnav.files import json_safe
     from sevnav.perception import Frame, Segmenter, open_dataset
     from sevnav.perception.calibration import (
         collect_logits,

@@ -41,7 +41,7 @@ from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
 from sevnav.costmap import CameraModel
 from sevnav.errors import InputError
-from sevnav.files import write_atomic
+from sevnav.files import json_safe, write_atomic
 from sevnav.pipeline import FramePlan
 
 __all__ = [
@@ -52,7 +52,6 @@ __all__ = [
     "caption",
     "encode_png",
     "frame_record",
-    "json_safe",
     "summary_row",
     "write_atomic",
     "write_summary",
@@ -81,17 +80,6 @@ SUMMARY_COLUMNS = (
 
 VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
 """``--video-out`` suffix → FourCC that OpenCV's bundled FFmpeg writes."""
-
-
-def json_safe(value: Any) -> Any:
-    """``value`` with non-finite floats as None (JSON has no NaN or infinity), tuples as lists."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, Mapping):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    return value
 
 
 def encode_png(picture: NDArray[np.uint8]) -> bytes:

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from sevnav.files import atomic_path, write_atomic
+from sevnav.files import atomic_path, json_safe, write_atomic
 from sevnav.sim_env.grid_metrics import GRID_COUNT_KEYS, GridMetrics
 
 __all__ = [
@@ -125,23 +125,13 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def _atomic_write(path: Path, text: str) -> Path:
     return write_atomic(path, text)  # UTF-8, whatever the locale
 
 
 def write_summary(summary: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     """Write the summary as JSON (non-finite numbers as null), atomically."""
-    return _atomic_write(Path(path), json.dumps(_json_safe(summary), indent=2) + "\n")
+    return _atomic_write(Path(path), json.dumps(json_safe(summary), indent=2) + "\n")
 
 
 def _fmt(value: float, digits: int = 3) -> str:

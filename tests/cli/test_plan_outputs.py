@@ -1,7 +1,6 @@
 """Writing plan-from-image's files: atomic writes, summary rows, the panel video."""
 
 import csv
-import math
 import os
 
 import cv2
@@ -11,7 +10,6 @@ import pytest
 from sevnav.cli.plan_outputs import (
     SUMMARY_COLUMNS,
     PanelVideo,
-    json_safe,
     summary_row,
     write_atomic,
     write_summary,
@@ -38,11 +36,6 @@ def test_write_atomic_cleans_up_when_the_rename_fails(tmp_path, monkeypatch):
         write_atomic(target, b"new")
     assert target.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
-
-
-def test_json_safe_turns_non_finite_into_null():
-    value = {"a": math.inf, "b": [1.0, math.nan, (2, -math.inf)], "c": "x"}
-    assert json_safe(value) == {"a": None, "b": [1.0, None, [2, None]], "c": "x"}
 
 
 def _record(solved):

@@ -18,7 +18,6 @@ files hold only tensors and plain Python values, so ``torch.load(weights_only=Tr
 from __future__ import annotations
 
 import json
-import math
 import os
 import pickle
 import random
@@ -31,6 +30,7 @@ import numpy as np
 import torch
 
 from sevnav.errors import InputError
+from sevnav.files import json_safe
 
 __all__ = [
     "BEST_FILE",
@@ -149,19 +149,9 @@ def restore_rng(state: dict[str, Any]) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:
     """Write ``obj`` as indented JSON atomically (NaN and infinities become null)."""
-    text = json.dumps(_json_safe(obj), indent=2, allow_nan=False) + "\n"
+    text = json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n"
     _write_atomic(Path(path), lambda f: f.write(text), "w")
 
 
@@ -170,5 +160,5 @@ def write_metrics_log(path: str | os.PathLike[str], history: list[dict[str, Any]
 
     The whole history travels in ``resume.pt``, so the log always matches the resumable state.
     """
-    text = "".join(json.dumps(_json_safe(row), allow_nan=False) + "\n" for row in history)
+    text = "".join(json.dumps(json_safe(row), allow_nan=False) + "\n" for row in history)
     _write_atomic(Path(path), lambda f: f.write(text), "w")
