@@ -166,10 +166,8 @@ def _reestimate_batchnorm(
 
     Returns the model and a record of the frames used.
     """
-    import numpy as np
-
     from sevnav.perception import Segmenter, open_dataset
-    from sevnav.perception.batchnorm import interleave, reestimate_batchnorm
+    from sevnav.perception.batchnorm import evenly_spaced, interleave, reestimate_batchnorm
     from sevnav.perception.training.data import trained_frames
 
     splits, picks = [], []
@@ -177,12 +175,9 @@ def _reestimate_batchnorm(
         frames: Sequence[Any] = open_dataset(spec.name, spec.root, split=spec.split)
         if args.holdout is not None:
             frames = trained_frames(frames, args.holdout, dataset=spec.name, split=spec.split)
-        n = len(frames)
-        keep = range(n)
-        if n > args.batchnorm_frames:  # evenly spaced, deterministic
-            keep = np.linspace(0, n - 1, args.batchnorm_frames).round().astype(int).tolist()
+        keep = evenly_spaced(len(frames), args.batchnorm_frames)  # deterministic
         splits.append(frames)
-        picks.append([(len(splits) - 1, int(i)) for i in keep])
+        picks.append([(len(splits) - 1, i) for i in keep])
     segmenter = Segmenter.from_model(model, (int(input_size[0]), int(input_size[1])), bf16=False)
     images = (splits[k][i].image for k, i in interleave(*picks))  # read as they are used
     used = reestimate_batchnorm(segmenter, images)  # updates the segmenter's own copy

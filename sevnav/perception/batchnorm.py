@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 
 T = TypeVar("T")
 
-__all__ = ["interleave", "reestimate_batchnorm", "reestimate_batchnorm_stats"]
+__all__ = ["evenly_spaced", "interleave", "reestimate_batchnorm", "reestimate_batchnorm_stats"]
 
 
 def reestimate_batchnorm_stats(model: nn.Module, batches: Iterable[torch.Tensor]) -> int:
@@ -123,6 +123,18 @@ def reestimate_batchnorm(
 
     reestimate_batchnorm_stats(segmenter.model, batches())
     return used
+
+
+def evenly_spaced(size: int, count: int) -> list[int]:
+    """``count`` indices of ``range(size)`` evenly spaced from first to last (all when fewer).
+
+    Example:
+        >>> evenly_spaced(10, 3), evenly_spaced(2, 5)
+        ([0, 4, 9], [0, 1])
+    """
+    if size <= count:
+        return list(range(size))
+    return [int(i) for i in np.linspace(0, size - 1, count).round()]
 
 
 def interleave(*sequences: Sequence[T]) -> Iterator[T]:

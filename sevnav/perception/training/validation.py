@@ -24,7 +24,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from sevnav.perception.batchnorm import reestimate_batchnorm_stats
+from sevnav.perception.batchnorm import evenly_spaced, interleave, reestimate_batchnorm_stats
 from sevnav.perception.metrics import DriveabilityMetrics
 from sevnav.perception.model import SegNet
 from sevnav.perception.training.data import SampleKey, SegmentationSamples, sequential_batches
@@ -56,14 +56,8 @@ def batchnorm_keys(sizes: Sequence[int], count: int) -> list[SampleKey]:
         [(0, 0, -1), (1, 0, -1), (0, 2, -1), (1, 9, -1)]
     """
     share = -(-count // max(len(sizes), 1))
-    per_source = [
-        sorted({int(round(p)) for p in np.linspace(0, n - 1, min(share, n))}) if n else []
-        for n in sizes
-    ]
-    keys: list[SampleKey] = []
-    for i in range(max((len(p) for p in per_source), default=0)):
-        keys.extend((s, p[i], -1) for s, p in enumerate(per_source) if i < len(p))
-    return keys[:count]
+    per_source = [[(s, p, -1) for p in evenly_spaced(n, share)] for s, n in enumerate(sizes)]
+    return list(interleave(*per_source))[:count]
 
 
 @torch.inference_mode()
