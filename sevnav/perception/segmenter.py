@@ -104,6 +104,13 @@ def _is_channels_last(model: nn.Module) -> bool:
     )
 
 
+def _checked_temperature(temperature: float) -> float:
+    """``temperature`` as a float, or an InputError when it is not a finite number > 0."""
+    if not (math.isfinite(temperature) and temperature > 0):
+        raise InputError(f"temperature must be a positive number, got {temperature!r}")
+    return float(temperature)
+
+
 def _check_image(image: object, index: int) -> NDArray[np.uint8]:
     if not isinstance(image, np.ndarray):
         raise InputError(f"image {index} must be a numpy array, got {type(image).__name__}")
@@ -151,9 +158,7 @@ class Segmenter:
             raise InputError(f"input_size must be (h, w) >= 32 px, got {tuple(input_size)}")
         if not isinstance(batch_size, int) or batch_size < 1:
             raise InputError(f"batch_size must be a positive int, got {batch_size!r}")
-        if not (math.isfinite(temperature) and temperature > 0):
-            raise InputError(f"temperature must be a positive number, got {temperature!r}")
-        self.temperature = float(temperature)
+        self.temperature = _checked_temperature(temperature)
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self.in_channels = model.in_channels
         self.batch_size = batch_size
@@ -337,9 +342,7 @@ class Segmenter:
         size = tuple(int(v) for v in image_size)
         if len(size) != 2 or min(size) < 1:
             raise InputError(f"image_size must be (H, W) >= 1 px, got {image_size!r}")
-        t = self.temperature if temperature is None else float(temperature)
-        if not (math.isfinite(t) and t > 0):
-            raise InputError(f"temperature must be a positive number, got {temperature!r}")
+        t = self.temperature if temperature is None else _checked_temperature(temperature)
         probs = torch.softmax(torch.from_numpy(z)[None] / t, dim=1)[0].numpy()
         return self._to_image_size(probs, None, (size[0], size[1]))
 

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sevnav.errors import InputError
-from sevnav.sim_env.cameras import default_camera
+from sevnav.sim_env.cameras import DATASET_CAMERAS, default_camera
 from sevnav.sim_env.grid_metrics import GridMetrics, ProjectedGridMetrics
 
 if TYPE_CHECKING:
@@ -147,10 +147,10 @@ def fit_costmap_temperature(
         raise InputError("fitting a costmap temperature needs at least one labelled split")
     metrics = {t: {label: GridMetrics() for label, _, _ in splits} for t in ladder}
     for label, dataset, frames in splits:
-        try:
-            default_camera(dataset, (480, 640))
-        except KeyError as exc:
-            raise InputError(str(exc.args[0])) from None
+        if dataset not in DATASET_CAMERAS:
+            raise InputError(
+                f"no camera assumption for dataset {dataset!r}; known: {', '.join(DATASET_CAMERAS)}"
+            )
         if len(frames) == 0:
             raise InputError(f"split {label} has no frames")
         projected = ProjectedGridMetrics(functools.partial(default_camera, dataset))
