@@ -63,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     m = parser.add_argument_group("model")
     m.add_argument(
         "--width", type=float, default=None,
-        help="SegNet width multiplier (default 1.0, or the --init model's)",
+        help="SegNet width multiplier (default 1.0, or the --init model's; wider than the "
+        "--init model widens it, keeping its function)",
     )  # fmt: skip
     m.add_argument(
         "--input-size", type=int, nargs=2, default=None, metavar=("H", "W"),

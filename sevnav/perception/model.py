@@ -56,6 +56,7 @@ __all__ = [
     "Stem",
     "build_segnet",
     "conv_flops",
+    "widen_segnet",
     "segnet_channels",
 ]
 
@@ -365,6 +366,55 @@ def build_segnet(
         18819075
     """
     return SegNet(num_classes, width=width, in_channels=in_channels, drop_rate=drop_rate)
+
+
+@torch.no_grad()
+def widen_segnet(model: SegNet, width: float) -> SegNet:
+    """A wider SegNet that computes the same function as ``model`` (Net2Net-style widening).
+
+    Every conv of the wider network holds the old kernel in its first ``(out, in)`` channels;
+    the kernels from the new input channels into the old output channels are zero, so each old
+    channel sees exactly what it saw before, and the new channels (PyTorch's default random
+    init, fresh BatchNorm) add nothing to the old ones or to the classifier until training
+    moves those zero kernels. Max-pool indices and unpooling act per channel, so the old
+    channels' indices are the old ones. In eval mode the output equals the old model's (up to
+    float summation order); training from there can use the extra capacity.
+
+    Args:
+        model: The model to widen (any mode; it is not changed).
+        width: The new width multiplier; every block's channel count must not shrink.
+
+    Returns:
+        A new model with ``model``'s classes, input channels and drop rate at ``width``, on
+        ``model``'s device and dtype, in ``model``'s train/eval mode.
+
+    Raises:
+        ValueError: ``width`` would give some block fewer channels than ``model`` has.
+    """
+    new_channels = segnet_channels(width)
+    if any(n < o for n, o in zip(new_channels, model.channels, strict=True)):
+        raise InputError(
+            f"cannot widen a width-{model.width} SegNet {model.channels} to width {width} "
+            f"{new_channels}: that narrows it"
+        )
+    reference = next(model.parameters())
+    wide = SegNet(model.num_classes, width, model.in_channels, model.drop_rate).to(
+        device=reference.device, dtype=reference.dtype
+    )
+    wide_state = wide.state_dict()
+    for key, old in model.state_dict().items():
+        target = wide_state[key]
+        if old.ndim == 0:  # BatchNorm's num_batches_tracked
+            target.copy_(old)
+            continue
+        if old.ndim == 4:  # conv kernel (out, in, kh, kw)
+            n_out, n_in = old.shape[:2]
+            target[:n_out, n_in:] = 0.0
+            target[:n_out, :n_in] = old
+            continue
+        target[: old.shape[0]] = old  # conv bias, BatchNorm weight, bias, running stats
+    wide.load_state_dict(wide_state)
+    return wide.train(model.training)
 
 
 @torch.no_grad()

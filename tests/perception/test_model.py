@@ -5,7 +5,13 @@ import pytest
 import torch
 from torch import nn
 
-from sevnav.perception.model import SegNet, build_segnet, conv_flops, segnet_channels
+from sevnav.perception.model import (
+    SegNet,
+    build_segnet,
+    conv_flops,
+    segnet_channels,
+    widen_segnet,
+)
 
 
 @pytest.fixture(autouse=True)
@@ -198,3 +204,49 @@ def test_gray_model_expanded_to_rgb_computes_the_same_function():
     torch.testing.assert_close(a, b, atol=0.05, rtol=0.01)
     with pytest.raises(ValueError, match="1-channel"):
         rgb.expand_gray_to_rgb()
+
+
+def _with_batchnorm_statistics(model: SegNet, seed: int) -> SegNet:
+    """``model`` after a few train-mode forwards, so its running statistics are not 0 and 1."""
+    generator = torch.Generator().manual_seed(seed)
+    model.train()
+    with torch.no_grad():
+        for _ in range(3):
+            model(torch.rand(2, model.in_channels, 64, 96, generator=generator) * 255)
+    return model.eval()
+
+
+def test_widened_model_computes_the_same_function_and_keeps_its_settings():
+    torch.manual_seed(0)
+    narrow = _with_batchnorm_statistics(build_segnet(3, width=0.125, in_channels=3), seed=1)
+    wide = widen_segnet(narrow, 0.25)
+    assert wide.channels == (16, 32, 64, 128, 128) and narrow.channels == (8, 16, 32, 64, 64)
+    assert (wide.num_classes, wide.in_channels, wide.drop_rate) == (3, 3, 0.5)
+    assert not wide.training and wide.width == 0.25
+    x = torch.rand(2, 3, 45, 70) * 255  # odd sizes: the unpool indices of the old channels
+    with torch.no_grad():
+        expected = narrow(x)
+        torch.testing.assert_close(wide(x), expected, atol=1e-5, rtol=1e-4)
+    assert expected.abs().max() > 0.01  # not a trivially zero function
+    assert narrow.channels == (8, 16, 32, 64, 64)  # the input model is untouched
+
+
+def test_widened_model_can_use_its_new_channels():
+    torch.manual_seed(0)
+    wide = widen_segnet(build_segnet(3, width=0.125), 0.25).train()
+    optimizer = torch.optim.Adam(wide.parameters(), lr=1e-2)
+    x = torch.rand(2, 1, 32, 64) * 255
+    target = torch.randint(0, 3, (2, 32, 64))
+    for _ in range(2):
+        optimizer.zero_grad()
+        nn.functional.cross_entropy(wide(x), target).backward()
+        optimizer.step()
+    # the zero kernels from new channels into old ones (and into the classifier) have moved
+    assert wide.classifier.weight[:, 8:].abs().max() > 0
+    first_decoder_conv = wide.decoders[0].features[0]
+    assert first_decoder_conv.weight[:64, 64:].abs().max() > 0
+
+
+def test_widening_refuses_to_narrow():
+    with pytest.raises(ValueError, match="narrows"):
+        widen_segnet(build_segnet(3, width=0.25), 0.125)

@@ -41,7 +41,8 @@ class TrainConfig:
         val_fraction: Share of each training split held out for validation by a hash of the
             frame name; None: 0.1 without ``val_datasets``, else 0.
         init: Model file to start from (required for ``finetune-lw``).
-        width: SegNet width multiplier (None: the init model's, else 1.0).
+        width: SegNet width multiplier (None: the init model's, else 1.0); wider than the init
+            model widens it by :func:`~sevnav.perception.model.widen_segnet`.
         input_size: Model input ``(h, w)`` [px] (None: the init model's, else (240, 480)).
         rgb: RGB input instead of gray (None: the init model's, else False).
         epochs: Epochs to run in this stage (a resumed run continues up to the same end).

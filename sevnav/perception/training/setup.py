@@ -24,7 +24,7 @@ from sevnav.errors import InputError
 from sevnav.perception.checkpoint import load_model
 from sevnav.perception.datasets import Frame, open_dataset
 from sevnav.perception.loss_weights import TRAIN_RANGE
-from sevnav.perception.model import SegNet, build_segnet
+from sevnav.perception.model import SegNet, build_segnet, widen_segnet
 from sevnav.perception.training.config import TrainConfig
 from sevnav.perception.training.data import SplitSpec, Target, holdout_mask
 from sevnav.perception.training.state import RESUME_FILE, load_state, optimizer_file
@@ -248,6 +248,20 @@ def _fresh_model(
     if config.rgb and model.in_channels == 1:
         _log.info("init model %s takes gray input: expanding its first conv to RGB", config.init)
         model.expand_gray_to_rgb()
+    if (
+        config.width is not None
+        and config.width > model.width
+        and not math.isclose(config.width, model.width)
+        and config.stage != "finetune-lw"
+    ):
+        _log.info(
+            "init model %s has width %g: widening it to %g (same function, zero-linked new "
+            "channels)",
+            config.init,
+            model.width,
+            config.width,
+        )
+        model = widen_segnet(model, config.width)
     _check_like(config, model, f"init model {config.init}")
     h, w = config.input_size or info["config"]["input_size"]
     size = (int(h), int(w))

@@ -232,9 +232,32 @@ def test_config_rejects_unbalanced_batch_size_small_input_and_width_mismatch(cam
         _config(camvid, tmp_path, datasets=two, batch_size=3)
     with pytest.raises(ValueError, match="at least 32 px"):
         _config(camvid, tmp_path, input_size=(16, 64))
-    init = save_model(tmp_path / "m.pt", build_segnet(3, width=0.125), input_size=SIZE)
-    with pytest.raises(ValueError, match="width 0.25 given"):
-        loop.train(_config(camvid, tmp_path / "r", init=str(init), width=0.25))
+    init = save_model(tmp_path / "m.pt", build_segnet(3, width=0.25), input_size=SIZE)
+    with pytest.raises(ValueError, match="width 0.125 given"):
+        loop.train(_config(camvid, tmp_path / "r", init=str(init), width=0.125))
+    with pytest.raises(ValueError, match="width 0.5 given"):  # widening would drop Adam's state
+        loop.train(_config(camvid, tmp_path / "f", stage="finetune-lw", init=str(init), width=0.5))
+
+
+def test_a_wider_width_than_the_init_model_widens_it_before_training(camvid, tmp_path):
+    torch.manual_seed(0)
+    narrow = build_segnet(3, width=0.125, in_channels=3).eval()
+    init = save_model(tmp_path / "m.pt", narrow, input_size=SIZE, meta={"outputs": "levels"})
+    run = loop.train(
+        _config(camvid, tmp_path / "wide", init=str(init), width=0.25, rgb=True, lr=1e-12)
+    )
+    wide = run.model.cpu().float().eval()
+    assert wide.channels == (16, 32, 64, 128, 128) and wide.in_channels == 3
+    x = torch.rand(1, 3, *SIZE) * 255
+    with torch.no_grad():
+        # lr 1e-12 and BatchNorm statistics aside, the widened model is the narrow one
+        same_stats = build_segnet(3, width=0.25, in_channels=3).eval()
+        same_stats.load_state_dict(wide.state_dict())
+        for key, value in narrow.state_dict().items():
+            if "running" in key:
+                same_stats.state_dict()[key][: value.shape[0]] = value
+        torch.testing.assert_close(same_stats(x), narrow(x), atol=1e-5, rtol=1e-4)
+    assert json.loads((tmp_path / "wide" / "config.json").read_text())["resolved"]["width"] == 0.25
 
 
 def test_two_datasets_one_sample_each_per_step_with_a_holdout(camvid, tmp_path, monkeypatch):
