@@ -51,6 +51,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--pixels-per-frame", type=int, default=4000, metavar="N")
     parser.add_argument(
+        "--half-weights",
+        action="store_true",
+        help="store the parameters as float16 (half the file; BatchNorm statistics stay float32)",
+    )
+    parser.add_argument(
         "--batchnorm-frames",
         type=int,
         default=0,
@@ -154,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
     meta = dict(info.get("meta") or {})
     meta["temperature"] = temperature
     meta["calibration"] = report
-    save_model(args.out, model, input_size=input_size, meta=meta)
+    save_model(args.out, model, input_size=input_size, meta=meta, half_weights=args.half_weights)
     print(json.dumps(report, indent=2, allow_nan=False))
     return EXIT_OK
 

@@ -3,7 +3,8 @@
 File layout (``version`` 1)::
 
     {"format": "sevnav-segnet", "version": 1,
-     "state_dict": {name: tensor},                       # CPU tensors
+     "state_dict": {name: tensor},                       # CPU tensors, float32 (or
+                                                         # float16 parameters)
      "config": {"num_classes": int, "width": float, "in_channels": int,
                 "drop_rate": float, "input_size": [h, w]},
      "meta": {...}}                                      # str/int/float/bool/None, lists, dicts
@@ -127,6 +128,7 @@ def save_model(
     *,
     input_size: tuple[int, int] = (240, 480),
     meta: dict[str, Any] | None = None,
+    half_weights: bool = False,
 ) -> Path:
     """Write a model file atomically.
 
@@ -135,22 +137,35 @@ def save_model(
         model: The network; its tensors are stored on the CPU.
         input_size: ``(h, w)`` [px] the model expects (the Segmenter resizes to it).
         meta: Extra plain-typed information (training stage, datasets, epoch, metrics...).
+        half_weights: Store the parameters (conv kernels and biases, BatchNorm's affine
+            weights) as float16, halving the file; the BatchNorm running statistics stay
+            float32 (a variance of raw-pixel activations can pass float16's 65504).
+            :func:`load_model` reads either into a float32 model; float16 keeps more mantissa
+            than the bf16 the CPU inference runs in.
 
     Returns:
         The path written.
 
     Raises:
-        ValueError: ``input_size`` is not two ints ≥ 32, or ``meta`` holds non-plain values.
+        ValueError: ``input_size`` is not two ints ≥ 32, ``meta`` holds non-plain values, or
+            a parameter does not fit float16 (``half_weights``).
     """
     if not isinstance(model, SegNet):
         raise InputError(f"model must be a SegNet, got {type(model).__name__}")
     h, w = _check_size(input_size)
     meta = dict(meta or {})
     _check_plain(meta, "meta")
+    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    if half_weights:
+        for name, _ in model.named_parameters():
+            half = state[name].to(torch.float16)
+            if not torch.isfinite(half).all():
+                raise InputError(f"parameter {name} does not fit float16 (|value| > 65504)")
+            state[name] = half
     payload = {
         "format": FORMAT,
         "version": VERSION,
-        "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "state_dict": state,
         "config": {
             "num_classes": model.num_classes,
             "width": model.width,

@@ -40,6 +40,18 @@ def test_calibrate_writes_a_model_with_its_temperature(camvid, weights, tmp_path
     assert Segmenter.load(out).temperature == pytest.approx(report["temperature"])
 
 
+def test_half_weights_store_float16_parameters(camvid, weights, tmp_path, capsys):
+    out = tmp_path / "half.pt"
+    args = ["calibrate", "--weights", str(weights), "--out", str(out), "--half-weights",
+            "--datasets", f"camvid:{camvid}:val", "--pixels-per-frame", "500"]  # fmt: skip
+    assert main(args) == 0
+    temperature = json.loads(capsys.readouterr().out)["temperature"]
+    state = torch.load(out, weights_only=True)["state_dict"]
+    assert state["classifier.weight"].dtype == torch.float16
+    assert state["encoders.0.features.1.running_var"].dtype == torch.float32
+    assert Segmenter.load(out).temperature == pytest.approx(temperature)
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [(["--holdout", "1.0"], "--holdout"), (["--pixels-per-frame", "0"], "--pixels-per-frame")],

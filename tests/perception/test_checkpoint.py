@@ -53,6 +53,33 @@ def test_round_trip_gives_identical_outputs(tmp_path):
     assert (loaded.width, loaded.in_channels, loaded.num_classes) == (0.125, 3, 3)
 
 
+def test_half_weights_halve_the_file_and_keep_the_function(tmp_path):
+    model = _trained_looking_model()
+    full = save_model(tmp_path / "full.pt", model, input_size=(96, 160))
+    half = save_model(tmp_path / "half.pt", model, input_size=(96, 160), half_weights=True)
+    assert half.stat().st_size < 0.6 * full.stat().st_size
+    stored = torch.load(half, weights_only=True)["state_dict"]
+    assert stored["classifier.weight"].dtype == torch.float16
+    running = [k for k in stored if "running" in k]
+    assert running and all(stored[k].dtype == torch.float32 for k in running)
+    loaded, _ = load_model(half)
+    assert all(p.dtype == torch.float32 for p in loaded.parameters())
+    x = torch.rand(1, 3, 64, 64) * 255
+    with torch.no_grad():
+        expected, got = model(x), loaded(x)
+    torch.testing.assert_close(got, expected, atol=2e-3 * float(expected.abs().max()), rtol=0)
+    assert (got.argmax(1) == expected.argmax(1)).float().mean() > 0.99
+
+
+def test_half_weights_refuse_a_parameter_beyond_float16(tmp_path):
+    model = _trained_looking_model()
+    with torch.no_grad():
+        model.classifier.bias[0] = 1e6
+    with pytest.raises(InputError, match="classifier.bias does not fit float16"):
+        save_model(tmp_path / "m.pt", model, half_weights=True)
+    assert not list(tmp_path.iterdir())
+
+
 def test_save_is_atomic_and_overwrites(tmp_path):
     path = tmp_path / "m.pt"
     path.write_bytes(b"old")
