@@ -56,8 +56,8 @@ __all__ = [
     "Stem",
     "build_segnet",
     "conv_flops",
-    "widen_segnet",
     "segnet_channels",
+    "widen_segnet",
 ]
 
 FILTER_CONFIG: tuple[int, ...] = (64, 128, 256, 512, 512)
