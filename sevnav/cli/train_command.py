@@ -36,7 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("stage and data")
     g.add_argument(
         "--stage", choices=("pretrain", "transfer", "finetune-lw"), default="transfer",
-        help="pretrain: dataset classes, one-hot, lr 1e-3; transfer: new 3-level head, lr 1e-4; "
+        help="pretrain: dataset classes (one head per class list), one-hot, lr 1e-3; "
+        "transfer: new 3-level head, lr 1e-4; "
         "finetune-lw: continue a 3-level model with LW loss weights (default: transfer)",
     )  # fmt: skip
     g.add_argument(

@@ -187,7 +187,9 @@ class SegmentationSamples(Dataset):
 
     * ``"image"``: ``(C, h, w)`` float32 raw 0..255 pixel values (C = 1 gray or 3 RGB);
     * ``"target"``: ``(h, w)`` int64 class indices, −1 void (``level − 1`` for levels);
-    * ``"weights"``: ``(h, w)`` float32 LW map in ``lw_range`` (only when ``lw_range`` is set).
+    * ``"weights"``: ``(h, w)`` float32 LW map in ``lw_range`` (only when ``lw_range`` is set);
+    * ``"head"``: ``(2,)`` int64 output channels ``[start, stop)`` of the source's class head
+      (only with ``heads``); the class indices of ``"target"`` are then offset by ``start``.
     """
 
     def __init__(
@@ -199,6 +201,7 @@ class SegmentationSamples(Dataset):
         input_size: tuple[int, int],
         rgb: bool,
         lw_range: tuple[float, float] | None = None,
+        heads: Sequence[tuple[int, int]] | None = None,
     ) -> None:
         """Wrap frame sequences.
 
@@ -210,18 +213,26 @@ class SegmentationSamples(Dataset):
             input_size: Model input ``(h, w)`` [px].
             rgb: 3 colour channels instead of 1 gray channel.
             lw_range: ``out_range`` of the LW map returned as ``"weights"``; None for none.
+            heads: Per source, the output channels ``[start, stop)`` of its class head
+                (``target="classes"`` with one head per class list); None for one shared list.
 
         Raises:
-            ValueError: ``sources`` and ``positions`` differ in length, or ``target`` is unknown.
+            ValueError: ``sources`` and ``positions`` (or ``heads``) differ in length, heads
+                are given for levels, or ``target`` is unknown.
         """
         if len(sources) != len(positions):
             raise InputError(f"{len(sources)} sources but {len(positions)} position lists")
+        if heads is not None and len(heads) != len(sources):
+            raise InputError(f"{len(sources)} sources but {len(heads)} class heads")
+        if heads is not None and target != "classes":
+            raise InputError("class heads are for class targets, not levels")
         if target not in ("levels", "classes"):
             raise InputError(f"target must be 'levels' or 'classes', got {target!r}")
         self.sources = list(sources)
         self.positions = [np.asarray(p, dtype=np.int64) for p in positions]
         self.target: Target = target
         self.lw_range = lw_range
+        self.heads = None if heads is None else [(int(a), int(b)) for a, b in heads]
         void = 0 if target == "levels" else _CLASS_VOID
         self._train = train_transform(input_size=input_size, rgb=rgb, void=void)
         self._val = val_transform(input_size=input_size, rgb=rgb)
@@ -252,6 +263,15 @@ class SegmentationSamples(Dataset):
             item["target"] = levels_to_target(mask)
         else:
             target = mask.astype(np.int64)
+            if self.heads is not None:
+                start, stop = self.heads[source]
+                if target[mask != _CLASS_VOID].max(initial=-1) >= stop - start:
+                    raise InputError(
+                        f"frame {frame.name!r} has class {int(mask[mask != _CLASS_VOID].max())}, "
+                        f"beyond its dataset's {stop - start} classes"
+                    )
+                target += start
+                item["head"] = torch.tensor([start, stop], dtype=torch.int64)
             target[mask == _CLASS_VOID] = -1
             item["target"] = torch.from_numpy(target)
         if self.lw_range is not None:

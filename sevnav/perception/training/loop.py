@@ -2,8 +2,9 @@
 
 Stages (the paper's):
 
-* ``pretrain``: the dataset's own classes, one-hot KL loss (= cross-entropy), Adam lr 1e-3;
-  all training datasets must share one class list.
+* ``pretrain``: the datasets' own classes, one-hot KL loss (= cross-entropy), Adam lr 1e-3;
+  datasets with different class lists get one head each
+  (:mod:`~sevnav.perception.training.class_heads`).
 * ``transfer``: a new 3-class head on a pretrained model (``init``; from scratch without it),
   SORD (``loss="sord"``) or one-hot (``loss="onehot"``) KL on driveability levels, lr 1e-4.
 * ``finetune-lw``: continue a 3-class model (``init``) with the LW map (range (0, 10)) as
@@ -39,6 +40,7 @@ from tqdm import tqdm
 
 from sevnav.perception.checkpoint import save_model
 from sevnav.perception.model import SegNet
+from sevnav.perception.training.class_heads import restrict_to_head
 from sevnav.perception.training.config import TrainConfig
 from sevnav.perception.training.data import BalancedBatchSampler, SegmentationSamples
 from sevnav.perception.training.distributed import (
@@ -96,8 +98,11 @@ def _loss(
     config: TrainConfig, logits: torch.Tensor, batch: dict[str, torch.Tensor]
 ) -> torch.Tensor:
     soft = config.stage != "pretrain" and config.loss == "sord"
+    logits = logits.float()
+    if "head" in batch:
+        logits = restrict_to_head(logits, batch["head"])
     return driveability_loss(
-        logits.float(),
+        logits,
         batch["target"],
         soft=soft,
         weights=batch.get("weights"),
@@ -263,6 +268,7 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
         input_size=setup.input_size,
         rgb=setup.rgb,
         lw_range=setup.lw_range,
+        heads=sources.train_heads or None,
     )
     sampler = BalancedBatchSampler(
         train_samples.sizes(),

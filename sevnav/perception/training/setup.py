@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,7 @@ from sevnav.perception.checkpoint import load_model
 from sevnav.perception.datasets import Frame, open_dataset
 from sevnav.perception.loss_weights import TRAIN_RANGE
 from sevnav.perception.model import SegNet, build_segnet, widen_segnet
+from sevnav.perception.training.class_heads import ClassHeads, group_class_heads
 from sevnav.perception.training.config import TrainConfig
 from sevnav.perception.training.data import SplitSpec, Target, holdout_mask
 from sevnav.perception.training.state import RESUME_FILE, load_state, optimizer_file
@@ -56,11 +57,14 @@ class ValSource:
         label: Name in logs (``NAME:SPLIT``, ``+holdout`` for a hold-out of a training split).
         frames: The split's frames.
         positions: Frame indices that are validation frames.
+        head: Output channels ``[start, stop)`` of the split's class head (``pretrain``;
+            None otherwise).
     """
 
     label: str
     frames: Sequence[Frame]
     positions: NDArray[np.int64]
+    head: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,13 +75,17 @@ class Sources:
         train: Frames of each training split.
         train_positions: Per training split, the indices trained on (hold-out removed).
         val: Validation splits.
-        class_names: The shared class list of the training splits (used by ``pretrain``).
+        class_names: The pretraining model's output classes: the training splits' class
+            list, or with several lists one block per list (:mod:`.class_heads`).
+        train_heads: Per training split, the output channels ``[start, stop)`` of its class
+            head (``pretrain``; empty otherwise).
     """
 
     train: list[Sequence[Frame]]
     train_positions: list[NDArray[np.int64]]
     val: list[ValSource]
     class_names: tuple[str, ...]
+    train_heads: list[tuple[int, int]] = field(default_factory=list)
 
 
 def _names(frames: Sequence[Frame]) -> Sequence[str]:
@@ -89,18 +97,36 @@ def _open(spec: SplitSpec) -> Sequence[Frame]:
     return open_dataset(spec.name, spec.root, split=spec.split)
 
 
-def _check_one_class_list(splits: list[tuple[str, Sequence[Frame]]]) -> None:
-    first_label, first = splits[0]
-    names = tuple(getattr(first, "class_names", ()))
-    if not names:
-        raise InputError(f"{first_label} has no class list to pretrain on")
-    for label, frames in splits[1:]:
-        other = tuple(getattr(frames, "class_names", ()))
-        if other != names:
+def _class_list(frames: Sequence[Frame]) -> tuple[str, ...]:
+    return tuple(getattr(frames, "class_names", ()))
+
+
+def _with_class_heads(
+    config: TrainConfig, train: list[Sequence[Frame]], val: list[ValSource]
+) -> tuple[ClassHeads, list[tuple[int, int]], list[ValSource]]:
+    """The pretraining heads, each training split's head, and the validation splits with theirs.
+
+    Raises:
+        ValueError: A split has no class list, or a validation split's class list is not one of
+            the training splits'.
+    """
+    train_splits = [
+        (str(spec), spec.name, _class_list(frames))
+        for spec, frames in zip(config.datasets, train, strict=True)
+    ]
+    heads, train_head_of = group_class_heads(train_splits)
+    _, val_head_of = group_class_heads(
+        train_splits + [(v.label, v.label, _class_list(v.frames)) for v in val]
+    )
+    val_head_of = val_head_of[len(train_splits) :]
+    for v, head in zip(val, val_head_of, strict=True):
+        if head >= len(heads.slices):
             raise InputError(
-                f"pretraining needs one class list for all splits; {label} has {list(other)}, "
-                f"{first_label} has {list(names)}"
+                f"validation split {v.label} has classes {list(_class_list(v.frames))}, which "
+                "no training split has: pretraining can only validate the heads it trains"
             )
+    val = [replace(v, head=heads.slices[h]) for v, h in zip(val, val_head_of, strict=True)]
+    return heads, [heads.slices[h] for h in train_head_of], val
 
 
 def prepare_sources(config: TrainConfig) -> Sources:
@@ -108,8 +134,8 @@ def prepare_sources(config: TrainConfig) -> Sources:
 
     Raises:
         FileNotFoundError: A dataset root does not exist.
-        ValueError: Unknown dataset, no validation frames, or (``pretrain``) training splits
-            with different class lists.
+        ValueError: Unknown dataset, no validation frames, or (``pretrain``) a split without
+            a class list or a validation split whose class list no training split has.
     """
     fraction = config.val_fraction
     if fraction is None:
@@ -132,13 +158,23 @@ def prepare_sources(config: TrainConfig) -> Sources:
             "no validation frames: give validation datasets (--val-datasets) or a larger "
             f"hold-out fraction (--val-fraction, now {fraction})"
         )
-    class_names = tuple(getattr(train[0], "class_names", ()))
-    if config.stage == "pretrain":
-        _check_one_class_list(
-            [(str(s), f) for s, f in zip(config.datasets, train, strict=True)]
-            + [(v.label, v.frames) for v in val]
+    if config.stage != "pretrain":
+        class_names = _class_list(train[0])
+        return Sources(train=train, train_positions=positions, val=val, class_names=class_names)
+    heads, train_heads, val = _with_class_heads(config, train, val)
+    if len(heads.slices) > 1:
+        _log.info(
+            "pretraining %d class heads (one per class list): %s",
+            len(heads.slices),
+            ", ".join(f"{heads.names[a].split('/')[0]} {b - a}" for a, b in heads.slices),
         )
-    return Sources(train=train, train_positions=positions, val=val, class_names=class_names)
+    return Sources(
+        train=train,
+        train_positions=positions,
+        val=val,
+        class_names=heads.names,
+        train_heads=train_heads,
+    )
 
 
 def log_sources(config: TrainConfig, sources: Sources) -> None:

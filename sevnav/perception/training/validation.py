@@ -27,6 +27,7 @@ from tqdm import tqdm
 from sevnav.perception.batchnorm import evenly_spaced, interleave, reestimate_batchnorm_stats
 from sevnav.perception.metrics import DriveabilityMetrics
 from sevnav.perception.model import SegNet
+from sevnav.perception.training.class_heads import restrict_to_head
 from sevnav.perception.training.data import SampleKey, SegmentationSamples, sequential_batches
 from sevnav.perception.training.sord import driveability_loss
 
@@ -129,6 +130,7 @@ def validate(
         input_size=setup.input_size,
         rgb=setup.rgb,
         lw_range=setup.lw_range,
+        heads=[s.head for s in sources] if setup.target == "classes" else None,
     )
     metrics = DriveabilityMetrics()
     metrics_per_dataset: dict[str, dict[str, Any]] = {}
@@ -159,6 +161,8 @@ def validate(
                 image = image.contiguous(memory_format=torch.channels_last)
             with autocast:
                 logits = model(image).float()
+            if "head" in batch:
+                logits = restrict_to_head(logits, batch["head"])
             target = batch["target"]
             n = int((target >= 0).sum())
             loss = driveability_loss(

@@ -161,3 +161,45 @@ def test_samples_class_targets_map_void_to_minus_one():
         SegmentationSamples(
             [frames], [[0]], target="classes", input_size=(32, 48), rgb=False, lw_range=(0, 1)
         )[(0, 0, -1)]
+
+
+def test_samples_offset_class_targets_into_their_sources_head():
+    frames = _frames()  # classes 0 and 2, 255 void
+    samples = SegmentationSamples(
+        [frames, frames],
+        [[0], [0]],
+        target="classes",
+        input_size=(32, 48),
+        rgb=False,
+        heads=[(0, 3), (3, 7)],
+    )
+    first, second = samples[(0, 0, -1)], samples[(1, 0, -1)]
+    assert first["head"].tolist() == [0, 3] and second["head"].tolist() == [3, 7]
+    valid = first["target"] >= 0
+    assert torch.equal(second["target"] >= 0, valid)
+    assert torch.equal(second["target"][valid], first["target"][valid] + 3)
+    assert set(second["target"].unique().tolist()) == {-1, 3, 5}
+    assert (
+        "head"
+        not in SegmentationSamples(
+            [frames], [[0]], target="classes", input_size=(32, 48), rgb=False
+        )[(0, 0, -1)]
+    )
+
+
+def test_samples_refuse_class_heads_that_do_not_fit():
+    frames = _frames()
+    narrow = SegmentationSamples(
+        [frames], [[0]], target="classes", input_size=(32, 48), rgb=False, heads=[(0, 2)]
+    )
+    with pytest.raises(ValueError, match="class 2, beyond its dataset's 2 classes"):
+        narrow[(0, 0, -1)]
+    with pytest.raises(ValueError, match="1 sources but 2 class heads"):
+        SegmentationSamples(
+            [frames], [[0]], target="classes", input_size=(32, 48), rgb=False,
+            heads=[(0, 3), (3, 5)],
+        )  # fmt: skip
+    with pytest.raises(ValueError, match="class heads are for class targets"):
+        SegmentationSamples(
+            [frames], [[0]], target="levels", input_size=(32, 48), rgb=False, heads=[(0, 3)]
+        )

@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import json
 
+import cv2
+import numpy as np
 import pytest
 import torch
 from synthetic_camvid import write_camvid
@@ -33,6 +35,33 @@ def camvid(tmp_path_factory):
     root = tmp_path_factory.mktemp("camvid")
     write_camvid(root, "train", 12, seed=0)
     write_camvid(root, "val", 4, seed=1)
+    return root
+
+
+_FOLDER_MAPPING = """classes:
+  - {value: 0, level: 1, name: wall}
+  - {value: 1, level: 3, name: track}
+  - {value: 2, level: 2, name: grass}
+"""
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    """A ``folder`` dataset with 3 classes of its own (not CamVid's), splits train and val."""
+    root = tmp_path_factory.mktemp("folder")
+    (root / "mapping.yaml").write_text(_FOLDER_MAPPING)
+    rng = np.random.default_rng(3)
+    for split, n in (("train", 6), ("val", 2)):
+        (root / "images" / split).mkdir(parents=True)
+        (root / "labels" / split).mkdir(parents=True)
+        for i in range(n):
+            label = np.zeros((40, 80), np.uint8)
+            label[int(rng.integers(15, 25)) :] = 1
+            label[30:, : int(rng.integers(10, 30))] = 2
+            gray = np.clip(label * 70.0 + 40 + rng.normal(0, 5, label.shape), 0, 255)
+            image = np.repeat(gray.astype(np.uint8)[..., None], 3, axis=2)
+            cv2.imwrite(str(root / "images" / split / f"g{i}.png"), image)
+            cv2.imwrite(str(root / "labels" / split / f"g{i}.png"), label)
     return root
 
 
@@ -333,3 +362,41 @@ def test_batchnorm_keys_mix_the_sources_and_cover_each_evenly():
     assert all(seed == -1 for *_, seed in keys)
     assert batchnorm_keys([2, 1], 10) == [(0, 0, -1), (1, 0, -1), (0, 1, -1)]
     assert batchnorm_keys([5], 0) == []
+
+
+def test_pretraining_on_two_class_lists_trains_one_head_each_then_transfers(
+    camvid, folder, tmp_path
+):
+    both = parse_dataset_specs([f"camvid:{camvid}:train", f"folder:{folder}:train"])
+    vals = parse_dataset_specs([f"camvid:{camvid}:val", f"folder:{folder}:val"])
+    pre = loop.train(
+        _config(camvid, tmp_path / "pre", stage="pretrain", datasets=both, val_datasets=vals)
+    )
+    assert pre.model.num_classes == 11 + 3
+    _, info = load_model(tmp_path / "pre" / "last.pt")
+    names = info["meta"]["class_names"]
+    assert names[0] == "camvid/sky" and names[-3:] == [
+        "folder/wall",
+        "folder/track",
+        "folder/grass",
+    ]
+    assert 0.0 <= pre.history[0]["val_metrics"]["accuracy"] <= 1.0
+    transfer = loop.train(
+        _config(
+            camvid,
+            tmp_path / "tr",
+            init=str(tmp_path / "pre" / "last.pt"),
+            datasets=both,
+            val_datasets=vals,
+        )  # fmt: skip
+    )
+    assert transfer.model.num_classes == 3
+    assert set(transfer.history[0]["val_metrics_per_dataset"]) >= {"camvid:val", "folder:val"}
+
+
+def test_pretraining_refuses_a_validation_split_whose_classes_it_does_not_train(
+    camvid, folder, tmp_path
+):
+    vals = parse_dataset_specs([f"camvid:{camvid}:val", f"folder:{folder}:val"])
+    with pytest.raises(ValueError, match="folder:val has classes .* which no training split has"):
+        loop.train(_config(camvid, tmp_path, stage="pretrain", val_datasets=vals))
