@@ -96,6 +96,11 @@ def _update_metrics(
 
 
 @torch.inference_mode()
+def _class_heads(sources: Sequence[ValSource], setup: RunSetup) -> list[tuple[int, int]]:
+    """Per validation split, its head's output channels (all of them when it has none)."""
+    return [s.head or (0, len(setup.class_names)) for s in sources]
+
+
 def validate(
     model: SegNet,
     sources: Sequence[ValSource],
@@ -130,7 +135,7 @@ def validate(
         input_size=setup.input_size,
         rgb=setup.rgb,
         lw_range=setup.lw_range,
-        heads=[s.head for s in sources] if setup.target == "classes" else None,
+        heads=_class_heads(sources, setup) if setup.target == "classes" else None,
     )
     metrics = DriveabilityMetrics()
     metrics_per_dataset: dict[str, dict[str, Any]] = {}
