@@ -95,12 +95,12 @@ def _update_metrics(
         metrics.update(p, g)
 
 
-@torch.inference_mode()
 def _class_heads(sources: Sequence[ValSource], setup: RunSetup) -> list[tuple[int, int]]:
     """Per validation split, its head's output channels (all of them when it has none)."""
     return [s.head or (0, len(setup.class_names)) for s in sources]
 
 
+@torch.inference_mode()
 def validate(
     model: SegNet,
     sources: Sequence[ValSource],
