@@ -9,7 +9,9 @@ Prints a table on stdout; ``--json`` writes ``{"R", "Rw", "P", "Pw", "MS", "RMSE
 "near_missed", "n_images", "n_pixels"}`` (fractions in [0, 1], RMSE in rank units, null where a
 ratio has no pixel or cell). The two grid metrics (``sevnav.sim_env.grid_metrics``) are computed
 on the default grid (0.1 m, x 0–20 m, y ±10 m) with the dataset's camera
-(``sevnav.sim_env.cameras``), cells pooled over the split.
+(``sevnav.sim_env.cameras``), cells pooled over the split. ``--per-class`` splits them by the
+dataset class of each ground-truth cell: a second table, and ``"grid_per_class"`` in the JSON
+(``{class: {"far_free_cells", "far_lethal", "near_impossible_cells", "near_missed"}}``).
 """
 
 from __future__ import annotations
@@ -65,6 +67,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="F",
         help="evaluate only the frames that `sevnav train --val-fraction F` held out of this split",
     )
+    parser.add_argument(
+        "--per-class",
+        action="store_true",
+        help="also split far_lethal and near_missed by the dataset class of each cell",
+    )
 
 
 def format_table(label: str, metrics: dict[str, float | int]) -> str:
@@ -80,6 +87,24 @@ def format_table(label: str, metrics: dict[str, float | int]) -> str:
             value = float(metrics[key])
             lines.append(f"  {key:<12}{'n/a' if math.isnan(value) else f'{100 * value:7.2f} %'}")
     return "\n".join(lines)
+
+
+def format_class_table(per_class: dict[str, dict[str, float | int]]) -> str:
+    """Per-class grid metrics as a text table (classes with a cell in either band)."""
+    lines = [
+        f"  {'class':<30}{'near cells':>11}{'missed':>9}{'far cells':>11}{'lethal':>9}",
+    ]
+    for name, m in per_class.items():
+        near, far = int(m["near_impossible_cells"]), int(m["far_free_cells"])
+        if not (near or far):
+            continue
+        missed, lethal = float(m["near_missed"]), float(m["far_lethal"])
+        lines.append(f"  {name[:29]:<30}{near:>11}{_share(missed):>9}{far:>11}{_share(lethal):>9}")
+    return "\n".join(lines)
+
+
+def _share(value: float) -> str:
+    return "-" if math.isnan(value) else f"{100 * value:.1f} %"
 
 
 def open_split(args: argparse.Namespace):  # noqa: ANN201 - (segmenter, frames)
@@ -111,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
 
     setup_logging()
     segmenter, frames = open_split(args)
+    class_names = tuple(getattr(frames, "class_names", ()))
     label = f"{args.dataset}:{args.split}"
     if args.holdout is not None:
         from sevnav.perception.training.data import holdout_frames
@@ -125,14 +151,26 @@ def run(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         progress=not args.no_progress,
         desc=f"evaluate {label}",
-        on_prediction=lambda frame, pred: grid.update(frame.levels, pred.probs),
+        on_prediction=lambda frame, pred: grid.update(
+            frame.levels, pred.probs, frame.classes if args.per_class else None
+        ),
     )
     merged = {**pixel, **grid.compute()}
-    metrics = {key: merged[key] for key in JSON_KEYS}
-    print(format_table(label, metrics))
+    metrics: dict[str, object] = {key: merged[key] for key in JSON_KEYS}
+    print(format_table(label, merged))
+    if args.per_class:
+        per_class = grid.compute_per_class(class_names or [str(i) for i in range(256)])
+        print(format_class_table(per_class))
+        metrics["grid_per_class"] = per_class
     if args.json is not None:
-        safe = {
-            k: None if isinstance(v, float) and math.isnan(v) else v for k, v in metrics.items()
-        }
-        write_atomic(Path(args.json), json.dumps(safe, indent=2) + "\n")
+        write_atomic(Path(args.json), json.dumps(_json_safe(metrics), indent=2) + "\n")
     return EXIT_OK
+
+
+def _json_safe(value: object) -> object:
+    """``value`` with NaN floats turned into None, through dicts."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value

@@ -16,6 +16,10 @@ truth is ``GroundProjector.project_labels`` of the label map, the prediction
 ``GroundProjector.costmap(probs)`` with its default lethal rule, both with the same projector.
 Only the x coordinate of the centre decides the band; y is the whole grid width.
 
+With the frames' class maps, :class:`ProjectedGridMetrics` also splits both counts by the
+dataset class of each ground-truth cell (``project_labels`` of the class map): which obstacles
+the planner would drive into, and which free ground it loses.
+
 Convention:
     Grid ``[iy, ix]``, origin = outer corner of cell (0, 0) in the base frame (x forward,
     y left) [m] (``sevnav.costmap.grid``). Bands are half-open ``[low, high)`` [m].
@@ -37,9 +41,11 @@ __all__ = [
     "GRID_COUNT_KEYS",
     "GRID_METRIC_KEYS",
     "NEAR_BAND",
+    "ClassGridCounts",
     "GridCounts",
     "GridMetrics",
     "ProjectedGridMetrics",
+    "class_grid_counts",
     "grid_counts",
 ]
 
@@ -126,6 +132,66 @@ def grid_counts(
     )
 
 
+ClassGridCounts = dict[int, GridCounts]
+"""Per dataset class index, the :data:`GridCounts` of the ground-truth cells of that class."""
+
+_VOID_CLASS = 255
+
+
+def class_grid_counts(
+    gt_levels: ArrayLike,
+    gt_classes: ArrayLike,
+    costmap: Costmap,
+    *,
+    far_band: tuple[float, float] = FAR_BAND,
+    near_band: tuple[float, float] = NEAR_BAND,
+) -> ClassGridCounts:
+    """:func:`grid_counts` of one frame, split by the ground-truth class of each cell.
+
+    Args:
+        gt_levels: ``(ny, nx)`` uint8 ground-truth levels on the grid (0 unknown, 1..3).
+        gt_classes: ``(ny, nx)`` uint8 ground-truth dataset class index on the grid, 255 void
+            (e.g. ``GroundProjector.project_labels(frame.classes)``). Cells whose class is void
+            or whose level is unknown are not counted.
+        costmap: The predicted costmap on the same grid.
+        far_band: ``[low, high)`` x band [m] of the far free cells.
+        near_band: ``[low, high)`` x band [m] of the near impossible cells.
+
+    Returns:
+        ``{class index: (far_free, far_lethal, near_impossible, near_missed)}`` for every class
+        with a known-level cell on the grid; the counts of all classes sum to at most the
+        frame's :func:`grid_counts` (void-class cells are left out).
+
+    Raises:
+        ValueError: Grids that do not fit the costmap, or a bad band.
+
+    Example:
+        >>> from sevnav.costmap import Costmap
+        >>> cm = Costmap(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], bool), 5.0, (0, 0))
+        >>> levels = np.array([[1, 1, 2]], np.uint8)  # centres x = 2.5, 7.5, 12.5 m
+        >>> class_grid_counts(levels, np.array([[4, 7, 4]], np.uint8), cm)
+        {4: (1, 1, 0, 0), 7: (0, 0, 1, 1)}
+    """
+    levels = np.asarray(gt_levels)
+    classes = np.asarray(gt_classes)
+    if classes.shape != levels.shape:
+        raise InputError(
+            f"ground-truth class grid has shape {classes.shape}, the level grid {levels.shape}"
+        )
+    if classes.dtype != np.uint8:
+        raise InputError(f"ground-truth classes must be uint8 (255 void), got {classes.dtype}")
+    present = np.unique(classes[(levels > 0) & (classes != _VOID_CLASS)])
+    return {
+        int(c): grid_counts(
+            np.where(classes == c, levels, 0).astype(np.uint8),
+            costmap,
+            far_band=far_band,
+            near_band=near_band,
+        )
+        for c in present
+    }
+
+
 class GridMetrics:
     """Accumulates ``far_lethal`` and ``near_missed`` over frames (cells pooled).
 
@@ -193,7 +259,8 @@ class ProjectedGridMetrics:
 
     Each frame is projected on the grid with the camera for its image size (one
     :class:`~sevnav.costmap.GroundProjector` per size, built once): ground truth by
-    ``project_labels``, prediction by ``costmap(probs)`` with the default lethal rule.
+    ``project_labels``, prediction by ``costmap(probs)`` with the default lethal rule. Frames
+    given with their class maps are also counted per class (:meth:`compute_per_class`).
 
     Args:
         camera_for_size: The camera of frames of a given ``(height, width)`` [px], e.g.
@@ -216,6 +283,7 @@ class ProjectedGridMetrics:
         self.x_range = x_range
         self.y_range = y_range
         self.metrics = GridMetrics()
+        self.per_class: dict[int, GridMetrics] = {}
         self._projectors: dict[tuple[int, int], GroundProjector] = {}
 
     def projector(self, image_size: tuple[int, int]) -> GroundProjector:
@@ -227,17 +295,65 @@ class ProjectedGridMetrics:
             )
         return self._projectors[size]
 
-    def update(self, levels: NDArray[np.uint8], probs: ArrayLike) -> None:
+    def update(
+        self,
+        levels: NDArray[np.uint8],
+        probs: ArrayLike,
+        classes: NDArray[np.uint8] | None = None,
+    ) -> None:
         """Add one frame.
 
         Args:
             levels: ``(H, W)`` uint8 ground-truth levels (0 void, 1..3).
             probs: ``(3, H, W)`` float probabilities [impossible, possible, preferable] at the
                 same size.
+            classes: ``(H, W)`` uint8 dataset class map (255 void), or None: the frame is then
+                left out of the per-class counts.
         """
         projector = self.projector(np.shape(levels))
-        self.metrics.update(projector.project_labels(levels), projector.costmap(probs))
+        gt = projector.project_labels(levels)
+        costmap = projector.costmap(probs)
+        self.metrics.update(gt, costmap)
+        if classes is None:
+            return
+        counts = class_grid_counts(
+            gt,
+            projector.project_labels(classes),
+            costmap,
+            far_band=self.metrics.far_band,
+            near_band=self.metrics.near_band,
+        )
+        for c, frame_counts in counts.items():
+            self.per_class.setdefault(c, GridMetrics()).add_counts(frame_counts)
 
     def compute(self) -> dict[str, float]:
         """See :meth:`GridMetrics.compute`."""
         return self.metrics.compute()
+
+    def compute_per_class(self, class_names: Sequence[str]) -> dict[str, dict[str, float | int]]:
+        """Per dataset class, its cells and grid metrics, in class order.
+
+        Args:
+            class_names: Name of each class index.
+
+        Returns:
+            ``{name: {"far_free_cells", "far_lethal", "near_impossible_cells", "near_missed"}}``
+            for the classes that had a ground-truth cell: the cell counts, and the shares of
+            :meth:`GridMetrics.compute` (NaN where the class has no cell in the band).
+
+        Raises:
+            ValueError: A class index beyond ``class_names``.
+        """
+        out: dict[str, dict[str, float | int]] = {}
+        for c in sorted(self.per_class):
+            if c >= len(class_names):
+                raise InputError(f"class index {c} on the grid, but only {len(class_names)} names")
+            m = self.per_class[c]
+            shares = m.compute()
+            out[class_names[c]] = {
+                "far_free_cells": m.far_free,
+                "far_lethal": shares["far_lethal"],
+                "near_impossible_cells": m.near_impossible,
+                "near_missed": shares["near_missed"],
+            }
+        return out

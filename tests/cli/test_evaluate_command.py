@@ -70,6 +70,35 @@ def test_evaluate_prints_a_table_and_writes_the_documented_json(camvid, weights,
     assert "far_lethal" in table and "near_missed" in table
 
 
+def test_evaluate_per_class_splits_the_grid_counts_by_dataset_class(
+    camvid, weights, tmp_path, capsys
+):
+    out = tmp_path / "per_class.json"
+    assert main(_args(camvid, weights, "--per-class", "--json", str(out))) == 0
+    table = capsys.readouterr().out
+    written = json.loads(out.read_text())
+    assert list(written)[: len(JSON_KEYS)] == list(JSON_KEYS)
+    per_class = written["grid_per_class"]
+    names = open_dataset("camvid", camvid, split="val").class_names
+    assert per_class and set(per_class) <= set(names)
+    assert "road" in per_class and "road" in table and "near cells" in table
+    grid = ProjectedGridMetrics(functools.partial(default_camera, "camvid"))
+    evaluate(
+        Segmenter.load(weights),
+        open_dataset("camvid", camvid, split="val"),
+        progress=False,
+        on_prediction=lambda frame, pred: grid.update(frame.levels, pred.probs),
+    )
+    totals = grid.metrics
+    assert sum(m["near_impossible_cells"] for m in per_class.values()) == totals.near_impossible
+    assert sum(m["far_free_cells"] for m in per_class.values()) == totals.far_free
+    missed = sum(
+        round((m["near_missed"] or 0.0) * m["near_impossible_cells"]) for m in per_class.values()
+    )
+    lethal = sum(round((m["far_lethal"] or 0.0) * m["far_free_cells"]) for m in per_class.values())
+    assert (missed, lethal) == (totals.near_missed, totals.far_lethal)
+
+
 def test_table_shows_empty_grid_bands_as_n_a():
     metrics = dict.fromkeys(JSON_KEYS, 0.5) | {"n_images": 1, "n_pixels": 10}
     metrics["near_missed"] = math.nan

@@ -8,6 +8,7 @@ from sevnav.sim_env.grid_metrics import (
     GRID_METRIC_KEYS,
     GridMetrics,
     ProjectedGridMetrics,
+    class_grid_counts,
     grid_counts,
 )
 
@@ -140,3 +141,55 @@ def test_projected_grid_metrics_project_labels_and_probabilities(small_frames):
     missed = ProjectedGridMetrics(lambda size: camera, resolution=0.2, x_range=(0.0, 12.0))
     missed.update(frame.levels, blind)
     assert missed.compute()["near_missed"] == 1.0
+
+
+def _scene_classes(gt: np.ndarray) -> np.ndarray:
+    """Classes of the scene's cells: 5 = wall (near x = 3 and 9, missed), 8 = car (near x = 6,
+    found; far x = 10, made lethal), 2 = road (the other far cells), 255 void elsewhere."""
+    classes = np.full(gt.shape, 255, np.uint8)
+    classes[gt == 1] = 5
+    classes[2, _col(6)] = 8
+    classes[(gt == 2) | (gt == 3)] = 2
+    classes[1, _col(10)] = 8
+    return classes
+
+
+def test_class_grid_counts_split_the_frame_counts_by_class():
+    gt, lethal = _scene()
+    counts = class_grid_counts(gt, _scene_classes(gt), _costmap(lethal))
+    assert counts == {2: (2, 0, 0, 0), 5: (0, 0, 2, 2), 8: (1, 1, 1, 0)}
+    total = tuple(sum(c[i] for c in counts.values()) for i in range(4))
+    assert total == grid_counts(gt, _costmap(lethal))
+
+
+def test_class_grid_counts_leave_out_void_classes_and_check_shapes():
+    gt, lethal = _scene()
+    classes = _scene_classes(gt)
+    classes[1, _col(9)] = 255  # a missed wall cell without a class
+    counts = class_grid_counts(gt, classes, _costmap(lethal))
+    assert counts[5] == (0, 0, 1, 1)
+    with pytest.raises(ValueError, match="class grid has shape"):
+        class_grid_counts(gt, classes[:, :-1], _costmap(lethal))
+    with pytest.raises(ValueError, match="classes must be uint8"):
+        class_grid_counts(gt, classes.astype(np.int32), _costmap(lethal))
+
+
+def test_projected_grid_metrics_per_class(small_frames):
+    frame = small_frames[0]
+    camera = small_frames.camera
+    blind = np.zeros((3, *frame.levels.shape), np.float32)
+    blind[2] = 1.0  # everything preferable: every near impossible cell is missed
+    classes = np.where(frame.levels == 1, 1, 0).astype(np.uint8)  # 1 obstacle, 0 ground
+    classes[frame.levels == 0] = 255
+    projected = ProjectedGridMetrics(lambda size: camera, resolution=0.2, x_range=(0.0, 12.0))
+    projected.update(frame.levels, blind, classes)
+    projected.update(frame.levels, blind)  # no class map: in the totals only
+    per_class = projected.compute_per_class(["ground", "obstacle"])
+    assert list(per_class) == ["ground", "obstacle"]
+    obstacle, ground = per_class["obstacle"], per_class["ground"]
+    assert obstacle["near_impossible_cells"] * 2 == projected.metrics.near_impossible > 0
+    assert obstacle["near_missed"] == 1.0 and math.isnan(obstacle["far_lethal"])
+    assert ground["near_impossible_cells"] == 0 and math.isnan(ground["near_missed"])
+    assert ground["far_free_cells"] * 2 == projected.metrics.far_free
+    with pytest.raises(ValueError, match="class index 1 on the grid, but only 1 names"):
+        projected.compute_per_class(["ground"])
