@@ -91,15 +91,14 @@ def format_table(label: str, metrics: dict[str, float | int]) -> str:
 
 def format_class_table(per_class: dict[str, dict[str, float | int]]) -> str:
     """Per-class grid metrics as a text table (classes with a cell in either band)."""
-    lines = [
-        f"  {'class':<30}{'near cells':>11}{'missed':>9}{'far cells':>11}{'lethal':>9}",
-    ]
+    width = max([len("class"), *(len(name) for name in per_class)]) + 2
+    lines = [f"  {'class':<{width}}{'near cells':>11}{'missed':>9}{'far cells':>11}{'lethal':>9}"]
     for name, m in per_class.items():
         near, far = int(m["near_impossible_cells"]), int(m["far_free_cells"])
         if not (near or far):
             continue
         missed, lethal = float(m["near_missed"]), float(m["far_lethal"])
-        lines.append(f"  {name[:29]:<30}{near:>11}{_share(missed):>9}{far:>11}{_share(lethal):>9}")
+        lines.append(f"  {name:<{width}}{near:>11}{_share(missed):>9}{far:>11}{_share(lethal):>9}")
     return "\n".join(lines)
 
 
