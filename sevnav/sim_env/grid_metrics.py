@@ -108,6 +108,21 @@ def grid_counts(
         >>> grid_counts(np.array([[1, 1, 2]], np.uint8), cm)  # centres x = 2.5, 7.5, 12.5 m
         (1, 1, 1, 0)
     """
+    free, lethal, impossible, missed = _cell_masks(gt_levels, costmap, far_band, near_band)
+    return int(free.sum()), int(lethal.sum()), int(impossible.sum()), int(missed.sum())
+
+
+def _cell_masks(
+    gt_levels: ArrayLike,
+    costmap: Costmap,
+    far_band: tuple[float, float],
+    near_band: tuple[float, float],
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    """``(ny, nx)`` masks of the cells that :data:`GridCounts` counts, in its order.
+
+    Raises:
+        ValueError: ``gt_levels`` is not a uint8 grid of the costmap's shape, or a bad band.
+    """
     levels = np.asarray(gt_levels)
     if levels.shape != costmap.shape:
         raise InputError(
@@ -120,16 +135,9 @@ def grid_counts(
     x_centres = costmap.origin[0] + (np.arange(costmap.shape[1]) + 0.5) * costmap.resolution
     far_cols = (x_centres >= far_lo) & (x_centres < far_hi)
     near_cols = (x_centres >= near_lo) & (x_centres < near_hi)
-    free = (levels[:, far_cols] == 2) | (levels[:, far_cols] == 3)
-    impossible = levels[:, near_cols] == 1
-    lethal_far = costmap.lethal[:, far_cols]
-    lethal_near = costmap.lethal[:, near_cols]
-    return (
-        int(free.sum()),
-        int((free & lethal_far).sum()),
-        int(impossible.sum()),
-        int((impossible & ~lethal_near).sum()),
-    )
+    free = far_cols[None, :] & ((levels == 2) | (levels == 3))
+    impossible = near_cols[None, :] & (levels == 1)
+    return free, free & costmap.lethal, impossible, impossible & ~costmap.lethal
 
 
 ClassGridCounts = dict[int, GridCounts]
@@ -172,23 +180,22 @@ def class_grid_counts(
         >>> class_grid_counts(levels, np.array([[4, 7, 4]], np.uint8), cm)
         {4: (1, 1, 0, 0), 7: (0, 0, 1, 1)}
     """
-    levels = np.asarray(gt_levels)
     classes = np.asarray(gt_classes)
-    if classes.shape != levels.shape:
+    if classes.shape != np.shape(gt_levels):
         raise InputError(
-            f"ground-truth class grid has shape {classes.shape}, the level grid {levels.shape}"
+            f"ground-truth class grid has shape {classes.shape}, "
+            f"the level grid {np.shape(gt_levels)}"
         )
     if classes.dtype != np.uint8:
         raise InputError(f"ground-truth classes must be uint8 (255 void), got {classes.dtype}")
-    present = np.unique(classes[(levels > 0) & (classes != _VOID_CLASS)])
+    masks = _cell_masks(gt_levels, costmap, far_band, near_band)
+    known = (np.asarray(gt_levels) > 0) & (classes != _VOID_CLASS)
+    free, lethal, impossible, missed = (
+        np.bincount(classes[m & known], minlength=256) for m in masks
+    )
     return {
-        int(c): grid_counts(
-            np.where(classes == c, levels, 0).astype(np.uint8),
-            costmap,
-            far_band=far_band,
-            near_band=near_band,
-        )
-        for c in present
+        int(c): (int(free[c]), int(lethal[c]), int(impossible[c]), int(missed[c]))
+        for c in np.unique(classes[known])
     }
 
 
