@@ -265,9 +265,10 @@ class SegmentationSamples(Dataset):
             target = mask.astype(np.int64)
             if self.heads is not None:
                 start, stop = self.heads[source]
-                if target[mask != _CLASS_VOID].max(initial=-1) >= stop - start:
+                top = int(target[mask != _CLASS_VOID].max(initial=-1))
+                if top >= stop - start:
                     raise InputError(
-                        f"frame {frame.name!r} has class {int(mask[mask != _CLASS_VOID].max())}, "
+                        f"frame {frame.name!r} has class {top}, "
                         f"beyond its dataset's {stop - start} classes"
                     )
                 target += start
