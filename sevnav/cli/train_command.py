@@ -128,6 +128,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="before each validation, re-estimate the BatchNorm statistics on N unaugmented "
         "training frames with dropout off (default 0: keep training's running averages)",
     )  # fmt: skip
+    d = parser.add_argument_group("distillation")
+    d.add_argument(
+        "--teacher", default=None, metavar="WEIGHTS",
+        help="a teacher model file: its probabilities on every training frame (computed once, "
+        "kept beside the frame cache) join the labels' targets",
+    )  # fmt: skip
+    d.add_argument(
+        "--teacher-weight", type=float, default=0.5, metavar="L",
+        help="the teacher's share of the target, in [0, 1] (default 0.5)",
+    )  # fmt: skip
+    d.add_argument(
+        "--teacher-temperature", type=float, default=1.0, metavar="T",
+        help="divide the teacher's logits by T (> 1 softens; default 1; its file's calibrated "
+        "temperature is not used)",
+    )  # fmt: skip
     r = parser.add_argument_group("runtime")
     r.add_argument("--workers", type=int, default=2, help="data loader processes (default 2)")
     r.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
@@ -190,6 +205,9 @@ def run(args: argparse.Namespace) -> int:
         warmup_epochs=args.warmup_epochs,
         min_lr_ratio=args.min_lr_ratio,
         sord_alpha=args.sord_alpha,
+        teacher=args.teacher,
+        teacher_weight=args.teacher_weight,
+        teacher_temperature=args.teacher_temperature,
         bf16=args.bf16,
         cache_dir=args.cache_dir,
         select=args.select,

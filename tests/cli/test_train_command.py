@@ -56,6 +56,17 @@ def test_batchnorm_frames_reach_the_run_configuration(camvid, tmp_path):
     assert json.loads((tmp_path / "config.json").read_text())["batchnorm_frames"] == 4
 
 
+def test_a_teacher_reaches_the_run_configuration_and_its_targets_the_run_folder(camvid, tmp_path):
+    assert main(_args(camvid, tmp_path / "teacher")) == 0
+    teacher = str(tmp_path / "teacher" / "best.pt")
+    argv = [*_args(camvid, tmp_path / "student"), "--teacher", teacher, "--teacher-weight", "0.3"]
+    assert main([*argv, "--teacher-temperature", "2"]) == 0
+    config = json.loads((tmp_path / "student" / "config.json").read_text())
+    assert config["teacher"] == teacher and config["teacher_weight"] == 0.3
+    assert config["teacher_temperature"] == 2.0
+    assert len(list((tmp_path / "student").glob("teacher-*/probs.npy"))) == 1
+
+
 def test_resume_continues_to_more_epochs(camvid, tmp_path):
     assert main(_args(camvid, tmp_path)) == 0
     assert main([*_args(camvid, tmp_path), "--resume", "--epochs", "2"]) == 0
@@ -75,6 +86,9 @@ def test_resume_continues_to_more_epochs(camvid, tmp_path):
         (lambda a, t: _swap(a, "--batch-size", "0"), "batch size"),
         (lambda a, t: [*a, "--epochs", "0"], "epochs"),
         (lambda a, t: [*a, "--batchnorm-frames", "-1"], "batchnorm_frames"),
+        (lambda a, t: [*a, "--teacher", str(t / "missing.pt")], "teacher model file not found"),
+        (lambda a, t: [*a, "--teacher", str(t / "garbage.pt")], "not a sevnav model file"),
+        (lambda a, t: [*a, "--teacher-weight", "2"], "teacher_weight must be in [0, 1]"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(camvid, tmp_path, capsys, change, message):

@@ -10,6 +10,8 @@
 * :mod:`~sevnav.perception.training.augment`: the paper's augmentation (albumentations);
 * :mod:`~sevnav.perception.training.sord`: SORD soft labels and the driveability KL loss;
 * :mod:`~sevnav.perception.training.frame_cache`: decoded frames as memory-mapped arrays;
+* :mod:`~sevnav.perception.training.teacher_targets`: a teacher's probabilities on every
+  training frame, computed once, for distillation;
 * :mod:`~sevnav.perception.training.setup`: datasets, model, optimizer and resumed state of a run;
 * :mod:`~sevnav.perception.training.state`: the run's files (``resume.pt``, metrics log);
 * :mod:`~sevnav.perception.training.validation`: validation loss and metrics per epoch;

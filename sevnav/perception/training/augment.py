@@ -134,12 +134,15 @@ def apply_transform(
     Args:
         transform: A pipeline from :func:`train_transform` or :func:`val_transform`.
         image: (H, W, 3) uint8 RGB.
-        mask: (H, W) uint8 label map (levels or classes) at the image's size.
+        mask: (H, W) uint8 label map (levels or classes) at the image's size, or
+            (H, W, C) with C ≤ 4 maps warped alike (e.g. the levels and a teacher's
+            quantized probabilities), every channel with nearest-neighbour interpolation
+            and the same fill.
         seed: Seed of the transform's random draws for this sample (``None``: keep the
             pipeline's current random state).
 
     Returns:
-        ``(image, mask)``: (h, w, 3) or (h, w) uint8 and (h, w) uint8.
+        ``(image, mask)``: (h, w, 3) or (h, w) uint8 and (h, w) (or (h, w, C)) uint8.
 
     Raises:
         ValueError: If the arrays have the wrong shape or dtype.
@@ -148,11 +151,14 @@ def apply_transform(
         raise InputError(
             f"image must be (H, W, 3) uint8 RGB, got shape {image.shape} dtype {image.dtype}"
         )
-    if mask.shape != image.shape[:2] or mask.dtype != np.uint8:
+    stacked = mask.ndim == 3 and 1 <= mask.shape[2] <= 4
+    if mask.shape[:2] != image.shape[:2] or not (mask.ndim == 2 or stacked):
         raise InputError(
-            f"mask must be (H, W) uint8 of the image's size {image.shape[:2]}, got shape "
-            f"{mask.shape} dtype {mask.dtype}"
+            f"mask must be (H, W) or (H, W, C <= 4) of the image's size {image.shape[:2]}, "
+            f"got shape {mask.shape}"
         )
+    if mask.dtype != np.uint8:
+        raise InputError(f"mask must be uint8, got dtype {mask.dtype}")
     if seed is not None:
         transform.set_random_seed(seed)
     out = transform(image=image, mask=mask)

@@ -60,6 +60,13 @@ class TrainConfig:
         warmup_epochs: Epochs of linear warm-up from 0 (cosine schedule only).
         min_lr_ratio: Final learning rate of the cosine schedule, as a share of ``lr``.
         sord_alpha: SORD sharpness α inside φ (the paper's ``--dist_alpha``, 1).
+        teacher: Model file of a teacher for distillation
+            (:mod:`~sevnav.perception.training.teacher_targets`): its probabilities on every
+            training frame, computed once, join the labels' targets (levels stages only).
+        teacher_weight: λ in [0, 1], the teacher's share of the target
+            ``(1 − λ)·q_label + λ·q_teacher``.
+        teacher_temperature: The teacher's logits are divided by it (> 1 softens); its
+            file's calibrated temperature is not used.
         bf16: Run forward and backward under CPU/CUDA bfloat16 autocast, channels-last
             (weights and optimizer stay float32).
         cache_dir: Folder of decoded-frame caches (:mod:`~sevnav.perception.training.frame_cache`)
@@ -98,6 +105,9 @@ class TrainConfig:
     warmup_epochs: float = 0.0
     min_lr_ratio: float = 0.01
     sord_alpha: float = 1.0
+    teacher: str | None = None
+    teacher_weight: float = 0.5
+    teacher_temperature: float = 1.0
     bf16: bool = False
     cache_dir: str | None = None
     select: str = "loss"
@@ -161,6 +171,20 @@ class TrainConfig:
             raise InputError(f"min_lr_ratio must be <= 1, got {self.min_lr_ratio}")
         if not (math.isfinite(self.sord_alpha) and self.sord_alpha > 0):
             raise InputError(f"sord_alpha must be a finite number > 0, got {self.sord_alpha}")
+        self._check_teacher()
+
+    def _check_teacher(self) -> None:
+        """Validate the distillation settings."""
+        if not (math.isfinite(self.teacher_weight) and 0.0 <= self.teacher_weight <= 1.0):
+            raise InputError(f"teacher_weight must be in [0, 1], got {self.teacher_weight}")
+        t = self.teacher_temperature
+        if not (math.isfinite(t) and t > 0):
+            raise InputError(f"teacher_temperature must be a finite number > 0, got {t}")
+        if self.teacher is not None and self.stage == "pretrain":
+            raise InputError(
+                "a teacher gives driveability levels: distil in the transfer or finetune-lw "
+                "stage, not in pretrain"
+            )
 
     @property
     def effective_batch_size(self) -> int:

@@ -19,6 +19,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+import cv2
 import numpy as np
 import torch
 from numpy.typing import NDArray
@@ -29,6 +30,7 @@ from sevnav.perception.datasets import Frame
 from sevnav.perception.loss_weights import loss_weight_map
 from sevnav.perception.training.augment import apply_transform, train_transform, val_transform
 from sevnav.perception.training.sord import levels_to_target
+from sevnav.perception.training.teacher_targets import TeacherTargets, dequantize
 
 __all__ = [
     "BalancedBatchSampler",
@@ -189,7 +191,10 @@ class SegmentationSamples(Dataset):
     * ``"target"``: ``(h, w)`` int64 class indices, −1 void (``level − 1`` for levels);
     * ``"weights"``: ``(h, w)`` float32 LW map in ``lw_range`` (only when ``lw_range`` is set);
     * ``"head"``: ``(2,)`` int64 output channels ``[start, stop)`` of the source's class head
-      (only with ``heads``); the class indices of ``"target"`` are then offset by ``start``.
+      (only with ``heads``); the class indices of ``"target"`` are then offset by ``start``;
+    * ``"teacher"``: ``(3, h, w)`` float32 a teacher's probabilities, warped with the level
+      map (only with ``teacher``); each pixel sums to 1, pixels brought in from outside the
+      image are 0 (they are void in ``"target"``).
     """
 
     def __init__(
@@ -202,6 +207,7 @@ class SegmentationSamples(Dataset):
         rgb: bool,
         lw_range: tuple[float, float] | None = None,
         heads: Sequence[tuple[int, int]] | None = None,
+        teacher: Sequence[TeacherTargets] | None = None,
     ) -> None:
         """Wrap frame sequences.
 
@@ -215,10 +221,14 @@ class SegmentationSamples(Dataset):
             lw_range: ``out_range`` of the LW map returned as ``"weights"``; None for none.
             heads: Per source, the output channels ``[start, stop)`` of its class head
                 (``target="classes"`` with one head per class list); None for one shared list.
+            teacher: Per source, a teacher's probabilities on its frames
+                (:func:`~sevnav.perception.training.teacher_targets.teacher_targets`), in the
+                source's frame order; None for none.
 
         Raises:
-            ValueError: ``sources`` and ``positions`` (or ``heads``) differ in length, heads
-                are given for levels, or ``target`` is unknown.
+            ValueError: ``sources`` and ``positions`` (or ``heads``, ``teacher``) differ in
+                length, heads are given for levels or a teacher for classes, a teacher has
+                another number of frames than its source, or ``target`` is unknown.
         """
         if len(sources) != len(positions):
             raise InputError(f"{len(sources)} sources but {len(positions)} position lists")
@@ -228,6 +238,17 @@ class SegmentationSamples(Dataset):
             raise InputError("class heads are for class targets, not levels")
         if target not in ("levels", "classes"):
             raise InputError(f"target must be 'levels' or 'classes', got {target!r}")
+        if teacher is not None:
+            if target != "levels":
+                raise InputError("a teacher gives driveability levels, not class targets")
+            if len(teacher) != len(sources):
+                raise InputError(f"{len(sources)} sources but {len(teacher)} teacher targets")
+            for frames, probs in zip(sources, teacher, strict=True):
+                if len(probs) != len(frames):
+                    raise InputError(
+                        f"teacher targets of {len(probs)} frames for a split of {len(frames)}"
+                    )
+        self.teacher = None if teacher is None else list(teacher)
         self.sources = list(sources)
         self.positions = [np.asarray(p, dtype=np.int64) for p in positions]
         self.target: Target = target
@@ -253,12 +274,19 @@ class SegmentationSamples(Dataset):
             raise InputError(f"frame {frame.name!r} has no class map; pretraining needs one")
         else:
             mask = frame.classes
+        if self.teacher is not None:
+            # warped with the levels as extra channels: the same geometry, nearest-neighbour
+            mask = np.dstack([mask, self._teacher_at(source, position, mask.shape)])
         if seed >= 0:
             image, mask = apply_transform(self._train, frame.image, mask, seed=seed)
         else:
             image, mask = apply_transform(self._val, frame.image, mask)
         chw = image[None] if image.ndim == 2 else image.transpose(2, 0, 1)
         item = {"image": torch.from_numpy(np.ascontiguousarray(chw, dtype=np.float32))}
+        if self.teacher is not None:
+            probs = dequantize(mask[:, :, 1:]).transpose(2, 0, 1)
+            item["teacher"] = torch.from_numpy(np.ascontiguousarray(probs))
+            mask = np.ascontiguousarray(mask[:, :, 0])
         if self.target == "levels":
             item["target"] = levels_to_target(mask)
         else:
@@ -280,6 +308,16 @@ class SegmentationSamples(Dataset):
                 raise InputError("loss weights are computed from level maps, not class maps")
             item["weights"] = torch.from_numpy(loss_weight_map(mask, self.lw_range))
         return item
+
+    def _teacher_at(self, source: int, position: int, shape: tuple[int, ...]) -> NDArray[np.uint8]:
+        """The source frame's quantized teacher probabilities at the frame's size."""
+        assert self.teacher is not None
+        q = self.teacher[source].quantized(int(self.positions[source][position]))
+        if q.shape[:2] == shape[:2]:
+            return q
+        return np.asarray(
+            cv2.resize(q, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR), np.uint8
+        )
 
 
 class BalancedBatchSampler:

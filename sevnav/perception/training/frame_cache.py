@@ -35,7 +35,7 @@ from sevnav.errors import InputError
 from sevnav.files import open_atomic, write_atomic
 from sevnav.perception.datasets import Frame
 
-__all__ = ["CachedFrames", "cache_frames", "cache_size_for"]
+__all__ = ["CachedFrames", "cache_frames", "cache_size_for", "split_fingerprint"]
 
 _log = logging.getLogger(__name__)
 
@@ -47,7 +47,12 @@ def cache_size_for(input_size: tuple[int, int], min_crop: float = 0.8) -> tuple[
     return (int(np.ceil(input_size[0] / min_crop)), int(np.ceil(input_size[1] / min_crop)))
 
 
-def _fingerprint(frames: Sequence[Frame], size: tuple[int, int]) -> str:
+def split_fingerprint(frames: Sequence[Frame], size: tuple[int, int]) -> str:
+    """16 hex digits that change when the split's frames (or ``size``) change.
+
+    File-backed datasets are fingerprinted by their files' names, sizes and modification
+    times; other sequences by their frames' names and level maps.
+    """
     h = hashlib.sha256()
     h.update(json.dumps({"size": list(size), "version": 1}).encode())
     h.update(repr(frames).encode())
@@ -152,7 +157,7 @@ def cache_frames(
     h, w = (int(v) for v in size)
     if h < 1 or w < 1:
         raise InputError(f"cache size must be positive (h, w), got {size}")
-    key = _fingerprint(frames, (h, w))
+    key = split_fingerprint(frames, (h, w))
     folder = Path(cache_root) / key
     meta_path = folder / "meta.json"
     if meta_path.is_file():

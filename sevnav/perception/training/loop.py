@@ -13,7 +13,9 @@ Stages (the paper's):
 
 Adam (AdamW with ``weight_decay``), a constant or warm-up + cosine learning rate set per step,
 optional bfloat16 autocast and a decoded-frame cache
-(:mod:`~sevnav.perception.training.frame_cache`); batches balanced across datasets
+(:mod:`~sevnav.perception.training.frame_cache`); optional distillation from a teacher's
+probabilities on every training frame (:mod:`~sevnav.perception.training.teacher_targets`),
+mixed into the targets of the levels stages; batches balanced across datasets
 (:mod:`~sevnav.perception.training.data`); the best model by validation loss or validation RMSE
 (``best.pt``) and the last one (``last.pt``) are model files that ``Segmenter.load`` reads;
 ``resume.pt`` continues a killed run (:mod:`~sevnav.perception.training.state`). Under
@@ -48,6 +50,7 @@ from sevnav.perception.training.distributed import (
     init_distributed,
     shutdown_distributed,
 )
+from sevnav.perception.training.frame_cache import cache_frames, cache_size_for
 from sevnav.perception.training.setup import RunSetup, log_sources, prepare_model, prepare_sources
 from sevnav.perception.training.sord import driveability_loss
 from sevnav.perception.training.state import (
@@ -63,6 +66,7 @@ from sevnav.perception.training.state import (
     write_json_atomic,
     write_metrics_log,
 )
+from sevnav.perception.training.teacher_targets import TeacherTargets, teacher_targets
 from sevnav.perception.training.validation import (
     reestimate_batchnorm_on_training_frames,
     validate,
@@ -107,6 +111,8 @@ def _loss(
         soft=soft,
         weights=batch.get("weights"),
         alpha=config.sord_alpha,
+        teacher=batch.get("teacher"),
+        teacher_weight=config.teacher_weight,
     )
 
 
@@ -234,8 +240,40 @@ def _end_epoch(setup: RunSetup, row: dict[str, Any], rng: list[dict[str, Any]]) 
     )
 
 
+def _teacher_targets(
+    config: TrainConfig, ctx: DistContext, setup: RunSetup, train_frames: list
+) -> list[TeacherTargets]:
+    """The teacher's probabilities on every training split, built by rank 0 when missing.
+
+    They are kept in the frame-cache folder, else in the run folder, at the cache size.
+    """
+    teacher = config.teacher
+    assert teacher is not None
+    root = Path(config.cache_dir) if config.cache_dir is not None else setup.out_dir
+    size = cache_size_for(setup.input_size)
+
+    def build(progress: bool) -> list[TeacherTargets]:
+        return [
+            teacher_targets(
+                frames,
+                teacher,
+                root,
+                size=size,
+                temperature=config.teacher_temperature,
+                progress=progress,
+            )
+            for frames in train_frames
+        ]
+
+    targets = build(config.progress) if ctx.is_main else []
+    ctx.barrier()
+    return targets if ctx.is_main else build(False)
+
+
 def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
     torch.manual_seed(config.seed)
+    if config.teacher is not None and not Path(config.teacher).is_file():
+        raise FileNotFoundError(f"teacher model file not found: {config.teacher}")
     sources = prepare_sources(config)
     setup = prepare_model(config, sources, device=ctx.device, is_main=ctx.is_main)
     model, optimizer, state = setup.model, setup.optimizer, setup.state
@@ -248,8 +286,6 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
         torch.manual_seed(config.seed + 1 + ctx.rank)  # dropout differs between ranks
     train_frames = sources.train
     if config.cache_dir is not None:
-        from sevnav.perception.training.frame_cache import cache_frames, cache_size_for
-
         size = cache_size_for(setup.input_size)
         if ctx.is_main:  # rank 0 builds missing caches, the others open them after
             train_frames = [
@@ -261,6 +297,9 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
             train_frames = [
                 cache_frames(f, config.cache_dir, size=size, progress=False) for f in sources.train
             ]
+    teacher = None
+    if config.teacher is not None:
+        teacher = _teacher_targets(config, ctx, setup, train_frames)
     train_samples = SegmentationSamples(
         train_frames,
         sources.train_positions,
@@ -269,6 +308,7 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
         rgb=setup.rgb,
         lw_range=setup.lw_range,
         heads=sources.train_heads or None,
+        teacher=teacher,
     )
     sampler = BalancedBatchSampler(
         train_samples.sizes(),

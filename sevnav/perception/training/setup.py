@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,8 +45,11 @@ NUM_LEVELS = 3
 DEFAULT_INPUT_SIZE = (240, 480)
 _RESUME_KEYS = (
     "stage", "loss", "datasets", "val_datasets", "val_fraction", "seed", "augment",
-    "sord_alpha", "select",
+    "sord_alpha", "select", "teacher", "teacher_weight", "teacher_temperature",
 )  # fmt: skip
+_KEY_DEFAULTS = {
+    f.name: f.default for f in fields(TrainConfig) if f.name in _RESUME_KEYS
+}  # a key missing from an older run's resume.pt had its default
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,6 +242,15 @@ class RunSetup:
             "datasets": [str(s) for s in self.config.datasets],
             "seed": self.config.seed,
             "sord_alpha": self.config.sord_alpha,
+            **(
+                {}
+                if self.config.teacher is None
+                else {
+                    "teacher": self.config.teacher,
+                    "teacher_weight": self.config.teacher_weight,
+                    "teacher_temperature": self.config.teacher_temperature,
+                }
+            ),
         }
 
     def describe(self) -> dict[str, Any]:
@@ -339,7 +351,8 @@ def _new_state(
 def _resume(config: TrainConfig, out_dir: Path) -> tuple[SegNet, dict[str, Any]]:
     state = load_state(out_dir / RESUME_FILE, kind="resume")
     saved, now = state["config"], config.to_json()
-    diff = [k for k in _RESUME_KEYS if saved.get(k) != now.get(k)]
+    saved = {k: saved.get(k, _KEY_DEFAULTS.get(k)) for k in _RESUME_KEYS}
+    diff = [k for k in _RESUME_KEYS if saved[k] != now.get(k)]
     if diff:
         raise InputError(
             f"--resume with settings that differ from the run in {out_dir}: "

@@ -127,11 +127,15 @@ def driveability_loss(
     alpha: float = 1.0,
     ranks: Sequence[float] = RANKS,
     distance: str = "logl2",
+    teacher: Tensor | None = None,
+    teacher_weight: float = 0.5,
 ) -> Tensor:
     """KL loss against SORD soft labels (or one-hot labels), void excluded.
 
     ``loss = Σ_valid w_i · Σ_k q_ik (ln q_ik − ln p_ik) / N_valid`` with ``p = softmax(logits)``
     and ``N_valid`` the number of non-void pixels in the whole batch (reference §2).
+    With a ``teacher`` (distillation), the target is the mixture
+    ``q = (1 − λ)·q_label + λ·q_teacher`` with ``λ = teacher_weight``.
 
     Args:
         logits: ``(B, C, H, W)`` float network output. With ``soft=True``, ``C = len(ranks)``.
@@ -143,6 +147,9 @@ def driveability_loss(
         alpha: SORD scale inside φ.
         ranks: Rank of each class index.
         distance: SORD distance, one of :data:`DISTANCES`.
+        teacher: ``(B, C, H, W)`` a teacher's probabilities (each valid pixel sums to 1;
+            values on void pixels are ignored), None for labels alone.
+        teacher_weight: λ in [0, 1], the teacher's share of the target.
 
     Returns:
         Scalar float32 loss, differentiable w.r.t. ``logits``; 0 (still attached to the
@@ -167,6 +174,8 @@ def driveability_loss(
             f"weights must have the target's shape {tuple(target.shape)}, "
             f"got {tuple(weights.shape)}"
         )
+    if teacher is not None:
+        _check_teacher(teacher, logits.shape, teacher_weight)
     valid = target >= 0
     log_p = F.log_softmax(logits.float(), dim=1)
     if soft:
@@ -175,6 +184,13 @@ def driveability_loss(
                 f"soft labels need one rank per class: {num_classes} classes, ranks {tuple(ranks)}"
             )
         q = sord_soft_labels(target, ranks, alpha, distance)
+    elif teacher is not None:
+        q = F.one_hot(target.clamp(min=0), num_classes).permute(0, 3, 1, 2).to(log_p.dtype)
+    if teacher is not None:
+        # zeroed on void first: whatever is there must not reach the gradients (as for weights)
+        t = torch.where(valid.unsqueeze(1), teacher.to(log_p.dtype), 0.0)
+        q = (1.0 - teacher_weight) * q + teacher_weight * t
+    if soft or teacher is not None:
         per_pixel = (torch.xlogy(q, q) - q * log_p).sum(dim=1)
     else:
         per_pixel = -log_p.gather(1, target.clamp(min=0).unsqueeze(1)).squeeze(1)
@@ -185,6 +201,19 @@ def driveability_loss(
     per_pixel = torch.where(valid, per_pixel, 0.0)
     n_valid = valid.sum()
     return per_pixel.sum() / n_valid.clamp(min=1)
+
+
+def _check_teacher(teacher: Tensor, logits_shape: torch.Size, weight: float) -> None:
+    """Refuse teacher probabilities of another shape, or a weight outside [0, 1]."""
+    if not isinstance(teacher, Tensor) or not teacher.is_floating_point():
+        raise InputError("teacher must be a float tensor of probabilities")
+    if teacher.shape != logits_shape:
+        raise InputError(
+            f"teacher probabilities must have the logits' shape {tuple(logits_shape)}, "
+            f"got {tuple(teacher.shape)}"
+        )
+    if not (math.isfinite(weight) and 0.0 <= weight <= 1.0):
+        raise InputError(f"teacher_weight must be in [0, 1], got {weight}")
 
 
 def levels_to_target(levels: Tensor | NDArray[np.integer]) -> Tensor:

@@ -203,3 +203,76 @@ def test_samples_refuse_class_heads_that_do_not_fit():
         SegmentationSamples(
             [frames], [[0]], target="levels", input_size=(32, 48), rgb=False, heads=[(0, 3)]
         )
+
+
+def _one_hot_teacher(frames, folder, size=None):
+    """Teacher targets that are the frames' own levels, one-hot (void: all zeros)."""
+    from sevnav.perception.training.teacher_targets import TeacherTargets
+
+    probs = []
+    for f in frames:
+        levels = f.levels
+        if size is not None:
+            import cv2
+
+            levels = cv2.resize(levels, (size[1], size[0]), interpolation=cv2.INTER_NEAREST)
+        q = np.zeros((*levels.shape, 3), np.uint8)
+        for level in (1, 2, 3):
+            q[levels == level, level - 1] = 255
+        probs.append(q)
+    folder.mkdir(parents=True, exist_ok=True)
+    np.save(folder / "probs.npy", np.stack(probs))
+    return TeacherTargets(folder)
+
+
+def test_samples_warp_the_teacher_with_the_levels(tmp_path):
+    frames = _frames()
+    teacher = _one_hot_teacher(frames, tmp_path / "t")
+    samples = SegmentationSamples(
+        [frames], [[2, 0]], target="levels", input_size=(32, 48), rgb=False, teacher=[teacher]
+    )
+    for seed in (-1, 0, 1, 2, 3, 4, 5):
+        item = samples[(0, 1, seed)]
+        probs, target = item["teacher"], item["target"]
+        assert probs.shape == (3, 32, 48) and probs.dtype == torch.float32
+        valid = target >= 0
+        # the same geometry: the one-hot teacher still names each valid pixel's level
+        assert torch.equal(probs.argmax(0)[valid], target[valid])
+        torch.testing.assert_close(probs.sum(0)[valid], torch.ones(int(valid.sum())))
+        assert torch.all(probs.sum(0)[~valid] == 0)  # void or brought in from outside
+    plain = SegmentationSamples([frames], [[2, 0]], target="levels", input_size=(32, 48), rgb=False)
+    for seed in (-1, 3):
+        assert torch.equal(plain[(0, 1, seed)]["image"], samples[(0, 1, seed)]["image"])
+        assert torch.equal(plain[(0, 1, seed)]["target"], samples[(0, 1, seed)]["target"])
+    assert "teacher" not in plain[(0, 1, 3)]
+
+
+def test_samples_resize_a_teacher_stored_at_another_size(tmp_path):
+    frames = _frames(size=(40, 64))
+    teacher = _one_hot_teacher(frames, tmp_path / "t", size=(20, 32))
+    samples = SegmentationSamples(
+        [frames], [[0]], target="levels", input_size=(40, 64), rgb=False, teacher=[teacher]
+    )
+    item = samples[(0, 0, -1)]
+    assert item["teacher"].shape == (3, 40, 64)
+    # the bottom half is preferable in the labels, and so in the resized teacher
+    assert (
+        float(item["teacher"][2, 24:].min()) > 0.99 and float(item["teacher"][2, :16].max()) < 0.01
+    )
+
+
+def test_samples_refuse_a_teacher_that_does_not_fit(tmp_path):
+    frames = _frames()
+    teacher = _one_hot_teacher(frames[:2], tmp_path / "t")
+    with pytest.raises(ValueError, match="teacher targets of 2 frames for a split of 3"):
+        SegmentationSamples(
+            [frames], [[0]], target="levels", input_size=(32, 48), rgb=False, teacher=[teacher]
+        )
+    with pytest.raises(ValueError, match="1 sources but 2 teacher targets"):
+        SegmentationSamples(
+            [frames], [[0]], target="levels", input_size=(32, 48), rgb=False, teacher=[teacher] * 2
+        )
+    with pytest.raises(ValueError, match="not class targets"):
+        SegmentationSamples(
+            [frames], [[0]], target="classes", input_size=(32, 48), rgb=False, teacher=[teacher]
+        )

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -16,7 +17,7 @@ from sevnav.perception.training import loop
 from sevnav.perception.training.config import TrainConfig
 from sevnav.perception.training.data import SegmentationSamples, holdout_mask, parse_dataset_specs
 from sevnav.perception.training.sord import driveability_loss
-from sevnav.perception.training.state import load_state
+from sevnav.perception.training.state import load_state, save_state
 
 SIZE = (32, 64)
 
@@ -400,3 +401,78 @@ def test_pretraining_refuses_a_validation_split_whose_classes_it_does_not_train(
     vals = parse_dataset_specs([f"camvid:{camvid}:val", f"folder:{folder}:val"])
     with pytest.raises(ValueError, match="folder:val has classes .* which no training split has"):
         loop.train(_config(camvid, tmp_path, stage="pretrain", val_datasets=vals))
+
+
+def _confident_teacher(path, level):
+    """A 3-level model that answers ``level`` on every pixel, whatever the image."""
+    model = build_segnet(3, width=0.125)
+    with torch.no_grad():
+        model.classifier.weight.zero_()
+        model.classifier.bias.copy_(torch.full((3,), -10.0))
+        model.classifier.bias[level - 1] = 10.0
+    return save_model(path, model, input_size=SIZE)
+
+
+def test_a_teacher_alone_pulls_the_student_to_its_answer(camvid, tmp_path, monkeypatch):
+    teacher = _confident_teacher(tmp_path / "teacher.pt", level=2)
+    seen = []
+    real = loop.driveability_loss
+
+    def spy(logits, target, **kwargs):
+        seen.append((kwargs.get("teacher"), kwargs.get("teacher_weight")))
+        return real(logits, target, **kwargs)
+
+    monkeypatch.setattr(loop, "driveability_loss", spy)
+    torch.manual_seed(0)
+    config = _config(
+        camvid,
+        tmp_path / "run",
+        teacher=str(teacher),
+        teacher_weight=1.0,
+        lr=1e-2,
+        epochs=2,
+        max_steps_per_epoch=6,
+        cache_dir=str(tmp_path / "cache"),
+    )
+    result = loop.train(config)
+    assert seen and all(t is not None and w == 1.0 for t, w in seen)
+    teacher_probs = seen[0][0]
+    assert teacher_probs.shape == (2, 3, *SIZE)
+    assert float(teacher_probs[:, 1].max()) > 0.99  # "possible" wherever the image is
+    assert len(list((tmp_path / "cache").glob("teacher-*"))) == 1  # beside the frame cache
+    # CamVid's labels have all three levels; trained on the teacher alone, the student
+    # answers "possible" almost everywhere
+    seg = Segmenter.from_model(result.model, SIZE, bf16=False)
+    levels = np.concatenate(
+        [seg.predict(f.image).levels.ravel() for f in open_dataset("camvid", camvid, split="val")]
+    )
+    assert (levels == 2).mean() > 0.9
+    _, info = load_model(tmp_path / "run" / "last.pt")
+    assert info["meta"]["teacher"] == str(teacher) and info["meta"]["teacher_weight"] == 1.0
+    with pytest.raises(ValueError, match="teacher_weight: 1.0 there, 0.5 now"):
+        loop.train(replace(config, teacher_weight=0.5, resume=True))
+
+
+def test_distillation_settings_are_checked_before_any_work(camvid, tmp_path):
+    with pytest.raises(FileNotFoundError, match="teacher model file not found"):
+        loop.train(_config(camvid, tmp_path / "a", teacher=str(tmp_path / "missing.pt")))
+    assert not (tmp_path / "a").exists()
+    teacher = _confident_teacher(tmp_path / "teacher.pt", level=3)
+    with pytest.raises(ValueError, match="not in pretrain"):
+        _config(camvid, tmp_path / "b", stage="pretrain", teacher=str(teacher))
+    for weight in (-0.1, 1.1, float("nan")):
+        with pytest.raises(ValueError, match="teacher_weight"):
+            _config(camvid, tmp_path / "b", teacher=str(teacher), teacher_weight=weight)
+    with pytest.raises(ValueError, match="teacher_temperature"):
+        _config(camvid, tmp_path / "b", teacher=str(teacher), teacher_temperature=0.0)
+
+
+def test_a_run_saved_before_distillation_existed_resumes(camvid, tmp_path):
+    loop.train(_config(camvid, tmp_path, epochs=1))
+    path = tmp_path / "resume.pt"
+    state = load_state(path, kind="resume")
+    for key in ("teacher", "teacher_weight", "teacher_temperature"):
+        del state["config"][key]  # as an older version wrote it
+    save_state(path, state, kind="resume")
+    resumed = loop.train(_config(camvid, tmp_path, epochs=2, resume=True))
+    assert [h["epoch"] for h in resumed.history] == [1, 2]

@@ -212,3 +212,73 @@ def test_levels_to_target():
 def test_levels_to_target_rejects(levels, match):
     with pytest.raises(ValueError, match=match):
         levels_to_target(levels)
+
+
+def _teacher_probs(shape, seed=3):
+    g = torch.Generator().manual_seed(seed)
+    return torch.softmax(torch.randn(shape, generator=g) * 2, dim=1)
+
+
+@pytest.mark.parametrize("soft", [True, False])
+def test_teacher_mixes_into_the_target(soft):
+    logits, target = _case()
+    teacher = _teacher_probs(logits.shape)
+    plain = driveability_loss(logits, target, soft=soft)
+    assert _f(
+        driveability_loss(logits, target, soft=soft, teacher=teacher, teacher_weight=0.0)
+    ) == (pytest.approx(_f(plain), rel=1e-6))
+    lam = 0.3
+    mixed = driveability_loss(logits, target, soft=soft, teacher=teacher, teacher_weight=lam)
+    # by hand: q = (1 − λ)·q_label + λ·teacher, KL(q ‖ p) over the valid pixels
+    label = (
+        sord_soft_labels(target) if soft else F.one_hot(target.clamp(min=0), 3).permute(0, 3, 1, 2)
+    )
+    q = (1 - lam) * label.float() + lam * teacher
+    log_p = F.log_softmax(logits, dim=1)
+    per_pixel = (torch.xlogy(q, q) - q * log_p).sum(1)
+    valid = target >= 0
+    assert _f(mixed) == pytest.approx(_f(per_pixel[valid].mean()), rel=1e-5)
+
+
+def test_teacher_alone_is_minimal_at_the_teachers_probabilities():
+    _, target = _case()
+    teacher = _teacher_probs((2, 3, *target.shape[1:]))
+    at_teacher = teacher.log().requires_grad_(True)
+    loss = driveability_loss(at_teacher, target, teacher=teacher, teacher_weight=1.0)
+    assert _f(loss) == pytest.approx(0.0, abs=1e-6)
+    loss.backward()
+    assert float(at_teacher.grad.abs().max()) < 1e-6  # a minimum: no gradient
+    elsewhere = driveability_loss(
+        torch.zeros_like(teacher), target, teacher=teacher, teacher_weight=1.0
+    )
+    assert _f(elsewhere) > 0.01
+
+
+def test_teacher_on_void_pixels_reaches_neither_loss_nor_gradient():
+    logits, target = _case()
+    void = target < 0
+    teacher = _teacher_probs(logits.shape)
+    dirty = teacher.clone()
+    dirty.permute(0, 2, 3, 1)[void] = float("nan")
+    loss = driveability_loss(logits, target, teacher=dirty, teacher_weight=0.5)
+    loss.backward()
+    assert torch.isfinite(logits.grad).all()
+    assert torch.all(logits.grad.permute(0, 2, 3, 1)[void] == 0)
+    clean = driveability_loss(logits.detach(), target, teacher=teacher, teacher_weight=0.5)
+    assert _f(loss) == pytest.approx(_f(clean), rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("teacher", "weight", "match"),
+    [
+        (torch.full((2, 3, 2, 2), 1 / 3), 0.5, "logits' shape"),
+        (torch.ones(2, 3, 4, 5, dtype=torch.int64), 0.5, "float tensor"),
+        (None, 1.5, r"\[0, 1\]"),
+    ],
+)
+def test_bad_teacher_inputs_are_refused(teacher, weight, match):
+    logits, target = _case()
+    if teacher is None:
+        teacher = _teacher_probs(logits.shape)
+    with pytest.raises(ValueError, match=match):
+        driveability_loss(logits, target, teacher=teacher, teacher_weight=weight)
