@@ -16,12 +16,15 @@ the same frames the temperature is fitted on.
 in steps of 2^(1/4)) and writes the one whose costmaps best trade the two grid metrics on the
 same frames (:mod:`sevnav.sim_env.operating_point`): a temperature for the costmap's lethal
 rule rather than for the probabilities' likelihood. The argmax levels do not change.
+``--temperature T`` writes T instead of the fitted temperature (e.g. a more cautious point of the
+costmap table); the report keeps the fit as ``fitted_temperature``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -78,6 +81,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar=("FAR", "NEAR"),
         help="scales of far_lethal and near_missed in --objective costmap (default 0.10 0.20)",
     )
+    parser.add_argument(
+        "--temperature",
+        type=float,
+        default=None,
+        metavar="T",
+        help="write this temperature instead of the fitted one (e.g. another point of the "
+        "--objective costmap table); the report still gives the fit",
+    )
     parser.add_argument("--seed", type=int, default=0)
 
 
@@ -101,6 +112,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--pixels-per-frame must be >= 1, got {args.pixels_per_frame}")
     if args.batchnorm_frames < 0:
         raise InputError(f"--batchnorm-frames must be >= 0, got {args.batchnorm_frames}")
+    if args.temperature is not None and not (
+        math.isfinite(args.temperature) and args.temperature > 0
+    ):
+        raise InputError(f"--temperature must be a finite number > 0, got {args.temperature}")
     if not all(t > 0 for t in args.tolerances):
         raise InputError(f"--tolerances must be > 0, got {' '.join(map(str, args.tolerances))}")
     specs = parse_dataset_specs(args.datasets)
@@ -135,10 +150,14 @@ def run(args: argparse.Namespace) -> int:
             tolerances=tuple(args.tolerances),
         )
         temperature = costmap_fit.temperature
+    fitted_temperature = temperature
+    if args.temperature is not None:
+        temperature = float(args.temperature)
 
     report = {
         "temperature": temperature,
         "objective": args.objective,
+        **({} if args.temperature is None else {"fitted_temperature": fitted_temperature}),
         "nll_temperature": nll_temperature,
         "pixels": int(len(t)),
         "nll_before": level_nll(z, t, 1.0),

@@ -54,7 +54,12 @@ def test_half_weights_store_float16_parameters(camvid, weights, tmp_path, capsys
 
 @pytest.mark.parametrize(
     ("extra", "message"),
-    [(["--holdout", "1.0"], "--holdout"), (["--pixels-per-frame", "0"], "--pixels-per-frame")],
+    [
+        (["--holdout", "1.0"], "--holdout"),
+        (["--pixels-per-frame", "0"], "--pixels-per-frame"),
+        (["--temperature", "0"], "--temperature"),
+        (["--temperature", "nan"], "--temperature"),
+    ],
 )
 def test_calibrate_bad_input_exits_2(camvid, weights, tmp_path, capsys, extra, message):
     args = ["calibrate", "--weights", str(weights), "--out", str(tmp_path / "x.pt"),
@@ -153,3 +158,19 @@ def test_bad_tolerances_exit_2(camvid, weights, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "--tolerances" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_a_given_temperature_is_written_and_the_fit_still_reported(
+    camvid, weights, tmp_path, capsys
+):
+    out = tmp_path / "chosen.pt"
+    args = ["calibrate", "--weights", str(weights), "--out", str(out), "--objective", "costmap",
+            "--datasets", f"camvid:{camvid}:val", "--pixels-per-frame", "500"]  # fmt: skip
+    assert main([*args, "--temperature", "0.37"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["temperature"] == 0.37
+    fitted = min(report["costmap_fit"]["table"], key=lambda row: row["objective"])
+    assert report["fitted_temperature"] == pytest.approx(fitted["temperature"])
+    assert Segmenter.load(out).temperature == pytest.approx(0.37)
+    assert main(args) == 0  # without it, the fit is written and no second temperature reported
+    assert "fitted_temperature" not in json.loads(capsys.readouterr().out)
