@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -72,3 +73,50 @@ def test_a_folder_that_holds_files_is_refused_with_one_line(camvid, tmp_path):
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [f"pack_frames: error: {tmp_path} is not empty"]
     assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
+def test_the_teacher_script_trains_on_a_pack_and_returns_float16_parts(camvid, tmp_path):
+    """``tools/teacher_on_gpu.sh`` end to end on the CPU, at a toy width and size."""
+    import torch
+
+    from sevnav.perception.segmenter import Segmenter
+
+    pack = tmp_path / "pack"
+    done = _pack(
+        "--out", str(pack), "--size", "48", "64", "--holdout", "0.25",
+        "--train", f"camvid:{camvid}:train", "--val", f"camvid:{camvid}:val",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    env = {
+        **os.environ,
+        "WIDTH": "0.125", "SIZE": "32 64", "BATCH": "2", "WORKERS": "0", "DEVICE": "cpu",
+        "EXTRA": "--max-steps-per-epoch 2 --max-val-frames 2 --threads 1",
+    }  # fmt: skip
+    out = tmp_path / "out"
+    run = subprocess.run(
+        ["bash", str(REPO / "tools" / "teacher_on_gpu.sh"), str(pack), str(out), "1"],
+        capture_output=True, text=True, env=env, check=False,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    parts = sorted(out.glob("teacher.pt.part*"))
+    assert parts and (out / "teacher_metrics.jsonl").is_file()
+    joined = tmp_path / "teacher.pt"
+    joined.write_bytes(b"".join(p.read_bytes() for p in parts))
+    seg = Segmenter.load(joined)
+    assert seg.input_size == (32, 64) and seg.in_channels == 3
+    state = torch.load(joined, weights_only=True)["state_dict"]
+    assert state["classifier.weight"].dtype == torch.float16
+    rows = (out / "teacher_metrics.jsonl").read_text().splitlines()
+    validated = json.loads(rows[0])["val_loss_per_dataset"]
+    # every split but *_train validates
+    assert sorted(validated) == ["folder:camvid_holdout", "folder:camvid_val"]
+
+
+def test_the_teacher_script_refuses_a_pack_without_training_splits(tmp_path):
+    (tmp_path / "pack" / "images" / "camvid_val").mkdir(parents=True)
+    run = subprocess.run(
+        ["bash", str(REPO / "tools" / "teacher_on_gpu.sh"), str(tmp_path / "pack"), str(tmp_path)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert run.returncode == 2
+    assert run.stderr.strip().endswith("needs *_train splits and at least one other split")
