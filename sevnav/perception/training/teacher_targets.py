@@ -70,21 +70,17 @@ class TeacherTargets(Sequence[NDArray[np.float32]]):
         self.size: tuple[int, int] = (int(shape[1]), int(shape[2]))
 
     def __getstate__(self) -> dict:
-        # a pickled copy in a loader worker maps the file itself
         return {**self.__dict__, "_probs": None}
 
     def __len__(self) -> int:
         return self._n
 
     def __getitem__(self, i: int) -> NDArray[np.float32]:  # type: ignore[override]
-        if self._probs is None:
-            self._probs = np.load(self._folder / "probs.npy", mmap_mode="r")
-        j = range(self._n)[i]
-        return dequantize(np.asarray(self._probs[j]))
+        return dequantize(self.quantized(i))
 
     def quantized(self, i: int) -> NDArray[np.uint8]:
         """Frame ``i``'s stored ``(H, W, 3)`` uint8 probabilities (``round(255·p)``)."""
-        if self._probs is None:
+        if self._probs is None:  # mapped lazily, so a pickled copy maps the file itself
             self._probs = np.load(self._folder / "probs.npy", mmap_mode="r")
         return np.array(self._probs[range(self._n)[i]])
 

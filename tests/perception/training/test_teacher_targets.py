@@ -108,3 +108,14 @@ def test_bad_teacher_split_size_or_temperature_is_refused(teacher, tmp_path):
     classes = save_model(tmp_path / "c.pt", build_segnet(11, width=0.125), input_size=SIZE)
     with pytest.raises(ValueError, match="3-class"):
         teacher_targets(_frames(), classes, tmp_path, size=(20, 40), progress=False)
+
+
+def test_targets_pickle_without_their_mapping_for_loader_workers(teacher, tmp_path):
+    import pickle
+
+    got = teacher_targets(_frames(), teacher, tmp_path, size=(20, 40), progress=False)
+    first = got[1]  # maps the file
+    copy = pickle.loads(pickle.dumps(got))
+    assert copy._probs is None  # the worker maps the file itself
+    np.testing.assert_array_equal(copy[1], first)
+    np.testing.assert_array_equal(copy.quantized(1), got.quantized(1))
