@@ -253,17 +253,14 @@ def _teacher_targets(
     size = cache_size_for(setup.input_size)
 
     def build(progress: bool) -> list[TeacherTargets]:
-        return [
-            teacher_targets(
-                frames,
-                teacher,
-                root,
-                size=size,
-                temperature=config.teacher_temperature,
-                progress=progress,
-            )
-            for frames in train_frames
-        ]
+        return teacher_targets(
+            train_frames,
+            teacher,
+            root,
+            size=size,
+            temperature=config.teacher_temperature,
+            progress=progress,
+        )
 
     targets = build(config.progress) if ctx.is_main else []
     ctx.barrier()

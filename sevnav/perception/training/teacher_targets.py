@@ -99,20 +99,23 @@ def dequantize(q: NDArray[np.uint8]) -> NDArray[np.float32]:
 
 
 def teacher_targets(
-    frames: Sequence[Frame],
+    splits: Sequence[Sequence[Frame]],
     teacher_path: str | Path,
     root: str | Path,
     *,
     size: tuple[int, int],
     temperature: float = 1.0,
     progress: bool = True,
-) -> TeacherTargets:
-    """The teacher's probabilities on every frame of a split, built once into ``root``.
+) -> list[TeacherTargets]:
+    """The teacher's probabilities on every frame of each split, built once into ``root``.
+
+    The teacher file is read once to fingerprint it, and loaded only when some split has no
+    targets yet.
 
     Args:
-        frames: The split as training serves it (e.g. its frame cache).
+        splits: The splits as training serves them (e.g. their frame caches).
         teacher_path: A 3-level model file (``save_model``'s) of any width and input size.
-        root: Folder holding teacher targets (one sub-folder per fingerprint).
+        root: Folder holding teacher targets (one sub-folder per split and teacher).
         size: Stored size ``(H, W)`` [px]; frames of another size are predicted at their own
             size (the teacher resizes to its input and back) and the probabilities resized.
         temperature: The teacher's logits are divided by it before the softmax (> 1 softens);
@@ -120,13 +123,13 @@ def teacher_targets(
         progress: Show a progress bar on stderr while building.
 
     Returns:
-        The targets, in the order of ``frames``.
+        One :class:`TeacherTargets` per split, each in the order of its frames.
 
     Raises:
         FileNotFoundError: No file at ``teacher_path``.
         ValueError: Not a 3-level model file, an empty split, or a bad size or temperature.
     """
-    if len(frames) == 0:
+    if any(len(frames) == 0 for frames in splits):
         raise InputError("cannot compute teacher targets of an empty frame sequence")
     if not (math.isfinite(temperature) and temperature > 0):
         raise InputError(f"teacher temperature must be a finite number > 0, got {temperature}")
@@ -136,23 +139,43 @@ def teacher_targets(
     teacher_path = Path(teacher_path)
     if not teacher_path.is_file():
         raise FileNotFoundError(f"teacher model file not found: {teacher_path}")
-    key = hashlib.sha256(
-        json.dumps(
-            {
-                "frames": split_fingerprint(frames, (h, w)),
-                "teacher": file_digest(teacher_path),
-                "temperature": float(temperature),
-                "version": _VERSION,
-            }
-        ).encode()
-    ).hexdigest()[:16]
-    folder = Path(root) / f"teacher-{key}"
-    if (folder / "meta.json").is_file():
-        return TeacherTargets(folder)
-    loaded = Segmenter.load(teacher_path)
-    segmenter = Segmenter.from_model(
-        loaded.model, loaded.input_size, bf16=loaded.bf16, temperature=temperature
-    )
+    digest = file_digest(teacher_path)
+    segmenter: Segmenter | None = None
+    out = []
+    for frames in splits:
+        key = hashlib.sha256(
+            json.dumps(
+                {
+                    "frames": split_fingerprint(frames, (h, w)),
+                    "teacher": digest,
+                    "temperature": float(temperature),
+                    "version": _VERSION,
+                }
+            ).encode()
+        ).hexdigest()[:16]
+        folder = Path(root) / f"teacher-{key}"
+        if not (folder / "meta.json").is_file():
+            if segmenter is None:
+                loaded = Segmenter.load(teacher_path)
+                segmenter = Segmenter.from_model(
+                    loaded.model, loaded.input_size, bf16=loaded.bf16, temperature=temperature
+                )
+            _build(frames, segmenter, folder, (h, w), progress=progress)
+            _log.info("teacher %s: targets of %d frames in %s", teacher_path, len(frames), folder)
+        out.append(TeacherTargets(folder))
+    return out
+
+
+def _build(
+    frames: Sequence[Frame],
+    segmenter: Segmenter,
+    folder: Path,
+    size: tuple[int, int],
+    *,
+    progress: bool,
+) -> None:
+    """Write ``segmenter``'s quantized probabilities on ``frames`` at ``size`` into ``folder``."""
+    h, w = size
     folder.mkdir(parents=True, exist_ok=True)
     n = len(frames)
     probs = np.empty((n, h, w, 3), np.uint8)
@@ -178,10 +201,7 @@ def teacher_targets(
     meta = {
         "frames": n,
         "size": [h, w],
-        "teacher": str(teacher_path),
-        "temperature": float(temperature),
+        "temperature": segmenter.temperature,
         "source": repr(frames),
     }
     write_atomic(folder / "meta.json", json.dumps(meta))  # last: marks complete targets
-    _log.info("teacher %s: targets of %d frames at %dx%d in %s", teacher_path, n, h, w, folder)
-    return TeacherTargets(folder)

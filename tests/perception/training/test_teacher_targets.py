@@ -45,7 +45,7 @@ def test_dequantize_sums_to_one_and_keeps_empty_pixels_empty():
 
 def test_targets_are_the_teachers_probabilities_at_the_stored_size(teacher, tmp_path):
     frames = _frames()
-    got = teacher_targets(frames, teacher, tmp_path, size=(20, 40), progress=False)
+    (got,) = teacher_targets([frames], teacher, tmp_path, size=(20, 40), progress=False)
     assert len(got) == 3 and got.size == (20, 40)
     seg = Segmenter.load(teacher, bf16=False)
     seg.temperature = 1.0
@@ -62,9 +62,9 @@ def test_targets_are_the_teachers_probabilities_at_the_stored_size(teacher, tmp_
 
 def test_a_higher_temperature_softens_the_targets(teacher, tmp_path):
     frames = _frames(1)
-    sharp = teacher_targets(frames, teacher, tmp_path, size=(20, 40), progress=False)[0]
+    sharp = teacher_targets([frames], teacher, tmp_path, size=(20, 40), progress=False)[0]
     soft = teacher_targets(
-        frames, teacher, tmp_path, size=(20, 40), temperature=4.0, progress=False
+        [frames], teacher, tmp_path, size=(20, 40), temperature=4.0, progress=False
     )[0]
     entropy = [float(-(p * np.log(np.clip(p, 1e-6, 1))).sum(-1).mean()) for p in (sharp, soft)]
     assert entropy[1] > entropy[0]
@@ -81,16 +81,16 @@ def test_targets_are_reused_and_rebuilt_for_another_teacher_split_or_temperature
         return real(self, images, *args, **kwargs)
 
     monkeypatch.setattr(Segmenter, "predict_batch", counting)
-    teacher_targets(_frames(), teacher, tmp_path, size=(20, 40), progress=False)
+    teacher_targets([_frames()], teacher, tmp_path, size=(20, 40), progress=False)
     assert sum(calls) == 3
-    teacher_targets(_frames(), teacher, tmp_path, size=(20, 40), progress=False)
+    teacher_targets([_frames()], teacher, tmp_path, size=(20, 40), progress=False)
     assert sum(calls) == 3  # the same fingerprint: reused, nothing predicted
     changed = _frames()
     changed[1].levels[:] = 2
-    teacher_targets(changed, teacher, tmp_path, size=(20, 40), progress=False)
-    teacher_targets(_frames(), teacher, tmp_path, size=(20, 40), temperature=2.0, progress=False)
+    teacher_targets([changed], teacher, tmp_path, size=(20, 40), progress=False)
+    teacher_targets([_frames()], teacher, tmp_path, size=(20, 40), temperature=2.0, progress=False)
     other = save_model(tmp_path / "other.pt", build_segnet(3, width=0.125), input_size=SIZE)
-    teacher_targets(_frames(), other, tmp_path, size=(20, 40), progress=False)
+    teacher_targets([_frames()], other, tmp_path, size=(20, 40), progress=False)
     assert sum(calls) == 12
     assert len(list(tmp_path.glob("teacher-*"))) == 4
     assert not list(tmp_path.rglob("*.tmp"))
@@ -98,24 +98,43 @@ def test_targets_are_reused_and_rebuilt_for_another_teacher_split_or_temperature
 
 def test_bad_teacher_split_size_or_temperature_is_refused(teacher, tmp_path):
     with pytest.raises(FileNotFoundError, match="teacher model file not found"):
-        teacher_targets(_frames(), tmp_path / "missing.pt", tmp_path, size=(20, 40))
+        teacher_targets([_frames()], tmp_path / "missing.pt", tmp_path, size=(20, 40))
     with pytest.raises(ValueError, match="empty"):
-        teacher_targets([], teacher, tmp_path, size=(20, 40))
+        teacher_targets([_frames(), []], teacher, tmp_path, size=(20, 40))
     with pytest.raises(ValueError, match="positive"):
-        teacher_targets(_frames(), teacher, tmp_path, size=(0, 40))
+        teacher_targets([_frames()], teacher, tmp_path, size=(0, 40))
     with pytest.raises(ValueError, match="temperature"):
-        teacher_targets(_frames(), teacher, tmp_path, size=(20, 40), temperature=0.0)
+        teacher_targets([_frames()], teacher, tmp_path, size=(20, 40), temperature=0.0)
     classes = save_model(tmp_path / "c.pt", build_segnet(11, width=0.125), input_size=SIZE)
     with pytest.raises(ValueError, match="3-class"):
-        teacher_targets(_frames(), classes, tmp_path, size=(20, 40), progress=False)
+        teacher_targets([_frames()], classes, tmp_path, size=(20, 40), progress=False)
 
 
 def test_targets_pickle_without_their_mapping_for_loader_workers(teacher, tmp_path):
     import pickle
 
-    got = teacher_targets(_frames(), teacher, tmp_path, size=(20, 40), progress=False)
+    (got,) = teacher_targets([_frames()], teacher, tmp_path, size=(20, 40), progress=False)
     first = got[1]  # maps the file
     copy = pickle.loads(pickle.dumps(got))
     assert copy._probs is None  # the worker maps the file itself
     np.testing.assert_array_equal(copy[1], first)
     np.testing.assert_array_equal(copy.quantized(1), got.quantized(1))
+
+
+def test_the_teacher_is_read_once_for_all_splits_and_not_loaded_when_all_exist(
+    teacher, tmp_path, monkeypatch
+):
+    loads = []
+    real = Segmenter.load
+
+    def counting(path, *args, **kwargs):
+        loads.append(path)
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(Segmenter, "load", staticmethod(counting))
+    splits = [_frames(3), _frames(2)]
+    first = teacher_targets(splits, teacher, tmp_path, size=(20, 40), progress=False)
+    assert [len(t) for t in first] == [3, 2] and len(loads) == 1
+    again = teacher_targets(splits, teacher, tmp_path, size=(20, 40), progress=False)
+    assert len(loads) == 1  # every split had its targets: the teacher is not loaded
+    np.testing.assert_array_equal(again[1][0], first[1][0])
