@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 from sevnav.cli.errors import EXIT_NO_RESULT, EXIT_OK, setup_logging
+from sevnav.errors import InputError
 
 __all__ = ["add_arguments", "run"]
 
@@ -47,7 +48,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--datasets", action="append", required=True, metavar="NAME:ROOT:SPLIT[,...]",
         help="training splits, comma-separated or repeated; batches take the same number of "
-        "samples from each",
+        "samples from each (see --draws)",
+    )  # fmt: skip
+    g.add_argument(
+        "--draws", default=None, metavar="K[,K...]",
+        help="relative share of each training split in every batch, in --datasets order "
+        "(default: 1 each); split i gives K_i x B / sum(K) samples to a batch of B",
     )  # fmt: skip
     g.add_argument(
         "--val-datasets", action="append", default=[], metavar="NAME:ROOT:SPLIT[,...]",
@@ -82,8 +88,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     o.add_argument(
         "--batch-size", type=int, default=None,
-        help="samples per step and process, a multiple of the number of datasets "
-        "(default: 8 for one dataset, else one sample of each)",
+        help="samples per step and process, a multiple of the number of datasets (of the "
+        "sum of --draws) (default: 8 for one dataset, else one sample of each draw)",
     )  # fmt: skip
     o.add_argument(
         "--lr", type=float, default=None,
@@ -162,6 +168,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
+def _draws(text: str | None) -> tuple[int, ...]:
+    """Parse ``--draws``: comma-separated positive integers (None: one of each split)."""
+    if text is None:
+        return ()
+    try:
+        draws = tuple(int(t) for t in text.split(","))
+    except ValueError:
+        draws = ()
+    if not draws or min(draws) < 1:
+        raise InputError(f"--draws: expected positive integers K[,K...], got {text!r}")
+    return draws
+
+
 def _threads(requested: int | None) -> int:
     if requested is not None:
         return requested
@@ -193,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
         input_size=tuple(args.input_size) if args.input_size else None,
         rgb=args.rgb,
         epochs=_STAGE_EPOCHS[args.stage] if args.epochs is None else args.epochs,
+        draws=_draws(args.draws),
         batch_size=args.batch_size,
         lr=args.lr,
         seed=args.seed,

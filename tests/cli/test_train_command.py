@@ -67,6 +67,14 @@ def test_a_teacher_reaches_the_run_configuration_and_its_targets_the_run_folder(
     assert len(list((tmp_path / "student").glob("teacher-*/probs.npy"))) == 1
 
 
+def test_draws_reach_the_run_configuration_and_fill_the_batches(camvid, tmp_path):
+    splits = f"camvid:{camvid}:train,camvid:{camvid}:val"
+    argv = [*_swap(_args(camvid, tmp_path), "--datasets", splits), "--draws", "1,2"]
+    assert main(_swap(argv, "--batch-size", "3")) == 0
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["draws"] == [1, 2] and config["batch_size"] == 3
+
+
 def test_resume_continues_to_more_epochs(camvid, tmp_path):
     assert main(_args(camvid, tmp_path)) == 0
     assert main([*_args(camvid, tmp_path), "--resume", "--epochs", "2"]) == 0
@@ -86,6 +94,8 @@ def test_resume_continues_to_more_epochs(camvid, tmp_path):
         (lambda a, t: _swap(a, "--batch-size", "0"), "batch size"),
         (lambda a, t: [*a, "--epochs", "0"], "epochs"),
         (lambda a, t: [*a, "--batchnorm-frames", "-1"], "batchnorm_frames"),
+        (lambda a, t: [*a, "--draws", "1,x"], "expected positive integers"),
+        (lambda a, t: [*a, "--draws", "1,1"], "for each of the 1 training datasets"),
         (lambda a, t: [*a, "--teacher", str(t / "missing.pt")], "teacher model file not found"),
         (lambda a, t: [*a, "--teacher", str(t / "garbage.pt")], "not a sevnav model file"),
         (lambda a, t: [*a, "--teacher-weight", "2"], "teacher_weight must be in [0, 1]"),

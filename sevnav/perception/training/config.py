@@ -46,8 +46,11 @@ class TrainConfig:
         input_size: Model input ``(h, w)`` [px] (None: the init model's, else (240, 480)).
         rgb: RGB input instead of gray (None: the init model's, else False).
         epochs: Epochs to run in this stage (a resumed run continues up to the same end).
-        batch_size: Samples per step and process, a multiple of the number of training
-            datasets (None: 8 for one dataset, else one sample per dataset as in the paper).
+        draws: Relative share of each training split in every batch, in ``datasets`` order
+            (positive integers; empty: 1 each, the paper's balance). A batch of ``B`` samples
+            holds ``draws[i]·B/sum(draws)`` samples of split ``i``.
+        batch_size: Samples per step and process, a multiple of ``sum(draws)`` (None: 8 for
+            one dataset, else ``sum(draws)``: one sample per dataset as in the paper).
         lr: Adam learning rate (None: the stage's default, :data:`DEFAULT_LR`).
         seed: Seed of weights, sampling, augmentation and dropout.
         max_steps_per_epoch: Cap on steps per epoch (None: the smallest dataset decides).
@@ -93,6 +96,7 @@ class TrainConfig:
     input_size: tuple[int, int] | None = None
     rgb: bool | None = None
     epochs: int = 1
+    draws: tuple[int, ...] = ()
     batch_size: int | None = None
     lr: float | None = None
     seed: int = 0
@@ -125,12 +129,7 @@ class TrainConfig:
             raise InputError("at least one training dataset is needed")
         if self.epochs < 1:
             raise InputError(f"epochs must be >= 1, got {self.epochs}")
-        n = len(self.datasets)
-        if self.batch_size is not None and (self.batch_size < 1 or self.batch_size % n):
-            raise InputError(
-                f"batch size must be a positive multiple of the {n} training datasets "
-                f"(balanced batches), got {self.batch_size}"
-            )
+        self._check_draws()
         size = self.input_size
         if size is not None and (len(size) != 2 or min(size) < MIN_INPUT_SIZE):
             raise InputError(
@@ -152,6 +151,24 @@ class TrainConfig:
             raise InputError(f"batchnorm_frames must be >= 0, got {self.batchnorm_frames}")
         if self.stage == "finetune-lw" and self.init is None and not self.resume:
             raise InputError("stage finetune-lw continues a transfer model: give init (--init)")
+
+    def _check_draws(self) -> None:
+        """Validate the per-split draws and the batch size they divide."""
+        n = len(self.datasets)
+        draws = tuple(int(d) for d in self.draws)
+        if draws and (len(draws) != n or min(draws) < 1):
+            raise InputError(
+                f"draws must give a positive integer for each of the {n} training datasets, "
+                f"got {list(self.draws)}"
+            )
+        object.__setattr__(self, "draws", draws or (1,) * n)
+        total = sum(self.draws)
+        if self.batch_size is not None and (self.batch_size < 1 or self.batch_size % total):
+            what = f"the {n} training datasets" if total == n else f"the draws' sum {total}"
+            raise InputError(
+                f"batch size must be a positive multiple of {what} (balanced batches), "
+                f"got {self.batch_size}"
+            )
 
     def _check_optimisation(self) -> None:
         """Validate the schedule, regularisation and selection settings."""
@@ -191,7 +208,13 @@ class TrainConfig:
         """Samples per step and process after applying the default."""
         if self.batch_size is not None:
             return self.batch_size
-        return 8 if len(self.datasets) == 1 else len(self.datasets)
+        return 8 if len(self.datasets) == 1 else sum(self.draws)
+
+    @property
+    def samples_per_source(self) -> tuple[int, ...]:
+        """Samples of each training split in every batch (``datasets`` order)."""
+        unit = self.effective_batch_size // sum(self.draws)
+        return tuple(unit * d for d in self.draws)
 
     @property
     def effective_lr(self) -> float:
@@ -221,5 +244,6 @@ class TrainConfig:
         out = asdict(self)
         out["datasets"] = [str(s) for s in self.datasets]
         out["val_datasets"] = [str(s) for s in self.val_datasets]
+        out["draws"] = list(self.draws)
         out["input_size"] = list(self.input_size) if self.input_size else None
         return out

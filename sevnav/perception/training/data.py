@@ -1,11 +1,11 @@
 """Training data: dataset specs, a deterministic validation hold-out, samples and balanced batches.
 
-Cross-dataset batches follow the paper: every batch holds the
-same number of samples from every training dataset, and an epoch is as long as the smallest
-dataset allows (``min_size // per_source`` batches); each epoch draws a fresh random subset of
-the larger datasets. Under data-parallel training the batches of an epoch are dealt out to the
-ranks in turn (like ``DistributedSampler``), each rank getting the same number, so every rank's
-batch is balanced too.
+Cross-dataset batches follow the paper: every batch holds the same number of samples from
+every training dataset (or fixed, unequal numbers: the run's ``draws``), and an epoch is as long
+as the scarcest dataset allows (``min(size // per_source)`` batches); each epoch draws a fresh
+random subset of the larger datasets. Under data-parallel training the batches of an epoch are
+dealt out to the ranks in turn (like ``DistributedSampler``), each rank getting the same number,
+so every rank's batch is balanced too.
 
 Every sample key carries its own augmentation seed, derived from the run seed and the epoch, so
 a run is reproducible whatever the number of loader workers, and a resumed run sees exactly the
@@ -321,18 +321,20 @@ class SegmentationSamples(Dataset):
 
 
 class BalancedBatchSampler:
-    """Batches with ``per_source`` samples of every source; one epoch = the smallest source.
+    """Batches with a fixed number of samples of every source; one epoch = the scarcest source.
 
-    Epoch ``e`` shuffles every source with a generator seeded by ``(seed, e)``; batch ``b``
-    takes positions ``b·k … b·k + k − 1`` of each shuffled source (``k = per_source``). Batches
-    are dealt to ranks round-robin and cut to the same count on every rank.
+    Source ``s`` gives ``k_s`` samples to every batch (``per_source``, the same for all sources
+    in the paper), and an epoch has ``min_s(size_s // k_s)`` batches. Epoch ``e`` shuffles every
+    source with a generator seeded by ``(seed, e)``; batch ``b`` takes positions
+    ``b·k_s … b·k_s + k_s − 1`` of each shuffled source. Batches are dealt to ranks round-robin
+    and cut to the same count on every rank.
     """
 
     def __init__(
         self,
         sizes: Sequence[int],
         *,
-        per_source: int,
+        per_source: int | Sequence[int],
         seed: int,
         rank: int = 0,
         world_size: int = 1,
@@ -343,7 +345,7 @@ class BalancedBatchSampler:
 
         Args:
             sizes: Number of frames of each source.
-            per_source: Samples of every source in each batch.
+            per_source: Samples of every source in each batch, or one count per source.
             seed: Run seed.
             rank: This process's rank.
             world_size: Number of processes.
@@ -351,22 +353,35 @@ class BalancedBatchSampler:
             augment: Give every sample an augmentation seed (else seed −1: no augmentation).
 
         Raises:
-            ValueError: A source too small for one batch on every rank, or bad counts.
+            InputError: A source too small for one batch on every rank, or bad counts.
         """
-        if per_source < 1 or world_size < 1 or not 0 <= rank < world_size:
+        self.sizes = [int(s) for s in sizes]
+        counts = (
+            [int(per_source)] * len(self.sizes)
+            if isinstance(per_source, int)
+            else [int(k) for k in per_source]
+        )
+        if (
+            len(counts) != len(self.sizes)
+            or (counts and min(counts) < 1)
+            or world_size < 1
+            or not 0 <= rank < world_size
+        ):
             raise InputError(
-                f"need per_source >= 1 and 0 <= rank < world_size, got per_source={per_source} "
-                f"rank={rank} world_size={world_size}"
+                f"need a count >= 1 per source and 0 <= rank < world_size, got per_source="
+                f"{per_source} for {len(self.sizes)} sources, rank={rank} world_size={world_size}"
             )
         if max_steps is not None and max_steps < 1:
             raise InputError(f"max_steps must be >= 1 or None, got {max_steps}")
-        self.sizes = [int(s) for s in sizes]
-        if not self.sizes or min(self.sizes) < per_source * world_size:
+        if not self.sizes or any(
+            n < k * world_size for n, k in zip(self.sizes, counts, strict=True)
+        ):
+            need = [k * world_size for k in counts]
             raise InputError(
-                f"every training dataset needs at least per_source x world_size = "
-                f"{per_source * world_size} frames for one batch per rank, got sizes {self.sizes}"
+                f"every training dataset needs at least its samples per batch x world_size = "
+                f"{need} frames for one batch per rank, got sizes {self.sizes}"
             )
-        self.per_source = per_source
+        self.per_source = counts
         self.seed = int(seed)
         self.rank = rank
         self.world_size = world_size
@@ -378,21 +393,23 @@ class BalancedBatchSampler:
         """Select the epoch whose batches :meth:`__iter__` yields."""
         self.epoch = int(epoch)
 
+    def _batches_per_epoch(self) -> int:
+        return min(n // k for n, k in zip(self.sizes, self.per_source, strict=True))
+
     def __len__(self) -> int:
-        n = min(self.sizes) // self.per_source // self.world_size
+        n = self._batches_per_epoch() // self.world_size
         return n if self.max_steps is None else min(n, self.max_steps)
 
     def __iter__(self) -> Iterator[list[SampleKey]]:
         rng = np.random.default_rng([self.seed, self.epoch])
         orders = [rng.permutation(size) for size in self.sizes]
-        n_batches = min(self.sizes) // self.per_source
-        k = self.per_source
-        aug = rng.integers(0, 2**31 - 1, size=(n_batches, len(self.sizes), k))
+        n_batches = self._batches_per_epoch()
+        aug = rng.integers(0, 2**31 - 1, size=(n_batches, len(self.sizes), max(self.per_source)))
         mine = list(range(self.rank, n_batches, self.world_size))[: len(self)]
         for b in mine:
             yield [
                 (s, int(order[b * k + j]), int(aug[b, s, j]) if self.augment else -1)
-                for s, order in enumerate(orders)
+                for s, (order, k) in enumerate(zip(orders, self.per_source, strict=True))
                 for j in range(k)
             ]
 

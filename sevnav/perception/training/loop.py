@@ -309,7 +309,7 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
     )
     sampler = BalancedBatchSampler(
         train_samples.sizes(),
-        per_source=config.effective_batch_size // len(config.datasets),
+        per_source=config.samples_per_source,
         seed=config.seed,
         rank=ctx.rank,
         world_size=ctx.world_size,

@@ -44,7 +44,7 @@ _log = logging.getLogger(__name__)
 NUM_LEVELS = 3
 DEFAULT_INPUT_SIZE = (240, 480)
 _RESUME_KEYS = (
-    "stage", "loss", "datasets", "val_datasets", "val_fraction", "seed", "augment",
+    "stage", "loss", "datasets", "draws", "val_datasets", "val_fraction", "seed", "augment",
     "sord_alpha", "select", "teacher", "teacher_weight", "teacher_temperature",
 )  # fmt: skip
 _KEY_DEFAULTS = {
@@ -352,6 +352,8 @@ def _resume(config: TrainConfig, out_dir: Path) -> tuple[SegNet, dict[str, Any]]
     state = load_state(out_dir / RESUME_FILE, kind="resume")
     saved, now = state["config"], config.to_json()
     saved = {k: saved.get(k, _KEY_DEFAULTS.get(k)) for k in _RESUME_KEYS}
+    if not saved["draws"]:  # a run from before draws existed drew one of each
+        saved["draws"] = [1] * len(saved["datasets"])
     diff = [k for k in _RESUME_KEYS if saved[k] != now.get(k)]
     if diff:
         raise InputError(

@@ -43,3 +43,34 @@ def test_cosine_warms_up_linearly_then_decays_to_the_floor():
 def test_bad_optimisation_settings_are_refused(kw, message):
     with pytest.raises(ValueError, match=message):
         _config(**kw)
+
+
+TWO = (SplitSpec("camvid", "root", "train"), SplitSpec("ycor", "root", "train"))
+
+
+def test_draws_split_every_batch_in_proportion():
+    cfg = TrainConfig(datasets=TWO, out_dir="run", draws=(1, 3), batch_size=8)
+    assert cfg.samples_per_source == (2, 6)
+    assert cfg.to_json()["draws"] == [1, 3]
+    default = TrainConfig(datasets=TWO, out_dir="run", draws=(1, 3))
+    assert default.effective_batch_size == 4 and default.samples_per_source == (1, 3)
+
+
+def test_no_draws_mean_one_of_each_as_in_the_paper():
+    cfg = TrainConfig(datasets=TWO, out_dir="run", batch_size=6)
+    assert cfg.draws == (1, 1) and cfg.samples_per_source == (3, 3)
+    assert TrainConfig(datasets=TWO, out_dir="run").effective_batch_size == 2
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"draws": (1,)}, "for each of the 2 training datasets"),
+        ({"draws": (1, 0)}, "positive integer"),
+        ({"draws": (1, 2), "batch_size": 4}, "multiple of the draws' sum 3"),
+        ({"batch_size": 3}, "multiple of the 2 training datasets"),
+    ],
+)
+def test_bad_draws_are_refused(kw, message):
+    with pytest.raises(ValueError, match=message):
+        TrainConfig(datasets=TWO, out_dir="run", **kw)

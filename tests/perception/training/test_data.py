@@ -104,6 +104,34 @@ def test_balanced_batches_cap_steps_and_disable_augmentation():
     assert all(seed == -1 for batch in batches for _, _, seed in batch)
 
 
+def test_unequal_draws_give_fixed_counts_and_the_scarcest_source_sets_the_epoch():
+    sizes = [12, 12, 30]
+    sampler = BalancedBatchSampler(sizes, per_source=[1, 3, 2], seed=5)
+    batches = list(sampler)
+    assert len(batches) == len(sampler) == 4  # source 1: 12 frames // 3 per batch
+    for batch in batches:
+        assert np.bincount([s for s, _, _ in batch], minlength=3).tolist() == [1, 3, 2]
+    for source in range(3):
+        positions = [p for s, p, _ in _keys(sampler) if s == source]
+        assert len(set(positions)) == len(positions), "no frame twice in one epoch"
+    seeds = [seed for _, _, seed in _keys(sampler)]
+    assert len(set(seeds)) == len(seeds)
+
+
+def test_equal_draws_reproduce_the_single_count_sampler():
+    one = BalancedBatchSampler([9, 14], per_source=2, seed=4)
+    per = BalancedBatchSampler([9, 14], per_source=[2, 2], seed=4)
+    one.set_epoch(3)
+    per.set_epoch(3)
+    assert _keys(one) == _keys(per)  # runs from before per-source draws sample the same
+
+
+@pytest.mark.parametrize("per_source", [[1], [1, 0], 0])
+def test_bad_draw_counts_are_refused(per_source):
+    with pytest.raises(ValueError, match="count >= 1 per source"):
+        BalancedBatchSampler([5, 5], per_source=per_source, seed=0)
+
+
 def test_balanced_batches_reject_too_small_sources():
     with pytest.raises(ValueError, match="at least"):
         BalancedBatchSampler([3, 10], per_source=2, seed=0, world_size=2)

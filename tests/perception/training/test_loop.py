@@ -195,6 +195,8 @@ def test_resume_guards(camvid, tmp_path):
         loop.train(_config(camvid, tmp_path))
     with pytest.raises(ValueError, match="loss: 'sord' there, 'onehot' now"):
         loop.train(_config(camvid, tmp_path, loss="onehot", resume=True))
+    with pytest.raises(ValueError, match=r"draws: \[1\] there, \[2\] now"):
+        loop.train(_config(camvid, tmp_path, draws=(2,), resume=True))
 
 
 def test_stage_transitions_replace_the_head_and_use_loss_weights(camvid, tmp_path, monkeypatch):
@@ -471,7 +473,7 @@ def test_a_run_saved_before_distillation_existed_resumes(camvid, tmp_path):
     loop.train(_config(camvid, tmp_path, epochs=1))
     path = tmp_path / "resume.pt"
     state = load_state(path, kind="resume")
-    for key in ("teacher", "teacher_weight", "teacher_temperature"):
+    for key in ("teacher", "teacher_weight", "teacher_temperature", "draws"):
         del state["config"][key]  # as an older version wrote it
     save_state(path, state, kind="resume")
     resumed = loop.train(_config(camvid, tmp_path, epochs=2, resume=True))
