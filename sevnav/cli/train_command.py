@@ -126,8 +126,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="SORD sharpness alpha inside phi (default 1, the paper's)",
     )  # fmt: skip
     o.add_argument(
-        "--select", choices=("loss", "rmse"), default="loss",
-        help="what picks best.pt: validation loss or mean per-split validation RMSE",
+        "--select", choices=("loss", "rmse", "costmap"), default="loss",
+        help="what picks best.pt: validation loss, mean per-split validation RMSE, or the "
+        "costmap objective (far_lethal / 0.10 + near_missed / 0.20, mean over the validation "
+        "splits with a dataset camera, at the best temperature of a ladder 0.25-2)",
     )  # fmt: skip
     o.add_argument(
         "--batchnorm-frames", type=int, default=0, metavar="N",
@@ -236,8 +238,13 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         progress=not args.no_progress,
     )
+    scorer = None
+    if config.select == "costmap":
+        from sevnav.sim_env.operating_point import CostmapObjectiveScorer
+
+        scorer = CostmapObjectiveScorer()
     try:
-        result = train(config)
+        result = train(config, scorer=scorer)
     except FloatingPointError as exc:  # the loss became NaN or infinite
         if rank == 0:
             best = Path(args.out) / BEST_FILE

@@ -18,6 +18,11 @@ each error scaled by what the project accepts of it (defaults 0.10 and 0.20, the
 the model issue), so each split counts the same and a split whose band holds no cell drops that
 term. The network runs once per frame (:meth:`Segmenter.logits`); each temperature re-uses the
 logits (:meth:`Segmenter.from_logits`), so the ladder costs projections, not forward passes.
+
+:class:`CostmapObjectiveScorer` computes the same objective during training, at the model's
+input size, for every checkpoint at its own best temperature of a fixed ladder: ``sevnav train
+--select costmap`` picks ``best.pt`` by it, so a checkpoint is judged at the operating point
+calibration will give it rather than at ``T = 1``.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sevnav.errors import InputError
 from sevnav.sim_env.cameras import DATASET_CAMERAS, default_camera
@@ -40,6 +46,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_TOLERANCES",
+    "SELECTION_TEMPERATURES",
+    "CostmapObjectiveScorer",
     "CostmapTemperatureFit",
     "costmap_objective",
     "fit_costmap_temperature",
@@ -169,3 +177,126 @@ def fit_costmap_temperature(
         table.append({"temperature": t, "objective": objectives[-1], "splits": per_split})
     best = int(np.argmin(objectives))  # the first minimum: the lowest T on ties
     return CostmapTemperatureFit(ladder[best], objectives[best], table)
+
+
+SELECTION_TEMPERATURES = tuple(temperature_ladder(1.0, low=0.25, high=2.0, steps_per_doubling=4))
+"""Temperatures :class:`CostmapObjectiveScorer` tries by default: 0.25 to 2, four per doubling
+(calibrated models of this project sit near 0.4–0.6)."""
+
+
+def _softmax(logits: NDArray[np.float32], temperature: float) -> NDArray[np.float32]:
+    z = logits / np.float32(temperature)
+    z = z - z.max(axis=0, keepdims=True)
+    e = np.exp(z)
+    return (e / e.sum(axis=0, keepdims=True)).astype(np.float32)
+
+
+class CostmapObjectiveScorer:
+    """:func:`costmap_objective` of validation frames, at the best of a temperature ladder.
+
+    A :class:`~sevnav.perception.training.validation.ValidationScorer`: training validation
+    feeds it every frame of the splits whose dataset has a documented camera
+    (:data:`~sevnav.sim_env.cameras.DATASET_CAMERAS`), as levels and logits at the model's
+    input size. Each frame is projected with that camera for its size on the default grid
+    (0.1 m, x 0–20 m, y ±10 m): ground truth by ``project_labels``, prediction by ``costmap``
+    of ``softmax(logits / T)`` for every ``T`` of the ladder. :meth:`compute` returns the
+    ``T`` of the lowest objective (the lowest ``T`` on ties) with its objective and per-split
+    grid metrics, and every temperature's row.
+
+    Args:
+        temperatures: The ladder (> 0).
+        tolerances: ``(far_lethal, near_missed)`` scales of :func:`costmap_objective`.
+
+    Example:
+        >>> scorer = CostmapObjectiveScorer(temperatures=(0.5, 1.0))
+        >>> scorer.covers("camvid"), scorer.covers("nosuch")
+        (True, False)
+    """
+
+    def __init__(
+        self,
+        *,
+        temperatures: Sequence[float] = SELECTION_TEMPERATURES,
+        tolerances: tuple[float, float] = DEFAULT_TOLERANCES,
+    ) -> None:
+        ladder = sorted(float(t) for t in temperatures)
+        if not ladder or not all(math.isfinite(t) and t > 0 for t in ladder):
+            raise InputError(f"temperatures must be positive numbers, got {list(temperatures)}")
+        costmap_objective({"check": {"far_lethal": 0.0, "near_missed": 0.0}}, tolerances)
+        self.temperatures = ladder
+        self.tolerances = tolerances
+        self._projected: dict[str, ProjectedGridMetrics] = {}
+        self._metrics: dict[float, dict[str, GridMetrics]] = {}
+        self.reset()
+
+    def covers(self, dataset: str) -> bool:
+        """Whether ``dataset`` has a documented camera."""
+        return dataset in DATASET_CAMERAS
+
+    def reset(self) -> None:
+        """Forget every frame added so far (the projectors are kept)."""
+        self._metrics = {t: {} for t in self.temperatures}
+
+    def update(
+        self, split: str, dataset: str, levels: NDArray[np.uint8], logits: NDArray[np.float32]
+    ) -> None:
+        """Add one frame of split ``split``.
+
+        Args:
+            split: Label of the validation split (the key of the result's ``"splits"``).
+            dataset: Its dataset name; must be covered.
+            levels: ``(h, w)`` uint8 ground-truth levels (0 void, 1..3).
+            logits: ``(3, h, w)`` float logits at the same size.
+
+        Raises:
+            ValueError: A dataset without a camera, or shapes that do not match.
+        """
+        if not self.covers(dataset):
+            raise InputError(
+                f"no camera assumption for dataset {dataset!r}; known: {', '.join(DATASET_CAMERAS)}"
+            )
+        lg = np.asarray(logits, dtype=np.float32)
+        if lg.ndim != 3 or lg.shape[0] != 3 or lg.shape[1:] != np.shape(levels):
+            raise InputError(
+                f"logits must be (3, h, w) at the levels' size {np.shape(levels)}, got {lg.shape}"
+            )
+        if dataset not in self._projected:
+            self._projected[dataset] = ProjectedGridMetrics(
+                functools.partial(default_camera, dataset)
+            )
+        projector = self._projected[dataset].projector(np.shape(levels))
+        truth = projector.project_labels(levels)
+        for t in self.temperatures:
+            grid = self._metrics[t].setdefault(split, GridMetrics())
+            grid.update(truth, projector.costmap(_softmax(lg, t)))
+
+    def compute(self) -> dict[str, Any]:
+        """The best temperature's row, and the rows of every temperature.
+
+        Returns:
+            ``{"temperature", "objective", "splits": {split: {"far_lethal", "near_missed"}},
+            "ladder": [rows of the same three keys, in increasing temperature]}``.
+
+        Shares are fractions in [0, 1], None where a band held no cell (JSON-ready), so any
+        subset of the splits can be re-scored from ``"ladder"`` afterwards.
+
+        Raises:
+            ValueError: No frame was added, or no band of any split held a cell.
+        """
+        if not any(self._metrics[t] for t in self.temperatures):
+            raise InputError("the costmap objective needs at least one validated frame")
+        ladder: list[dict[str, Any]] = []
+        for t in self.temperatures:
+            per_split = {label: m.compute() for label, m in self._metrics[t].items()}
+            ladder.append(
+                {
+                    "temperature": t,
+                    "objective": costmap_objective(per_split, self.tolerances),
+                    "splits": {
+                        label: {k: (None if math.isnan(v) else v) for k, v in m.items()}
+                        for label, m in per_split.items()
+                    },
+                }
+            )
+        best = min(ladder, key=lambda row: float(row["objective"]))  # the first: lowest T on ties
+        return {**best, "ladder": ladder}

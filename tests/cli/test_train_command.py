@@ -75,6 +75,22 @@ def test_draws_reach_the_run_configuration_and_fill_the_batches(camvid, tmp_path
     assert config["draws"] == [1, 2] and config["batch_size"] == 3
 
 
+def test_select_costmap_scores_every_epoch_on_the_grid_and_picks_by_it(camvid, tmp_path):
+    from sevnav.sim_env.operating_point import SELECTION_TEMPERATURES
+
+    assert main([*_args(camvid, tmp_path), "--select", "costmap", "--epochs", "2"]) == 0
+    rows = [json.loads(r) for r in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    for row in rows:
+        grid = row["val_grid"]
+        assert grid["temperature"] in SELECTION_TEMPERATURES
+        assert len(grid["ladder"]) == len(SELECTION_TEMPERATURES)
+        assert grid["objective"] == min(r["objective"] for r in grid["ladder"])
+        assert row["selection_score"] == grid["objective"]
+        assert set(grid["splits"]) == {"camvid:val"}
+    best = min(rows, key=lambda r: r["selection_score"])["epoch"]
+    assert load_model(tmp_path / "best.pt")[1]["meta"]["epoch"] == best
+
+
 def test_resume_continues_to_more_epochs(camvid, tmp_path):
     assert main(_args(camvid, tmp_path)) == 0
     assert main([*_args(camvid, tmp_path), "--resume", "--epochs", "2"]) == 0
@@ -95,6 +111,7 @@ def test_resume_continues_to_more_epochs(camvid, tmp_path):
         (lambda a, t: [*a, "--epochs", "0"], "epochs"),
         (lambda a, t: [*a, "--batchnorm-frames", "-1"], "batchnorm_frames"),
         (lambda a, t: [*a, "--draws", "1,x"], "expected positive integers"),
+        (lambda a, t: [*a, "--select", "costmap", "--stage", "pretrain"], "not pretraining"),
         (lambda a, t: [*a, "--draws", "1,1"], "for each of the 1 training datasets"),
         (lambda a, t: [*a, "--teacher", str(t / "missing.pt")], "teacher model file not found"),
         (lambda a, t: [*a, "--teacher", str(t / "garbage.pt")], "not a sevnav model file"),

@@ -8,6 +8,8 @@ from sevnav.perception.datasets import Frame
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Segmenter
 from sevnav.sim_env.operating_point import (
+    SELECTION_TEMPERATURES,
+    CostmapObjectiveScorer,
     costmap_objective,
     fit_costmap_temperature,
     temperature_ladder,
@@ -83,3 +85,56 @@ def test_the_fit_rejects_a_dataset_without_a_camera_and_empty_input(constant_seg
         )
     with pytest.raises(ValueError, match="no frames"):
         fit_costmap_temperature(constant_segmenter, [("x", "camvid", [])], temperatures=[1.0])
+
+
+def _constant_logits(shape=(120, 160)) -> np.ndarray:
+    return np.broadcast_to(np.array([1.0, 0.0, 0.0], np.float32)[:, None, None], (3, *shape))
+
+
+def test_the_scorer_agrees_with_the_fit_on_the_same_logits(constant_segmenter):
+    splits = [("free", "camvid", _frames(3, 2)), ("walls", "camvid", _frames(1))]
+    ladder = temperature_ladder(1.0, low=0.5, high=4.0, steps_per_doubling=2)
+    fit = fit_costmap_temperature(constant_segmenter, splits, temperatures=ladder)
+    scorer = CostmapObjectiveScorer(temperatures=ladder)
+    for label, dataset, frames in splits:
+        for frame in frames:
+            scorer.update(label, dataset, frame.levels, _constant_logits())
+    result = scorer.compute()
+    assert result["temperature"] == pytest.approx(fit.temperature)
+    assert result["objective"] == pytest.approx(fit.objective)
+    best = next(r for r in fit.table if r["temperature"] == pytest.approx(fit.temperature))
+    assert result["splits"]["free"] == {"far_lethal": 0.0, "near_missed": None}  # JSON-ready
+    assert result["splits"]["walls"]["near_missed"] == best["splits"]["walls"]["near_missed"]
+    assert [r["temperature"] for r in result["ladder"]] == pytest.approx(ladder)
+    for mine, theirs in zip(result["ladder"], fit.table, strict=True):
+        assert mine["objective"] == pytest.approx(theirs["objective"])
+
+
+def test_the_scorer_sharpens_when_misses_weigh_more_and_forgets_on_reset():
+    scorer = CostmapObjectiveScorer(temperatures=(0.5, 1.0, 2.0), tolerances=(0.2, 0.1))
+    walls = np.full((120, 160), 1, np.uint8)
+    scorer.update("walls", "camvid", walls, _constant_logits())
+    scorer.update("free", "camvid", np.full((120, 160), 3, np.uint8), _constant_logits())
+    result = scorer.compute()
+    assert result["temperature"] == 0.5  # lethal everywhere: no miss, every free cell lost
+    assert result["objective"] == pytest.approx((1 / 0.2 + 0) / 2)
+    scorer.reset()
+    with pytest.raises(ValueError, match="at least one validated frame"):
+        scorer.compute()
+    scorer.update("walls", "camvid", walls, _constant_logits())
+    assert scorer.compute()["splits"].keys() == {"walls"}
+
+
+def test_the_scorer_refuses_uncovered_datasets_and_mismatched_shapes():
+    scorer = CostmapObjectiveScorer()
+    assert scorer.temperatures == sorted(SELECTION_TEMPERATURES)
+    assert scorer.covers("ycor") and not scorer.covers("nosuch")
+    levels = np.full((120, 160), 3, np.uint8)
+    with pytest.raises(ValueError, match="no camera assumption"):
+        scorer.update("x", "nosuch", levels, _constant_logits())
+    with pytest.raises(ValueError, match=r"\(3, h, w\)"):
+        scorer.update("x", "camvid", levels, _constant_logits((60, 80)))
+    with pytest.raises(ValueError, match="positive"):
+        CostmapObjectiveScorer(temperatures=(0.0,))
+    with pytest.raises(ValueError, match="tolerances"):
+        CostmapObjectiveScorer(tolerances=(0.0, 0.2))

@@ -21,8 +21,9 @@ LOSSES = ("sord", "onehot")
 SCHEDULES = ("constant", "cosine")
 """Learning-rate schedules: constant (the paper's), or linear warm-up then cosine decay."""
 
-SELECTIONS = ("loss", "rmse")
-"""What picks ``best.pt``: the validation loss, or the mean per-split validation RMSE."""
+SELECTIONS = ("loss", "rmse", "costmap")
+"""What picks ``best.pt``: the validation loss, the mean per-split validation RMSE, or a
+validation scorer's objective (the costmap's grid errors, handed in by ``sevnav train``)."""
 
 DEFAULT_LR = {"pretrain": 1e-3, "transfer": 1e-4, "finetune-lw": 1e-4}
 """Adam learning rate of each stage in the paper."""
@@ -74,8 +75,10 @@ class TrainConfig:
             (weights and optimizer stay float32).
         cache_dir: Folder of decoded-frame caches (:mod:`~sevnav.perception.training.frame_cache`)
             for the training splits; None reads the dataset files every time.
-        select: What picks ``best.pt``: ``"loss"`` (validation loss) or ``"rmse"`` (mean of
-            the per-split validation RMSE).
+        select: What picks ``best.pt``: ``"loss"`` (validation loss), ``"rmse"`` (mean of
+            the per-split validation RMSE) or ``"costmap"`` (the ``"objective"`` of the
+            :class:`~sevnav.perception.training.validation.ValidationScorer` given to
+            ``train``, which it then requires).
         batchnorm_frames: Before each validation, re-estimate every BatchNorm layer's running
             statistics on this many unaugmented training frames with dropout off
             (:func:`~sevnav.perception.batchnorm.reestimate_batchnorm_stats`), so validation,
@@ -197,6 +200,8 @@ class TrainConfig:
         t = self.teacher_temperature
         if not (math.isfinite(t) and t > 0):
             raise InputError(f"teacher_temperature must be a finite number > 0, got {t}")
+        if self.select == "costmap" and self.stage == "pretrain":
+            raise InputError("select 'costmap' scores driveability levels, not pretraining classes")
         if self.teacher is not None and self.stage == "pretrain":
             raise InputError(
                 "a teacher gives driveability levels: distil in the transfer or finetune-lw "

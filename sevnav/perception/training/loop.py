@@ -16,10 +16,11 @@ optional bfloat16 autocast and a decoded-frame cache
 (:mod:`~sevnav.perception.training.frame_cache`); optional distillation from a teacher's
 probabilities on every training frame (:mod:`~sevnav.perception.training.teacher_targets`),
 mixed into the targets of the levels stages; batches balanced across datasets
-(:mod:`~sevnav.perception.training.data`); the best model by validation loss or validation RMSE
-(``best.pt``) and the last one (``last.pt``) are model files that ``Segmenter.load`` reads;
-``resume.pt`` continues a killed run (:mod:`~sevnav.perception.training.state`). Under
-``torchrun`` every process trains on its share of the batches with ``DistributedDataParallel``;
+(:mod:`~sevnav.perception.training.data`). The best model by validation loss, validation RMSE
+or a validation scorer's objective such as the costmap's grid errors (``best.pt``) and the
+last one (``last.pt``) are model files that ``Segmenter.load`` reads; ``resume.pt`` continues
+a killed run (:mod:`~sevnav.perception.training.state`). Under ``torchrun`` every process
+trains on its share of the batches with ``DistributedDataParallel``;
 rank 0 validates and writes all files while the others wait.
 """
 
@@ -40,6 +41,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from sevnav.errors import InputError
 from sevnav.perception.checkpoint import save_model
 from sevnav.perception.model import SegNet
 from sevnav.perception.training.class_heads import restrict_to_head
@@ -51,7 +53,13 @@ from sevnav.perception.training.distributed import (
     shutdown_distributed,
 )
 from sevnav.perception.training.frame_cache import cache_frames, cache_size_for
-from sevnav.perception.training.setup import RunSetup, log_sources, prepare_model, prepare_sources
+from sevnav.perception.training.setup import (
+    RunSetup,
+    Sources,
+    log_sources,
+    prepare_model,
+    prepare_sources,
+)
 from sevnav.perception.training.sord import driveability_loss
 from sevnav.perception.training.state import (
     BEST_FILE,
@@ -68,6 +76,7 @@ from sevnav.perception.training.state import (
 )
 from sevnav.perception.training.teacher_targets import TeacherTargets, teacher_targets
 from sevnav.perception.training.validation import (
+    ValidationScorer,
     reestimate_batchnorm_on_training_frames,
     validate,
 )
@@ -208,9 +217,11 @@ def _save_epoch(setup: RunSetup, improved: bool) -> None:
 
 
 def _selection_score(config: TrainConfig, row: dict[str, Any]) -> float:
-    """Lower is better: the validation loss, or the mean per-split validation RMSE."""
+    """Lower is better: the validation loss, the mean per-split RMSE, or the scorer's objective."""
     if config.select == "loss":
         return float(row["val_loss"])
+    if config.select == "costmap":
+        return float(row["val_grid"]["objective"])
     rmses = [
         m["RMSE"] for m in row.get("val_metrics_per_dataset", {}).values()
         if m.get("RMSE") is not None
@@ -267,11 +278,26 @@ def _teacher_targets(
     return targets if ctx.is_main else build(False)
 
 
-def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
+def _check_scorer(config: TrainConfig, sources: Sources, scorer: ValidationScorer | None) -> None:
+    """``select="costmap"`` needs a scorer that covers at least one validation split."""
+    if config.select != "costmap":
+        return
+    if scorer is None:
+        raise InputError("select 'costmap' needs a validation scorer (sevnav train hands one in)")
+    if not any(scorer.covers(v.dataset) for v in sources.val):
+        names = sorted({v.dataset for v in sources.val})
+        raise InputError(
+            f"select 'costmap' scores the costmap with a dataset's camera, and no validation "
+            f"split has one (datasets {names})"
+        )
+
+
+def _run(config: TrainConfig, ctx: DistContext, scorer: ValidationScorer | None) -> TrainResult:
     torch.manual_seed(config.seed)
     if config.teacher is not None and not Path(config.teacher).is_file():
         raise FileNotFoundError(f"teacher model file not found: {config.teacher}")
     sources = prepare_sources(config)
+    _check_scorer(config, sources, scorer)
     setup = prepare_model(config, sources, device=ctx.device, is_main=ctx.is_main)
     model, optimizer, state = setup.model, setup.optimizer, setup.state
     if ctx.is_main:
@@ -345,7 +371,9 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
                     batch_size=config.effective_batch_size,
                     device=ctx.device,
                 )
-            val = validate(model, sources.val, setup, config, epoch=epoch, device=ctx.device)
+            val = validate(
+                model, sources.val, setup, config, epoch=epoch, device=ctx.device, scorer=scorer
+            )
         # after validation: its loaders draw from torch's RNG too, and a resumed run skips them
         rng = ctx.all_gather_object(capture_rng())
         if ctx.is_main:
@@ -374,13 +402,20 @@ def _run(config: TrainConfig, ctx: DistContext) -> TrainResult:
     )
 
 
-def train(config: TrainConfig, ctx: DistContext | None = None) -> TrainResult:
+def train(
+    config: TrainConfig,
+    ctx: DistContext | None = None,
+    *,
+    scorer: ValidationScorer | None = None,
+) -> TrainResult:
     """Run (or resume) one training stage.
 
     Args:
         config: The run's configuration.
         ctx: Process-group context; None joins the one ``torchrun`` set up (or runs as a
             world of one) and leaves it at the end.
+        scorer: Scores every validation of a levels stage beyond the pixel metrics (its result
+            is ``val_grid`` in ``metrics.jsonl``); required by ``select="costmap"``.
 
     Returns:
         The result; files are in ``config.out_dir`` (see :mod:`~sevnav.perception.training.state`).
@@ -393,7 +428,7 @@ def train(config: TrainConfig, ctx: DistContext | None = None) -> TrainResult:
     own = ctx is None
     ctx = init_distributed(config.device) if ctx is None else ctx
     try:
-        return _run(config, ctx)
+        return _run(config, ctx, scorer)
     finally:
         if own:
             shutdown_distributed(ctx)

@@ -62,12 +62,14 @@ class ValSource:
         positions: Frame indices that are validation frames.
         head: Output channels ``[start, stop)`` of the split's class head (``pretrain``;
             None otherwise).
+        dataset: Dataset name as ``open_dataset`` knows it (``camvid``, ...); empty if unknown.
     """
 
     label: str
     frames: Sequence[Frame]
     positions: NDArray[np.int64]
     head: tuple[int, int] | None = None
+    dataset: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,10 +154,12 @@ def prepare_sources(config: TrainConfig) -> Sources:
         train.append(frames)
         positions.append(np.flatnonzero(~held))
         if held.any():
-            val.append(ValSource(f"{spec.name}:{spec.split}+holdout", frames, np.flatnonzero(held)))
+            label = f"{spec.name}:{spec.split}+holdout"
+            val.append(ValSource(label, frames, np.flatnonzero(held), dataset=spec.name))
     for spec in config.val_datasets:
         frames = _open(spec)
-        val.append(ValSource(f"{spec.name}:{spec.split}", frames, np.arange(len(frames))))
+        label = f"{spec.name}:{spec.split}"
+        val.append(ValSource(label, frames, np.arange(len(frames)), dataset=spec.name))
     if not val:
         raise InputError(
             "no validation frames: give validation datasets (--val-datasets) or a larger "

@@ -6,6 +6,11 @@ compare validation losses only within one stage); the run's ``val_loss`` is the 
 over the splits, so every dataset counts the same. Levels stages also report the paper's
 metrics (R, Rw, P, Pw, MS, RMSE) over all validation frames; pretraining reports pixel accuracy.
 
+A :class:`ValidationScorer` handed to :func:`validate` also sees every validated frame's logits
+and levels at the input size and scores them beyond the pixels (``sevnav train --select
+costmap`` hands in the costmap objective of :mod:`sevnav.sim_env.operating_point`; perception
+itself imports nothing above it).
+
 With ``batchnorm_frames`` set, :func:`reestimate_batchnorm_on_training_frames` first replaces
 the BatchNorm running statistics by their average over that many unaugmented training frames
 with dropout off (why: :mod:`sevnav.perception.batchnorm`), so what is validated, selected and
@@ -17,10 +22,11 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
+from numpy.typing import NDArray
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
@@ -35,7 +41,40 @@ if TYPE_CHECKING:
     from sevnav.perception.training.config import TrainConfig
     from sevnav.perception.training.setup import RunSetup, ValSource
 
-__all__ = ["batchnorm_keys", "reestimate_batchnorm_on_training_frames", "validate"]
+__all__ = [
+    "ValidationScorer",
+    "batchnorm_keys",
+    "reestimate_batchnorm_on_training_frames",
+    "validate",
+]
+
+
+class ValidationScorer(Protocol):
+    """Scores validation predictions of a levels stage beyond the pixel metrics.
+
+    :func:`validate` calls :meth:`reset`, then :meth:`update` once per validation frame of every
+    split whose dataset it :meth:`covers`, then :meth:`compute`; the result is the epoch's
+    ``val_grid`` in ``metrics.jsonl`` and, with ``select="costmap"``, its ``"objective"``
+    picks ``best.pt``.
+    """
+
+    def covers(self, dataset: str) -> bool:
+        """Whether frames of ``dataset`` (a dataset name such as ``"camvid"``) can be scored."""
+        ...
+
+    def reset(self) -> None:
+        """Forget the frames of the previous validation."""
+        ...
+
+    def update(
+        self, split: str, dataset: str, levels: NDArray[np.uint8], logits: NDArray[np.float32]
+    ) -> None:
+        """Add one frame: ``(h, w)`` levels (0 void, 1..3) and ``(3, h, w)`` logits, input size."""
+        ...
+
+    def compute(self) -> dict[str, Any]:
+        """The scores; ``"objective"`` (float, lower is better) is what selection uses."""
+        ...
 
 
 def batchnorm_keys(sizes: Sequence[int], count: int) -> list[SampleKey]:
@@ -95,6 +134,15 @@ def _update_metrics(
         metrics.update(p, g)
 
 
+def _update_scorer(
+    scorer: ValidationScorer, source: ValSource, logits: torch.Tensor, target: torch.Tensor
+) -> None:
+    levels = (target + 1).to(torch.uint8).cpu().numpy()  # void −1 → 0
+    values = logits.float().cpu().numpy()
+    for lv, lg in zip(levels, values, strict=True):
+        scorer.update(source.label, source.dataset, lv, lg)
+
+
 def _class_heads(sources: Sequence[ValSource], setup: RunSetup) -> list[tuple[int, int]]:
     """Per validation split, its head's output channels (all of them when it has none)."""
     return [s.head or (0, len(setup.class_names)) for s in sources]
@@ -109,6 +157,7 @@ def validate(
     *,
     epoch: int,
     device: torch.device,
+    scorer: ValidationScorer | None = None,
 ) -> dict[str, Any]:
     """Validation loss per split and overall, and validation metrics.
 
@@ -119,14 +168,20 @@ def validate(
         config: The run's configuration (batch size, loss, caps, workers, progress).
         epoch: Epoch number shown on the progress bar.
         device: Device of ``model``.
+        scorer: Also scores the levels stages' predictions (None: pixel metrics only).
 
     Returns:
         ``{"val_loss": float, "val_loss_per_dataset": {label: float}, "val_metrics": dict,
         "val_metrics_per_dataset": {label: dict}}`` (the last empty when pretraining); the
         metrics are those of ``DriveabilityMetrics.compute`` for levels stages and
-        ``{"accuracy", "n_pixels"}`` for pretraining.
+        ``{"accuracy", "n_pixels"}`` for pretraining. With a scorer (levels stages), also
+        ``"val_grid"``: its :meth:`ValidationScorer.compute`.
     """
     model.eval()
+    if setup.target != "levels":
+        scorer = None
+    if scorer is not None:
+        scorer.reset()
     soft = config.stage != "pretrain" and config.loss == "sord"
     samples = SegmentationSamples(
         [s.frames for s in sources],
@@ -178,6 +233,8 @@ def validate(
             if setup.target == "levels":
                 _update_metrics(metrics, logits, target)
                 _update_metrics(split_metrics, logits, target)
+                if scorer is not None and scorer.covers(source.dataset):
+                    _update_scorer(scorer, source, logits, target)
             else:
                 mask = target >= 0
                 correct += int((logits.argmax(dim=1)[mask] == target[mask]).sum())
@@ -193,9 +250,12 @@ def validate(
     else:
         accuracy = correct / valid_total if valid_total else float("nan")
         val_metrics = {"accuracy": accuracy, "n_pixels": valid_total}
-    return {
+    result = {
         "val_loss": val_loss,
         "val_loss_per_dataset": per_dataset,
         "val_metrics": val_metrics,
         "val_metrics_per_dataset": metrics_per_dataset,
     }
+    if scorer is not None:
+        result["val_grid"] = scorer.compute()
+    return result

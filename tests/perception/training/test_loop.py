@@ -478,3 +478,59 @@ def test_a_run_saved_before_distillation_existed_resumes(camvid, tmp_path):
     save_state(path, state, kind="resume")
     resumed = loop.train(_config(camvid, tmp_path, epochs=2, resume=True))
     assert [h["epoch"] for h in resumed.history] == [1, 2]
+
+
+class _ScriptedScorer:
+    """A validation scorer whose objective at the n-th validation is scripted."""
+
+    def __init__(self, objectives, dataset="camvid"):
+        self.objectives, self.dataset = list(objectives), dataset
+        self.validations, self.frames = 0, []
+
+    def covers(self, dataset):
+        return dataset == self.dataset
+
+    def reset(self):
+        self.validations += 1
+
+    def update(self, split, dataset, levels, logits):
+        self.frames.append((self.validations, split, dataset, levels, logits))
+
+    def compute(self):
+        return {"objective": self.objectives[self.validations - 1]}
+
+
+def test_select_costmap_keeps_the_epoch_of_the_lowest_scorer_objective(camvid, tmp_path):
+    scorer = _ScriptedScorer([0.9, 0.2, 0.5])
+    config = _config(camvid, tmp_path, epochs=3, select="costmap")
+    result = loop.train(config, scorer=scorer)
+    assert result.best_epoch == 2
+    rows = [json.loads(r) for r in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert [r["val_grid"]["objective"] for r in rows] == [0.9, 0.2, 0.5]
+    assert [r["best"] for r in rows] == [True, True, False]
+    _, info = load_model(tmp_path / "best.pt")
+    assert info["meta"]["epoch"] == 2
+    # every validation frame of the covered split reached the scorer, at the input size
+    assert [f[0] for f in scorer.frames] == [1] * 4 + [2] * 4 + [3] * 4
+    for _, split, dataset, levels, logits in scorer.frames:
+        assert (split, dataset) == ("camvid:val", "camvid")
+        assert levels.dtype == np.uint8 and levels.shape == SIZE and levels.max() <= 3
+        assert logits.dtype == np.float32 and logits.shape == (3, *SIZE)
+
+
+def test_a_scorer_beside_rmse_selection_is_recorded_but_does_not_select(camvid, tmp_path):
+    scorer = _ScriptedScorer([0.1])
+    result = loop.train(_config(camvid, tmp_path, select="rmse"), scorer=scorer)
+    assert result.history[0]["val_grid"] == {"objective": 0.1}
+    assert result.history[0]["selection_score"] == result.history[0]["val_metrics"]["RMSE"]
+
+
+def test_select_costmap_needs_a_scorer_that_covers_a_validation_split(camvid, tmp_path):
+    config = _config(camvid, tmp_path, select="costmap")
+    with pytest.raises(ValueError, match="needs a validation scorer"):
+        loop.train(config)
+    with pytest.raises(ValueError, match=r"no validation split has one \(datasets \['camvid'\]\)"):
+        loop.train(config, scorer=_ScriptedScorer([0.1], dataset="ycor"))
+    assert not any(tmp_path.iterdir())  # refused before anything was written
+    with pytest.raises(ValueError, match="not pretraining classes"):
+        _config(camvid, tmp_path, select="costmap", stage="pretrain")
