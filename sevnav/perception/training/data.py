@@ -353,7 +353,7 @@ class BalancedBatchSampler:
             augment: Give every sample an augmentation seed (else seed −1: no augmentation).
 
         Raises:
-            InputError: A source too small for one batch on every rank, or bad counts.
+            ValueError: A source too small for one batch on every rank, or bad counts.
         """
         self.sizes = [int(s) for s in sizes]
         counts = (
