@@ -129,7 +129,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--select", choices=("loss", "rmse", "costmap"), default="loss",
         help="what picks best.pt: validation loss, mean per-split validation RMSE, or the "
         "costmap objective (far_lethal / 0.10 + near_missed / 0.20, mean over the validation "
-        "splits with a dataset camera, at the best temperature of a ladder 0.25-2)",
+        "splits with a dataset camera, at the best temperature of a ladder 0.125-2)",
     )  # fmt: skip
     o.add_argument(
         "--batchnorm-frames", type=int, default=0, metavar="N",

@@ -179,9 +179,10 @@ def fit_costmap_temperature(
     return CostmapTemperatureFit(ladder[best], objectives[best], table)
 
 
-SELECTION_TEMPERATURES = tuple(temperature_ladder(1.0, low=0.25, high=2.0, steps_per_doubling=4))
-"""Temperatures :class:`CostmapObjectiveScorer` tries by default: 0.25 to 2, four per doubling
-(calibrated models of this project sit near 0.4–0.6)."""
+SELECTION_TEMPERATURES = tuple(temperature_ladder(1.0, low=0.125, high=2.0, steps_per_doubling=4))
+"""Temperatures :class:`CostmapObjectiveScorer` tries by default: 0.125 to 2, four per doubling.
+At the model's input size the campaign's models score best near 0.25–0.3, sharper than the
+0.4–0.6 that calibration at frame size gives them, and above about 1.2 nothing is lethal."""
 
 
 def _softmax(logits: NDArray[np.float32], temperature: float) -> NDArray[np.float32]:
