@@ -375,7 +375,7 @@ def test_several_images_and_a_folder_keep_their_names(frame, models, tmp_path, c
         ("b", "1", "1"),
     ]
     assert all(float(r["J"]) > 0 and float(r["goal_x_m"]) > 10 for r in rows)
-    assert float(rows[0]["total_s"]) > float(rows[1]["total_s"])  # start-up on the first frame
+    assert all(float(r["total_s"]) > 0 for r in rows)  # no timing order: the machine is shared
     assert len(capsys.readouterr().out.strip().splitlines()) == 4  # 3 frames + the summary
 
 
