@@ -20,8 +20,8 @@ captured = {}
 _real_train = training.train
 
 
-def _capture(config, ctx=None):
-    captured["result"] = _real_train(config, ctx)
+def _capture(config, ctx=None, **kwargs):
+    captured["result"] = _real_train(config, ctx, **kwargs)
     return captured["result"]
 
 
