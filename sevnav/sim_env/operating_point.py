@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -96,6 +96,13 @@ def temperature_ladder(
     return [around * 2.0 ** (k / steps_per_doubling) for k in range(first, last + 1)]
 
 
+def _checked_tolerances(tolerances: tuple[float, float]) -> tuple[float, float]:
+    tol_far, tol_near = tolerances
+    if not (tol_far > 0 and tol_near > 0):
+        raise InputError(f"tolerances must be > 0, got {tolerances}")
+    return tol_far, tol_near
+
+
 def costmap_objective(
     per_split: dict[str, dict[str, float]], tolerances: tuple[float, float] = DEFAULT_TOLERANCES
 ) -> float:
@@ -106,9 +113,7 @@ def costmap_objective(
         ...                    "b": {"far_lethal": float("nan"), "near_missed": 0.4}})
         2.25
     """
-    tol_far, tol_near = tolerances
-    if not (tol_far > 0 and tol_near > 0):
-        raise InputError(f"tolerances must be > 0, got {tolerances}")
+    tol_far, tol_near = _checked_tolerances(tolerances)
     scores = []
     for metrics in per_split.values():
         terms = [
@@ -121,62 +126,6 @@ def costmap_objective(
     if not scores:
         raise InputError("no split has a ground-truth cell in either grid metric's band")
     return float(np.mean(scores))
-
-
-def fit_costmap_temperature(
-    segmenter: Segmenter,
-    splits: Sequence[tuple[str, str, Sequence[Frame]]],
-    *,
-    temperatures: Sequence[float],
-    tolerances: tuple[float, float] = DEFAULT_TOLERANCES,
-) -> CostmapTemperatureFit:
-    """The temperature of ``temperatures`` whose costmaps minimise :func:`costmap_objective`.
-
-    Each frame is projected with its dataset's documented camera for its size
-    (:func:`~sevnav.sim_env.cameras.default_camera`) on the default grid (0.1 m, x 0–20 m,
-    y ±10 m), as ``sevnav evaluate`` computes the grid metrics.
-
-    Args:
-        segmenter: The model; its own temperature is ignored.
-        splits: ``(label, dataset name, frames)`` per labelled split.
-        temperatures: Candidate temperatures (> 0), e.g. :func:`temperature_ladder`.
-        tolerances: ``(far_lethal, near_missed)`` scales of :func:`costmap_objective`.
-
-    Returns:
-        The chosen temperature (the lowest on ties), its objective and the whole table.
-
-    Raises:
-        ValueError: No split, no frames, a bad temperature, or a dataset without a camera.
-    """
-    ladder = sorted(float(t) for t in temperatures)
-    if not ladder or not all(math.isfinite(t) and t > 0 for t in ladder):
-        raise InputError(f"temperatures must be positive numbers, got {list(temperatures)}")
-    if not splits:
-        raise InputError("fitting a costmap temperature needs at least one labelled split")
-    metrics = {t: {label: GridMetrics() for label, _, _ in splits} for t in ladder}
-    for label, dataset, frames in splits:
-        if dataset not in DATASET_CAMERAS:
-            raise InputError(
-                f"no camera assumption for dataset {dataset!r}; known: {', '.join(DATASET_CAMERAS)}"
-            )
-        if len(frames) == 0:
-            raise InputError(f"split {label} has no frames")
-        projected = ProjectedGridMetrics(functools.partial(default_camera, dataset))
-        for frame in frames:
-            size = frame.levels.shape
-            projector = projected.projector(size)
-            truth = projector.project_labels(frame.levels)
-            logits = segmenter.logits(frame.image)
-            for t in ladder:
-                probs = segmenter.from_logits(logits, size, temperature=t).probs
-                metrics[t][label].update(truth, projector.costmap(probs))
-    objectives, table = [], []
-    for t in ladder:
-        per_split = {label: m.compute() for label, m in metrics[t].items()}
-        objectives.append(costmap_objective(per_split, tolerances))
-        table.append({"temperature": t, "objective": objectives[-1], "splits": per_split})
-    best = int(np.argmin(objectives))  # the first minimum: the lowest T on ties
-    return CostmapTemperatureFit(ladder[best], objectives[best], table)
 
 
 SELECTION_TEMPERATURES = tuple(temperature_ladder(1.0, low=0.125, high=2.0, steps_per_doubling=4))
@@ -223,9 +172,8 @@ class CostmapObjectiveScorer:
         ladder = sorted(float(t) for t in temperatures)
         if not ladder or not all(math.isfinite(t) and t > 0 for t in ladder):
             raise InputError(f"temperatures must be positive numbers, got {list(temperatures)}")
-        costmap_objective({"check": {"far_lethal": 0.0, "near_missed": 0.0}}, tolerances)
         self.temperatures = ladder
-        self.tolerances = tolerances
+        self.tolerances = _checked_tolerances(tolerances)
         self._projected: dict[str, ProjectedGridMetrics] = {}
         self._metrics: dict[float, dict[str, GridMetrics]] = {}
         self.reset()
@@ -252,14 +200,31 @@ class CostmapObjectiveScorer:
         Raises:
             ValueError: A dataset without a camera, or shapes that do not match.
         """
-        if not self.covers(dataset):
-            raise InputError(
-                f"no camera assumption for dataset {dataset!r}; known: {', '.join(DATASET_CAMERAS)}"
-            )
         lg = np.asarray(logits, dtype=np.float32)
         if lg.ndim != 3 or lg.shape[0] != 3 or lg.shape[1:] != np.shape(levels):
             raise InputError(
                 f"logits must be (3, h, w) at the levels' size {np.shape(levels)}, got {lg.shape}"
+            )
+        self.add(split, dataset, levels, lambda t: _softmax(lg, t))
+
+    def add(
+        self,
+        split: str,
+        dataset: str,
+        levels: NDArray[np.uint8],
+        probs_at: Callable[[float], NDArray[np.float32]],
+    ) -> None:
+        """Add one frame whose ``(3, h, w)`` probabilities at temperature ``T`` are ``probs_at(T)``.
+
+        :meth:`update` is this with ``softmax(logits / T)``; :func:`fit_costmap_temperature`
+        passes the segmenter's probabilities at frame size.
+
+        Raises:
+            ValueError: A dataset without a camera.
+        """
+        if not self.covers(dataset):
+            raise InputError(
+                f"no camera assumption for dataset {dataset!r}; known: {', '.join(DATASET_CAMERAS)}"
             )
         if dataset not in self._projected:
             self._projected[dataset] = ProjectedGridMetrics(
@@ -269,7 +234,30 @@ class CostmapObjectiveScorer:
         truth = projector.project_labels(levels)
         for t in self.temperatures:
             grid = self._metrics[t].setdefault(split, GridMetrics())
-            grid.update(truth, projector.costmap(_softmax(lg, t)))
+            grid.update(truth, projector.costmap(probs_at(t)))
+
+    def table(self) -> list[dict[str, Any]]:
+        """One row per temperature, increasing: ``{"temperature", "objective", "splits"}``.
+
+        ``"splits"`` maps each split to its ``{"far_lethal", "near_missed"}`` (NaN for an
+        empty band), as :attr:`CostmapTemperatureFit.table`.
+
+        Raises:
+            ValueError: No frame was added, or no band of any split held a cell.
+        """
+        if not any(self._metrics[t] for t in self.temperatures):
+            raise InputError("the costmap objective needs at least one validated frame")
+        rows = []
+        for t in self.temperatures:
+            per_split = {label: m.compute() for label, m in self._metrics[t].items()}
+            rows.append(
+                {
+                    "temperature": t,
+                    "objective": costmap_objective(per_split, self.tolerances),
+                    "splits": per_split,
+                }
+            )
+        return rows
 
     def compute(self) -> dict[str, Any]:
         """The best temperature's row, and the rows of every temperature.
@@ -284,20 +272,65 @@ class CostmapObjectiveScorer:
         Raises:
             ValueError: No frame was added, or no band of any split held a cell.
         """
-        if not any(self._metrics[t] for t in self.temperatures):
-            raise InputError("the costmap objective needs at least one validated frame")
-        ladder: list[dict[str, Any]] = []
-        for t in self.temperatures:
-            per_split = {label: m.compute() for label, m in self._metrics[t].items()}
-            ladder.append(
-                {
-                    "temperature": t,
-                    "objective": costmap_objective(per_split, self.tolerances),
-                    "splits": {
-                        label: {k: (None if math.isnan(v) else v) for k, v in m.items()}
-                        for label, m in per_split.items()
-                    },
-                }
-            )
+        ladder = [
+            {
+                **row,
+                "splits": {
+                    label: {k: (None if math.isnan(v) else v) for k, v in m.items()}
+                    for label, m in row["splits"].items()
+                },
+            }
+            for row in self.table()
+        ]
         best = min(ladder, key=lambda row: float(row["objective"]))  # the first: lowest T on ties
         return {**best, "ladder": ladder}
+
+
+def fit_costmap_temperature(
+    segmenter: Segmenter,
+    splits: Sequence[tuple[str, str, Sequence[Frame]]],
+    *,
+    temperatures: Sequence[float],
+    tolerances: tuple[float, float] = DEFAULT_TOLERANCES,
+) -> CostmapTemperatureFit:
+    """The temperature of ``temperatures`` whose costmaps minimise :func:`costmap_objective`.
+
+    Each frame is projected with its dataset's documented camera for its size
+    (:func:`~sevnav.sim_env.cameras.default_camera`) on the default grid (0.1 m, x 0–20 m,
+    y ±10 m), as ``sevnav evaluate`` computes the grid metrics.
+
+    Args:
+        segmenter: The model; its own temperature is ignored.
+        splits: ``(label, dataset name, frames)`` per labelled split.
+        temperatures: Candidate temperatures (> 0), e.g. :func:`temperature_ladder`.
+        tolerances: ``(far_lethal, near_missed)`` scales of :func:`costmap_objective`.
+
+    Returns:
+        The chosen temperature (the lowest on ties), its objective and the whole table.
+
+    Raises:
+        ValueError: No split, no frames, a bad temperature, or a dataset without a camera.
+    """
+    scorer = CostmapObjectiveScorer(temperatures=temperatures, tolerances=tolerances)
+    if not splits:
+        raise InputError("fitting a costmap temperature needs at least one labelled split")
+    for label, dataset, frames in splits:
+        if not scorer.covers(dataset):
+            raise InputError(
+                f"no camera assumption for dataset {dataset!r}; known: {', '.join(DATASET_CAMERAS)}"
+            )
+        if len(frames) == 0:
+            raise InputError(f"split {label} has no frames")
+        for frame in frames:
+            logits = segmenter.logits(frame.image)  # once per frame; each T re-uses it
+            size = (int(frame.levels.shape[0]), int(frame.levels.shape[1]))
+
+            def probs_at(
+                t: float, z: NDArray[np.float32] = logits, hw: tuple[int, int] = size
+            ) -> NDArray[np.float32]:
+                return segmenter.from_logits(z, hw, temperature=t).probs
+
+            scorer.add(label, dataset, frame.levels, probs_at)
+    table = scorer.table()
+    best = min(table, key=lambda row: float(row["objective"]))  # the first: lowest T on ties
+    return CostmapTemperatureFit(best["temperature"], best["objective"], table)
