@@ -73,6 +73,9 @@ def test_draws_reach_the_run_configuration_and_fill_the_batches(camvid, tmp_path
     assert main(_swap(argv, "--batch-size", "3")) == 0
     config = json.loads((tmp_path / "config.json").read_text())
     assert config["draws"] == [1, 2] and config["batch_size"] == 3
+    # 1 train + 2 val frames per batch: val's 2 frames give one step (one of each would give 2)
+    row = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[0])
+    assert row["steps"] == 1
 
 
 def test_select_costmap_scores_every_epoch_on_the_grid_and_picks_by_it(camvid, tmp_path):
