@@ -1,22 +1,29 @@
-"""Camera frames from image files or encoded bytes, shrunk for the model as they are decoded.
+"""Camera frames from image files or encoded bytes: one decode rule for every frame source.
 
-The model runs at a few hundred pixels (``Segmenter.input_size``) and the costmap needs far fewer,
-so :func:`read_frame` and :func:`decode_frame` return a frame with its longer side at most
-:data:`MAX_FRAME_SIDE` pixels (aspect ratio kept; a camera model follows with
-``CameraModel.scaled_to``). The size comes from the file's header (Pillow, no pixel decoded).
-JPEG frames are decoded directly at 1/2, 1/4 or 1/8 of their size (libjpeg's DCT scaling), other
-formats at full size; both are then shrunk with area averaging. A frame that would decode to more
-than :data:`MAX_DECODED_PIXELS` is refused before anything is decoded: PNG and other formats up
-to 100 MP (e.g. 12000 × 8000), JPEG up to 64 times that. Measured on a shared 2-core machine: a
-20000 × 20000 JPEG reads in 0.4–0.6 s within 150 MB; the same PNG is refused at once (its full
-decode took 11–95 s and 2.4 GB there, depending on the load).
+Image files, dataset images and labels, and the JPEG / PNG data of ROS ``CompressedImage``
+messages are all decoded here, from bytes read by Python (a file name never reaches OpenCV, so a
+name that is not valid UTF-8 is read like any other):
 
-A PNG is checked for completeness (chunk CRCs up to its ``IEND``) before OpenCV decodes it, so a
-truncated file is an :class:`~sevnav.errors.InputError` naming it, and libpng never prints its
-own "PNG input buffer is incomplete" on stderr.
+1. The size comes from the header (Pillow, no pixel decoded).
+2. A frame that would decode to more than :data:`MAX_DECODED_PIXELS` is refused before anything
+   is decoded. A baseline JPEG is decoded directly at 1/2, 1/4 or 1/8 of its size (libjpeg's DCT
+   scaling), so it may declare up to 64 times that; a progressive JPEG holds the coefficients of
+   the full-size image while it decodes, so its full size counts, as for PNG and other formats.
+3. The frame is decoded at the reduced size, then shrunk with area averaging to a longer side of
+   at most :data:`MAX_FRAME_SIDE` (aspect ratio kept; a camera model follows with
+   ``CameraModel.scaled_to``), or resized to a given ``size`` (a dataset image to its label).
+4. A damaged file is an :class:`~sevnav.errors.InputError` naming it: a PNG is checked for
+   complete chunks (CRCs up to ``IEND``, an ``IDAT``) before it is decoded; a JPEG on which
+   libjpeg warns ("Corrupt JPEG data", "Premature end of JPEG file") is refused rather than
+   returned part garbage. What libjpeg, libpng and OpenCV print is caught
+   (:mod:`~sevnav.perception.native_output`) and logged at debug level.
+
+Measured on a shared 2-core machine: a 20000 × 20000 JPEG reads in 0.4–0.6 s within 150 MB; the
+same PNG is refused at once (its full decode took 11–95 s and 2.4 GB there).
 
 Convention:
-    Sizes are ``(height, width)``; frames are ``(H, W, 3)`` uint8 RGB.
+    Sizes are ``(height, width)``; frames are ``(H, W, 3)`` uint8 RGB; 16-bit images are reduced
+    to 8 bits as ``round(v / 257)`` (65535 → 255).
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ import math
 import os
 import warnings
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, NamedTuple
 
 import cv2
 import numpy as np
@@ -34,14 +41,25 @@ from numpy.typing import NDArray
 from PIL import Image, JpegImagePlugin, PngImagePlugin, UnidentifiedImageError
 
 from sevnav.errors import InputError
+from sevnav.perception.native_output import JPEG_DAMAGE, native_messages
 
-__all__ = ["MAX_DECODED_PIXELS", "MAX_FRAME_SIDE", "decode_frame", "frame_size", "read_frame"]
+__all__ = [
+    "MAX_DECODED_PIXELS",
+    "MAX_FRAME_SIDE",
+    "Header",
+    "check_png",
+    "decode_frame",
+    "decode_pixels",
+    "frame_size",
+    "image_header",
+    "read_frame",
+]
 
 MAX_FRAME_SIDE = 2048
 """Longer side [px] of a frame as read: larger frames are shrunk while decoding."""
 
 MAX_DECODED_PIXELS = 100_000_000
-"""Most pixels decoded at once (300 MB of RGB): larger frames are refused, JPEG ones after 1/8."""
+"""Most pixels decoded at once (300 MB of RGB): larger frames are refused, baseline JPEG after 1/8."""
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_END = b"IEND\xaeB`\x82"  # the IEND chunk's type and its (constant) CRC
@@ -53,8 +71,21 @@ _REDUCED = {
 }
 
 
-def _header(fp: BinaryIO, name: str) -> tuple[str | None, tuple[int, int] | None]:
-    """``(format, (h, w))`` from the header alone; ``(None, None)`` if Pillow cannot tell."""
+class Header(NamedTuple):
+    """What an image file's header says.
+
+    Attributes:
+        format: Pillow's format name (``"PNG"``, ``"JPEG"``, ...), None if Pillow cannot tell.
+        size: ``(h, w)`` [px], None if Pillow cannot tell.
+        progressive: A progressive (multi-scan) JPEG.
+    """
+
+    format: str | None
+    size: tuple[int, int] | None
+    progressive: bool = False
+
+
+def _header(fp: BinaryIO, name: str) -> Header:
     prefix = fp.read(8)
     fp.seek(0)
     plugin = (
@@ -64,38 +95,48 @@ def _header(fp: BinaryIO, name: str) -> tuple[str | None, tuple[int, int] | None
         if prefix.startswith(_JPEG_SIGNATURE)
         else None
     )
-    fmt: str | None
     try:
-        if plugin is not None:  # no decompression-bomb limit: ours is checked below
+        if plugin is not None:  # no decompression-bomb limit: ours is checked by the caller
             header = plugin(fp)
-            fmt, (w, h) = header.format, header.size
+            fmt, (w, h), info = header.format, header.size, header.info
         else:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", Image.DecompressionBombWarning)
                 with Image.open(fp) as opened:
-                    fmt, (w, h) = opened.format, opened.size
+                    fmt, (w, h), info = opened.format, opened.size, opened.info
     except Image.DecompressionBombError as exc:
         raise InputError(f"{name} is too large to read as a frame ({exc})") from None
-    except (UnidentifiedImageError, SyntaxError, OSError, ValueError):
+    except (UnidentifiedImageError, SyntaxError, OSError, ValueError, IndexError, EOFError):
         if plugin is not None:
             raise InputError(f"cannot decode {name} as an image (corrupt or truncated)") from None
-        return None, None
+        return Header(None, None)
     finally:
         fp.seek(0)
-    return fmt, (int(h), int(w))
+    progressive = fmt == "JPEG" and bool(info.get("progressive") or info.get("progression"))
+    return Header(fmt, (int(h), int(w)), progressive)
 
 
-def _check_png(fp: BinaryIO, name: str) -> None:
-    """Refuse a PNG whose chunks are truncated or corrupt (OpenCV would print libpng's error)."""
+def image_header(data: bytes, name: str) -> Header:
+    """The header of encoded image bytes (no pixel decoded).
+
+    Raises:
+        InputError: A PNG or JPEG whose header is corrupt (named ``name``).
+    """
+    return _header(io.BytesIO(data), name)
+
+
+def check_png(data: bytes, name: str) -> None:
+    """Refuse a PNG whose chunks are truncated or corrupt, or that holds no image data.
+
+    Raises:
+        InputError: Naming ``name``.
+    """
     try:
-        with PngImagePlugin.PngImageFile(fp) as im:
+        with PngImagePlugin.PngImageFile(io.BytesIO(data)) as im:
             im.verify()
-        fp.seek(0)
-        complete = _PNG_END in fp.read()
-    except (SyntaxError, OSError, ValueError):
+        complete = _PNG_END in data
+    except (SyntaxError, OSError, ValueError, IndexError, EOFError):  # IndexError: no IDAT
         complete = False
-    finally:
-        fp.seek(0)
     if not complete:
         raise InputError(f"cannot decode {name} as an image (truncated or corrupt PNG)")
 
@@ -111,7 +152,7 @@ def frame_size(path: str | os.PathLike[str]) -> tuple[int, int] | None:
     if not path.is_file():
         raise FileNotFoundError(f"frame not found: {path}")
     with open(path, "rb") as fp:
-        return _header(fp, str(path))[1]
+        return _header(fp, str(path)).size
 
 
 def _reduction(size: tuple[int, int], max_side: int) -> int:
@@ -120,63 +161,125 @@ def _reduction(size: tuple[int, int], max_side: int) -> int:
     return 1 if ratio < 2 else min(8, 2 ** int(math.floor(math.log2(ratio))))
 
 
-def _shrink(image: NDArray[np.uint8], max_side: int) -> NDArray[np.uint8]:
+def _reduction_to(size: tuple[int, int], target: tuple[int, int]) -> int:
+    """The largest of 1, 2, 4, 8 that keeps both sides at least ``target``'s."""
+    k = 8
+    while k > 1 and (math.ceil(size[0] / k) < target[0] or math.ceil(size[1] / k) < target[1]):
+        k //= 2
+    return k
+
+
+def _to_rgb8(decoded: NDArray[np.generic], name: str) -> NDArray[np.uint8]:
+    """OpenCV's BGR / BGRA / gray, 8 or 16 bits, as ``(H, W, 3)`` uint8 RGB."""
+    if decoded.dtype == np.uint16:
+        decoded = np.rint(decoded.astype(np.float32) / 257.0).astype(np.uint8)
+    elif decoded.dtype != np.uint8:
+        raise InputError(f"{name}: expected an 8- or 16-bit image, got {decoded.dtype} pixels")
+    if decoded.ndim == 2:
+        return np.asarray(cv2.cvtColor(decoded, cv2.COLOR_GRAY2RGB), dtype=np.uint8)
+    code = cv2.COLOR_BGRA2RGB if decoded.shape[2] == 4 else cv2.COLOR_BGR2RGB
+    return np.asarray(cv2.cvtColor(decoded, code), dtype=np.uint8)
+
+
+def decode_pixels(data: bytes, flag: int, name: str, *, jpeg: bool) -> NDArray[np.generic]:
+    """``cv2.imdecode`` of bytes whose size was checked, with what libraries print caught.
+
+    Raises:
+        InputError: Not decodable, or a JPEG on which libjpeg warned (damaged data).
+    """
+    array = np.frombuffer(data, dtype=np.uint8)
+    with native_messages(f"decoding {name}") as lines:
+        try:
+            decoded = cv2.imdecode(array, flag) if array.size else None
+        except cv2.error:  # e.g. beyond OpenCV's own pixel limit
+            decoded = None
+    if decoded is None:
+        raise InputError(f"cannot decode {name} as an image (corrupt or not an image file)")
+    damage = [line for line in lines if line.startswith(JPEG_DAMAGE)] if jpeg else []
+    if damage:
+        raise InputError(f"cannot decode {name} as an image (damaged JPEG: {damage[0]})")
+    return np.asarray(decoded)
+
+
+def _resize(image: NDArray[np.uint8], size: tuple[int, int]) -> NDArray[np.uint8]:
+    h, w = size
+    if image.shape[:2] == (h, w):
+        return image
+    shrink = h <= image.shape[0] and w <= image.shape[1]
+    interp = cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
+    return np.asarray(cv2.resize(image, (w, h), interpolation=interp), dtype=np.uint8)
+
+
+def _fit(image: NDArray[np.uint8], max_side: int) -> NDArray[np.uint8]:
     h, w = image.shape[:2]
     if max(h, w) <= max_side:
         return image
     s = max_side / max(h, w)
-    size = (max(1, round(w * s)), max(1, round(h * s)))
-    return np.asarray(cv2.resize(image, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
+    return _resize(image, (max(1, round(h * s)), max(1, round(w * s))))
 
 
-def _decode(fp: BinaryIO, name: str, max_side: int) -> NDArray[np.uint8]:
+def _decode(
+    data: bytes, name: str, max_side: int, size: tuple[int, int] | None
+) -> NDArray[np.uint8]:
     if max_side < 1:
         raise InputError(f"max_side must be >= 1 [px], got {max_side}")
-    fmt, size = _header(fp, name)
-    k = _reduction(size, max_side) if fmt == "JPEG" and size is not None else 1
-    if size is not None and math.ceil(size[0] / k) * math.ceil(size[1] / k) > MAX_DECODED_PIXELS:
-        limit = MAX_DECODED_PIXELS * (64 if fmt == "JPEG" else 1)
+    if size is not None and (len(size) != 2 or min(size) < 1):
+        raise InputError(f"size must be (height, width) >= 1 [px], got {size}")
+    fmt, full, progressive = _header(io.BytesIO(data), name)
+    k = 1
+    if fmt == "JPEG" and full is not None and not progressive:
+        k = _reduction(full, max_side) if size is None else _reduction_to(full, size)
+    if full is not None and math.ceil(full[0] / k) * math.ceil(full[1] / k) > MAX_DECODED_PIXELS:
+        kind = "progressive JPEG" if progressive else (fmt or "such")
+        limit = MAX_DECODED_PIXELS * (64 if fmt == "JPEG" and not progressive else 1)
         raise InputError(
-            f"{name} is {size[1]}×{size[0]} px ({size[0] * size[1] / 1e6:.0f} MP); sevnav reads "
-            f"{fmt or 'such'} frames up to {limit / 1e6:.0f} MP"
+            f"{name} is {full[1]}×{full[0]} px ({full[0] * full[1] / 1e6:.0f} MP); sevnav reads "
+            f"{kind} frames up to {limit / 1e6:.0f} MP"
         )
     if fmt == "PNG":
-        _check_png(fp, name)
-    flag = _REDUCED[k] if k > 1 else cv2.IMREAD_COLOR  # JPEG: decoded at 1/k by libjpeg
-    data = np.frombuffer(fp.read(), dtype=np.uint8)
-    decoded = cv2.imdecode(data, flag) if data.size else None
-    if decoded is None:
-        raise InputError(f"cannot decode {name} as an image (corrupt or not an image file)")
-    bgr: NDArray[np.uint8] = np.asarray(decoded, dtype=np.uint8)
-    return np.asarray(cv2.cvtColor(_shrink(bgr, max_side), cv2.COLOR_BGR2RGB), dtype=np.uint8)
+        check_png(data, name)
+    if fmt == "JPEG":  # decoded at 1/k by libjpeg; EXIF orientation applied
+        flag = _REDUCED[k] if k > 1 else cv2.IMREAD_COLOR
+    else:
+        flag = cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH
+    rgb = _to_rgb8(decode_pixels(data, flag, name, jpeg=fmt == "JPEG"), name)
+    return _fit(rgb, max_side) if size is None else _resize(rgb, (int(size[0]), int(size[1])))
 
 
 def read_frame(
-    path: str | os.PathLike[str], *, max_side: int = MAX_FRAME_SIDE
+    path: str | os.PathLike[str],
+    *,
+    max_side: int = MAX_FRAME_SIDE,
+    size: tuple[int, int] | None = None,
 ) -> NDArray[np.uint8]:
     """Read a camera frame as RGB, shrunk while decoding to a longer side of ``max_side`` px.
 
     Args:
         path: An image file (any format OpenCV decodes; EXIF orientation applied).
         max_side: Longest side [px] of the returned frame; smaller frames keep their size.
+        size: ``(height, width)`` [px] to return instead (``max_side`` then unused): shrunk
+            with area averaging, enlarged bilinearly.
 
     Returns:
         ``(H, W, 3)`` uint8 RGB, ``max(H, W) <= max_side``, the file's aspect ratio (to a pixel).
 
     Raises:
         FileNotFoundError: No file at ``path``.
-        InputError: Not a decodable image, a truncated PNG, or one that would decode to more
-            than :data:`MAX_DECODED_PIXELS`.
+        InputError: Not a decodable image, a damaged PNG or JPEG, or one that would decode to
+            more than :data:`MAX_DECODED_PIXELS`.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"frame not found: {path}")
-    with open(path, "rb") as fp:
-        return _decode(fp, str(path), int(max_side))
+    return _decode(path.read_bytes(), str(path), int(max_side), size)
 
 
 def decode_frame(
-    data: bytes, *, max_side: int = MAX_FRAME_SIDE, name: str = "the image"
+    data: bytes,
+    *,
+    max_side: int = MAX_FRAME_SIDE,
+    name: str = "the image",
+    size: tuple[int, int] | None = None,
 ) -> NDArray[np.uint8]:
     """:func:`read_frame` for encoded bytes (a ROS ``CompressedImage``, a download).
 
@@ -184,6 +287,7 @@ def decode_frame(
         data: The encoded image (PNG, JPEG, ...).
         max_side: Longest side [px] of the returned frame.
         name: What the bytes are, for messages (``"image 12 of /camera/compressed"``).
+        size: As in :func:`read_frame`.
 
     Returns:
         ``(H, W, 3)`` uint8 RGB, ``max(H, W) <= max_side``.
@@ -191,4 +295,4 @@ def decode_frame(
     Raises:
         InputError: As :func:`read_frame`.
     """
-    return _decode(io.BytesIO(data), name, int(max_side))
+    return _decode(bytes(data), name, int(max_side), size)
