@@ -59,7 +59,7 @@ MAX_FRAME_SIDE = 2048
 """Longer side [px] of a frame as read: larger frames are shrunk while decoding."""
 
 MAX_DECODED_PIXELS = 100_000_000
-"""Most pixels decoded at once (300 MB of RGB): larger frames are refused, baseline JPEG after 1/8."""
+"""Most pixels decoded at once (300 MB of RGB); larger frames are refused (baseline JPEG at 1/8)."""
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_END = b"IEND\xaeB`\x82"  # the IEND chunk's type and its (constant) CRC

@@ -102,7 +102,8 @@ def _checked_label(path: Path) -> bytes:
     if h * w > MAX_LABEL_PIXELS:
         raise InputError(
             f"{path}: label of {w}×{h} px ({h * w / 1e6:.0f} MP); sevnav reads labels up to "
-            f"{MAX_LABEL_PIXELS / 1e6:.0f} MP and never resizes them (a resized id is another class)"
+            f"{MAX_LABEL_PIXELS / 1e6:.0f} MP and never resizes them (a resized id is another "
+            "class)"
         )
     if header.format == "PNG":
         check_png(data, str(path))
