@@ -18,7 +18,7 @@ ALLOWED = {
     "planning": {"costmap", "levels"},
     "pipeline": {"costmap", "levels", "perception", "planning"},
     "sim_env": {"costmap", "levels", "perception", "pipeline", "planning"},
-    "rosbag": {"costmap", "levels"},
+    "rosbag": {"costmap", "levels", "perception"},
 }
 
 # modules of ours that every component may import: each imports nothing of ours
@@ -63,6 +63,9 @@ def test_dependency_direction(component):
                 continue
             assert target in ALLOWED, f"{path.name} imports {name}, which no component may import"
             assert target in ALLOWED[component], f"{path.name} imports {name}"
+            if component == "rosbag" and target == "perception":
+                # the one decode rule for frames, nothing of the model
+                assert name.startswith("sevnav.perception.image_files"), f"{path.name}: {name}"
             if component == "sim_env" and target == "perception":
                 # only the dataset readers at module level; the Segmenter lazily
                 assert name.startswith(("sevnav.perception.datasets", "sevnav.perception"))

@@ -50,6 +50,7 @@ __all__ = [
     "check_png",
     "decode_frame",
     "decode_pixels",
+    "fit_frame",
     "frame_size",
     "image_header",
     "read_frame",
@@ -210,7 +211,16 @@ def _resize(image: NDArray[np.uint8], size: tuple[int, int]) -> NDArray[np.uint8
     return np.asarray(cv2.resize(image, (w, h), interpolation=interp), dtype=np.uint8)
 
 
-def _fit(image: NDArray[np.uint8], max_side: int) -> NDArray[np.uint8]:
+def fit_frame(image: NDArray[np.uint8], max_side: int = MAX_FRAME_SIDE) -> NDArray[np.uint8]:
+    """A frame whose pixels already exist (a video's, a raw ROS image's) at the frame side.
+
+    Args:
+        image: ``(H, W, 3)`` or ``(H, W)`` uint8.
+        max_side: Longest side [px] of the result.
+
+    Returns:
+        ``image`` itself when it fits, else shrunk with area averaging, aspect ratio kept.
+    """
     h, w = image.shape[:2]
     if max(h, w) <= max_side:
         return image
@@ -243,7 +253,7 @@ def _decode(
     else:
         flag = cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH
     rgb = _to_rgb8(decode_pixels(data, flag, name, jpeg=fmt == "JPEG"), name)
-    return _fit(rgb, max_side) if size is None else _resize(rgb, (int(size[0]), int(size[1])))
+    return fit_frame(rgb, max_side) if size is None else _resize(rgb, (int(size[0]), int(size[1])))
 
 
 def read_frame(

@@ -11,6 +11,11 @@ Convention:
       and are refused by name, as is every encoding not listed in :data:`IMAGE_ENCODINGS`.
     * Bayer mosaics are named by their top-left 2×2 block (``bayer_rggb8``: R G / G B) and
       demosaiced with OpenCV's bilinear method; ``yuv422`` is UYVY, ``yuv422_yuy2`` is YUYV.
+    * Frames follow the one decode rule of :mod:`sevnav.perception.image_files`: compressed
+      images are decoded by it (size from the header, refused beyond the pixel limit, JPEG
+      decoded at a reduced size, damaged data refused); raw images beyond the pixel limit are
+      refused before any conversion, and every frame comes back with its longer side at most
+      ``MAX_FRAME_SIDE`` (the camera model follows with ``CameraModel.scaled_to``).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.errors import InputError
+from sevnav.perception.image_files import MAX_DECODED_PIXELS, decode_frame, fit_frame
 
 __all__ = ["IMAGE_ENCODINGS", "decode_compressed_image", "decode_image", "encode_rgb8"]
 
@@ -67,6 +73,11 @@ def _pixels(msg: Any, channels: int, depth: int) -> NDArray[Any]:
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     if h <= 0 or w <= 0:
         raise InputError(f"image message has no pixels ({w}×{h}, w×h)")
+    if h * w > MAX_DECODED_PIXELS:
+        raise InputError(
+            f"image message of {w}×{h} px ({h * w / 1e6:.0f} MP); sevnav reads frames up to "
+            f"{MAX_DECODED_PIXELS / 1e6:.0f} MP"
+        )
     row = w * channels * depth
     data = np.frombuffer(
         memoryview(np.ascontiguousarray(msg.data)),  # type: ignore[arg-type]  # numpy<3.12 stubs
@@ -97,12 +108,18 @@ def decode_image(msg: Any) -> NDArray[np.uint8]:
         msg: The message (fields of ``sensor_msgs/Image``).
 
     Returns:
-        ``(H, W, 3)`` uint8 RGB; gray images are replicated to three channels.
+        ``(H, W, 3)`` uint8 RGB; gray images are replicated to three channels; longer side at
+        most ``MAX_FRAME_SIDE`` (larger images are shrunk with area averaging).
 
     Raises:
-        ValueError: An encoding outside :data:`IMAGE_ENCODINGS` (named in the message), or a
-            message whose ``step`` and ``data`` do not hold ``height × width`` pixels.
+        ValueError: An encoding outside :data:`IMAGE_ENCODINGS` (named in the message), a
+            message whose ``step`` and ``data`` do not hold ``height × width`` pixels, or one
+            of more than ``MAX_DECODED_PIXELS``.
     """
+    return fit_frame(_decode_raw(msg))
+
+
+def _decode_raw(msg: Any) -> NDArray[np.uint8]:
     encoding = str(msg.encoding)
     if encoding in _PLAIN:
         channels, depth, code = _PLAIN[encoding]
@@ -131,11 +148,12 @@ def decode_compressed_image(msg: Any) -> NDArray[np.uint8]:
 
     The format is recognised from the data's signature (``format`` strings vary between
     publishers: ``"jpeg"``, ``"bgr8; jpeg compressed bgr8"``, ...); 16-bit PNGs are reduced to
-    8 bits as in :func:`decode_image`.
+    8 bits as in :func:`decode_image`. Decoded by ``sevnav.perception.image_files.decode_frame``:
+    longer side at most ``MAX_FRAME_SIDE``.
 
     Raises:
-        ValueError: ``compressedDepth`` data, data that is neither JPEG nor PNG, or a file
-            OpenCV cannot decode.
+        ValueError: ``compressedDepth`` data, data that is neither JPEG nor PNG, a damaged
+            file, or one beyond the pixel limit.
     """
     fmt = str(msg.format)
     data = np.frombuffer(
@@ -150,14 +168,7 @@ def decode_compressed_image(msg: Any) -> NDArray[np.uint8]:
             f"compressed image (format {fmt!r}) is neither JPEG nor PNG "
             f"(first bytes {head[:4].hex()})"
         )
-    decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
-    if decoded is None:
-        raise InputError(f"compressed image (format {fmt!r}) cannot be decoded (corrupt data)")
-    decoded = _to_8bit(decoded)
-    if decoded.ndim == 2:
-        return np.asarray(cv2.cvtColor(decoded, cv2.COLOR_GRAY2RGB), dtype=np.uint8)
-    code = cv2.COLOR_BGRA2RGB if decoded.shape[2] == 4 else cv2.COLOR_BGR2RGB
-    return np.asarray(cv2.cvtColor(decoded, code), dtype=np.uint8)
+    return decode_frame(data.tobytes(), name=f"compressed image (format {fmt!r})")
 
 
 def encode_rgb8(image: NDArray[np.uint8]) -> dict[str, Any]:

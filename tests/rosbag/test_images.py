@@ -146,7 +146,7 @@ def test_compressed_16bit_png_is_reduced_to_8_bits():
     [
         ("16UC1; compressedDepth png", b"\x89PNG\r\n\x1a\n", "depth image"),
         ("h264", b"\x00\x00\x00\x01gd", "neither JPEG nor PNG"),
-        ("jpeg", b"\xff\xd8\xff\xe0 broken", "cannot be decoded"),
+        ("jpeg", b"\xff\xd8\xff\xe0 broken", "cannot decode compressed image"),
     ],
 )
 def test_compressed_refusals(fmt, data, match):
