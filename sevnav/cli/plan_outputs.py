@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.cli import viz
-from sevnav.cli.frame_sources import InputFrame
+from sevnav.cli.frame_sources import InputFrame, opencv_path
 from sevnav.costmap import CameraModel
 from sevnav.errors import InputError
 from sevnav.files import json_safe, write_atomic
@@ -189,6 +189,7 @@ class PanelVideo:
             )
         if not (math.isfinite(fps) and fps > 0):
             raise InputError(f"the panel video needs a frame rate > 0, got {fps!r}")
+        opencv_path(path, "--video-out")  # OpenCV crashes on a name that is not UTF-8
         self.path = path
         self.fps = float(fps)
         self._tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}")

@@ -22,7 +22,7 @@ import numpy as np
 from sevnav.cli.errors import EXIT_OK, setup_logging
 from sevnav.cli.evaluate_command import add_dataset_arguments, open_split
 from sevnav.errors import InputError
-from sevnav.files import atomic_path, open_atomic
+from sevnav.files import open_atomic
 
 __all__ = ["add_arguments", "run"]
 
@@ -56,9 +56,11 @@ def run(args: argparse.Namespace) -> int:
         if "/" in frame.name or "\\" in frame.name:
             raise InputError(f"frame name {frame.name!r} must not contain a path separator")
         levels_png = out / f"{frame.name}_levels.png"
-        with atomic_path(levels_png) as tmp:
-            if not cv2.imwrite(str(tmp), pred.levels):
-                raise OSError(errno.EIO, "OpenCV could not write the level map", str(levels_png))
+        ok, png = cv2.imencode(".png", pred.levels)  # encoded in memory: no name reaches OpenCV
+        if not ok:
+            raise OSError(errno.EIO, "OpenCV could not encode the level map", str(levels_png))
+        with open_atomic(levels_png, "wb") as f:
+            f.write(png.tobytes())
         with open_atomic(out / f"{frame.name}_expected.npy", "wb") as f:
             np.save(f, pred.expected.astype(np.float32))
         save_probabilities(out, frame.name, pred.probs)
