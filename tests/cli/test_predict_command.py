@@ -98,3 +98,31 @@ def _swap(argv, flag, value):
     argv = list(argv)
     argv[argv.index(flag) + 1] = value
     return argv
+
+
+def test_non_utf8_file_names_are_read_and_written_without_reaching_opencv(
+    camvid, weights, tmp_path
+):
+    # OpenCV crashes (signal 11) on a file name that does not encode as UTF-8; a subprocess
+    # shows such a crash as a negative return code instead of taking the test run with it.
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    root = tmp_path / "camvid"
+    shutil.copytree(camvid, root)
+    odd = os.fsdecode(b"f\xff000")  # the bytes 'f', 0xff, '000': not UTF-8
+    for folder in ("val", "valannot"):
+        os.rename(root / folder / "f000.png", root / folder / f"{odd}.png")
+    out = tmp_path / os.fsdecode(b"out\xfe")
+    args = [str(a) for a in _args(root, weights, out)]
+    code = "import sys; from sevnav.cli.main import main; raise SystemExit(main(sys.argv[1:]))"
+    run = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, timeout=300)
+    assert run.returncode == 0, run.stderr.decode(errors="replace")
+    assert (out / f"{odd}_levels.png").is_file() and (out / f"{odd}_probs.npy").is_file()
+    assert set(np.unique(cv2.imdecode(np.fromfile(out / f"{odd}_levels.png", np.uint8), -1))) <= {
+        1,
+        2,
+        3,
+    }
