@@ -128,3 +128,111 @@ def test_a_missing_file_is_file_not_found(tmp_path):
         read_frame(tmp_path / "none.png")
     with pytest.raises(InputError, match="max_side"):
         read_frame(_write(tmp_path / "f.png", _gradient(10, 10)), max_side=0)
+
+
+def _jpeg(rgb, **options):
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, "JPEG", quality=90, **options)
+    return buf.getvalue()
+
+
+def _declaring(data, h, w):
+    """The JPEG with its frame header (SOF0 or SOF2) claiming ``h × w`` px."""
+    data = bytearray(data)
+    at = max(data.find(b"\xff\xc0"), data.find(b"\xff\xc2"))
+    struct.pack_into(">HH", data, at + 5, h, w)
+    return bytes(data)
+
+
+@pytest.mark.parametrize(
+    ("damage", "why"),
+    [("truncated", "corrupt or not an image file"), ("bit-flipped", "damaged JPEG: Corrupt JPEG")],
+)
+def test_a_damaged_jpeg_is_an_input_error_and_libjpeg_prints_nothing(tmp_path, capfd, damage, why):
+    rng = np.random.default_rng(1)
+    data = _jpeg(rng.integers(0, 256, (120, 160, 3), dtype=np.uint8))
+    if damage == "truncated":
+        data = data[: len(data) // 2]
+    else:  # decodes, with libjpeg's "Corrupt JPEG data: … extraneous bytes" on stderr
+        flipped = bytearray(data)
+        for i in range(len(data) // 2, len(data) // 2 + 40, 7):
+            flipped[i] ^= 0x5A
+        data = bytes(flipped)
+    path = tmp_path / "cam.jpg"
+    path.write_bytes(data)
+    capfd.readouterr()
+    with pytest.raises(InputError, match=rf"cannot decode .*cam\.jpg as an image \({why}"):
+        read_frame(path)
+    assert capfd.readouterr().err == ""  # libjpeg's warning is caught, not printed
+
+
+def test_a_png_with_valid_crcs_but_no_image_data_is_an_input_error(tmp_path):
+    path = _png_header_only(tmp_path / "empty.png", 30, 20)  # IHDR + IEND, no IDAT
+    with pytest.raises(InputError, match="empty.png as an image"):
+        read_frame(path)
+
+
+def test_a_progressive_jpeg_counts_at_its_full_size(monkeypatch):
+    # libjpeg holds every coefficient of a progressive JPEG at full size, whatever the scaling:
+    # 16 KB declaring 32000² took 6.2 GB, so it is refused from the header alone.
+    small = _jpeg(np.zeros((64, 64, 3), np.uint8), progressive=True)
+    bomb = _declaring(small, 32000, 32000)
+    assert image_files.image_header(bomb, "x").progressive
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded a refused frame"))
+    with pytest.raises(InputError, match="32000×32000 px .* progressive JPEG frames up to 100 MP"):
+        decode_frame(bomb, name="bomb.jpg")
+    baseline = _declaring(_jpeg(np.zeros((64, 64, 3), np.uint8)), 32000, 32000)
+    assert not image_files.image_header(baseline, "x").progressive  # decodable at 1/8
+
+
+def test_a_bomb_is_refused_within_a_small_address_space(tmp_path):
+    import subprocess
+    import sys
+
+    bomb = _declaring(_jpeg(np.zeros((64, 64, 3), np.uint8), progressive=True), 32000, 32000)
+    (tmp_path / "bomb.jpg").write_bytes(bomb)
+    code = (
+        "import resource, sys\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))\n"
+        "from sevnav.perception.image_files import read_frame\n"
+        "try:\n"
+        "    read_frame(sys.argv[1])\n"
+        "except ValueError as exc:\n"
+        "    print(exc)\n"
+        "    raise SystemExit(2)\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "bomb.jpg")], capture_output=True, text=True
+    )
+    assert run.returncode == 2, run.stderr
+    assert "progressive JPEG frames up to 100 MP" in run.stdout and run.stderr == ""
+
+
+def test_a_16_bit_png_is_reduced_as_v_over_257():
+    gray = np.array([[0, 65535, 257], [32896, 1000, 128]], np.uint16)
+    ok, data = cv2.imencode(".png", gray)
+    out = decode_frame(data.tobytes())
+    assert out.shape == (2, 3, 3)
+    assert out[..., 0].tolist() == [[0, 255, 1], [128, 4, 0]]
+
+
+def test_a_given_size_decodes_a_jpeg_reduced_then_resizes(tmp_path, monkeypatch):
+    path = _write(tmp_path / "f.jpg", _gradient(800, 1200), cv2.IMWRITE_JPEG_QUALITY, 95)
+    flags = []
+    real = cv2.imdecode
+    monkeypatch.setattr(cv2, "imdecode", lambda data, flag: flags.append(flag) or real(data, flag))
+    out = read_frame(path, size=(300, 250))  # 800/2 ≥ 300 and 1200/4 ≥ 250 → 1/2
+    assert out.shape == (300, 250, 3) and flags == [cv2.IMREAD_REDUCED_COLOR_2]
+    assert out[0, -1, 0] > out[0, 0, 0] and out[-1, 0, 1] > out[0, 0, 1]  # not transposed
+    assert read_frame(path, size=(900, 1300)).shape == (900, 1300, 3)  # enlarged: full decode
+    assert flags[-1] == cv2.IMREAD_COLOR
+
+
+def test_fit_frame_keeps_small_frames_and_shrinks_large_ones():
+    small = _gradient(10, 20)
+    assert image_files.fit_frame(small, 20) is small
+    assert image_files.fit_frame(_gradient(100, 4000), 2000).shape == (50, 2000, 3)
