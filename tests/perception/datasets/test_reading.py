@@ -97,3 +97,60 @@ def test_read_label_errors(tmp_path):
     for coding in ("id", "palette", "colour"):
         with pytest.raises(ValueError, match="bad.png"):
             read_label(tmp_path / "bad.png", coding)
+
+
+def _png_chunks(path, w, h, *, mode=(8, 0), with_idat=True):
+    """A PNG with valid CRCs: IHDR, optionally one IDAT of zero rows, IEND."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", w, h, mode[0], mode[1], 0, 0, 0)
+    body = chunk(b"IHDR", ihdr)
+    if with_idat:
+        body += chunk(b"IDAT", zlib.compress(b"\x00" * (w + 1) * h))
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + body + chunk(b"IEND", b""))
+    return path
+
+
+def test_a_label_beyond_the_pixel_limit_is_refused_from_its_header(tmp_path, monkeypatch):
+    from sevnav.perception.datasets import reading
+
+    path = _png_chunks(tmp_path / "big.png", 8000, 6000, with_idat=False)
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded a refused label"))
+    for coding in ("id", "palette", "colour"):
+        with pytest.raises(ValueError, match=r"big.png: label of 8000×6000 px \(48 MP\)") as info:
+            read_label(path, coding)
+        assert "never resizes" in str(info.value)
+    assert reading.MAX_LABEL_PIXELS == 25_000_000
+
+
+def test_a_label_with_valid_crcs_but_no_image_data_is_an_input_error(tmp_path):
+    path = _png_chunks(tmp_path / "l.png", 12, 8, with_idat=False)
+    for coding in ("id", "palette", "colour"):
+        with pytest.raises(ValueError, match="l.png"):
+            read_label(path, coding)
+    ok = _png_chunks(tmp_path / "ok.png", 12, 8)  # the same with its zero rows: readable
+    assert read_label(ok, "id").shape == (8, 12)
+
+
+def test_a_large_jpeg_image_is_decoded_reduced_to_its_label_size(tmp_path, monkeypatch):
+    path = tmp_path / "big.jpg"
+    cv2.imwrite(str(path), cv2.cvtColor(photo(400, 600), cv2.COLOR_RGB2BGR))
+    flags = []
+    real = cv2.imdecode
+    monkeypatch.setattr(cv2, "imdecode", lambda data, flag: flags.append(flag) or real(data, flag))
+    out = read_image(path, size=(50, 75))
+    assert out.shape == (50, 75, 3) and flags == [cv2.IMREAD_REDUCED_COLOR_8]
+    assert out[0, -1, 0] > out[0, 0, 0] and out[-1, 0, 1] > out[0, 0, 1]
+
+
+def test_a_damaged_image_names_its_file(tmp_path):
+    data = write_rgb(tmp_path / "ok.png", photo(40, 60)).read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="cut.png"):
+        read_image(tmp_path / "cut.png", size=(40, 60))
