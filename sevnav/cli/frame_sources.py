@@ -48,6 +48,7 @@ from sevnav.perception.native_output import native_messages
 __all__ = [
     "IMAGE_SUFFIXES",
     "VIDEO_SUFFIXES",
+    "FrameReader",
     "FrameSource",
     "InputFrame",
     "check_output_names",
@@ -120,6 +121,41 @@ class FrameSource:
         finally:
             capture.release()
         return -(-total // self.every) if total > 0 else None
+
+
+class FrameReader:
+    """The frames of every source in order; in a sequence a damaged input is skipped.
+
+    With one source, a frame that cannot be decoded raises (the command exits 2 naming it).
+    With several, it is counted in :attr:`skipped` (and logged at debug level) and the next
+    source follows (a damaged video: its frames from the damage on); :meth:`report` sums them
+    up in one line.
+
+    Attributes:
+        sources: The frame sources.
+        skipped: ``(file, reason)`` of every input skipped so far.
+    """
+
+    def __init__(self, sources: Sequence[FrameSource]) -> None:
+        self.sources = list(sources)
+        self.skipped: list[tuple[Path, str]] = []
+
+    def __iter__(self) -> Iterator[InputFrame]:
+        for source in self.sources:
+            try:
+                yield from source.frames()
+            except InputError as exc:
+                if len(self.sources) == 1:
+                    raise
+                self.skipped.append((source.path, str(exc)))
+                _log.debug("skipped: %s", exc)  # the caller reports them all in one line
+
+    def report(self) -> str | None:
+        """One line saying how many inputs were skipped (None when none was)."""
+        if not self.skipped:
+            return None
+        n, first = len(self.skipped), self.skipped[0][1]
+        return f"{n} of {len(self.sources)} inputs skipped as damaged (first: {first})"
 
 
 def read_image(path: Path) -> NDArray[np.uint8]:

@@ -35,7 +35,6 @@ a failing environment (one line on stderr), 3 an internal error (``-v`` shows th
 from __future__ import annotations
 
 import argparse
-import itertools
 import logging
 import math
 import sys
@@ -287,7 +286,7 @@ def _plan_frames(
     """
     from tqdm import tqdm
 
-    from sevnav.cli.frame_sources import predict_ahead
+    from sevnav.cli.frame_sources import FrameReader, predict_ahead
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
     from sevnav.pipeline import plan_from_frame
 
@@ -310,7 +309,8 @@ def _plan_frames(
         video=video,
         report=report,
     )
-    frames = itertools.chain.from_iterable(source.frames() for source in sources)
+    reader = FrameReader(sources)  # in a sequence, a damaged frame is skipped and counted
+    frames = iter(reader)
     first = True
     try:
         for frame, prediction, read_s, perception_s in predict_ahead(
@@ -346,6 +346,11 @@ def _plan_frames(
     finally:
         writer.close()  # the frames before an error keep their files
         bar.close()
+    skipped = reader.report()
+    if skipped is not None:
+        if not writer.rows:
+            raise InputError(f"no input could be read: {skipped}")
+        _log.warning("%s", skipped)
     return writer.rows, writer.unsolved
 
 

@@ -212,3 +212,20 @@ def test_a_jpeg_bomb_exits_2_in_a_bounded_address_space(tmp_path):
     assert run.returncode == 2, run.stderr
     (line,) = run.stderr.decode().splitlines()
     assert "bomb.jpg is 32000×32000 px (1024 MP)" in line
+
+
+def test_in_a_sequence_a_damaged_frame_is_skipped_and_counted(tmp_path):
+    from sevnav.cli.frame_sources import FrameReader
+
+    for name, value in [("a", 1), ("c", 3)]:
+        _image(tmp_path / f"{name}.png", value)
+    (tmp_path / "b.png").write_bytes(_image(tmp_path / "x.png", 2).read_bytes()[:60])
+    (tmp_path / "x.png").unlink()
+    reader = FrameReader(expand_inputs([tmp_path]))
+    assert [f.name for f in reader] == ["a", "c"]
+    assert [p.name for p, _ in reader.skipped] == ["b.png"]
+    assert reader.report().startswith("1 of 3 inputs skipped as damaged (first: cannot decode")
+    alone = FrameReader(expand_inputs([tmp_path / "b.png"]))  # one input: its error is the result
+    with pytest.raises(ValueError, match=r"b\.png"):
+        list(alone)
+    assert FrameReader(expand_inputs([tmp_path / "a.png"])).report() is None

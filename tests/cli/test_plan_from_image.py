@@ -466,18 +466,25 @@ def test_bad_sequence_inputs_exit_2_before_the_model_loads(models, tmp_path, cap
     _one_line_error(capsys, "broken.mp4")
 
 
-def test_a_bad_frame_later_in_the_list_exits_2_after_writing_the_earlier_ones(
-    frame, models, tmp_path, capsys
+def test_a_damaged_frame_in_a_sequence_is_skipped_counted_and_reported(
+    frame, models, tmp_path, capsys, caplog
 ):
     corrupt = tmp_path / "zz_corrupt.png"
     corrupt.write_bytes(b"\x89PNG not really")
     out = tmp_path / "out"
     argv = [str(frame), str(corrupt), "--weights", str(models["preferable"]), "--planner", "grid"]
-    assert main([*argv, "--out", str(out)]) == 2
-    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
-    assert len(err) == 1 and "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
+    assert main([*argv, "--out", str(out)]) == 0
+    err = [r.getMessage() for r in caplog.records if "skipped" in r.getMessage()]
+    assert len(err) == 1 and "1 of 2 inputs skipped as damaged" in err[0]
+    assert "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
-    assert not (out / "summary.csv").exists() and not list(out.glob(".*"))
+    assert not list(out.glob("zz_corrupt*")) and not list(out.glob(".*"))
+    other = tmp_path / "zz_other.jpg"
+    other.write_bytes(b"\xff\xd8\xff\xe0 cut")
+    capsys.readouterr()
+    assert main([str(corrupt), str(other), *argv[2:], "--out", str(out)]) == 2  # nothing read
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("plan-from-image: error: no input could be read: 2 of 2 inputs")
 
 
 def _info_file(tmp_path, width, height, model_lines=""):
