@@ -192,8 +192,7 @@ def opencv_path(path: Path, what: str = "the file") -> str:
     except UnicodeEncodeError:
         shown = os.fsencode(text).decode("utf-8", errors="backslashreplace")
         raise InputError(
-            f"{what} {shown}: OpenCV reads and writes videos only under UTF-8 file names; "
-            "rename it"
+            f"{what} {shown}: OpenCV reads and writes videos only under UTF-8 file names; rename it"
         ) from None
     return text
 
