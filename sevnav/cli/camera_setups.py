@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from sevnav.costmap import CameraModel, CostModel, GroundProjector
+from sevnav.costmap.camera import check_mounting
 from sevnav.errors import InputError
 
 __all__ = ["CameraSetups", "SizeSetup"]
@@ -52,7 +53,9 @@ class CameraSetups:
             without distortion.
 
     Raises:
-        FileNotFoundError, ValueError: The camera file is missing or invalid (read here, once).
+        FileNotFoundError, ValueError: The camera file is missing or invalid (read here, once),
+            or ``height`` / ``pitch_deg`` are outside ``MOUNTING_BOUNDS`` (named as
+            ``--height`` / ``--pitch``).
     """
 
     def __init__(
@@ -70,10 +73,10 @@ class CameraSetups:
             raise InputError("--rectified needs --camera with a ROS camera_info file")
         self.rectified = rectified
         self.mounting: dict[str, float] = {}
-        if height is not None:
-            self.mounting["height"] = height
+        if height is not None:  # bounded here, so a bad option is refused before any frame
+            self.mounting["height"] = check_mounting("height", height, "--height")
         if pitch_deg is not None:
-            self.mounting["pitch_deg"] = pitch_deg
+            self.mounting["pitch_deg"] = check_mounting("pitch_deg", pitch_deg, "--pitch")
         self.file = camera_file
         self.base = (
             None

@@ -44,7 +44,14 @@ from sevnav.files import write_atomic
 if TYPE_CHECKING:
     from typing_extensions import Unpack
 
-__all__ = ["ASPECT_TOLERANCE_PX", "DISTORTION_MODELS", "CameraModel", "mounting_transform"]
+__all__ = [
+    "ASPECT_TOLERANCE_PX",
+    "DISTORTION_MODELS",
+    "MOUNTING_BOUNDS",
+    "CameraModel",
+    "check_mounting",
+    "mounting_transform",
+]
 
 DISTORTION_MODELS = SUPPORTED_MODELS
 """Distortion models :class:`CameraModel` supports, by their ROS ``camera_info`` names."""
@@ -85,6 +92,47 @@ def _rot_z(a: float) -> NDArray[np.float64]:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+MOUNTING_BOUNDS: dict[str, tuple[float, float]] = {
+    "height": (0.0, 100.0),
+    "pitch_deg": (-90.0, 90.0),
+    "roll_deg": (-360.0, 360.0),
+    "yaw_deg": (-360.0, 360.0),
+    "x": (-100.0, 100.0),
+    "y": (-100.0, 100.0),
+}
+"""Closed ranges of a camera mounting's values (height open at 0: above the ground) [m, deg].
+
+A robot's camera looks at most straight down or up (|pitch| <= 90 deg) and sits within 100 m of
+the robot's base; a value beyond is a typo or a unit mix-up, refused before any geometry."""
+
+
+def check_mounting(name: str, value: float, what: str | None = None) -> float:
+    """``value`` as a float once it is within :data:`MOUNTING_BOUNDS` for ``name``.
+
+    Args:
+        name: ``"height"``, ``"pitch_deg"``, ``"roll_deg"``, ``"yaw_deg"``, ``"x"`` or ``"y"``.
+        value: The value [m or deg].
+        what: How the input is called in the message (``"--pitch"``); default the name.
+
+    Raises:
+        InputError: Not a finite number in range (the message names ``what`` and the range).
+    """
+    low, high = MOUNTING_BOUNDS[name]
+    label = what or f"camera mounting {name}"
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{label} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise InputError(f"{label} must be finite, got {value!r}")
+    if name == "height" and number <= low:
+        raise InputError(f"{label}: camera height must be > 0 m above the ground, got {value!r}")
+    if not low <= number <= high:
+        unit = "m" if name in ("height", "x", "y") else "deg"
+        raise InputError(f"{label} must be in [{low:g}, {high:g}] {unit}, got {value!r}")
+    return number
+
+
 def mounting_transform(
     height: float,
     pitch_deg: float = 0.0,
@@ -103,6 +151,9 @@ def mounting_transform(
         x: Forward offset of the optical centre from the base origin [m].
         y: Leftward offset [m].
 
+    Raises:
+        InputError: A value outside :data:`MOUNTING_BOUNDS` or not finite.
+
     Example:
         >>> T = mounting_transform(1.0, pitch_deg=90.0)   # looking straight down
         >>> np.round(T[:3, 2], 6).tolist()                 # optical axis in the base frame
@@ -117,10 +168,7 @@ def mounting_transform(
         "y": y,
     }
     for name, value in values.items():
-        if not math.isfinite(float(value)):
-            raise InputError(f"camera mounting {name} must be finite, got {value!r}")
-    if height <= 0:
-        raise InputError(f"camera height must be > 0 m above the ground, got {height!r}")
+        check_mounting(name, value)
     rot = (
         _rot_z(math.radians(yaw_deg))
         @ _rot_y(math.radians(pitch_deg))

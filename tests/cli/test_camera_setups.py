@@ -32,3 +32,19 @@ def test_camera_file_is_read_once_and_scaled(tmp_path):
     half = setups((60, 120))
     assert half.camera.fx == pytest.approx(cam.fx / 2)
     assert half.camera_info["source"] == str(path) and half.camera_info["image_size"] == [60, 120]
+
+
+@pytest.mark.parametrize(
+    ("height", "pitch", "message"),
+    [
+        (None, 1e308, r"^--pitch must be in \[-90, 90\] deg, got 1e\+308$"),
+        (None, float("nan"), "^--pitch must be finite"),
+        (500.0, None, r"^--height must be in \[0, 100\] m"),
+        (0.0, None, "^--height: camera height must be > 0 m"),
+    ],
+)
+def test_mounting_options_are_bounded_before_any_frame(height, pitch, message):
+    with pytest.raises(ValueError, match=message):
+        CameraSetups(
+            None, height=height, pitch_deg=pitch, default=DEFAULT, grid=GRID, cost_model=CostModel()
+        )

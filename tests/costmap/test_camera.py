@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sevnav.costmap.camera import CameraModel, mounting_transform
+from sevnav.costmap.camera import CameraModel, check_mounting, mounting_transform
 
 
 @pytest.fixture
@@ -163,6 +163,33 @@ def test_bad_mounting():
         mounting_transform(0.0)
     with pytest.raises(ValueError, match="pitch_deg must be finite"):
         mounting_transform(1.0, pitch_deg=float("inf"))
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("pitch_deg", 1e308, r"pitch_deg must be in \[-90, 90\] deg, got 1e\+308"),
+        ("pitch_deg", -90.5, r"pitch_deg must be in \[-90, 90\] deg"),
+        ("height", 1e6, r"height must be in \[0, 100\] m"),
+        ("height", -0.1, "height must be > 0 m above the ground"),
+        ("yaw_deg", 400.0, r"yaw_deg must be in \[-360, 360\] deg"),
+        ("x", -101.0, r"x must be in \[-100, 100\] m"),
+    ],
+)
+def test_mounting_values_are_bounded(key, value, message):
+    kwargs = {"height": 1.0} | {key: value}
+    with pytest.raises(ValueError, match=message):
+        mounting_transform(**kwargs)
+    with pytest.raises(ValueError, match=message):
+        CameraModel.from_fov((240, 480), **kwargs)
+
+
+def test_mounting_bounds_are_inclusive_and_name_the_input():
+    T = mounting_transform(100.0, pitch_deg=-90.0, yaw_deg=360.0)  # straight up, at the bound
+    np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, 1.0], atol=1e-12)
+    assert T[2, 3] == 100.0
+    with pytest.raises(ValueError, match=r"^--pitch must be in"):
+        check_mounting("pitch_deg", 91.0, "--pitch")
 
 
 def test_bad_files(tmp_path):
