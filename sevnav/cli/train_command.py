@@ -245,6 +245,14 @@ def run(args: argparse.Namespace) -> int:
         scorer = CostmapObjectiveScorer()
     try:
         result = train(config, scorer=scorer)
+    except RuntimeError as exc:  # torch's allocators: CUDA's OutOfMemoryError, the CPU's
+        if not ("out of memory" in str(exc) or "can't allocate memory" in str(exc)):
+            raise
+        raise MemoryError(
+            f"a batch of {config.batch_size} at input size "
+            f"{config.input_size or 'default'} and width {config.width or 'default'}: lower "
+            "--batch-size, --input-size or --width"
+        ) from None
     except FloatingPointError as exc:  # the loss became NaN or infinite
         if rank == 0:
             best = Path(args.out) / BEST_FILE

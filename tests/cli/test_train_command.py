@@ -119,6 +119,8 @@ def test_resume_continues_to_more_epochs(camvid, tmp_path):
         (lambda a, t: [*a, "--teacher", str(t / "missing.pt")], "teacher model file not found"),
         (lambda a, t: [*a, "--teacher", str(t / "garbage.pt")], "not a sevnav model file"),
         (lambda a, t: [*a, "--teacher-weight", "2"], "teacher_weight must be in [0, 1]"),
+        (lambda a, t: _swap(a, "--width", "1000"), "width must be in [0.001, 8], got 1000.0"),
+        (lambda a, t: [*a, "--input-size", "100000", "100000"], "at most 4096 px"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(camvid, tmp_path, capsys, change, message):
@@ -141,6 +143,22 @@ def _swap(argv, flag, value):
     argv = list(argv)
     argv[argv.index(flag) + 1] = value
     return argv
+
+
+def test_an_allocation_failure_is_exit_2_naming_the_size_options(
+    camvid, tmp_path, capsys, monkeypatch
+):
+    from sevnav.perception import training
+
+    def fail(config, scorer=None):
+        raise RuntimeError(
+            "[enforce fail at alloc_cpu.cpp:117] DefaultCPUAllocator: can't allocate memory"
+        )
+
+    monkeypatch.setattr(training, "train", fail)
+    assert main(_args(camvid, tmp_path / "run")) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "out of memory" in line and "--batch-size, --input-size or --width" in line
 
 
 @pytest.mark.parametrize("lr", ["inf", "nan", "-1"])

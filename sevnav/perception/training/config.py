@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from sevnav.errors import InputError
+from sevnav.perception.checkpoint import CONFIG_LIMITS
 from sevnav.perception.model import MIN_INPUT_SIZE
 from sevnav.perception.training.data import SplitSpec
 
@@ -42,9 +43,10 @@ class TrainConfig:
         val_fraction: Share of each training split held out for validation by a hash of the
             frame name; None: 0.1 without ``val_datasets``, else 0.
         init: Model file to start from (required for ``finetune-lw``).
-        width: SegNet width multiplier (None: the init model's, else 1.0); wider than the init
-            model widens it by :func:`~sevnav.perception.model.widen_segnet`.
-        input_size: Model input ``(h, w)`` [px] (None: the init model's, else (240, 480)).
+        width: SegNet width multiplier in [0.001, 8] (None: the init model's, else 1.0); wider
+            than the init model widens it by :func:`~sevnav.perception.model.widen_segnet`.
+        input_size: Model input ``(h, w)`` [px], each side in [32, 4096] (None: the init
+            model's, else (240, 480)).
         rgb: RGB input instead of gray (None: the init model's, else False).
         epochs: Epochs to run in this stage (a resumed run continues up to the same end).
         draws: Relative share of each training split in every batch, in ``datasets`` order
@@ -139,8 +141,16 @@ class TrainConfig:
                 f"input size must be (h, w) of at least {MIN_INPUT_SIZE} px (five 2x2 poolings), "
                 f"got {tuple(size)}"
             )
-        if self.width is not None and not (math.isfinite(self.width) and self.width > 0):
-            raise InputError(f"width must be > 0, got {self.width}")
+        # the limits a model file must meet (a model trained beyond them could not be loaded),
+        # checked before any tensor is allocated
+        top_side = CONFIG_LIMITS["input_size"][1]
+        if size is not None and max(size) > top_side:
+            raise InputError(
+                f"input size must be (h, w) of at most {top_side} px, got {tuple(size)}"
+            )
+        low, high = CONFIG_LIMITS["width"]
+        if self.width is not None and not (math.isfinite(self.width) and low <= self.width <= high):
+            raise InputError(f"width must be in [{low:g}, {high:g}], got {self.width}")
         if self.lr is not None and not (math.isfinite(self.lr) and self.lr > 0):
             raise InputError(f"learning rate must be a finite number > 0, got {self.lr}")
         for name in ("max_steps_per_epoch", "max_val_frames"):

@@ -74,3 +74,20 @@ def test_no_draws_mean_one_of_each_as_in_the_paper():
 def test_bad_draws_are_refused(kw, message):
     with pytest.raises(ValueError, match=message):
         TrainConfig(datasets=TWO, out_dir="run", **kw)
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"width": 1000.0}, r"width must be in \[0.001, 8\], got 1000.0"),
+        ({"width": 0.0}, r"width must be in \[0.001, 8\]"),
+        ({"width": math.nan}, r"width must be in"),
+        ({"input_size": (100000, 100000)}, r"at most 4096 px, got \(100000, 100000\)"),
+        ({"input_size": (240, 4097)}, "at most 4096 px"),
+        ({"input_size": (16, 480)}, "at least 32 px"),
+    ],
+)
+def test_model_size_is_bounded_before_any_tensor_exists(kw, message):
+    with pytest.raises(ValueError, match=message):
+        _config(**kw)
+    assert _config(width=8.0, input_size=(4096, 32)).width == 8.0  # the bounds are inclusive
