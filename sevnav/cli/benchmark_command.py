@@ -32,6 +32,9 @@ from sevnav.planning import MAX_TIME_LIMIT
 
 __all__ = ["add_arguments", "run"]
 
+MAX_EPISODES = 100_000
+"""Most episodes of one run (days of planning; each costs memory before the first one runs)."""
+
 _log = logging.getLogger(__name__)
 
 
@@ -79,7 +82,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="what the planner sees: a model's prediction, the ground truth (oracle), or "
         "`sevnav predict` outputs (cached, with --predictions)",
     )
-    parser.add_argument("--episodes", required=True, type=int, help="number of episodes")
+    parser.add_argument(
+        "--episodes",
+        required=True,
+        type=int,
+        help=f"number of episodes, 1..{MAX_EPISODES} (episode e replays frame e mod n)",
+    )
     parser.add_argument("--out", required=True, type=Path, help="output folder (resumed)")
     parser.add_argument(
         "--time-limit",
@@ -160,6 +168,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             f"--episodes and --workers must be >= 1, got {args.episodes}, {args.workers}"
         )
+    if args.episodes > MAX_EPISODES:  # the episode list is built up front: bounded memory
+        raise InputError(f"--episodes must be at most {MAX_EPISODES}, got {args.episodes}")
     caution = _check_sampling(args)
     if args.weights is not None and not args.weights.is_file():
         raise FileNotFoundError(f"weights file not found: {args.weights}")

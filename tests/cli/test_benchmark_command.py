@@ -88,6 +88,7 @@ def test_rerun_resumes_and_extends(dataset, tmp_path):
         ({"extra": ("--samples", "4")}, "--samples 4 needs --perception model"),
         ({"extra": ("--samples", "0")}, "--samples must be >= 1"),
         ({"extra": ("--caution", "2")}, "--caution applies with --samples N > 1 only"),
+        ({"episodes": "1000000000"}, "--episodes must be at most 100000, got 1000000000"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(dataset, tmp_path, capsys, change, message):
@@ -100,7 +101,11 @@ def test_bad_input_exits_2_with_one_line(dataset, tmp_path, capsys, change, mess
             (root / "val").mkdir()
             (root / "valannot").mkdir()
     args = _args(
-        root, tmp_path / "out", *change.get("extra", ()), planners=change.get("planners", "grid")
+        root,
+        tmp_path / "out",
+        *change.get("extra", ()),
+        planners=change.get("planners", "grid"),
+        episodes=change.get("episodes", "2"),
     )
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
