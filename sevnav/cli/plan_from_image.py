@@ -65,6 +65,9 @@ DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
 PANEL_FPS_OF_IMAGES = 5.0
 """Frame rate [1/s] of ``--video-out`` when the first input is not a video."""
 
+LONG_RUN_S = 60.0
+"""A sequence whose planning alone takes at least this long [s] is announced up front."""
+
 _log = logging.getLogger(__name__)
 
 
@@ -294,6 +297,16 @@ def _plan_frames(
     counts = [source.expected_count() for source in sources]
     total = None if None in counts else sum(c for c in counts if c is not None)
     bar = tqdm(total=total, desc=PROG, unit="frame", file=sys.stderr, disable=total == 1 or None)
+    if total is not None and args.planner != "grid" and total * args.time_limit >= LONG_RUN_S:
+        # an OMPL planner plans for its whole budget: that, not reading, bounds the frame rate
+        _log.info(
+            "%d frames: at least %.0f min with %s's %g s budget per frame; --planner grid or a "
+            "lower --time-limit is faster",
+            total,
+            total * args.time_limit / 60,
+            args.planner,
+            args.time_limit,
+        )
 
     def report(job: WriteJob, record: dict[str, Any]) -> None:
         png = Path(record["outputs"]["png"])

@@ -582,3 +582,23 @@ def test_bad_caution_exits_2(frame, models, capsys):
     ):
         assert main(argv) == 2, argv
         _one_line_error(capsys, needle)
+
+
+def test_a_long_sequence_announces_its_planning_time_up_front(
+    frame, models, tmp_path, caplog, monkeypatch
+):
+    import shutil
+
+    from sevnav.cli import plan_from_image
+
+    monkeypatch.setattr(plan_from_image, "LONG_RUN_S", 0.3)  # 2 frames × 0.2 s ≥ 0.3 s
+    (tmp_path / "in").mkdir()
+    for name in ("a.png", "b.png"):
+        shutil.copy(frame, tmp_path / "in" / name)
+    argv = [str(tmp_path / "in"), "--weights", str(models["preferable"]), "--time-limit", "0.2"]
+    main([*argv, "--out", str(tmp_path / "a")])
+    notes = [r.getMessage() for r in caplog.records if "budget per frame" in r.getMessage()]
+    assert len(notes) == 1 and notes[0].startswith("2 frames: at least 0 min with ")
+    caplog.clear()
+    main([*argv, "--planner", "grid", "--out", str(tmp_path / "b")])  # exact: no budget to spend
+    assert not [r for r in caplog.records if "budget per frame" in r.getMessage()]
