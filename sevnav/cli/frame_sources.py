@@ -246,7 +246,7 @@ def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:
                 raise InputError(f"{path}: frame {index} is damaged ({damage})")
             if not ok:
                 break
-            if keep:
+            if keep and bgr is not None:
                 count += 1
                 if bgr.shape[0] * bgr.shape[1] > MAX_DECODED_PIXELS:  # the container lied
                     raise InputError(f"{path}: frame {index} is beyond the pixel limit")

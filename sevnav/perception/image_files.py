@@ -33,7 +33,7 @@ import math
 import os
 import warnings
 from pathlib import Path
-from typing import BinaryIO, NamedTuple
+from typing import Any, BinaryIO, NamedTuple
 
 import cv2
 import numpy as np
@@ -170,7 +170,7 @@ def _reduction_to(size: tuple[int, int], target: tuple[int, int]) -> int:
     return k
 
 
-def _to_rgb8(decoded: NDArray[np.generic], name: str) -> NDArray[np.uint8]:
+def _to_rgb8(decoded: NDArray[Any], name: str) -> NDArray[np.uint8]:
     """OpenCV's BGR / BGRA / gray, 8 or 16 bits, as ``(H, W, 3)`` uint8 RGB."""
     if decoded.dtype == np.uint16:
         decoded = np.rint(decoded.astype(np.float32) / 257.0).astype(np.uint8)
@@ -182,7 +182,7 @@ def _to_rgb8(decoded: NDArray[np.generic], name: str) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(decoded, code), dtype=np.uint8)
 
 
-def decode_pixels(data: bytes, flag: int, name: str, *, jpeg: bool) -> NDArray[np.generic]:
+def decode_pixels(data: bytes, flag: int, name: str, *, jpeg: bool) -> NDArray[Any]:
     """``cv2.imdecode`` of bytes whose size was checked, with what libraries print caught.
 
     Raises:

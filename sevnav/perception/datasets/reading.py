@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -110,7 +110,7 @@ def _checked_label(path: Path) -> bytes:
     return data
 
 
-def _decoded(data: bytes, path: Path, flag: int) -> NDArray[np.generic]:
+def _decoded(data: bytes, path: Path, flag: int) -> NDArray[Any]:
     try:
         return decode_pixels(data, flag, str(path), jpeg=data.startswith(b"\xff\xd8\xff"))
     except InputError:
