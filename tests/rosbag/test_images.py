@@ -160,3 +160,41 @@ def test_encode_rgb8_round_trips():
     fields = encode_rgb8(rgb)
     assert (fields["height"], fields["width"], fields["step"]) == (3, 5, 15)
     assert np.array_equal(decode_image(SimpleNamespace(**fields)), rgb)
+
+
+def test_a_raw_image_beyond_the_pixel_limit_is_refused_before_any_conversion():
+    msg = SimpleNamespace(
+        height=20000, width=20000, encoding="rgb8", is_bigendian=0, step=60000, data=b"\0" * 16
+    )
+    with pytest.raises(ValueError, match=r"20000×20000 px \(400 MP\); sevnav reads frames up to"):
+        decode_image(msg)
+
+
+def test_raw_and_compressed_frames_are_fitted_to_the_frame_side():
+    from sevnav.perception.image_files import MAX_FRAME_SIDE
+
+    wide = np.zeros((100, 4200, 3), np.uint8)
+    wide[:, 2100:] = (200, 0, 0)  # red right half
+    out = decode_image(_msg(wide, "rgb8"))
+    assert out.shape == (49, MAX_FRAME_SIDE, 3)
+    assert out[:, -10:, 0].min() == 200 and out[:, :10].max() == 0
+    ok, png = cv2.imencode(".png", cv2.cvtColor(wide, cv2.COLOR_RGB2BGR))
+    out = decode_compressed_image(SimpleNamespace(format="png", data=png.ravel()))
+    assert out.shape == (49, MAX_FRAME_SIDE, 3) and out[:, -10:, 0].min() == 200
+
+
+def test_a_compressed_png_bomb_is_refused_from_its_header(monkeypatch):
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", 20000, 20000, 8, 0, 0, 0, 0)
+    data = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b"")
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded a refused frame"))
+    msg = SimpleNamespace(format="png", data=np.frombuffer(data, np.uint8))
+    with pytest.raises(ValueError, match="format 'png'.* 20000×20000 px .* up to 100 MP"):
+        decode_compressed_image(msg)
