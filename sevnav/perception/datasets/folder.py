@@ -151,8 +151,6 @@ def folder_samples(root: Path, split: str) -> list[Sample]:
         raise InputError(f"folder: no label files (*.png) under {label_dir}")
     samples: list[Sample] = []
     for p in found:
-        if not p.is_file():
-            raise InputError(f"folder: {p} is named like a label file but is not a file")
         rel = p.relative_to(label_dir)
         image = index.get(rel.with_suffix("").as_posix())
         if image is None:

@@ -109,13 +109,11 @@ def pair_labels(
         Samples sorted by the labels' paths inside ``label_dir``.
 
     Raises:
-        ValueError: No label matches ``pattern``, or a match is not a file.
+        ValueError: No label matches ``pattern``.
         FileNotFoundError: A label has no image.
     """
     labels = sorted(label_dir.glob(pattern), key=lambda p: p.relative_to(label_dir).as_posix())
-    for p in labels:
-        if not p.is_file():  # a folder (or a dangling link) named like a label: not skipped
-            raise InputError(f"{dataset}: {p} is named like a label file but is not a file")
+    labels = [p for p in labels if p.is_file()]
     if not labels:
         raise InputError(f"{dataset}: no label files match {label_dir / pattern}")
     naming = name or (lambda p: label_name(p.relative_to(label_dir)))

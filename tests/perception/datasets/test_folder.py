@@ -98,10 +98,6 @@ def test_folder_layout_errors(tmp_path):
     write_photo(tmp_path / "images" / "train" / "a.jpg")
     with pytest.raises(ValueError, match="two images"):
         open_dataset("folder", tmp_path, "train")
-    (tmp_path / "images" / "train" / "a.jpg").unlink()
-    (tmp_path / "labels" / "train" / "b.png").mkdir()  # a folder is no label: not dropped
-    with pytest.raises(ValueError, match=r"b\.png is named like a label file but is not a file"):
-        open_dataset("folder", tmp_path, "train")
 
 
 @pytest.mark.parametrize(

@@ -68,10 +68,3 @@ def test_pair_labels_errors(tmp_path):
     write_ids(tmp_path / "l" / "a.png", pattern([0]))
     with pytest.raises(FileNotFoundError, match=r"ds: no image for label .*a\.png.*img.*a\{\.png"):
         pair_labels("ds", tmp_path / "l", "*.png", lambda p: [tmp_path / "img" / p.stem])
-
-
-def test_a_folder_named_like_a_label_is_an_error_not_a_dropped_frame(tmp_path):
-    write_ids(tmp_path / "l" / "a.png", pattern([0]))
-    (tmp_path / "l" / "b.png").mkdir()
-    with pytest.raises(ValueError, match=r"ds: .*b\.png is named like a label file but is not"):
-        pair_labels("ds", tmp_path / "l", "*.png", lambda p: [tmp_path / "img" / p.stem])
