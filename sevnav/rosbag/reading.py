@@ -13,6 +13,7 @@ Convention:
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -105,6 +106,12 @@ def _bag_error(path: Path, exc: Exception) -> ValueError:
     return ValueError(f"cannot read the bag {path}: {text}")
 
 
+_FIRST_FAILURES = 10
+"""Frames that fail before any decodes: the topic's encoding is the problem, not one frame."""
+
+_log = logging.getLogger(__name__)
+
+
 class BagReader:
     """A recording opened for reading (use as a context manager).
 
@@ -184,19 +191,40 @@ class BagReader:
     def frames(self, topic: str, every: int = 1) -> Iterator[BagFrame]:
         """Camera frames 0, ``every``, 2·``every``, … of an image topic, decoded to RGB.
 
+        A frame that cannot be decoded (damaged data, beyond the pixel limit) is skipped and
+        counted; once the topic is read, one warning says how many were skipped and why the
+        first was.
+
         Raises:
-            ValueError: An encoding or compressed format that cannot be decoded (named).
+            ValueError: No frame could be decoded (the first frames all fail, or every frame
+                does): an encoding or compressed format that cannot be decoded (named).
         """
         compressed = self.topics[topic] == COMPRESSED_IMAGE
+        skipped: list[str] = []
+        decoded = 0
         for index, (log_time, msg) in enumerate(self.messages(topic)):
             if index % every:
                 continue
             try:
                 image = decode_compressed_image(msg) if compressed else decode_image(msg)
             except ValueError as exc:
-                raise InputError(f"{topic} message {index}: {exc}") from exc
+                skipped.append(f"{topic} message {index}: {exc}")
+                _log.debug("skipped %s", skipped[-1])
+                if decoded == 0 and len(skipped) >= _FIRST_FAILURES:  # the topic, not damage
+                    raise InputError(skipped[0]) from exc
+                continue
+            decoded += 1
             stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
             yield BagFrame(index, stamp, log_time, frame_name(msg.header.frame_id), image)
+        if skipped and decoded == 0:
+            raise InputError(skipped[0])
+        if skipped:
+            _log.warning(
+                "%d of %d frames skipped as damaged (first: %s)",
+                len(skipped),
+                len(skipped) + decoded,
+                skipped[0],
+            )
 
     def first_frame_id(self, topic: str) -> str:
         """``header.frame_id`` of the first message on ``topic`` (no leading ``/``)."""

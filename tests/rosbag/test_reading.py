@@ -96,3 +96,34 @@ def test_reader_must_be_open(tmp_path, frames):
     reader = BagReader(_write(tmp_path, "mcap", frames))
     with pytest.raises(RuntimeError, match="context manager"):
         reader.topics  # noqa: B018
+
+
+def test_a_damaged_frame_is_skipped_counted_and_reported(tmp_path, frames, monkeypatch, caplog):
+    from sevnav.errors import InputError
+    from sevnav.rosbag import reading
+
+    bag = _write(tmp_path, "mcap", frames)
+    real = reading.decode_image
+    calls = iter(range(100))
+
+    def damaged_second(msg):
+        if next(calls) == 1:
+            raise InputError("cannot decode the image (damaged)")
+        return real(msg)
+
+    monkeypatch.setattr(reading, "decode_image", damaged_second)
+    with BagReader(bag) as reader:
+        got = [f.index for f in reader.frames("/cam/image_raw")]
+    assert got == [0, 2]
+    (note,) = [r.getMessage() for r in caplog.records if "skipped" in r.getMessage()]
+    assert note == (
+        "1 of 3 frames skipped as damaged (first: /cam/image_raw message 1: cannot decode the "
+        "image (damaged))"
+    )
+
+    def unsupported(msg):
+        raise InputError("image encoding '32FC1' is not supported")
+
+    monkeypatch.setattr(reading, "decode_image", unsupported)
+    with BagReader(bag) as reader, pytest.raises(ValueError, match="/cam/image_raw message 0"):
+        list(reader.frames("/cam/image_raw"))  # nothing decodes: the first reason is the error
