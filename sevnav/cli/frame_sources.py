@@ -27,6 +27,7 @@ Convention:
 from __future__ import annotations
 
 import logging
+import math
 import os
 import re
 import time
@@ -110,6 +111,17 @@ class FrameSource:
             yield InputFrame(read_image(self.path), self.path.stem, self.path, self.index, False)
             return
         yield from _video_frames(self.path, self.every)
+
+    def fps(self) -> float | None:
+        """A video's frame rate [1/s] from its container (None for an image, or unknown)."""
+        if not self.video:
+            return None
+        capture = _open_video(self.path)
+        try:
+            fps = float(capture.get(cv2.CAP_PROP_FPS))
+        finally:
+            capture.release()
+        return fps if math.isfinite(fps) and fps > 0 else None
 
     def expected_count(self) -> int | None:
         """How many frames :meth:`frames` will give (a video's container may not say: None)."""

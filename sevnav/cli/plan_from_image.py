@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import sys
 import time
 from pathlib import Path
@@ -204,17 +203,8 @@ def _parameters(args: argparse.Namespace, segmenter: Any, smooth: bool) -> dict[
 
 
 def _panel_fps(sources: list[Any], every: int) -> float:
-    import cv2
-
-    first = sources[0]
-    if not first.video:
-        return PANEL_FPS_OF_IMAGES
-    capture = cv2.VideoCapture(str(first.path))
-    try:
-        fps = float(capture.get(cv2.CAP_PROP_FPS))
-    finally:
-        capture.release()
-    return fps / every if math.isfinite(fps) and fps > 0 else PANEL_FPS_OF_IMAGES
+    fps = sources[0].fps()  # opened quietly: a damaged video's FFmpeg messages are caught
+    return fps / every if fps is not None else PANEL_FPS_OF_IMAGES
 
 
 def run(args: argparse.Namespace) -> int:

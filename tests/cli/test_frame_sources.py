@@ -229,3 +229,15 @@ def test_in_a_sequence_a_damaged_frame_is_skipped_and_counted(tmp_path):
     with pytest.raises(ValueError, match=r"b\.png"):
         list(alone)
     assert FrameReader(expand_inputs([tmp_path / "a.png"])).report() is None
+
+
+def test_fps_of_a_video_and_none_for_an_image(tmp_path, capfd):
+    (clip,) = expand_inputs([_video(tmp_path / "clip.mp4", 2)])
+    (shot,) = expand_inputs([_image(tmp_path / "shot.png", 1)])
+    assert clip.fps() == pytest.approx(10.0) and shot.fps() is None
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes((tmp_path / "clip.mp4").read_bytes()[:300])
+    capfd.readouterr()
+    with pytest.raises(ValueError, match=r"cannot open .*cut\.mp4 as a video"):
+        expand_inputs([cut])[0].fps()
+    assert capfd.readouterr().err == ""
