@@ -120,9 +120,7 @@ def test_non_utf8_file_names_are_read_and_written_without_reaching_opencv(
     code = "import sys; from sevnav.cli.main import main; raise SystemExit(main(sys.argv[1:]))"
     run = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, timeout=300)
     assert run.returncode == 0, run.stderr.decode(errors="replace")
-    assert (out / f"{odd}_levels.png").is_file() and (out / f"{odd}_probs.npy").is_file()
-    assert set(np.unique(cv2.imdecode(np.fromfile(out / f"{odd}_levels.png", np.uint8), -1))) <= {
-        1,
-        2,
-        3,
-    }
+    named = "f%FF000"  # the frame's name: valid UTF-8, the odd byte written out
+    assert (out / f"{named}_levels.png").is_file() and (out / f"{named}_probs.npy").is_file()
+    levels = cv2.imdecode(np.fromfile(out / f"{named}_levels.png", np.uint8), -1)
+    assert levels.shape == (45, 70) and set(np.unique(levels)) <= {1, 2, 3}

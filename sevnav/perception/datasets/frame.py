@@ -1,4 +1,4 @@
-"""A labelled frame and a lazily read sequence of them.
+r"""A labelled frame and a lazily read sequence of them.
 
 Convention:
     * ``Frame.image`` is ``(H, W, 3)`` uint8 RGB at the label's size (the image is resized to
@@ -6,7 +6,9 @@ Convention:
     * ``Frame.levels`` is ``(H, W)`` uint8: 0 void, 1 impossible, 2 possible, 3 preferable.
     * ``Frame.classes`` is ``(H, W)`` uint8: the dataset's own class index
       ``0..num_classes-1``, 255 void.
-    * ``Frame.name`` is unique within a split.
+    * ``Frame.name`` is unique within a split, and always valid UTF-8: a file name that is not
+      (bytes Python keeps as surrogate escapes) is named with those bytes written ``%XX``
+      (``b"f\xff0.png"`` → ``"f%FF0"``), so CSV, JSON and output file names can hold it.
 """
 
 from __future__ import annotations
@@ -26,7 +28,28 @@ from sevnav.errors import InputError
 from .reading import LabelCoding, read_image, read_label
 from .table import ClassTable
 
-__all__ = ["Frame", "LabelledDataset", "Sample"]
+__all__ = ["Frame", "LabelledDataset", "Sample", "utf8_name"]
+
+
+def utf8_name(name: str) -> str:
+    r"""``name`` with each byte of a non-UTF-8 file name (a surrogate escape) written ``%XX``.
+
+    Example:
+        >>> utf8_name("f\udcff0"), utf8_name("0001TP_008550")
+        ('f%FF0', '0001TP_008550')
+    """
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        return "".join(
+            f"%{ord(c) - 0xDC00:02X}"
+            if 0xDC80 <= ord(c) <= 0xDCFF  # the byte os.fsdecode kept
+            else "?"
+            if 0xD800 <= ord(c) <= 0xDFFF  # any other lone surrogate
+            else c
+            for c in name
+        )
+    return name
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +122,7 @@ class LabelledDataset(Sequence[Frame]):
     ) -> None:
         if not samples:
             raise InputError(f"{name}: split {split!r} under {root} holds no labelled frames")
-        dup = [n for n, k in Counter(s.name for s in samples).items() if k > 1]
+        dup = [n for n, k in Counter(utf8_name(s.name) for s in samples).items() if k > 1]
         if dup:
             raise InputError(
                 f"{name}: frame names must be unique within split {split!r}, "
@@ -110,7 +133,7 @@ class LabelledDataset(Sequence[Frame]):
         self.root = Path(root)
         self.table = table
         self.coding: LabelCoding = coding
-        self._samples = tuple(samples)
+        self._samples = tuple(s._replace(name=utf8_name(s.name)) for s in samples)
 
     @property
     def num_classes(self) -> int:

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -94,3 +95,21 @@ def test_dataset_rejects_empty_and_duplicate_names(tmp_path):
         LabelledDataset(
             name="toy", split="val", root=tmp_path, samples=[s, s], table=TABLE, coding="id"
         )
+
+
+def test_frame_names_of_non_utf8_file_names_are_utf8(tmp_path):
+    import os
+
+    from sevnav.perception.datasets import open_dataset
+    from sevnav.perception.datasets.frame import utf8_name
+
+    assert utf8_name(os.fsdecode(b"a\xff\xfeb")) == "a%FF%FEb"
+    assert utf8_name("straße_01") == "straße_01"  # UTF-8 names are kept as they are
+    for folder in ("val", "valannot"):
+        (tmp_path / folder).mkdir()
+        cv2.imwrite(str(tmp_path / folder / "plain.png"), np.full((4, 6), 3, np.uint8))
+        os.link(tmp_path / folder / "plain.png", tmp_path / folder / os.fsdecode(b"x\xff.png"))
+    frames = open_dataset("camvid", tmp_path, split="val")
+    assert sorted(frames.names) == ["plain", "x%FF"]
+    assert all(name.encode("utf-8") for name in frames.names)
+    assert frames[frames.names.index("x%FF")].image.shape == (4, 6, 3)
