@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.errors import InputError
+from sevnav.perception.datasets.frame import utf8_name
 from sevnav.perception.image_files import MAX_DECODED_PIXELS, fit_frame
 from sevnav.perception.native_output import native_messages
 
@@ -76,7 +77,8 @@ class InputFrame:
 
     Attributes:
         image: ``(H, W, 3)`` uint8 RGB.
-        name: Output stem: the image's stem, or ``<video stem>_<index:06d>``.
+        name: Output stem: the image's stem, or ``<video stem>_<index:06d>`` (valid UTF-8:
+            the bytes of a file name that is not are written ``%XX``).
         source: The file it came from.
         index: Frame number in its video, position in its folder, or 0 for an image file.
         video: Whether it came from a video.
@@ -108,7 +110,8 @@ class FrameSource:
     def frames(self) -> Iterator[InputFrame]:
         """The source's frames, read one at a time."""
         if not self.video:
-            yield InputFrame(read_image(self.path), self.path.stem, self.path, self.index, False)
+            name = utf8_name(self.path.stem)  # valid UTF-8, for output names, CSV and JSON
+            yield InputFrame(read_image(self.path), name, self.path, self.index, False)
             return
         yield from _video_frames(self.path, self.every)
 
@@ -333,7 +336,8 @@ def check_output_names(sources: Sequence[FrameSource], out: Path | None) -> None
     seen: dict[tuple[Path, str], Path] = {}
     for source in sources:
         folder = (out if out is not None else source.path.parent).resolve()
-        key = (folder, f"{source.path.stem}_*" if source.video else source.path.stem)
+        stem = utf8_name(source.path.stem)
+        key = (folder, f"{stem}_*" if source.video else stem)
         if key in seen:
             raise InputError(
                 f"{seen[key]} and {source.path} would write the same output files "

@@ -164,7 +164,8 @@ def write_summary(path: Path, rows: list[dict[str, Any]]) -> None:
     writer = csv.DictWriter(buffer, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    write_atomic(path, buffer.getvalue().encode("utf-8"))
+    # a source path that is not UTF-8 keeps its own bytes (Python holds them as surrogates)
+    write_atomic(path, buffer.getvalue().encode("utf-8", "surrogateescape"))
 
 
 class PanelVideo:

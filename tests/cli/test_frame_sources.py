@@ -241,3 +241,17 @@ def test_fps_of_a_video_and_none_for_an_image(tmp_path, capfd):
     with pytest.raises(ValueError, match=r"cannot open .*cut\.mp4 as a video"):
         expand_inputs([cut])[0].fps()
     assert capfd.readouterr().err == ""
+
+
+def test_non_utf8_image_names_are_planned_under_utf8_frame_names(tmp_path):
+    import os
+
+    (tmp_path / "in").mkdir()
+    _image(tmp_path / "in" / "b.png", 50)
+    os.rename(_image(tmp_path / "in" / "x.png", 60), tmp_path / "in" / os.fsdecode(b"a\xff.png"))
+    (one, two) = expand_inputs([tmp_path / "in"])
+    assert [f.name for s in (one, two) for f in s.frames()] == ["a%FF", "b"]
+    run = _run_plan_from_image(tmp_path / "in", "--planner", "grid", "--out", tmp_path / "out")
+    assert run.returncode in (0, 1), run.stderr  # a crash would be negative
+    assert (tmp_path / "out" / "a%FF_plan.png").is_file()
+    assert b"/a\xff.png," in (tmp_path / "out" / "summary.csv").read_bytes()  # its own bytes
