@@ -170,7 +170,7 @@ class FrameReader:
         if not self.skipped:
             return None
         n, first = len(self.skipped), self.skipped[0][1]
-        return f"{n} of {len(self.sources)} inputs skipped as damaged (first: {first})"
+        return f"{n} of {len(self.sources)} inputs skipped as unreadable (first: {first})"
 
 
 def read_image(path: Path) -> NDArray[np.uint8]:

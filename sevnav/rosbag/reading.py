@@ -220,7 +220,7 @@ class BagReader:
             raise InputError(skipped[0])
         if skipped:
             _log.warning(
-                "%d of %d frames skipped as damaged (first: %s)",
+                "%d of %d frames skipped as unreadable (first: %s)",
                 len(skipped),
                 len(skipped) + decoded,
                 skipped[0],

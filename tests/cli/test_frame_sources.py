@@ -224,7 +224,7 @@ def test_in_a_sequence_a_damaged_frame_is_skipped_and_counted(tmp_path):
     reader = FrameReader(expand_inputs([tmp_path]))
     assert [f.name for f in reader] == ["a", "c"]
     assert [p.name for p, _ in reader.skipped] == ["b.png"]
-    assert reader.report().startswith("1 of 3 inputs skipped as damaged (first: cannot decode")
+    assert reader.report().startswith("1 of 3 inputs skipped as unreadable (first: cannot decode")
     alone = FrameReader(expand_inputs([tmp_path / "b.png"]))  # one input: its error is the result
     with pytest.raises(ValueError, match=r"b\.png"):
         list(alone)

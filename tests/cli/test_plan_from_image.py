@@ -475,7 +475,7 @@ def test_a_damaged_frame_in_a_sequence_is_skipped_counted_and_reported(
     argv = [str(frame), str(corrupt), "--weights", str(models["preferable"]), "--planner", "grid"]
     assert main([*argv, "--out", str(out)]) == 0
     err = [r.getMessage() for r in caplog.records if "skipped" in r.getMessage()]
-    assert len(err) == 1 and "1 of 2 inputs skipped as damaged" in err[0]
+    assert len(err) == 1 and "1 of 2 inputs skipped as unreadable" in err[0]
     assert "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
     assert not list(out.glob("zz_corrupt*")) and not list(out.glob(".*"))

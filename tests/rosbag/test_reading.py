@@ -117,7 +117,7 @@ def test_a_damaged_frame_is_skipped_counted_and_reported(tmp_path, frames, monke
     assert got == [0, 2]
     (note,) = [r.getMessage() for r in caplog.records if "skipped" in r.getMessage()]
     assert note == (
-        "1 of 3 frames skipped as damaged (first: /cam/image_raw message 1: cannot decode the "
+        "1 of 3 frames skipped as unreadable (first: /cam/image_raw message 1: cannot decode the "
         "image (damaged))"
     )
 
