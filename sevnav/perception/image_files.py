@@ -29,6 +29,7 @@ Convention:
 from __future__ import annotations
 
 import io
+import logging
 import math
 import os
 import warnings
@@ -61,6 +62,8 @@ MAX_FRAME_SIDE = 2048
 
 MAX_DECODED_PIXELS = 100_000_000
 """Most pixels decoded at once (300 MB of RGB); larger frames are refused (baseline JPEG at 1/8)."""
+
+_log = logging.getLogger(__name__)
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_END = b"IEND\xaeB`\x82"  # the IEND chunk's type and its (constant) CRC
@@ -97,14 +100,17 @@ def _header(fp: BinaryIO, name: str) -> Header:
         else None
     )
     try:
-        if plugin is not None:  # no decompression-bomb limit: ours is checked by the caller
-            header = plugin(fp)
-            fmt, (w, h), info = header.format, header.size, header.info
-        else:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+        with warnings.catch_warnings(record=True) as caught:  # Pillow's: to the debug log
+            warnings.simplefilter("always")
+            if plugin is not None:  # no decompression-bomb limit: ours is checked by the caller
+                header = plugin(fp)
+                fmt, (w, h), info = header.format, header.size, header.info
+            else:
                 with Image.open(fp) as opened:
                     fmt, (w, h), info = opened.format, opened.size, opened.info
+        for warning in caught:
+            if not issubclass(warning.category, Image.DecompressionBombWarning):
+                _log.debug("reading the header of %s: %s", name, warning.message)
     except Image.DecompressionBombError as exc:
         raise InputError(f"{name} is too large to read as a frame ({exc})") from None
     except (UnidentifiedImageError, SyntaxError, OSError, ValueError, IndexError, EOFError):

@@ -23,6 +23,8 @@ Convention:
 from __future__ import annotations
 
 import io
+import logging
+import warnings
 from pathlib import Path
 from typing import Any, Literal
 
@@ -35,6 +37,8 @@ from sevnav.errors import InputError
 from sevnav.perception.image_files import check_png, decode_frame, decode_pixels, image_header
 
 __all__ = ["IMAGE_SUFFIXES", "MAX_LABEL_PIXELS", "LabelCoding", "read_image", "read_label"]
+
+_log = logging.getLogger(__name__)
 
 LabelCoding = Literal["id", "palette", "colour"]
 LABEL_CODINGS: tuple[LabelCoding, ...] = ("id", "palette", "colour")
@@ -79,15 +83,22 @@ def read_image(path: str | Path, size: tuple[int, int] | None = None) -> NDArray
 
 
 def _pil_indices(data: bytes, path: Path, *, allow_rgb: bool) -> NDArray[np.uint8]:
-    try:
-        with Image.open(io.BytesIO(data)) as im:
-            mode = im.mode
-            if mode in ("P", "L"):
-                return np.asarray(im, dtype=np.uint8).copy()
-            if allow_rgb and mode in ("RGB", "RGBA"):
-                return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
-    except (OSError, SyntaxError, ValueError, IndexError, EOFError) as exc:
-        raise InputError(f"{path}: not a readable label image ({exc})") from None
+    pixels: NDArray[np.uint8] | None = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # Pillow's warnings go to the debug log
+        try:
+            with Image.open(io.BytesIO(data)) as im:
+                mode = im.mode
+                if mode in ("P", "L"):
+                    pixels = np.asarray(im, dtype=np.uint8).copy()
+                elif allow_rgb and mode in ("RGB", "RGBA"):
+                    pixels = np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
+        except (OSError, SyntaxError, ValueError, IndexError, EOFError) as exc:
+            raise InputError(f"{path}: not a readable label image ({exc})") from None
+    for warning in caught:
+        _log.debug("reading %s: %s", path, warning.message)
+    if pixels is not None:
+        return pixels
     kinds = "single-channel, palette or RGB" if allow_rgb else "single-channel or palette"
     raise InputError(f"{path}: expected a {kinds} label PNG, got Pillow mode {mode!r}")
 
