@@ -53,13 +53,14 @@ from sevnav.cli.errors import (
 )
 from sevnav.cli.planner_options import check_planner_options
 from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
+from sevnav.costmap.grid import DEFAULT_GRID
 from sevnav.errors import InputError
 
 __all__ = ["main"]
 
 PROG = "plan-from-image"
 DEFAULT_PLANNER = "bitstar"  # best median J at 0.1-0.5 s in benchmarks/bench_planning.py
-RESOLUTION, X_RANGE, Y_RANGE = 0.1, (0.0, 20.0), (-10.0, 10.0)
+RESOLUTION, X_RANGE, Y_RANGE = DEFAULT_GRID.resolution, DEFAULT_GRID.x_range, DEFAULT_GRID.y_range
 GRID = {"resolution": RESOLUTION, "x_range": X_RANGE, "y_range": Y_RANGE}
 START = (0.0, 0.0)
 DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}

@@ -11,7 +11,7 @@ Convention:
 from sevnav.costmap.camera import CameraModel, mounting_transform
 from sevnav.costmap.cautious import DEFAULT_CAUTION, cautious_probs
 from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
-from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.costmap.grid import DEFAULT_GRID, Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
 from sevnav.costmap.map_server import load_map_server, save_map_server
 from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_nav2_costmap, to_occupancy_grid
@@ -22,6 +22,7 @@ from sevnav.levels import cost_from_levels, expected_driveability, severity_cost
 __all__ = [
     "DEFAULT_COST_MODEL",
     "DEFAULT_CAUTION",
+    "DEFAULT_GRID",
     "CameraModel",
     "CostModel",
     "Costmap",

@@ -23,7 +23,11 @@ from numpy.typing import ArrayLike, NDArray
 from sevnav.errors import InputError
 from sevnav.files import open_atomic
 
-__all__ = ["Costmap", "GridSpec"]
+__all__ = ["DEFAULT_GRID", "Costmap", "GridSpec"]
+
+_DEFAULT_RESOLUTION = 0.1
+_DEFAULT_X_RANGE = (0.0, 20.0)
+_DEFAULT_Y_RANGE = (-10.0, 10.0)
 
 
 @dataclass(frozen=True)
@@ -43,11 +47,13 @@ class GridSpec:
     @classmethod
     def from_ranges(
         cls,
-        resolution: float = 0.1,
-        x_range: tuple[float, float] = (0.0, 20.0),
-        y_range: tuple[float, float] = (-10.0, 10.0),
+        resolution: float = _DEFAULT_RESOLUTION,
+        x_range: tuple[float, float] = _DEFAULT_X_RANGE,
+        y_range: tuple[float, float] = _DEFAULT_Y_RANGE,
     ) -> GridSpec:
         """Build the spec covering ``x_range`` × ``y_range`` [m] with square cells.
+
+        The defaults are :data:`DEFAULT_GRID`'s.
 
         Example:
             >>> GridSpec.from_ranges(0.5, (0.0, 2.0), (-1.0, 1.0))
@@ -67,6 +73,16 @@ class GridSpec:
             )
         return cls((ny, nx), float(resolution), (float(x_range[0]), float(y_range[0])))
 
+    @property
+    def x_range(self) -> tuple[float, float]:
+        """``(x_min, x_max)`` [m] the grid covers: its outer cell edges along x."""
+        return self.origin[0], self.origin[0] + self.shape[1] * self.resolution
+
+    @property
+    def y_range(self) -> tuple[float, float]:
+        """``(y_min, y_max)`` [m] the grid covers: its outer cell edges along y."""
+        return self.origin[1], self.origin[1] + self.shape[0] * self.resolution
+
     def cell_centres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """World coordinates of every cell centre.
 
@@ -78,6 +94,15 @@ class GridSpec:
         ys = self.origin[1] + (np.arange(ny) + 0.5) * self.resolution
         x, y = np.meshgrid(xs, ys)
         return x, y
+
+
+DEFAULT_GRID = GridSpec.from_ranges(_DEFAULT_RESOLUTION, _DEFAULT_X_RANGE, _DEFAULT_Y_RANGE)
+"""The default single-frame grid of every part: 0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m.
+
+Base frame (x forward, y left), 200 × 200 cells. ``GroundProjector``, the commands, the replay
+environment and the grid metrics default to it; ``DEFAULT_GRID.x_range`` /
+``DEFAULT_GRID.y_range`` give the ranges back exactly.
+"""
 
 
 def _as_xy(xy: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap.camera import CameraModel
 from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
-from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.costmap.grid import DEFAULT_GRID, Costmap, GridSpec
 from sevnav.errors import InputError
 
 __all__ = ["GroundProjector"]
@@ -71,9 +71,9 @@ class GroundProjector:
     def __init__(
         self,
         camera: CameraModel,
-        resolution: float = 0.1,
-        x_range: tuple[float, float] = (0.0, 20.0),
-        y_range: tuple[float, float] = (-10.0, 10.0),
+        resolution: float = DEFAULT_GRID.resolution,
+        x_range: tuple[float, float] = DEFAULT_GRID.x_range,
+        y_range: tuple[float, float] = DEFAULT_GRID.y_range,
         *,
         lethal_share: float | None = None,
         lethal_prob: float | None = None,

@@ -33,7 +33,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import CameraModel, Costmap, GroundProjector
+from sevnav.costmap import DEFAULT_GRID, CameraModel, Costmap, GroundProjector
 from sevnav.errors import InputError
 
 __all__ = [
@@ -281,9 +281,9 @@ class ProjectedGridMetrics:
         self,
         camera_for_size: Callable[[tuple[int, int]], CameraModel],
         *,
-        resolution: float = 0.1,
-        x_range: tuple[float, float] = (0.0, 20.0),
-        y_range: tuple[float, float] = (-10.0, 10.0),
+        resolution: float = DEFAULT_GRID.resolution,
+        x_range: tuple[float, float] = DEFAULT_GRID.x_range,
+        y_range: tuple[float, float] = DEFAULT_GRID.y_range,
     ) -> None:
         self.camera_for_size = camera_for_size
         self.resolution = float(resolution)

@@ -106,3 +106,20 @@ def test_grid_spec_defaults():
     assert x[0, 1] > x[0, 0] and y[1, 0] > y[0, 0]
     with pytest.raises(ValueError, match="high > low"):
         GridSpec.from_ranges(0.1, (1.0, 1.0))
+
+
+def test_ranges_are_the_outer_cell_edges_and_round_trip():
+    spec = GridSpec.from_ranges(0.5, (1.0, 3.0), (-2.0, 1.5))  # nx=4, ny=7: asymmetric
+    assert spec.shape == (7, 4)
+    assert (spec.x_range, spec.y_range) == ((1.0, 3.0), (-2.0, 1.5))
+    assert GridSpec.from_ranges(spec.resolution, spec.x_range, spec.y_range) == spec
+
+
+def test_default_grid_is_the_one_every_part_defaults_to():
+    from sevnav.costmap import DEFAULT_GRID, CameraModel, GroundProjector
+
+    assert DEFAULT_GRID.shape == (200, 200) and DEFAULT_GRID.resolution == 0.1
+    assert (DEFAULT_GRID.x_range, DEFAULT_GRID.y_range) == ((0.0, 20.0), (-10.0, 10.0))
+    assert GridSpec.from_ranges() == DEFAULT_GRID
+    cam = CameraModel.from_fov((24, 48), hfov_deg=60.0, height=1.2, pitch_deg=10.0)
+    assert GroundProjector(cam).spec == DEFAULT_GRID

@@ -8,7 +8,7 @@ import pytest
 
 from sevnav.costmap.grid import GridSpec
 from sevnav.costmap.rolling import RollingCostmap
-from sevnav.costmap.severity import severity_cost
+from sevnav.levels import severity_cost
 
 RES = 0.1
 SPEC = GridSpec.from_ranges(RES, (0.0, 6.0), (-3.0, 3.0))  # base frame, ahead of the robot
