@@ -9,8 +9,8 @@
   ``0, N, 2N, …`` named ``<stem>_<index:06d>`` (index = frame number in the video).
 
 Frames are read one at a time (a video is never held in memory) as ``(H, W, 3)`` uint8 RGB;
-:func:`predict_ahead` runs the model on the next frames on a background thread while the caller
-plans the current one.
+:func:`sevnav.stream.predict_ahead` runs the model on the next frames on a background thread
+while the caller plans the current one.
 
 Convention:
     Sizes are ``(height, width)`` [px]; indices count from 0.
@@ -19,13 +19,9 @@ Convention:
 from __future__ import annotations
 
 import logging
-import time
-from collections import deque
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
 
 import cv2
 import numpy as np
@@ -40,7 +36,6 @@ __all__ = [
     "InputFrame",
     "check_output_names",
     "expand_inputs",
-    "predict_ahead",
     "read_image",
 ]
 
@@ -215,72 +210,3 @@ def check_output_names(sources: Sequence[FrameSource], out: Path | None) -> None
                 f"({source.path.stem}_plan.*) in {folder}; rename one or plan them separately"
             )
         seen[key] = source.path
-
-
-class _Picture(Protocol):
-    """A frame of any source: what :func:`predict_ahead` needs of it."""
-
-    @property
-    def image(self) -> NDArray[np.uint8]:
-        """``(H, W, 3)`` uint8 RGB (or ``(H, W)`` gray)."""
-        ...
-
-
-FrameT = TypeVar("FrameT", bound=_Picture)
-
-
-def predict_ahead(
-    frames: Iterator[FrameT],
-    segmenter: Any,
-    samples: int,
-    on_read: Callable[[FrameT], object],
-    ahead: int = 2,
-) -> Iterator[tuple[FrameT, Any, float, float]]:
-    """``(frame, prediction, read_s, perception_s)`` with perception running ahead on a thread.
-
-    Args:
-        frames: The frames, read lazily: :class:`InputFrame` or anything with an ``image``
-            (``sevnav bag`` passes its ``BagFrame``).
-        segmenter: Anything with ``predict(image, samples)`` (a ``Segmenter``).
-        samples: 1 = one deterministic pass, N ≥ 2 = N Monte-Carlo dropout passes.
-        on_read: Called with each frame on the caller's thread once its prediction is queued.
-        ahead: Predictions queued before the oldest is handed out.
-
-    Frames are decoded here and their predictions computed on one background thread, up to
-    ``ahead`` frames before the caller uses them (torch releases the GIL while the caller plans
-    the previous frame). ``on_read(frame)`` runs here after each frame is queued (the first
-    frame's projector is built while the model's first, slowest pass runs). A frame that cannot
-    be read raises only after the frames before it.
-    """
-
-    def predict(image: NDArray[np.uint8]) -> tuple[Any, float]:
-        t0 = time.perf_counter()
-        out = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
-        return out, time.perf_counter() - t0
-
-    def ready(
-        entry: tuple[FrameT, float, Future[tuple[Any, float]]],
-    ) -> tuple[FrameT, Any, float, float]:
-        frame, read_s, future = entry
-        prediction, perception_s = future.result()
-        return frame, prediction, read_s, perception_s
-
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="perception") as pool:
-        pending: deque[tuple[FrameT, float, Future[tuple[Any, float]]]] = deque()
-        t = time.perf_counter()
-        while True:
-            try:
-                frame = next(frames)
-            except StopIteration:
-                break
-            except Exception:  # a frame that cannot be read: the ones before it come first
-                while pending:
-                    yield ready(pending.popleft())
-                raise
-            pending.append((frame, time.perf_counter() - t, pool.submit(predict, frame.image)))
-            on_read(frame)
-            while len(pending) > ahead:
-                yield ready(pending.popleft())
-            t = time.perf_counter()
-        while pending:
-            yield ready(pending.popleft())

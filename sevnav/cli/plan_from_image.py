@@ -288,9 +288,9 @@ def _plan_frames(
     """
     from tqdm import tqdm
 
-    from sevnav.cli.frame_sources import predict_ahead
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
     from sevnav.pipeline import plan_from_frame
+    from sevnav.stream import predict_ahead
 
     smooth = _smooth(args)
     counts = [source.expected_count() for source in sources]

@@ -12,7 +12,14 @@ Convention:
     * Observations are base-frame grids (``GridSpec``, e.g. a ``GroundProjector``'s): ``(3, ny,
       nx)`` probabilities [impossible, possible, preferable] with NaN = unseen, a per-cell
       weight (e.g. the number of image pixels in the cell; default 1 where seen) and a per-cell
-      lethal share in [0, 1] (default: 1 where P(impossible) ≥ 0.5, else 0).
+      lethal share in [0, 1] (default: 1 where P(impossible) ≥ the cost model's
+      ``lethal_probability``, else 0).
+    * The lethal rule is the cost model's (:class:`~sevnav.costmap.CostModel`), the one the
+      single-frame projection applies: :meth:`RollingCostmap.update_from_image` takes a frame's
+      per-pixel probabilities and its ``GroundProjector`` and derives the lethal evidence by
+      the projection's rule, so a fused cell is lethal where the weighted share of
+      lethal evidence reaches ``lethal_share``; one frame fused alone gives the single-frame
+      costmap's lethal cells.
     * Fusion is a weighted running mean with exponential forgetting: at every update all
       accumulated sums are multiplied by ``decay`` (per update, not per second; for a half-life
       of ``h`` seconds at ``f`` updates per second use ``decay = 0.5 ** (1 / (h · f))``), then
@@ -33,14 +40,16 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
 from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.costmap.projection import GroundProjector
 from sevnav.errors import InputError
-from sevnav.levels import severity_cost
 
 __all__ = ["RollingCostmap"]
 
 _INTERPOLATION = {"nearest": cv2.INTER_NEAREST, "linear": cv2.INTER_LINEAR}
 _W, _L = 3, 4  # channels of the accumulator: 0..2 Σw·p, 3 Σw, 4 Σw·lethal
+_SHARE_TOLERANCE = 1e-6  # the projection's: a mean of pixel indicators may round below a share
 
 
 class RollingCostmap:
@@ -50,17 +59,17 @@ class RollingCostmap:
         size_m: Window size ``(width along x, height along y)`` [m].
         resolution: Cell edge [m/cell].
         decay: Factor in (0, 1] applied to all old evidence at each update (1 = never fades).
-        lethal_share: A cell is lethal where its fused lethal share is at least this, in (0, 1].
-            With pixel counts as weights and per-cell shares of pixels with
-            ``P(impossible) >= 0.5`` as lethal evidence, 0.25 is the ground projection's
-            single-frame rule for cells that aggregate pixels.
+        cost_model: Level costs of the fused cost and the lethal rule (default ``CostModel()``):
+            a cell is lethal where its fused lethal share is at least ``lethal_share``; the
+            default lethal evidence is ``P(impossible) >= lethal_probability``. Give the model
+            the single-frame costmaps were projected with.
         min_weight: Decayed weights below this [weight units] are forgotten, >= 0.
         interpolation: ``"nearest"`` or ``"linear"`` resampling of observations.
         frame_id: Name of the window's frame.
 
-    With a ``GroundProjector`` ``proj`` and a prediction ``d``, one frame is fused with
-    ``rc.update(proj.project(d.probs), proj.spec, pose, weight=np.maximum(proj.pixel_counts, 1),
-    lethal=proj.project((d.probs[0] >= 0.5).astype(np.float32)))``.
+    With a ``GroundProjector`` ``proj`` and the per-pixel probabilities ``probs`` a frame's
+    costmap was projected from, one frame is fused with ``rc.update_from_image(probs, proj,
+    pose)``.
 
     Example:
         >>> spec = GridSpec.from_ranges(0.5, (0.0, 2.0), (-1.0, 1.0))
@@ -77,7 +86,7 @@ class RollingCostmap:
         resolution: float = 0.1,
         *,
         decay: float = 0.9,
-        lethal_share: float = 0.25,
+        cost_model: CostModel | None = None,
         min_weight: float = 1e-3,
         interpolation: str = "nearest",
         frame_id: str = "odom",
@@ -89,8 +98,10 @@ class RollingCostmap:
             raise InputError(f"size_m {size_m} holds no cell at {resolution} m/cell")
         if not 0.0 < decay <= 1.0:
             raise InputError(f"decay must be in (0, 1] per update, got {decay!r}")
-        if not 0.0 < lethal_share <= 1.0:
-            raise InputError(f"lethal_share must be in (0, 1], got {lethal_share!r}")
+        if cost_model is None:
+            cost_model = DEFAULT_COST_MODEL
+        elif not isinstance(cost_model, CostModel):
+            raise InputError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
         if not (math.isfinite(min_weight) and min_weight >= 0.0):
             raise InputError(f"min_weight must be >= 0, got {min_weight!r}")
         if interpolation not in _INTERPOLATION:
@@ -99,7 +110,7 @@ class RollingCostmap:
             )
         self.resolution = float(resolution)
         self.decay = float(decay)
-        self.lethal_share = float(lethal_share)
+        self.cost_model = cost_model
         self.min_weight = float(min_weight)
         self.interpolation = interpolation
         self.frame_id = frame_id
@@ -171,7 +182,7 @@ class RollingCostmap:
             pose: Robot pose ``(x, y, yaw)`` [m, m, rad] in the odom frame.
             weight: ``(ny, nx)`` weights >= 0 (e.g. pixel counts); default 1 where seen.
             lethal: ``(ny, nx)`` lethal share in [0, 1] or bool; default
-                ``P(impossible) >= 0.5``.
+                ``P(impossible) >= cost_model.lethal_probability``.
 
         Raises:
             ValueError: Shapes that do not match ``spec``, a non-finite pose, negative weights
@@ -198,6 +209,42 @@ class RollingCostmap:
         self._acc *= np.where(keep, decay, np.float32(0.0))[..., None]
         self._acc += warped.reshape(self._acc.shape)
 
+    def update_from_image(
+        self, probs: ArrayLike, projector: GroundProjector, pose: tuple[float, float, float]
+    ) -> None:
+        """Fuse one camera frame by the single-frame projection's rule, taken at ``pose``.
+
+        The frame's probabilities are projected by ``projector`` (its mean per cell), weighted by
+        the pixels in each cell (at least 1), and each cell's lethal evidence is the share of its
+        pixels with ``P(impossible) >= lethal_probability`` (cells that aggregate pixels) or
+        whether the interpolated ``P(impossible)`` reaches it (cells finer than a pixel), as
+        :meth:`GroundProjector.costmap` decides lethal cells with the same cost model.
+
+        Args:
+            probs: ``(3, H, W)`` per-pixel probabilities [impossible, possible, preferable] at
+                the projector's image size: those the frame's costmap was projected from (the
+                cautious ones with MC dropout).
+            projector: The frame camera's ground projector (base frame).
+            pose: Robot pose ``(x, y, yaw)`` [m, m, rad] in the odom frame.
+
+        Raises:
+            ValueError: ``probs`` not of the projector's image size, or a bad pose.
+        """
+        if not isinstance(projector, GroundProjector):
+            raise InputError(f"projector must be a GroundProjector, got {type(projector).__name__}")
+        p = np.asarray(probs, dtype=np.float32)
+        if p.ndim != 3 or p.shape[0] != 3:
+            raise InputError(f"probs must be (3, H, W), got shape {p.shape}")
+        threshold = np.float32(self.cost_model.lethal_probability)
+        grid = projector.project(p)
+        with np.errstate(invalid="ignore"):
+            sampled = (grid[0] >= threshold).astype(np.float32)
+        share = np.where(projector.aggregated, projector.project(p[0] >= threshold), sampled)
+        # the mean of ones may round above 1 in float32: clip to valid shares (NaN stays)
+        share = np.clip(share, 0.0, 1.0)
+        weight = np.maximum(projector.pixel_counts, 1)
+        self.update(grid, projector.spec, pose, weight=weight, lethal=share)
+
     def _observation(
         self,
         probs: ArrayLike,
@@ -221,7 +268,7 @@ class RollingCostmap:
                 raise InputError(f"weight must be finite, >= 0 and of shape {shape}")
             w = np.where(seen, w, np.float32(0.0))
         if lethal is None:
-            share = (p[0] >= 0.5).astype(np.float32)
+            share = (p[0] >= np.float32(self.cost_model.lethal_probability)).astype(np.float32)
         else:
             share = np.asarray(lethal, dtype=np.float32)
             if share.shape != shape:
@@ -262,13 +309,14 @@ class RollingCostmap:
         """The current fused grid as a costmap in the odom frame.
 
         Returns:
-            Costmap with severity cost ``(3 − E) / 2`` of the fused probabilities, lethal where
-            the fused lethal share is at least ``lethal_share`` (cost 1 there), NaN where
-            unknown.
+            Costmap with the cost model's severity cost of the fused probabilities (``(3 − E) / 2``
+            with the default level costs), lethal where the fused lethal share is at least the
+            cost model's ``lethal_share`` (cost 1 there), NaN where unknown.
         """
-        cost = severity_cost(self.probabilities())
+        cost = self.cost_model.severity(self.probabilities())
         share = self.lethal_evidence()
-        lethal = np.isfinite(share) & (share >= self.lethal_share)
+        with np.errstate(invalid="ignore"):
+            lethal = share >= np.float32(self.cost_model.lethal_share - _SHARE_TOLERANCE)
         cost = np.where(lethal, np.float32(1.0), np.clip(cost, 0.0, 1.0))
         spec = self.spec
         return Costmap(cost, lethal, self.resolution, spec.origin, self.frame_id)

@@ -2,7 +2,22 @@
 
 :class:`~sevnav.rosbag.writing.BagWriter` turns them into ROS 1 or ROS 2 messages (fields a
 ROS 1 type lacks are dropped there; fields a dict lacks are zero, such as ROS 1's
-``header.seq``).
+``header.seq``). This module is the one place that builds each message's fields: the bag
+writer and a live node publish :func:`frame_messages` (per frame) and :func:`start_messages`
+(once), on the topics of :data:`TOPICS`, so a frame gives the same messages on every path:
+
+* ``/sevnav/costmap``: ``nav_msgs/OccupancyGrid`` in the base frame (Nav2 int8 values);
+* ``/sevnav/costmap_raw``: ``nav2_msgs/Costmap`` (Nav2 uint8 costs; ROS 2 only);
+* ``/sevnav/fused_costmap``: ``nav_msgs/OccupancyGrid`` of the frames fused in the odometry
+  frame (:class:`~sevnav.costmap.RollingCostmap`), with motion;
+* ``/sevnav/plan``: ``nav_msgs/Path`` in the base frame when planning (empty: no path);
+* ``/sevnav/overlay``: ``sensor_msgs/Image`` (rgb8) of the frame under the driveability
+  overlay (and the path), in the camera's frame;
+* ``/tf``: the odometry frame -> the base frame at the frame's stamp (the planar pose the
+  fused grid used), with motion, written before the grids so that a replay places them;
+* once: ``/tf_static`` (latched: ROS 1 ``latching=1``, rosbag2 ``transient_local``) with the
+  mounting's edges from the base frame to the camera's optical frame, and ``/sevnav/info``
+  (``std_msgs/String``): the settings as JSON.
 
 Convention:
     * Stamps are ``(sec, nanosec)`` pairs, copied exactly from the camera frame's header.
@@ -20,27 +35,35 @@ Convention:
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap, to_nav2_costmap, to_occupancy_grid
 from sevnav.rosbag.images import encode_rgb8
-from sevnav.rosbag.transforms import quaternion_from_rotation
+from sevnav.rosbag.transforms import matrix_from_planar_pose, quaternion_from_rotation
 
 __all__ = [
     "COSTMAP",
     "COSTMAP_METADATA_MSG",
     "COSTMAP_MSG",
     "OCCUPANCY_GRID",
+    "IMAGE",
     "PATH",
+    "STRING",
     "TF_MESSAGE",
+    "TOPICS",
+    "FrameResult",
+    "Message",
+    "frame_messages",
     "header",
     "image_message",
     "nav2_costmap_message",
     "occupancy_grid_message",
     "path_message",
+    "start_messages",
     "tf_message",
     "transform_stamped",
 ]
@@ -49,6 +72,20 @@ OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 COSTMAP = "nav2_msgs/msg/Costmap"
 PATH = "nav_msgs/msg/Path"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+IMAGE = "sensor_msgs/msg/Image"
+STRING = "std_msgs/msg/String"
+
+TOPICS = {
+    "costmap": "/sevnav/costmap",
+    "costmap_raw": "/sevnav/costmap_raw",
+    "fused": "/sevnav/fused_costmap",
+    "plan": "/sevnav/plan",
+    "overlay": "/sevnav/overlay",
+    "info": "/sevnav/info",
+    "tf": "/tf",
+    "tf_static": "/tf_static",
+}
+"""The topics ``sevnav bag`` writes and the live node publishes, by role."""
 
 COSTMAP_METADATA_MSG = """\
 builtin_interfaces/Time map_load_time
@@ -174,3 +211,109 @@ def transform_stamped(
 def tf_message(transforms: list[dict[str, Any]]) -> dict[str, Any]:
     """``tf2_msgs/TFMessage`` of :func:`transform_stamped` dicts (``/tf`` and ``/tf_static``)."""
     return {"transforms": list(transforms)}
+
+
+class Message(NamedTuple):
+    """One message to write or publish: topic, type, fields; latched ones once, durable."""
+
+    topic: str
+    msgtype: str
+    data: dict[str, Any]
+    latched: bool = False
+
+
+class FrameResult(Protocol):
+    """What one processed frame offers the messages (``sevnav.stream.FrameRecord`` has it)."""
+
+    @property
+    def costmap(self) -> Costmap:
+        """The frame's costmap in the base frame (its ``frame_id``)."""
+        ...
+
+    @property
+    def fused(self) -> Costmap | None:
+        """The fused window in the odometry frame, or None without motion."""
+        ...
+
+    @property
+    def pose(self) -> tuple[float, float, float] | None:
+        """The base frame's planar pose ``(x, y, yaw)`` [m, m, rad] in odometry, or None."""
+        ...
+
+    @property
+    def planned(self) -> bool:
+        """Whether the frame was planned on (a path message, empty without a path)."""
+        ...
+
+    @property
+    def waypoints(self) -> NDArray[np.float64] | None:
+        """``(N, 2)`` path [m] in the base frame, or None when there is no path."""
+        ...
+
+    @property
+    def headings(self) -> NDArray[np.float64] | None:
+        """``(N,)`` headings [rad] of the waypoints (SE2 planners), else None."""
+        ...
+
+
+def frame_messages(
+    result: FrameResult,
+    stamp: tuple[int, int],
+    *,
+    odom_frame: str | None,
+    overlay: NDArray[np.uint8] | None,
+    camera_frame: str,
+    raw_costmap: bool = True,
+) -> list[Message]:
+    """The messages of one frame, in the order they are written.
+
+    Args:
+        result: The processed frame.
+        stamp: The camera frame's header stamp ``(sec, nanosec)``.
+        odom_frame: The odometry frame (with motion), or None.
+        overlay: ``(H, W, 3)`` uint8 RGB picture of the frame under its overlay, or None.
+        camera_frame: ``frame_id`` of the overlay (the image's).
+        raw_costmap: Also the ``nav2_msgs/Costmap`` (ROS 2 outputs only).
+
+    Returns:
+        ``/tf`` odometry -> base at the stamp first (with a pose: what follows is placed),
+        the costmap, the raw costmap, the fused costmap (with a pose and a fused window),
+        the path (when planned) and the overlay.
+    """
+    costmap = result.costmap
+    out: list[Message] = []
+    pose = result.pose
+    if pose is not None and odom_frame is not None:
+        edge = transform_stamped(matrix_from_planar_pose(pose), stamp, odom_frame, costmap.frame_id)
+        out.append(Message(TOPICS["tf"], TF_MESSAGE, tf_message([edge])))
+    out.append(Message(TOPICS["costmap"], OCCUPANCY_GRID, occupancy_grid_message(costmap, stamp)))
+    if raw_costmap:
+        raw = nav2_costmap_message(costmap, stamp)
+        out.append(Message(TOPICS["costmap_raw"], COSTMAP, raw))
+    if result.fused is not None and pose is not None:
+        fused = occupancy_grid_message(result.fused, stamp)
+        out.append(Message(TOPICS["fused"], OCCUPANCY_GRID, fused))
+    if result.planned:
+        path = path_message(result.waypoints, stamp, costmap.frame_id, result.headings)
+        out.append(Message(TOPICS["plan"], PATH, path))
+    if overlay is not None:
+        out.append(Message(TOPICS["overlay"], IMAGE, image_message(overlay, stamp, camera_frame)))
+    return out
+
+
+def start_messages(
+    edges: Sequence[tuple[str, str, ArrayLike]], stamp: tuple[int, int], settings: str
+) -> list[Message]:
+    """The messages written once, at the first frame: the mounting's static TF, the settings.
+
+    Args:
+        edges: ``(parent, child, parent_from_child)`` edges of ``/tf_static`` (may be empty).
+        stamp: The first frame's stamp.
+        settings: The settings as JSON text (``std_msgs/String``).
+    """
+    out: list[Message] = []
+    if edges:
+        transforms = [transform_stamped(m, stamp, parent, child) for parent, child, m in edges]
+        out.append(Message(TOPICS["tf_static"], TF_MESSAGE, tf_message(transforms), True))
+    out.append(Message(TOPICS["info"], STRING, {"data": settings}))
+    return out

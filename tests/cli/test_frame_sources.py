@@ -93,37 +93,3 @@ def test_output_names_must_not_collide(tmp_path):
         check_output_names(sources, tmp_path / "out")
     clip = _video(tmp_path / "a" / "x.mp4", 1)
     check_output_names(expand_inputs([one, clip]), tmp_path)  # x_plan vs x_000000_plan
-
-
-def test_predict_ahead_keeps_order_and_defers_a_read_error(tmp_path):
-    import threading
-    from types import SimpleNamespace
-
-    from sevnav.cli.frame_sources import InputFrame, predict_ahead
-
-    class Seg:
-        def __init__(self):
-            self.threads = set()
-
-        def predict(self, image, samples=0):
-            self.threads.add(threading.get_ident())
-            return SimpleNamespace(value=int(image[0, 0, 0]), samples=samples)
-
-    def frames(n, fail_at=None):
-        for i in range(n):
-            if i == fail_at:
-                raise ValueError(f"cannot decode frame {i}")
-            yield InputFrame(np.full((2, 2, 3), i, np.uint8), f"f{i}", tmp_path, i, True)
-
-    seg, seen = Seg(), []
-    out = list(predict_ahead(frames(5), seg, 3, seen.append, ahead=2))
-    assert [(f.name, p.value, p.samples) for f, p, _, _ in out] == [
-        (f"f{i}", i, 3) for i in range(5)
-    ]
-    assert [f.name for f in seen] == [f"f{i}" for i in range(5)]
-    assert threading.get_ident() not in seg.threads  # predicted on another thread
-    got = []
-    with pytest.raises(ValueError, match="cannot decode frame 3"):
-        for f, _, _, _ in predict_ahead(frames(5, fail_at=3), seg, 1, lambda f: None):
-            got.append(f.name)
-    assert got == ["f0", "f1", "f2"]  # every frame before the bad one came out first

@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from sevnav.costmap import CameraModel, CostModel, GroundProjector
 from sevnav.costmap.grid import GridSpec
 from sevnav.costmap.rolling import RollingCostmap
 from sevnav.levels import severity_cost
@@ -181,15 +182,18 @@ def test_partial_shift_forgets_only_cells_that_left():
 def test_weighted_lethal_share_uses_threshold():
     pose = (0.0, 0.0, 0.0)
     ones = np.ones(SPEC.shape, np.float32)
-    rc = RollingCostmap((10.0, 10.0), RES, decay=1.0, lethal_share=0.25)
-    rc.update(_uniform(), SPEC, pose, weight=10 * ones, lethal=0.1 * ones)
-    assert not rc.window().lethal.any()
-    rc.update(_uniform(), SPEC, pose, weight=30 * ones, lethal=0.4 * ones)
-    # fused share (10·0.1 + 30·0.4) / 40 = 0.325
+    rc = RollingCostmap((10.0, 10.0), RES, decay=1.0, cost_model=CostModel(lethal_share=0.25))
+    strict = RollingCostmap((10.0, 10.0), RES, decay=1.0, cost_model=CostModel(lethal_share=0.4))
+    for window in (rc, strict):
+        window.update(_uniform(), SPEC, pose, weight=10 * ones, lethal=0.1 * ones)
+        assert not window.window().lethal.any()
+        window.update(_uniform(), SPEC, pose, weight=30 * ones, lethal=0.4 * ones)
+    # fused share (10·0.1 + 30·0.4) / 40 = 0.325: lethal at a share of 0.25, not at 0.4
     iy, ix = _cell(rc, (2.05, 0.05))
     assert rc.lethal_evidence()[iy, ix] == pytest.approx(0.325, rel=1e-5)
     cm = rc.window()
     assert cm.lethal[iy, ix] and cm.cost[iy, ix] == 1.0
+    assert not strict.window().lethal.any()
 
 
 def test_default_lethal_evidence_from_impossible_probability():
@@ -199,6 +203,83 @@ def test_default_lethal_evidence_from_impossible_probability():
     rc.update(probs, SPEC, (0.0, 0.0, 0.0))
     cm = rc.window()
     assert cm.lethal_at([(2.95, 0.05)])[0] and not cm.lethal_at([(3.05, 0.05)])[0]
+    # the cost model's lethal probability: 0.35 makes P(impossible) 0.4 lethal too, 0.7 neither
+    for threshold, far in ((0.35, True), (0.7, False)):
+        rc = RollingCostmap((14.0, 14.0), RES, cost_model=CostModel(lethal_probability=threshold))
+        rc.update(probs, SPEC, (0.0, 0.0, 0.0))
+        cm = rc.window()
+        assert cm.lethal_at([(2.95, 0.05)])[0] == (threshold < 0.6)
+        assert cm.lethal_at([(3.05, 0.05)])[0] == far
+
+
+def test_window_cost_uses_the_cost_models_level_costs():
+    p = (0.2, 0.5, 0.3)
+    model = CostModel(level_costs=(1.0, 0.8, 0.1))
+    rc = RollingCostmap((14.0, 14.0), RES, cost_model=model)
+    rc.update(_uniform(p), SPEC, (0.0, 0.0, 0.0))
+    cm = rc.window()
+    iy, ix = _cell(rc, (2.05, 0.05))
+    assert cm.cost[iy, ix] == pytest.approx(0.2 * 1.0 + 0.5 * 0.8 + 0.3 * 0.1, abs=1e-6)
+
+
+def _frame():
+    """A camera and asymmetric per-pixel probabilities: an obstacle band right, a grey zone."""
+    cam = CameraModel.from_fov((60, 80), hfov_deg=70.0, height=1.0, pitch_deg=12.0)
+    h, w = cam.image_size
+    rng = np.random.default_rng(3)
+    p_imp = np.clip(rng.normal(0.2, 0.15, (h, w)), 0.0, 1.0).astype(np.float32)
+    p_imp[35:, 50:58] = 0.9  # a post to the right, near
+    p_imp[20:30, 10:30] = 0.45  # a patch between the lethal probabilities tried below
+    probs = np.stack([p_imp, 0.6 * (1 - p_imp), 0.4 * (1 - p_imp)]).astype(np.float32)
+    return cam, probs
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        CostModel(),
+        CostModel(lethal_probability=0.4, lethal_share=0.1),
+        CostModel(lethal_probability=0.8, lethal_share=0.6, level_costs=(1.0, 0.7, 0.2)),
+    ],
+)
+def test_one_frame_fused_alone_is_the_frames_costmap(model):
+    cam, probs = _frame()
+    proj = GroundProjector(cam, 0.1, (0.0, 8.0), (-4.0, 4.0), cost_model=model)
+    single = proj.costmap(probs)
+    rc = RollingCostmap((20.0, 20.0), 0.1, cost_model=model)
+    rc.update_from_image(probs, proj, (0.0, 0.0, 0.0))
+    fused = rc.window()
+    centres = single.map_to_world(np.argwhere(np.ones(single.shape, bool))[:, ::-1])
+    ixy = fused.world_to_map(centres)
+    lethal = fused.lethal[ixy[:, 1], ixy[:, 0]].reshape(single.shape)
+    assert single.lethal.sum() > 20
+    np.testing.assert_array_equal(lethal, single.lethal)
+    cost = fused.cost[ixy[:, 1], ixy[:, 0]].reshape(single.shape)
+    free = ~single.lethal
+    np.testing.assert_allclose(cost[free], single.cost[free], atol=1e-5, equal_nan=True)
+
+
+def test_another_lethal_rule_changes_the_fused_grid_as_it_changes_the_frames():
+    cam, probs = _frame()
+    pose = (1.3, -0.4, 0.3)
+    lethal = {}
+    for name, model in {"default": CostModel(), "loose": CostModel(lethal_probability=0.4)}.items():
+        proj = GroundProjector(cam, 0.1, (0.0, 8.0), (-4.0, 4.0), cost_model=model)
+        rc = RollingCostmap((20.0, 20.0), 0.1, cost_model=model)
+        rc.update_from_image(probs, proj, pose)
+        lethal[name] = (int(proj.costmap(probs).lethal.sum()), int(rc.window().lethal.sum()))
+    # the looser rule adds the 0.45 patch in both; rotated, the fused grid resamples cells
+    assert lethal["loose"][0] > lethal["default"][0] + 20
+    assert lethal["loose"][1] > lethal["default"][1] + 20
+    for single, fused in lethal.values():
+        assert fused == pytest.approx(single, rel=0.25)
+
+
+def test_update_from_image_rejects_a_frame_of_another_size():
+    cam, probs = _frame()
+    proj = GroundProjector(cam, 0.1, (0.0, 8.0), (-4.0, 4.0))
+    with pytest.raises(ValueError, match="image size"):
+        RollingCostmap((20.0, 20.0), 0.1).update_from_image(probs[:, :-1], proj, (0, 0, 0))
 
 
 def test_linear_interpolation_is_nan_aware():
@@ -222,7 +303,7 @@ def test_linear_interpolation_is_nan_aware():
     [
         ({"decay": 0.0}, "decay"),
         ({"decay": 1.5}, "decay"),
-        ({"lethal_share": 0.0}, "lethal_share"),
+        ({"cost_model": {"lethal_share": 0.5}}, "cost_model"),
         ({"min_weight": -1.0}, "min_weight"),
         ({"interpolation": "cubic"}, "interpolation"),
         ({"resolution": 0.0}, "resolution"),
