@@ -19,10 +19,12 @@ from mcap.reader import make_reader  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.interfaces import QosDurability  # noqa: E402
 
-from sevnav.cli.bag_command import FUSED, GRID, TOPICS  # noqa: E402
+from sevnav.cli.bag_command import FUSED, TOPICS  # noqa: E402
 from sevnav.cli.main import main  # noqa: E402
 from sevnav.costmap import (  # noqa: E402
+    DEFAULT_GRID,
     CameraModel,
+    CostModel,
     GroundProjector,
     RollingCostmap,
     mounting_transform,
@@ -167,7 +169,7 @@ def _input_mounting():
     return edges, base_from_optical
 
 
-def _expected(bag, frames, model, camera=None, every=1, n=N):
+def _expected(bag, frames, model, camera=None, every=1, n=N, cost_model=None):
     """Costmaps and fused windows computed here from the same frames, camera and poses."""
     with BagReader(bag) as reader:
         mount = reader.static_transforms().lookup("base_link", "cam_optical")
@@ -175,22 +177,17 @@ def _expected(bag, frames, model, camera=None, every=1, n=N):
     if camera is None:
         k = sb.known_camera()
         camera = CameraModel(k.image_size, k.fx, k.fy, k.cx, k.cy, mount)
-    projector = GroundProjector(camera, **GRID)
+    g = DEFAULT_GRID
+    projector = GroundProjector(camera, g.resolution, g.x_range, g.y_range, cost_model=cost_model)
     rolling = RollingCostmap(
-        FUSED["size_m"], FUSED["resolution"], decay=FUSED["decay"], frame_id="odom"
+        FUSED.size_m, FUSED.resolution, decay=FUSED.decay, cost_model=cost_model, frame_id="odom"
     )
     grids, fused = [], []
     for i in range(0, n, every):
         probs = _probs(model, frames, i)
         grids.append(projector.costmap(probs, frame_id="base_link"))
         if odom is not None:
-            rolling.update(
-                projector.project(probs),
-                projector.spec,
-                odom.track.at(sb.stamp_ns(sb.stamp(i))),
-                weight=np.maximum(projector.pixel_counts, 1),
-                lethal=np.clip(projector.project((probs[0] >= 0.5).astype(np.float32)), 0, 1),
-            )
+            rolling.update_from_image(probs, projector, odom.track.at(sb.stamp_ns(sb.stamp(i))))
             fused.append(rolling.window())
     return grids, fused
 
@@ -382,7 +379,7 @@ def test_mounting_and_calibration_from_the_options(tmp_path, frames, models, cap
     camera = CameraModel.from_intrinsics(
         k.image_size, k.fx, k.fy, k.cx, k.cy, height=1.3, pitch_deg=8.0
     )
-    projector = GroundProjector(camera, **GRID)
+    projector = GroundProjector(camera)
     msgs, types = _read(tmp_path / "out")
     for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
         ref = projector.costmap(_probs(models["random"], frames, i), frame_id="base_link")
@@ -404,7 +401,7 @@ def test_camera_file_without_camera_info(tmp_path, frames, models):
     assert _run(bag, out, models["random"], "--camera", str(tmp_path / "cam.yaml")) == 0
     msgs, _ = _read(out)
     loaded = CameraModel.load(tmp_path / "cam.yaml")
-    projector = GroundProjector(loaded, **GRID)
+    projector = GroundProjector(loaded)
     for i, (_, msg) in enumerate(msgs[TOPICS["costmap"]]):
         ref = projector.costmap(_probs(models["random"], frames, i), frame_id="base_link")
         _check_grid(msg, ref, sb.stamp(i))
@@ -536,3 +533,53 @@ def test_the_shipped_example_recording(tmp_path, models, caplog):
         for _, m in msgs[TOPICS["tf"]]
     ]
     assert frames == [("odom", "base_footprint")] * 2
+
+
+def test_the_cost_models_lethal_rule_reaches_both_grids(tmp_path, frames, models):
+    """``--cost-model``: the per-frame and the fused grids both follow its lethal rule."""
+    bag = _write_input(tmp_path, "mcap", frames)
+    model = CostModel(lethal_probability=0.3, lethal_share=0.1, level_costs=(1.0, 0.7, 0.1))
+    (tmp_path / "model.json").write_text(json.dumps(model.to_json()))
+    argv = ["--cost-model", str(tmp_path / "model.json")]
+    assert _run(bag, tmp_path / "out", models["random"], *argv) == 0
+    assert _run(bag, tmp_path / "default", models["random"]) == 0
+    msgs, _ = _read(tmp_path / "out")
+    plain, _ = _read(tmp_path / "default")
+    grids, fused = _expected(bag, frames, models["random"], cost_model=model)
+    for i in range(N):
+        _check_grid(msgs[TOPICS["costmap"]][i][1], grids[i], sb.stamp(i))
+        _check_grid(msgs[TOPICS["fused"]][i][1], fused[i], sb.stamp(i))
+    lethal = [
+        [int((np.asarray(m[TOPICS[t]][-1][1].data) == 100).sum()) for m in (plain, msgs)]
+        for t in ("costmap", "fused")
+    ]
+    assert lethal[0][1] > lethal[0][0] and lethal[1][1] > lethal[1][0]  # looser in both
+    info = json.loads(msgs[TOPICS["info"]][0][1].data)
+    assert CostModel.from_json(info["cost_model"]) == model
+
+
+def test_cautious_samples_are_what_the_fused_grid_fuses(tmp_path, frames, models, monkeypatch):
+    """``--samples N --caution k``: the fused grid fuses the probabilities the costmap used."""
+    from sevnav.costmap import projection, rolling
+
+    projected, fused = [], []
+    costmap, update = projection.GroundProjector.costmap, rolling.RollingCostmap.update_from_image
+
+    def spy_costmap(self, probs, *a, **kw):
+        projected.append(np.array(probs))
+        return costmap(self, probs, *a, **kw)
+
+    def spy_update(self, probs, *a, **kw):
+        fused.append(np.array(probs))
+        return update(self, probs, *a, **kw)
+
+    monkeypatch.setattr(projection.GroundProjector, "costmap", spy_costmap)
+    monkeypatch.setattr(rolling.RollingCostmap, "update_from_image", spy_update)
+    bag = _write_input(tmp_path, "mcap", frames)
+    argv = ["--samples", "3", "--caution", "2", "--plan", "--planner", "grid"]
+    assert _run(bag, tmp_path / "out", models["random"], *argv) == 0
+    assert len(projected) == len(fused) == N
+    for p, f, i in zip(projected, fused, range(N), strict=True):
+        np.testing.assert_array_equal(f, p)
+        # cautious: more impossible than the mean of the samples predicts
+        assert p[0].mean() > _probs(models["random"], frames, i)[0].mean()
