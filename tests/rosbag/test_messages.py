@@ -82,3 +82,68 @@ def test_transform_stamped_is_the_parent_from_child_matrix():
     assert (q["x"], q["y"]) == (0.0, 0.0)
     assert (q["z"], q["w"]) == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)))
     assert tf_message([msg]) == {"transforms": [msg]}
+
+
+def _record(costmap, *, fused=None, pose=None, planned=False, waypoints=None):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        costmap=costmap, fused=fused, pose=pose, planned=planned, waypoints=waypoints, headings=None
+    )
+
+
+def test_frame_messages_in_order_with_motion_and_a_plan(costmap):
+    from sevnav.rosbag.messages import IMAGE, OCCUPANCY_GRID, TOPICS, frame_messages
+
+    fused = Costmap(costmap.cost, costmap.lethal, 0.25, origin=(-3.0, 2.0), frame_id="odom")
+    record = _record(
+        costmap,
+        fused=fused,
+        pose=(1.0, -2.0, 0.5),
+        planned=True,
+        waypoints=np.array([[0.0, 0.0], [2.0, 1.0]]),
+    )
+    overlay = np.zeros((4, 6, 3), np.uint8)
+    stamp = (7, 8)
+    out = frame_messages(record, stamp, odom_frame="odom", overlay=overlay, camera_frame="cam")
+    assert [m.topic for m in out] == [
+        TOPICS[k] for k in ("tf", "costmap", "costmap_raw", "fused", "plan", "overlay")
+    ]
+    assert not any(m.latched for m in out)
+    tf, grid, _, window, path, image = (m.data for m in out)
+    ((edge,),) = [tf["transforms"]]
+    assert (edge["header"]["frame_id"], edge["child_frame_id"]) == ("odom", "base_footprint")
+    assert edge["transform"]["translation"] == {"x": 1.0, "y": -2.0, "z": 0.0}
+    assert grid == {**occupancy_grid_message(costmap, stamp), "data": grid["data"]}
+    assert out[3].msgtype == OCCUPANCY_GRID and window["header"]["frame_id"] == "odom"
+    assert path["header"]["frame_id"] == "base_footprint" and len(path["poses"]) == 2
+    assert out[5].msgtype == IMAGE and image["header"]["frame_id"] == "cam"
+
+
+def test_frame_messages_without_motion_raw_costmap_or_plan(costmap):
+    from sevnav.rosbag.messages import TOPICS, frame_messages
+
+    out = frame_messages(
+        _record(costmap), (1, 2), odom_frame=None, overlay=None, camera_frame="", raw_costmap=False
+    )
+    assert [m.topic for m in out] == [TOPICS["costmap"]]
+    unsolved = _record(costmap, planned=True)
+    out = frame_messages(unsolved, (1, 2), odom_frame=None, overlay=None, camera_frame="")
+    assert out[-1].topic == TOPICS["plan"] and out[-1].data["poses"] == []
+
+
+def test_start_messages_latch_the_mounting_and_carry_the_settings():
+    from sevnav.rosbag.messages import STRING, TF_MESSAGE, TOPICS, start_messages
+
+    matrix = np.eye(4)
+    matrix[:3, 3] = (0.2, 0.0, 1.0)
+    tf, info = start_messages([("base", "cam", matrix)], (3, 4), '{"a": 1}')
+    assert (tf.topic, tf.msgtype, tf.latched) == (TOPICS["tf_static"], TF_MESSAGE, True)
+    assert tf.data["transforms"][0]["transform"]["translation"] == {"x": 0.2, "y": 0.0, "z": 1.0}
+    assert (info.topic, info.msgtype, info.data, info.latched) == (
+        TOPICS["info"],
+        STRING,
+        {"data": '{"a": 1}'},
+        False,
+    )
+    assert [m.topic for m in start_messages([], (3, 4), "{}")] == [TOPICS["info"]]
