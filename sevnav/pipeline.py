@@ -316,8 +316,8 @@ def _given_goal(
     if not costmap.contains(arr)[0]:
         x0, x1, y0, y1 = costmap.extent
         raise InputError(
-            f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
-            f"y ∈ [{y0:g}, {y1:g}) m"
+            f"goal ({x:g}, {y:g}) m lies outside the map x in [{x0:g}, {x1:g}), "
+            f"y in [{y0:g}, {y1:g}) m"
         )
     if costmap.lethal_at(arr)[0]:
         raise InputError(f"goal ({x:g}, {y:g}) m lies in a lethal cell (an obstacle)")

@@ -137,8 +137,8 @@ def _check_args(args: argparse.Namespace) -> None:
         x, y = args.goal
         if not (x0 <= x < x1 and y0 <= y < y1):
             raise InputError(
-                f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
-                f"y ∈ [{y0:g}, {y1:g}) m"
+                f"goal ({x:g}, {y:g}) m lies outside the map x in [{x0:g}, {x1:g}), "
+                f"y in [{y0:g}, {y1:g}) m"
             )
     caution_from_args(args)
     if args.out is not None and args.out.exists() and not args.out.is_dir():

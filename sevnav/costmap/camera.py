@@ -176,11 +176,11 @@ class CameraModel:
         if not (-0.5 <= self.cx <= w - 0.5 and -0.5 <= self.cy <= h - 0.5):
             raise InputError(
                 f"principal point (cx, cy) = ({self.cx}, {self.cy}) lies outside the "
-                f"{w}×{h} (w×h) image"
+                f"{w}x{h} (w x h) image"
             )
         T = np.array(self.base_from_camera, dtype=np.float64)
         if T.shape != (4, 4) or not np.isfinite(T).all():
-            raise InputError(f"base_from_camera must be a finite 4×4 matrix, got shape {T.shape}")
+            raise InputError(f"base_from_camera must be a finite 4x4 matrix, got shape {T.shape}")
         R = T[:3, :3]
         if not (
             np.allclose(R @ R.T, np.eye(3), atol=1e-6)
@@ -469,7 +469,7 @@ class CameraModel:
         sx, sy = nw / w, nh / h
         if min(abs(nw - w * sy), abs(nh - h * sx)) > ASPECT_TOLERANCE_PX:
             raise InputError(
-                f"the camera is calibrated for {w}×{h} (w×h) images but the frame is {nw}×{nh}: "
+                f"the camera is calibrated for {w}x{h} (w x h) images but the frame is {nw}x{nh}: "
                 f"the aspect ratios differ ({w / h:.4f} vs {nw / nh:.4f}), so the frame is not a "
                 "resized calibration image; crop it to the calibrated aspect ratio or calibrate "
                 "the camera at this size"

@@ -68,7 +68,7 @@ class GridSpec:
         ny = int(round((y_range[1] - y_range[0]) / resolution))
         if nx < 1 or ny < 1:
             raise InputError(
-                f"grid of {x_range} × {y_range} m at {resolution} m/cell has no cells; "
+                f"grid of {x_range} x {y_range} m at {resolution} m/cell has no cells; "
                 "use a finer resolution"
             )
         return cls((ny, nx), float(resolution), (float(x_range[0]), float(y_range[0])))

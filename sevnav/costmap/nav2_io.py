@@ -232,7 +232,7 @@ def occupancy_grid_to_costmap(msg: Mapping[str, Any]) -> Costmap:
     data = np.asarray(_field(msg, "data"))
     if data.ndim != 1 or data.size != width * height:
         raise InputError(
-            f"OccupancyGrid data must hold width · height = {width * height} values, "
+            f"OccupancyGrid data must hold width * height = {width * height} values, "
             f"got shape {data.shape}"
         )
     nav2 = cost_from_occupancy(data).reshape(height, width)

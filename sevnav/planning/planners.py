@@ -106,7 +106,7 @@ def _point(costmap: Costmap, xy: Any, name: str, unknown_cost: float | None) -> 
     if not costmap.contains(arr)[0]:
         raise InputError(
             f"{name} ({arr[0]:g}, {arr[1]:g}) m lies outside the map "
-            f"x ∈ [{x0:g}, {x1:g}), y ∈ [{y0:g}, {y1:g}) m"
+            f"x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}) m"
         )
     if costmap.lethal_at(arr)[0]:
         raise InputError(f"{name} ({arr[0]:g}, {arr[1]:g}) m lies in a lethal cell (an obstacle)")

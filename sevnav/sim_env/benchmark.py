@@ -330,7 +330,7 @@ def run_benchmark(
         if jobs:
             tasks.append((e, int(order[e % n_frames]), seed + e, jobs))
     _log.info(
-        "%d episodes × %d planners × %d budgets: %d episodes to run (%d rows resumed)",
+        "%d episodes x %d planners x %d budgets: %d episodes to run (%d rows resumed)",
         episodes,
         len(planners),
         len(time_limits),

@@ -334,7 +334,7 @@ def test_rectified_flag_needs_a_camera_info_file(cam, tmp_path):
 
 
 def test_scaled_to_refuses_another_aspect_ratio_naming_both_sizes(fisheye):
-    with pytest.raises(ValueError, match=r"640×400 \(w×h\) images but the frame is 480×360"):
+    with pytest.raises(ValueError, match=r"640x400 \(w x h\) images but the frame is 480x360"):
         fisheye.scaled_to((360, 480))
     with pytest.raises(ValueError, match="aspect ratios differ"):
         fisheye.scaled_to((400, 641 + 1))

@@ -246,3 +246,49 @@ def test_ompl_messages_go_to_our_log_at_debug_and_never_to_stdout(capfd, caplog)
     messages = [r.getMessage() for r in caplog.records if r.levelno == logging.DEBUG]
     assert any(m.startswith("OMPL Info: RRTstar: Started planning") for m in messages)
     assert ou.getLogLevel() == level  # the process's OMPL settings are left as they were
+
+
+_PLAN_UNDER_C_LOCALE = """
+import logging, sys
+import numpy as np
+logging.basicConfig(level=logging.DEBUG, stream=sys.stdout, format="%(name)s: %(message)s")
+from sevnav.costmap import Costmap
+from sevnav.errors import InputError
+from sevnav.planning import NoPathFound, plan
+cost = np.tile(np.linspace(0.0, 0.6, 40, dtype=np.float32)[:, None], (1, 60))
+lethal = np.zeros((40, 60), bool)
+lethal[:30, 20:23] = True
+cm = Costmap(cost, lethal, 0.1, origin=(0.0, -2.0))
+for planner in ("rrtstar", "grid"):
+    path = plan(cm, (0.5, 0.0), (5.5, 1.0), planner=planner, time_limit=0.2, seed=3)
+    print(planner, path.status, round(path.cost, 3))
+walled = cm.with_cost(cm.cost, lethal | (np.arange(60) == 40)[None, :])
+try:
+    plan(walled, (0.5, 0.0), (5.5, 1.0), planner="rrtstar", time_limit=0.1)
+except NoPathFound as exc:
+    print("no path:", exc.status, exc)
+try:
+    plan(cm, (-3.0, 0.0), (5.5, 1.0), planner="grid")
+except InputError as exc:
+    print("bad input:", exc)
+"""
+
+
+def test_a_plan_logs_and_reports_in_ascii_under_the_c_locale():
+    """OMPL's messages, the plan's status and its errors print under ``LC_ALL=C``."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "LC_ALL": "C", "PYTHONUTF8": "0"}
+    env.pop("PYTHONIOENCODING", None)
+    run = subprocess.run(
+        [sys.executable, "-c", _PLAN_UNDER_C_LOCALE], capture_output=True, env=env, timeout=120
+    )
+    err = run.stderr.decode("utf-8", "replace")
+    assert run.returncode == 0, err
+    assert "Logging error" not in err and "UnicodeEncodeError" not in err, err
+    out = run.stdout.decode("ascii")  # an ASCII stream: nothing escaped, nothing lost
+    assert "OMPL Info: RRTstar" in out  # the DEBUG records of OMPL's own messages
+    assert "rrtstar Exact solution" in out and "grid Exact solution" in out
+    assert "no path: " in out and "lies outside the map x in [0, 6)" in out
