@@ -583,3 +583,23 @@ def test_cautious_samples_are_what_the_fused_grid_fuses(tmp_path, frames, models
         np.testing.assert_array_equal(f, p)
         # cautious: more impossible than the mean of the samples predicts
         assert p[0].mean() > _probs(models["random"], frames, i)[0].mean()
+
+
+@pytest.mark.parametrize(
+    ("text", "extra", "message"),
+    [
+        ('{"lethal_share": 2}', [], r"--cost-model .*model.json: lethal_share must be in \(0, 1\]"),
+        ('{"speed": 1}', [], r"unknown cost model key\(s\) 'speed'"),
+        ("[" * 100_000, [], "--cost-model .*model.json: "),
+        ("{}", ["--unknown-cost", "lots"], "--unknown-cost must be a number or 'forbid'"),
+        ("{}", ["--length-weight", "-1"], "length_weight must be >= 0"),
+    ],
+)
+def test_a_bad_cost_model_is_exit_2_before_the_bag_is_read(
+    tmp_path, models, capsys, text, extra, message
+):
+    (tmp_path / "model.json").write_text(text)
+    argv = ["--cost-model", str(tmp_path / "model.json"), *extra]
+    assert _run(tmp_path / "missing.bag", tmp_path / "out", models["random"], *argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(message, err[0]), err
