@@ -6,9 +6,11 @@ install). ``rosbags`` is imported when a bag is opened, not when this package is
 
 Modules: :mod:`~sevnav.rosbag.images` (image messages → RGB), :mod:`~sevnav.rosbag.transforms`
 (TF trees, planar pose tracks), :mod:`~sevnav.rosbag.reading` (:class:`BagReader`),
-:mod:`~sevnav.rosbag.sources` (which topics, calibration, mounting and motion a bag offers),
-:mod:`~sevnav.rosbag.messages` (output messages as dicts), :mod:`~sevnav.rosbag.writing`
-(:class:`BagWriter`).
+:mod:`~sevnav.rosbag.sources` (which topics, calibration and motion a bag offers),
+:mod:`~sevnav.rosbag.mounting` (the camera's mounting and the base frame),
+:mod:`~sevnav.rosbag.setup` (all of it resolved for one bag), :mod:`~sevnav.rosbag.messages`
+(the output messages as dicts, for the bag writer and a live node alike),
+:mod:`~sevnav.rosbag.writing` (:class:`BagWriter`).
 """
 
 from sevnav.rosbag.images import IMAGE_ENCODINGS, decode_compressed_image, decode_image

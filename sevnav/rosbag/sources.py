@@ -12,9 +12,9 @@ Rules (the ROS conventions ``sevnav bag`` follows):
       the ``/tf`` edge into the camera's static tree (``odom → base_link``; an edge whose parent
       is ``odom`` is preferred when several qualify). Its child is the **base frame**.
     * **Mounting**: ``base_from_optical`` composed along ``/tf_static`` from the base frame to
-      the image's ``frame_id``. Without motion, the base frame is the root of the camera's
-      static tree. The ground is the plane z = 0 of the base frame (REP 105's
-      ``base_footprint``).
+      the image's ``frame_id``, else from the options (:mod:`sevnav.rosbag.mounting`, which
+      also picks the base frame without motion: the root of the camera's static tree). The
+      ground is the plane z = 0 of the base frame (REP 105's ``base_footprint``).
 
 Convention: frames as in :mod:`sevnav.rosbag.transforms`; intrinsics [px] with pixel
 ``(u, v) = (column, row)``; sizes ``(height, width)``.
