@@ -38,7 +38,8 @@ def _documents() -> list[Path]:
 
 def _prose_lines(text: str) -> list[str]:
     """The lines of a Markdown text outside fenced code blocks."""
-    lines, fenced = [], False
+    lines: list[str] = []
+    fenced = False
     for line in text.splitlines():
         if _FENCE.match(line.strip()):
             fenced = not fenced
@@ -50,7 +51,9 @@ def _prose_lines(text: str) -> list[str]:
 
 def _fenced_blocks(text: str) -> list[str]:
     """The contents of the fenced code blocks, each stripped."""
-    blocks, current, fenced = [], [], False
+    blocks: list[str] = []
+    current: list[str] = []
+    fenced = False
     for line in text.splitlines():
         if _FENCE.match(line.strip()):
             if fenced:
@@ -72,7 +75,7 @@ def slug(heading: str) -> str:
 def anchors(path: Path) -> set[str]:
     """Every heading anchor of a Markdown file, duplicates numbered as GitHub does."""
     seen: dict[str, int] = {}
-    out = set()
+    out: set[str] = set()
     for line in _prose_lines(path.read_text(encoding="utf-8")):
         m = _HEADING.match(line)
         if not m:
@@ -86,7 +89,7 @@ def anchors(path: Path) -> set[str]:
 
 def relative_links(path: Path) -> list[str]:
     """The link targets of a Markdown file that point inside the repository."""
-    targets = []
+    targets: list[str] = []
     for line in _prose_lines(path.read_text(encoding="utf-8")):
         line = re.sub(r"`[^`]*`", "", line)  # inline code is not a link
         for target in _LINK.findall(line):
@@ -129,7 +132,7 @@ def test_readme_shows_a_picture_that_exists_and_is_small() -> None:
 
 @pytest.mark.parametrize("doc", _documents(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_relative_links_resolve(doc: Path) -> None:
-    broken = []
+    broken: list[str] = []
     for target in relative_links(doc):
         file_part, _, anchor = target.partition("#")
         path = (doc.parent / file_part).resolve() if file_part else doc
