@@ -31,3 +31,30 @@ def test_the_model_terms_are_stated_where_an_installing_user_sees_them():
     shipped = PYPROJECT["tool"]["setuptools"]["package-data"]["sevnav"]
     for name in ("perception/weights/MODEL_CARD.md", "perception/weights/default.pt", "py.typed"):
         assert any(fnmatch.fnmatch(name, pattern) for pattern in shipped), name
+
+
+def test_the_sdist_carries_every_test_file_and_the_examples(tmp_path):
+    """A user who downloads the sdist can run the suite and the README's demo from it."""
+    import subprocess
+    import sys
+    import tarfile
+
+    code = (
+        "import sys; from setuptools import build_meta; "
+        "print(build_meta.build_sdist(sys.argv[1]))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    name = out.stdout.strip().splitlines()[-1]
+    with tarfile.open(tmp_path / name) as sdist:
+        members = {m.split("/", 1)[1] for m in sdist.getnames() if "/" in m}
+    tests = {p.relative_to(REPO).as_posix() for p in (REPO / "tests").rglob("*.py")}
+    assert tests and tests <= members, sorted(tests - members)[:5]
+    for example in ("examples/demo_frame.png", "examples/demo_camera.yaml"):
+        assert example in members
+    assert not any("__pycache__" in m for m in members)

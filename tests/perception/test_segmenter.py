@@ -110,11 +110,16 @@ def test_three_channel_model_accepts_gray_and_rgb():
 
 
 def test_at_the_input_size_probs_are_the_softmax_of_the_model():
-    model = _model()
+    # The reference runs in the Segmenter's own memory layout: max-pooling picks among tied
+    # maxima by layout-dependent order (plateaus of a smooth image give exact ties), and the
+    # unpooling then places values elsewhere, so NCHW vs channels_last may differ by far more
+    # than rounding on a random model, whatever the torch release.
+    model = _model().to(memory_format=torch.channels_last)
     seg = Segmenter.from_model(model, SIZE, bf16=False)
     img = _image(SIZE)
+    x = torch.from_numpy(img).float()[None, None].contiguous(memory_format=torch.channels_last)
     with torch.no_grad():
-        ref = torch.softmax(model(torch.from_numpy(img).float()[None, None]), dim=1)[0]
+        ref = torch.softmax(model(x), dim=1)[0]
     np.testing.assert_allclose(seg.predict(img).probs, ref.numpy(), atol=1e-5)
 
 
