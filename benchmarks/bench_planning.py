@@ -42,11 +42,11 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from sevnav.costmap import Costmap, GridSpec, GroundProjector, cost_from_levels
+from sevnav.costmap import DEFAULT_GRID, Costmap, GroundProjector, cost_from_levels
 from sevnav.planning import PLANNERS, NoPathFound, default_goal, plan
 
 REPO = Path(__file__).resolve().parents[1]
-SPEC = GridSpec.from_ranges(0.1, (0.0, 20.0), (-10.0, 10.0))
+SPEC = DEFAULT_GRID
 START = (0.0, 0.0)
 
 
@@ -77,7 +77,7 @@ def camvid_costmaps(root: Path, n: int) -> list[tuple[str, Costmap]]:
         frame = frames[int(i)]
         if projector is None:
             camera = default_camera("camvid", frame.levels.shape)
-            projector = GroundProjector(camera, SPEC.resolution, (0.0, 20.0), (-10.0, 10.0))
+            projector = GroundProjector(camera, SPEC.resolution, SPEC.x_range, SPEC.y_range)
         levels = projector.project_labels(frame.levels)
         cm = Costmap(cost_from_levels(levels), levels == 1, SPEC.resolution, SPEC.origin)
         out.append((f"camvid:{frame.name}", cm))
