@@ -510,7 +510,7 @@ def test_camera_info_of_another_aspect_ratio_exits_2_naming_both_sizes(
     argv = [str(frame), "--weights", str(models["preferable"]), "--camera",
             str(_info_file(tmp_path, 320, 240)), "--height", "1.0", "--goal", "5", "0"]  # fmt: skip
     assert main(argv) == 2
-    _one_line_error(capsys, "320×240", f"{W}×{H}")
+    _one_line_error(capsys, "320x240", f"{W}x{H}")
 
 
 def test_unknown_distortion_model_exits_2_naming_it(frame, models, tmp_path, capsys):
