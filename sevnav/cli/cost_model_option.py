@@ -18,7 +18,9 @@ __all__ = ["add_cost_model_arguments", "cost_model_from_args"]
 
 def add_cost_model_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--cost-model FILE``, ``--length-weight W`` and ``--unknown-cost C`` to ``parser``."""
-    parser.add_argument("--cost-model", type=Path, help="cost model JSON (as in a plan's JSON)")
+    parser.add_argument(
+        "--cost-model", type=Path, metavar="FILE", help="cost model JSON (as in a plan's JSON)"
+    )
     parser.add_argument("--length-weight", type=float, help="cost per metre of J (default 0.1)")
     parser.add_argument(
         "--unknown-cost", help="cost of unknown cells (default 1), or 'forbid'", metavar="C"
