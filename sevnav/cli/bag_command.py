@@ -45,8 +45,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_from_args
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
 from sevnav.cli.planner_options import check_planner_options
@@ -66,7 +64,6 @@ __all__ = ["FUSED", "PLANNER", "TOPICS", "add_arguments", "run"]
 
 FUSED = FusedWindow(size_m=(40.0, 40.0), resolution=0.1, decay=0.9)
 PLANNER = PlanSettings(planner="bitstar", time_limit=0.25, seed=0)
-START = (0.0, 0.0)
 
 _log = logging.getLogger(__name__)
 
@@ -201,21 +198,12 @@ class _FrameWriter:
 
     def write(self, frame: BagFrame, camera: CameraModel, record: FrameRecord) -> None:
         """Write the messages of one frame (its costmaps, path and overlay)."""
-        from sevnav.cli.viz import draw_plan
+        from sevnav.cli.viz import frame_overlay
         from sevnav.rosbag import messages
 
         s = self.setup
-        h, w = camera.image_size
-        picture = draw_plan(
-            frame.image,
-            record.prediction.levels,
-            camera,
-            record.costmap,
-            start=START,
-            goal=None,
-            waypoints=record.waypoints,
-        )
-        overlay = np.ascontiguousarray(picture[:h, :w])  # the left panel: the frame itself
+        levels, costmap = record.prediction.levels, record.costmap
+        overlay = frame_overlay(frame.image, levels, camera, costmap, waypoints=record.waypoints)
         for message in messages.frame_messages(
             record,
             frame.stamp,

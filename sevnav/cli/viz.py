@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from sevnav.costmap import CameraModel, Costmap
 from sevnav.errors import InputError
 
-__all__ = ["LEVEL_COLOURS", "bev_image", "draw_plan", "world_to_bev"]
+__all__ = ["LEVEL_COLOURS", "bev_image", "draw_plan", "frame_overlay", "world_to_bev"]
 
 LEVEL_COLOURS = {1: (220, 40, 40), 2: (240, 170, 30), 3: (40, 180, 60)}
 """RGB colour of each driveability level (1 impossible, 2 possible, 3 preferable)."""
@@ -141,6 +141,56 @@ def _legend(width: int, caption: str) -> NDArray[np.uint8]:
     return strip
 
 
+def _path_points(costmap: Costmap, waypoints: ArrayLike | None) -> NDArray[np.float64] | None:
+    """The path densified to half a cell, or None when there is no path of two points."""
+    path = None if waypoints is None else np.asarray(waypoints, dtype=np.float64)
+    if path is None or len(path) < 2:
+        return None
+    return _densify(path, 0.5 * costmap.resolution)
+
+
+def frame_overlay(
+    image: NDArray[np.uint8],
+    levels: NDArray[np.uint8],
+    camera: CameraModel,
+    costmap: Costmap,
+    *,
+    waypoints: ArrayLike | None = None,
+    alpha: float = 0.4,
+) -> NDArray[np.uint8]:
+    """The frame under the level overlay with the path drawn in: :func:`draw_plan`'s left panel.
+
+    What ``sevnav bag`` publishes on ``/sevnav/overlay`` (and a live node would): the same
+    pixels as the left panel of :func:`draw_plan`, without the bird's-eye panel and legend.
+
+    Args:
+        image: ``(H, W, 3)`` uint8 RGB frame at the camera's image size.
+        levels: ``(H, W)`` uint8 predicted levels (1..3; 0 = no overlay).
+        camera: The camera that took the frame (for drawing the path into it).
+        costmap: The costmap the plan was made on (its resolution sets the path's sampling).
+        waypoints: ``(N, 2)`` path (x, y) [m] in the base frame, or None.
+        alpha: Opacity of the level overlay, in [0, 1].
+
+    Returns:
+        ``(H, W, 3)`` uint8 RGB, C-contiguous.
+
+    Raises:
+        ValueError: Image and levels do not match the camera's image size.
+    """
+    h, w = camera.image_size
+    if image.shape != (h, w, 3) or levels.shape != (h, w):
+        raise InputError(
+            f"image {image.shape} and levels {levels.shape} must be ({h}, {w}, 3) and "
+            f"({h}, {w}), the camera's image size"
+        )
+    frame = _overlay(image, levels, alpha)
+    xy = _path_points(costmap, waypoints)
+    if xy is not None:
+        uv, _ = camera.project(np.column_stack((xy, np.zeros(len(xy)))))
+        _polyline(frame, uv, _PATH, max(1, round(h / 160)) + 1)
+    return frame
+
+
 def draw_plan(
     image: NDArray[np.uint8],
     levels: NDArray[np.uint8],
@@ -172,20 +222,12 @@ def draw_plan(
     Raises:
         ValueError: Image and levels do not match the camera's image size.
     """
-    h, w = camera.image_size
-    if image.shape != (h, w, 3) or levels.shape != (h, w):
-        raise InputError(
-            f"image {image.shape} and levels {levels.shape} must be ({h}, {w}, 3) and "
-            f"({h}, {w}), the camera's image size"
-        )
-    frame = _overlay(image, levels, alpha)
+    frame = frame_overlay(image, levels, camera, costmap, waypoints=waypoints, alpha=alpha)
+    h = camera.image_size[0]
     bev = bev_image(costmap, h)
     thick = max(1, round(h / 160))
-    path = None if waypoints is None else np.asarray(waypoints, dtype=np.float64)
-    if path is not None and len(path) > 1:
-        xy = _densify(path, 0.5 * costmap.resolution)
-        uv, _ = camera.project(np.column_stack((xy, np.zeros(len(xy)))))
-        _polyline(frame, uv, _PATH, thick + 1)
+    xy = _path_points(costmap, waypoints)
+    if xy is not None:
         _polyline(bev, world_to_bev(costmap, xy, h), _PATH, thick)
     marks = [(start, _START)] + ([] if goal is None else [(goal, _GOAL)])
     for point, colour in marks:

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from sevnav.cli.viz import LEVEL_COLOURS, bev_image, draw_plan, world_to_bev
+from sevnav.cli.viz import LEVEL_COLOURS, bev_image, draw_plan, frame_overlay, world_to_bev
 from sevnav.costmap import CameraModel, Costmap
 
 
@@ -85,3 +85,21 @@ def test_overlay_blends_known_levels_and_keeps_void_pixels():
     assert np.abs(out[known].astype(int) - expected[known]).max() <= 1  # rounding of ties
     np.testing.assert_array_equal(out[~known], image[~known])
     assert out.dtype == np.uint8 and out.shape == image.shape
+
+
+def test_frame_overlay_is_the_left_panel_of_draw_plan():
+    cam = CameraModel.from_fov((96, 160), hfov_deg=60.0, height=1.2, pitch_deg=10.0)
+    cm = Costmap(np.zeros((40, 40), np.float32), np.zeros((40, 40), bool), 0.5, (0.0, -10.0))
+    rng = np.random.default_rng(1)
+    image = rng.integers(0, 256, (96, 160, 3), dtype=np.uint8)
+    levels = rng.integers(0, 4, (96, 160), dtype=np.uint8)  # void pixels keep the image
+    path = [[0.0, 0.0], [8.0, 2.0], [15.0, -1.0]]
+    for waypoints in (None, path):
+        panel = draw_plan(image, levels, cam, cm, start=(0, 0), goal=None, waypoints=waypoints)
+        overlay = frame_overlay(image, levels, cam, cm, waypoints=waypoints)
+        assert overlay.shape == (96, 160, 3) and overlay.flags.c_contiguous
+        np.testing.assert_array_equal(overlay, panel[:96, :160])
+    void = levels == 0
+    np.testing.assert_array_equal(frame_overlay(image, levels, cam, cm)[void], image[void])
+    with pytest.raises(ValueError, match="camera's image size"):
+        frame_overlay(image[:-1], levels[:-1], cam, cm)
