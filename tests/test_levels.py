@@ -78,8 +78,8 @@ def test_bins_put_each_level_cost_in_its_own_bin():
 
 def test_the_costmap_names_are_the_same_functions():
     from sevnav.costmap import cost_from_levels as c1
-    from sevnav.costmap import severity_cost as s1
     from sevnav.costmap import expected_driveability as e1
+    from sevnav.costmap import severity_cost as s1
     from sevnav.planning.cost import LEVEL_BINS as bins
 
     assert (c1, s1, e1, bins) == (
