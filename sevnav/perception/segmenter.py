@@ -168,7 +168,7 @@ class Segmenter:
         self._memory_format = torch.channels_last if cpu else torch.contiguous_format
         if cpu and not _is_channels_last(model):
             # torch's stubs lack the memory_format overload of Module.to
-            model = copy.deepcopy(model).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+            model = copy.deepcopy(model).to(memory_format=torch.channels_last)  # type: ignore[call-overload, unused-ignore]
         self.model = model
 
     @classmethod
@@ -237,7 +237,7 @@ class Segmenter:
         model, info = load_model(weights, map_location=device)
         if next(model.parameters()).device.type == "cpu":
             # our own copy: converted in place (torch's stubs lack the memory_format overload)
-            model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+            model.to(memory_format=torch.channels_last)  # type: ignore[call-overload, unused-ignore]
         h, w = info["config"]["input_size"]
         temperature = float((info.get("meta") or {}).get("temperature", 1.0))
         return cls(model, (h, w), bf16=bf16, temperature=temperature)

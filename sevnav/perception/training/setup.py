@@ -402,7 +402,7 @@ def prepare_model(
         state = _new_state(config, model, size, epoch)
     model.to(device)
     if config.bf16:
-        model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # torch stubs
+        model.to(memory_format=torch.channels_last)  # type: ignore[call-overload, unused-ignore]  # torch stubs
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=config.effective_lr, weight_decay=config.weight_decay
     )
