@@ -97,20 +97,27 @@ def test_output_names_must_not_collide(tmp_path):
 
 def _run_plan_from_image(*args, limit_bytes=None):
     """``plan-from-image ARGS`` in a subprocess (a crash shows as a negative return code)."""
+    import os
     import subprocess
     import sys
 
     def cap():
+        import os
         import resource
 
+        # one CPU: torch's per-thread stacks and malloc arenas do not grow the address space
+        # with the machine's core count
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
         resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
 
     code = "import sys; from sevnav.cli.plan_from_image import main; sys.exit(main(sys.argv[1:]))"
+    env = {**os.environ, "MALLOC_ARENA_MAX": "2"}
     return subprocess.run(
         [sys.executable, "-c", code, *map(str, args)],
         capture_output=True,
         timeout=300,
         preexec_fn=cap if limit_bytes else None,
+        env=env,
     )
 
 
@@ -163,7 +170,8 @@ def test_a_video_beyond_the_pixel_limit_is_refused_from_its_container(tmp_path, 
 
 def test_a_jpeg_bomb_exits_2_in_a_bounded_address_space(tmp_path):
     # A 50 KB progressive JPEG declaring 32000² px took 3.9 GB before it was refused from its
-    # header; torch's import alone maps ~4 GiB of address space (CUDA build), so 6 GiB is tight.
+    # header. Refusing it maps 3.7 GB of address space (torch's CUDA build; one CPU), within
+    # 6 GiB; decoding it would not fit.
     import io
     import struct
 
