@@ -159,3 +159,37 @@ def test_cuda_without_a_gpu_exits_2(camvid, weights, capsys):
 def test_unknown_device_is_a_usage_error(camvid, weights, capsys):
     assert main([*_args(camvid, weights), "--device", "gpu"]) == 2
     assert "expected cpu, cuda or cuda:N" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage", ["truncated image", "image bomb", "label bomb"])
+def test_a_damaged_or_oversized_frame_exits_2_naming_its_file(
+    camvid, weights, tmp_path, capfd, damage
+):
+    import shutil
+    import struct
+    import zlib
+
+    root = tmp_path / "camvid"
+    shutil.copytree(camvid, root)
+    image, label = root / "val" / "f002.png", root / "valannot" / "f002.png"
+    if damage == "truncated image":
+        image.write_bytes(image.read_bytes()[:200])
+        target = image
+    else:  # a PNG that declares 20000 × 20000 px (400 MP) in 60 bytes
+
+        def chunk(kind, data):
+            return (
+                struct.pack(">I", len(data))
+                + kind
+                + data
+                + struct.pack(">I", zlib.crc32(kind + data))
+            )
+
+        ihdr = struct.pack(">IIBBBBB", 20000, 20000, 8, 0, 0, 0, 0)
+        target = image if damage == "image bomb" else label
+        target.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b""))
+    capfd.readouterr()
+    assert main(_args(root, weights)) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sevnav evaluate: error:"), err
+    assert str(target) in err[0]
