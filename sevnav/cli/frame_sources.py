@@ -9,12 +9,9 @@
   ``0, N, 2N, …`` named ``<stem>_<index:06d>`` (index = frame number in the video).
 
 Every frame follows the one decode rule of :mod:`sevnav.perception.image_files`: image files
-are read as bytes (any file name works); a video's frame size is read from the container before
-the first frame is decoded and refused beyond ``MAX_DECODED_PIXELS``, and each decoded frame is
-shrunk to ``MAX_FRAME_SIDE``. A video whose decoder reports damage (a file cut at its head or
-tail, "moov atom not found") is an input error naming it; what FFmpeg prints is caught and
-logged at debug level. OpenCV needs a ``str`` file name for videos: a path that is not valid
-UTF-8 is refused by name (:func:`opencv_path`) rather than handed to it (where it crashes).
+are read as bytes (any file name works), videos by :mod:`sevnav.cli.video_files` (size from the
+container, frames shrunk, damage an input error, a name that is not UTF-8 refused by name). In a
+sequence, an input that cannot be read is skipped and counted (:class:`FrameReader`).
 
 Frames are read one at a time (a video is never held in memory) as ``(H, W, 3)`` uint8 RGB;
 :func:`sevnav.stream.predict_ahead` runs the model on the next frames on a background thread
@@ -27,22 +24,16 @@ Convention:
 from __future__ import annotations
 
 import logging
-import math
-import os
-import re
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.cli.video_files import opencv_path, read_video, video_fps, video_frame_count
 from sevnav.errors import InputError
 from sevnav.perception.datasets.frame import utf8_name
-from sevnav.perception.image_files import MAX_DECODED_PIXELS, fit_frame
-from sevnav.perception.native_output import native_messages
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -52,7 +43,6 @@ __all__ = [
     "InputFrame",
     "check_output_names",
     "expand_inputs",
-    "opencv_path",
     "read_image",
 ]
 
@@ -109,29 +99,19 @@ class FrameSource:
             name = utf8_name(self.path.stem)  # valid UTF-8, for output names, CSV and JSON
             yield InputFrame(read_image(self.path), name, self.path, self.index, False)
             return
-        yield from _video_frames(self.path, self.every)
+        for index, rgb in read_video(self.path, self.every):
+            yield InputFrame(rgb, f"{self.path.stem}_{index:06d}", self.path, index, True)
 
     def fps(self) -> float | None:
         """A video's frame rate [1/s] from its container (None for an image, or unknown)."""
-        if not self.video:
-            return None
-        capture = _open_video(self.path)
-        try:
-            fps = float(capture.get(cv2.CAP_PROP_FPS))
-        finally:
-            capture.release()
-        return fps if math.isfinite(fps) and fps > 0 else None
+        return video_fps(self.path) if self.video else None
 
     def expected_count(self) -> int | None:
         """How many frames :meth:`frames` will give (a video's container may not say: None)."""
         if not self.video:
             return 1
-        capture = _open_video(self.path)
-        try:
-            total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
-        finally:
-            capture.release()
-        return -(-total // self.every) if total > 0 else None
+        total = video_frame_count(self.path)
+        return -(-total // self.every) if total is not None else None
 
 
 class FrameReader:
@@ -182,92 +162,6 @@ def read_image(path: Path) -> NDArray[np.uint8]:
     from sevnav.perception.image_files import read_frame
 
     return read_frame(path)
-
-
-def opencv_path(path: Path, what: str = "the file") -> str:
-    """``path`` as the ``str`` OpenCV's video functions take, refused if it is not UTF-8.
-
-    OpenCV converts a file name to UTF-8 and crashes (signal 11) on one that does not encode
-    (a name of non-UTF-8 bytes, surrogate-escaped by Python).
-
-    Args:
-        path: The file.
-        what: What it is, for the message (``"--video-out"``).
-
-    Raises:
-        InputError: The name is not valid UTF-8 (the message shows it escaped).
-    """
-    text = str(path)
-    try:
-        text.encode("utf-8")
-    except UnicodeEncodeError:
-        shown = os.fsencode(text).decode("utf-8", errors="backslashreplace")
-        raise InputError(
-            f"{what} {shown}: OpenCV reads and writes videos only under UTF-8 file names; rename it"
-        ) from None
-    return text
-
-
-_FFMPEG_LINE = re.compile(r"^\[[\w,.-]+ @ (0x)?[0-9a-fA-F]+\]")  # "[mov,mp4,… @ 0x55…] …"
-
-
-def _damage(lines: list[str]) -> str | None:
-    """The first of FFmpeg's messages (errors at OpenCV's log level), None when none came."""
-    found = next((line for line in lines if _FFMPEG_LINE.match(line)), None)
-    return None if found is None else _FFMPEG_LINE.sub("", found).strip() or found
-
-
-def _open_video(path: Path) -> Any:
-    """An opened ``cv2.VideoCapture`` of a video whose container FFmpeg reads without damage."""
-    name = opencv_path(path, "the video")
-    with native_messages(f"opening {path}") as lines:
-        # one decoding thread: FFmpeg reports a damaged frame within the read that meets it
-        # (frame threads print later, past the catch), and holds one frame's buffers, not one
-        # per core
-        capture = cv2.VideoCapture(name, cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, 1])
-    damage = _damage(lines)
-    if not capture.isOpened() or damage is not None:
-        capture.release()
-        why = f": {damage}" if damage else " (corrupt, or a codec OpenCV lacks)"
-        raise InputError(f"cannot open {path} as a video{why}")
-    return capture
-
-
-def _check_video_size(capture: Any, path: Path) -> None:
-    w = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH))
-    h = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
-    if w * h > MAX_DECODED_PIXELS:
-        raise InputError(
-            f"{path} is a video of {w}×{h} px ({w * h / 1e6:.0f} MP) frames; sevnav reads "
-            f"frames up to {MAX_DECODED_PIXELS / 1e6:.0f} MP"
-        )
-
-
-def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:
-    capture = _open_video(path)
-    try:
-        _check_video_size(capture, path)
-        index, count = 0, 0
-        while True:
-            with native_messages(f"reading {path} frame {index}") as lines:
-                keep = index % every == 0
-                ok, bgr = capture.read() if keep else (capture.grab(), None)
-            damage = _damage(lines)
-            if damage is not None:
-                raise InputError(f"{path}: frame {index} is damaged ({damage})")
-            if not ok:
-                break
-            if keep and bgr is not None:
-                count += 1
-                if bgr.shape[0] * bgr.shape[1] > MAX_DECODED_PIXELS:  # the container lied
-                    raise InputError(f"{path}: frame {index} is beyond the pixel limit")
-                rgb = fit_frame(np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.uint8))
-                yield InputFrame(rgb, f"{path.stem}_{index:06d}", path, index, True)
-            index += 1
-    finally:
-        capture.release()
-    if count == 0:
-        raise InputError(f"the video {path} has no frame OpenCV can decode")
 
 
 def _folder_images(folder: Path) -> list[Path]:

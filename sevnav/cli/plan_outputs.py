@@ -38,7 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.cli import viz
-from sevnav.cli.frame_sources import InputFrame, opencv_path
+from sevnav.cli.frame_sources import InputFrame
+from sevnav.cli.video_files import opencv_path
 from sevnav.costmap import CameraModel
 from sevnav.errors import InputError
 from sevnav.files import json_safe, write_atomic

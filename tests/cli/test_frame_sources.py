@@ -95,80 +95,7 @@ def test_output_names_must_not_collide(tmp_path):
     check_output_names(expand_inputs([one, clip]), tmp_path)  # x_plan vs x_000000_plan
 
 
-def _run_plan_from_image(*args, limit_bytes=None):
-    """``plan-from-image ARGS`` in a subprocess (a crash shows as a negative return code)."""
-    import os
-    import subprocess
-    import sys
-
-    def cap():
-        import os
-        import resource
-
-        # one CPU: torch's per-thread stacks and malloc arenas do not grow the address space
-        # with the machine's core count
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-        resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
-
-    code = "import sys; from sevnav.cli.plan_from_image import main; sys.exit(main(sys.argv[1:]))"
-    env = {**os.environ, "MALLOC_ARENA_MAX": "2"}
-    return subprocess.run(
-        [sys.executable, "-c", code, *map(str, args)],
-        capture_output=True,
-        timeout=300,
-        preexec_fn=cap if limit_bytes else None,
-        env=env,
-    )
-
-
-def test_non_utf8_video_names_are_refused_by_name_before_opencv_sees_them(tmp_path):
-    import os
-
-    clip = _video(tmp_path / "clip.mp4", 2)
-    odd = tmp_path / os.fsdecode(b"clip\xff.mp4")  # not UTF-8: OpenCV crashes on it
-    os.rename(clip, odd)
-    run = _run_plan_from_image(odd, "--out", tmp_path / "out")
-    assert run.returncode == 2
-    assert run.stderr.decode().splitlines() == [
-        r"plan-from-image: error: the video " + str(tmp_path) + r"/clip\xff.mp4: OpenCV reads "
-        "and writes videos only under UTF-8 file names; rename it"
-    ]
-    shot = _image(tmp_path / "shot.png", 9)
-    run = _run_plan_from_image(shot, "--video-out", tmp_path / os.fsdecode(b"v\xfe.mp4"))
-    assert run.returncode == 2 and b"--video-out" in run.stderr
-    assert len(run.stderr.splitlines()) == 1
-
-
-@pytest.mark.parametrize("keep", ["head", "tail"])
-def test_a_cut_video_is_an_input_error_naming_it_with_nothing_of_ffmpeg_on_stderr(
-    tmp_path, capfd, keep
-):
-    data = _video(tmp_path / "full.mp4", 12).read_bytes()
-    cut = tmp_path / "cut.mp4"
-    cut.write_bytes(data[: len(data) // 2] if keep == "head" else data[len(data) // 2 :])
-    capfd.readouterr()
-    with pytest.raises(ValueError, match=r"cut\.mp4"):
-        list(expand_inputs([cut])[0].frames())
-    assert capfd.readouterr().err == ""  # "moov atom not found", "header damaged": caught
-
-
-def test_video_frames_are_fitted_to_the_frame_side(tmp_path):
-    from sevnav.perception.image_files import MAX_FRAME_SIDE
-
-    clip = _video(tmp_path / "wide.avi", 2, size=(64, 2100), fourcc="MJPG")
-    frames = list(expand_inputs([clip])[0].frames())
-    assert [f.image.shape for f in frames] == [(62, MAX_FRAME_SIDE, 3)] * 2
-
-
-def test_a_video_beyond_the_pixel_limit_is_refused_from_its_container(tmp_path, monkeypatch):
-    from sevnav.cli import frame_sources
-
-    monkeypatch.setattr(frame_sources, "MAX_DECODED_PIXELS", 3000)  # 48 × 64 = 3072 px
-    with pytest.raises(ValueError, match=r"clip\.mp4 is a video of 64×48 px"):
-        list(expand_inputs([_video(tmp_path / "clip.mp4", 2)])[0].frames())
-
-
-def test_a_jpeg_bomb_exits_2_in_a_bounded_address_space(tmp_path):
+def test_a_jpeg_bomb_exits_2_in_a_bounded_address_space(tmp_path, run_plan_from_image):
     # A 50 KB progressive JPEG declaring 32000² px took 3.9 GB before it was refused from its
     # header. Refusing it maps 3.7 GB of address space (torch's CUDA build; one CPU), within
     # 6 GiB; decoding it would not fit.
@@ -182,7 +109,7 @@ def test_a_jpeg_bomb_exits_2_in_a_bounded_address_space(tmp_path):
     data = bytearray(buf.getvalue())
     struct.pack_into(">HH", data, data.index(b"\xff\xc2") + 5, 32000, 32000)
     (tmp_path / "bomb.jpg").write_bytes(bytes(data))
-    run = _run_plan_from_image(tmp_path / "bomb.jpg", "--out", tmp_path, limit_bytes=6 << 30)
+    run = run_plan_from_image(tmp_path / "bomb.jpg", "--out", tmp_path, limit_bytes=6 << 30)
     assert run.returncode == 2, run.stderr
     (line,) = run.stderr.decode().splitlines()
     assert "bomb.jpg is 32000×32000 px (1024 MP)" in line
@@ -217,7 +144,7 @@ def test_fps_of_a_video_and_none_for_an_image(tmp_path, capfd):
     assert capfd.readouterr().err == ""
 
 
-def test_non_utf8_image_names_are_planned_under_utf8_frame_names(tmp_path):
+def test_non_utf8_image_names_are_planned_under_utf8_frame_names(tmp_path, run_plan_from_image):
     import os
 
     (tmp_path / "in").mkdir()
@@ -225,7 +152,7 @@ def test_non_utf8_image_names_are_planned_under_utf8_frame_names(tmp_path):
     os.rename(_image(tmp_path / "in" / "x.png", 60), tmp_path / "in" / os.fsdecode(b"a\xff.png"))
     (one, two) = expand_inputs([tmp_path / "in"])
     assert [f.name for s in (one, two) for f in s.frames()] == ["a%FF", "b"]
-    run = _run_plan_from_image(tmp_path / "in", "--planner", "grid", "--out", tmp_path / "out")
+    run = run_plan_from_image(tmp_path / "in", "--planner", "grid", "--out", tmp_path / "out")
     assert run.returncode in (0, 1), run.stderr  # a crash would be negative
     assert (tmp_path / "out" / "a%FF_plan.png").is_file()
     assert b"/a\xff.png," in (tmp_path / "out" / "summary.csv").read_bytes()  # its own bytes
