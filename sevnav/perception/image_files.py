@@ -4,7 +4,8 @@ Image files, dataset images and labels, and the JPEG / PNG data of ROS ``Compres
 messages are all decoded here, from bytes read by Python (a file name never reaches OpenCV, so a
 name that is not valid UTF-8 is read like any other):
 
-1. The size comes from the header (Pillow, no pixel decoded).
+1. The size comes from the header (Pillow, no pixel decoded); data whose size Pillow cannot
+   read is not decoded at all.
 2. A frame that would decode to more than :data:`MAX_DECODED_PIXELS` is refused before anything
    is decoded. A baseline JPEG is decoded directly at 1/2, 1/4 or 1/8 of its size (libjpeg's DCT
    scaling), so it may declare up to 64 times that; a progressive JPEG holds the coefficients of
@@ -242,11 +243,16 @@ def _decode(
     if size is not None and (len(size) != 2 or min(size) < 1):
         raise InputError(f"size must be (height, width) >= 1 [px], got {size}")
     fmt, full, progressive = _header(io.BytesIO(data), name)
+    if full is None:  # no size before decoding, no decoding: the rule has no exception
+        raise InputError(
+            f"cannot decode {name} as an image (not an image file, or a format whose size "
+            "cannot be read before decoding it)"
+        )
     k = 1
-    if fmt == "JPEG" and full is not None and not progressive:
+    if fmt == "JPEG" and not progressive:
         k = _reduction(full, max_side) if size is None else _reduction_to(full, size)
-    if full is not None and math.ceil(full[0] / k) * math.ceil(full[1] / k) > MAX_DECODED_PIXELS:
-        kind = "progressive JPEG" if progressive else (fmt or "such")
+    if math.ceil(full[0] / k) * math.ceil(full[1] / k) > MAX_DECODED_PIXELS:
+        kind = "progressive JPEG" if progressive else fmt
         limit = MAX_DECODED_PIXELS * (64 if fmt == "JPEG" and not progressive else 1)
         raise InputError(
             f"{name} is {full[1]}×{full[0]} px ({full[0] * full[1] / 1e6:.0f} MP); sevnav reads "

@@ -236,3 +236,11 @@ def test_fit_frame_keeps_small_frames_and_shrinks_large_ones():
     small = _gradient(10, 20)
     assert image_files.fit_frame(small, 20) is small
     assert image_files.fit_frame(_gradient(100, 4000), 2000).shape == (50, 2000, 3)
+
+
+def test_a_format_whose_size_pillow_cannot_read_is_never_decoded(monkeypatch):
+    ok, hdr = cv2.imencode(".hdr", np.ones((4, 6, 3), np.float32))  # Radiance: OpenCV reads it
+    assert ok and cv2.imdecode(hdr, cv2.IMREAD_UNCHANGED).shape == (4, 6, 3)
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded without a size"))
+    with pytest.raises(InputError, match="cannot decode sky.hdr as an image .*size cannot be read"):
+        decode_frame(hdr.tobytes(), name="sky.hdr")
