@@ -34,7 +34,7 @@ JPEG_DAMAGE = (
 )
 """Beginnings of libjpeg's warnings that mean the decoded pixels are not (all) the file's."""
 
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()  # re-entrant: a nested block catches into the outer one's file
 _log = logging.getLogger(__name__)
 
 
