@@ -53,6 +53,7 @@ __all__ = [
     "decode_frame",
     "decode_pixels",
     "fit_frame",
+    "to_8bit",
     "frame_size",
     "image_header",
     "read_frame",
@@ -177,10 +178,27 @@ def _reduction_to(size: tuple[int, int], target: tuple[int, int]) -> int:
     return k
 
 
+def to_8bit(values: NDArray[Any]) -> NDArray[np.uint8]:
+    """uint8 or uint16 values as uint8: ``round(v / 257)`` for 16 bits (65535 → 255).
+
+    Integer arithmetic in 16 bits (no float copy): ``v / 257`` never ends in exactly one half,
+    so rounding is the quotient plus one where the remainder is at least 129.
+
+    Example:
+        >>> to_8bit(np.array([0, 128, 129, 32896, 65535], np.uint16)).tolist()
+        [0, 0, 1, 128, 255]
+    """
+    if values.dtype == np.uint8:
+        return np.ascontiguousarray(values)
+    quotient = values // 257
+    remainder = values - quotient * 257
+    return (quotient + (remainder >= 129)).astype(np.uint8)
+
+
 def _to_rgb8(decoded: NDArray[Any], name: str) -> NDArray[np.uint8]:
     """OpenCV's BGR / BGRA / gray, 8 or 16 bits, as ``(H, W, 3)`` uint8 RGB."""
     if decoded.dtype == np.uint16:
-        decoded = np.rint(decoded.astype(np.float32) / 257.0).astype(np.uint8)
+        decoded = to_8bit(decoded)
     elif decoded.dtype != np.uint8:
         raise InputError(f"{name}: expected an 8- or 16-bit image, got {decoded.dtype} pixels")
     if decoded.ndim == 2:

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.errors import InputError
-from sevnav.perception.image_files import MAX_DECODED_PIXELS, decode_frame, fit_frame
+from sevnav.perception.image_files import MAX_DECODED_PIXELS, decode_frame, fit_frame, to_8bit
 
 __all__ = ["IMAGE_ENCODINGS", "decode_compressed_image", "decode_image", "encode_rgb8"]
 
@@ -95,10 +95,7 @@ def _pixels(msg: Any, channels: int, depth: int) -> NDArray[Any]:
     return np.ascontiguousarray(rows).view(dtype).astype(np.uint16).reshape(h, w, channels)
 
 
-def _to_8bit(values: NDArray[Any]) -> NDArray[np.uint8]:
-    if values.dtype == np.uint8:
-        return np.ascontiguousarray(values)
-    return np.rint(values.astype(np.float32) / 257.0).astype(np.uint8)
+_to_8bit = to_8bit  # round(v / 257) for 16 bits, as for every frame source
 
 
 def decode_image(msg: Any) -> NDArray[np.uint8]:

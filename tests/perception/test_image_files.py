@@ -244,3 +244,12 @@ def test_a_format_whose_size_pillow_cannot_read_is_never_decoded(monkeypatch):
     monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded without a size"))
     with pytest.raises(InputError, match="cannot decode sky.hdr as an image .*size cannot be read"):
         decode_frame(hdr.tobytes(), name="sky.hdr")
+
+
+def test_to_8bit_is_round_of_v_over_257_for_every_16_bit_value():
+    values = np.arange(65536, dtype=np.uint16).reshape(256, 256)
+    expected = np.rint(values.astype(np.float64) / 257.0).astype(np.uint8)
+    out = image_files.to_8bit(values)
+    assert out.dtype == np.uint8 and np.array_equal(out, expected)
+    small = np.array([[3, 250]], np.uint8)
+    assert np.array_equal(image_files.to_8bit(small), small)
