@@ -43,7 +43,7 @@ import numpy as np
 from scipy import ndimage
 
 from sevnav.costmap import Costmap, GridSpec, GroundProjector, cost_from_levels
-from sevnav.planning import PLANNERS, NoPathFound, default_goal, plan
+from sevnav.planning import PLANNERS, NoPathFound, PlannerOptions, default_goal, plan
 
 REPO = Path(__file__).resolve().parents[1]
 SPEC = GridSpec.from_ranges(0.1, (0.0, 20.0), (-10.0, 10.0))
@@ -89,14 +89,15 @@ def quality_rows(maps, planners, budgets) -> list[dict]:
     for name, cm in maps:
         try:
             goal = default_goal(cm, START)
-            optimum = plan(cm, START, goal, planner="grid").cost
+            optimum = plan(cm, START, goal, options=PlannerOptions("grid")).cost
         except NoPathFound:
             print(f"# {name}: no goal reachable, skipped", file=sys.stderr)
             continue
         for planner in planners:
             for budget in budgets:
                 try:
-                    path = plan(cm, START, goal, planner=planner, time_limit=budget, seed=1)
+                    options = PlannerOptions(planner, budget, 1)
+                    path = plan(cm, START, goal, options=options)
                     ratio, solved, t = path.cost / optimum, True, path.solve_time
                 except NoPathFound:
                     ratio, solved, t = math.inf, False, budget

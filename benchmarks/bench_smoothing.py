@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sevnav.planning import NoPathFound, path_cost, plan
+from sevnav.planning import NoPathFound, PlannerOptions, path_cost, plan
 from sevnav.planning.smoothing import smooth_path, smoothness
 from sevnav.sim_env.replay_env import ReplayEnv
 
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     env = ReplayEnv(dataset=args.dataset, root=args.root, split=args.split, perception="oracle")
-    kw = {"length_weight": env.length_weight, "unknown_cost": env.unknown_cost}
+    kw = {"cost_model": env.cost_model}
     order = np.random.default_rng(args.seed).permutation(len(env.frames))
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
     stats: dict[str, dict[str, list[float]]] = {p: {} for p in planners}
@@ -60,15 +60,8 @@ def main(argv: list[str] | None = None) -> int:
             _, info = env.reset(seed=args.seed + e, options={"frame": index})
             gt, goal = env.ground_truth_costmap, env.goal
             try:
-                path = plan(
-                    gt,
-                    env.start,
-                    goal,
-                    planner=name,
-                    time_limit=args.time_limit,
-                    seed=args.seed + e,
-                    **kw,
-                )
+                options = PlannerOptions(name, args.time_limit, args.seed + e)
+                path = plan(gt, env.start, goal, options=options, **kw)
             except NoPathFound:
                 continue
             t0 = time.perf_counter()

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_planning import START, synthetic_costmap  # noqa: E402
 
-from sevnav.planning import PLANNERS, NoPathFound, default_goal, plan  # noqa: E402
+from sevnav.planning import PLANNERS, NoPathFound, PlannerOptions, default_goal, plan  # noqa: E402
 
 
 def main() -> None:
@@ -52,18 +52,10 @@ def main() -> None:
         for cm, goal in zip(maps, goals, strict=True):
             for planner in args.planners.split(","):
                 for budget in budgets:
+                    options = PlannerOptions(planner, budget, 1, space=space, turning_radius=radius)
                     t0 = time.perf_counter()
                     try:
-                        plan(
-                            cm,
-                            START,
-                            goal,
-                            planner=planner,
-                            space=space,
-                            turning_radius=radius,
-                            time_limit=budget,
-                            seed=1,
-                        )
+                        plan(cm, START, goal, options=options)
                     except NoPathFound:
                         pass
                     overruns.append((time.perf_counter() - t0 - budget, planner))

@@ -1,25 +1,25 @@
-"""One frame in, one plan out: perception → ground projection → inflation → goal → planning.
+"""One frame in, one plan out: perception → ground projection → the planning composer.
 
-:func:`plan_from_frame` is the one frame → plan function that the ``plan-from-image`` command,
-the replay environment and the sequence and bag commands share:
+:func:`plan_from_frame` is the frame → plan function of ``plan-from-image`` (every frame of its
+images, folders and videos) and of ``sevnav bag --plan``; :func:`costmap_from_frame` (its
+first two steps) is what ``sevnav bag`` without ``--plan`` and the replay environment's model
+predictor (:class:`sevnav.sim_env.predictors.ModelPredictor`, which plans with the agent's
+planner, not this one) call:
 
-1. **perception**: ``segmenter.predict`` gives per-pixel probabilities (MC-dropout mean with
-   ``samples > 1``; with a ``caution`` k, the cautious probabilities of
-   :func:`sevnav.costmap.cautious_probs` instead);
+1. **perception**: ``segmenter.predict`` gives per-pixel probabilities, with the
+   :class:`~sevnav.costmap.Sampling` of the call (one pass, or the MC-dropout samples and
+   their cautious probabilities, :func:`sevnav.costmap.cautious_probs`);
 2. **projection**: ``GroundProjector.costmap`` turns them into a base-frame costmap with the
-   cost model's level costs and lethal rule; with ``robot_radius > 0`` the lethal cells are
-   then inflated (``sevnav.costmap.inflate``: lethal within the radius, a graded ring out to
-   ``max(0.55 m, robot_radius)``) into the **planning costmap**;
-3. **goal**: the given goal, or :func:`sevnav.planning.default_goal` chosen **on the planning
-   costmap**, so the goal is never inside the inflated obstacles;
-4. **planning**: :func:`sevnav.planning.plan` on the planning costmap from the robot.
+   cost model's level costs and lethal rule (:func:`costmap_from_probabilities`, also the
+   step that cached probabilities go through);
+3. **planning**: :func:`sevnav.planning.plan_attempt`, the one composer of inflation by the
+   robot radius, start/goal checks, the default goal (chosen on the inflated costmap) and the
+   planner of the :class:`~sevnav.planning.PlannerOptions`, which :func:`sevnav.planning.plan`
+   uses too.
 
-Steps 1 and 2 (before inflation) are :func:`costmap_from_frame`, for callers that want the
-costmap without a plan: the replay environment's model predictor (which plans with the agent's
-planner, not this one) and ``sevnav bag`` without ``--plan``. Its projection step,
-:func:`costmap_from_probabilities`, is also what cached probabilities go through. So the
-prediction → costmap conversion (caution rule, camera scaling, cost model, lethal rule) exists
-once, and a frame gives the same costmap whichever of these paths it takes.
+So the prediction → costmap conversion (sampling and caution rule, camera scaling, cost model,
+lethal rule) and the costmap → plan composition each exist once, and a frame gives the same
+costmap and plan whichever of these paths it takes.
 
 What the job itself cannot do is a *failure*, reported in :attr:`FramePlan.failure` (no
 reachable goal, no path within the budget, the robot's own cell inside an inflated obstacle);
@@ -33,7 +33,6 @@ Convention:
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -41,17 +40,12 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from sevnav.costmap import (
-    CameraModel,
-    Costmap,
-    CostModel,
-    GroundProjector,
-    cautious_probs,
-    inflate,
-)
+from sevnav.costmap import CameraModel, Costmap, CostModel, GroundProjector
 from sevnav.costmap.cost_model import resolve_cost_model
+from sevnav.costmap.sampling import DEFAULT_SAMPLING, Sampling
 from sevnav.errors import InputError
-from sevnav.planning import PLANNERS, NoPathFound, PlannedPath, default_goal, plan
+from sevnav.planning import DEFAULT_OPTIONS, PlannedPath, PlannerOptions, plan_attempt
+from sevnav.planning.compose import check_robot_radius
 
 __all__ = [
     "FrameCostmap",
@@ -137,29 +131,6 @@ class FramePlan:
         return self.path is not None
 
 
-def _check_options(planner: str, robot_radius: float) -> None:
-    """Fail before perception on options the planner would only refuse after it."""
-    if planner not in PLANNERS:
-        raise InputError(f"unknown planner {planner!r}; valid names: {', '.join(PLANNERS)}")
-    if not (isinstance(robot_radius, int | float) and math.isfinite(robot_radius)):
-        raise InputError(f"robot_radius must be a finite radius >= 0 m, got {robot_radius!r}")
-    if robot_radius < 0:
-        raise InputError(f"robot_radius must be >= 0 m, got {robot_radius!r}")
-
-
-def _check_sampling(samples: int, caution: float | None) -> None:
-    """Fail before perception on a bad sample count or caution."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise InputError(f"samples must be an int >= 1, got {samples!r}")
-    if caution is not None and not (
-        isinstance(caution, int | float)
-        and not isinstance(caution, bool)
-        and math.isfinite(caution)
-        and caution >= 0
-    ):
-        raise InputError(f"caution must be a finite number >= 0 or None, got {caution!r}")
-
-
 def _image_size(image: NDArray[np.uint8]) -> tuple[int, int]:
     arr = np.asarray(image)
     if arr.ndim not in (2, 3):
@@ -190,33 +161,31 @@ def _projector(
 
 
 def frame_probabilities(
-    prediction: Any, *, samples: int = 1, caution: float | None = None
+    prediction: Any, sampling: Sampling = DEFAULT_SAMPLING
 ) -> NDArray[np.float32]:
-    """The probabilities a frame's costmap is projected from.
+    """The probabilities a frame's costmap is projected from (:meth:`Sampling.probabilities`).
 
     Args:
-        prediction: The segmenter's result: ``probs`` ``(3, H, W)`` (the MC mean with
-            ``samples > 1``) and, with ``samples > 1``, ``std`` ``(3, H, W)``.
-        samples: The forward passes that made ``prediction`` (1: one deterministic pass).
-        caution: ``k`` of the cautious rule (:func:`sevnav.costmap.cautious_probs`), applied
-            with ``samples > 1``; None: the mean probabilities. One pass has no spread, so the
-            rule does not apply to it.
+        prediction: The segmenter's result, made with ``sampling.samples`` passes: ``probs``
+            ``(3, H, W)`` (the MC mean with ``samples > 1``) and, with ``samples > 1``,
+            ``std`` ``(3, H, W)``.
+        sampling: The samples and the caution rule (cautious probabilities with
+            ``samples > 1`` unless its caution is None).
 
     Returns:
         ``(3, H, W)`` float32 probabilities [impossible, possible, preferable].
 
     Raises:
-        ValueError: A caution with ``samples > 1`` but a prediction without ``std``.
+        ValueError: ``sampling`` is not a :class:`~sevnav.costmap.Sampling`, or a caution
+            applies but the prediction has no ``std``.
     """
-    if caution is None or samples == 1:
-        return np.asarray(prediction.probs, dtype=np.float32)
-    std = getattr(prediction, "std", None)
-    if std is None:
-        raise InputError(
-            f"caution {caution!r} needs the MC-dropout spread (prediction.std); the prediction "
-            "has none"
-        )
-    return cautious_probs(prediction.probs, std, caution)
+    return _sampling(sampling).probabilities(prediction)
+
+
+def _sampling(sampling: Any) -> Sampling:
+    if not isinstance(sampling, Sampling):
+        raise InputError(f"sampling must be a Sampling, got {type(sampling).__name__}")
+    return sampling
 
 
 def costmap_from_probabilities(
@@ -253,8 +222,7 @@ def costmap_from_frame(
     camera: CameraModel,
     segmenter: SegmenterLike,
     *,
-    samples: int = 1,
-    caution: float | None = None,
+    sampling: Sampling = DEFAULT_SAMPLING,
     cost_model: CostModel | None = None,
     projector: GroundProjector | None = None,
     frame_id: str = "base_link",
@@ -269,77 +237,42 @@ def costmap_from_frame(
         camera: The camera that took it; scaled to the image's size when that differs
             (ignored when ``projector`` is given).
         segmenter: Anything with ``predict(image, samples=...)`` (a ``Segmenter``).
-        samples: Forward passes: 1 = one deterministic pass, N ≥ 2 = N Monte-Carlo dropout
-            passes (torch's global generator draws the dropout masks).
-        caution: With ``samples > 1``, ``k`` of the cautious rule
-            (:func:`frame_probabilities`); None = the mean of the samples.
+        sampling: Forward passes and caution (:class:`~sevnav.costmap.Sampling`; default one
+            deterministic pass). With ``samples > 1`` torch's global generator draws the
+            dropout masks, and the cautious probabilities are projected unless the caution is
+            None (the mean of the samples).
         cost_model: Level costs and lethal rule; None = the projector's model
             (``CostModel()`` when this builds the projector).
         projector: A ready ``GroundProjector`` for frames of this size; None = build one on
             the default grid (0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m).
         frame_id: Frame of the costmap.
-        prediction: The segmenter's result for this image when it was already computed;
-            perception is then skipped (``perception_s`` 0) and ``segmenter`` not used.
+        prediction: The segmenter's result for this image when it was already computed
+            (with ``sampling.samples`` passes); perception is then skipped (``perception_s``
+            0) and ``segmenter`` not used.
 
     Returns:
         The :class:`FrameCostmap`.
 
     Raises:
-        ValueError: Bad ``samples`` or ``caution``, an image that is not ``(H, W[, 3])``, or of
-            another size than ``projector``'s.
+        ValueError: ``sampling`` not a ``Sampling``, an image that is not ``(H, W[, 3])``, or
+            of another size than ``projector``'s.
     """
-    _check_sampling(samples, caution)
+    sampling = _sampling(sampling)
     size = _image_size(image)
     t0 = time.perf_counter()
     if prediction is None:
-        prediction = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
+        n = sampling.samples
+        prediction = segmenter.predict(image) if n == 1 else segmenter.predict(image, n)
     t1 = time.perf_counter()
     if cost_model is None and projector is not None:
         model = projector.cost_model
     else:
         model = resolve_cost_model(cost_model)
     proj = _projector(size, camera, projector, model)
-    probs = frame_probabilities(prediction, samples=samples, caution=caution)
+    probs = sampling.probabilities(prediction)
     costmap = costmap_from_probabilities(probs, proj, cost_model=model, frame_id=frame_id)
     timings = {"perception_s": t1 - t0, "projection_s": time.perf_counter() - t1}
     return FrameCostmap(prediction, probs, costmap, model, proj, timings)
-
-
-def _given_goal(
-    goal: Any, costmap: Costmap, planning: Costmap, radius: float
-) -> tuple[float, float]:
-    """Validate a given goal against the map, its obstacles and their inflation."""
-    arr = np.asarray(goal, dtype=np.float64).reshape(-1)
-    if arr.shape != (2,) or not np.isfinite(arr).all():
-        raise InputError(f"goal must be a finite (x, y) [m], got {goal!r}")
-    x, y = float(arr[0]), float(arr[1])
-    if not costmap.contains(arr)[0]:
-        x0, x1, y0, y1 = costmap.extent
-        raise InputError(
-            f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
-            f"y ∈ [{y0:g}, {y1:g}) m"
-        )
-    if costmap.lethal_at(arr)[0]:
-        raise InputError(f"goal ({x:g}, {y:g}) m lies in a lethal cell (an obstacle)")
-    if planning.lethal_at(arr)[0]:
-        raise InputError(
-            f"goal ({x:g}, {y:g}) m lies within the robot radius ({radius:g} m) of an obstacle"
-        )
-    return x, y
-
-
-def _check_start(start: Any, planning: Costmap, model: CostModel) -> None:
-    """The start must lie on the map, and in known space when unknown is forbidden."""
-    arr = np.asarray(start, dtype=np.float64).reshape(-1)
-    if arr.shape != (2,) or not np.isfinite(arr).all():
-        raise InputError(f"start must be a finite (x, y) [m], got {start!r}")
-    if not planning.contains(arr)[0]:
-        raise InputError(f"start ({arr[0]:g}, {arr[1]:g}) m lies outside the map")
-    if model.unknown_cost is None and np.isnan(planning.cost_at(arr)[0]):
-        raise InputError(
-            f"start ({arr[0]:g}, {arr[1]:g}) m lies in unknown space, which unknown_cost=None "
-            "forbids; give an unknown_cost to allow it"
-        )
 
 
 def plan_from_frame(
@@ -348,17 +281,11 @@ def plan_from_frame(
     segmenter: SegmenterLike,
     *,
     goal: tuple[float, float] | None = None,
-    planner: str = "bitstar",
-    time_limit: float = 0.25,
-    seed: int = 0,
+    options: PlannerOptions = DEFAULT_OPTIONS,
     robot_radius: float = 0.0,
     cost_model: CostModel | None = None,
-    smooth: bool = False,
-    samples: int = 1,
-    caution: float | None = None,
+    sampling: Sampling = DEFAULT_SAMPLING,
     projector: GroundProjector | None = None,
-    space: str = "r2",
-    turning_radius: float | None = None,
     start: tuple[float, float] = START,
     frame_id: str = "base_link",
     prediction: Any = None,
@@ -372,111 +299,69 @@ def plan_from_frame(
         segmenter: Anything with ``predict(image, samples=...)`` (a ``Segmenter``).
         goal: Goal (x, y) [m] in the base frame; None = the default goal rule on the planning
             costmap.
-        planner: A key of ``sevnav.planning.PLANNERS``.
-        time_limit: Planner budget [s] (OMPL planners).
-        seed: OMPL's random seed.
+        options: Planner, budget [s], seed, space, turning radius, smoothing
+            (:class:`~sevnav.planning.PlannerOptions`; default BIT*, 0.25 s, no smoothing).
         robot_radius: Robot radius [m], ≥ 0; > 0 plans on the costmap inflated by it.
         cost_model: Level costs, lethal rule and J's weights; None = the projector's model
             (``CostModel()`` when the pipeline builds the projector).
-        smooth: Shortcut the path without raising J (``plan(smooth=True)``).
-        samples: Forward passes: 1 = one deterministic pass, N ≥ 2 = N Monte-Carlo dropout
-            passes (their mean, or their cautious probabilities with ``caution``).
-        caution: With ``samples > 1``, ``k`` of the cautious rule
-            (:func:`sevnav.costmap.cautious_probs`: lethal where ``p̄1 + k·σ1`` reaches the
-            lethal probability); None = plan on the mean of the samples.
+        sampling: Forward passes and caution (:class:`~sevnav.costmap.Sampling`; default one
+            pass; ``Sampling(N)`` plans on the cautious costmap of N MC-dropout samples with
+            ``k = 1``, ``Sampling(N, caution=None)`` on their mean).
         projector: A ready ``GroundProjector`` for frames of this size (reuse it across the
             frames of one camera); None = build one on the default grid (0.1 m cells,
             x ∈ [0, 20) m, y ∈ [-10, 10) m).
-        space: ``"r2"``, ``"se2"``, ``"dubins"`` or ``"reeds_shepp"``.
-        turning_radius: [m], for dubins and reeds_shepp.
         start: Where the robot stands (x, y) [m].
         frame_id: Frame of the costmaps and the path.
         prediction: The segmenter's result for this image when it was already computed (for
             example ahead, on another thread); perception is then skipped (``perception_s``
-            0) and ``segmenter`` is not used (``samples`` says how it was made, for
-            ``caution``).
+            0) and ``segmenter`` is not used (``sampling`` says how it was made).
 
     Returns:
         The :class:`FramePlan`; ``path`` None with a ``failure`` when the job had no result.
 
     Raises:
-        ValueError: Bad options (planner, space, time limit, radius, samples, caution), an
-            image of another size than ``projector``'s, a start outside the map (or in unknown
-            space that the cost model forbids), or a given goal outside the map, in an
-            obstacle or within the robot radius of one.
+        ValueError: Bad options (``options``, ``sampling`` or radius), an image of another
+            size than ``projector``'s, a start outside the map (or in unknown space that the
+            cost model forbids), or a given goal outside the map, in an obstacle or within
+            the robot radius of one.
     """
-    _check_options(planner, robot_radius)
+    if not isinstance(options, PlannerOptions):
+        raise InputError(f"options must be PlannerOptions, got {type(options).__name__}")
+    check_robot_radius(robot_radius)  # before perception, which takes the time
     frame = costmap_from_frame(
         image,
         camera,
         segmenter,
-        samples=samples,
-        caution=caution,
+        sampling=sampling,
         cost_model=cost_model,
         projector=projector,
         frame_id=frame_id,
         prediction=prediction,
     )
-    costmap, model, timings = frame.costmap, frame.cost_model, dict(frame.timings)
-    t = time.perf_counter()
-
-    def lap(name: str) -> None:
-        """Add the time since the last lap to ``timings[name]``."""
-        nonlocal t
-        now = time.perf_counter()
-        timings[name] = timings.get(name, 0.0) + now - t
-        t = now
-
-    planning = inflate(costmap, inscribed_radius=robot_radius) if robot_radius > 0 else costmap
-    lap("projection_s")  # the inflation counts as projection
-
-    def result(
-        target: tuple[float, float] | None,
-        path: PlannedPath | None,
-        failure: str | None,
-        status: str,
-    ) -> FramePlan:
-        timings.setdefault("goal_s", 0.0)
-        lap("planning_s")
-        return FramePlan(
-            frame.prediction,
-            costmap,
-            planning,
-            target,
-            path,
-            failure,
-            timings,
-            model,
-            status,
-            frame.projector,
-        )
-
-    target = None if goal is None else _given_goal(goal, costmap, planning, robot_radius)
-    _check_start(start, planning, model)
-    if planning.lethal_at(start)[0]:
-        where = "an obstacle" if costmap.lethal_at(start)[0] else "the robot radius of an obstacle"
-        failure = f"the start ({start[0]:g}, {start[1]:g}) m lies in {where}"
-        return result(target, None, failure, "Start in obstacle")
-    if target is None:
-        try:
-            target = default_goal(planning, start, cost_model=model)
-        except NoPathFound as exc:
-            lap("goal_s")
-            return result(None, None, str(exc), exc.status)
-        lap("goal_s")
-    try:
-        path = plan(
-            planning,
-            start,
-            target,
-            planner=planner,
-            space=space,
-            time_limit=time_limit,
-            seed=seed,
-            turning_radius=turning_radius,
-            smooth=smooth,
-            cost_model=model,
-        )
-    except NoPathFound as exc:
-        return result(target, None, str(exc), exc.status)
-    return result(target, path, None, path.status)
+    attempt = plan_attempt(
+        frame.costmap,
+        start,
+        goal,
+        options=options,
+        cost_model=frame.cost_model,
+        robot_radius=robot_radius,
+    )
+    steps = attempt.timings
+    timings = {
+        "perception_s": frame.timings["perception_s"],
+        "projection_s": frame.timings["projection_s"] + steps["inflation_s"],
+        "goal_s": steps["goal_s"],
+        "planning_s": steps["planning_s"],
+    }
+    return FramePlan(
+        frame.prediction,
+        frame.costmap,
+        attempt.costmap,
+        attempt.goal,
+        attempt.path,
+        attempt.failure,
+        timings,
+        frame.cost_model,
+        attempt.status,
+        frame.projector,
+    )

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 import sevnav
-from sevnav.costmap import CameraModel, CostModel, GroundProjector, cautious_probs, inflate
+from sevnav.costmap import (
+    CameraModel,
+    CostModel,
+    GroundProjector,
+    Sampling,
+    cautious_probs,
+    inflate,
+)
 from sevnav.pipeline import (
     FrameCostmap,
     FramePlan,
@@ -16,7 +23,7 @@ from sevnav.pipeline import (
     costmap_from_probabilities,
     plan_from_frame,
 )
-from sevnav.planning import default_goal, path_cost
+from sevnav.planning import PlannerOptions, default_goal, path_cost, plan
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -48,7 +55,7 @@ def demo():
 def _run(demo, seg=None, **kw):
     seg = seg or OracleSegmenter(demo.levels)
     kw.setdefault("projector", demo.projector)
-    kw.setdefault("planner", "grid")
+    kw.setdefault("options", PlannerOptions("grid"))
     return plan_from_frame(demo.image, demo.camera, seg, **kw)
 
 
@@ -89,19 +96,37 @@ def test_fields_and_timings(demo):
 
 
 def test_samples_reach_the_segmenter_and_bad_options_fail_before_it(demo):
-    seg = OracleSegmenter(demo.levels)
-    _run(demo, seg, samples=4)
+    seg = SpreadSegmenter(demo.levels)
+    _run(demo, seg, sampling=Sampling(4))
     assert seg.calls[-1][1] == 4
     for kw, needle in [
-        ({"planner": "astar"}, "unknown planner"),
+        ({"options": "grid"}, "options must be PlannerOptions"),
         ({"robot_radius": -0.1}, "robot_radius"),
         ({"robot_radius": float("nan")}, "robot_radius"),
-        ({"samples": 0}, "samples"),
+        ({"sampling": 4}, "sampling must be a Sampling"),
     ]:
         calls = len(seg.calls)
         with pytest.raises(ValueError, match=needle):
             _run(demo, seg, **kw)
         assert len(seg.calls) == calls
+    for make, needle in [
+        (lambda: PlannerOptions("astar"), "unknown planner"),
+        (lambda: Sampling(0), "samples must be an int in \\[1, 64\\]"),
+        (lambda: Sampling(65), "samples must be an int in \\[1, 64\\]"),
+        (lambda: Sampling(2.0), "samples must be an int"),
+    ]:
+        with pytest.raises(ValueError, match=needle):
+            make()
+
+
+def test_plan_from_frame_plans_as_plan_does_on_its_costmap(demo):
+    """One composer: the frame's plan is plan() on the frame's costmap, goal and all."""
+    model = CostModel(length_weight=0.3)
+    options = PlannerOptions("grid", smooth=True)
+    result = _run(demo, options=options, cost_model=model, robot_radius=0.5)
+    direct = plan(result.costmap, options=options, cost_model=model, robot_radius=0.5)
+    np.testing.assert_array_equal(result.path.waypoints, direct.waypoints)
+    assert result.path.cost == direct.cost and result.goal == tuple(direct.waypoints[-1])
 
 
 def test_cost_model_flows_through_projection_goal_and_planning(demo):
@@ -123,7 +148,8 @@ def test_pipeline_builds_a_projector_scaled_to_the_image(demo):
     small = demo.camera.scaled_to((180, 320))
     levels = cv2.resize(demo.levels, (320, 180), interpolation=cv2.INTER_NEAREST)
     image = np.zeros((180, 320, 3), np.uint8)
-    result = plan_from_frame(image, demo.camera, OracleSegmenter(levels), planner="grid")
+    seg = OracleSegmenter(levels)
+    result = plan_from_frame(image, demo.camera, seg, options=PlannerOptions("grid"))
     assert result.projector.image_size == (180, 320)
     np.testing.assert_allclose(result.projector.camera.K, small.K)
     assert result.solved
@@ -192,7 +218,7 @@ def test_costmap_from_frame_is_the_plan_costmap_before_inflation(demo):
     np.testing.assert_array_equal(frame.probs, OracleSegmenter(demo.levels).probs)
     planned = plan_from_frame(
         demo.image, demo.camera, OracleSegmenter(demo.levels), cost_model=model,
-        planner="grid", robot_radius=0.5,
+        options=PlannerOptions("grid"), robot_radius=0.5,
     )  # fmt: skip
     np.testing.assert_array_equal(frame.costmap.cost, planned.costmap.cost)
     np.testing.assert_array_equal(frame.costmap.lethal, planned.costmap.lethal)
@@ -205,15 +231,18 @@ def test_caution_projects_the_cautious_probabilities_of_the_samples(demo):
     cautious = demo.projector.costmap(cautious_probs(d.probs, d.std, 1.0))
     mean = demo.projector.costmap(d.probs)
     assert cautious.lethal.sum() > mean.lethal.sum()  # σ = 0.6 > 0.5: the left third is lethal
-    for kw, expected in [
-        ({"samples": 4, "caution": 1.0}, cautious),
-        ({"samples": 4}, mean),  # no caution: the mean of the samples
-        ({"caution": 1.0}, mean),  # one pass has no spread: the caution does not apply
+    for sampling, expected in [
+        (Sampling(4, caution=1.0), cautious),
+        (Sampling(4), cautious),  # the default caution is k = 1, as in every entry point
+        (Sampling(4, caution=None), mean),  # no caution: the mean of the samples
+        (Sampling(1, caution=1.0), mean),  # one pass has no spread: the caution does not apply
     ]:
-        got = costmap_from_frame(demo.image, demo.camera, seg, projector=demo.projector, **kw)
+        got = costmap_from_frame(
+            demo.image, demo.camera, seg, projector=demo.projector, sampling=sampling
+        )
         np.testing.assert_array_equal(got.costmap.lethal, expected.lethal)
         np.testing.assert_array_equal(got.costmap.cost, expected.cost)
-    result = _run(demo, seg, samples=4, caution=1.0)  # plan_from_frame plans on it
+    result = _run(demo, seg, sampling=Sampling(4))  # plan_from_frame plans on it
     np.testing.assert_array_equal(result.costmap.lethal, cautious.lethal)
 
 
@@ -221,10 +250,10 @@ def test_bad_caution_fails_before_perception_and_a_spread_is_needed(demo):
     seg = SpreadSegmenter(demo.levels)
     for caution in (-0.5, float("nan"), float("inf"), True, "1"):
         with pytest.raises(ValueError, match="caution must be a finite number"):
-            _run(demo, seg, samples=4, caution=caution)
+            _run(demo, seg, sampling=Sampling(4, caution=caution))
     assert seg.calls == []
     no_spread = OracleSegmenter(demo.levels)  # its prediction has no std
     with pytest.raises(ValueError, match="needs the MC-dropout spread"):
-        _run(demo, no_spread, samples=4, caution=1.0)
+        _run(demo, no_spread, sampling=Sampling(4))
     with pytest.raises(ValueError, match="must be a GroundProjector"):
         costmap_from_probabilities(no_spread.probs, demo.camera)

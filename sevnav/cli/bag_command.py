@@ -277,12 +277,13 @@ def _plan_frame(
     it, :func:`sevnav.pipeline.costmap_from_frame`: the same prediction and projection, stopped
     before planning. With ``--samples N > 1`` both use the cautious costmap (``--caution``).
     """
+    from sevnav.cli.sampling import sampling_from_args
     from sevnav.pipeline import costmap_from_frame, plan_from_frame
+    from sevnav.planning import PlannerOptions
 
     common: dict[str, Any] = {  # the keywords both take
         "projector": projector,
-        "samples": args.samples,
-        "caution": caution_from_args(args),
+        "sampling": sampling_from_args(args),
         "prediction": prediction,
     }
     if not args.plan:
@@ -293,10 +294,9 @@ def _plan_frame(
         image,
         camera,
         segmenter,
-        smooth=not args.no_smooth,
+        options=PlannerOptions(smooth=not args.no_smooth, **_planner(args)),
         start=START,
         **common,
-        **_planner(args),
     )
     if result.path is None:
         _log.info("no path: %s", result.failure)

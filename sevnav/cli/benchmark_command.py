@@ -23,12 +23,15 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
+from sevnav.cli.sampling import add_sampling_arguments, sampling_from_args
 from sevnav.errors import InputError
 from sevnav.files import lock_folder, write_atomic
 from sevnav.planning import MAX_TIME_LIMIT
+
+if TYPE_CHECKING:
+    from sevnav.costmap import Sampling
 
 __all__ = ["add_arguments", "run"]
 
@@ -131,14 +134,12 @@ def _configured_env(make_env: Any, threads: int) -> Any:
     return make_env()
 
 
-def _check_sampling(args: argparse.Namespace) -> float:
-    """Validate ``--samples`` and ``--caution``; return the caution ``k`` to use."""
-    from sevnav.costmap import DEFAULT_CAUTION
-
-    caution = caution_from_args(args)
+def _check_sampling(args: argparse.Namespace) -> Sampling:
+    """Validate ``--samples`` and ``--caution``; return the sampling of model mode."""
+    sampling = sampling_from_args(args)
     if args.samples > 1 and args.perception != "model":
         raise InputError(f"--samples {args.samples} needs --perception model")
-    return DEFAULT_CAUTION if caution is None else caution
+    return sampling
 
 
 def run(args: argparse.Namespace) -> int:
@@ -160,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             f"--episodes and --workers must be >= 1, got {args.episodes}, {args.workers}"
         )
-    caution = _check_sampling(args)
+    sampling = _check_sampling(args)
     if args.weights is not None and not args.weights.is_file():
         raise FileNotFoundError(f"weights file not found: {args.weights}")
     kwargs = {"mapping": args.mapping} if args.mapping is not None else {}
@@ -182,18 +183,17 @@ def run(args: argparse.Namespace) -> int:
         perception=args.perception,
         weights=args.weights,
         predictions=args.predictions,
-        samples=args.samples,
-        caution=caution,
+        sampling=sampling,
     )
     if args.perception == "model" and args.workers > 1:  # each worker runs the model
         threads = max(1, len(os.sched_getaffinity(0)) // args.workers)
         make_env = functools.partial(_configured_env, make_env, threads)
     make_env()  # fails early on bad weights or predictions, before the run is recorded
     with lock_folder(args.out, what="sevnav benchmark run"):  # one run per folder at a time
-        return _run_locked(args, make_env, caution)
+        return _run_locked(args, make_env, sampling)
 
 
-def _run_locked(args: argparse.Namespace, make_env: Any, caution: float) -> int:
+def _run_locked(args: argparse.Namespace, make_env: Any, sampling: Sampling) -> int:
     """Record the run's config, run the episodes, write the reports (``--out`` locked)."""
     from sevnav.sim_env import report
     from sevnav.sim_env.benchmark import run_benchmark
@@ -211,7 +211,7 @@ def _run_locked(args: argparse.Namespace, make_env: Any, caution: float) -> int:
             "seed": args.seed,
             **({} if args.holdout is None else {"holdout": args.holdout}),
             # only when set, so that runs from before these options still resume
-            **({"samples": args.samples, "caution": caution} if args.samples > 1 else {}),
+            **(sampling.to_json() if sampling.samples > 1 else {}),
             **({"smooth": True} if args.smooth else {}),
         },
     )

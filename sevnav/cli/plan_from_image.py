@@ -37,7 +37,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import logging
-import math
 import sys
 import time
 from pathlib import Path
@@ -51,20 +50,17 @@ from sevnav.cli.errors import (
     setup_logging,
     setup_output,
 )
-from sevnav.cli.planner_options import check_planner_options
-from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
-from sevnav.errors import InputError
+from sevnav.cli.plan_settings import PlanSettings, parameters, settings_from_args
+from sevnav.cli.planner_options import add_cost_model_arguments
+from sevnav.cli.sampling import add_sampling_arguments
 
 __all__ = ["main"]
 
 PROG = "plan-from-image"
-DEFAULT_PLANNER = "bitstar"  # best median J at 0.1-0.5 s in benchmarks/bench_planning.py
 RESOLUTION, X_RANGE, Y_RANGE = 0.1, (0.0, 20.0), (-10.0, 10.0)
 GRID = {"resolution": RESOLUTION, "x_range": X_RANGE, "y_range": Y_RANGE}
 START = (0.0, 0.0)
 DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
-PANEL_FPS_OF_IMAGES = 5.0
-"""Frame rate [1/s] of ``--video-out`` when the first input is not a video."""
 
 _log = logging.getLogger(__name__)
 
@@ -78,6 +74,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from sevnav.planning import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT
+
     p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument(
         "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
@@ -98,12 +96,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--robot-radius", type=float, help="[m]: plan on the inflated costmap")
     add_sampling_arguments(p)
     p.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
-    p.add_argument("--cost-model", type=Path, help="cost model JSON (as in a plan's JSON)")
-    p.add_argument("--length-weight", type=float, help="cost per metre of J (default 0.1)")
+    add_cost_model_arguments(p)
     p.add_argument(
-        "--unknown-cost", help="cost of unknown cells (default 1), or 'forbid'", metavar="C"
+        "--time-limit",
+        type=float,
+        default=DEFAULT_TIME_LIMIT,
+        help=f"planner budget [s], at most 60 (default {DEFAULT_TIME_LIMIT:g})",
     )
-    p.add_argument("--time-limit", type=float, default=0.25, help="planner budget [s], at most 60")
     p.add_argument("--seed", type=int, default=0, help="OMPL random seed")
     p.add_argument("--every", type=int, default=1, help="frames 0, N, 2N, ... of videos/folders")
     p.add_argument("--out", type=Path, help="output folder (default: beside each input)")
@@ -124,106 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     return run_guarded(PROG, lambda: run(args), verbose=args.verbose)
 
 
-def _check_args(args: argparse.Namespace) -> None:
-    from sevnav.errors import InputError
-    from sevnav.planning import SPACES
-
-    check_planner_options(args)
-    if args.space not in SPACES:
-        raise InputError(f"unknown space {args.space!r}; valid spaces: {', '.join(SPACES)}")
-    if args.goal is not None:
-        (x0, x1), (y0, y1) = X_RANGE, Y_RANGE
-        x, y = args.goal
-        if not (x0 <= x < x1 and y0 <= y < y1):
-            raise InputError(
-                f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
-                f"y ∈ [{y0:g}, {y1:g}) m"
-            )
-    caution_from_args(args)
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        raise NotADirectoryError(f"--out must be a folder, got the file {args.out}")
-    if args.video_out is not None and args.video_out.is_dir():
-        raise IsADirectoryError(f"--video-out must name a video file, got {args.video_out}/")
-
-
-def _cost_model(args: argparse.Namespace) -> Any:
-    """The cost model of the options: ``--cost-model FILE`` with the loose options applied."""
-    from sevnav.costmap import CostModel
-    from sevnav.costmap.cost_model import UNSET, resolve_cost_model
-
-    base = None
-    if args.cost_model is not None:
-        try:
-            text = args.cost_model.read_text(encoding="utf-8")
-        except UnicodeDecodeError:
-            raise InputError(f"--cost-model {args.cost_model} is not UTF-8 JSON text") from None
-        try:
-            base = CostModel.from_json(text)
-        except ValueError as exc:
-            raise InputError(f"--cost-model {args.cost_model}: {exc}") from None
-    unknown: Any = UNSET
-    if args.unknown_cost is not None:
-        unknown = None if args.unknown_cost == "forbid" else _float_option(args.unknown_cost)
-    weight = UNSET if args.length_weight is None else args.length_weight
-    return resolve_cost_model(base, length_weight=weight, unknown_cost=unknown)
-
-
-def _float_option(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"--unknown-cost must be a number or 'forbid', got {text!r}") from None
-
-
-def _smooth(args: argparse.Namespace) -> bool:
-    """Smoothing is on by default where ``plan`` supports it (not in the curved spaces)."""
-    from sevnav.planning.path import CURVED_SPACES
-
-    return not args.no_smooth and args.space not in CURVED_SPACES
-
-
-def _parameters(args: argparse.Namespace, segmenter: Any, smooth: bool) -> dict[str, Any]:
-    return {
-        "planner": args.planner,
-        "space": args.space,
-        "time_limit_s": args.time_limit,
-        "seed": args.seed,
-        "turning_radius_m": args.turning_radius,
-        "robot_radius_m": args.robot_radius,
-        "smooth": smooth,
-        "samples": args.samples,
-        "caution": caution_from_args(args),
-        "every": args.every,
-        "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
-        "weights": "bundled" if args.weights is None else str(args.weights),
-        "model_input_size": list(segmenter.input_size),
-        "grid": {"resolution": RESOLUTION, "x_range": list(X_RANGE), "y_range": list(Y_RANGE)},
-    }
-
-
-def _panel_fps(sources: list[Any], every: int) -> float:
-    import cv2
-
-    first = sources[0]
-    if not first.video:
-        return PANEL_FPS_OF_IMAGES
-    capture = cv2.VideoCapture(str(first.path))
-    try:
-        fps = float(capture.get(cv2.CAP_PROP_FPS))
-    finally:
-        capture.release()
-    return fps / every if math.isfinite(fps) and fps > 0 else PANEL_FPS_OF_IMAGES
-
-
 def run(args: argparse.Namespace) -> int:
     """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
     t_start = time.perf_counter()
-    _check_args(args)
-    cost_model = _cost_model(args)
+    settings = settings_from_args(args, grid=(X_RANGE, Y_RANGE))
 
     from sevnav.cli.camera_setups import CameraSetups
     from sevnav.cli.frame_sources import check_output_names, expand_inputs
-    from sevnav.cli.plan_outputs import PanelVideo
+    from sevnav.cli.panel_video import PanelVideo, panel_fps
 
     sources = expand_inputs(args.inputs, args.every)
     check_output_names(sources, args.out)
@@ -233,12 +140,12 @@ def run(args: argparse.Namespace) -> int:
         pitch_deg=args.pitch,
         default=DEFAULT_CAMERA,
         grid=(RESOLUTION, X_RANGE, Y_RANGE),
-        cost_model=cost_model,
+        cost_model=settings.cost_model,
         rectified=args.rectified,
     )
     video = None
     if args.video_out is not None:
-        video = PanelVideo(args.video_out, _panel_fps(sources, args.every))
+        video = PanelVideo(args.video_out, panel_fps(sources, args.every))
 
     from sevnav.perception import Segmenter
     from sevnav.perception.runtime import configure_runtime
@@ -254,7 +161,9 @@ def run(args: argparse.Namespace) -> int:
     load_s = time.perf_counter() - t
     startup_s = time.perf_counter() - t_start
     try:
-        rows, unsolved = _plan_frames(args, sources, setups, segmenter, video, load_s, startup_s)
+        rows, unsolved = _plan_frames(
+            args, settings, sources, setups, segmenter, video, (load_s, startup_s)
+        )
     except BaseException:
         if video is not None:
             video.discard()
@@ -272,12 +181,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _plan_frames(
     args: argparse.Namespace,
+    settings: PlanSettings,
     sources: list[Any],
     setups: Any,
     segmenter: Any,
     video: Any,
-    load_s: float,
-    startup_s: float,
+    startup: tuple[float, float],
 ) -> tuple[list[dict[str, Any]], int]:
     """Plan every frame and write its files; returns the summary rows and the unsolved count.
 
@@ -291,7 +200,7 @@ def _plan_frames(
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
     from sevnav.pipeline import plan_from_frame
 
-    smooth = _smooth(args)
+    load_s, startup_s = startup
     counts = [source.expected_count() for source in sources]
     total = None if None in counts else sum(c for c in counts if c is not None)
     bar = tqdm(total=total, desc=PROG, unit="frame", file=sys.stderr, disable=total == 1 or None)
@@ -303,9 +212,9 @@ def _plan_frames(
 
     writer = FrameWriter(
         out=args.out,
-        planner=args.planner,
+        planner=settings.options.planner,
         nav2=args.nav2,
-        parameters=_parameters(args, segmenter, smooth),
+        parameters=parameters(args, settings, segmenter, grid=GRID),
         start=START,
         video=video,
         report=report,
@@ -314,7 +223,7 @@ def _plan_frames(
     first = True
     try:
         for frame, prediction, read_s, perception_s in predict_ahead(
-            frames, segmenter, args.samples, lambda read: setups(read.image.shape[:2])
+            frames, segmenter, settings.sampling.samples, lambda read: setups(read.image.shape[:2])
         ):
             timings = {"read_s": read_s}
             if first:
@@ -326,16 +235,11 @@ def _plan_frames(
                 setup.camera,
                 segmenter,
                 goal=None if args.goal is None else tuple(args.goal),
-                planner=args.planner,
-                time_limit=args.time_limit,
-                seed=args.seed,
-                robot_radius=0.0 if args.robot_radius is None else args.robot_radius,
-                smooth=smooth,
-                samples=args.samples,
-                caution=caution_from_args(args),
+                options=settings.options,
+                robot_radius=settings.robot_radius,
+                cost_model=settings.cost_model,
+                sampling=settings.sampling,
                 projector=setup.projector,
-                space=args.space,
-                turning_radius=args.turning_radius,
                 start=START,
                 prediction=prediction,
             )

@@ -7,7 +7,7 @@
   (Nav2 inflates by its own footprint), map_server scale mode;
 * ``summary.csv`` when the run has more than one frame, one row per processed frame
   (:data:`SUMMARY_COLUMNS`);
-* a video of the panels with ``--video-out`` (:class:`PanelVideo`).
+* a video of the panels with ``--video-out`` (:class:`sevnav.cli.panel_video.PanelVideo`).
 
 :class:`FrameWriter` renders and writes each frame on one background thread, in order, while
 the caller plans the next frame (PNG encoding and most drawing release the GIL, so the two
@@ -24,8 +24,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
-import os
 from collections import deque
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -39,15 +37,14 @@ from numpy.typing import NDArray
 
 from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
+from sevnav.cli.panel_video import PanelVideo
 from sevnav.costmap import CameraModel
-from sevnav.errors import InputError
 from sevnav.files import json_safe, write_atomic
 from sevnav.pipeline import FramePlan
 
 __all__ = [
     "SUMMARY_COLUMNS",
     "FrameWriter",
-    "PanelVideo",
     "WriteJob",
     "caption",
     "encode_png",
@@ -77,9 +74,6 @@ SUMMARY_COLUMNS = (
 )
 """Columns of ``summary.csv``: the frame's output stem, its file, its index, the result, J
 [m] and length [m] (empty without a path), the goal [m] (empty without one), stage times [s]."""
-
-VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
-"""``--video-out`` suffix → FourCC that OpenCV's bundled FFmpeg writes."""
 
 
 def encode_png(picture: NDArray[np.uint8]) -> bytes:
@@ -165,70 +159,6 @@ def write_summary(path: Path, rows: list[dict[str, Any]]) -> None:
     writer.writeheader()
     writer.writerows(rows)
     write_atomic(path, buffer.getvalue().encode("utf-8"))
-
-
-class PanelVideo:
-    """A video of the panels, opened at the first panel's size (later panels are resized).
-
-    Written under a temporary name in the target folder and renamed on :meth:`close`;
-    :meth:`discard` removes it.
-
-    Args:
-        path: Target ``.mp4`` or ``.avi`` file.
-        fps: Frame rate [1/s], > 0.
-
-    Raises:
-        ValueError: Another suffix, or a frame rate that is not positive.
-    """
-
-    def __init__(self, path: Path, fps: float) -> None:
-        suffix = path.suffix.lower()
-        if suffix not in VIDEO_CODECS:
-            raise InputError(
-                f"--video-out must end in {' or '.join(VIDEO_CODECS)}, got {path.name!r}"
-            )
-        if not (math.isfinite(fps) and fps > 0):
-            raise InputError(f"the panel video needs a frame rate > 0, got {fps!r}")
-        self.path = path
-        self.fps = float(fps)
-        self._tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}")
-        self._writer: Any = None
-        self._size: tuple[int, int] | None = None
-        self.frames = 0
-
-    def write(self, panel: NDArray[np.uint8]) -> None:
-        """Append one RGB panel."""
-        h, w = panel.shape[:2]
-        if self._writer is None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._size = (w - w % 2, h - h % 2)  # even sizes for the codecs' chroma planes
-            fourcc = cv2.VideoWriter.fourcc(*VIDEO_CODECS[self.path.suffix.lower()])
-            self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, self._size)
-            if not self._writer.isOpened():
-                self._writer = None
-                raise InputError(f"OpenCV cannot write the video {self.path}")
-        assert self._size is not None
-        bgr = cv2.cvtColor(panel, cv2.COLOR_RGB2BGR)
-        if (w, h) != self._size:
-            bgr = cv2.resize(bgr, self._size, interpolation=cv2.INTER_AREA)
-        self._writer.write(bgr)
-        self.frames += 1
-
-    def close(self) -> Path | None:
-        """Finish the file and move it into place; None when no panel was written."""
-        if self._writer is None:
-            return None
-        self._writer.release()
-        self._writer = None
-        os.replace(self._tmp, self.path)
-        return self.path
-
-    def discard(self) -> None:
-        """Drop a partly written video."""
-        if self._writer is not None:
-            self._writer.release()
-            self._writer = None
-        self._tmp.unlink(missing_ok=True)
 
 
 @dataclass(frozen=True, eq=False)

@@ -3,18 +3,23 @@
 With ``--samples N > 1`` the model runs N Monte-Carlo dropout passes and the costmap is built
 from their cautious probabilities (:func:`sevnav.costmap.cautious_probs`: the severity's mean
 plus ``k`` standard deviations, lethal when an upper bound of P(impossible) passes the
-threshold), ``k`` given by ``--caution`` (default :data:`sevnav.costmap.DEFAULT_CAUTION`).
-``plan-from-image``, ``sevnav bag`` and ``sevnav benchmark`` share these arguments.
+threshold), ``k`` given by ``--caution`` (default :data:`sevnav.costmap.DEFAULT_CAUTION`, 1).
+``N`` is at most :data:`sevnav.costmap.MAX_SAMPLES` (64). The options become one
+:class:`sevnav.costmap.Sampling`, the value the library's entry points take with the same
+default. ``plan-from-image``, ``sevnav bag`` and ``sevnav benchmark`` share these arguments.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+from typing import TYPE_CHECKING
 
 from sevnav.errors import InputError
 
-__all__ = ["add_sampling_arguments", "caution_from_args"]
+if TYPE_CHECKING:
+    from sevnav.costmap import Sampling
+
+__all__ = ["add_sampling_arguments", "caution_from_args", "sampling_from_args"]
 
 
 def add_sampling_arguments(parser: argparse.ArgumentParser, *, model_mode_note: str = "") -> None:
@@ -23,8 +28,8 @@ def add_sampling_arguments(parser: argparse.ArgumentParser, *, model_mode_note: 
         "--samples",
         type=int,
         default=1,
-        help=f"MC-dropout samples of the model{model_mode_note} (default 1 = one pass); N > 1 "
-        "plans on the cautious costmap of the samples (sevnav.costmap.cautious_probs)",
+        help=f"MC-dropout samples of the model{model_mode_note} (default 1 = one pass, at most "
+        "64); N > 1 plans on the cautious costmap of the samples (sevnav.costmap.cautious_probs)",
     )
     parser.add_argument(
         "--caution",
@@ -34,22 +39,32 @@ def add_sampling_arguments(parser: argparse.ArgumentParser, *, model_mode_note: 
     )
 
 
+def sampling_from_args(args: argparse.Namespace) -> Sampling:
+    """The :class:`~sevnav.costmap.Sampling` of ``args.samples`` / ``args.caution``.
+
+    Raises:
+        InputError: ``--samples`` outside [1, 64], ``--caution`` without samples, or a ``k``
+            that is negative or not finite (messages name the option).
+    """
+    from sevnav.costmap import DEFAULT_CAUTION, MAX_SAMPLES, Sampling
+
+    if args.samples < 1:
+        raise InputError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
+    if args.samples > MAX_SAMPLES:
+        raise InputError(f"--samples must be at most {MAX_SAMPLES}, got {args.samples}")
+    if args.caution is not None and args.samples == 1:
+        raise InputError("--caution applies with --samples N > 1 only")
+    caution = DEFAULT_CAUTION if args.caution is None else args.caution
+    try:
+        return Sampling(args.samples, caution)
+    except InputError:
+        raise InputError(f"--caution must be a finite number >= 0, got {args.caution}") from None
+
+
 def caution_from_args(args: argparse.Namespace) -> float | None:
     """Validate ``args.samples`` / ``args.caution``; the ``k`` to use, ``None`` for one pass.
 
     Raises:
-        InputError: ``--samples`` below 1, ``--caution`` without samples, or a ``k`` that is
-            negative or not finite.
+        InputError: As :func:`sampling_from_args`.
     """
-    from sevnav.costmap import DEFAULT_CAUTION
-
-    if args.samples < 1:
-        raise InputError(f"--samples must be >= 1 (1 = one pass), got {args.samples}")
-    if args.caution is not None and args.samples == 1:
-        raise InputError("--caution applies with --samples N > 1 only")
-    if args.samples == 1:
-        return None
-    caution = DEFAULT_CAUTION if args.caution is None else args.caution
-    if not (caution >= 0 and math.isfinite(caution)):
-        raise InputError(f"--caution must be a finite number >= 0, got {args.caution}")
-    return float(caution)
+    return sampling_from_args(args).applied_caution

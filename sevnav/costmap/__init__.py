@@ -17,17 +17,21 @@ from sevnav.costmap.map_server import load_map_server, save_map_server
 from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_nav2_costmap, to_occupancy_grid
 from sevnav.costmap.projection import GroundProjector
 from sevnav.costmap.rolling import RollingCostmap
+from sevnav.costmap.sampling import DEFAULT_SAMPLING, MAX_SAMPLES, Sampling
 from sevnav.levels import cost_from_levels, expected_driveability, severity_cost
 
 __all__ = [
     "DEFAULT_COST_MODEL",
     "DEFAULT_CAUTION",
+    "DEFAULT_SAMPLING",
+    "MAX_SAMPLES",
     "CameraModel",
     "CostModel",
     "Costmap",
     "GridSpec",
     "GroundProjector",
     "RollingCostmap",
+    "Sampling",
     "cautious_probs",
     "cost_from_levels",
     "expected_driveability",

@@ -21,11 +21,10 @@ Example:
 
 from __future__ import annotations
 
-import enum
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from numbers import Real
 from typing import Any
 
@@ -36,7 +35,7 @@ from sevnav.errors import InputError
 from sevnav.levels import DEFAULT_LEVEL_COSTS, LEVEL_NAMES, cost_from_levels, level_bins
 from sevnav.levels import severity_cost as _severity_cost
 
-__all__ = ["DEFAULT_COST_MODEL", "UNSET", "CostModel", "Unset", "resolve_cost_model"]
+__all__ = ["DEFAULT_COST_MODEL", "CostModel", "resolve_cost_model"]
 
 
 def _number(name: str, value: Any) -> float:
@@ -177,49 +176,24 @@ DEFAULT_COST_MODEL = CostModel()
 """The defaults: length weight 0.1, unknown cost 1, level costs (1, 0.5, 0), lethal 25 % / 0.5."""
 
 
-class Unset(enum.Enum):
-    """Type of :data:`UNSET`."""
-
-    UNSET = "unset"
-
-    def __repr__(self) -> str:
-        return "UNSET"
-
-
-UNSET = Unset.UNSET
-"""Default of the ``length_weight`` / ``unknown_cost`` keywords: "take it from the cost model"."""
-
-
-def resolve_cost_model(
-    cost_model: CostModel | None = None,
-    *,
-    length_weight: float | Unset = UNSET,
-    unknown_cost: float | None | Unset = UNSET,
-) -> CostModel:
-    """The cost model of a call that accepts ``cost_model=`` and the older loose keywords.
+def resolve_cost_model(cost_model: CostModel | None = None) -> CostModel:
+    """The cost model of a call that accepts ``cost_model=``: the given one, or the default.
 
     Args:
         cost_model: The caller's model; None = :data:`DEFAULT_COST_MODEL`.
-        length_weight: If given, replaces the model's length weight.
-        unknown_cost: If given, replaces the model's unknown cost (``None`` forbids unknown).
 
     Returns:
-        The model with the given keywords applied (validated).
+        The model (validated on its construction).
 
     Raises:
-        ValueError: ``cost_model`` is not a :class:`CostModel`, or an invalid value.
+        ValueError: ``cost_model`` is not a :class:`CostModel`.
 
     Example:
-        >>> resolve_cost_model(length_weight=0.5).length_weight
-        0.5
+        >>> resolve_cost_model() is DEFAULT_COST_MODEL
+        True
     """
     if cost_model is None:
-        cost_model = DEFAULT_COST_MODEL
-    elif not isinstance(cost_model, CostModel):
+        return DEFAULT_COST_MODEL
+    if not isinstance(cost_model, CostModel):
         raise InputError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
-    changes: dict[str, Any] = {}
-    if length_weight is not UNSET:
-        changes["length_weight"] = length_weight
-    if unknown_cost is not UNSET:
-        changes["unknown_cost"] = unknown_cost
-    return replace(cost_model, **changes) if changes else cost_model
+    return cost_model

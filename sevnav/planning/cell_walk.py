@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.planning.grid_planner import cell_costs
 
 __all__ = ["SUBCELLS", "CellGrid", "segment_cost_fn"]
@@ -100,6 +100,10 @@ def _clearance_rows(forbidden: NDArray[np.bool_]) -> list[list[bool]]:
 class CellGrid:
     """The costmap as Python lists for fast lookups from OMPL callbacks.
 
+    Args:
+        costmap: The cost grid.
+        cost_model: The weights of J (``grid_planner.cell_costs``).
+
     Attributes:
         res: Cell edge [m].
         min_cost: Least cost per metre of any allowed cell (for admissible heuristics).
@@ -107,8 +111,8 @@ class CellGrid:
         segment_cost: Exact J [m] of a straight segment, see :func:`segment_cost_fn`.
     """
 
-    def __init__(self, costmap: Costmap, length_weight: float, unknown_cost: float | None):
-        costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
+    def __init__(self, costmap: Costmap, cost_model: CostModel):
+        costs = cell_costs(costmap, cost_model)
         self.res = costmap.resolution
         allowed = costs[np.isfinite(costs)]
         self.min_cost, self.max_cost = float(allowed.min()), float(allowed.max())

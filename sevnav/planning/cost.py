@@ -17,8 +17,8 @@ Conventions:
     * Level bins of the severity cost follow the nearest level cost (``sevnav.levels``); with
       the default costs: preferable ``c ≤ 0.25``, possible ``0.25 < c ≤ 0.75``, impossible
       ``c > 0.75`` or lethal.
-    * The weights come from a :class:`~sevnav.costmap.CostModel` (``cost_model=``) or from the
-      ``length_weight`` / ``unknown_cost`` keywords, which replace the model's fields.
+    * The weights (``length_weight``, ``unknown_cost``) come from a
+      :class:`~sevnav.costmap.CostModel`, the ``cost_model=`` argument (default ``CostModel()``).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from sevnav.costmap import Costmap, CostModel
-from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.errors import InputError
 from sevnav.levels import LEVEL_BINS
 
@@ -143,9 +143,10 @@ def _pieces(costmap: Costmap, pts: NDArray[np.float64]) -> _Pieces:
 
 
 def _piece_costs(
-    costmap: Costmap, pieces: _Pieces, unknown_cost: float | None
+    costmap: Costmap, pieces: _Pieces, model: CostModel
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
     """Severity cost per piece (inf where forbidden), and the unknown and lethal masks."""
+    unknown_cost = model.unknown_cost
     c = np.full(len(pieces.length), np.inf)
     ix, iy = pieces.ix[pieces.inside], pieces.iy[pieces.inside]
     c[pieces.inside] = costmap.cost[iy, ix]
@@ -157,21 +158,10 @@ def _piece_costs(
     return c, unknown, lethal
 
 
-def _check_weights(length_weight: float, unknown_cost: float | None) -> None:
-    if not (math.isfinite(length_weight) and length_weight >= 0.0):
-        raise InputError(f"length_weight must be a finite number >= 0, got {length_weight!r}")
-    if unknown_cost is not None and not (math.isfinite(unknown_cost) and unknown_cost >= 0.0):
-        raise InputError(
-            f"unknown_cost must be a finite number >= 0 or None (forbidden), got {unknown_cost!r}"
-        )
-
-
 def path_cost(
     costmap: Costmap,
     waypoints: ArrayLike,
     *,
-    length_weight: float | Unset = UNSET,
-    unknown_cost: float | None | Unset = UNSET,
     cost_model: CostModel | None = None,
 ) -> float:
     """Integrate ``(length_weight + c(s)) ds`` exactly along the polyline through ``waypoints``.
@@ -179,30 +169,28 @@ def path_cost(
     Args:
         costmap: The cost grid.
         waypoints: ``(N, 2)`` float world points (x, y) [m], N ≥ 1, in ``costmap.frame_id``.
-        length_weight: Cost per metre added everywhere [1/m · m], ≥ 0 (default the model's,
-            0.1).
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them (default the
-            model's, 1.0).
-        cost_model: The weights' source (default ``CostModel()``).
+        cost_model: The weights: ``length_weight`` (cost per metre added everywhere) and
+            ``unknown_cost`` (of unknown cells; ``None`` forbids them); default
+            ``CostModel()`` (0.1 and 1.0).
 
     Returns:
         J [m]; ``math.inf`` when the path crosses a lethal cell, leaves the grid, or enters
         unknown space while it is forbidden.
 
     Raises:
-        ValueError: Waypoints not ``(N, 2)`` finite, or invalid weights.
+        ValueError: Waypoints not ``(N, 2)`` finite, or ``cost_model`` not a ``CostModel``.
 
     Example:
         >>> cm = Costmap(np.array([[0.0, 0.5]]), np.zeros((1, 2), bool), 1.0)
-        >>> path_cost(cm, [[0.0, 0.5], [2.0, 0.5]], length_weight=0.1)
+        >>> path_cost(cm, [[0.0, 0.5], [2.0, 0.5]], cost_model=CostModel(length_weight=0.1))
         0.7
     """
-    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
+    model = resolve_cost_model(cost_model)
     pts = _as_waypoints(waypoints)
     if len(pts) == 1:
         return 0.0
     pieces = _pieces(costmap, pts)
-    c, _, _ = _piece_costs(costmap, pieces, model.unknown_cost)
+    c, _, _ = _piece_costs(costmap, pieces, model)
     used = pieces.length > MIN_PIECE
     if not np.isfinite(c[used]).all():
         return math.inf
@@ -213,29 +201,27 @@ def segment_costs(
     costmap: Costmap,
     waypoints: ArrayLike,
     *,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    cost_model: CostModel | None = None,
 ) -> NDArray[np.float64]:
     """J [m] of each straight segment between consecutive waypoints (they sum to ``path_cost``).
 
     Args:
         costmap: The cost grid.
         waypoints: ``(N, 2)`` float world points (x, y) [m], N ≥ 1.
-        length_weight: Cost per metre added everywhere, ≥ 0.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        cost_model: The weights of J (default ``CostModel()``).
 
     Returns:
         ``(N − 1,)`` float64 [m]; ``inf`` for a segment that crosses a forbidden cell.
     """
-    _check_weights(length_weight, unknown_cost)
+    model = resolve_cost_model(cost_model)
     pts = _as_waypoints(waypoints)
     if len(pts) == 1:
         return np.zeros(0)
     pieces = _pieces(costmap, pts)
-    c, _, _ = _piece_costs(costmap, pieces, unknown_cost)
+    c, _, _ = _piece_costs(costmap, pieces, model)
     used = pieces.length > MIN_PIECE
     out = np.zeros(len(pts) - 1)
-    np.add.at(out, pieces.segment[used], pieces.length[used] * (length_weight + c[used]))
+    np.add.at(out, pieces.segment[used], pieces.length[used] * (model.length_weight + c[used]))
     return out
 
 
@@ -263,8 +249,6 @@ def path_metrics(
     costmap: Costmap,
     waypoints: ArrayLike,
     *,
-    length_weight: float | Unset = UNSET,
-    unknown_cost: float | None | Unset = UNSET,
     cost_model: CostModel | None = None,
 ) -> PathMetrics:
     """Cost, length, level shares and clearance of the polyline through ``waypoints``.
@@ -272,19 +256,15 @@ def path_metrics(
     Args:
         costmap: The cost grid.
         waypoints: ``(N, 2)`` float world points (x, y) [m], N ≥ 1.
-        length_weight: Cost per metre added everywhere, ≥ 0 (default the model's).
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them (default the
-            model's).
-        cost_model: The weights and the level bins (default ``CostModel()``).
+        cost_model: The weights of J and the level bins (default ``CostModel()``).
 
     Returns:
         The :class:`PathMetrics`; ``cost`` equals :func:`path_cost` of the same arguments.
 
     Raises:
-        ValueError: Waypoints not ``(N, 2)`` finite, or invalid weights.
+        ValueError: Waypoints not ``(N, 2)`` finite, or ``cost_model`` not a ``CostModel``.
     """
-    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
-    length_weight, unknown_cost = model.length_weight, model.unknown_cost
+    model = resolve_cost_model(cost_model)
     bins = LEVEL_BINS if cost_model is None else model.level_bins
     pts = _as_waypoints(waypoints)
     if len(pts) == 1:
@@ -292,11 +272,11 @@ def path_metrics(
         clearance = _clearance(costmap, pts)
         return PathMetrics(0.0, 0.0, math.nan, shares, 0.0, 0.0, clearance)
     pieces = _pieces(costmap, pts)
-    c, unknown, lethal = _piece_costs(costmap, pieces, unknown_cost)
+    c, unknown, lethal = _piece_costs(costmap, pieces, model)
     used = pieces.length > MIN_PIECE
     length = float(pieces.length.sum())
     cost = (
-        float(np.sum(pieces.length[used] * (length_weight + c[used])))
+        float(np.sum(pieces.length[used] * (model.length_weight + c[used])))
         if np.isfinite(c[used]).all()
         else math.inf
     )

@@ -27,7 +27,7 @@ import numpy as np
 from scipy import ndimage
 
 from sevnav.costmap import Costmap, CostModel
-from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.errors import InputError
 from sevnav.planning.grid_planner import cost_field
 from sevnav.planning.path import NoPathFound
@@ -39,8 +39,6 @@ def default_goal(
     costmap: Costmap,
     start: tuple[float, float] = (0.0, 0.0),
     *,
-    length_weight: float | Unset = UNSET,
-    unknown_cost: float | None | Unset = UNSET,
     far_fraction: float = 0.8,
     clearance: float = 0.5,
     cost_model: CostModel | None = None,
@@ -50,15 +48,12 @@ def default_goal(
     Args:
         costmap: The cost grid.
         start: World (x, y) [m] of the start, inside the grid.
-        length_weight: Cost per metre added everywhere (as for the planners); default the
-            cost model's.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them; default the cost
-            model's.
         far_fraction: Share of the largest candidate distance that opens the far band, in
             (0, 1].
         clearance: Room [m] a candidate needs around it (centre to the nearest lethal cell's
             centre), ≥ 0.
-        cost_model: Weights and level bins (default ``CostModel()``), as for the planners.
+        cost_model: Weights of J and level bins (default ``CostModel()``), as for the
+            planners.
 
     Returns:
         The goal, world (x, y) [m], the centre of a cell.
@@ -71,10 +66,8 @@ def default_goal(
         raise InputError(f"far_fraction must be in (0, 1], got {far_fraction!r}")
     if not clearance >= 0.0:
         raise InputError(f"clearance must be >= 0 m, got {clearance!r}")
-    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
-    field = cost_field(
-        costmap, start, length_weight=model.length_weight, unknown_cost=model.unknown_cost
-    )
+    model = resolve_cost_model(cost_model)
+    field = cost_field(costmap, start, cost_model=model)
     cost = costmap.cost
     candidate = np.isfinite(field) & np.isfinite(cost) & ~costmap.lethal
     if costmap.lethal.any() and clearance > 0.0:

@@ -18,33 +18,38 @@ Convention:
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
+from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.planning.cost import segment_costs
 from sevnav.planning.path import NoPathFound
 
 __all__ = ["cell_costs", "cost_field", "plan_grid", "shortcut_indices"]
 
 
-def cell_costs(
-    costmap: Costmap, *, length_weight: float = 0.1, unknown_cost: float | None = 1.0
-) -> NDArray[np.float64]:
+def cell_costs(costmap: Costmap, cost_model: CostModel | None = None) -> NDArray[np.float64]:
     """Cost per metre of every cell: ``length_weight + c``; ``inf`` where the cell is forbidden.
+
+    Args:
+        costmap: The cost grid.
+        cost_model: ``length_weight`` and ``unknown_cost`` (``None``: unknown is forbidden);
+            default ``CostModel()``.
 
     Returns:
         ``(ny, nx)`` float64 [1], indexed ``[iy, ix]``.
 
     Example:
         >>> cm = Costmap(np.array([[0.5, np.nan]]), np.array([[False, False]]), 1.0)
-        >>> cell_costs(cm, unknown_cost=None).tolist()
+        >>> cell_costs(cm, CostModel(unknown_cost=None)).tolist()
         [[0.6, inf]]
     """
+    model = resolve_cost_model(cost_model)
+    length_weight, unknown_cost = model.length_weight, model.unknown_cost
     out = length_weight + costmap.cost.astype(np.float64)
     unknown = np.isnan(out)
     out[unknown] = math.inf if unknown_cost is None else length_weight + unknown_cost
@@ -88,21 +93,19 @@ def cost_field(
     costmap: Costmap,
     start: tuple[float, float],
     *,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    cost_model: CostModel | None = None,
 ) -> NDArray[np.float64]:
     """Least J [m] from the start cell's centre to every cell centre (8-connected).
 
     Args:
         costmap: The cost grid.
         start: World (x, y) [m] inside the grid.
-        length_weight: Cost per metre added everywhere.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        cost_model: The weights of J (default ``CostModel()``).
 
     Returns:
         ``(ny, nx)`` float64 [m], ``inf`` where unreachable (and on forbidden cells).
     """
-    costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
+    costs = cell_costs(costmap, cost_model)
     field = dijkstra(
         _graph(costs, costmap.resolution), directed=False, indices=_node(costmap, start)
     )
@@ -114,8 +117,7 @@ def plan_grid(
     start: tuple[float, float],
     goal: tuple[float, float],
     *,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    cost_model: CostModel | None = None,
 ) -> NDArray[np.float64]:
     """Least-J 8-connected path from ``start`` to ``goal``.
 
@@ -125,8 +127,7 @@ def plan_grid(
         costmap: The cost grid.
         start: World (x, y) [m].
         goal: World (x, y) [m].
-        length_weight: Cost per metre added everywhere.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        cost_model: The weights of J (default ``CostModel()``).
 
     Returns:
         ``(N, 2)`` float64 waypoints (x, y) [m]: start, the centres of the cells on the optimal
@@ -136,7 +137,7 @@ def plan_grid(
     Raises:
         NoPathFound: The goal cell cannot be reached (status ``"Unreachable"``).
     """
-    costs = cell_costs(costmap, length_weight=length_weight, unknown_cost=unknown_cost)
+    costs = cell_costs(costmap, cost_model)
     s, g = _node(costmap, start), _node(costmap, goal)
     if s == g:
         return np.array([start, goal], dtype=np.float64)
@@ -165,8 +166,7 @@ def shortcut_indices(
     costmap: Costmap,
     waypoints: NDArray[np.float64],
     *,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    cost_model: CostModel | None = None,
 ) -> NDArray[np.intp]:
     """Greedy shortcut smoothing that never raises J.
 
@@ -178,8 +178,7 @@ def shortcut_indices(
     Args:
         costmap: The cost grid.
         waypoints: ``(N, 2)`` float64 world (x, y) [m].
-        length_weight: Cost per metre added everywhere.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        cost_model: The weights of J (default ``CostModel()``).
 
     Returns:
         ``(M,)`` increasing indices of the waypoints to keep, first and last included.
@@ -187,13 +186,13 @@ def shortcut_indices(
     pts = np.asarray(waypoints, dtype=np.float64)
     if len(pts) < 3:
         return np.arange(len(pts))
-    kw: dict[str, Any] = {"length_weight": length_weight, "unknown_cost": unknown_cost}
-    cumulative = np.concatenate(([0.0], np.cumsum(segment_costs(costmap, pts, **kw))))
+    model = resolve_cost_model(cost_model)
+    cumulative = np.concatenate(([0.0], np.cumsum(segment_costs(costmap, pts, cost_model=model))))
     kept, i = [0], 0
     while i < len(pts) - 1:
         j = i + 1
         while j + 1 < len(pts):
-            direct = segment_costs(costmap, pts[[i, j + 1]], **kw)[0]
+            direct = segment_costs(costmap, pts[[i, j + 1]], cost_model=model)[0]
             if not direct <= cumulative[j + 1] - cumulative[i]:
                 break
             j += 1

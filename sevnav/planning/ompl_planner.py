@@ -50,7 +50,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.planning.cell_walk import SUBCELLS, CellGrid
 from sevnav.planning.ompl_messages import ompl_messages, quiet_level
 from sevnav.planning.path import CURVED_SPACES
@@ -304,8 +304,7 @@ def solve_ompl(
     space: str = "r2",
     time_limit: float = 0.5,
     seed: int = 0,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    cost_model: CostModel,
     turning_radius: float | None = None,
     start_yaw: float = 0.0,
     goal_yaw: float = 0.0,
@@ -323,8 +322,7 @@ def solve_ompl(
         time_limit: Budget of ``solve`` [s].
         seed: Seed of OMPL's random generator, set before the planner is made (OMPL replaces
             0 by 1 and honours a new seed fully only in a fresh process).
-        length_weight: Cost per metre added everywhere.
-        unknown_cost: Severity cost of unknown cells; ``None`` forbids them.
+        cost_model: The weights of J (``length_weight``, ``unknown_cost``).
         turning_radius: Minimum turning radius [m] of the curved spaces.
         start_yaw: Heading at the start [rad] (SE2 spaces).
         goal_yaw: Heading at the goal [rad] (SE2 spaces).
@@ -339,7 +337,7 @@ def solve_ompl(
         RuntimeError: OMPL found no exact solution; the message is its status string
             (``planning.plan`` turns this into ``NoPathFound``).
     """
-    grid = CellGrid(costmap, length_weight, unknown_cost)
+    grid = CellGrid(costmap, cost_model)
     with ompl_messages(_log):
         _seed(seed)
         sp = _make_space(costmap, space, turning_radius)

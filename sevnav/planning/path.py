@@ -105,24 +105,15 @@ class PlannedPath:
         planner: str,
         space: str,
         solve_time: float,
-        length_weight: float,
-        unknown_cost: float | None,
+        cost_model: CostModel,
         status: str = "Exact solution",
-        cost_model: CostModel | None = None,
     ) -> PlannedPath:
         """Build a path whose cost and metrics come from ``cost.path_metrics`` on ``costmap``.
 
-        The weights are ``length_weight`` and ``unknown_cost``; ``cost_model`` (optional) gives
-        the level bins of ``level_shares``.
+        ``cost_model`` gives the weights of J and the level bins of ``level_shares``.
         """
         pts = np.asarray(waypoints, dtype=np.float64)
-        m: PathMetrics = path_metrics(
-            costmap,
-            pts,
-            length_weight=length_weight,
-            unknown_cost=unknown_cost,
-            cost_model=cost_model,
-        )
+        m: PathMetrics = path_metrics(costmap, pts, cost_model=cost_model)
         return cls(
             waypoints=pts,
             headings=None if headings is None else np.asarray(headings, dtype=np.float64),

@@ -37,12 +37,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
+from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.errors import InputError
 from sevnav.planning.cell_walk import SUBCELLS, CellGrid
 from sevnav.planning.cost import path_cost, segment_costs
@@ -113,8 +113,7 @@ def smooth_path(
     *,
     space: str = "r2",
     turning_radius: float | None = None,
-    length_weight: float = 0.1,
-    unknown_cost: float | None = 1.0,
+    cost_model: CostModel | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     """Smooth a planned path without raising its J (see the module docstring).
 
@@ -124,8 +123,7 @@ def smooth_path(
         headings: ``(N,)`` yaw [rad] for the SE2 spaces (required for the curved ones), or None.
         space: ``"r2"``, ``"se2"``, ``"dubins"`` or ``"reeds_shepp"``.
         turning_radius: Turning radius [m] of the curved spaces.
-        length_weight: Cost per metre of J, as planned.
-        unknown_cost: Severity cost of unknown cells as planned; None forbids them.
+        cost_model: The weights of J, as planned (default ``CostModel()``).
 
     Returns:
         ``(waypoints, headings)``: same start and end, J (``path_cost``) at most the input's;
@@ -142,23 +140,23 @@ def smooth_path(
         raise InputError(f"headings must have shape ({len(pts)},), got {yaw.shape}")
     if space in CURVED_SPACES and (yaw is None or turning_radius is None):
         raise InputError(f"smoothing in space {space!r} needs the headings and turning_radius")
-    weights: dict[str, Any] = {"length_weight": length_weight, "unknown_cost": unknown_cost}
-    if len(pts) < 3 or not math.isfinite(path_cost(costmap, pts, **weights)):
+    model = resolve_cost_model(cost_model)
+    if len(pts) < 3 or not math.isfinite(path_cost(costmap, pts, cost_model=model)):
         return pts, yaw
-    grid = CellGrid(costmap, length_weight, unknown_cost)
+    grid = CellGrid(costmap, model)
     new_yaw: NDArray[np.float64] | None
     if space in CURVED_SPACES:
         assert yaw is not None and turning_radius is not None
-        new_pts, new_yaw = _curve_shortcuts(costmap, grid, pts, yaw, space, turning_radius, weights)
+        new_pts, new_yaw = _curve_shortcuts(costmap, grid, pts, yaw, space, turning_radius, model)
     else:
         dense_pts, dense_yaw = _densify(pts, yaw, costmap.resolution)
-        new_pts, new_yaw = _straight_shortcuts(costmap, grid, dense_pts, dense_yaw, weights)
+        new_pts, new_yaw = _straight_shortcuts(costmap, grid, dense_pts, dense_yaw, model)
         new_pts, new_yaw = _cut_corners(grid, new_pts, new_yaw)
-        new_cost = path_cost(costmap, new_pts, **weights)
+        new_cost = path_cost(costmap, new_pts, cost_model=model)
         keep = _not_collinear(new_pts)  # points left on straight runs (rounding refused a jump)
-        if not keep.all() and path_cost(costmap, new_pts[keep], **weights) <= new_cost:
+        if not keep.all() and path_cost(costmap, new_pts[keep], cost_model=model) <= new_cost:
             new_pts, new_yaw = new_pts[keep], None if new_yaw is None else new_yaw[keep]
-    if path_cost(costmap, new_pts, **weights) > path_cost(costmap, pts, **weights):
+    if path_cost(costmap, new_pts, cost_model=model) > path_cost(costmap, pts, cost_model=model):
         return pts, yaw  # rounding disagreed with the step-wise comparison: keep the input
     return new_pts, new_yaw
 
@@ -200,11 +198,13 @@ def _straight_shortcuts(
     grid: CellGrid,
     pts: NDArray[np.float64],
     yaw: NDArray[np.float64] | None,
-    weights: dict[str, Any],
+    model: CostModel,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     seg = grid.segment_cost
     while len(pts) >= 3:
-        cumulative = np.concatenate(([0.0], np.cumsum(segment_costs(costmap, pts, **weights))))
+        cumulative = np.concatenate(
+            ([0.0], np.cumsum(segment_costs(costmap, pts, cost_model=model)))
+        )
         kept, i, n = [0], 0, len(pts)
         while i < n - 1:
             best, refused = i + 1, 0
@@ -272,14 +272,14 @@ def _curve_shortcuts(
     yaw: NDArray[np.float64],
     space: str,
     turning_radius: float,
-    weights: dict[str, Any],
+    model: CostModel,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     from sevnav.planning.ompl_planner import _make_space
 
     sp = _make_space(costmap, space, turning_radius)
     a, b, tmp = sp.allocState(), sp.allocState(), sp.allocState()
     step = grid.res / SUBCELLS
-    cumulative = np.concatenate(([0.0], np.cumsum(segment_costs(costmap, pts, **weights))))
+    cumulative = np.concatenate(([0.0], np.cumsum(segment_costs(costmap, pts, cost_model=model))))
 
     def curve(i: int, j: int) -> NDArray[np.float64] | None:
         """States (x, y, yaw) along the space's curve from state i to state j, or None."""
@@ -304,7 +304,7 @@ def _curve_shortcuts(
         while span >= 2 and found is None:  # the farthest first, then halving the jump
             j = i + span
             c = curve(i, j)
-            if c is not None and path_cost(costmap, c[:, :2], **weights) <= (
+            if c is not None and path_cost(costmap, c[:, :2], cost_model=model) <= (
                 cumulative[j] - cumulative[i]
             ):
                 found = j, c

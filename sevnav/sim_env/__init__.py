@@ -17,7 +17,7 @@ import gymnasium
 
 from sevnav.sim_env.benchmark import run_benchmark
 from sevnav.sim_env.cameras import DATASET_CAMERAS, CameraAssumption, default_camera
-from sevnav.sim_env.episode import Episode, ReplayFrame
+from sevnav.sim_env.episode import Episode, EpisodeOptions, ReplayFrame
 from sevnav.sim_env.grid_metrics import GridMetrics, ProjectedGridMetrics
 from sevnav.sim_env.ground import GroundScene, Obstacle
 from sevnav.sim_env.predictors import (
@@ -37,6 +37,7 @@ __all__ = [
     "CachedPredictor",
     "CameraAssumption",
     "Episode",
+    "EpisodeOptions",
     "GridMetrics",
     "GroundScene",
     "ModelPredictor",

@@ -43,7 +43,7 @@ from tqdm import tqdm
 
 from sevnav.errors import InputError
 from sevnav.files import open_atomic
-from sevnav.planning import PLANNERS, NoPathFound, plan
+from sevnav.planning import PLANNERS, NoPathFound, PlannerOptions, plan
 from sevnav.planning.smoothing import smoothness
 from sevnav.sim_env.grid_metrics import GRID_COUNT_KEYS, grid_counts
 from sevnav.sim_env.replay_env import ReplayEnv
@@ -153,7 +153,6 @@ def run_episode(env: ReplayEnv, task: EpisodeTask, *, smooth: bool = False) -> l
             _row(base, planner=p, time_limit=t, status="no_goal", solved=False, success=False)
             for p, t in jobs
         ]
-    kw: dict[str, Any] = {"length_weight": env.length_weight, "unknown_cost": env.unknown_cost}
     rows = []
     for planner, time_limit in jobs:
         _, info = env.reset(seed=seed, options={"frame": index})
@@ -164,16 +163,8 @@ def run_episode(env: ReplayEnv, task: EpisodeTask, *, smooth: bool = False) -> l
             action, status = env.no_path_action(), "blocked"
         else:
             try:
-                path = plan(
-                    cm,
-                    env.start,
-                    goal,
-                    planner=planner,
-                    time_limit=time_limit,
-                    seed=seed,
-                    smooth=smooth,
-                    **kw,
-                )
+                options = PlannerOptions(planner, time_limit, seed, smooth=smooth)
+                path = plan(cm, env.start, goal, options=options, cost_model=env.cost_model)
                 action, predicted_cost = env.encode_path(path.waypoints), path.cost
                 turning = smoothness(path.waypoints)
             except NoPathFound:

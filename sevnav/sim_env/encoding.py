@@ -2,7 +2,7 @@
 
 Observation (``Dict``):
     * ``cost``: ``(ny, nx)`` float32 predicted severity cost; unknown cells hold
-      ``unknown_cost`` (the price the scorer charges there) — see ``known``;
+      the cost model's ``unknown_cost`` (the price the scorer charges there) — see ``known``;
     * ``lethal``: ``(ny, nx)`` int8 (``MultiBinary``), 1 where the prediction says impossible;
     * ``known``: ``(ny, nx)`` int8 (``MultiBinary``), 1 where the prediction observed the cell;
     * ``start``, ``goal``: ``(2,)`` float64 (x, y) [m].
@@ -24,16 +24,27 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import Costmap, GridSpec
+from sevnav.costmap import Costmap, CostModel, GridSpec
 from sevnav.errors import InputError
 
 __all__ = ["decode_path", "encode_observation", "encode_path", "make_spaces", "no_path_action"]
 
 
+def _unknown_cost(cost_model: CostModel) -> float:
+    if cost_model.unknown_cost is None:
+        raise InputError("the replay environment needs a finite unknown_cost, got None")
+    return cost_model.unknown_cost
+
+
 def make_spaces(
-    grid: GridSpec, max_waypoints: int, unknown_cost: float
+    grid: GridSpec, max_waypoints: int, cost_model: CostModel
 ) -> tuple[spaces.Dict, spaces.Dict]:
-    """``(observation_space, action_space)`` for a grid and a waypoint capacity."""
+    """``(observation_space, action_space)`` for a grid, a waypoint capacity and a cost model.
+
+    Raises:
+        ValueError: The cost model forbids unknown cells (``unknown_cost`` None).
+    """
+    unknown_cost = _unknown_cost(cost_model)
     ny, nx = grid.shape
     low = np.asarray(grid.origin, dtype=np.float64)
     high = low + np.array([nx, ny]) * grid.resolution
@@ -62,12 +73,13 @@ def make_spaces(
 
 
 def encode_observation(
-    costmap: Costmap, start: ArrayLike, goal: ArrayLike, unknown_cost: float
+    costmap: Costmap, start: ArrayLike, goal: ArrayLike, cost_model: CostModel
 ) -> dict[str, NDArray]:
     """The observation of a predicted costmap (fresh arrays on every call)."""
     known = costmap.known
+    unknown = np.float32(_unknown_cost(cost_model))
     return {
-        "cost": np.where(known, costmap.cost, np.float32(unknown_cost)).astype(np.float32),
+        "cost": np.where(known, costmap.cost, unknown).astype(np.float32),
         "lethal": costmap.lethal.astype(np.int8),
         "known": known.astype(np.int8),
         "start": np.array(start, dtype=np.float64).reshape(2),

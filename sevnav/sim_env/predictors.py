@@ -27,7 +27,6 @@ lethal rule included.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import zlib
 from abc import ABC, abstractmethod
@@ -38,7 +37,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sevnav.costmap import DEFAULT_CAUTION, Costmap, GroundProjector
+from sevnav.costmap import DEFAULT_SAMPLING, Costmap, GroundProjector, Sampling
 from sevnav.errors import InputError
 from sevnav.pipeline import costmap_from_frame, costmap_from_probabilities, frame_probabilities
 
@@ -133,31 +132,26 @@ class ModelPredictor(ProbabilityPredictor):
     Args:
         segmenter: Anything with ``predict(image).probs`` ``(3, H, W)`` at the image's size,
             e.g. :class:`~sevnav.perception.Segmenter`.
-        samples: 1: one deterministic pass; N > 1: N Monte-Carlo dropout passes, turned into
-            cautious probabilities by :func:`sevnav.costmap.cautious_probs` with ``caution``
-            standard deviations, the dropout masks seeded by the frame's name so that a frame
-            always gets the same costmap.
-        caution: ``k`` of the cautious rule (``samples > 1`` only).
+        sampling: Forward passes and caution (:class:`~sevnav.costmap.Sampling`, the default
+            of every entry point): one deterministic pass, or N Monte-Carlo dropout passes
+            turned into cautious probabilities (:func:`sevnav.costmap.cautious_probs`), the
+            dropout masks seeded by the frame's name so that a frame always gets the same
+            costmap.
     """
 
-    def __init__(self, segmenter: Any, samples: int = 1, caution: float = DEFAULT_CAUTION) -> None:
-        if samples < 1:
-            raise InputError(f"samples must be >= 1, got {samples}")
-        if not (isinstance(caution, int | float) and math.isfinite(caution) and caution >= 0):
-            raise InputError(f"caution must be a finite number >= 0, got {caution!r}")
-        self.segmenter, self.samples, self.caution = segmenter, samples, caution
+    def __init__(self, segmenter: Any, sampling: Sampling = DEFAULT_SAMPLING) -> None:
+        if not isinstance(sampling, Sampling):
+            raise InputError(f"sampling must be a Sampling, got {type(sampling).__name__}")
+        self.segmenter, self.sampling = segmenter, sampling
 
     @classmethod
     def load(
-        cls,
-        weights: str | os.PathLike[str] | None = None,
-        samples: int = 1,
-        caution: float = DEFAULT_CAUTION,
+        cls, weights: str | os.PathLike[str] | None = None, sampling: Sampling = DEFAULT_SAMPLING
     ) -> ModelPredictor:
         """Load ``Segmenter.load(weights)`` (None: the bundled default model)."""
         from sevnav.perception import Segmenter  # torch: only here
 
-        return cls(Segmenter.load(weights), samples, caution)
+        return cls(Segmenter.load(weights), sampling)
 
     def costmap(
         self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
@@ -165,32 +159,32 @@ class ModelPredictor(ProbabilityPredictor):
         """:func:`~sevnav.pipeline.costmap_from_frame` of ``frame.image`` on ``projector``.
 
         The costmap :func:`~sevnav.pipeline.plan_from_frame` gives for the same image, camera,
-        model, samples and caution (before its inflation by a robot radius).
+        model and sampling (before its inflation by a robot radius).
         """
         with self._seeded(frame):
             return costmap_from_frame(
                 frame.image,
                 projector.camera,
                 self.segmenter,
-                samples=self.samples,
-                caution=self.caution,
+                sampling=self.sampling,
                 projector=projector,
                 frame_id=ground_truth.frame_id,
             ).costmap
 
     def probabilities(self, frame: FrameLike) -> NDArray[np.float32]:
         """The model's (cautious, with ``samples > 1``) probabilities of ``frame.image``."""
+        n = self.sampling.samples
         with self._seeded(frame):
-            if self.samples == 1:
+            if n == 1:
                 d = self.segmenter.predict(frame.image)
             else:
-                d = self.segmenter.predict(frame.image, samples=self.samples)
-        return frame_probabilities(d, samples=self.samples, caution=self.caution)
+                d = self.segmenter.predict(frame.image, samples=n)
+        return frame_probabilities(d, self.sampling)
 
     @contextlib.contextmanager
     def _seeded(self, frame: FrameLike) -> Iterator[None]:
         """Seed the dropout masks by the frame's name (``samples > 1``), then restore torch's."""
-        if self.samples == 1:
+        if self.sampling.samples == 1:
             yield
             return
         import torch
@@ -282,8 +276,7 @@ def make_predictor(
     *,
     weights: str | os.PathLike[str] | None = None,
     predictions: str | os.PathLike[str] | None = None,
-    samples: int = 1,
-    caution: float = DEFAULT_CAUTION,
+    sampling: Sampling = DEFAULT_SAMPLING,
 ) -> Predictor:
     """Build the predictor of a perception mode (the ``perception=`` shorthand).
 
@@ -291,22 +284,21 @@ def make_predictor(
         mode: ``"oracle"``, ``"model"`` or ``"cached"``.
         weights: Model weights file for ``model`` (None: the bundled default model).
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
-        samples: MC-dropout samples for ``model``; 1 = one deterministic pass.
-        caution: ``k`` of the cautious rule with ``samples > 1``.
+        sampling: MC-dropout samples and caution for ``model`` (default one pass).
 
     Raises:
-        ValueError: Unknown mode, ``cached`` without a predictions folder, or ``samples`` not
-            an int >= 1 (> 1 only with ``model``).
+        ValueError: Unknown mode, ``cached`` without a predictions folder, or ``sampling`` not
+            a :class:`~sevnav.costmap.Sampling` (more than one sample only with ``model``).
         FileNotFoundError: The predictions folder or the weights do not exist.
     """
-    if not isinstance(samples, int) or samples < 1:
-        raise InputError(f"samples must be an int >= 1, got {samples!r}")
-    if samples > 1 and mode != "model":
+    if not isinstance(sampling, Sampling):
+        raise InputError(f"sampling must be a Sampling, got {type(sampling).__name__}")
+    if sampling.samples > 1 and mode != "model":
         raise InputError(f"samples > 1 (MC dropout) needs perception 'model', got {mode!r}")
     if mode == "oracle":
         return OraclePredictor()
     if mode == "model":
-        return ModelPredictor.load(weights, samples, caution)
+        return ModelPredictor.load(weights, sampling)
     if mode == "cached":
         if predictions is None:
             raise InputError("perception 'cached' needs the folder written by `sevnav predict`")

@@ -1,7 +1,7 @@
 """Gymnasium replay environment: plan on one labelled frame, scored against its ground truth.
 
 An episode is one frame and one goal. ``reset`` picks the frame, places the start at the robot
-(``(0, 0)`` by default; its own cell is usually unobserved, which the planners' default
+(``(0, 0)`` by default; its own cell is usually unobserved, which the default cost model's
 ``unknown_cost`` allows) and samples the goal among ground-truth non-impossible cells whose
 distance from the start lies in ``goal_range`` and that the grid planner can reach from the
 start without crossing an impossible cell. ``step`` takes a whole path, scores it once with
@@ -9,7 +9,10 @@ start without crossing an impossible cell. ``step`` takes a whole path, scores i
 
 What the planner sees comes from a predictor (:mod:`~sevnav.sim_env.predictors`): the ground
 truth (oracle), a model's probabilities, or probabilities cached by ``sevnav predict``;
-``perception="oracle" | "model" | "cached"`` is the shorthand. Each replayed frame is a
+``perception="oracle" | "model" | "cached"`` is the shorthand. The options travel as frozen
+values: :class:`~sevnav.sim_env.episode.EpisodeOptions` (start, goal range, tolerances,
+capacity, penalty), :class:`~sevnav.costmap.Sampling` (MC dropout of the model) and
+:class:`~sevnav.costmap.CostModel`. Each replayed frame is a
 :class:`~sevnav.sim_env.episode.ReplayFrame` and each episode an
 :class:`~sevnav.sim_env.episode.Episode` (typed, frozen records).
 
@@ -42,16 +45,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import (
-    DEFAULT_CAUTION,
+    DEFAULT_SAMPLING,
     CameraModel,
     Costmap,
     CostModel,
     GridSpec,
     GroundProjector,
+    Sampling,
 )
-from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.errors import InputError
-from sevnav.planning import plan
+from sevnav.planning import PlannerOptions, plan
 from sevnav.planning.cost import path_cost
 from sevnav.planning.grid_planner import cost_field
 from sevnav.sim_env.cameras import DATASET_CAMERAS, default_camera
@@ -62,14 +66,9 @@ from sevnav.sim_env.encoding import (
     make_spaces,
     no_path_action,
 )
-from sevnav.sim_env.episode import Episode, ReplayFrame
+from sevnav.sim_env.episode import Episode, EpisodeOptions, ReplayFrame
 from sevnav.sim_env.predictors import FrameLike, Predictor, make_predictor
-from sevnav.sim_env.scoring import (
-    START_TOLERANCE,
-    PathScore,
-    ground_truth_costmap,
-    score_path,
-)
+from sevnav.sim_env.scoring import PathScore, ground_truth_costmap, score_path
 
 __all__ = ["ReplayEnv"]
 
@@ -87,9 +86,9 @@ class ReplayEnv(gymnasium.Env):
             ``weights``) or ``"cached"`` (with ``predictions``); not with ``predictor``.
         weights: Model weights for ``perception="model"`` (None: the bundled default).
         predictions: Folder of ``sevnav predict`` outputs for ``perception="cached"``.
-        samples: MC-dropout samples for ``perception="model"`` (1: one pass; more: the
-            cautious costmap of :class:`~sevnav.sim_env.predictors.ModelPredictor`).
-        caution: ``k`` of the cautious rule (standard deviations), with ``samples > 1``.
+        sampling: MC-dropout samples and caution for ``perception="model"``
+            (:class:`~sevnav.costmap.Sampling`; default one pass; more samples: the cautious
+            costmap of :class:`~sevnav.sim_env.predictors.ModelPredictor`).
         dataset: Dataset name: read with ``open_dataset(dataset, root, split)`` when ``frames``
             is None, and the name of the default camera (``cameras.DATASET_CAMERAS``).
         root: Dataset folder.
@@ -98,19 +97,10 @@ class ReplayEnv(gymnasium.Env):
             documented assumption (``"synthetic"`` when no dataset is named).
         grid: The costmap grid; default ``GridSpec.from_ranges()`` (0.1 m cells, x 0–20 m,
             y −10–10 m).
-        start: Start (x, y) [m], the robot.
-        goal_range: ``(min, max)`` straight-line distance [m] of the goal from the start.
-        goal_tolerance: Largest distance [m] of the path's end from the goal that reaches it.
-        start_tolerance: Largest distance [m] of the path's first waypoint from the start; a
-            path that begins farther away fails (``scoring.START_TOLERANCE``, 0.1 m).
-        max_waypoints: Capacity of the action's waypoint array.
-        length_weight: Cost per metre of the path cost J, as for the planners (default the
-            cost model's).
-        unknown_cost: Severity cost of unknown cells, as for the planners (finite; default the
-            cost model's).
+        episode_options: Start, goal range, tolerances, action capacity and failure penalty
+            (:class:`~sevnav.sim_env.episode.EpisodeOptions`; default ``EpisodeOptions()``).
         cost_model: Level costs, lethal rule and J's weights of projection, planning and
             scoring (default ``CostModel()``; its ``unknown_cost`` must be finite).
-        failure_penalty: A failed path's reward is ``−failure_penalty · J*``.
         render_mode: Not supported (must be None).
 
     Raises:
@@ -129,23 +119,15 @@ class ReplayEnv(gymnasium.Env):
         perception: str | None = None,
         weights: str | os.PathLike[str] | None = None,
         predictions: str | os.PathLike[str] | None = None,
-        samples: int = 1,
-        caution: float = DEFAULT_CAUTION,
+        sampling: Sampling = DEFAULT_SAMPLING,
         dataset: str | None = None,
         root: str | os.PathLike[str] | None = None,
         split: str | None = None,
         camera: CameraModel | None = None,
         grid: GridSpec | None = None,
-        start: tuple[float, float] = (0.0, 0.0),
-        goal_range: tuple[float, float] = (4.0, 15.0),
-        goal_tolerance: float = 0.3,
-        start_tolerance: float = START_TOLERANCE,
-        max_waypoints: int = 1024,
-        length_weight: float | Unset = UNSET,
-        unknown_cost: float | Unset = UNSET,
-        failure_penalty: float = 10.0,
-        render_mode: str | None = None,
+        episode_options: EpisodeOptions | None = None,
         cost_model: CostModel | None = None,
+        render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
             raise InputError(
@@ -167,40 +149,27 @@ class ReplayEnv(gymnasium.Env):
             raise InputError(f"the dataset has no frames{where}")
         if grid is not None and not isinstance(grid, GridSpec):
             raise InputError(f"grid must be a GridSpec, got {type(grid).__name__}")
-        lo, hi = goal_range
-        if not (0.0 <= lo < hi):
+        episodes = EpisodeOptions() if episode_options is None else episode_options
+        if not isinstance(episodes, EpisodeOptions):
             raise InputError(
-                f"goal_range must be (min, max) [m] with 0 <= min < max, got {goal_range}"
+                f"episode_options must be EpisodeOptions, got {type(episodes).__name__}"
             )
-        for name, value in (
-            ("goal_tolerance", goal_tolerance),
-            ("start_tolerance", start_tolerance),
-        ):
-            if not (math.isfinite(value) and value >= 0):
-                raise InputError(f"{name} must be a finite distance >= 0 m, got {value!r}")
-        model = resolve_cost_model(
-            cost_model, length_weight=length_weight, unknown_cost=unknown_cost
-        )
+        model = resolve_cost_model(cost_model)
         if model.unknown_cost is None:
             raise InputError("unknown_cost must be a finite number >= 0, got None")
-        if int(max_waypoints) < 2:
-            raise InputError(f"max_waypoints must be >= 2, got {max_waypoints!r}")
-        if not (math.isfinite(failure_penalty) and failure_penalty > 0):
-            raise InputError(f"failure_penalty must be > 0, got {failure_penalty!r}")
         self.frames: Sequence[FrameLike] = frames
         self.dataset = dataset
         self.camera = camera
-        self.predictor = _predictor(predictor, perception, weights, predictions, samples, caution)
+        self.predictor = _predictor(predictor, perception, weights, predictions, sampling)
         self.grid_spec = grid if grid is not None else GridSpec.from_ranges()
-        self.start = (float(start[0]), float(start[1]))
-        self.goal_range = (float(lo), float(hi))
-        self.goal_tolerance = float(goal_tolerance)
-        self.start_tolerance = float(start_tolerance)
-        self.max_waypoints = int(max_waypoints)
+        self.episode_options = episodes
+        self.start = episodes.start
+        self.goal_range = episodes.goal_range
+        self.goal_tolerance = episodes.goal_tolerance
+        self.start_tolerance = episodes.start_tolerance
+        self.max_waypoints = episodes.max_waypoints
+        self.failure_penalty = episodes.failure_penalty
         self.cost_model = model
-        self.length_weight = model.length_weight
-        self.unknown_cost = model.unknown_cost
-        self.failure_penalty = float(failure_penalty)
         self.render_mode = render_mode
         self._projectors: dict[tuple[int, int], GroundProjector] = {}
         self._replayed: dict[int, ReplayFrame] = {}  # the last few frames
@@ -208,7 +177,7 @@ class ReplayEnv(gymnasium.Env):
         self._stepped = False
 
         self.observation_space, self.action_space = make_spaces(
-            self.grid_spec, self.max_waypoints, self.unknown_cost
+            self.grid_spec, self.max_waypoints, model
         )
 
     # -- frames, costmaps, goals ----------------------------------------------------------------
@@ -295,9 +264,7 @@ class ReplayEnv(gymnasium.Env):
     def _goal_candidates(self, gt: Costmap) -> NDArray[np.float64]:
         if not gt.contains(self.start)[0] or gt.lethal_at(self.start)[0]:
             return np.zeros((0, 2))
-        field = cost_field(
-            gt, self.start, length_weight=self.length_weight, unknown_cost=self.unknown_cost
-        )
+        field = cost_field(gt, self.start, cost_model=self.cost_model)
         x, y = self.grid_spec.cell_centres()
         dist = np.hypot(x - self.start[0], y - self.start[1])
         ok = (
@@ -355,16 +322,19 @@ class ReplayEnv(gymnasium.Env):
             )
         record = self.replay_frame(index)
         goal_xy = (float(goal[0]), float(goal[1]))
-        kw: dict[str, Any] = {
-            "length_weight": self.length_weight,
-            "unknown_cost": self.unknown_cost,
-        }
-        optimum = plan(record.ground_truth, self.start, goal_xy, planner="grid", **kw)
+        model = self.cost_model
+        optimum = plan(
+            record.ground_truth,
+            self.start,
+            goal_xy,
+            options=PlannerOptions("grid"),
+            cost_model=model,
+        )
         self._episode = Episode(
             frame=record,
             start=self.start,
             goal=goal_xy,
-            optimal_cost=path_cost(record.ground_truth, optimum.waypoints, **kw),
+            optimal_cost=path_cost(record.ground_truth, optimum.waypoints, cost_model=model),
             optimal_length=optimum.length,
         )
         self._stepped = False
@@ -458,7 +428,7 @@ class ReplayEnv(gymnasium.Env):
 
     def _observation(self) -> dict[str, NDArray]:
         ep = self.episode
-        return encode_observation(ep.frame.predicted, ep.start, ep.goal, self.unknown_cost)
+        return encode_observation(ep.frame.predicted, ep.start, ep.goal, self.cost_model)
 
 
 def _predictor(
@@ -466,19 +436,15 @@ def _predictor(
     perception: str | None,
     weights: str | os.PathLike[str] | None,
     predictions: str | os.PathLike[str] | None,
-    samples: int = 1,
-    caution: float = DEFAULT_CAUTION,
+    sampling: Sampling = DEFAULT_SAMPLING,
 ) -> Predictor:
     """The predictor object, or the one the ``perception`` shorthand names."""
     if predictor is None:
         return make_predictor(
-            perception or "oracle",
-            weights=weights,
-            predictions=predictions,
-            samples=samples,
-            caution=caution,
+            perception or "oracle", weights=weights, predictions=predictions, sampling=sampling
         )
-    if perception is not None or weights is not None or predictions is not None or samples != 1:
+    given = (perception, weights, predictions)
+    if any(v is not None for v in given) or sampling != DEFAULT_SAMPLING:
         raise InputError(
             "give a predictor object or the perception shorthand (with weights / predictions), "
             "not both"

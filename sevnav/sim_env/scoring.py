@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import Costmap, CostModel, GridSpec
-from sevnav.costmap.cost_model import UNSET, Unset, resolve_cost_model
+from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.errors import InputError
 from sevnav.levels import IMPOSSIBLE
 from sevnav.planning.cost import path_metrics
@@ -170,8 +170,6 @@ def score_path(
     predicted: Costmap | None = None,
     goal_tolerance: float = 0.3,
     start_tolerance: float = START_TOLERANCE,
-    length_weight: float | Unset = UNSET,
-    unknown_cost: float | None | Unset = UNSET,
     cost_model: CostModel | None = None,
 ) -> PathScore:
     """Score ``waypoints`` on the ground-truth costmap.
@@ -188,10 +186,6 @@ def score_path(
             as reaching it.
         start_tolerance: Largest distance [m] of the first waypoint from ``start`` that counts
             as starting there; the piece between them is scored as part of the path.
-        length_weight: Cost per metre added everywhere, as for the planners; default the cost
-            model's.
-        unknown_cost: Severity cost of unknown cells, as for the planners; default the cost
-            model's.
         cost_model: Weights and level bins of the score (default ``CostModel()``), the same
             value the planner used.
 
@@ -200,7 +194,8 @@ def score_path(
         and fails (``success`` False).
 
     Raises:
-        ValueError: Malformed waypoints, goal or start, or invalid weights or tolerances.
+        ValueError: Malformed waypoints, goal or start, bad tolerances, or ``cost_model`` not a
+            ``CostModel``.
     """
     pts = np.asarray(waypoints, dtype=np.float64)
     target = _point(goal, "goal")
@@ -214,7 +209,7 @@ def score_path(
     started = start_error <= start_tolerance
     if started and start_error > 0.0:
         pts = np.vstack((origin, pts))  # the robot drives from the start: score that piece too
-    model = resolve_cost_model(cost_model, length_weight=length_weight, unknown_cost=unknown_cost)
+    model = resolve_cost_model(cost_model)
     gt = path_metrics(ground_truth, pts, cost_model=model)
     seen = math.nan
     if predicted is not None:

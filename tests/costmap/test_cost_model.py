@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sevnav.costmap import DEFAULT_COST_MODEL, CameraModel, Costmap, CostModel, GroundProjector
-from sevnav.costmap.cost_model import UNSET, resolve_cost_model
+from sevnav.costmap.cost_model import resolve_cost_model
+from sevnav.planning import PlannerOptions
 
 
 def test_defaults_are_the_documented_numbers():
@@ -82,12 +83,10 @@ def test_bad_json_is_refused(data, needle):
         CostModel.from_json(data)
 
 
-def test_resolve_applies_given_keywords_only():
+def test_resolve_gives_the_default_or_the_given_model():
     base = CostModel(length_weight=0.3, unknown_cost=2.0)
     assert resolve_cost_model() is DEFAULT_COST_MODEL
     assert resolve_cost_model(base) is base
-    assert resolve_cost_model(base, unknown_cost=None) == CostModel(0.3, None)
-    assert resolve_cost_model(base, length_weight=0.0, unknown_cost=UNSET) == CostModel(0.0, 2.0)
     with pytest.raises(ValueError, match="must be a CostModel"):
         resolve_cost_model({"length_weight": 0.1})  # type: ignore[arg-type]
 
@@ -137,7 +136,7 @@ def test_projector_costmap_uses_the_model_lethal_rule_and_level_costs(cam):
     assert via_keywords.lethal_share == 0.1 and via_keywords.lethal_prob == 0.3
 
 
-def test_plan_keywords_build_the_cost_model():
+def test_the_plan_cost_model_sets_its_weights():
     from sevnav.planning import path_cost, plan
 
     cost = np.zeros((6, 10), np.float32)
@@ -145,14 +144,11 @@ def test_plan_keywords_build_the_cost_model():
     cost[0, :] = np.nan  # an unknown row around it
     cm = Costmap(cost, np.zeros_like(cost, bool), 0.5, (0.0, -1.5))
     model = CostModel(length_weight=0.4, unknown_cost=0.2)
-    a = plan(cm, (0.25, 0.25), (4.75, 0.25), planner="grid", length_weight=0.4, unknown_cost=0.2)
-    b = plan(cm, (0.25, 0.25), (4.75, 0.25), planner="grid", cost_model=model)
-    mixed = {"cost_model": CostModel(), "length_weight": 0.4, "unknown_cost": 0.2}
-    c = plan(cm, (0.25, 0.25), (4.75, 0.25), planner="grid", **mixed)
-    np.testing.assert_array_equal(a.waypoints, b.waypoints)
-    np.testing.assert_array_equal(a.waypoints, c.waypoints)
-    assert a.cost == b.cost == pytest.approx(path_cost(cm, b.waypoints, cost_model=model))
-    d = plan(cm, (0.25, 0.25), (4.75, 0.25), planner="grid")  # defaults: unknown row costs 1
+    a = plan(cm, (0.25, 0.25), (4.75, 0.25), options=PlannerOptions("grid"), cost_model=model)
+    assert a.cost == pytest.approx(path_cost(cm, a.waypoints, cost_model=model))
+    d = plan(
+        cm, (0.25, 0.25), (4.75, 0.25), options=PlannerOptions(planner="grid")
+    )  # defaults: unknown row costs 1
     assert d.cost == pytest.approx(path_cost(cm, d.waypoints))
     assert a.waypoints[:, 1].min() == -1.25 and a.unknown_share > 0  # the cheap unknown row
     assert d.waypoints[:, 1].min() == 0.25 and d.unknown_share == 0  # straight through

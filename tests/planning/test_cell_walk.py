@@ -4,7 +4,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.planning.cell_walk import CellGrid, segment_cost_fn
 from sevnav.planning.cost import path_cost
 
@@ -43,7 +43,7 @@ def test_segment_walk_rejects_corner_touch_of_a_forbidden_cell():
 def test_cell_grid_lookups():
     cost = np.array([[0.0, 0.5], [np.nan, 0.2]], np.float32)
     lethal = np.array([[False, False], [False, True]])
-    grid = CellGrid(Costmap(cost, lethal, 0.5, origin=(1.0, 2.0)), 0.1, None)
+    grid = CellGrid(Costmap(cost, lethal, 0.5, origin=(1.0, 2.0)), CostModel(0.1, None))
     assert grid.cost_at(1.2, 2.2) == pytest.approx(0.1)
     assert grid.cost_at(1.7, 2.2) == pytest.approx(0.6)  # ix = 1, iy = 0
     assert grid.cost_at(1.2, 2.7) == math.inf  # unknown, forbidden
@@ -56,7 +56,7 @@ def test_clearance_for_curved_motions_is_a_quarter_cell():
     cost = np.zeros((3, 3), np.float32)
     lethal = np.zeros((3, 3), bool)
     lethal[1, 1] = True  # the square [1, 2] × [1, 2]
-    grid = CellGrid(Costmap(cost, lethal, 1.0), 0.1, 1.0)
+    grid = CellGrid(Costmap(cost, lethal, 1.0), CostModel(0.1, 1.0))
 
     def ok(x, y):
         return grid.clear_of_forbidden(SimpleNamespace(getX=lambda: x, getY=lambda: y))

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.planning.cost import path_cost, path_metrics, segment_costs
 
 
@@ -20,9 +20,9 @@ def test_hand_computed_row_asymmetric_ends():
     expected = 0.8 * 0.1 + 1.0 * 0.6 + 0.9 * 1.1
     assert path_cost(cm, [[0.2, 0.5], [2.9, 0.5]]) == pytest.approx(expected, abs=1e-12)
     assert path_cost(cm, [[2.9, 0.5], [0.2, 0.5]]) == pytest.approx(expected, abs=1e-12)
-    assert path_cost(cm, [[0.2, 0.5], [2.9, 0.5]], length_weight=0.0) == pytest.approx(
-        1.0 * 0.5 + 0.9 * 1.0, abs=1e-12
-    )
+    assert path_cost(
+        cm, [[0.2, 0.5], [2.9, 0.5]], cost_model=CostModel(length_weight=0.0)
+    ) == pytest.approx(1.0 * 0.5 + 0.9 * 1.0, abs=1e-12)
 
 
 def test_convention_cost_is_indexed_row_y_column_x():
@@ -66,8 +66,10 @@ def test_unknown_cells_cost_unknown_cost_or_are_forbidden():
     cm = _row([0.0, np.nan, 0.0])
     pts = [[0.5, 0.5], [2.5, 0.5]]
     assert path_cost(cm, pts) == pytest.approx(0.5 * 0.1 + 1.1 + 0.5 * 0.1)
-    assert path_cost(cm, pts, unknown_cost=0.25) == pytest.approx(0.05 + 0.35 + 0.05)
-    assert path_cost(cm, pts, unknown_cost=None) == math.inf
+    assert path_cost(cm, pts, cost_model=CostModel(unknown_cost=0.25)) == pytest.approx(
+        0.05 + 0.35 + 0.05
+    )
+    assert path_cost(cm, pts, cost_model=CostModel(unknown_cost=None)) == math.inf
 
 
 def test_leaving_the_grid_is_infinite():
@@ -109,9 +111,9 @@ def test_bad_waypoints(waypoints):
 
 def test_bad_weights():
     with pytest.raises(ValueError, match="length_weight"):
-        path_cost(_row([0.0]), [[0.5, 0.5]], length_weight=-1.0)
+        path_cost(_row([0.0]), [[0.5, 0.5]], cost_model=CostModel(length_weight=-1.0))
     with pytest.raises(ValueError, match="unknown_cost"):
-        path_metrics(_row([0.0]), [[0.5, 0.5]], unknown_cost=math.nan)
+        path_metrics(_row([0.0]), [[0.5, 0.5]], cost_model=CostModel(unknown_cost=math.nan))
 
 
 def test_metrics_level_shares_unknown_and_max_cost():

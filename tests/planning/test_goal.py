@@ -1,6 +1,7 @@
 import pytest
 from ascii_maps import ascii_costmap
 
+from sevnav.costmap import CostModel
 from sevnav.planning import NoPathFound, default_goal
 
 # the first text row is iy = 0 (y = -2 .. -1 with this origin); the start is in row iy = 2
@@ -50,7 +51,7 @@ def test_unknown_and_unreachable_cells_are_not_goals():
     assert default_goal(cm, START) == (7.5, 1.5)
     # with unknown cells forbidden, (7, 3) is cut off behind (6, 3): the far band is then
     # columns 4-5, all preferable, and (5, 3) has the smallest bearing (11.3°)
-    assert default_goal(cm, START, unknown_cost=None) == (5.5, 1.5)
+    assert default_goal(cm, START, cost_model=CostModel(unknown_cost=None)) == (5.5, 1.5)
 
 
 def test_far_fraction_widens_the_band():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from ascii_maps import ascii_costmap, cells_of, centre, marked_cell
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.planning.cost import path_cost
 from sevnav.planning.grid_planner import cell_costs, cost_field, plan_grid, shortcut_indices
 from sevnav.planning.path import NoPathFound
@@ -76,7 +76,7 @@ def _ends(text, cm):
 def test_golden_paths(text, unknown_cost, expected):
     cm = ascii_costmap(text)
     s, g = _ends(text, cm)
-    waypoints = plan_grid(cm, s, g, unknown_cost=unknown_cost)
+    waypoints = plan_grid(cm, s, g, cost_model=CostModel(unknown_cost=unknown_cost))
     assert cells_of(cm, waypoints) == expected
     np.testing.assert_array_equal(waypoints, cm.map_to_world(expected))
 
@@ -85,8 +85,8 @@ def test_golden_paths(text, unknown_cost, expected):
 def test_golden_paths_are_unique(text, unknown_cost, expected):
     cm = ascii_costmap(text)
     s, g = _ends(text, cm)
-    from_s = cost_field(cm, s, unknown_cost=unknown_cost)
-    from_g = cost_field(cm, g, unknown_cost=unknown_cost)
+    from_s = cost_field(cm, s, cost_model=CostModel(unknown_cost=unknown_cost))
+    from_g = cost_field(cm, g, cost_model=CostModel(unknown_cost=unknown_cost))
     optimum = from_s[expected[-1][1], expected[-1][0]]
     on_optimum = np.isclose(from_s + from_g, optimum, rtol=0.0, atol=1e-9)
     iy, ix = np.nonzero(on_optimum)
@@ -144,8 +144,12 @@ def test_cell_costs():
     cm = ascii_costmap("""
     .o#?
     """)
-    np.testing.assert_allclose(cell_costs(cm, length_weight=0.2), [[0.2, 0.7, np.inf, 1.2]])
-    np.testing.assert_allclose(cell_costs(cm, unknown_cost=None), [[0.1, 0.6, np.inf, np.inf]])
+    np.testing.assert_allclose(
+        cell_costs(cm, cost_model=CostModel(length_weight=0.2)), [[0.2, 0.7, np.inf, 1.2]]
+    )
+    np.testing.assert_allclose(
+        cell_costs(cm, cost_model=CostModel(unknown_cost=None)), [[0.1, 0.6, np.inf, np.inf]]
+    )
 
 
 def test_shortcut_never_raises_cost_and_keeps_ends():

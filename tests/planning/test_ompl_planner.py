@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from ascii_maps import dense
 
-from sevnav.costmap import Costmap
-from sevnav.planning import PLANNERS, NoPathFound, path_cost, plan
+from sevnav.costmap import Costmap, CostModel
+from sevnav.planning import PLANNERS, NoPathFound, PlannerOptions, path_cost, plan
 
 pytest.importorskip("ompl")
 
@@ -39,7 +39,7 @@ def _assert_valid(cm, path, start, goal, tol):
 def test_every_planner_gives_a_valid_path_whose_cost_is_path_cost(name):
     cm = _walls()
     start, goal = (0.5, -1.5), (5.5, -1.0)
-    path = plan(cm, start, goal, planner=name, time_limit=0.2, seed=1)
+    path = plan(cm, start, goal, options=PlannerOptions(planner=name, time_limit=0.2, seed=1))
     _assert_valid(cm, path, start, goal, tol=0.0)  # r2: the exact goal is appended
     assert path.planner == name and path.space == "r2" and path.headings is None
     assert path.status == "Exact solution"
@@ -54,7 +54,7 @@ def test_avoids_a_high_cost_patch_when_a_cheap_detour_exists(name):
     cm = Costmap(cost, np.zeros_like(cost, bool), RES, origin=(0.0, -1.5))
     start, goal = (0.5, 0.0), (5.5, 0.0)
     straight = path_cost(cm, [start, goal])  # 5 m · 0.1 + 2 m · 1.0 = 2.5
-    path = plan(cm, start, goal, planner=name, time_limit=0.3, seed=2)
+    path = plan(cm, start, goal, options=PlannerOptions(planner=name, time_limit=0.3, seed=2))
     assert path.level_shares["impossible"] == 0.0  # never on the patch
     assert path.cost < 0.4 * straight
 
@@ -68,13 +68,15 @@ def test_curved_spaces_respect_the_turning_radius(space):
         cm,
         start,
         goal,
-        planner="bitstar",
-        space=space,
-        turning_radius=radius,
-        time_limit=0.3,
-        seed=3,
+        options=PlannerOptions(
+            planner="bitstar",
+            space=space,
+            turning_radius=radius,
+            time_limit=0.3,
+            seed=3,
+            goal_tolerance=0.05,
+        ),
         goal_yaw=math.pi / 2,
-        goal_tolerance=0.05,
     )
     pts, yaw = path.waypoints, path.headings
     assert yaw is not None and yaw.shape == (len(pts),)
@@ -102,7 +104,11 @@ def test_se2_has_headings_and_a_valid_path():
     cm = _walls()
     start, goal = (0.5, -1.5), (5.5, -1.0)
     path = plan(
-        cm, start, goal, planner="rrtstar", space="se2", time_limit=0.2, seed=4, start_yaw=0.3
+        cm,
+        start,
+        goal,
+        options=PlannerOptions(planner="rrtstar", space="se2", time_limit=0.2, seed=4),
+        start_yaw=0.3,
     )
     _assert_valid(cm, path, start, goal, tol=0.0)
     assert path.headings[0] == pytest.approx(0.3)
@@ -114,7 +120,13 @@ def test_forbidden_unknown_is_never_entered():
     cost[:22, 15:35] = np.nan  # unknown block; free band at the top
     cm = Costmap(cost, np.zeros_like(cost, bool), RES, (0.0, -1.5))
     start, goal = (0.5, -1.0), (4.5, -1.0)
-    path = plan(cm, start, goal, planner="bitstar", time_limit=0.2, unknown_cost=None, seed=5)
+    path = plan(
+        cm,
+        start,
+        goal,
+        options=PlannerOptions(planner="bitstar", time_limit=0.2, seed=5),
+        cost_model=CostModel(unknown_cost=None),
+    )
     assert not np.isnan(cm.cost_at(dense(path.waypoints, RES / 20))).any()
     assert path.unknown_share == 0.0
 
@@ -126,7 +138,9 @@ def test_enclosed_goal_raises_no_path_found_with_the_status():
     lethal[12:18, 12:18] = False  # a hollow box around the goal
     cm = Costmap(cost, lethal, RES)
     with pytest.raises(NoPathFound) as info:
-        plan(cm, (0.5, 0.5), (1.5, 1.5), planner="rrtconnect", time_limit=0.1)
+        plan(
+            cm, (0.5, 0.5), (1.5, 1.5), options=PlannerOptions(planner="rrtconnect", time_limit=0.1)
+        )
     assert info.value.status in str(info.value)
     assert info.value.status in ("Timeout", "Approximate solution")
     assert info.value.planner == "rrtconnect"
@@ -139,7 +153,9 @@ def test_never_passes_between_obstacles_touching_at_a_corner():
     lethal[9, 10:] = True  # two walls meeting only at the corner point (1.0, 1.0)
     cm = Costmap(cost, lethal, RES)
     with pytest.raises(NoPathFound):
-        plan(cm, (0.5, 0.5), (0.5, 1.5), planner="rrtconnect", time_limit=0.1)
+        plan(
+            cm, (0.5, 0.5), (0.5, 1.5), options=PlannerOptions(planner="rrtconnect", time_limit=0.1)
+        )
 
 
 def _motion_parts(space, radius, deadline_at):
@@ -147,7 +163,7 @@ def _motion_parts(space, radius, deadline_at):
     from sevnav.planning.cell_walk import CellGrid
 
     cm = _walls()
-    grid = CellGrid(cm, 0.1, 1.0)
+    grid = CellGrid(cm, CostModel(0.1, 1.0))
     sp = op._make_space(cm, space, radius)
     deadline = op._Deadline()
     deadline.at = deadline_at
@@ -221,8 +237,14 @@ def test_a_huge_turning_radius_ends_the_solve_with_bounded_work(space, monkeypat
     monkeypatch.setattr(CellGrid, "cost_at", counted)
     for name in ("bitstar", "fmtstar", "rrtstar"):
         try:
-            plan(_walls(), (0.5, -1.5), (5.5, -1.0), planner=name, space=space,
-                 turning_radius=1e9, time_limit=0.05, seed=1)  # fmt: skip
+            plan(
+                _walls(),
+                (0.5, -1.5),
+                (5.5, -1.0),
+                options=PlannerOptions(
+                    planner=name, space=space, turning_radius=1e9, time_limit=0.05, seed=1
+                ),
+            )
         except NoPathFound:
             pass
     assert calls[0] < 2_000_000
@@ -237,11 +259,21 @@ def test_ompl_messages_go_to_our_log_at_debug_and_never_to_stdout(capfd, caplog)
     level = ou.getLogLevel()
     capfd.readouterr()
     caplog.set_level(logging.INFO, logger="sevnav.planning.ompl_planner")
-    plan(cm, (0.5, -1.5), (5.5, -1.0), planner="rrtstar", time_limit=0.05, seed=1)
+    plan(
+        cm,
+        (0.5, -1.5),
+        (5.5, -1.0),
+        options=PlannerOptions(planner="rrtstar", time_limit=0.05, seed=1),
+    )
     assert capfd.readouterr() == ("", "")  # OMPL's "Info: RRTstar: ..." lines are silenced
     assert not [r for r in caplog.records if "OMPL" in r.getMessage()]
     caplog.set_level(logging.DEBUG, logger="sevnav.planning.ompl_planner")
-    plan(cm, (0.5, -1.5), (5.5, -1.0), planner="rrtstar", time_limit=0.05, seed=1)
+    plan(
+        cm,
+        (0.5, -1.5),
+        (5.5, -1.0),
+        options=PlannerOptions(planner="rrtstar", time_limit=0.05, seed=1),
+    )
     assert capfd.readouterr() == ("", "")  # -v: still nothing on stdout or stderr directly
     messages = [r.getMessage() for r in caplog.records if r.levelno == logging.DEBUG]
     assert any(m.startswith("OMPL Info: RRTstar: Started planning") for m in messages)

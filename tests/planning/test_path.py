@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.planning import NoPathFound, PlannedPath
 
 
@@ -59,8 +59,7 @@ def test_from_waypoints_measures_on_the_costmap():
         planner="grid",
         space="r2",
         solve_time=0.0,
-        length_weight=0.1,
-        unknown_cost=1.0,
+        cost_model=CostModel(length_weight=0.1, unknown_cost=1.0),
     )
     assert path.cost == pytest.approx(0.5 * 0.1 + 0.5 * 0.6)
     assert path.length == pytest.approx(1.0)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from ascii_maps import ascii_costmap, cells_of
 
-from sevnav.costmap import Costmap
+from sevnav.costmap import Costmap, CostModel
 from sevnav.costmap.inflation import inflate
 from sevnav.errors import InputError
 from sevnav.planning import (
@@ -14,6 +14,7 @@ from sevnav.planning import (
     SPACES,
     NoPathFound,
     PlannedPath,
+    PlannerOptions,
     path_cost,
     plan,
 )
@@ -40,7 +41,7 @@ def test_registry_has_grid_and_the_ompl_planners():
 
 def test_grid_plan_through_plan():
     cm = _cm()
-    path = plan(cm, (0.25, -0.25), (2.25, 0.75), planner="grid")
+    path = plan(cm, (0.25, -0.25), (2.25, 0.75), options=PlannerOptions(planner="grid"))
     assert isinstance(path, PlannedPath)
     assert path.planner == "grid" and path.space == "r2" and path.frame_id == "base_link"
     assert path.cost == path_cost(cm, path.waypoints)
@@ -53,8 +54,10 @@ def test_grid_plan_through_plan():
 
 def test_smoothing_never_raises_cost():
     cm = _cm()
-    rough = plan(cm, (0.25, -0.25), (2.25, 0.75), planner="grid")
-    smooth = plan(cm, (0.25, -0.25), (2.25, 0.75), planner="grid", smooth=True)
+    rough = plan(cm, (0.25, -0.25), (2.25, 0.75), options=PlannerOptions(planner="grid"))
+    smooth = plan(
+        cm, (0.25, -0.25), (2.25, 0.75), options=PlannerOptions(planner="grid", smooth=True)
+    )
     assert smooth.cost <= rough.cost
     assert smoothness(smooth.waypoints).max_turn < smoothness(rough.waypoints).max_turn
     np.testing.assert_array_equal(smooth.waypoints[[0, -1]], rough.waypoints[[0, -1]])
@@ -63,15 +66,21 @@ def test_smoothing_never_raises_cost():
 def test_start_may_be_unknown_by_default_but_not_when_forbidden():
     cm = _cm()
     unknown = (0.75, 0.75)  # the '?' cell
-    path = plan(cm, unknown, (2.25, 0.75), planner="grid")
+    path = plan(cm, unknown, (2.25, 0.75), options=PlannerOptions(planner="grid"))
     assert path.unknown_share > 0
     with pytest.raises(ValueError, match="unknown space"):
-        plan(cm, unknown, (2.25, 0.75), planner="grid", unknown_cost=None)
+        plan(
+            cm,
+            unknown,
+            (2.25, 0.75),
+            options=PlannerOptions(planner="grid"),
+            cost_model=CostModel(unknown_cost=None),
+        )
 
 
 def test_default_goal_is_used_when_none():
     cm = _cm()
-    path = plan(cm, (0.25, -0.25), planner="grid")
+    path = plan(cm, (0.25, -0.25), options=PlannerOptions(planner="grid"))
     assert cm.world_to_map(path.waypoints[-1:]).tolist() == [[4, 0]]
 
 
@@ -81,10 +90,10 @@ def test_robot_radius_plans_on_the_inflated_costmap():
     lethal[:, 20] = True
     lethal[8:12, 20] = False  # a gap 0.4 m wide at x = 2.0 m
     cm = Costmap(cost, lethal, 0.1, origin=(0.0, -1.0))
-    thin = plan(cm, (0.5, 0.0), (3.5, 0.0), planner="grid")
+    thin = plan(cm, (0.5, 0.0), (3.5, 0.0), options=PlannerOptions(planner="grid"))
     assert math.isfinite(thin.cost)
     with pytest.raises(NoPathFound, match="cannot be reached"):
-        plan(cm, (0.5, 0.0), (3.5, 0.0), planner="grid", robot_radius=0.3)
+        plan(cm, (0.5, 0.0), (3.5, 0.0), options=PlannerOptions(planner="grid"), robot_radius=0.3)
 
 
 def test_robot_radius_wider_than_the_default_ring_plans_and_picks_a_reachable_goal():
@@ -92,7 +101,9 @@ def test_robot_radius_wider_than_the_default_ring_plans_and_picks_a_reachable_go
     lethal = np.zeros((40, 80), bool)
     lethal[25:, 60] = True  # a post at x = 6 m, y from 0.5 m to the left edge
     cm = Costmap(cost, lethal, 0.1, origin=(0.0, -2.0))
-    path = plan(cm, (0.5, 0.0), planner="grid", robot_radius=0.8)  # raised ValueError
+    path = plan(
+        cm, (0.5, 0.0), options=PlannerOptions(planner="grid"), robot_radius=0.8
+    )  # raised ValueError
     inflated = inflate(cm, inscribed_radius=0.8)
     assert not inflated.lethal_at(path.waypoints[-1:])[0]  # the goal is chosen on it
     assert path.min_clearance > 0 and math.isfinite(path.cost)
@@ -117,6 +128,8 @@ BAD = [
     ({"planner": "rrtstar", "space": "dubins", "turning_radius": -1.0}, "turning_radius must be"),
     ({"turning_radius": 1.0}, "turning_radius applies to"),
     ({"goal_tolerance": 0.0}, "goal_tolerance"),
+    ({"robot_radius": -0.5}, "robot_radius must be >= 0 m"),
+    ({"robot_radius": math.nan}, "robot_radius must be a finite radius"),
     ({"unknown_cost": -1.0}, "unknown_cost"),
     ({"length_weight": math.inf}, "length_weight"),
     ({"start_yaw": 1.0}, "start_yaw applies to the SE2 spaces only"),
@@ -125,21 +138,64 @@ BAD = [
 
 @pytest.mark.parametrize(("kwargs", "message"), BAD)
 def test_bad_options(kwargs, message):
-    with pytest.raises(ValueError, match=re.escape(message)):
-        plan(_cm(), (0.25, -0.25), (2.25, 0.75), **{"planner": "grid", **kwargs})
+    groups = {"options": PlannerOptions, "cost_model": CostModel}
+    fields = {
+        "options": {"planner", "time_limit", "seed", "space", "turning_radius", "goal_tolerance"},
+        "cost_model": {"length_weight", "unknown_cost"},
+    }
+    with pytest.raises(ValueError, match=re.escape(message)):  # at construction or in plan()
+        call = {k: v for k, v in kwargs.items() if not any(k in f for f in fields.values())}
+        for group, names in fields.items():
+            given = {k: v for k, v in kwargs.items() if k in names}
+            if group == "options":
+                given = {"planner": "grid", **given}
+            if given:
+                call[group] = groups[group](**given)
+        plan(_cm(), (0.25, -0.25), (2.25, 0.75), **call)
+
+
+def test_planner_options_are_a_frozen_value_with_the_commands_defaults():
+    options = PlannerOptions()
+    assert (options.planner, options.time_limit, options.seed) == ("bitstar", 0.25, 0)
+    assert (options.space, options.turning_radius, options.smooth) == ("r2", None, False)
+    with pytest.raises(AttributeError):
+        options.planner = "grid"  # type: ignore[misc]
+    assert PlannerOptions("grid", seed=np.int64(3)) == PlannerOptions("grid", seed=3)
+    assert hash(PlannerOptions("grid")) == hash(PlannerOptions(planner="grid"))
+    assert PlannerOptions("rrtstar", space="dubins", turning_radius=2.0).to_json() == {
+        "planner": "rrtstar",
+        "time_limit_s": 0.25,
+        "seed": 0,
+        "space": "dubins",
+        "turning_radius_m": 2.0,
+        "smooth": False,
+        "goal_tolerance_m": None,
+    }
+    with pytest.raises(ValueError, match="options must be PlannerOptions"):
+        plan(_cm(), (0.25, -0.25), (2.25, 0.75), options="grid")  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("seed", [-1, 2**64])
 def test_an_out_of_range_seed_is_an_input_error_before_ompl_runs(seed):
     pytest.importorskip("ompl")
     with pytest.raises(InputError, match="seed must be an integer"):
-        plan(_cm(), (0.25, -0.25), (2.25, 0.75), planner="rrtstar", seed=seed, time_limit=0.05)
+        plan(
+            _cm(),
+            (0.25, -0.25),
+            (2.25, 0.75),
+            options=PlannerOptions(planner="rrtstar", seed=seed, time_limit=0.05),
+        )
 
 
 def test_the_largest_seed_and_a_numpy_seed_plan():
     pytest.importorskip("ompl")
     for seed in (MAX_SEED, np.int64(7)):
-        path = plan(_cm(), (0.25, -0.25), (2.25, 0.75), planner="rrtconnect", seed=seed)
+        path = plan(
+            _cm(),
+            (0.25, -0.25),
+            (2.25, 0.75),
+            options=PlannerOptions(planner="rrtconnect", seed=seed),
+        )
         assert math.isfinite(path.cost)
 
 
@@ -156,9 +212,9 @@ def test_the_largest_seed_and_a_numpy_seed_plan():
 )
 def test_bad_points(start, goal, message):
     with pytest.raises(ValueError, match=re.escape(message)):
-        plan(_cm(), start, goal, planner="grid")
+        plan(_cm(), start, goal, options=PlannerOptions(planner="grid"))
 
 
 def test_not_a_costmap():
     with pytest.raises(TypeError, match="Costmap"):
-        plan(np.zeros((3, 3)), (0.0, 0.0), (1.0, 1.0), planner="grid")
+        plan(np.zeros((3, 3)), (0.0, 0.0), (1.0, 1.0), options=PlannerOptions(planner="grid"))

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from ascii_maps import ascii_costmap, centre, dense, marked_cell
 
-from sevnav.costmap import Costmap
-from sevnav.planning import path_cost, plan
+from sevnav.costmap import Costmap, CostModel
+from sevnav.planning import PlannerOptions, path_cost, plan
 from sevnav.planning.smoothing import smooth_path, smoothness
 
 # -- the smoothness figure --------------------------------------------------------------------
@@ -65,24 +65,40 @@ def test_smoothing_never_raises_j_on_random_maps(seed):
     goal = (7.9 - 0.2 * rng.integers(0, 2), -3.0 + 0.2 * rng.integers(0, 30) + 0.1)
     lw = float(rng.choice([0.0, 0.1, 1.0]))
     try:
-        raw = plan(cm, start, goal, planner="grid", length_weight=lw)
+        raw = plan(
+            cm,
+            start,
+            goal,
+            options=PlannerOptions(planner="grid"),
+            cost_model=CostModel(length_weight=lw),
+        )
     except Exception:  # noqa: BLE001 - a random map may have no path
         pytest.skip("no path on this random map")
-    pts, yaw = smooth_path(cm, raw.waypoints, length_weight=lw)
+    pts, yaw = smooth_path(cm, raw.waypoints, cost_model=CostModel(length_weight=lw))
     assert yaw is None
     np.testing.assert_array_equal(pts[[0, -1]], raw.waypoints[[0, -1]])
-    assert path_cost(cm, pts, length_weight=lw) <= path_cost(cm, raw.waypoints, length_weight=lw)
+    assert path_cost(cm, pts, cost_model=CostModel(length_weight=lw)) <= path_cost(
+        cm, raw.waypoints, cost_model=CostModel(length_weight=lw)
+    )
     assert not cm.lethal_at(dense(pts, 0.01)).any()
     assert cm.contains(dense(pts, 0.01)).all()
     # the unknown cells cost 1 here; forbidding them must keep a forbidding path clear of them
-    forbid = smooth_path(cm, raw.waypoints, length_weight=lw, unknown_cost=None)[0]
-    if math.isfinite(path_cost(cm, raw.waypoints, length_weight=lw, unknown_cost=None)):
-        assert math.isfinite(path_cost(cm, forbid, length_weight=lw, unknown_cost=None))
+    forbid = smooth_path(
+        cm, raw.waypoints, cost_model=CostModel(length_weight=lw, unknown_cost=None)
+    )[0]
+    if math.isfinite(
+        path_cost(cm, raw.waypoints, cost_model=CostModel(length_weight=lw, unknown_cost=None))
+    ):
+        assert math.isfinite(
+            path_cost(cm, forbid, cost_model=CostModel(length_weight=lw, unknown_cost=None))
+        )
 
 
 def test_smoothing_halves_the_turning_of_a_grid_path_on_open_ground():
     cm = Costmap(np.zeros((40, 60), np.float32), np.zeros((40, 60), bool), 0.1, (0.0, -2.0))
-    raw = plan(cm, (0.05, -1.95), (5.85, 1.25), planner="grid")  # a staircase
+    raw = plan(
+        cm, (0.05, -1.95), (5.85, 1.25), options=PlannerOptions(planner="grid")
+    )  # a staircase
     pts, _ = smooth_path(cm, raw.waypoints)
     assert path_cost(cm, pts) <= raw.cost
     assert smoothness(pts).per_metre <= 0.5 * smoothness(raw.waypoints).per_metre
@@ -100,10 +116,18 @@ G.........
 def test_shortcuts_keep_a_cheap_detour():
     cm = ascii_costmap(U_MAP, resolution=1.0)
     start, goal = centre(cm, marked_cell(U_MAP, "S")), centre(cm, marked_cell(U_MAP, "G"))
-    raw = plan(cm, start, goal, planner="grid", length_weight=0.01)
-    pts, _ = smooth_path(cm, raw.waypoints, length_weight=0.01)
-    assert path_cost(cm, pts, length_weight=0.01) <= raw.cost
-    assert path_cost(cm, pts, length_weight=0.01) < 0.5  # still around the dear block
+    raw = plan(
+        cm,
+        start,
+        goal,
+        options=PlannerOptions(planner="grid"),
+        cost_model=CostModel(length_weight=0.01),
+    )
+    pts, _ = smooth_path(cm, raw.waypoints, cost_model=CostModel(length_weight=0.01))
+    assert path_cost(cm, pts, cost_model=CostModel(length_weight=0.01)) <= raw.cost
+    assert (
+        path_cost(cm, pts, cost_model=CostModel(length_weight=0.01)) < 0.5
+    )  # still around the dear block
     # hugging the cheap cells may sharpen single turns, but the path turns less in total
     assert smoothness(pts).heading_change <= smoothness(raw.waypoints).heading_change
 
@@ -205,8 +229,12 @@ def test_plan_smooths_in_curved_spaces(space):
     pytest.importorskip("ompl")
     cm = Costmap(np.zeros((40, 60), np.float32), np.zeros((40, 60), bool), 0.1, (0.0, -2.0))
     path = plan(
-        cm, (0.3, 0.0), (5.5, 1.0), planner="rrtconnect", space=space, turning_radius=0.5,
-        time_limit=1.0, smooth=True,
-    )  # fmt: skip
+        cm,
+        (0.3, 0.0),
+        (5.5, 1.0),
+        options=PlannerOptions(
+            planner="rrtconnect", space=space, turning_radius=0.5, time_limit=1.0, smooth=True
+        ),
+    )
     assert path.headings is not None
     assert _curvature_ok(path.waypoints, path.headings, 0.5)

@@ -1,6 +1,7 @@
 import pytest
 
 from sevnav.costmap import GridSpec
+from sevnav.sim_env.episode import EpisodeOptions
 from sevnav.sim_env.synthetic import SyntheticFrames
 
 
@@ -16,8 +17,7 @@ def small_env_kwargs(small_frames) -> dict:
     return {
         "camera": small_frames.camera,
         "grid": GridSpec.from_ranges(0.2, (0.0, 12.0), (-6.0, 6.0)),
-        "goal_range": (4.0, 10.0),
-        "max_waypoints": 256,
+        "episode_options": EpisodeOptions(goal_range=(4.0, 10.0), max_waypoints=256),
     }
 
 

@@ -14,6 +14,7 @@ import pytest
 from sevnav.costmap import GridSpec
 from sevnav.perception import Frame
 from sevnav.sim_env.benchmark import COLUMNS, GRID_COUNT_COLUMNS, read_rows, run_benchmark
+from sevnav.sim_env.episode import EpisodeOptions
 from sevnav.sim_env.predictors import ModelPredictor
 from sevnav.sim_env.replay_env import ReplayEnv
 from sevnav.sim_env.synthetic import SyntheticFrames
@@ -97,9 +98,13 @@ from sevnav.sim_env.benchmark import run_benchmark
 from sevnav.sim_env.replay_env import ReplayEnv
 from sevnav.sim_env.synthetic import SyntheticFrames
 from sevnav.costmap import GridSpec
+from sevnav.sim_env.episode import EpisodeOptions
 frames = SyntheticFrames(4, image_size=(60, 120), seed=10)
 grid = GridSpec.from_ranges(0.2, (0.0, 12.0), (-6.0, 6.0))
-make = functools.partial(ReplayEnv, frames, camera=frames.camera, grid=grid, goal_range=(4.0, 10.0))
+episodes = EpisodeOptions(goal_range=(4.0, 10.0))
+make = functools.partial(
+    ReplayEnv, frames, camera=frames.camera, grid=grid, episode_options=episodes
+)
 run_benchmark(make, ["grid"], 400, sys.argv[1], progress=False)
 """
 
@@ -120,7 +125,7 @@ def test_resume_after_a_kill(tmp_path, small_frames, small_env_kwargs):
     before = read_rows(csv_path)
     assert 3 <= len(before) < 400
     n = len(before) + 2
-    kw = {k: v for k, v in small_env_kwargs.items() if k != "max_waypoints"}
+    kw = {**small_env_kwargs, "episode_options": EpisodeOptions(goal_range=(4.0, 10.0))}
     rows = run_benchmark(_make_env(small_frames, kw), ["grid"], n, out, progress=False)
     assert _keys(rows) == [(e, "grid", 0.5) for e in range(n)]
     assert [r["plan_time"] for r in rows[: len(before)]] == [r["plan_time"] for r in before]
@@ -200,7 +205,7 @@ def test_worker_processes_give_the_same_rows(tmp_path):
     kw = {
         "camera": frames.camera,
         "grid": GridSpec.from_ranges(0.2, (0.0, 12.0), (-6.0, 6.0)),
-        "goal_range": (4.0, 10.0),
+        "episode_options": EpisodeOptions(goal_range=(4.0, 10.0)),
     }
     serial = run_benchmark(_make_env(frames, kw), ["grid"], 4, tmp_path / "a", progress=False)
     parallel = run_benchmark(

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from sevnav.costmap import Costmap, GridSpec
+from sevnav.costmap import Costmap, CostModel, GridSpec
 from sevnav.planning.cost import path_cost
 from sevnav.sim_env.encoding import (
     decode_path,
@@ -15,7 +15,7 @@ GRID = GridSpec((4, 6), 0.5, (1.0, -1.0))  # x ∈ [1, 4), y ∈ [−1, 1)
 
 
 def test_spaces_are_bounded_by_the_grid_extent():
-    obs_space, act_space = make_spaces(GRID, 5, unknown_cost=1.5)
+    obs_space, act_space = make_spaces(GRID, 5, CostModel(unknown_cost=1.5))
     assert obs_space["cost"].shape == (4, 6) and obs_space["cost"].high.max() == 1.5
     assert obs_space["start"].low.tolist() == [1.0, -1.0]
     assert obs_space["start"].high.tolist() == [4.0, 1.0]
@@ -28,7 +28,7 @@ def test_encode_decode_round_trip_keeps_the_points_exactly():
     assert int(action["count"]) == 3
     assert np.array_equal(decode_path(action), pts)
     assert (action["waypoints"][3:] == pts[-1]).all()  # padding repeats the last point
-    _, act_space = make_spaces(GRID, 8, 1.0)
+    _, act_space = make_spaces(GRID, 8, CostModel())
     assert act_space.contains(action)
 
 
@@ -67,8 +67,10 @@ def test_decode_rejects_malformed_actions():
 def test_observation_fills_unknown_with_unknown_cost_and_copies():
     cost = np.array([[0.5, np.nan]], np.float32)
     cm = Costmap(cost, np.array([[False, True]]), 1.0)
-    obs = encode_observation(cm, (0.0, 0.0), (1.5, 0.5), unknown_cost=0.8)
+    obs = encode_observation(cm, (0.0, 0.0), (1.5, 0.5), CostModel(unknown_cost=0.8))
     assert obs["cost"].tolist() == [[0.5, pytest.approx(0.8)]]
     assert obs["known"].tolist() == [[1, 0]] and obs["lethal"].tolist() == [[0, 1]]
-    again = encode_observation(cm, (0.0, 0.0), (1.5, 0.5), unknown_cost=0.8)
+    again = encode_observation(cm, (0.0, 0.0), (1.5, 0.5), CostModel(unknown_cost=0.8))
     assert not np.shares_memory(obs["cost"], again["cost"])
+    with pytest.raises(ValueError, match="finite unknown_cost"):
+        encode_observation(cm, (0.0, 0.0), (1.5, 0.5), CostModel(unknown_cost=None))

@@ -3,7 +3,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sevnav.costmap import GroundProjector
+from sevnav.costmap import GroundProjector, Sampling
 from sevnav.sim_env.predictors import (
     CachedPredictor,
     ModelPredictor,
@@ -187,7 +187,7 @@ def test_model_with_samples_plans_on_the_cautious_costmap(small_frames, projecto
     plain = ModelPredictor(fake).costmap(frame, projector, gt)
     torch.manual_seed(0)
     state = torch.random.get_rng_state()
-    predict = ModelPredictor(fake, samples=8, caution=2.0)
+    predict = ModelPredictor(fake, Sampling(8, caution=2.0))
     first, again = predict.costmap(frame, projector, gt), predict.costmap(frame, projector, gt)
     assert fake.calls == [0, 8, 8]
     assert torch.equal(torch.random.get_rng_state(), state)  # the generator is left alone
@@ -199,15 +199,17 @@ def test_model_with_samples_plans_on_the_cautious_costmap(small_frames, projecto
 
 
 @pytest.mark.parametrize(
-    ("mode", "samples", "message"),
-    [("oracle", 4, "needs perception 'model'"), ("model", 0, "samples must be an int >= 1")],
+    ("mode", "sampling", "message"),
+    [("oracle", Sampling(4), "needs perception 'model'"), ("model", 4, "must be a Sampling")],
 )
-def test_bad_samples(mode, samples, message):
+def test_bad_samples(mode, sampling, message):
     with pytest.raises(ValueError, match=message):
-        make_predictor(mode, samples=samples)
+        make_predictor(mode, sampling=sampling)
 
 
 @pytest.mark.parametrize("caution", [-1.0, float("nan"), float("inf")])
-def test_bad_caution_is_refused_when_the_predictor_is_made(caution):
+def test_bad_caution_is_refused_when_the_sampling_is_made(caution):
     with pytest.raises(ValueError, match="caution must be a finite number >= 0"):
-        ModelPredictor(object(), samples=4, caution=caution)
+        ModelPredictor(object(), Sampling(4, caution=caution))
+    with pytest.raises(ValueError, match="must be a Sampling"):
+        ModelPredictor(object(), 4)  # type: ignore[arg-type]

@@ -9,13 +9,16 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import sevnav.sim_env  # noqa: F401  (registers sevnav/Replay-v0)
-from sevnav.costmap import CostModel, GridSpec
+from sevnav.costmap import CostModel, GridSpec, Sampling
 from sevnav.perception import Frame
 from sevnav.pipeline import plan_from_frame
-from sevnav.planning import plan
+from sevnav.planning import PlannerOptions, plan
 from sevnav.planning.cost import path_cost
+from sevnav.sim_env.episode import EpisodeOptions
 from sevnav.sim_env.predictors import ModelPredictor
 from sevnav.sim_env.replay_env import ReplayEnv
+
+GRID = PlannerOptions("grid")
 
 DATA = Path(
     os.environ.get("SEVNAV_DATA", Path(__file__).resolve().parents[2] / ".." / "shared" / "data")
@@ -38,7 +41,7 @@ def test_same_seed_same_episode_and_score(small_frames, small_env_kwargs):
     episodes = []
     for env in (a, b, a):
         obs, info = env.reset(seed=7)
-        path = plan(env.predicted_costmap, env.start, env.goal, planner="grid")
+        path = plan(env.predicted_costmap, env.start, env.goal, options=GRID)
         _, reward, terminated, truncated, step_info = env.step(env.encode_path(path.waypoints))
         assert terminated and not truncated
         episodes.append((info["frame"], obs["goal"].tolist(), reward, step_info["gt_cost"]))
@@ -51,7 +54,7 @@ def test_oracle_grid_planner_has_regret_one(env):
     for seed in range(4):
         obs, info = env.reset(seed=seed)
         assert env.predicted_costmap is env.ground_truth_costmap  # oracle: what the scorer uses
-        path = plan(env.predicted_costmap, env.start, env.goal, planner="grid")
+        path = plan(env.predicted_costmap, env.start, env.goal, options=GRID)
         _, reward, _, _, step = env.step(env.encode_path(path.waypoints))
         assert step["success"] and step["solved"]
         assert step["regret"] == 1.0
@@ -67,7 +70,7 @@ def test_goals_are_reachable_driveable_and_in_range(env):
     assert dist.min() >= 4.0 and dist.max() <= 10.0
     assert not gt.lethal_at(goals).any() and np.isfinite(gt.cost_at(goals)).all()
     for goal in goals[:: max(len(goals) // 5, 1)]:  # the grid planner reaches them
-        assert math.isfinite(plan(gt, env.start, tuple(goal), planner="grid").cost)
+        assert math.isfinite(plan(gt, env.start, tuple(goal), options=GRID).cost)
     obs, _ = env.reset(seed=3, options={"frame": 0})
     assert any(np.allclose(obs["goal"], g) for g in goals)
 
@@ -95,7 +98,7 @@ def test_observation_encodes_the_predicted_costmap(env):
     assert obs["cost"].shape == (60, 60) and obs["cost"].dtype == np.float32
     assert np.array_equal(obs["known"].astype(bool), cm.known)
     assert np.array_equal(obs["lethal"].astype(bool), cm.lethal)
-    assert (obs["cost"][~cm.known] == env.unknown_cost).all()
+    assert (obs["cost"][~cm.known] == env.cost_model.unknown_cost).all()
     assert np.array_equal(obs["cost"][cm.known], cm.cost[cm.known])
     assert obs["start"].tolist() == [0.0, 0.0]
     assert env.observation_space.contains(obs)
@@ -130,7 +133,7 @@ def test_a_path_that_does_not_start_at_the_start_fails_without_raising(env, shap
 
 def test_a_path_within_the_start_tolerance_is_scored_from_the_start(env):
     _, info = env.reset(seed=3)
-    optimum = plan(env.ground_truth_costmap, env.start, env.goal, planner="grid")
+    optimum = plan(env.ground_truth_costmap, env.start, env.goal, options=GRID)
     nudged = optimum.waypoints.copy()
     nudged[0] += (0.0, 0.5 * env.start_tolerance)
     _, reward, _, _, step = env.step(env.encode_path(nudged))
@@ -218,15 +221,15 @@ def test_model_mode_costmap_is_the_pipelines_costmap(small_frames, tiny_segmente
     camera = small_frames.camera.scaled_to((90, 180))  # not the frames' size: both scale it
     model = CostModel(level_costs=(1.0, 0.7, 0.1), lethal_probability=0.45, lethal_share=0.4)
     segmenter = _Spread(tiny_segmenter) if mc else tiny_segmenter
-    options = {"samples": 4, "caution": 1.5} if mc else {}
+    sampling = Sampling(4, caution=1.5) if mc else Sampling()
     env = ReplayEnv(
-        small_frames, ModelPredictor(segmenter, **options), camera=camera, cost_model=model
+        small_frames, ModelPredictor(segmenter, sampling), camera=camera, cost_model=model
     )
     for index in (0, 3):
         frame = small_frames[index]
         ours = env.costmaps(index)[1]
         theirs = plan_from_frame(
-            frame.image, camera, segmenter, planner="grid", cost_model=model, **options
+            frame.image, camera, segmenter, options=GRID, cost_model=model, sampling=sampling
         ).costmap
         assert 0 < ours.lethal.sum() < ours.known.sum()  # not trivially all or nothing
         np.testing.assert_array_equal(ours.cost, theirs.cost)  # NaN where unknown, on both
@@ -238,7 +241,12 @@ def test_model_mode_costmap_is_the_pipelines_costmap(small_frames, tiny_segmente
         )
         if mc:  # the caution took part: the mean of the samples has fewer lethal cells
             mean = plan_from_frame(
-                frame.image, camera, segmenter, planner="grid", cost_model=model, samples=4
+                frame.image,
+                camera,
+                segmenter,
+                options=GRID,
+                cost_model=model,
+                sampling=Sampling(4, caution=None),
             ).costmap
             assert mean.lethal.sum() < ours.lethal.sum()
 
@@ -253,13 +261,15 @@ def test_bad_arguments_raise(small_frames, small_env_kwargs):
     with pytest.raises(KeyError, match="no camera assumption"):
         ReplayEnv(small_frames, dataset="moon")
     with pytest.raises(ValueError, match="goal_range"):
-        ReplayEnv(small_frames, **{**small_env_kwargs, "goal_range": (5.0, 2.0)})
+        EpisodeOptions(goal_range=(5.0, 2.0))
+    with pytest.raises(ValueError, match="episode_options must be EpisodeOptions"):
+        ReplayEnv(small_frames, **{**small_env_kwargs, "episode_options": {"start": (0, 0)}})
 
 
 def test_optimal_cost_matches_path_cost_of_grid_optimum(env):
     _, info = env.reset(seed=5)
     gt = env.ground_truth_costmap
-    optimum = plan(gt, env.start, env.goal, planner="grid")
+    optimum = plan(gt, env.start, env.goal, options=GRID)
     assert info["optimal_cost"] == path_cost(gt, optimum.waypoints)
 
 
@@ -268,7 +278,7 @@ def test_camvid_oracle_episode_is_scored_against_its_own_ground_truth():
     env = ReplayEnv(dataset="camvid", root=DATA / "camvid", split="val")
     obs, info = env.reset(seed=0)
     assert env.projector((360, 480)).camera.height == pytest.approx(1.3)  # the documented camera
-    path = plan(env.predicted_costmap, env.start, env.goal, planner="grid")
+    path = plan(env.predicted_costmap, env.start, env.goal, options=GRID)
     _, _, _, _, step = env.step(env.encode_path(path.waypoints))
     assert step["success"] and step["regret"] == 1.0 and step["frame"] == info["frame"]
 
@@ -278,13 +288,13 @@ def test_cost_model_reaches_projection_ground_truth_and_score(small_frames, smal
 
     model = CostModel(length_weight=0.3, level_costs=(1.0, 0.7, 0.1), lethal_share=0.5)
     env = ReplayEnv(small_frames, cost_model=model, **small_env_kwargs)
-    assert (env.length_weight, env.unknown_cost) == (0.3, 1.0)
+    assert (env.cost_model.length_weight, env.cost_model.unknown_cost) == (0.3, 1.0)
     assert env.projector(small_frames[0].levels.shape).cost_model == model
     gt, _ = env.costmaps(0)
     known = np.unique(gt.cost[gt.known & ~gt.lethal]).tolist()
     assert set(np.round(known, 6)) <= {0.7, 0.1}
     env.reset(seed=0)
-    path = plan(env.predicted_costmap, env.start, env.goal, planner="grid", cost_model=model)
+    path = plan(env.predicted_costmap, env.start, env.goal, options=GRID, cost_model=model)
     _, _, _, _, info = env.step(env.encode_path(path.waypoints))
     truth = env.ground_truth_costmap
     assert info["gt_cost"] == pytest.approx(path_cost(truth, path.waypoints, cost_model=model))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from sevnav.costmap import Costmap, GridSpec
-from sevnav.planning import plan
+from sevnav.planning import PlannerOptions, plan
 from sevnav.planning.cost import path_cost
 from sevnav.sim_env.scoring import PathScore, ground_truth_costmap, regret, score_path
 
@@ -104,7 +104,7 @@ def test_unknown_share_counts_cells_the_prediction_did_not_see(gt):
 
 def test_grid_optimum_on_ground_truth_has_regret_one(gt):
     start, goal = (0.5, 0.5), (5.5, 1.5)
-    optimum = plan(gt, start, goal, planner="grid")
+    optimum = plan(gt, start, goal, options=PlannerOptions("grid"))
     j_star = path_cost(gt, optimum.waypoints)
     score = score_path(gt, optimum.waypoints, goal, optimal_cost=j_star, start=start)
     assert score.success and score.regret == 1.0
@@ -172,5 +172,6 @@ def test_cost_model_gives_level_costs_weights_and_bins():
     score = score_path(gt, pts, (5.5, 2.5), optimal_cost=1.0, cost_model=model)
     assert score.gt_cost == pytest.approx(5 * (0.5 + 0.2))
     assert score.share_preferable == 1.0  # 0.2 is in the preferable bin of these costs
-    same = score_path(gt, pts, (5.5, 2.5), optimal_cost=1.0, cost_model=model, length_weight=0.5)
-    assert same == score
+    heavier = CostModel(length_weight=1.5, level_costs=model.level_costs)
+    more = score_path(gt, pts, (5.5, 2.5), optimal_cost=1.0, cost_model=heavier)
+    assert more.gt_cost == pytest.approx(5 * (1.5 + 0.2))
