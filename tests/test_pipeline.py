@@ -1,5 +1,6 @@
 """plan_from_frame: one frame → prediction, costmaps, goal, path; failures vs bad input."""
 
+import json
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -257,3 +258,77 @@ def test_bad_caution_fails_before_perception_and_a_spread_is_needed(demo):
         _run(demo, no_spread, sampling=Sampling(4))
     with pytest.raises(ValueError, match="must be a GroundProjector"):
         costmap_from_probabilities(no_spread.probs, demo.camera)
+
+
+class _UnsureSegmenter:
+    """Deterministic MC 'samples': P(impossible) rises to the right, σ grows from the bottom.
+
+    Where ``p̄1 + σ1`` passes 0.5 but ``p̄1`` does not, the default caution (k = 1) makes a
+    cell lethal that the mean of the samples leaves free.
+    """
+
+    input_size = (32, 64)
+
+    def __init__(self):
+        self.calls = []
+
+    def predict(self, image, samples=1):
+        self.calls.append(samples)
+        h, w = image.shape[:2]
+        p1 = np.broadcast_to(np.linspace(0.05, 0.45, w, dtype=np.float32), (h, w))
+        probs = np.stack([p1, 0.5 * (1.0 - p1), 0.5 * (1.0 - p1)]).astype(np.float32)
+        sigma = np.broadcast_to(np.linspace(0.0, 0.2, h, dtype=np.float32)[:, None], (h, w))
+        std = np.stack([sigma, 0.5 * sigma, sigma]) if samples > 1 else None
+        levels = np.full((h, w), 3, np.uint8)
+        return SimpleNamespace(probs=probs, levels=levels, expected=None, std=std)
+
+
+def test_samples_8_give_one_costmap_through_every_entry_point(tmp_path, monkeypatch):
+    """plan_from_frame, costmap_from_frame, the env's ModelPredictor and the CLI's defaults."""
+    pytest.importorskip("torch")  # the model predictor seeds torch's generator with samples > 1
+    pytest.importorskip("ompl")
+    import sevnav.pipeline
+    from sevnav.cli.plan_from_image import main
+    from sevnav.perception import Segmenter
+    from sevnav.sim_env.predictors import ModelPredictor
+    from sevnav.sim_env.scoring import ground_truth_costmap
+
+    image = np.full((120, 200, 3), 90, np.uint8)
+    path = tmp_path / "frame.png"
+    cv2.imwrite(str(path), image)
+    seg = _UnsureSegmenter()
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, weights=None: seg))
+    seen = []
+    real = sevnav.pipeline.plan_from_frame
+
+    def spy(*args, **kwargs):
+        seen.append((args[1], kwargs["projector"], real(*args, **kwargs)))
+        return seen[-1][2]
+
+    monkeypatch.setattr(sevnav.pipeline, "plan_from_frame", spy)
+    assert main([str(path), "--samples", "8", "--planner", "grid", "--out", str(tmp_path)]) in (
+        0,
+        1,
+    )
+    camera, projector, from_cli = seen[0]
+    assert seg.calls == [8]
+    sampling = Sampling(8)  # the one default caution, k = 1
+    costmaps = {
+        "cli": from_cli.costmap,
+        "plan_from_frame": real(image, camera, seg, sampling=sampling, projector=projector).costmap,
+        "costmap_from_frame": costmap_from_frame(
+            image, camera, seg, sampling=sampling, projector=projector
+        ).costmap,
+    }
+    frame = SimpleNamespace(image=image, levels=np.full(image.shape[:2], 3, np.uint8), name="f")
+    gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
+    costmaps["model_predictor"] = ModelPredictor(seg, sampling).costmap(frame, projector, gt)
+    reference = costmaps.pop("cli")
+    for name, cm in costmaps.items():
+        np.testing.assert_array_equal(cm.cost, reference.cost, err_msg=name)
+        np.testing.assert_array_equal(cm.lethal, reference.lethal, err_msg=name)
+    mean = costmap_from_frame(
+        image, camera, seg, sampling=Sampling(8, caution=None), projector=projector
+    ).costmap
+    assert mean.lethal.sum() < reference.lethal.sum()  # the caution took part
+    assert json.loads((tmp_path / "frame_plan.json").read_text())["parameters"]["caution"] == 1.0

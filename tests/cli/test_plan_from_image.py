@@ -1,4 +1,5 @@
 import json
+import time
 
 import cv2
 import numpy as np
@@ -330,10 +331,15 @@ def test_bad_cost_model_options_exit_2(frame, models, tmp_path, capsys):
         ([*w, "--robot-radius", "-1"], "robot_radius must be >= 0"),
         ([*w, "--samples", "0"], "--samples must be >= 1"),
         ([*w, "--samples", "-2"], "--samples must be >= 1"),
+        ([*w, "--samples", "65"], "--samples must be at most 64, got 65"),
+        ([*w, "--samples", "100000"], "--samples must be at most 64"),  # hung the command
+        ([*w, "--samples", "1e30"], "--samples"),
     ]
     for argv, needle in cases:
+        t0 = time.perf_counter()
         assert main(argv) == 2, argv
         _one_line_error(capsys, needle)
+        assert time.perf_counter() - t0 < 10.0, argv  # refused up front, not after sampling
 
 
 # -- sequences and video ------------------------------------------------------------------------
