@@ -8,11 +8,12 @@ Per cell, the projector chooses by how many image pixels fall in it (their rays 
 inside the cell):
 
 * **many pixels (≥ 1)**: every one of them is aggregated — the cell value is their mean, and
-  the cell is lethal when at least ``lethal_share`` of them have ``P(impossible) ≥ lethal_prob``,
-  so a thin obstacle near the robot cannot vanish in the average;
+  the cell is lethal when at least the cost model's ``lethal_share`` of them have
+  ``P(impossible) ≥ lethal_probability``, so a thin obstacle near the robot cannot vanish in
+  the average;
 * **no pixel** (the cell is finer than a pixel, far away): the cell centre is projected into
   the image and the map is sampled there with bilinear interpolation (inverse mapping); the
-  cell is lethal when the interpolated ``P(impossible) ≥ lethal_prob``;
+  cell is lethal when the interpolated ``P(impossible) ≥ lethal_probability``;
 * cells behind the camera, above the horizon, outside the image or beyond ``max_range`` are
   unknown (NaN; 0 in label grids).
 
@@ -26,15 +27,12 @@ Convention:
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import Any
-
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap.camera import CameraModel
-from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
+from sevnav.costmap.cost_model import CostModel, resolve_cost_model
 from sevnav.costmap.grid import Costmap, GridSpec
 from sevnav.errors import InputError
 
@@ -49,14 +47,10 @@ class GroundProjector:
         resolution: Cell edge [m/cell].
         x_range: ``(x_min, x_max)`` [m] of the grid, forward.
         y_range: ``(y_min, y_max)`` [m] of the grid, left.
-        lethal_share: Share of a cell's pixels with ``P(impossible) ≥ lethal_prob`` that makes it
-            lethal, in (0, 1]; None = the cost model's ``lethal_share``.
-        lethal_prob: Per-pixel ``P(impossible)`` threshold, in (0, 1]; None = the cost model's
-            ``lethal_probability``.
         max_range: Cells whose centre is farther than this from the camera's ground point [m]
             are unknown (the flat-ground error grows with the square of distance); None = no limit.
-        cost_model: Level costs and lethal rule of :meth:`costmap` (default
-            ``CostModel()``); ``lethal_share`` / ``lethal_prob``, when given, replace its rule.
+        cost_model: Level costs and lethal rule (``lethal_share``, ``lethal_probability``) of
+            :meth:`costmap` (default ``CostModel()``).
 
     Raises:
         ValueError: Invalid parameters, or the camera sees no ground inside the grid.
@@ -75,17 +69,12 @@ class GroundProjector:
         x_range: tuple[float, float] = (0.0, 20.0),
         y_range: tuple[float, float] = (-10.0, 10.0),
         *,
-        lethal_share: float | None = None,
-        lethal_prob: float | None = None,
         max_range: float | None = None,
         cost_model: CostModel | None = None,
     ) -> None:
         if not isinstance(camera, CameraModel):
             raise InputError(f"camera must be a CameraModel, got {type(camera).__name__}")
-        rule: dict[str, Any] = {"lethal_share": lethal_share, "lethal_probability": lethal_prob}
-        rule = {k: v for k, v in rule.items() if v is not None}
-        model = _cost_model(cost_model)
-        model = replace(model, **rule) if rule else model
+        model = resolve_cost_model(cost_model)
         if max_range is not None and not (max_range > 0):
             raise InputError(f"max_range must be > 0 m or None, got {max_range!r}")
         self.camera = camera
@@ -301,7 +290,7 @@ class GroundProjector:
             of the projected mean probabilities, NaN where unknown; lethal by the share rule
             (aggregated cells) or the interpolated probability (sampled cells).
         """
-        model = self.cost_model if cost_model is None else _cost_model(cost_model)
+        model = self.cost_model if cost_model is None else resolve_cost_model(cost_model)
         threshold, min_share = model.lethal_probability, model.lethal_share
         p = np.asarray(probs, dtype=np.float32)
         if p.ndim != 3 or p.shape[0] != 3:
@@ -319,11 +308,3 @@ class GroundProjector:
             lethal = np.where(self._aggregated, share >= min_share - 1e-6, grid[0] >= threshold)
         lethal &= self._known
         return Costmap(cost, lethal, self.spec.resolution, self.spec.origin, frame_id)
-
-
-def _cost_model(cost_model: CostModel | None) -> CostModel:
-    if cost_model is None:
-        return DEFAULT_COST_MODEL
-    if not isinstance(cost_model, CostModel):
-        raise InputError(f"cost_model must be a CostModel, got {type(cost_model).__name__}")
-    return cost_model

@@ -125,15 +125,10 @@ def test_projector_costmap_uses_the_model_lethal_rule_and_level_costs(cam):
     assert cm.lethal.sum() > default.lethal.sum() > 0
     grid = proj.project(probs)
     np.testing.assert_allclose(cm.cost, loose.severity(grid), equal_nan=True)
-    # the same model given to the projector, or its old keywords, give the same costmap
+    # the same model given to the projector gives the same costmap
     via_init = GroundProjector(cam, 0.2, (0.0, 12.0), (-6.0, 6.0), cost_model=loose)
     np.testing.assert_array_equal(via_init.costmap(probs).lethal, cm.lethal)
-    via_keywords = GroundProjector(
-        cam, 0.2, (0.0, 12.0), (-6.0, 6.0), lethal_share=0.1, lethal_prob=0.3
-    )
-    assert via_keywords.cost_model == CostModel(lethal_share=0.1, lethal_probability=0.3)
-    np.testing.assert_array_equal(via_keywords.costmap(probs).lethal, cm.lethal)
-    assert via_keywords.lethal_share == 0.1 and via_keywords.lethal_prob == 0.3
+    assert via_init.lethal_share == 0.1 and via_init.lethal_prob == 0.3
 
 
 def test_the_plan_cost_model_sets_its_weights():

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from sevnav.costmap import CostModel
 from sevnav.costmap.camera import CameraModel
 from sevnav.costmap.projection import GroundProjector
 
@@ -102,8 +103,8 @@ def test_thin_obstacle_near_robot_stays_lethal(cam, proj):
 def test_lethal_share_is_configurable(cam):
     p_imp = np.zeros((240, 480), np.float32)
     p_imp[180:, 300:307] = 1.0
-    strict = GroundProjector(cam, lethal_share=0.9).costmap(_probs(p_imp))
-    loose = GroundProjector(cam, lethal_share=0.25).costmap(_probs(p_imp))
+    strict = GroundProjector(cam, cost_model=CostModel(lethal_share=0.9)).costmap(_probs(p_imp))
+    loose = GroundProjector(cam, cost_model=CostModel(lethal_share=0.25)).costmap(_probs(p_imp))
     assert strict.lethal.sum() < loose.lethal.sum()
 
 
@@ -159,8 +160,8 @@ def test_bad_inputs(cam, proj):
         proj.costmap(np.full((3, 240, 480), 2.0, np.float32))
     with pytest.raises(ValueError, match="uint8"):
         proj.project_labels(np.zeros((240, 480), np.int32))
-    with pytest.raises(ValueError, match="lethal_share"):
-        GroundProjector(cam, lethal_share=0.0)
+    with pytest.raises(ValueError, match="cost_model must be a CostModel"):
+        GroundProjector(cam, cost_model={"lethal_share": 0.5})  # type: ignore[arg-type]
 
 
 def test_camera_that_sees_no_ground_in_grid():
