@@ -276,8 +276,9 @@ def write_ompl_logs(
             f"Running on {platform.node() or 'unknown'}",
             f"Starting at {time.strftime('%Y-%m-%d %H:%M:%S')}",
             "<<<|",
-            "sevnav replay benchmark: J = ∫ (length_weight + c) ds on the predicted costmap, "
-            "scored on the ground truth",
+            # ASCII, as OMPL's own logs: its reader opens them in the locale's encoding
+            "sevnav replay benchmark: J = integral of (length_weight + c) ds on the predicted "
+            "costmap, scored on the ground truth",
             "|>>>",
             "0 is the random seed",
             f"{budget:g} seconds per run",

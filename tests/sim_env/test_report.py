@@ -96,6 +96,8 @@ def test_ompl_logs_load_with_ompls_own_reader(tmp_path, rows, capsys):
     stats = pytest.importorskip("ompl._benchmark_statistics")
     paths = write_ompl_logs(rows, tmp_path, experiment="demo")
     assert [p.name for p in paths] == ["ompl_0.5s.log", "ompl_1s.log"]
+    for path in paths:  # OMPL's reader opens them in the locale's encoding (LC_ALL=C: ASCII)
+        path.read_bytes().decode("ascii")
     db = tmp_path / "bench.db"
     stats.readBenchmarkLog(str(db), [str(p) for p in paths], False)
     con = sqlite3.connect(db)
