@@ -37,7 +37,9 @@ __all__ = ["DEFAULT_SAMPLING", "MAX_SAMPLES", "Sampling"]
 
 MAX_SAMPLES = 64
 """Most MC-dropout samples of one frame: the bound that keeps ``--samples`` from hanging a
-command (the time per frame grows linearly with the count)."""
+command. Perception of the demo frame with the bundled model took 0.3 s for 1 sample, 0.9 s
+for 8 and 4.2 s for 64 on 2 shared CPU cores (``plan-from-image examples/demo_frame.png
+--samples N``, ``perception_s`` of the plan JSON)."""
 
 
 @dataclass(frozen=True)
