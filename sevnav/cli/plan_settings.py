@@ -66,8 +66,8 @@ def settings_from_args(
         x, y = args.goal
         if not (x0 <= x < x1 and y0 <= y < y1):
             raise InputError(
-                f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
-                f"y ∈ [{y0:g}, {y1:g}) m"
+                f"goal ({x:g}, {y:g}) m lies outside the map x in [{x0:g}, {x1:g}), "
+                f"y in [{y0:g}, {y1:g}) m"
             )
     sampling = sampling_from_args(args)
     if args.out is not None and args.out.exists() and not args.out.is_dir():

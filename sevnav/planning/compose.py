@@ -90,8 +90,8 @@ def _on_map(costmap: Costmap, xy: Any, name: str, model: CostModel) -> tuple[flo
     if not costmap.contains(arr)[0]:
         x0, x1, y0, y1 = costmap.extent
         raise InputError(
-            f"{name} ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
-            f"y ∈ [{y0:g}, {y1:g}) m"
+            f"{name} ({x:g}, {y:g}) m lies outside the map x in [{x0:g}, {x1:g}), "
+            f"y in [{y0:g}, {y1:g}) m"
         )
     if model.unknown_cost is None and np.isnan(costmap.cost_at(arr)[0]):
         raise InputError(
