@@ -154,6 +154,9 @@ def plan_attempt(
         raise InputError(f"options must be PlannerOptions, got {type(options).__name__}")
     model = resolve_cost_model(cost_model)
     radius = check_robot_radius(robot_radius)
+    space = options.space
+    s_yaw = check_yaw(start_yaw, 0.0, space, "start_yaw")
+    g_yaw = None if goal_yaw is None else check_yaw(goal_yaw, 0.0, space, "goal_yaw")
     timings: dict[str, float] = {"inflation_s": 0.0, "goal_s": 0.0, "planning_s": 0.0}
     t = time.perf_counter()
 
@@ -177,9 +180,14 @@ def plan_attempt(
         if where is not None:
             raise InputError(f"goal ({target[0]:g}, {target[1]:g}) m lies {where}")
 
-    def failed(goal_xy: tuple[float, float] | None, failure: str, status: str, **kw: Any) -> Any:
+    def failed(
+        goal_xy: tuple[float, float] | None,
+        failure: str,
+        status: str,
+        error: NoPathFound | None = None,
+    ) -> PlanAttempt:
         lap("planning_s")
-        return PlanAttempt(planning, goal_xy, None, failure, status, timings, **kw)
+        return PlanAttempt(planning, goal_xy, None, failure, status, timings, error)
 
     where = _obstacle(costmap, planning, s, radius)
     if where is not None:
@@ -192,9 +200,8 @@ def plan_attempt(
             lap("goal_s")
             return failed(None, str(exc), exc.status, error=exc)
         lap("goal_s")
-    space = options.space
-    s_yaw = check_yaw(start_yaw, 0.0, space, "start_yaw")
-    g_yaw = check_yaw(goal_yaw, math.atan2(target[1] - s[1], target[0] - s[0]), space, "goal_yaw")
+    if g_yaw is None:  # the bearing from start to goal
+        g_yaw = math.atan2(target[1] - s[1], target[0] - s[0])
     try:
         path = solve(
             planning,
