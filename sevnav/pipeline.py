@@ -53,7 +53,6 @@ __all__ = [
     "SegmenterLike",
     "costmap_from_frame",
     "costmap_from_probabilities",
-    "frame_probabilities",
     "plan_from_frame",
 ]
 
@@ -77,7 +76,7 @@ class FrameCostmap:
         prediction: The segmenter's result (``sevnav.perception.Driveability``: ``probs``,
             ``levels``, ``expected``, ``std`` with MC dropout) at the image's size.
         probs: ``(3, H, W)`` float32 probabilities that were projected: ``prediction.probs``,
-            or their cautious version (:func:`frame_probabilities`).
+            or their cautious version (:meth:`sevnav.costmap.Sampling.probabilities`).
         costmap: The projected costmap (base frame), before any inflation.
         cost_model: The cost model of the projection (level costs, lethal rule).
         projector: The ground projector used; pass it to the next frame of the same camera.
@@ -158,28 +157,6 @@ def _projector(
     if camera.image_size != image_size:
         camera = camera.scaled_to(image_size)
     return GroundProjector(camera, cost_model=cost_model)
-
-
-def frame_probabilities(
-    prediction: Any, sampling: Sampling = DEFAULT_SAMPLING
-) -> NDArray[np.float32]:
-    """The probabilities a frame's costmap is projected from (:meth:`Sampling.probabilities`).
-
-    Args:
-        prediction: The segmenter's result, made with ``sampling.samples`` passes: ``probs``
-            ``(3, H, W)`` (the MC mean with ``samples > 1``) and, with ``samples > 1``,
-            ``std`` ``(3, H, W)``.
-        sampling: The samples and the caution rule (cautious probabilities with
-            ``samples > 1`` unless its caution is None).
-
-    Returns:
-        ``(3, H, W)`` float32 probabilities [impossible, possible, preferable].
-
-    Raises:
-        ValueError: ``sampling`` is not a :class:`~sevnav.costmap.Sampling`, or a caution
-            applies but the prediction has no ``std``.
-    """
-    return _sampling(sampling).probabilities(prediction)
 
 
 def _sampling(sampling: Any) -> Sampling:

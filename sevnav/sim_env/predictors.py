@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import DEFAULT_SAMPLING, Costmap, GroundProjector, Sampling
 from sevnav.errors import InputError
-from sevnav.pipeline import costmap_from_frame, costmap_from_probabilities, frame_probabilities
+from sevnav.pipeline import costmap_from_frame, costmap_from_probabilities
 
 __all__ = [
     "PERCEPTION_MODES",
@@ -179,7 +179,7 @@ class ModelPredictor(ProbabilityPredictor):
                 d = self.segmenter.predict(frame.image)
             else:
                 d = self.segmenter.predict(frame.image, samples=n)
-        return frame_probabilities(d, self.sampling)
+        return self.sampling.probabilities(d)
 
     @contextlib.contextmanager
     def _seeded(self, frame: FrameLike) -> Iterator[None]:
