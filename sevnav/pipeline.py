@@ -111,6 +111,8 @@ class FramePlan:
             planner's status such as ``"Timeout"``, or ``"Start in obstacle"``).
         projector: The ground projector used; pass it to the next frame of the same camera to
             skip its set-up.
+        probs: ``(3, H, W)`` float32 probabilities ``costmap`` was projected from (the
+            cautious ones with MC samples and a caution; :attr:`FrameCostmap.probs`).
     """
 
     prediction: Any
@@ -123,6 +125,7 @@ class FramePlan:
     cost_model: CostModel
     status: str
     projector: GroundProjector
+    probs: NDArray[np.float32]
 
     @property
     def solved(self) -> bool:
@@ -341,4 +344,5 @@ def plan_from_frame(
         frame.cost_model,
         attempt.status,
         frame.projector,
+        frame.probs,
     )

@@ -245,6 +245,7 @@ def test_caution_projects_the_cautious_probabilities_of_the_samples(demo):
         np.testing.assert_array_equal(got.costmap.cost, expected.cost)
     result = _run(demo, seg, sampling=Sampling(4))  # plan_from_frame plans on it
     np.testing.assert_array_equal(result.costmap.lethal, cautious.lethal)
+    np.testing.assert_array_equal(result.probs, cautious_probs(d.probs, d.std, 1.0))
 
 
 def test_bad_caution_fails_before_perception_and_a_spread_is_needed(demo):

@@ -42,6 +42,7 @@ import time
 from pathlib import Path
 from typing import Any, NoReturn
 
+from sevnav.cli.cost_model_option import add_cost_model_arguments
 from sevnav.cli.errors import (
     EXIT_BAD_INPUT,
     EXIT_NO_PATH,
@@ -51,7 +52,6 @@ from sevnav.cli.errors import (
     setup_output,
 )
 from sevnav.cli.plan_settings import PlanSettings, parameters, settings_from_args
-from sevnav.cli.planner_options import add_cost_model_arguments
 from sevnav.cli.sampling import add_sampling_arguments
 
 __all__ = ["main"]

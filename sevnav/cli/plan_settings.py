@@ -13,7 +13,8 @@ import argparse
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from sevnav.cli.planner_options import cost_model_from_args, planner_options_from_args
+from sevnav.cli.cost_model_option import cost_model_from_args
+from sevnav.cli.planner_options import planner_options_from_args
 from sevnav.cli.sampling import sampling_from_args
 
 if TYPE_CHECKING:

@@ -1,31 +1,22 @@
-"""Planner and cost-model options, checked once for every command that plans.
+"""``--planner``, ``--time-limit`` and ``--seed``: checked once for every command that plans.
 
-``--planner``, ``--time-limit`` and ``--seed`` (:func:`check_planner_options`) are checked before
-the model loads, so a typo costs no start-up, and become one
+``plan-from-image`` and ``sevnav bag --plan`` check them before the model loads
+(:func:`check_planner_options`), so a typo costs no start-up; they become one
 :class:`sevnav.planning.PlannerOptions` (:func:`planner_options_from_args`), whose defaults
-(BIT*, 0.25 s, seed 0) are the commands' defaults. ``--cost-model FILE`` with
-``--length-weight`` / ``--unknown-cost`` on top becomes one :class:`sevnav.costmap.CostModel`
-(:func:`cost_model_from_args`).
+(BIT*, 0.25 s, seed 0) are the commands' defaults.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from sevnav.errors import InputError
 
 if TYPE_CHECKING:
-    from sevnav.costmap import CostModel
     from sevnav.planning import PlannerOptions
 
-__all__ = [
-    "add_cost_model_arguments",
-    "check_planner_options",
-    "cost_model_from_args",
-    "planner_options_from_args",
-]
+__all__ = ["check_planner_options", "planner_options_from_args"]
 
 
 def check_planner_options(args: argparse.Namespace) -> None:
@@ -67,50 +58,3 @@ def planner_options_from_args(args: argparse.Namespace, *, smooth: bool) -> Plan
         turning_radius=getattr(args, "turning_radius", None),
         smooth=smooth,
     )
-
-
-def add_cost_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--cost-model FILE``, ``--length-weight`` and ``--unknown-cost`` to ``parser``."""
-    from pathlib import Path
-
-    parser.add_argument("--cost-model", type=Path, help="cost model JSON (as in a plan's JSON)")
-    parser.add_argument("--length-weight", type=float, help="cost per metre of J (default 0.1)")
-    parser.add_argument(
-        "--unknown-cost", help="cost of unknown cells (default 1), or 'forbid'", metavar="C"
-    )
-
-
-def cost_model_from_args(args: argparse.Namespace) -> CostModel:
-    """The cost model of the options: ``--cost-model FILE`` with the loose options applied.
-
-    Raises:
-        InputError: A file that is not UTF-8 cost-model JSON, or a bad weight (the message
-            names the option).
-    """
-    from sevnav.costmap import CostModel
-
-    model = CostModel()
-    if args.cost_model is not None:
-        try:
-            text = args.cost_model.read_text(encoding="utf-8")
-        except UnicodeDecodeError:
-            raise InputError(f"--cost-model {args.cost_model} is not UTF-8 JSON text") from None
-        try:
-            model = CostModel.from_json(text)
-        except ValueError as exc:
-            raise InputError(f"--cost-model {args.cost_model}: {exc}") from None
-    changes: dict[str, Any] = {}
-    if args.unknown_cost is not None:
-        changes["unknown_cost"] = _unknown_cost(args.unknown_cost)
-    if args.length_weight is not None:
-        changes["length_weight"] = args.length_weight
-    return dataclasses.replace(model, **changes) if changes else model
-
-
-def _unknown_cost(text: str) -> float | None:
-    if text == "forbid":
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"--unknown-cost must be a number or 'forbid', got {text!r}") from None
