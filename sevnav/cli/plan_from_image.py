@@ -2,12 +2,15 @@
 
 Per frame: :func:`sevnav.pipeline.plan_from_frame` (``Segmenter`` → ``GroundProjector``:
 bird's-eye costmap, 0.1 m cells, x ∈ [0, 20) m, y ∈ [-10, 10) m → inflation by
-``--robot-radius`` → ``--goal`` or the default goal chosen on the inflated costmap →
-``planning.plan`` from the robot at (0, 0)) → files. The model loads once per run, the ground
-projector once per frame size. The path is smoothed (``plan(smooth=True)``, never raising J)
-unless ``--no-smooth`` or in a curved space. The cost model is the default ``CostModel()``, or
-``--cost-model FILE`` (JSON as recorded in a plan's JSON), with ``--length-weight`` /
-``--unknown-cost`` on top; the JSON records it.
+``--robot-radius`` → ``--goal`` or the default goal chosen on the inflated costmap → the
+planner from the robot at (0, 0), all composed by :func:`sevnav.planning.plan_attempt`) →
+files. The options become the library's values first (:mod:`sevnav.cli.plan_settings`:
+``PlannerOptions``, ``Sampling``, ``CostModel``), checked before the model loads. The model
+loads once per run, the ground projector once per frame size. The path is smoothed
+(``PlannerOptions(smooth=True)``, never raising J) unless ``--no-smooth`` or in a curved
+space. The cost model is the default ``CostModel()``, or ``--cost-model FILE`` (JSON as
+recorded in a plan's JSON), with ``--length-weight`` / ``--unknown-cost`` on top; the JSON
+records it.
 
 Inputs (``INPUT...``): image files, folders of images and video files (what OpenCV's
 ``VideoCapture`` reads: mp4, avi, ...); ``--every N`` keeps frames 0, N, 2N, … of each video and
