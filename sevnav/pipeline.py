@@ -40,9 +40,15 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from sevnav.costmap import CameraModel, Costmap, CostModel, GroundProjector
+from sevnav.costmap import (
+    DEFAULT_SAMPLING,
+    CameraModel,
+    Costmap,
+    CostModel,
+    GroundProjector,
+    Sampling,
+)
 from sevnav.costmap.cost_model import resolve_cost_model
-from sevnav.costmap.sampling import DEFAULT_SAMPLING, Sampling
 from sevnav.errors import InputError
 from sevnav.planning import DEFAULT_OPTIONS, PlannedPath, PlannerOptions, plan_attempt
 from sevnav.planning.compose import check_robot_radius

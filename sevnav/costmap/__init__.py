@@ -9,7 +9,13 @@ Convention:
 """
 
 from sevnav.costmap.camera import CameraModel, mounting_transform
-from sevnav.costmap.cautious import DEFAULT_CAUTION, cautious_probs
+from sevnav.costmap.cautious import (
+    DEFAULT_CAUTION,
+    DEFAULT_SAMPLING,
+    MAX_SAMPLES,
+    Sampling,
+    cautious_probs,
+)
 from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
 from sevnav.costmap.grid import Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
@@ -17,7 +23,6 @@ from sevnav.costmap.map_server import load_map_server, save_map_server
 from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_nav2_costmap, to_occupancy_grid
 from sevnav.costmap.projection import GroundProjector
 from sevnav.costmap.rolling import RollingCostmap
-from sevnav.costmap.sampling import DEFAULT_SAMPLING, MAX_SAMPLES, Sampling
 from sevnav.levels import cost_from_levels, expected_driveability, severity_cost
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""A cautious costmap from the model's predictive uncertainty (Monte-Carlo dropout).
+"""A cautious costmap from the model's predictive uncertainty (Monte-Carlo dropout), and Sampling.
 
 MC dropout gives, per pixel, the mean ``p̄`` and the standard deviation ``σ`` over the samples
 of the probabilities [impossible, possible, preferable]. The cautious rule moves probability
@@ -23,6 +23,19 @@ With ``σ = 0`` (or ``k = 0``) ``q = p̄``: without uncertainty the costmap is t
 The rule works per pixel, before the projection; a cell's value is the mean of its pixels'
 cautious values, which is at least as cautious as the rule applied to the cell's mean.
 
+A :class:`Sampling` is how a frame's probabilities are made before they are projected, one
+frozen value with one default for every entry point:
+
+* ``samples``: forward passes of the model, 1 = one deterministic pass, ``N > 1`` = N
+  Monte-Carlo dropout passes, at most :data:`MAX_SAMPLES`;
+* ``caution``: with ``samples > 1``, ``k`` of the rule above, default :data:`DEFAULT_CAUTION`
+  (1); ``None`` projects the mean of the samples instead. One pass has no spread, so the rule
+  does not apply to it.
+
+:func:`sevnav.pipeline.plan_from_frame`, :func:`sevnav.pipeline.costmap_from_frame`, the replay
+environment's model predictor and the commands' ``--samples N [--caution K]`` all take it, so
+the same frame gives the same costmap whichever entry point it takes.
+
 Convention:
     ``(3, H, W)`` float arrays ordered [impossible, possible, preferable], image-aligned.
 """
@@ -30,13 +43,16 @@ Convention:
 from __future__ import annotations
 
 import math
+import operator
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sevnav.errors import InputError
 
-__all__ = ["DEFAULT_CAUTION", "cautious_probs"]
+__all__ = ["DEFAULT_CAUTION", "DEFAULT_SAMPLING", "MAX_SAMPLES", "Sampling", "cautious_probs"]
 
 DEFAULT_CAUTION = 1.0
 """Default ``k``: standard deviations of caution (a one-sided 84 % bound for a normal spread)."""
@@ -84,3 +100,86 @@ def cautious_probs(
     f1 = np.minimum(p[0] + k * s[0], 1.0)
     f2 = np.minimum(np.maximum(p[0] + p[1] + k * s[2], f1), 1.0)
     return np.stack((f1, f2 - f1, 1.0 - f2)).astype(np.float32)
+
+
+MAX_SAMPLES = 64
+"""Most MC-dropout samples of one frame: the bound that keeps ``--samples`` from hanging a
+command. Perception of the demo frame with the bundled model took 0.3 s for 1 sample, 0.9 s
+for 8 and 4.2 s for 64 on 2 shared CPU cores (``plan-from-image examples/demo_frame.png
+--samples N``, ``perception_s`` of the plan JSON)."""
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """How a frame's probabilities are sampled and turned cautious (see the module docstring).
+
+    Attributes:
+        samples: Forward passes, an int in [1, :data:`MAX_SAMPLES`].
+        caution: ``k`` of the cautious rule (standard deviations, finite, ≥ 0) with
+            ``samples > 1``; None = the mean of the samples.
+
+    Raises:
+        ValueError: ``samples`` not an int in range, or a negative or non-finite caution (an
+            :class:`~sevnav.errors.InputError`).
+    """
+
+    samples: int = 1
+    caution: float | None = DEFAULT_CAUTION
+
+    def __post_init__(self) -> None:
+        n = self.samples
+        try:
+            count = operator.index(n)
+        except TypeError:
+            count = None
+        if isinstance(n, bool) or count is None or not 1 <= count <= MAX_SAMPLES:
+            raise InputError(
+                f"samples must be an int in [1, {MAX_SAMPLES}] (1 = one pass), got {n!r}"
+            )
+        object.__setattr__(self, "samples", count)
+        k = self.caution
+        if k is not None:
+            ok = isinstance(k, int | float | np.floating) and not isinstance(k, bool)
+            if not (ok and math.isfinite(k) and k >= 0):
+                raise InputError(f"caution must be a finite number >= 0 or None, got {k!r}")
+            object.__setattr__(self, "caution", float(k))
+
+    @property
+    def applied_caution(self) -> float | None:
+        """The ``k`` that is applied: None for one pass or for the mean of the samples."""
+        return None if self.samples == 1 else self.caution
+
+    def probabilities(self, prediction: Any) -> NDArray[np.float32]:
+        """The probabilities a frame's costmap is projected from.
+
+        Args:
+            prediction: The segmenter's result, made with these ``samples``: ``probs``
+                ``(3, H, W)`` (the MC mean with ``samples > 1``) and, with ``samples > 1``,
+                ``std`` ``(3, H, W)``.
+
+        Returns:
+            ``(3, H, W)`` float32 probabilities [impossible, possible, preferable]: the
+            cautious ones of :func:`cautious_probs` when
+            :attr:`applied_caution` is set, else ``prediction.probs``.
+
+        Raises:
+            ValueError: A caution applies but the prediction has no ``std``.
+        """
+        k = self.applied_caution
+        if k is None:
+            return np.asarray(prediction.probs, dtype=np.float32)
+        std = getattr(prediction, "std", None)
+        if std is None:
+            raise InputError(
+                f"caution {k!r} needs the MC-dropout spread (prediction.std); the prediction "
+                "has none"
+            )
+        return cautious_probs(prediction.probs, std, k)
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"samples": N, "caution": k}`` as the commands record it (k null for one pass)."""
+        return {"samples": self.samples, "caution": self.applied_caution}
+
+
+DEFAULT_SAMPLING = Sampling()
+"""One deterministic pass (``Sampling(1, caution=1.0)``)."""

@@ -222,8 +222,8 @@ def test_ascii_locale_writes_utf8_files_and_prints_escapes(dataset, tmp_path, lo
     repo = Path(__file__).resolve().parents[2]
     proc = subprocess.run(argv, capture_output=True, env=env, cwd=repo)
     assert proc.returncode == 0, proc.stderr.decode("ascii", "replace")
-    log = (out / "ompl_0.1s.log").read_bytes().decode("utf-8")
-    assert "J = ∫ (length_weight + c) ds" in log
+    log = (out / "ompl_0.1s.log").read_bytes().decode("ascii")  # as OMPL's own logs
+    assert "J = integral of (length_weight + c) ds" in log
     table = (out / "summary.md").read_text(encoding="utf-8")
     assert "1.000–1.000" in table  # the regret IQR's en dash, in UTF-8
     assert proc.stdout.decode("ascii") == table.replace("–", "\\u2013").replace("°", "\\xb0")
