@@ -55,7 +55,10 @@ def cost_model_from_args(args: argparse.Namespace) -> Any:
         changes["unknown_cost"] = _unknown_cost(args.unknown_cost)
     if args.length_weight is not None:
         changes["length_weight"] = args.length_weight
-    return dataclasses.replace(model, **changes) if changes else model
+    try:
+        return dataclasses.replace(model, **changes) if changes else model
+    except ValueError as exc:
+        raise InputError(f"cost model options: {exc}") from None
 
 
 def _unknown_cost(text: str) -> float | None:

@@ -56,11 +56,12 @@ from sevnav.cli.errors import (
 )
 from sevnav.cli.plan_settings import PlanSettings, parameters, settings_from_args
 from sevnav.cli.sampling import add_sampling_arguments
+from sevnav.costmap.grid import DEFAULT_GRID
 
 __all__ = ["main"]
 
 PROG = "plan-from-image"
-RESOLUTION, X_RANGE, Y_RANGE = 0.1, (0.0, 20.0), (-10.0, 10.0)
+RESOLUTION, X_RANGE, Y_RANGE = DEFAULT_GRID.resolution, DEFAULT_GRID.x_range, DEFAULT_GRID.y_range
 GRID = {"resolution": RESOLUTION, "x_range": X_RANGE, "y_range": Y_RANGE}
 START = (0.0, 0.0)
 DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
@@ -199,9 +200,9 @@ def _plan_frames(
     """
     from tqdm import tqdm
 
-    from sevnav.cli.frame_sources import predict_ahead
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
     from sevnav.pipeline import plan_from_frame
+    from sevnav.stream import predict_ahead
 
     load_s, startup_s = startup
     counts = [source.expected_count() for source in sources]

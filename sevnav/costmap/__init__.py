@@ -17,7 +17,7 @@ from sevnav.costmap.cautious import (
     cautious_probs,
 )
 from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
-from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.costmap.grid import DEFAULT_GRID, Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
 from sevnav.costmap.map_server import load_map_server, save_map_server
 from sevnav.costmap.nav2_io import occupancy_grid_to_costmap, to_nav2_costmap, to_occupancy_grid
@@ -30,6 +30,7 @@ __all__ = [
     "DEFAULT_CAUTION",
     "DEFAULT_SAMPLING",
     "MAX_SAMPLES",
+    "DEFAULT_GRID",
     "CameraModel",
     "CostModel",
     "Costmap",

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap.camera import CameraModel
 from sevnav.costmap.cost_model import CostModel, resolve_cost_model
-from sevnav.costmap.grid import Costmap, GridSpec
+from sevnav.costmap.grid import DEFAULT_GRID, Costmap, GridSpec
 from sevnav.errors import InputError
 
 __all__ = ["GroundProjector"]
@@ -65,9 +65,9 @@ class GroundProjector:
     def __init__(
         self,
         camera: CameraModel,
-        resolution: float = 0.1,
-        x_range: tuple[float, float] = (0.0, 20.0),
-        y_range: tuple[float, float] = (-10.0, 10.0),
+        resolution: float = DEFAULT_GRID.resolution,
+        x_range: tuple[float, float] = DEFAULT_GRID.x_range,
+        y_range: tuple[float, float] = DEFAULT_GRID.y_range,
         *,
         max_range: float | None = None,
         cost_model: CostModel | None = None,
