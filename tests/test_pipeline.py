@@ -285,7 +285,7 @@ class _UnsureSegmenter:
 
 
 def test_samples_8_give_one_costmap_through_every_entry_point(tmp_path, monkeypatch):
-    """plan_from_frame, costmap_from_frame, the env's ModelPredictor and the CLI's defaults."""
+    """plan_from_frame, costmap_from_frame, the env's ModelPredictor, the bag's stream, the CLI."""
     pytest.importorskip("torch")  # the model predictor seeds torch's generator with samples > 1
     pytest.importorskip("ompl")
     import sevnav.pipeline
@@ -324,6 +324,11 @@ def test_samples_8_give_one_costmap_through_every_entry_point(tmp_path, monkeypa
     frame = SimpleNamespace(image=image, levels=np.full(image.shape[:2], 3, np.uint8), name="f")
     gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
     costmaps["model_predictor"] = ModelPredictor(seg, sampling).costmap(frame, projector, gt)
+    from sevnav.stream import FrameStream  # sevnav bag's per-frame step
+
+    costmaps["bag_stream"] = (
+        FrameStream(seg, sampling=sampling).process(image, camera, projector).costmap
+    )
     reference = costmaps.pop("cli")
     for name, cm in costmaps.items():
         np.testing.assert_array_equal(cm.cost, reference.cost, err_msg=name)
