@@ -21,17 +21,14 @@ Example:
 from sevnav.planning.compose import PlanAttempt, plan, plan_attempt
 from sevnav.planning.cost import PathMetrics, path_cost, path_metrics
 from sevnav.planning.goal import default_goal
-from sevnav.planning.path import SPACES, NoPathFound, PlannedPath
-from sevnav.planning.planners import (
+from sevnav.planning.options import (
     DEFAULT_OPTIONS,
     DEFAULT_PLANNER,
     DEFAULT_TIME_LIMIT,
-    MAX_SEED,
-    MAX_TIME_LIMIT,
-    PLANNERS,
     PlannerOptions,
-    PlannerSpec,
 )
+from sevnav.planning.path import SPACES, NoPathFound, PlannedPath
+from sevnav.planning.planners import MAX_SEED, MAX_TIME_LIMIT, PLANNERS, PlannerSpec
 
 __all__ = [
     "DEFAULT_OPTIONS",

@@ -32,8 +32,9 @@ from sevnav.costmap import Costmap, CostModel
 from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.errors import InputError
 from sevnav.planning.goal import default_goal
+from sevnav.planning.options import DEFAULT_OPTIONS, PlannerOptions
 from sevnav.planning.path import NoPathFound, PlannedPath
-from sevnav.planning.planners import DEFAULT_OPTIONS, PlannerOptions, check_yaw, solve
+from sevnav.planning.planners import check_yaw, solve
 
 __all__ = ["START_BLOCKED", "PlanAttempt", "check_robot_radius", "plan", "plan_attempt"]
 

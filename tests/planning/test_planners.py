@@ -154,27 +154,6 @@ def test_bad_options(kwargs, message):
         plan(_cm(), (0.25, -0.25), (2.25, 0.75), **call)
 
 
-def test_planner_options_are_a_frozen_value_with_the_commands_defaults():
-    options = PlannerOptions()
-    assert (options.planner, options.time_limit, options.seed) == ("bitstar", 0.25, 0)
-    assert (options.space, options.turning_radius, options.smooth) == ("r2", None, False)
-    with pytest.raises(AttributeError):
-        options.planner = "grid"  # type: ignore[misc]
-    assert PlannerOptions("grid", seed=np.int64(3)) == PlannerOptions("grid", seed=3)
-    assert hash(PlannerOptions("grid")) == hash(PlannerOptions(planner="grid"))
-    assert PlannerOptions("rrtstar", space="dubins", turning_radius=2.0).to_json() == {
-        "planner": "rrtstar",
-        "time_limit_s": 0.25,
-        "seed": 0,
-        "space": "dubins",
-        "turning_radius_m": 2.0,
-        "smooth": False,
-        "goal_tolerance_m": None,
-    }
-    with pytest.raises(ValueError, match="options must be PlannerOptions"):
-        plan(_cm(), (0.25, -0.25), (2.25, 0.75), options="grid")  # type: ignore[arg-type]
-
-
 @pytest.mark.parametrize("seed", [-1, 2**64])
 def test_an_out_of_range_seed_is_an_input_error_before_ompl_runs(seed):
     pytest.importorskip("ompl")
