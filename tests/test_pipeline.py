@@ -1,5 +1,6 @@
 """plan_from_frame: one frame → prediction, costmaps, goal, path; failures vs bad input."""
 
+import json
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -8,7 +9,14 @@ import numpy as np
 import pytest
 
 import sevnav
-from sevnav.costmap import CameraModel, CostModel, GroundProjector, cautious_probs, inflate
+from sevnav.costmap import (
+    CameraModel,
+    CostModel,
+    GroundProjector,
+    Sampling,
+    cautious_probs,
+    inflate,
+)
 from sevnav.pipeline import (
     FrameCostmap,
     FramePlan,
@@ -16,7 +24,7 @@ from sevnav.pipeline import (
     costmap_from_probabilities,
     plan_from_frame,
 )
-from sevnav.planning import default_goal, path_cost
+from sevnav.planning import PlannerOptions, default_goal, path_cost, plan
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -48,7 +56,7 @@ def demo():
 def _run(demo, seg=None, **kw):
     seg = seg or OracleSegmenter(demo.levels)
     kw.setdefault("projector", demo.projector)
-    kw.setdefault("planner", "grid")
+    kw.setdefault("options", PlannerOptions("grid"))
     return plan_from_frame(demo.image, demo.camera, seg, **kw)
 
 
@@ -89,19 +97,37 @@ def test_fields_and_timings(demo):
 
 
 def test_samples_reach_the_segmenter_and_bad_options_fail_before_it(demo):
-    seg = OracleSegmenter(demo.levels)
-    _run(demo, seg, samples=4)
+    seg = SpreadSegmenter(demo.levels)
+    _run(demo, seg, sampling=Sampling(4))
     assert seg.calls[-1][1] == 4
     for kw, needle in [
-        ({"planner": "astar"}, "unknown planner"),
+        ({"options": "grid"}, "options must be PlannerOptions"),
         ({"robot_radius": -0.1}, "robot_radius"),
         ({"robot_radius": float("nan")}, "robot_radius"),
-        ({"samples": 0}, "samples"),
+        ({"sampling": 4}, "sampling must be a Sampling"),
     ]:
         calls = len(seg.calls)
         with pytest.raises(ValueError, match=needle):
             _run(demo, seg, **kw)
         assert len(seg.calls) == calls
+    for make, needle in [
+        (lambda: PlannerOptions("astar"), "unknown planner"),
+        (lambda: Sampling(0), "samples must be an int in \\[1, 64\\]"),
+        (lambda: Sampling(65), "samples must be an int in \\[1, 64\\]"),
+        (lambda: Sampling(2.0), "samples must be an int"),
+    ]:
+        with pytest.raises(ValueError, match=needle):
+            make()
+
+
+def test_plan_from_frame_plans_as_plan_does_on_its_costmap(demo):
+    """One composer: the frame's plan is plan() on the frame's costmap, goal and all."""
+    model = CostModel(length_weight=0.3)
+    options = PlannerOptions("grid", smooth=True)
+    result = _run(demo, options=options, cost_model=model, robot_radius=0.5)
+    direct = plan(result.costmap, options=options, cost_model=model, robot_radius=0.5)
+    np.testing.assert_array_equal(result.path.waypoints, direct.waypoints)
+    assert result.path.cost == direct.cost and result.goal == tuple(direct.waypoints[-1])
 
 
 def test_cost_model_flows_through_projection_goal_and_planning(demo):
@@ -123,7 +149,8 @@ def test_pipeline_builds_a_projector_scaled_to_the_image(demo):
     small = demo.camera.scaled_to((180, 320))
     levels = cv2.resize(demo.levels, (320, 180), interpolation=cv2.INTER_NEAREST)
     image = np.zeros((180, 320, 3), np.uint8)
-    result = plan_from_frame(image, demo.camera, OracleSegmenter(levels), planner="grid")
+    seg = OracleSegmenter(levels)
+    result = plan_from_frame(image, demo.camera, seg, options=PlannerOptions("grid"))
     assert result.projector.image_size == (180, 320)
     np.testing.assert_allclose(result.projector.camera.K, small.K)
     assert result.solved
@@ -192,7 +219,7 @@ def test_costmap_from_frame_is_the_plan_costmap_before_inflation(demo):
     np.testing.assert_array_equal(frame.probs, OracleSegmenter(demo.levels).probs)
     planned = plan_from_frame(
         demo.image, demo.camera, OracleSegmenter(demo.levels), cost_model=model,
-        planner="grid", robot_radius=0.5,
+        options=PlannerOptions("grid"), robot_radius=0.5,
     )  # fmt: skip
     np.testing.assert_array_equal(frame.costmap.cost, planned.costmap.cost)
     np.testing.assert_array_equal(frame.costmap.lethal, planned.costmap.lethal)
@@ -205,26 +232,109 @@ def test_caution_projects_the_cautious_probabilities_of_the_samples(demo):
     cautious = demo.projector.costmap(cautious_probs(d.probs, d.std, 1.0))
     mean = demo.projector.costmap(d.probs)
     assert cautious.lethal.sum() > mean.lethal.sum()  # σ = 0.6 > 0.5: the left third is lethal
-    for kw, expected in [
-        ({"samples": 4, "caution": 1.0}, cautious),
-        ({"samples": 4}, mean),  # no caution: the mean of the samples
-        ({"caution": 1.0}, mean),  # one pass has no spread: the caution does not apply
+    for sampling, expected in [
+        (Sampling(4, caution=1.0), cautious),
+        (Sampling(4), cautious),  # the default caution is k = 1, as in every entry point
+        (Sampling(4, caution=None), mean),  # no caution: the mean of the samples
+        (Sampling(1, caution=1.0), mean),  # one pass has no spread: the caution does not apply
     ]:
-        got = costmap_from_frame(demo.image, demo.camera, seg, projector=demo.projector, **kw)
+        got = costmap_from_frame(
+            demo.image, demo.camera, seg, projector=demo.projector, sampling=sampling
+        )
         np.testing.assert_array_equal(got.costmap.lethal, expected.lethal)
         np.testing.assert_array_equal(got.costmap.cost, expected.cost)
-    result = _run(demo, seg, samples=4, caution=1.0)  # plan_from_frame plans on it
+    result = _run(demo, seg, sampling=Sampling(4))  # plan_from_frame plans on it
     np.testing.assert_array_equal(result.costmap.lethal, cautious.lethal)
+    np.testing.assert_array_equal(result.probs, cautious_probs(d.probs, d.std, 1.0))
 
 
 def test_bad_caution_fails_before_perception_and_a_spread_is_needed(demo):
     seg = SpreadSegmenter(demo.levels)
     for caution in (-0.5, float("nan"), float("inf"), True, "1"):
         with pytest.raises(ValueError, match="caution must be a finite number"):
-            _run(demo, seg, samples=4, caution=caution)
+            _run(demo, seg, sampling=Sampling(4, caution=caution))
     assert seg.calls == []
     no_spread = OracleSegmenter(demo.levels)  # its prediction has no std
     with pytest.raises(ValueError, match="needs the MC-dropout spread"):
-        _run(demo, no_spread, samples=4, caution=1.0)
+        _run(demo, no_spread, sampling=Sampling(4))
     with pytest.raises(ValueError, match="must be a GroundProjector"):
         costmap_from_probabilities(no_spread.probs, demo.camera)
+
+
+class _UnsureSegmenter:
+    """Deterministic MC 'samples': P(impossible) rises to the right, σ grows from the bottom.
+
+    Where ``p̄1 + σ1`` passes 0.5 but ``p̄1`` does not, the default caution (k = 1) makes a
+    cell lethal that the mean of the samples leaves free.
+    """
+
+    input_size = (32, 64)
+
+    def __init__(self):
+        self.calls = []
+
+    def predict(self, image, samples=1):
+        self.calls.append(samples)
+        h, w = image.shape[:2]
+        p1 = np.broadcast_to(np.linspace(0.05, 0.45, w, dtype=np.float32), (h, w))
+        probs = np.stack([p1, 0.5 * (1.0 - p1), 0.5 * (1.0 - p1)]).astype(np.float32)
+        sigma = np.broadcast_to(np.linspace(0.0, 0.2, h, dtype=np.float32)[:, None], (h, w))
+        std = np.stack([sigma, 0.5 * sigma, sigma]) if samples > 1 else None
+        levels = np.full((h, w), 3, np.uint8)
+        return SimpleNamespace(probs=probs, levels=levels, expected=None, std=std)
+
+
+def test_samples_8_give_one_costmap_through_every_entry_point(tmp_path, monkeypatch):
+    """plan_from_frame, costmap_from_frame, the env's ModelPredictor, the bag's stream, the CLI."""
+    pytest.importorskip("torch")  # the model predictor seeds torch's generator with samples > 1
+    pytest.importorskip("ompl")
+    import sevnav.pipeline
+    from sevnav.cli.plan_from_image import main
+    from sevnav.perception import Segmenter
+    from sevnav.sim_env.predictors import ModelPredictor
+    from sevnav.sim_env.scoring import ground_truth_costmap
+
+    image = np.full((120, 200, 3), 90, np.uint8)
+    path = tmp_path / "frame.png"
+    cv2.imwrite(str(path), image)
+    seg = _UnsureSegmenter()
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, weights=None: seg))
+    seen = []
+    real = sevnav.pipeline.plan_from_frame
+
+    def spy(*args, **kwargs):
+        seen.append((args[1], kwargs["projector"], real(*args, **kwargs)))
+        return seen[-1][2]
+
+    monkeypatch.setattr(sevnav.pipeline, "plan_from_frame", spy)
+    assert main([str(path), "--samples", "8", "--planner", "grid", "--out", str(tmp_path)]) in (
+        0,
+        1,
+    )
+    camera, projector, from_cli = seen[0]
+    assert seg.calls == [8]
+    sampling = Sampling(8)  # the one default caution, k = 1
+    costmaps = {
+        "cli": from_cli.costmap,
+        "plan_from_frame": real(image, camera, seg, sampling=sampling, projector=projector).costmap,
+        "costmap_from_frame": costmap_from_frame(
+            image, camera, seg, sampling=sampling, projector=projector
+        ).costmap,
+    }
+    frame = SimpleNamespace(image=image, levels=np.full(image.shape[:2], 3, np.uint8), name="f")
+    gt = ground_truth_costmap(projector.project_labels(frame.levels), projector.spec)
+    costmaps["model_predictor"] = ModelPredictor(seg, sampling).costmap(frame, projector, gt)
+    from sevnav.stream import FrameStream  # sevnav bag's per-frame step
+
+    costmaps["bag_stream"] = (
+        FrameStream(seg, sampling=sampling).process(image, camera, projector).costmap
+    )
+    reference = costmaps.pop("cli")
+    for name, cm in costmaps.items():
+        np.testing.assert_array_equal(cm.cost, reference.cost, err_msg=name)
+        np.testing.assert_array_equal(cm.lethal, reference.lethal, err_msg=name)
+    mean = costmap_from_frame(
+        image, camera, seg, sampling=Sampling(8, caution=None), projector=projector
+    ).costmap
+    assert mean.lethal.sum() < reference.lethal.sum()  # the caution took part
+    assert json.loads((tmp_path / "frame_plan.json").read_text())["parameters"]["caution"] == 1.0

@@ -6,9 +6,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sevnav.costmap import CameraModel, CostModel, GridSpec, cautious_probs
+from sevnav.costmap import CameraModel, CostModel, GridSpec, Sampling, cautious_probs
 from sevnav.pipeline import costmap_from_frame
-from sevnav.stream import FrameStream, FusedWindow, PlanSettings, predict_ahead
+from sevnav.planning import PlannerOptions
+from sevnav.stream import FrameStream, FusedWindow, predict_ahead
 
 H, W = 48, 64
 GRID = GridSpec.from_ranges(0.1, (0.0, 8.0), (-4.0, 4.0))
@@ -98,7 +99,7 @@ def test_a_looser_lethal_probability_adds_the_same_cells_to_both_grids():
 
 def test_samples_with_caution_reach_the_fused_grid():
     cam = _camera()
-    stream = _stream(samples=4, caution=2.0)
+    stream = _stream(sampling=Sampling(4, caution=2.0))
     record = stream.process(IMAGE, cam, stream.projector(cam), pose=(0.0, 0.0, 0.0))
     assert stream.segmenter.calls == [4]
     spread = np.full_like(_probs(), 0.1)
@@ -112,7 +113,7 @@ def test_samples_with_caution_reach_the_fused_grid():
 def test_planning_records_the_path_and_fuses_the_same_probabilities():
     pytest.importorskip("ompl")
     cam = _camera()
-    stream = _stream(samples=4, caution=1.0, plan=PlanSettings("grid", 0.25, 0, smooth=False))
+    stream = _stream(sampling=Sampling(4, caution=1.0), plan=PlannerOptions("grid"))
     record = stream.process(IMAGE, cam, stream.projector(cam), pose=(0.5, -0.2, 0.1))
     assert record.planned and record.path is not None and record.failure is None
     assert record.waypoints.shape[1] == 2 and record.headings is None

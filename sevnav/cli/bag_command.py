@@ -47,11 +47,12 @@ from typing import TYPE_CHECKING, Any
 
 from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_from_args
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
-from sevnav.cli.planner_options import check_planner_options
-from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
+from sevnav.cli.planner_options import check_planner_options, planner_options_from_args
+from sevnav.cli.sampling import add_sampling_arguments, caution_from_args, sampling_from_args
 from sevnav.errors import InputError
+from sevnav.planning import PlannerOptions
 from sevnav.rosbag.messages import TOPICS
-from sevnav.stream import FusedWindow, PlanSettings
+from sevnav.stream import FusedWindow
 
 if TYPE_CHECKING:
     from sevnav.costmap import CameraModel, GroundProjector
@@ -63,7 +64,7 @@ if TYPE_CHECKING:
 __all__ = ["FUSED", "PLANNER", "TOPICS", "add_arguments", "run"]
 
 FUSED = FusedWindow(size_m=(40.0, 40.0), resolution=0.1, decay=0.9)
-PLANNER = PlanSettings(planner="bitstar", time_limit=0.25, seed=0)
+PLANNER = PlannerOptions(smooth=True)  # BIT*, 0.25 s, seed 0: the commands' defaults
 
 _log = logging.getLogger(__name__)
 
@@ -156,7 +157,9 @@ def _settings(
     args: argparse.Namespace, setup: BagSetup, segmenter: Segmenter, stream: FrameStream
 ) -> dict[str, Any]:
     grid, plan = stream.grid, stream.plan
-    planner = None if plan is None else {k: v for k, v in asdict(plan).items() if k != "smooth"}
+    planner = (
+        None if plan is None else {k: getattr(plan, k) for k in ("planner", "time_limit", "seed")}
+    )
     return {
         "input": str(args.input),
         "every": args.every,
@@ -237,12 +240,11 @@ def run(args: argparse.Namespace) -> int:
         from sevnav.perception import Segmenter
 
         segmenter = Segmenter.load(args.weights)
-        planner = PlanSettings(args.planner, args.time_limit, args.seed, not args.no_smooth)
+        planner = planner_options_from_args(args, smooth=not args.no_smooth)
         stream = FrameStream(
             segmenter,
             cost_model=cost_model_from_args(args),
-            samples=args.samples,
-            caution=caution_from_args(args),
+            sampling=sampling_from_args(args),
             plan=planner if args.plan else None,
             fused=FUSED if setup.motion is not None else None,
             base_frame=setup.base_frame,
