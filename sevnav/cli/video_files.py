@@ -110,7 +110,7 @@ def _check_size(capture: Any, path: Path) -> None:
     h = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
     if w * h > MAX_DECODED_PIXELS:
         raise InputError(
-            f"{path} is a video of {w}×{h} px ({w * h / 1e6:.0f} MP) frames; sevnav reads "
+            f"{path} is a video of {w}x{h} px ({w * h / 1e6:.0f} MP) frames; sevnav reads "
             f"frames up to {MAX_DECODED_PIXELS / 1e6:.0f} MP"
         )
 

@@ -273,7 +273,7 @@ def _decode(
         kind = "progressive JPEG" if progressive else fmt
         limit = MAX_DECODED_PIXELS * (64 if fmt == "JPEG" and not progressive else 1)
         raise InputError(
-            f"{name} is {full[1]}×{full[0]} px ({full[0] * full[1] / 1e6:.0f} MP); sevnav reads "
+            f"{name} is {full[1]}x{full[0]} px ({full[0] * full[1] / 1e6:.0f} MP); sevnav reads "
             f"{kind} frames up to {limit / 1e6:.0f} MP"
         )
     if fmt == "PNG":

@@ -72,10 +72,10 @@ def _pixels(msg: Any, channels: int, depth: int) -> NDArray[Any]:
     """``(H, W, C)`` array of the message's pixels, padding dropped, native byte order."""
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     if h <= 0 or w <= 0:
-        raise InputError(f"image message has no pixels ({w}×{h}, w×h)")
+        raise InputError(f"image message has no pixels ({w}x{h}, w x h)")
     if h * w > MAX_DECODED_PIXELS:
         raise InputError(
-            f"image message of {w}×{h} px ({h * w / 1e6:.0f} MP); sevnav reads frames up to "
+            f"image message of {w}x{h} px ({h * w / 1e6:.0f} MP); sevnav reads frames up to "
             f"{MAX_DECODED_PIXELS / 1e6:.0f} MP"
         )
     row = w * channels * depth
@@ -85,7 +85,7 @@ def _pixels(msg: Any, channels: int, depth: int) -> NDArray[Any]:
     )
     if step < row or data.size < step * (h - 1) + row:
         raise InputError(
-            f"image message of {w}×{h} {msg.encoding} needs a row step >= {row} bytes and "
+            f"image message of {w}x{h} {msg.encoding} needs a row step >= {row} bytes and "
             f"{step * (h - 1) + row} bytes of data, got step {step} and {data.size} bytes"
         )
     rows = np.lib.stride_tricks.as_strided(data, (h, row), (step, 1))

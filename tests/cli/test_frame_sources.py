@@ -112,7 +112,7 @@ def test_a_jpeg_bomb_exits_2_in_a_bounded_address_space(tmp_path, run_plan_from_
     run = run_plan_from_image(tmp_path / "bomb.jpg", "--out", tmp_path, limit_bytes=6 << 30)
     assert run.returncode == 2, run.stderr
     (line,) = run.stderr.decode().splitlines()
-    assert "bomb.jpg is 32000×32000 px (1024 MP)" in line
+    assert "bomb.jpg is 32000x32000 px (1024 MP)" in line
 
 
 def test_in_a_sequence_a_damaged_frame_is_skipped_and_counted(tmp_path):

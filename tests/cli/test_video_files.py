@@ -76,5 +76,5 @@ def test_frames_are_fitted_to_the_frame_side(tmp_path):
 
 def test_a_video_beyond_the_pixel_limit_is_refused_from_its_container(tmp_path, monkeypatch):
     monkeypatch.setattr(video_files, "MAX_DECODED_PIXELS", 3000)  # 48 × 64 = 3072 px
-    with pytest.raises(ValueError, match=r"clip\.mp4 is a video of 64×48 px \(0 MP\) frames"):
+    with pytest.raises(ValueError, match=r"clip\.mp4 is a video of 64x48 px \(0 MP\) frames"):
         next(read_video(_video(tmp_path / "clip.mp4", 2)))

@@ -82,7 +82,7 @@ def test_a_png_header_claiming_400_mp_is_refused_before_decoding(tmp_path, monke
     with pytest.raises(InputError) as info:
         read_frame(path)
     assert str(path) in str(info.value)
-    assert "20000×20000 px (400 MP); sevnav reads PNG frames up to 100 MP" in str(info.value)
+    assert "20000x20000 px (400 MP); sevnav reads PNG frames up to 100 MP" in str(info.value)
     assert frame_size(path) == (20000, 20000)
     assert MAX_DECODED_PIXELS == 100_000_000
 
@@ -183,7 +183,7 @@ def test_a_progressive_jpeg_counts_at_its_full_size(monkeypatch):
     bomb = _declaring(small, 32000, 32000)
     assert image_files.image_header(bomb, "x").progressive
     monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded a refused frame"))
-    with pytest.raises(InputError, match="32000×32000 px .* progressive JPEG frames up to 100 MP"):
+    with pytest.raises(InputError, match="32000x32000 px .* progressive JPEG frames up to 100 MP"):
         decode_frame(bomb, name="bomb.jpg")
     baseline = _declaring(_jpeg(np.zeros((64, 64, 3), np.uint8)), 32000, 32000)
     assert not image_files.image_header(baseline, "x").progressive  # decodable at 1/8

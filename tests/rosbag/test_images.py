@@ -166,7 +166,7 @@ def test_a_raw_image_beyond_the_pixel_limit_is_refused_before_any_conversion():
     msg = SimpleNamespace(
         height=20000, width=20000, encoding="rgb8", is_bigendian=0, step=60000, data=b"\0" * 16
     )
-    with pytest.raises(ValueError, match=r"20000×20000 px \(400 MP\); sevnav reads frames up to"):
+    with pytest.raises(ValueError, match=r"20000x20000 px \(400 MP\); sevnav reads frames up to"):
         decode_image(msg)
 
 
@@ -196,5 +196,5 @@ def test_a_compressed_png_bomb_is_refused_from_its_header(monkeypatch):
     data = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b"")
     monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded a refused frame"))
     msg = SimpleNamespace(format="png", data=np.frombuffer(data, np.uint8))
-    with pytest.raises(ValueError, match="format 'png'.* 20000×20000 px .* up to 100 MP"):
+    with pytest.raises(ValueError, match="format 'png'.* 20000x20000 px .* up to 100 MP"):
         decode_compressed_image(msg)

@@ -112,7 +112,7 @@ def _checked_label(path: Path) -> bytes:
     h, w = header.size
     if h * w > MAX_LABEL_PIXELS:
         raise InputError(
-            f"{path}: label of {w}×{h} px ({h * w / 1e6:.0f} MP); sevnav reads labels up to "
+            f"{path}: label of {w}x{h} px ({h * w / 1e6:.0f} MP); sevnav reads labels up to "
             f"{MAX_LABEL_PIXELS / 1e6:.0f} MP and never resizes them (a resized id is another "
             "class)"
         )

@@ -123,7 +123,7 @@ def test_a_label_beyond_the_pixel_limit_is_refused_from_its_header(tmp_path, mon
     path = _png_chunks(tmp_path / "big.png", 8000, 6000, with_idat=False)
     monkeypatch.setattr(cv2, "imdecode", lambda *a: pytest.fail("decoded a refused label"))
     for coding in ("id", "palette", "colour"):
-        with pytest.raises(ValueError, match=r"big.png: label of 8000×6000 px \(48 MP\)") as info:
+        with pytest.raises(ValueError, match=r"big.png: label of 8000x6000 px \(48 MP\)") as info:
             read_label(path, coding)
         assert "never resizes" in str(info.value)
     assert reading.MAX_LABEL_PIXELS == 25_000_000
