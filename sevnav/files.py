@@ -1,11 +1,16 @@
-"""Writing files safely: atomic replacement, UTF-8 text, JSON-safe values, a folder lock.
+"""Writing files safely: atomic replacement, new outputs, UTF-8 text, JSON-safe values, a lock.
 
 Imports nothing of ours, so every part may use it. An atomic write goes to a temporary file with a
 unique name in the target's own folder (so two processes writing into one folder never share
 one, and ``os.replace`` stays on one file system), then replaces the target in one step. When
 anything fails — a full disk, no permission, an interrupt — the temporary file is removed and
 the target keeps its old content (or stays absent): no ``.tmp`` leftovers, no zero-byte outputs.
-Text is always UTF-8, whatever the locale.
+Text is always UTF-8, whatever the locale. Replacing a path that is a symbolic link replaces
+the link, never what it points to; nothing here writes through a link it did not make.
+
+:func:`new_output` builds a new file or folder (a bag) under a temporary sibling name and moves
+it into place when it is complete, never over something that exists; a run killed meanwhile
+leaves only its temporary sibling, which the next run on that path removes.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import contextlib
 import errno
 import math
 import os
+import shutil
 import uuid
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -24,6 +30,7 @@ __all__ = [
     "atomic_path",
     "json_safe",
     "lock_folder",
+    "new_output",
     "open_atomic",
     "write_atomic",
 ]
@@ -171,6 +178,8 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
     Raises:
         FolderInUseError: Another process holds the lock; the message names the folder and
             the other process.
+        OSError: The lock file cannot be opened (a symbolic link there is refused, never
+            followed).
     """
     path = Path(folder)
     path.mkdir(parents=True, exist_ok=True)
@@ -180,7 +189,14 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
         yield path
         return
     lock = path / LOCK_NAME
-    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as exc:
+        if lock.is_symlink():
+            raise OSError(
+                exc.errno, "is a symbolic link; sevnav never writes through a link", str(lock)
+            ) from None
+        raise
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -196,3 +212,99 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
         yield path
     finally:
         os.close(fd)  # releases the lock
+
+
+PARTIAL = ".partial"
+"""Suffix of the temporary sibling of a :func:`new_output` being written."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _remove_stale(target: Path) -> None:
+    """Remove the temporary siblings of ``target`` left by runs that no longer exist."""
+    prefix = f".{target.name}."
+    for sibling in target.parent.iterdir():
+        name = sibling.name
+        if not (name.startswith(prefix) and name.endswith(PARTIAL)):
+            continue
+        pid = name[len(prefix) : -len(PARTIAL)]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            shutil.rmtree(sibling, ignore_errors=True)
+
+
+def _link_or_rename(src: Path, target: Path) -> None:
+    """Move the file ``src`` to ``target`` unless ``target`` exists (a hard link is atomic)."""
+    try:
+        os.link(src, target)  # fails when the target exists: never replaced
+    except FileExistsError:
+        raise
+    except OSError as exc:  # a file system without hard links
+        if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV, errno.EMLINK):
+            raise
+        os.rename(src, target)
+
+
+def _exists_error(target: Path, detail: str) -> FileExistsError:
+    return FileExistsError(errno.EEXIST, detail, str(target))
+
+
+@contextlib.contextmanager
+def new_output(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A path to build a new file or folder at; on a clean exit it becomes ``path``.
+
+    The yielded path has ``path``'s own name, inside a temporary sibling folder
+    ``.<name>.<pid>.partial`` (so a writer that names inner files after it, as a rosbag2
+    folder does, names them right). On a clean exit it is moved to ``path`` in one step; on an
+    exception, or when ``path`` appeared meanwhile, the temporary folder is removed. Temporary
+    siblings of runs that were killed are removed when the next run starts.
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "bag"
+        >>> with new_output(out) as tmp:
+        ...     tmp.mkdir()
+        ...     _ = (tmp / "metadata.yaml").write_text("done", encoding="utf-8")
+        >>> sorted(p.name for p in out.parent.iterdir()), (out / "metadata.yaml").read_text()
+        (['bag'], 'done')
+
+    Raises:
+        FileExistsError: Something exists at ``path`` (checked first, and again at the end:
+            a concurrent run that finished first keeps its output, this one is dropped).
+        OSError: The temporary folder cannot be made (permission, full disk).
+    """
+    target = Path(path)
+    if target.exists() or target.is_symlink():
+        raise _exists_error(target, "exists already; never overwritten")
+    parent = _parent_folder(target)
+    _remove_stale(target)
+    work = parent / f".{target.name}.{os.getpid()}{PARTIAL}"
+    shutil.rmtree(work, ignore_errors=True)
+    try:
+        work.mkdir()
+    except OSError as exc:
+        raise _naming(exc, target) from None
+    inner = work / target.name
+    try:
+        yield inner
+        if target.exists() or target.is_symlink():
+            raise _exists_error(target, "was created by another run meanwhile; not replaced")
+        if inner.is_dir():
+            os.rename(inner, target)  # fails on a non-empty folder: never merged
+        else:
+            _link_or_rename(inner, target)
+    except FileExistsError as exc:
+        raise _exists_error(target, "was created by another run meanwhile; not replaced") from exc
+    except OSError as exc:
+        if exc.errno == errno.ENOTEMPTY:
+            raise _exists_error(target, "was created by another run meanwhile") from exc
+        raise _naming(exc, target) from None
+    finally:
+        shutil.rmtree(work, ignore_errors=True)

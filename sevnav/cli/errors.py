@@ -10,23 +10,38 @@ code    meaning
         input or path, never a traceback
 3       an internal error (a bug): a one-line summary; ``-v`` adds the traceback
 130     interrupted (Ctrl-C)
+143     terminated (SIGTERM): partial outputs are removed as on Ctrl-C
 ======  ==========================================================================================
+
+A run that fails on bad input prints exactly its one error line: log records (and the Python
+warnings numpy or torch raise, routed into the log) are held back for the first
+:data:`HOLD_S` seconds of a command and dropped when it exits 2; they are written when it ends
+otherwise, or as soon as it has run longer. ``-v`` writes every record at once.
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import logging
+import signal
 import sys
+import threading
+import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from typing import NoReturn
 
 __all__ = [
     "EXIT_BAD_INPUT",
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
+    "EXIT_TERMINATED",
     "EXIT_NO_PATH",
     "EXIT_NO_RESULT",
     "EXIT_OK",
+    "HOLD_S",
+    "OneLineParser",
     "error_line",
     "run_guarded",
     "setup_logging",
@@ -40,6 +55,10 @@ EXIT_NO_PATH = EXIT_NO_RESULT
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 128 + signal.SIGTERM
+
+HOLD_S = 5.0
+"""Seconds a command's log records are held back (module docstring)."""
 
 _verbose_requested = False
 
@@ -70,6 +89,73 @@ def error_line(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one line on stderr (no usage block) and exit code 2.
+
+    Subcommand parsers made by ``add_subparsers`` are of the same class, so they inherit it.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: MESSAGE (see PROG --help)`` and exit 2."""
+        text = " ".join(message.split())
+        print(f"{self.prog}: error: {text} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+class _HeldHandler(logging.Handler):
+    """Writes records to the current ``sys.stderr``; holds them while a command is young."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+        self.held: list[logging.LogRecord] = []
+        self.hold_until = 0.0  # monotonic time; 0: not holding
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if self.hold_until and not _verbose_requested and time.monotonic() < self.hold_until:
+            self.held.append(record)
+            return
+        self.let_go(keep=True)
+        self._write(record)
+
+    def _write(self, record: logging.LogRecord) -> None:
+        try:
+            sys.stderr.write(self.format(record) + "\n")
+            sys.stderr.flush()
+        except Exception:  # noqa: BLE001 - logging must never raise
+            self.handleError(record)
+
+    def let_go(self, *, keep: bool) -> None:
+        """Stop holding; write the held records (``keep``) or drop them."""
+        held, self.held, self.hold_until = self.held, [], 0.0
+        for record in held if keep else ():
+            self._write(record)
+
+
+_handler = _HeldHandler()
+
+
+class _Terminated(BaseException):
+    """Raised in the main thread on SIGTERM, so cleanups run as on Ctrl-C."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While the block runs (in the main thread), SIGTERM raises :class:`_Terminated`."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run_guarded(prog: str, fn: Callable[[], int], *, verbose: bool = False) -> int:
     """Run ``fn`` and map what it raises to the exit codes of the module docstring.
 
@@ -80,18 +166,30 @@ def run_guarded(prog: str, fn: Callable[[], int], *, verbose: bool = False) -> i
 
     Returns:
         ``fn``'s exit code, 2 for :data:`BAD_INPUT_ERRORS`, 3 for any other exception, 130 on
-        Ctrl-C. Every message is one line on stderr (an internal error's traceback follows it
-        with ``verbose``).
+        Ctrl-C, 143 on SIGTERM (which raises in ``fn`` like Ctrl-C, so its cleanups run).
+        Every message is one line on stderr (an internal error's traceback follows it with
+        ``verbose``).
     """
+    _handler.hold_until = time.monotonic() + HOLD_S
     try:
-        return fn()
+        with _sigterm_raises():
+            code = fn()
+        _handler.let_go(keep=True)
+        return code
     except KeyboardInterrupt:
+        _handler.let_go(keep=True)
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except _Terminated:
+        _handler.let_go(keep=True)
+        print(f"{prog}: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except BAD_INPUT_ERRORS as exc:
+        _handler.let_go(keep=False)  # the one line, not what led to it
         print(f"{prog}: error: {error_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as exc:  # noqa: BLE001 - the last resort: a bug
+        _handler.let_go(keep=True)
         summary = " ".join(str(exc).split())
         hint = "" if verbose else " (run with -v for the traceback)"
         print(
@@ -122,7 +220,11 @@ def setup_logging(verbose: bool | None = None) -> None:
     The command line's one runtime-wide logging setup: the root logger at INFO, sevnav's own
     loggers at DEBUG with ``verbose``; OpenCV's own log at ERROR (WARNING with ``verbose``), so
     its known benign warnings stay hidden. OMPL's messages go into ``sevnav.planning``'s log
-    (``sevnav.planning.ompl_messages``): at DEBUG, so ``verbose`` shows them.
+    (``sevnav.planning.ompl_messages``): at DEBUG, so ``verbose`` shows them. Python warnings
+    (numpy's, torch's) go into the log as ``py.warnings``, shown only with ``verbose``. Records
+    are written to stderr by a handler that holds them back while a command is young (module
+    docstring); a root logger that already has handlers (an embedding program's, pytest's)
+    keeps them and gets none.
 
     Args:
         verbose: Debug logging and the libraries' messages; ``None`` keeps what the last call
@@ -132,10 +234,13 @@ def setup_logging(verbose: bool | None = None) -> None:
     if verbose is not None:
         _verbose_requested = bool(verbose)
     verbose = _verbose_requested
-    logging.basicConfig(
-        level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
-    )
+    root = logging.getLogger()
+    if not root.handlers:
+        root.addHandler(_handler)
+        root.setLevel(logging.INFO)
     logging.getLogger("sevnav").setLevel(logging.DEBUG if verbose else logging.INFO)
+    logging.captureWarnings(True)
+    logging.getLogger("py.warnings").setLevel(logging.WARNING if verbose else logging.CRITICAL)
     try:
         import cv2
     except ImportError:  # pragma: no cover - a dependency; only the grid planner needs none

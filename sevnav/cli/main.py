@@ -11,7 +11,13 @@ import importlib
 import os
 import sys
 
-from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded, setup_logging, setup_output
+from sevnav.cli.errors import (
+    EXIT_BAD_INPUT,
+    OneLineParser,
+    run_guarded,
+    setup_logging,
+    setup_output,
+)
 
 __all__ = ["main"]
 
@@ -41,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run one subcommand; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     setup_output()
-    parser = argparse.ArgumentParser(prog="sevnav", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="sevnav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
@@ -65,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             p.set_defaults(_run=module.run)
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse prints its own one-line usage error
+    except SystemExit as exc:  # --help (0) or a one-line error (OneLineParser: 2)
         return int(exc.code or 0) and EXIT_BAD_INPUT
     setup_logging(args.verbose)
     if args.command in MODEL_COMMANDS or getattr(args, "perception", None) == "model":

@@ -12,14 +12,17 @@ replay hands its last message to late subscribers: in a ROS 1 bag its connection
 ``transient_local``, keep the last 1, as tf2's static broadcaster offers it), which
 ``ros2 bag play`` takes as the topic's QoS.
 
-A bag that fails while it is written is removed, so a bag on disk is always complete.
+A bag is written under a temporary sibling name and moved into place when it is complete
+(:func:`sevnav.files.new_output`), so a bag at the output path is always whole: one that fails
+while it is written is removed, one killed meanwhile (SIGKILL, power loss) leaves only a hidden
+``.<name>.<pid>.partial`` folder, which the next run on that path removes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
-import shutil
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
@@ -27,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 
 from sevnav.errors import InputError
+from sevnav.files import new_output
 from sevnav.rosbag.messages import COSTMAP_METADATA_MSG, COSTMAP_MSG, TF_MESSAGE
 
 if TYPE_CHECKING:
@@ -131,6 +135,8 @@ class BagWriter:
 
     Raises:
         ValueError: Something already exists at ``path`` (never overwritten).
+        FileExistsError: On leaving the context: another run created ``path`` meanwhile (its
+            bag is kept, this one dropped).
     """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
@@ -138,6 +144,7 @@ class BagWriter:
         if self.path.exists() or self.path.is_symlink():
             raise InputError(f"output {self.path} exists already; sevnav bag never overwrites")
         self.ros_version = 1 if self.path.suffix == ".bag" else 2
+        self._output: contextlib.ExitStack | None = None
         self._writer: Any = None
         self._store: Typestore | None = None
         self._connections: dict[str, tuple[str, bool, Connection]] = {}
@@ -148,35 +155,38 @@ class BagWriter:
         from rosbags.rosbag2 import StoragePlugin
         from rosbags.rosbag2 import Writer as Writer2
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        if self.ros_version == 1:
-            self._store = ros1_typestore()
-            self._writer = Writer1(self.path)
-        else:
-            self._store = ros2_typestore()
-            self._writer = Writer2(
-                self.path, version=ROS2_VERSION, storage_plugin=StoragePlugin.MCAP
-            )
-        self._writer.open()
+        with contextlib.ExitStack() as stack:
+            work = stack.enter_context(new_output(self.path))
+            if self.ros_version == 1:
+                self._store = ros1_typestore()
+                writer: Any = Writer1(work)
+            else:
+                self._store = ros2_typestore()
+                writer = Writer2(work, version=ROS2_VERSION, storage_plugin=StoragePlugin.MCAP)
+            writer.open()
+            self._writer, self._output = writer, stack.pop_all()
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, *rest: object) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any
+    ) -> None:
         writer, self._writer = self._writer, None
-        if writer is None:
-            return
-        if exc_type is None:
-            for key, value in self._custom.items() if self.ros_version == 2 else ():
-                writer.set_custom_data(key, value)
-            writer.close()
+        output, self._output = self._output, None
+        if writer is None or output is None:
             return
         try:
+            if exc_type is None:
+                for key, value in self._custom.items() if self.ros_version == 2 else ():
+                    writer.set_custom_data(key, value)
             writer.close()
-        finally:
+        except BaseException as failure:
+            output.__exit__(type(failure), failure, failure.__traceback__)  # removes it
+            if exc_type is None:
+                raise
+            return  # the first error is the one to report
+        if exc_type is not None:
             _log.info("removing the incomplete output %s", self.path)
-            if self.path.is_dir():
-                shutil.rmtree(self.path, ignore_errors=True)
-            else:
-                self.path.unlink(missing_ok=True)
+        output.__exit__(exc_type, exc, tb)  # moves the whole bag into place, or removes it
 
     def supports(self, msgtype: str) -> bool:
         """Whether this bag's ROS version knows ``msgtype`` (``nav2_msgs`` is ROS 2 only)."""
