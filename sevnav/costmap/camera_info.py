@@ -5,6 +5,10 @@ A ROS ``camera_info`` YAML file (as ``camera_calibration_parsers`` writes it) ho
 ``distortion_coefficients`` (D), ``rectification_matrix`` (R, 3×3) and ``projection_matrix``
 (P, 3×4), each matrix as ``{rows, cols, data}`` with ``data`` row-major.
 
+A ``sensor_msgs/CameraInfo`` message (ROS 1 ``K``/``D``/``R``/``P`` or ROS 2 ``k``/``d``/...)
+holds the same fields; :func:`camera_info_from_message` reads it with the same rules, so a
+calibration a file may hold (a fisheye, say) is read the same from a bag.
+
 Two ways to read it (:func:`read_camera_info`):
 
 * **raw frames** (the default): K and D describe the distorted image; D is interpreted by
@@ -30,7 +34,7 @@ from numpy.typing import NDArray
 
 from sevnav.errors import InputError
 
-__all__ = ["CameraInfo", "checked_distortion", "read_camera_info"]
+__all__ = ["CameraInfo", "camera_info_from_message", "checked_distortion", "read_camera_info"]
 
 FISHEYE_MODEL = "equidistant"
 STANDARD_MODELS = ("plumb_bob", "rational_polynomial")
@@ -179,3 +183,37 @@ def read_camera_info(
         except ValueError as exc:
             raise InputError(f"{path}: {exc}") from exc
     return CameraInfo((h, w), K, dist, model, R.T.copy())
+
+
+def _message_field(msg: Any, name: str) -> Any:
+    """A CameraInfo field by its ROS 2 name, or its ROS 1 upper-case name."""
+    return getattr(msg, name) if hasattr(msg, name) else getattr(msg, name.upper())
+
+
+def camera_info_from_message(msg: Any, source: str, *, rectified: bool = False) -> CameraInfo:
+    """Interpret a ``sensor_msgs/CameraInfo`` message by the rules of :func:`read_camera_info`.
+
+    Args:
+        msg: The message (ROS 1 or ROS 2 field names), as ``rosbags`` or ``rclpy`` give it.
+        source: What the message is, for messages (``"/cam/camera_info of in.bag"``).
+        rectified: Read the calibration of rectified frames (P, no distortion).
+
+    Returns:
+        The calibration; ``camera_from_optical`` is the identity (``R`` is not read: a bag
+        places the frames by their own ``frame_id`` in TF).
+
+    Raises:
+        ValueError: Missing or malformed fields, or an unsupported distortion model.
+    """
+    try:
+        data = {
+            "image_width": int(msg.width),
+            "image_height": int(msg.height),
+            "camera_matrix": list(_message_field(msg, "k")),
+            "distortion_model": str(msg.distortion_model),
+            "distortion_coefficients": list(_message_field(msg, "d")),
+            "projection_matrix": list(_message_field(msg, "p")),
+        }
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise InputError(f"{source} is not a sensor_msgs/CameraInfo ({exc})") from exc
+    return read_camera_info(data, source, rectified=rectified)

@@ -14,6 +14,7 @@ Convention:
 from __future__ import annotations
 
 import os
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -100,9 +101,33 @@ class Odometry:
     track: PoseTrack
 
 
-def _bag_error(path: Path, exc: Exception) -> ValueError:
+_DAMAGE = (
+    struct.error,  # a truncated or altered record
+    EOFError,
+    KeyError,  # a connection or type the bag does not define
+    IndexError,
+    UnicodeDecodeError,  # a name or string that is not UTF-8
+    RecursionError,  # a message definition that contains itself
+    OverflowError,
+    ValueError,
+    AssertionError,
+)
+"""What ``rosbags`` raises on a damaged bag besides its own reader errors."""
+
+
+def _reader_errors() -> tuple[type[BaseException], ...]:
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Reader1Error
+    from rosbags.rosbag2 import ReaderError as Reader2Error
+
+    return (AnyReaderError, Reader1Error, Reader2Error, *_DAMAGE)
+
+
+def _bag_error(path: Path, exc: BaseException) -> InputError:
     text = " ".join(str(exc).split()) or exc.__class__.__name__
-    return ValueError(f"cannot read the bag {path}: {text}")
+    if isinstance(exc, RecursionError):
+        text = "a message definition contains itself"
+    return InputError(f"cannot read the bag {path} (damaged or not a bag): {text}")
 
 
 class BagReader:
@@ -124,16 +149,14 @@ class BagReader:
         self._reader: AnyReader | None = None
 
     def __enter__(self) -> BagReader:
-        from rosbags.highlevel import AnyReader, AnyReaderError
-        from rosbags.rosbag1 import ReaderError as Reader1Error
-        from rosbags.rosbag2 import ReaderError as Reader2Error
+        from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
 
         try:
             reader = AnyReader([self.path], default_typestore=get_typestore(Stores.LATEST))
             reader.open()
-        except (AnyReaderError, Reader1Error, Reader2Error, EOFError, KeyError) as exc:
-            raise _bag_error(self.path, exc) from exc
+        except _reader_errors() as exc:
+            raise _bag_error(self.path, exc) from None
         self._reader = reader
         return self
 
@@ -168,16 +191,21 @@ class BagReader:
         """``(log_time_ns, message)`` of every message on ``topic``, in recording order.
 
         Raises:
-            ValueError: A message that cannot be deserialised.
+            ValueError: A record or message that cannot be read or deserialised (a damaged
+                bag: truncated, altered, or with a message definition that contains itself).
         """
-        from rosbags.highlevel import AnyReaderError
-
         connections = [c for c in self.reader.connections if c.topic == topic]
-        try:
-            for connection, log_time, raw in self.reader.messages(connections=connections):
-                yield int(log_time), self.reader.deserialize(raw, connection.msgtype)
-        except AnyReaderError as exc:
-            raise _bag_error(self.path, exc) from exc
+        messages = self.reader.messages(connections=connections)
+        errors = _reader_errors()
+        while True:
+            try:
+                connection, log_time, raw = next(messages)
+                message = self.reader.deserialize(raw, connection.msgtype)
+            except StopIteration:
+                return
+            except errors as exc:
+                raise _bag_error(self.path, exc) from None
+            yield int(log_time), message
 
     # -- typed readers --------------------------------------------------------------------------
 
@@ -194,7 +222,7 @@ class BagReader:
             try:
                 image = decode_compressed_image(msg) if compressed else decode_image(msg)
             except ValueError as exc:
-                raise InputError(f"{topic} message {index}: {exc}") from exc
+                raise InputError(f"{self.path}: {topic} message {index}: {exc}") from exc
             stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
             yield BagFrame(index, stamp, log_time, frame_name(msg.header.frame_id), image)
 

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.costmap import CameraModel
+from sevnav.costmap.camera_info import camera_info_from_message
 from sevnav.errors import InputError
 from sevnav.rosbag.reading import CAMERA_INFO, IMAGE_TYPES, ODOMETRY, BagReader
 from sevnav.rosbag.transforms import PoseTrack, TransformTree
@@ -49,7 +50,6 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 _TRANSPORTS = {"compressed", "compressedDepth", "theora", "zstd", "ffmpeg"}
-_OPENCV_MODELS = {"", "plumb_bob", "rational_polynomial"}
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,8 @@ class Intrinsics:
         cx: Principal point u [px].
         cy: Principal point v [px].
         distortion: OpenCV coefficients (empty = none).
+        distortion_model: How ``distortion`` is read (``plumb_bob``, ``rational_polynomial``
+            or ``equidistant``).
     """
 
     image_size: tuple[int, int]
@@ -71,42 +73,63 @@ class Intrinsics:
     cx: float
     cy: float
     distortion: tuple[float, ...] = ()
+    distortion_model: str = "plumb_bob"
 
     @classmethod
-    def from_camera_info(cls, msg: Any, *, rectified: bool = False) -> Intrinsics:
+    def from_camera_info(
+        cls, msg: Any, *, rectified: bool = False, source: str = "CameraInfo"
+    ) -> Intrinsics:
         """Intrinsics of a ``sensor_msgs/CameraInfo`` (ROS 1 ``K``/``D``/``P`` or ROS 2 ``k``...).
 
+        Read by :func:`sevnav.costmap.camera_info.camera_info_from_message`, the rules of a
+        camera_info file (``plumb_bob``, ``rational_polynomial``, ``equidistant``). For
+        rectified frames, ``P``'s intrinsics without distortion; ``R`` is not applied (the
+        mounting comes from the images' own frame in TF).
+
         Raises:
-            ValueError: An uncalibrated message (``K`` all zero), or a distortion model other
-                than ``plumb_bob`` / ``rational_polynomial`` with non-zero coefficients.
+            ValueError: An uncalibrated message (``K`` all zero), or a distortion model or
+                coefficients the camera_info rules refuse.
         """
-        k = np.asarray(_field(msg, "k"), dtype=np.float64).reshape(3, 3)
-        p = np.asarray(_field(msg, "p"), dtype=np.float64).reshape(3, 4)
-        d = tuple(float(v) for v in _field(msg, "d"))
-        if not k.any():
+        if not np.asarray(_field(msg, "k"), dtype=np.float64).any():
             raise InputError("the CameraInfo is uncalibrated (K = 0)")
-        model = str(msg.distortion_model)
-        if rectified:
-            k, d = p[:, :3], ()
-        elif model not in _OPENCV_MODELS and any(d):
-            raise InputError(
-                f"CameraInfo distortion model {model!r} is not supported "
-                "(plumb_bob or rational_polynomial, or rectified images)"
-            )
-        size = (int(msg.height), int(msg.width))
-        return cls(size, k[0, 0], k[1, 1], k[0, 2], k[1, 2], d)
+        info = camera_info_from_message(msg, source, rectified=rectified)
+        k = info.K
+        return cls(
+            info.image_size,
+            k[0, 0],
+            k[1, 1],
+            k[0, 2],
+            k[1, 2],
+            info.distortion,
+            info.distortion_model,
+        )
 
     @classmethod
     def of_camera(cls, camera: CameraModel) -> Intrinsics:
         """The intrinsics of a camera model."""
-        return cls(camera.image_size, camera.fx, camera.fy, camera.cx, camera.cy, camera.distortion)
+        return cls(
+            camera.image_size,
+            camera.fx,
+            camera.fy,
+            camera.cx,
+            camera.cy,
+            camera.distortion,
+            camera.distortion_model,
+        )
 
     def camera(
         self, base_from_camera: NDArray[np.float64], image_size: tuple[int, int]
     ) -> CameraModel:
         """The camera model with this calibration and mounting, for frames of ``image_size``."""
         camera = CameraModel(
-            self.image_size, self.fx, self.fy, self.cx, self.cy, base_from_camera, self.distortion
+            self.image_size,
+            self.fx,
+            self.fy,
+            self.cx,
+            self.cy,
+            base_from_camera,
+            self.distortion,
+            self.distortion_model,
         )
         return camera if camera.image_size == tuple(image_size) else camera.scaled_to(image_size)
 
@@ -149,9 +172,14 @@ class CameraInfoTrack:
         infos = []
         for stamp, msg in reader.camera_infos(topic):
             try:
-                infos.append((stamp, Intrinsics.from_camera_info(msg, rectified=rectified)))
+                intrinsics = Intrinsics.from_camera_info(
+                    msg, rectified=rectified, source=f"{topic} of {reader.path}"
+                )
             except ValueError as exc:
-                raise InputError(f"{topic}: {exc}") from exc
+                text = str(exc)
+                named = str(reader.path) in text
+                raise InputError(text if named else f"{reader.path}: {topic}: {text}") from exc
+            infos.append((stamp, intrinsics))
         return cls(topic, infos)
 
 

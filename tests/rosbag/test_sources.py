@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from synthetic_bags import BagSpec, known_camera, poses, write_bag
 
+from sevnav.costmap import CameraModel
 from sevnav.rosbag.reading import BagReader
 from sevnav.rosbag.sources import (
     CameraInfoTrack,
@@ -63,10 +64,29 @@ def test_intrinsics_of_raw_and_rectified_images(ros1):
 def test_intrinsics_refusals():
     with pytest.raises(ValueError, match="uncalibrated"):
         Intrinsics.from_camera_info(_info(k=[0.0] * 9))
-    with pytest.raises(ValueError, match="'equidistant' is not supported"):
+    with pytest.raises(ValueError, match="unsupported distortion model 'kannala'"):
+        Intrinsics.from_camera_info(_info(model="kannala"), source="/cam/camera_info")
+    with pytest.raises(ValueError, match="equidistant .* takes 4 coefficients"):
         Intrinsics.from_camera_info(_info(model="equidistant"))
-    # a fisheye model without distortion is a pinhole camera
-    assert Intrinsics.from_camera_info(_info(model="equidistant", d=(0, 0, 0, 0))).fx == 400.0
+
+
+@pytest.mark.parametrize("ros1", [False, True])
+def test_a_fisheye_camera_info_is_read_as_a_camera_info_file_is(ros1, tmp_path):
+    d = (0.02, -0.01, 0.003, 0.0)
+    fisheye = Intrinsics.from_camera_info(_info(ros1=ros1, model="equidistant", d=d))
+    assert fisheye.distortion_model == "equidistant" and fisheye.distortion == d
+    file = tmp_path / "info.yaml"
+    file.write_text(
+        "image_width: 640\nimage_height: 480\ndistortion_model: equidistant\n"
+        "camera_matrix: {rows: 3, cols: 3, data: [400, 0, 319.5, 0, 410, 239, 0, 0, 1]}\n"
+        f"distortion_coefficients: {{rows: 1, cols: 4, data: {list(d)}}}\n"
+    )
+    from_file = CameraModel.load(file, height=1.0)
+    camera = fisheye.camera(from_file.base_from_camera, (480, 640))
+    assert camera.distortion_model == from_file.distortion_model == "equidistant"
+    assert camera.distortion == from_file.distortion
+    uv = np.array([[10.0, 20.0], [600.0, 400.0]])
+    assert np.allclose(camera.pixel_rays(uv), from_file.pixel_rays(uv))
 
 
 def test_intrinsics_camera_scales_to_the_frame_size():
