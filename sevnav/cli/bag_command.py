@@ -157,7 +157,7 @@ def _file_camera(args: argparse.Namespace) -> tuple[CameraModel | None, bool]:
         raise FileNotFoundError(f"camera file not found: {args.camera}")
     try:
         is_ros = "camera_matrix" in (yaml.safe_load(args.camera.read_text()) or {})
-    except (yaml.YAMLError, TypeError, UnicodeDecodeError):
+    except (yaml.YAMLError, TypeError, UnicodeDecodeError, RecursionError):
         is_ros = False  # CameraModel.load names the problem
     if not is_ros:
         return CameraModel.load(args.camera), True

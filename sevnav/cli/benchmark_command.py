@@ -109,8 +109,13 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     if path.is_file():
         try:
             previous = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path} is not a sevnav benchmark config ({exc})") from exc
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+            raise InputError(f"{path} is not a sevnav benchmark config ({exc})") from None
+        if not isinstance(previous, dict):
+            raise InputError(
+                f"{path} is not a sevnav benchmark config (a JSON object), got "
+                f"{type(previous).__name__}; use another --out to start a new run"
+            )
         if previous != config:
             diff = sorted(
                 k for k in config.keys() | previous.keys() if config.get(k) != previous.get(k)

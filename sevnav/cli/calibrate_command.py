@@ -116,8 +116,10 @@ def run(args: argparse.Namespace) -> int:
         math.isfinite(args.temperature) and args.temperature > 0
     ):
         raise InputError(f"--temperature must be a finite number > 0, got {args.temperature}")
-    if not all(t > 0 for t in args.tolerances):
-        raise InputError(f"--tolerances must be > 0, got {' '.join(map(str, args.tolerances))}")
+    if not all(math.isfinite(t) and t > 0 for t in args.tolerances):
+        raise InputError(
+            "--tolerances must be finite numbers > 0, got " + " ".join(map(str, args.tolerances))
+        )
     specs = parse_dataset_specs(args.datasets)
     model, info = load_model(args.weights)
     input_size = tuple(info["config"]["input_size"])
@@ -135,10 +137,16 @@ def run(args: argparse.Namespace) -> int:
         z, t = collect_logits(
             segmenter, frames, pixels_per_frame=args.pixels_per_frame, seed=args.seed
         )
+        if not np.isfinite(z).all():
+            raise InputError(
+                f"--weights {args.weights}: the model gives NaN or infinite logits on {spec}"
+            )
         logits.append(z)
         targets.append(t)
     z, t = np.concatenate(logits), np.concatenate(targets)
     temperature = nll_temperature = fit_temperature(z, t)
+    if not (math.isfinite(nll_temperature) and nll_temperature > 0):
+        raise InputError(f"--weights {args.weights}: no temperature fits (got {nll_temperature!r})")
     costmap_fit = None
     if args.objective == "costmap":
         from sevnav.sim_env.operating_point import fit_costmap_temperature, temperature_ladder

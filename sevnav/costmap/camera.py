@@ -20,9 +20,10 @@ Convention:
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypedDict, cast
@@ -298,9 +299,10 @@ class CameraModel:
                 message names it), or invalid values.
         """
         data = _read_yaml(path)
-        return cls._from_camera_info_dict(
-            data, path, rectified=rectified, height=height, pitch_deg=pitch_deg, **mounting
-        )
+        with _naming_the_file(path):
+            return cls._from_camera_info_dict(
+                data, path, rectified=rectified, height=height, pitch_deg=pitch_deg, **mounting
+            )
 
     @classmethod
     def load(
@@ -322,21 +324,22 @@ class CameraModel:
                 distortion model, or has invalid values.
         """
         data = _read_yaml(path)
-        if "camera_matrix" in data or "projection_matrix" in data:
-            if "height" not in mounting:
+        with _naming_the_file(path):
+            if "camera_matrix" in data or "projection_matrix" in data:
+                if "height" not in mounting:
+                    raise InputError(
+                        f"{path} is a ROS camera_info file: it needs the mounting too "
+                        "(height [m] and pitch [deg], e.g. --height 1.2 --pitch 5)"
+                    )
+                return cls._from_camera_info_dict(data, path, rectified=rectified, **mounting)
+            if mounting:
+                raise InputError(f"{path} is a sevnav camera file; it already holds its mounting")
+            if rectified:
                 raise InputError(
-                    f"{path} is a ROS camera_info file: it needs the mounting too "
-                    "(height [m] and pitch [deg], e.g. --height 1.2 --pitch 5)"
+                    f"{path} is a sevnav camera file: rectified=True applies to ROS camera_info "
+                    "files only"
                 )
-            return cls._from_camera_info_dict(data, path, rectified=rectified, **mounting)
-        if mounting:
-            raise InputError(f"{path} is a sevnav camera file; it already holds its mounting")
-        if rectified:
-            raise InputError(
-                f"{path} is a sevnav camera file: rectified=True applies to ROS camera_info "
-                "files only"
-            )
-        return cls._from_sevnav_dict(data, path)
+            return cls._from_sevnav_dict(data, path)
 
     @classmethod
     def _from_sevnav_dict(
@@ -582,6 +585,18 @@ class CameraModel:
         return self.cy + self.fy * (-axis[2] / down[2])
 
 
+@contextlib.contextmanager
+def _naming_the_file(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Bad values read from a camera file: the message names the file (once)."""
+    try:
+        yield
+    except (ValueError, OverflowError) as exc:
+        text = " ".join(str(exc).split())
+        if str(path) in text:
+            raise
+        raise InputError(f"camera file {path}: {text}") from exc
+
+
 def _read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
@@ -592,6 +607,8 @@ def _read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise InputError(
             f"camera file {path} is not valid YAML ({exc.__class__.__name__})"
         ) from exc
+    except RecursionError:
+        raise InputError(f"camera file {path} is nested too deeply to be a camera") from None
     if not isinstance(data, dict):
         raise InputError(f"camera file {path} must hold a YAML mapping, got {type(data).__name__}")
     return data

@@ -150,6 +150,8 @@ class CostModel:
                 data = json.loads(data)
             except json.JSONDecodeError as exc:
                 raise InputError(f"cost model is not valid JSON: {exc}") from None
+            except RecursionError:
+                raise InputError("cost model JSON is nested too deeply") from None
         if not isinstance(data, Mapping):
             raise InputError(f"cost model must be a JSON object, got {type(data).__name__}")
         known = {f.name for f in fields(cls)}

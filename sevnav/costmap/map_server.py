@@ -160,8 +160,8 @@ def _read_yaml_params(path: Path) -> dict[str, Any]:
         raise FileNotFoundError(f"map_server YAML file not found: {path}")
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path} is not valid YAML ({exc.__class__.__name__})") from exc
+    except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as exc:
+        raise InputError(f"{path} is not valid YAML ({exc.__class__.__name__})") from None
     if not isinstance(doc, dict):
         raise InputError(f"{path} must hold a YAML mapping, got {type(doc).__name__}")
     missing = [

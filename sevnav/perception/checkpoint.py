@@ -21,6 +21,7 @@ claims a huge network is refused at once instead of allocating gigabytes.
 
 from __future__ import annotations
 
+import math
 import os
 import pickle
 import tempfile
@@ -120,6 +121,35 @@ def _check_shapes(args: dict[str, Any], state: dict[str, Any], path: Path) -> No
             f"({len(wrong)} tensors differ, e.g. {wrong[0]!r}: config {expected.get(wrong[0])}, "
             f"file {found.get(wrong[0])})"
         )
+
+
+def _check_finite(state: Mapping[str, Any], path: Path) -> None:
+    """Refuse weights with NaN or infinite values (a damaged file gives NaN probabilities)."""
+    bad = sorted(
+        name
+        for name, tensor in state.items()
+        if isinstance(tensor, torch.Tensor)
+        and tensor.is_floating_point()
+        and not bool(torch.isfinite(tensor).all())
+    )
+    if bad:
+        more = f" and {len(bad) - 1} more" if len(bad) > 1 else ""
+        raise InputError(
+            f"{path} is a damaged model file: tensor {bad[0]!r}{more} holds NaN or infinite values"
+        )
+
+
+def _check_temperature(meta: Any, path: Path) -> None:
+    """A recorded temperature (``sevnav calibrate``) must be a finite number > 0."""
+    if not isinstance(meta, Mapping) or "temperature" not in meta:
+        return
+    value = meta["temperature"]
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise InputError(f"{path}: meta temperature must be a finite number > 0, got {value!r}")
 
 
 def save_model(
@@ -233,13 +263,16 @@ def load_model(
     Raises:
         FileNotFoundError: No file at ``path``.
         ValueError: The file is not a sevnav model file, its config lies outside
-            :data:`CONFIG_LIMITS`, or its weights do not fit its config
-            (:class:`~sevnav.errors.InputError`, checked before any model is built).
+            :data:`CONFIG_LIMITS`, its weights do not fit its config (checked before any
+            model is built), hold NaN or infinite values, or its recorded temperature is not
+            a finite number > 0 (:class:`~sevnav.errors.InputError`, naming the file).
     """
     path = Path(path)
     payload = _read(path, map_location)
     args = _model_args(payload["config"], path)
     _check_shapes(args, payload["state_dict"], path)
+    _check_finite(payload["state_dict"], path)
+    _check_temperature(payload.get("meta"), path)
     try:
         model = SegNet(**args)
         model.load_state_dict(payload["state_dict"], strict=True)

@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import DEFAULT_CAUTION, Costmap, GroundProjector
 from sevnav.errors import InputError
+from sevnav.files import open_atomic
 from sevnav.pipeline import costmap_from_frame, costmap_from_probabilities, frame_probabilities
 
 __all__ = [
@@ -226,7 +227,8 @@ def save_probabilities(folder: str | os.PathLike[str], name: str, probs: ArrayLi
     array = np.asarray(probs, dtype=np.float32)
     if array.ndim != 3 or array.shape[0] != 3:
         raise InputError(f"probs must be (3, H, W), got shape {array.shape}")
-    np.save(path, array)
+    with open_atomic(path, "wb") as f:  # never a truncated file, never through a link
+        np.save(f, array)
     return path
 
 
@@ -258,7 +260,15 @@ class CachedPredictor(ProbabilityPredictor):
                 f"no cached prediction for frame {frame.name!r}: {path} is missing "
                 "(write the probabilities with `sevnav predict`)"
             )
-        probs = np.load(path, allow_pickle=False)
+        try:
+            probs = np.load(path, allow_pickle=False)
+        except (EOFError, ValueError) as exc:  # empty, truncated, not a .npy
+            detail = " ".join(str(exc).split()) or type(exc).__name__
+            raise InputError(
+                f"{path} is not a probabilities file written by `sevnav predict` ({detail})"
+            ) from None
+        if not isinstance(probs, np.ndarray):
+            raise InputError(f"{path} holds no array (a .npz?), expected (3, H, W) float32")
         size = tuple(frame.levels.shape)
         if probs.shape != (3, *size):
             raise InputError(

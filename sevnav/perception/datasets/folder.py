@@ -106,6 +106,8 @@ def load_mapping(path: str | os.PathLike[str]) -> ClassTable:
         doc = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
         raise InputError(f"{path}: not a valid {path.suffix.lstrip('.')} file: {exc}") from None
+    except RecursionError:
+        raise InputError(f"{path}: nested too deeply to be a mapping file") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("classes"), list) or not doc["classes"]:
         raise InputError(f"{path}: expected a top-level 'classes' list of value/level entries")
     if doc.keys() - {"classes"}:

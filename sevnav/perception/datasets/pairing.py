@@ -7,6 +7,7 @@ images without a label are ignored (several datasets ship unlabelled frames).
 
 from __future__ import annotations
 
+import errno
 from collections.abc import Callable, Sequence
 from pathlib import Path, PurePath
 
@@ -88,6 +89,19 @@ def _find_image(bases: Sequence[Path], label: Path, dataset: str) -> Path:
     raise FileNotFoundError(f"{dataset}: no image for label {label}; expected {expected}")
 
 
+def _require_label_file(path: Path, dataset: str) -> None:
+    """A label path the glob matched must be a file: a folder or a dangling link is named."""
+    if path.is_file():
+        return
+    if path.is_dir():
+        raise IsADirectoryError(
+            errno.EISDIR, f"{dataset}: a label must be an image file, found a folder", str(path)
+        )
+    if not path.exists():
+        raise FileNotFoundError(errno.ENOENT, f"{dataset}: label is a link to nothing", str(path))
+    raise InputError(f"{dataset}: label {path} is not a regular file")
+
+
 def pair_labels(
     dataset: str,
     label_dir: Path,
@@ -109,11 +123,13 @@ def pair_labels(
         Samples sorted by the labels' paths inside ``label_dir``.
 
     Raises:
-        ValueError: No label matches ``pattern``.
-        FileNotFoundError: A label has no image.
+        ValueError: No label matches ``pattern``, or a match is not a regular file.
+        FileNotFoundError: A label has no image, or is a link to nothing.
+        IsADirectoryError: A match is a folder (never skipped silently).
     """
     labels = sorted(label_dir.glob(pattern), key=lambda p: p.relative_to(label_dir).as_posix())
-    labels = [p for p in labels if p.is_file()]
+    for p in labels:
+        _require_label_file(p, dataset)
     if not labels:
         raise InputError(f"{dataset}: no label files match {label_dir / pattern}")
     naming = name or (lambda p: label_name(p.relative_to(label_dir)))
