@@ -19,6 +19,7 @@ import contextlib
 import errno
 import math
 import os
+import re
 import shutil
 import uuid
 from collections.abc import Iterator, Mapping
@@ -32,6 +33,8 @@ __all__ = [
     "lock_folder",
     "new_output",
     "open_atomic",
+    "partial_path",
+    "remove_stale_partials",
     "write_atomic",
 ]
 
@@ -228,16 +231,42 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _remove_stale(target: Path) -> None:
-    """Remove the temporary siblings of ``target`` left by runs that no longer exist."""
-    prefix = f".{target.name}."
+def partial_path(path: str | os.PathLike[str]) -> Path:
+    """The temporary sibling this process writes ``path`` under: ``.<stem>.<pid>.partial<suffix>``.
+
+    It keeps the suffix (writers pick the format from it); :func:`remove_stale_partials`
+    recognises it.
+    """
+    target = Path(path)
+    return target.with_name(f".{target.stem}.{os.getpid()}{PARTIAL}{target.suffix}")
+
+
+def remove_stale_partials(path: str | os.PathLike[str]) -> list[Path]:
+    """Remove the :func:`partial_path` siblings of ``path`` whose process no longer runs.
+
+    A run killed while it wrote (SIGKILL, power loss) leaves its temporary sibling; the next
+    run on the same path calls this. Siblings of running processes are kept.
+
+    Returns:
+        The paths removed.
+    """
+    target = Path(path)
+    pattern = re.compile(
+        rf"\.{re.escape(target.stem)}\.(\d+){re.escape(PARTIAL)}{re.escape(target.suffix)}"
+    )
+    removed = []
+    if not target.parent.is_dir():
+        return removed
     for sibling in target.parent.iterdir():
-        name = sibling.name
-        if not (name.startswith(prefix) and name.endswith(PARTIAL)):
+        match = pattern.fullmatch(sibling.name)
+        if match is None or int(match[1]) == os.getpid() or _alive(int(match[1])):
             continue
-        pid = name[len(prefix) : -len(PARTIAL)]
-        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+        if sibling.is_dir() and not sibling.is_symlink():
             shutil.rmtree(sibling, ignore_errors=True)
+        else:
+            sibling.unlink(missing_ok=True)
+        removed.append(sibling)
+    return removed
 
 
 def _link_or_rename(src: Path, target: Path) -> None:
@@ -261,7 +290,7 @@ def new_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A path to build a new file or folder at; on a clean exit it becomes ``path``.
 
     The yielded path has ``path``'s own name, inside a temporary sibling folder
-    ``.<name>.<pid>.partial`` (so a writer that names inner files after it, as a rosbag2
+    (:func:`partial_path`, so a writer that names inner files after it, as a rosbag2
     folder does, names them right). On a clean exit it is moved to ``path`` in one step; on an
     exception, or when ``path`` appeared meanwhile, the temporary folder is removed. Temporary
     siblings of runs that were killed are removed when the next run starts.
@@ -283,9 +312,9 @@ def new_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(path)
     if target.exists() or target.is_symlink():
         raise _exists_error(target, "exists already; never overwritten")
-    parent = _parent_folder(target)
-    _remove_stale(target)
-    work = parent / f".{target.name}.{os.getpid()}{PARTIAL}"
+    _parent_folder(target)
+    remove_stale_partials(target)
+    work = partial_path(target)
     shutil.rmtree(work, ignore_errors=True)
     try:
         work.mkdir()

@@ -121,7 +121,15 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)
-    return run_guarded(PROG, lambda: run(args), verbose=args.verbose)
+    return run_guarded(PROG, lambda: _run_locked(args), verbose=args.verbose)
+
+
+def _run_locked(args: argparse.Namespace) -> int:
+    """:func:`run` holding ``--out``'s lock: a second run there exits 2 naming the first."""
+    from sevnav.cli.plan_outputs import lock_outputs
+
+    with lock_outputs(args.out):
+        return run(args)
 
 
 def _check_args(args: argparse.Namespace) -> None:

@@ -21,7 +21,9 @@ Convention:
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import io
 import json
 import math
@@ -41,7 +43,7 @@ from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
 from sevnav.costmap import CameraModel
 from sevnav.errors import InputError
-from sevnav.files import json_safe, write_atomic
+from sevnav.files import json_safe, lock_folder, partial_path, remove_stale_partials, write_atomic
 from sevnav.pipeline import FramePlan
 
 __all__ = [
@@ -52,6 +54,7 @@ __all__ = [
     "caption",
     "encode_png",
     "frame_record",
+    "lock_outputs",
     "summary_row",
     "write_atomic",
     "write_summary",
@@ -167,11 +170,58 @@ def write_summary(path: Path, rows: list[dict[str, Any]]) -> None:
     write_atomic(path, buffer.getvalue().encode("utf-8"))
 
 
+def lock_outputs(out: Path | None) -> contextlib.AbstractContextManager[Any]:
+    """Hold the lock of the ``--out`` folder while a run writes there (nothing without one).
+
+    Two runs on one folder would mix one frame's picture and JSON from different runs: the
+    second one exits 2, naming the folder and the process that holds it
+    (:func:`sevnav.files.lock_folder`, a ``.sevnav.lock`` file in the folder).
+    """
+    if out is None or (out.exists() and not out.is_dir()):
+        return contextlib.nullcontext()  # a file as --out: the run's own check names it
+    return lock_folder(out, what="plan-from-image run")
+
+
+def _video_is_whole(path: Path) -> bool:
+    """Whether the file's top-level boxes (mp4) or chunks (avi) tile it exactly.
+
+    A video cut short (a full disk, a killed writer) fails this: its index (``moov``,
+    ``idx1``) is missing or its last box runs past the end. Read without a decoder, so no
+    FFmpeg message reaches stderr.
+    """
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        head = f.read(12)
+        if head[:4] == b"RIFF":  # AVI: RIFF chunks (OpenDML adds RIFF AVIX ones)
+            pos, kinds = 0, set()
+            while pos + 12 <= size:
+                f.seek(pos)
+                chunk = f.read(12)  # "RIFF", length, form type
+                length, kind = int.from_bytes(chunk[4:8], "little"), chunk[8:12]
+                kinds.add(kind)
+                pos += 8 + length + (length & 1)
+            return pos == size and b"AVI " in kinds
+        pos, boxes = 0, set()
+        while pos + 8 <= size:
+            f.seek(pos)
+            length, kind = int.from_bytes(f.read(4), "big"), f.read(4)
+            if length == 1:
+                length = int.from_bytes(f.read(8), "big")
+            elif length == 0:
+                length = size - pos
+            if length < 8:
+                return False
+            boxes.add(kind)
+            pos += length
+        return pos == size and {b"moov", b"mdat"} <= boxes
+
+
 class PanelVideo:
     """A video of the panels, opened at the first panel's size (later panels are resized).
 
-    Written under a temporary name in the target folder and renamed on :meth:`close`;
-    :meth:`discard` removes it.
+    Written under a temporary name in the target folder (``.<stem>.<pid>.partial<suffix>``)
+    and renamed on :meth:`close` once the file is whole; :meth:`discard` removes it, and so
+    does the next run writing the same video when a run was killed.
 
     Args:
         path: Target ``.mp4`` or ``.avi`` file.
@@ -191,7 +241,7 @@ class PanelVideo:
             raise InputError(f"the panel video needs a frame rate > 0, got {fps!r}")
         self.path = path
         self.fps = float(fps)
-        self._tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}")
+        self._tmp = partial_path(path)
         self._writer: Any = None
         self._size: tuple[int, int] | None = None
         self.frames = 0
@@ -201,6 +251,7 @@ class PanelVideo:
         h, w = panel.shape[:2]
         if self._writer is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            remove_stale_partials(self.path)
             self._size = (w - w % 2, h - h % 2)  # even sizes for the codecs' chroma planes
             fourcc = cv2.VideoWriter.fourcc(*VIDEO_CODECS[self.path.suffix.lower()])
             self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, self._size)
@@ -215,11 +266,22 @@ class PanelVideo:
         self.frames += 1
 
     def close(self) -> Path | None:
-        """Finish the file and move it into place; None when no panel was written."""
+        """Finish the file and move it into place; None when no panel was written.
+
+        Raises:
+            OSError: The file is not whole (a full disk): it is removed, never reported.
+        """
         if self._writer is None:
             return None
         self._writer.release()
         self._writer = None
+        if not _video_is_whole(self._tmp):  # OpenCV does not report failed writes
+            self._tmp.unlink(missing_ok=True)
+            raise OSError(
+                errno.EIO,
+                f"the video could not be written whole ({self.frames} panels; disk full?)",
+                str(self.path),
+            )
         os.replace(self._tmp, self.path)
         return self.path
 

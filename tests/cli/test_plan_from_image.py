@@ -477,7 +477,8 @@ def test_a_bad_frame_later_in_the_list_exits_2_after_writing_the_earlier_ones(
     err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
     assert len(err) == 1 and "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
-    assert not (out / "summary.csv").exists() and not list(out.glob(".*"))
+    assert not (out / "summary.csv").exists()
+    assert [p.name for p in out.glob(".*")] == [".sevnav.lock"]  # no temporary file, the lock
 
 
 def _info_file(tmp_path, width, height, model_lines=""):
