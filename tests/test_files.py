@@ -15,6 +15,7 @@ from sevnav.files import (
     atomic_path,
     json_safe,
     lock_folder,
+    new_output,
     open_atomic,
     write_atomic,
 )
@@ -165,3 +166,115 @@ def test_the_lock_of_a_killed_holder_is_released(tmp_path):
 def test_json_safe_turns_non_finite_into_null_recursively():
     value = {"a": math.inf, "b": [1.0, math.nan, (2, -math.inf)], "c": "x", "d": {"e": math.nan}}
     assert json_safe(value) == {"a": None, "b": [1.0, None, [2, None]], "c": "x", "d": {"e": None}}
+
+
+# -- links, new outputs and the temporary siblings of killed runs -------------------------------
+
+
+def test_the_lock_never_writes_through_a_planted_link(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n", encoding="utf-8")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / files.LOCK_NAME).symlink_to(victim)
+    with pytest.raises(OSError, match="symbolic link") as info, lock_folder(out):
+        pass
+    assert info.value.filename == str(out / files.LOCK_NAME)
+    assert victim.read_text(encoding="utf-8") == "precious\n"
+
+
+def test_an_atomic_write_replaces_a_planted_link_not_its_target(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n", encoding="utf-8")
+    link = tmp_path / "out" / "a.json"
+    link.parent.mkdir()
+    link.symlink_to(victim)
+    write_atomic(link, "{}")
+    assert not link.is_symlink() and link.read_text(encoding="utf-8") == "{}"
+    assert victim.read_text(encoding="utf-8") == "precious\n"
+
+
+@pytest.mark.parametrize("kind", ["folder", "file"])
+def test_a_new_output_appears_only_when_complete(tmp_path, kind):
+    target = tmp_path / ("bag" if kind == "folder" else "out.bag")
+    with new_output(target) as work:
+        assert work.name == target.name and work.parent.parent == tmp_path
+        assert not target.exists()
+        if kind == "folder":
+            work.mkdir()
+            (work / "bag.mcap").write_bytes(b"data")
+        else:
+            work.write_bytes(b"data")
+    assert _names(tmp_path) == [target.name]
+    inner = target / "bag.mcap" if kind == "folder" else target
+    assert inner.read_bytes() == b"data"
+
+
+def test_a_failed_new_output_leaves_nothing(tmp_path):
+    with pytest.raises(RuntimeError, match="boom"), new_output(tmp_path / "bag") as work:
+        work.mkdir()
+        raise RuntimeError("boom")
+    assert _names(tmp_path) == []
+
+
+@pytest.mark.parametrize("kind", ["folder", "file"])
+def test_a_new_output_never_replaces_what_another_run_finished_first(tmp_path, kind):
+    target = tmp_path / ("bag" if kind == "folder" else "out.bag")
+    with pytest.raises(FileExistsError, match="another run") as info, new_output(target) as work:
+        if kind == "folder":
+            work.mkdir()
+            (work / "mine").write_bytes(b"loser")
+            target.mkdir()
+            (target / "theirs").write_bytes(b"winner")
+        else:
+            work.write_bytes(b"loser")
+            target.write_bytes(b"winner")
+    assert info.value.filename == str(target)
+    assert _names(tmp_path) == [target.name]
+    kept = target / "theirs" if kind == "folder" else target
+    assert kept.read_bytes() == b"winner"
+    with pytest.raises(FileExistsError, match="exists already"), new_output(target):
+        pass
+
+
+def _dead_pid():
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_partial_siblings_of_dead_runs_are_removed_those_of_live_ones_kept(tmp_path):
+    target = tmp_path / "panels.mp4"
+    assert files.partial_path(target).name == f".panels.{os.getpid()}.partial.mp4"
+    dead = tmp_path / f".panels.{_dead_pid()}.partial.mp4"
+    dead.write_bytes(b"cut")
+    live = tmp_path / f".panels.{os.getppid()}.partial.mp4"
+    live.write_bytes(b"being written")
+    other = tmp_path / f".panels.{_dead_pid()}.partial.avi"  # another target's
+    other.write_bytes(b"x")
+    dead_folder = tmp_path / f".bag.{_dead_pid()}.partial"
+    (dead_folder / "bag").mkdir(parents=True)
+    assert files.remove_stale_partials(target) == [dead]
+    assert files.remove_stale_partials(tmp_path / "bag") == [dead_folder]
+    assert _names(tmp_path) == sorted([live.name, other.name])
+
+
+def test_a_new_output_killed_midway_is_cleaned_up_by_the_next_run(tmp_path):
+    target = tmp_path / "bag"
+    code = textwrap.dedent(
+        f"""
+        import os, signal
+        from sevnav.files import new_output
+        with new_output({str(target)!r}) as work:
+            work.mkdir()
+            (work / "half.mcap").write_bytes(b"half")
+            os.kill(os.getpid(), signal.SIGKILL)
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, check=False)
+    assert proc.returncode == -signal.SIGKILL
+    left = _names(tmp_path)
+    assert len(left) == 1 and left[0].startswith(".bag.") and left[0].endswith(".partial")
+    with new_output(target) as work:
+        work.mkdir()
+    assert _names(tmp_path) == ["bag"]

@@ -278,3 +278,120 @@ def test_sevnav_v_shows_an_internal_errors_traceback(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert err.startswith("sevnav predict: internal error (a bug): ZeroDivisionError: bug\n")
     assert "Traceback (most recent call last)" in err
+
+
+# -- one line per bad input: argparse, held log records, warnings, SIGTERM ----------------------
+
+
+def test_a_bad_option_is_one_line_without_the_usage_block(capsys):
+    from sevnav.cli.errors import OneLineParser
+
+    parser = OneLineParser(prog="prog")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("run").add_argument("--n", type=int, required=True)
+    with pytest.raises(SystemExit) as info:
+        parser.parse_args(["run", "--n", "x"])
+    assert info.value.code == EXIT_BAD_INPUT
+    assert capsys.readouterr().err.splitlines() == [
+        "prog run: error: argument --n: invalid int value: 'x' (see prog run --help)"
+    ]
+
+
+@pytest.fixture
+def held_log(monkeypatch):
+    """The command line's log handler on a root logger without pytest's handlers."""
+    import logging
+
+    from sevnav.cli import errors
+
+    root = logging.getLogger()
+    monkeypatch.setattr(root, "handlers", [])
+    logging.captureWarnings(False)  # pytest restores showwarning after each test
+    errors.setup_logging(False)
+    assert root.handlers == [errors._handler]
+    yield logging.getLogger("sevnav.test")
+    errors.setup_logging(False)
+    errors._handler.let_go(keep=False)
+    logging.captureWarnings(False)
+
+
+def test_log_records_before_a_bad_input_error_are_dropped(held_log, capsys):
+    def fn():
+        held_log.info("camera frame: cam")
+        held_log.warning("odometry ends early")
+        raise InputError("frame 3: cannot decode in.bag")
+
+    assert run_guarded("prog", fn) == EXIT_BAD_INPUT
+    assert capsys.readouterr().err == "prog: error: frame 3: cannot decode in.bag\n"
+
+
+def test_log_records_of_a_run_that_ends_are_written_in_order(held_log, capsys):
+    def fn():
+        held_log.info("first")
+        held_log.warning("second")
+        return EXIT_NO_RESULT
+
+    assert run_guarded("prog", fn) == EXIT_NO_RESULT
+    assert capsys.readouterr().err.splitlines() == [
+        "INFO sevnav.test: first",
+        "WARNING sevnav.test: second",
+    ]
+
+
+def test_log_records_of_a_long_run_are_written_as_it_goes(held_log, capsys, monkeypatch):
+    from sevnav.cli import errors
+
+    monkeypatch.setattr(errors, "HOLD_S", 0.0)
+
+    def fn():
+        held_log.info("setup done")
+        assert capsys.readouterr().err == "INFO sevnav.test: setup done\n"
+        raise InputError("frame 900: bad")
+
+    assert run_guarded("prog", fn) == EXIT_BAD_INPUT
+    assert capsys.readouterr().err == "prog: error: frame 900: bad\n"
+
+
+def test_verbose_writes_log_records_at_once_and_shows_library_warnings(held_log, capsys):
+    import warnings
+
+    from sevnav.cli import errors
+
+    def fn(shown):
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.warn("invalid value encountered in divide", RuntimeWarning, stacklevel=1)
+        held_log.debug("detail")
+        err = capsys.readouterr().err
+        assert ("invalid value encountered" in err) == shown and ("detail" in err) == shown
+        raise InputError("bad")
+
+    errors.setup_logging(False)
+    assert run_guarded("prog", lambda: fn(False)) == EXIT_BAD_INPUT  # silenced without -v
+    assert capsys.readouterr().err == "prog: error: bad\n"
+    errors.setup_logging(True)
+    assert run_guarded("prog", lambda: fn(True), verbose=True) == EXIT_BAD_INPUT
+
+
+def test_sigterm_runs_the_cleanups_and_exits_143(capsys):
+    import os
+    import signal
+    import time
+
+    from sevnav.cli.errors import EXIT_TERMINATED
+
+    cleaned = []
+
+    def fn():
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler raises here, at once
+            return EXIT_OK
+        finally:
+            cleaned.append(True)
+
+    before = signal.getsignal(signal.SIGTERM)
+    assert run_guarded("prog", fn) == EXIT_TERMINATED == 143
+    assert cleaned == [True]
+    assert capsys.readouterr().err == "prog: terminated\n"
+    assert signal.getsignal(signal.SIGTERM) == before

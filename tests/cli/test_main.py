@@ -74,3 +74,21 @@ def test_benchmark_workers_each_configure_their_share_of_threads(calls):
 
     assert _configured_env(lambda: "env", 1) == "env"
     assert calls == [((1,), {})]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--bogus"], "sevnav: error: "),
+        (["nosuch"], "invalid choice: 'nosuch'"),
+        (["bag", "--bogus"], "sevnav bag: error: "),
+        (["evaluate", "--dataset", "camvid"], "required: --root, --split"),
+        (["benchmark", "--episodes", "x"], "sevnav benchmark: error: "),
+        (["train", "--bogus", "1"], "sevnav train: error: "),
+    ],
+)
+def test_a_bad_option_is_one_line_naming_it_without_the_usage_block(argv, needle, capsys):
+    assert sevnav_main.main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and needle in err[0] and err[0].endswith("--help)")
+    assert "usage:" not in err[0]
