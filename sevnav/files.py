@@ -10,7 +10,8 @@ the link, never what it points to; nothing here writes through a link it did not
 
 :func:`new_output` builds a new file or folder (a bag) under a temporary sibling name and moves
 it into place when it is complete, never over something that exists; a run killed meanwhile
-leaves only its temporary sibling, which the next run on that path removes.
+leaves only its temporary sibling, which the next run on that path takes over; a second run
+while the first still writes fails at once, naming the first.
 """
 
 from __future__ import annotations
@@ -218,7 +219,9 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
 
 
 PARTIAL = ".partial"
-"""Suffix of the temporary sibling of a :func:`new_output` being written."""
+"""Suffix of the temporary sibling of an output being written."""
+OWNER_NAME = ".owner"
+"""File in a :func:`new_output` temporary folder holding the writer's process id."""
 
 
 def _alive(pid: int) -> bool:
@@ -285,15 +288,70 @@ def _exists_error(target: Path, detail: str) -> FileExistsError:
     return FileExistsError(errno.EEXIST, detail, str(target))
 
 
+def _clear(folder: Path) -> None:
+    for child in folder.iterdir():
+        if child.is_dir() and not child.is_symlink():
+            shutil.rmtree(child)
+        else:
+            child.unlink()
+
+
+def _claim(work: Path, target: Path) -> int | None:
+    """Create (or take over from a killed run) and lock the folder ``work``.
+
+    Returns:
+        The descriptor that holds the lock (``flock`` on the folder itself, released by the
+        operating system however the process ends); None where there is no ``flock``.
+
+    Raises:
+        FileExistsError: Another running process holds ``work``: it is writing ``target``.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: the folder itself is the claim
+        work.mkdir()
+        return None
+    for _ in range(5):
+        with contextlib.suppress(FileExistsError):
+            work.mkdir()
+        fd = os.open(work, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            try:
+                owner = (work / OWNER_NAME).read_text(encoding=ENCODING).strip() or "unknown"
+            except OSError:
+                owner = "unknown"
+            raise FileExistsError(
+                errno.EEXIST,
+                f"is being written by another run (process {owner}); wait for it or use "
+                "another name",
+                str(target),
+            ) from None
+        try:
+            ours = os.path.samestat(os.fstat(fd), os.stat(work, follow_symlinks=False))
+        except FileNotFoundError:
+            ours = False
+        if not ours:  # removed by a run that just finished: try again
+            os.close(fd)
+            continue
+        _clear(work)  # what a killed run left
+        (work / OWNER_NAME).write_text(f"{os.getpid()}\n", encoding=ENCODING)
+        return fd
+    raise FileExistsError(errno.EEXIST, "is being written by another run", str(target))
+
+
 @contextlib.contextmanager
 def new_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A path to build a new file or folder at; on a clean exit it becomes ``path``.
 
-    The yielded path has ``path``'s own name, inside a temporary sibling folder
-    (:func:`partial_path`, so a writer that names inner files after it, as a rosbag2
-    folder does, names them right). On a clean exit it is moved to ``path`` in one step; on an
-    exception, or when ``path`` appeared meanwhile, the temporary folder is removed. Temporary
-    siblings of runs that were killed are removed when the next run starts.
+    The yielded path has ``path``'s own name, inside the temporary sibling folder
+    ``.<name>.partial`` (so a writer that names inner files after it, as a rosbag2 folder
+    does, names them right). That folder is locked while this process writes (``flock``), so
+    a second run on the same path fails at once, naming the first; a run killed meanwhile
+    leaves it unlocked, and the next run takes it over and empties it. On a clean exit the
+    result is moved to ``path`` in one step; on an exception it is removed.
 
     Example:
         >>> import tempfile, pathlib
@@ -306,18 +364,19 @@ def new_output(path: str | os.PathLike[str]) -> Iterator[Path]:
 
     Raises:
         FileExistsError: Something exists at ``path`` (checked first, and again at the end:
-            a concurrent run that finished first keeps its output, this one is dropped).
+            an output that appeared meanwhile is kept, this one dropped), or another running
+            process is writing it (the message names the process).
         OSError: The temporary folder cannot be made (permission, full disk).
     """
     target = Path(path)
     if target.exists() or target.is_symlink():
         raise _exists_error(target, "exists already; never overwritten")
     _parent_folder(target)
-    remove_stale_partials(target)
-    work = partial_path(target)
-    shutil.rmtree(work, ignore_errors=True)
+    work = target.with_name(f".{target.name}{PARTIAL}")
     try:
-        work.mkdir()
+        fd = _claim(work, target)
+    except FileExistsError:
+        raise
     except OSError as exc:
         raise _naming(exc, target) from None
     inner = work / target.name
@@ -337,3 +396,5 @@ def new_output(path: str | os.PathLike[str]) -> Iterator[Path]:
         raise _naming(exc, target) from None
     finally:
         shutil.rmtree(work, ignore_errors=True)
+        if fd is not None:
+            os.close(fd)  # releases the lock

@@ -252,10 +252,7 @@ def test_partial_siblings_of_dead_runs_are_removed_those_of_live_ones_kept(tmp_p
     live.write_bytes(b"being written")
     other = tmp_path / f".panels.{_dead_pid()}.partial.avi"  # another target's
     other.write_bytes(b"x")
-    dead_folder = tmp_path / f".bag.{_dead_pid()}.partial"
-    (dead_folder / "bag").mkdir(parents=True)
     assert files.remove_stale_partials(target) == [dead]
-    assert files.remove_stale_partials(tmp_path / "bag") == [dead_folder]
     assert _names(tmp_path) == sorted([live.name, other.name])
 
 
@@ -273,8 +270,35 @@ def test_a_new_output_killed_midway_is_cleaned_up_by_the_next_run(tmp_path):
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, check=False)
     assert proc.returncode == -signal.SIGKILL
-    left = _names(tmp_path)
-    assert len(left) == 1 and left[0].startswith(".bag.") and left[0].endswith(".partial")
-    with new_output(target) as work:
+    assert _names(tmp_path) == [".bag.partial"]
+    with new_output(target) as work:  # takes the killed run's folder over
+        assert sorted(p.name for p in work.parent.iterdir()) == [files.OWNER_NAME]
         work.mkdir()
     assert _names(tmp_path) == ["bag"]
+
+
+def test_a_second_writer_of_one_output_fails_at_once_naming_the_first(tmp_path):
+    target = tmp_path / "out.bag"
+    code = textwrap.dedent(
+        f"""
+        import time
+        from sevnav.files import new_output
+        with new_output({str(target)!r}) as work:
+            work.write_bytes(b"first")
+            print("writing", flush=True)
+            time.sleep(60)
+        """
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=REPO
+    )
+    try:
+        assert proc.stdout.readline().strip() == "writing"
+        with pytest.raises(FileExistsError, match=f"another run \\(process {proc.pid}\\)"):
+            with new_output(target):
+                pass
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        proc.stdout.close()
+    assert _names(tmp_path) == [".out.bag.partial"]

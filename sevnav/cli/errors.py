@@ -57,7 +57,7 @@ EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 128 + signal.SIGTERM
 
-HOLD_S = 5.0
+HOLD_S = 10.0
 """Seconds a command's log records are held back (module docstring)."""
 
 _verbose_requested = False

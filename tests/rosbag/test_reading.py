@@ -96,3 +96,53 @@ def test_reader_must_be_open(tmp_path, frames):
     reader = BagReader(_write(tmp_path, "mcap", frames))
     with pytest.raises(RuntimeError, match="context manager"):
         reader.topics  # noqa: B018
+
+
+# -- damaged bags: one InputError naming the bag ------------------------------------------------
+
+
+def _read_all(path):
+    with BagReader(path) as reader:
+        for topic in reader.topics:
+            list(reader.messages(topic))
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.97])
+def test_a_truncated_mcap_is_an_input_error_naming_it(tmp_path, frames, keep):
+    data = (_write(tmp_path, "bare_mcap", frames)).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(ValueError, match=r"cannot read the bag .*cut\.mcap \(damaged"):
+        _read_all(cut)
+
+
+def test_an_altered_chunk_is_an_input_error_naming_the_bag(tmp_path, frames):
+    path = _write(tmp_path, "bare_mcap", frames)
+    data = bytearray(path.read_bytes())
+    pos = 8  # mcap: magic, then records of opcode (1 byte) + length (uint64 LE) + content
+    while data[pos] != 0x06:  # the first chunk of messages
+        pos += 9 + int.from_bytes(data[pos + 1 : pos + 9], "little")
+    data[pos + 9 + 24] ^= 0x10  # one bit of its CRC (after start, end and size: 3 × uint64)
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"cannot read the bag .*flipped\.mcap"):
+        _read_all(bad)
+
+
+@pytest.mark.parametrize(
+    "definition",
+    [b"pkg/Rec child\n", b"pkg/Rec[] children\n" + b"=" * 80 + b"\nMSG: pkg/Rec\npkg/Rec[] c\n"],
+)
+def test_a_message_definition_that_contains_itself_is_an_input_error(tmp_path, definition):
+    from mcap.writer import Writer
+
+    path = tmp_path / "recursive.mcap"
+    with path.open("wb") as f:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("pkg/msg/Rec", "ros2msg", definition)
+        channel = writer.register_channel("/cam/image_raw", "cdr", schema)
+        writer.add_message(channel, 1, b"\x00\x01\x00\x00" + bytes(8), 1)
+        writer.finish()
+    with pytest.raises(ValueError, match=r"recursive\.mcap .*contains itself"):
+        _read_all(path)
