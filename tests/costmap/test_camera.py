@@ -354,3 +354,31 @@ def test_scaled_fisheye_keeps_its_rays(fisheye):
     ray_full = fisheye.pixel_rays([[101.0, 303.0]])
     ray_half = half.pixel_rays([[101.5 / 2 - 0.5, 303.5 / 2 - 0.5]])
     assert ray_half == pytest.approx(ray_full, abs=1e-9)
+
+
+def test_a_file_nested_too_deeply_is_an_input_error_naming_it(tmp_path):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("a: " + "[" * 50_000 + "]" * 50_000 + "\n", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"camera file .*deep\.yaml is nested too deeply"):
+        CameraModel.load(deep)
+    with pytest.raises(ValueError, match=r"deep\.yaml"):
+        CameraModel.from_camera_info(deep, height=1.0)
+
+
+def test_bad_values_in_a_file_name_the_file_once(cam, tmp_path):
+    path = cam.save(tmp_path / "cam.yaml")
+    path.write_text(
+        path.read_text(encoding="utf-8").replace(f"fx: {cam.fx!r}", "fx: -2.0"), encoding="utf-8"
+    )
+    with pytest.raises(ValueError, match="focal lengths must be > 0 px") as info:
+        CameraModel.load(path)
+    assert str(info.value).startswith(f"camera file {path}: ")
+    k = {"rows": 3, "cols": 3, "data": [-310.0, 0, 331.5, 0, 290.0, 187.0, 0, 0, 1]}
+    info_file = _camera_info(tmp_path, model="plumb_bob", dist=[0.0] * 5, camera_matrix=k)
+    for load in (CameraModel.load, CameraModel.from_camera_info):
+        with pytest.raises(ValueError, match="focal lengths") as info:
+            load(info_file, height=1.0)
+        assert str(info.value).count(str(info_file)) == 1
+    with pytest.raises(ValueError, match="unsupported distortion model") as info:
+        CameraModel.load(_camera_info(tmp_path, model="kannala_brandt"), height=1.0)
+    assert str(info.value).count(str(tmp_path / "info.yaml")) == 1

@@ -156,3 +156,9 @@ def test_plan_keywords_build_the_cost_model():
     assert d.cost == pytest.approx(path_cost(cm, d.waypoints))
     assert a.waypoints[:, 1].min() == -1.25 and a.unknown_share > 0  # the cheap unknown row
     assert d.waypoints[:, 1].min() == 0.25 and d.unknown_share == 0  # straight through
+
+
+def test_json_nested_too_deeply_is_an_input_error():
+    deep = '{"level_costs": ' + "[" * 100_000 + "]" * 100_000 + "}"
+    with pytest.raises(ValueError, match="nested too deeply"):
+        CostModel.from_json(deep)

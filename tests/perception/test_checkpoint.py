@@ -205,3 +205,26 @@ def test_a_config_in_range_that_does_not_fit_the_tensors_is_refused_before_build
     with pytest.raises(InputError, match="weights do not fit its config"):
         load_model(path)
     assert real_builds == []
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_weights_with_nan_or_infinity_are_a_damaged_file_named(tmp_path, value):
+    model = _trained_looking_model()
+    with torch.no_grad():
+        model.classifier.bias[1] = value
+    path = save_model(tmp_path / "damaged.pt", model, input_size=(32, 64))
+    with pytest.raises(InputError, match=r"damaged\.pt is a damaged model file: .*classifier"):
+        load_model(path)
+
+
+@pytest.mark.parametrize("temperature", [0.0, -1.0, float("nan"), float("inf"), "1", True])
+def test_a_recorded_temperature_must_be_finite_and_positive(tmp_path, temperature):
+    path = save_model(tmp_path / "t.pt", _trained_looking_model(), input_size=(32, 64))
+    payload = torch.load(path, weights_only=True)
+    payload["meta"]["temperature"] = temperature
+    torch.save(payload, path)
+    with pytest.raises(InputError, match=r"t\.pt: meta temperature must be a finite number > 0"):
+        load_model(path)
+    payload["meta"]["temperature"] = 0.7
+    torch.save(payload, path)
+    assert load_model(path)[1]["meta"]["temperature"] == 0.7

@@ -211,3 +211,31 @@ def test_bad_samples(mode, samples, message):
 def test_bad_caution_is_refused_when_the_predictor_is_made(caution):
     with pytest.raises(ValueError, match="caution must be a finite number >= 0"):
         ModelPredictor(object(), samples=4, caution=caution)
+
+
+@pytest.mark.parametrize("keep", [0, 60, None])
+def test_an_empty_or_damaged_probabilities_file_is_an_input_error_naming_it(
+    tmp_path, small_frames, projector, keep
+):
+    frame = small_frames[0]
+    path = probabilities_path(tmp_path, frame.name)
+    np.save(path, _soft(frame))
+    data = path.read_bytes()
+    # empty (EOFError in numpy), a header cut short, or not an .npy file at all
+    path.write_bytes(b"not an npy file at all" if keep is None else data[:keep])
+    with pytest.raises(ValueError, match="is not a probabilities file") as info:
+        CachedPredictor(tmp_path).costmap(frame, projector, _gt(frame, projector))
+    assert str(path) in str(info.value) and "sevnav predict" in str(info.value)
+
+
+def test_saved_probabilities_replace_a_planted_link_not_its_target(tmp_path, small_frames):
+    frame = small_frames[0]
+    victim = tmp_path / "victim.npy"
+    victim.write_bytes(b"precious")
+    out = tmp_path / "preds"
+    out.mkdir()
+    probabilities_path(out, frame.name).symlink_to(victim)
+    path = save_probabilities(out, frame.name, _soft(frame))
+    assert not path.is_symlink() and np.array_equal(np.load(path), _soft(frame))
+    assert victim.read_bytes() == b"precious"
+    assert sorted(p.name for p in out.iterdir()) == [path.name]  # no temporary file left

@@ -68,3 +68,25 @@ def test_pair_labels_errors(tmp_path):
     write_ids(tmp_path / "l" / "a.png", pattern([0]))
     with pytest.raises(FileNotFoundError, match=r"ds: no image for label .*a\.png.*img.*a\{\.png"):
         pair_labels("ds", tmp_path / "l", "*.png", lambda p: [tmp_path / "img" / p.stem])
+
+
+def test_a_label_that_is_a_folder_or_a_dangling_link_is_named_never_skipped(tmp_path):
+    for stem in ("a", "c"):
+        write_ids(tmp_path / "lab" / f"{stem}.png", pattern([0]))
+        write_photo(tmp_path / "img" / f"{stem}.jpg")
+    write_photo(tmp_path / "img" / "b.jpg")
+    (tmp_path / "lab" / "b.png").mkdir()
+
+    def pair():
+        return pair_labels("ds", tmp_path / "lab", "*.png", lambda p: [tmp_path / "img" / p.stem])
+
+    with pytest.raises(IsADirectoryError, match="ds: a label must be an image file") as info:
+        pair()
+    assert info.value.filename == str(tmp_path / "lab" / "b.png")
+    (tmp_path / "lab" / "b.png").rmdir()
+    (tmp_path / "lab" / "b.png").symlink_to(tmp_path / "gone.png")
+    with pytest.raises(FileNotFoundError, match="link to nothing") as info:
+        pair()
+    assert info.value.filename == str(tmp_path / "lab" / "b.png")
+    (tmp_path / "lab" / "b.png").unlink()
+    assert [s.name for s in pair()] == ["a", "c"]
