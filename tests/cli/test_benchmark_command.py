@@ -227,3 +227,28 @@ def test_ascii_locale_writes_utf8_files_and_prints_escapes(dataset, tmp_path, lo
     table = (out / "summary.md").read_text(encoding="utf-8")
     assert "1.000–1.000" in table  # the regret IQR's en dash, in UTF-8
     assert proc.stdout.decode("ascii") == table.replace("–", "\\u2013").replace("°", "\\xb0")
+
+
+@pytest.mark.parametrize("config", ["[1, 2]", '"a string"', "[" * 100_000 + "]" * 100_000])
+def test_a_config_json_that_is_no_object_exits_2_naming_it(dataset, tmp_path, capsys, config):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "config.json").write_text(config, encoding="utf-8")
+    assert main(_args(dataset, out)) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and f"{out / 'config.json'} is not a sevnav benchmark config" in err[0]
+    assert not (out / "episodes.csv").exists()
+
+
+def test_a_planted_lock_link_is_refused_and_its_target_untouched(dataset, tmp_path, capsys):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n", encoding="utf-8")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".sevnav.lock").symlink_to(victim)
+    assert main(_args(dataset, out)) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"sevnav benchmark: error: {out / '.sevnav.lock'}: is a symbolic link; "
+                   "sevnav never writes through a link"]  # fmt: skip
+    assert victim.read_text(encoding="utf-8") == "precious\n"
+    assert sorted(p.name for p in out.iterdir()) == [".sevnav.lock"]

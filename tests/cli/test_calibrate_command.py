@@ -150,10 +150,11 @@ def test_costmap_objective_writes_the_ladder_temperature_with_the_lowest_objecti
     assert Segmenter.load(out).temperature == pytest.approx(report["temperature"])
 
 
-def test_bad_tolerances_exit_2(camvid, weights, tmp_path, capsys):
+@pytest.mark.parametrize("tolerances", [("0.1", "0"), ("inf", "inf"), ("nan", "0.2")])
+def test_bad_tolerances_exit_2(camvid, weights, tmp_path, capsys, tolerances):
     args = ["calibrate", "--weights", str(weights), "--out", str(tmp_path / "x.pt"),
             "--datasets", f"camvid:{camvid}:val", "--objective", "costmap",
-            "--tolerances", "0.1", "0"]  # fmt: skip
+            "--tolerances", *tolerances]  # fmt: skip
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert "--tolerances" in err and len(err.splitlines()) == 1
@@ -174,3 +175,17 @@ def test_a_given_temperature_is_written_and_the_fit_still_reported(
     assert Segmenter.load(out).temperature == pytest.approx(0.37)
     assert main(args) == 0  # without it, the fit is written and no second temperature reported
     assert "fitted_temperature" not in json.loads(capsys.readouterr().out)
+
+
+def test_weights_with_nan_exit_2_naming_the_file_and_write_nothing(camvid, tmp_path, capsys):
+    model = build_segnet(3, width=0.125)
+    with torch.no_grad():
+        model.classifier.weight.fill_(float("nan"))
+    damaged = save_model(tmp_path / "damaged.pt", model, input_size=(32, 64))
+    out = tmp_path / "calibrated.pt"
+    args = ["calibrate", "--weights", str(damaged), "--out", str(out),
+            "--datasets", f"camvid:{camvid}:val", "--pixels-per-frame", "100"]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and f"{damaged} is a damaged model file" in err[0]
+    assert not out.exists()

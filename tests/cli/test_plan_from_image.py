@@ -576,3 +576,17 @@ def test_bad_caution_exits_2(frame, models, capsys):
     ):
         assert main(argv) == 2, argv
         _one_line_error(capsys, needle)
+
+
+def test_a_second_run_on_one_out_exits_2_naming_the_first(frame, models, tmp_path, capsys):
+    import os
+
+    from sevnav.files import lock_folder
+
+    out = tmp_path / "out"
+    argv = [str(frame), "--weights", str(models["preferable"]), "--planner", "grid"]
+    with lock_folder(out, what="plan-from-image run"):  # another run writes there
+        assert main([*argv, "--out", str(out)]) == 2
+    _one_line_error(capsys, f"{out}: in use by another plan-from-image run", str(os.getpid()))
+    assert [p.name for p in out.iterdir()] == [".sevnav.lock"]
+    assert main([*argv, "--out", str(out)]) == 0

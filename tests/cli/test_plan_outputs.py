@@ -93,3 +93,97 @@ def test_panel_video_discard_and_bad_arguments(tmp_path):
         PanelVideo(tmp_path / "p.gif", 10.0)
     with pytest.raises(ValueError, match="frame rate"):
         PanelVideo(tmp_path / "p.mp4", 0.0)
+
+
+def _panels(video, n=6):
+    rng = np.random.default_rng(1)
+    for _ in range(n):
+        video.write(rng.integers(0, 255, (90, 160, 3), dtype=np.uint8))
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".avi"])
+def test_a_video_cut_short_is_an_error_naming_it_and_is_not_kept(tmp_path, suffix):
+    from sevnav.cli import plan_outputs
+
+    whole = PanelVideo(tmp_path / f"whole{suffix}", 5.0)
+    _panels(whole)
+    data = whole.close().read_bytes()
+    assert plan_outputs._video_is_whole(tmp_path / f"whole{suffix}")
+    for keep in (len(data) // 3, len(data) - 7):
+        cut = tmp_path / f"cut{suffix}"
+        cut.write_bytes(data[:keep])
+        assert not plan_outputs._video_is_whole(cut)
+    video = PanelVideo(tmp_path / f"full{suffix}", 5.0)
+    _panels(video)
+    tmp = video._tmp
+
+    def full_disk_release(real=video._writer.release):
+        real()
+        with tmp.open("r+b") as f:  # what a full disk leaves: the end never written
+            f.truncate(tmp.stat().st_size // 2)
+
+    video._writer = type("W", (), {"release": staticmethod(full_disk_release)})()
+    with pytest.raises(OSError, match="could not be written whole") as info:
+        video.close()
+    assert info.value.filename == str(tmp_path / f"full{suffix}")
+    assert not (tmp_path / f"full{suffix}").exists() and not tmp.exists()
+
+
+def test_a_full_disk_under_the_video_exits_with_an_error_in_a_subprocess(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+    from pathlib import Path
+
+    code = textwrap.dedent(
+        f"""
+        import resource, signal
+        from pathlib import Path
+        import numpy as np
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit: EFBIG
+        resource.setrlimit(resource.RLIMIT_FSIZE, (30_000, resource.RLIM_INFINITY))
+        from sevnav.cli.plan_outputs import PanelVideo
+        video = PanelVideo(Path({str(tmp_path / "v.mp4")!r}), 5.0)
+        rng = np.random.default_rng(1)
+        for _ in range(20):
+            video.write(rng.integers(0, 255, (90, 160, 3), dtype=np.uint8))
+        try:
+            print("closed", video.close().stat().st_size)
+        except OSError as exc:
+            print("error", exc.filename)
+        """
+    )
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=repo, capture_output=True, text=True, check=False
+    )
+    assert proc.stdout.strip() == f"error {tmp_path / 'v.mp4'}", proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_temporary_video_of_a_killed_run_is_removed_by_the_next(tmp_path):
+    import subprocess
+    import sys
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    left = tmp_path / f".panels.{dead.pid}.partial.mp4"
+    left.write_bytes(b"cut short by kill -9")
+    video = PanelVideo(tmp_path / "panels.mp4", 5.0)
+    _panels(video, 2)
+    assert not left.exists()
+    assert video.close() == tmp_path / "panels.mp4"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["panels.mp4"]
+
+
+def test_lock_outputs_makes_a_second_run_on_one_folder_fail_naming_the_first(tmp_path):
+    from sevnav.cli.plan_outputs import lock_outputs
+    from sevnav.files import FolderInUseError
+
+    out = tmp_path / "out"
+    with lock_outputs(out):
+        with pytest.raises(FolderInUseError, match=rf"plan-from-image run \(process {os.getpid()}"):
+            with lock_outputs(out):
+                pass
+    with lock_outputs(out), lock_outputs(None):
+        pass

@@ -98,3 +98,20 @@ def _swap(argv, flag, value):
     argv = list(argv)
     argv[argv.index(flag) + 1] = value
     return argv
+
+
+def test_planted_links_in_out_are_replaced_never_written_through(camvid, weights, tmp_path):
+    out = tmp_path / "pred"
+    out.mkdir()
+    victims = {}
+    for suffix in ("_probs.npy", "_levels.png", "_expected.npy"):
+        victim = tmp_path / f"victim{suffix}"
+        victim.write_bytes(b"precious")
+        (out / f"f001{suffix}").symlink_to(victim)
+        victims[suffix] = victim
+    assert main(_args(camvid, weights, out)) == 0
+    for suffix, victim in victims.items():
+        assert victim.read_bytes() == b"precious"
+        assert not (out / f"f001{suffix}").is_symlink()
+    assert np.load(out / "f001_probs.npy").shape == (3, 45, 70)
+    assert len(list(out.iterdir())) == 9  # three files a frame, no temporary file

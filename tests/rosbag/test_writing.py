@@ -170,3 +170,46 @@ def test_a_topic_keeps_its_latching(tmp_path):
             out.write("/tf_static", TF_MESSAGE, tf, 1, latched=True)
             out.write("/tf_static", TF_MESSAGE, tf, 2)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", ["out", "out.bag"])
+def test_a_bag_appears_only_when_whole_and_a_second_writer_fails_at_once(tmp_path, costmap, name):
+    import os
+
+    target = tmp_path / name
+    with BagWriter(target) as first:
+        first.write("/grid", OCCUPANCY_GRID, occupancy_grid_message(costmap, (1, 0)), 1)
+        assert not target.exists()  # written under a temporary sibling name
+        with pytest.raises(FileExistsError, match=rf"another run \(process {os.getpid()}\)"):
+            BagWriter(target).__enter__()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+    with AnyReader([target]) as reader:
+        assert sum(1 for _ in reader.messages()) == 1
+
+
+@pytest.mark.parametrize("name", ["out", "out.bag"])
+def test_a_bag_killed_midway_leaves_no_output_and_the_rerun_succeeds(tmp_path, costmap, name):
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    from pathlib import Path
+
+    target = tmp_path / name
+    code = textwrap.dedent(
+        f"""
+        import os, signal
+        from sevnav.rosbag.writing import BagWriter
+        with BagWriter({str(target)!r}) as out:
+            out.write("/note", "std_msgs/msg/String", {{"data": "half"}}, 1)
+            os.kill(os.getpid(), signal.SIGKILL)
+        """
+    )
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-c", code], cwd=repo, check=False)
+    assert proc.returncode == -signal.SIGKILL
+    assert not target.exists()  # never an unreadable bag at the output path
+    _write(target, costmap)  # the rerun is not refused: it takes the killed run's folder over
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+    with AnyReader([target]) as reader:
+        assert {c.topic for c in reader.connections} >= {"/grid", "/path", "/note"}
