@@ -143,8 +143,8 @@ def read_camera_info(
         The calibration.
 
     Raises:
-        ValueError: Missing or malformed fields, an unsupported distortion model (raw frames
-            only), or an R that is not a rotation.
+        ValueError: Missing or malformed fields, focal lengths that are not > 0, an
+            unsupported distortion model (raw frames only), or an R that is not a rotation.
     """
     try:
         w, h = int(data["image_width"]), int(data["image_height"])
@@ -172,6 +172,10 @@ def read_camera_info(
             f"{path} is not a ROS camera_info file: expected image_width, image_height and "
             f"{needed} ({exc!r})"
         ) from exc
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise InputError(
+            f"{path}: focal lengths must be > 0 px, got fx={K[0, 0]:g}, fy={K[1, 1]:g}"
+        )
     if not (np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.isclose(np.linalg.det(R), 1.0)):
         raise InputError(f"rectification_matrix in {path} must be a rotation, got {R.tolist()}")
     dist: tuple[float, ...] = ()

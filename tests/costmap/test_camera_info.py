@@ -57,6 +57,7 @@ def test_a_rectified_message_uses_the_projection_matrix_without_distortion():
         (_message(model="kannala_brandt"), "unsupported distortion model 'kannala_brandt'"),
         (_message(d=(0.1, 0.0, 0.0, 0.0, 0.0)), "takes 4 coefficients"),
         (_message(d=(float("nan"), 0.0, 0.0, 0.0)), "finite"),
+        (SimpleNamespace(**{**vars(_message()), "k": [-1.0, *K[1:]]}), "focal lengths"),
         (SimpleNamespace(height=480, width=640, k=K), "is not a sensor_msgs/CameraInfo"),
     ],
 )
