@@ -257,7 +257,7 @@ def remove_stale_partials(path: str | os.PathLike[str]) -> list[Path]:
     pattern = re.compile(
         rf"\.{re.escape(target.stem)}\.(\d+){re.escape(PARTIAL)}{re.escape(target.suffix)}"
     )
-    removed = []
+    removed: list[Path] = []
     if not target.parent.is_dir():
         return removed
     for sibling in target.parent.iterdir():

@@ -6,7 +6,6 @@ Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defin
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import os
 import sys
@@ -49,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     setup_output()
     parser = OneLineParser(prog="sevnav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    common = argparse.ArgumentParser(add_help=False)
+    common = OneLineParser(add_help=False)
     common.add_argument(
         "-v", "--verbose", action="store_true", help="debug logging, library messages, tracebacks"
     )
