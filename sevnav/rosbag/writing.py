@@ -23,7 +23,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
 
@@ -163,7 +163,8 @@ class BagWriter:
             else:
                 self._store = ros2_typestore()
                 writer = Writer2(work, version=ROS2_VERSION, storage_plugin=StoragePlugin.MCAP)
-            writer.open()
+            with self._naming_the_output():
+                writer.open()
             self._writer, self._output = writer, stack.pop_all()
         return self
 
@@ -178,7 +179,8 @@ class BagWriter:
             if exc_type is None:
                 for key, value in self._custom.items() if self.ros_version == 2 else ():
                     writer.set_custom_data(key, value)
-            writer.close()
+            with self._naming_the_output():
+                writer.close()
         except BaseException as failure:
             output.__exit__(type(failure), failure, failure.__traceback__)  # removes it
             if exc_type is None:
@@ -239,4 +241,15 @@ class BagWriter:
             raw = self._store.serialize_ros1(message, msgtype)
         else:
             raw = self._store.serialize_cdr(message, msgtype)
-        self._writer.write(connection, int(log_time_ns), raw)
+        with self._naming_the_output():
+            self._writer.write(connection, int(log_time_ns), raw)
+
+    @contextlib.contextmanager
+    def _naming_the_output(self) -> Iterator[None]:
+        """A write error (full disk, permission) names the output, not its temporary file."""
+        try:
+            yield
+        except OSError as exc:
+            if exc.errno is None:
+                raise
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from None

@@ -213,3 +213,32 @@ def test_a_bag_killed_midway_leaves_no_output_and_the_rerun_succeeds(tmp_path, c
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]
     with AnyReader([target]) as reader:
         assert {c.topic for c in reader.connections} >= {"/grid", "/path", "/note"}
+
+
+def test_a_full_disk_names_the_output_and_leaves_nothing(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+    from pathlib import Path
+
+    target = tmp_path / "out"
+    code = textwrap.dedent(
+        f"""
+        import resource, signal
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit: EFBIG
+        from sevnav.rosbag.writing import BagWriter
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, resource.RLIM_INFINITY))
+        try:
+            with BagWriter({str(target)!r}) as out:
+                for i in range(100):
+                    out.write("/note", "std_msgs/msg/String", {{"data": "x" * 1000}}, i)
+        except OSError as exc:
+            print("error", exc.filename)
+        """
+    )
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=repo, capture_output=True, text=True, check=False
+    )
+    assert proc.stdout.strip() == f"error {target}", proc.stderr
+    assert list(tmp_path.iterdir()) == []
