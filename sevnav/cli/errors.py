@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import os
 import signal
 import sys
 import threading
@@ -139,7 +140,15 @@ class _Terminated(BaseException):
     """Raised in the main thread on SIGTERM, so cleanups run as on Ctrl-C."""
 
 
+_sigterm_owner = 0
+"""Process that installed :func:`_terminate` (a forked child inherits the handler)."""
+
+
 def _terminate(signum: int, frame: object) -> None:
+    if os.getpid() != _sigterm_owner:  # a forked child (a data-loader worker): die as usual
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return
     raise _Terminated
 
 
@@ -149,6 +158,8 @@ def _sigterm_raises() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    global _sigterm_owner
+    _sigterm_owner = os.getpid()
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         yield

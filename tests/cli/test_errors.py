@@ -395,3 +395,22 @@ def test_sigterm_runs_the_cleanups_and_exits_143(capsys):
     assert cleaned == [True]
     assert capsys.readouterr().err == "prog: terminated\n"
     assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_sigterm_in_a_forked_child_ends_it_as_usual():
+    import os
+    import signal
+    import time
+
+    def fn():
+        pid = os.fork()
+        if pid == 0:  # a data-loader worker, say: inherits the handler
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5)
+            finally:
+                os._exit(7)  # reached only if SIGTERM raised in the child
+        _, status = os.waitpid(pid, 0)
+        return 0 if os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGTERM else 1
+
+    assert run_guarded("prog", fn) == EXIT_OK
