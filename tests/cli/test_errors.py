@@ -401,9 +401,12 @@ def test_sigterm_in_a_forked_child_ends_it_as_usual():
     import os
     import signal
     import time
+    import warnings
 
     def fn():
-        pid = os.fork()
+        with warnings.catch_warnings():  # Python >= 3.12 warns of fork() beside threads
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
         if pid == 0:  # a data-loader worker, say: inherits the handler
             try:
                 os.kill(os.getpid(), signal.SIGTERM)
