@@ -53,13 +53,14 @@ from sevnav.cli.errors import (
 )
 from sevnav.cli.planner_options import check_planner_options
 from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
+from sevnav.costmap.grid import DEFAULT_GRID
 from sevnav.errors import InputError
 
 __all__ = ["main"]
 
 PROG = "plan-from-image"
 DEFAULT_PLANNER = "bitstar"  # best median J at 0.1-0.5 s in benchmarks/bench_planning.py
-RESOLUTION, X_RANGE, Y_RANGE = 0.1, (0.0, 20.0), (-10.0, 10.0)
+RESOLUTION, X_RANGE, Y_RANGE = DEFAULT_GRID.resolution, DEFAULT_GRID.x_range, DEFAULT_GRID.y_range
 GRID = {"resolution": RESOLUTION, "x_range": X_RANGE, "y_range": Y_RANGE}
 START = (0.0, 0.0)
 DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
@@ -144,8 +145,8 @@ def _check_args(args: argparse.Namespace) -> None:
         x, y = args.goal
         if not (x0 <= x < x1 and y0 <= y < y1):
             raise InputError(
-                f"goal ({x:g}, {y:g}) m lies outside the map x ∈ [{x0:g}, {x1:g}), "
-                f"y ∈ [{y0:g}, {y1:g}) m"
+                f"goal ({x:g}, {y:g}) m lies outside the map x in [{x0:g}, {x1:g}), "
+                f"y in [{y0:g}, {y1:g}) m"
             )
     caution_from_args(args)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
@@ -295,9 +296,9 @@ def _plan_frames(
     """
     from tqdm import tqdm
 
-    from sevnav.cli.frame_sources import predict_ahead
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
     from sevnav.pipeline import plan_from_frame
+    from sevnav.stream import predict_ahead
 
     smooth = _smooth(args)
     counts = [source.expected_count() for source in sources]
