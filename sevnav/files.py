@@ -171,7 +171,8 @@ class FolderInUseError(OSError):
 def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> Iterator[Path]:
     """Hold an exclusive lock on ``folder`` (created) while the block runs.
 
-    The lock is ``fcntl.flock`` on ``folder/.sevnav.lock``, which holds the owner's process id;
+    The lock is ``fcntl.flock`` on ``folder/.sevnav.lock``, which holds the owner's process id
+    and ``what`` (so a second run of another command names the first correctly);
     the operating system releases it when the owner exits, even by ``kill -9``, so a stale lock
     file never blocks a later run. Not available on Windows (the block runs unlocked there).
 
@@ -205,14 +206,15 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            owner = os.pread(fd, 32, 0).decode(ENCODING, "replace").strip() or "unknown"
+            pid, _, holder = os.pread(fd, 200, 0).decode(ENCODING, "replace").partition("\n")
             raise FolderInUseError(
                 errno.EBUSY,
-                f"in use by another {what} (process {owner}); wait for it or use another folder",
+                f"in use by another {holder.strip() or what} (process {pid.strip() or 'unknown'}); "
+                "wait for it or use another folder",
                 str(path),
             ) from None
         os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(ENCODING), 0)
+        os.pwrite(fd, f"{os.getpid()}\n{what}\n".encode(ENCODING), 0)
         yield path
     finally:
         os.close(fd)  # releases the lock

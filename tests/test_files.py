@@ -302,3 +302,10 @@ def test_a_second_writer_of_one_output_fails_at_once_naming_the_first(tmp_path):
         proc.wait()
         proc.stdout.close()
     assert _names(tmp_path) == [".out.bag.partial"]
+
+
+def test_a_lock_names_what_holds_it_not_what_asks(tmp_path):
+    with lock_folder(tmp_path, what="sevnav benchmark run"):
+        with pytest.raises(FolderInUseError, match=r"another sevnav benchmark run \(process"):
+            with lock_folder(tmp_path, what="plan-from-image run"):
+                pass
