@@ -128,9 +128,10 @@ class _HeldHandler(logging.Handler):
 
     def let_go(self, *, keep: bool) -> None:
         """Stop holding; write the held records (``keep``) or drop them."""
-        held, self.held, self.hold_until = self.held, [], 0.0
-        for record in held if keep else ():
-            self._write(record)
+        with self.lock or contextlib.nullcontext():  # records may come from other threads
+            held, self.held, self.hold_until = self.held, [], 0.0
+            for record in held if keep else ():
+                self._write(record)
 
 
 _handler = _HeldHandler()
