@@ -35,11 +35,13 @@ a failing environment (one line on stderr), 3 an internal error (``-v`` shows th
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import logging
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -129,8 +131,8 @@ def _run_locked(args: argparse.Namespace) -> int:
     """:func:`run` holding ``--out``'s lock: a second run there exits 2 naming the first."""
     from sevnav.cli.plan_outputs import lock_outputs
 
-    with lock_outputs(args.out):
-        return run(args)
+    with contextlib.ExitStack() as held:  # taken once the options are checked
+        return run(args, checked=lambda: held.enter_context(lock_outputs(args.out)))
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -224,8 +226,12 @@ def _panel_fps(sources: list[Any], every: int) -> float:
     return fps / every if math.isfinite(fps) and fps > 0 else PANEL_FPS_OF_IMAGES
 
 
-def run(args: argparse.Namespace) -> int:
-    """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
+def run(args: argparse.Namespace, *, checked: Callable[[], object] | None = None) -> int:
+    """The command behind :func:`main` (raises on bad input; see ``run_guarded``).
+
+    ``checked`` is called once the options, inputs and model are checked, before anything is
+    written.
+    """
     t_start = time.perf_counter()
     _check_args(args)
     cost_model = _cost_model(args)
@@ -261,6 +267,8 @@ def run(args: argparse.Namespace) -> int:
     t = time.perf_counter()
     segmenter = Segmenter.load(args.weights)
     load_s = time.perf_counter() - t
+    if checked is not None:
+        checked()
     startup_s = time.perf_counter() - t_start
     try:
         rows, unsolved = _plan_frames(args, sources, setups, segmenter, video, load_s, startup_s)

@@ -590,3 +590,11 @@ def test_a_second_run_on_one_out_exits_2_naming_the_first(frame, models, tmp_pat
     _one_line_error(capsys, f"{out}: in use by another plan-from-image run", str(os.getpid()))
     assert [p.name for p in out.iterdir()] == [".sevnav.lock"]
     assert main([*argv, "--out", str(out)]) == 0
+
+
+def test_bad_input_creates_no_out_folder(frame, tmp_path, capsys):
+    out = tmp_path / "out"
+    never = ["--weights", str(tmp_path / "never-loaded.pt")]
+    assert main([str(frame), *never, "--every", "0", "--out", str(out)]) == 2
+    assert main([str(frame), *never, "--out", str(out)]) == 2  # the model file is missing
+    assert not out.exists()  # the lock is taken only once everything is checked
