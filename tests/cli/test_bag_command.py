@@ -603,3 +603,34 @@ def test_a_bad_cost_model_is_exit_2_before_the_bag_is_read(
     assert _run(tmp_path / "missing.bag", tmp_path / "out", models["random"], *argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]), err
+
+
+def test_a_truncated_input_exits_2_with_one_line_and_writes_nothing(
+    models, frames, tmp_path, capsys
+):
+    bag = _write_input(tmp_path, "bare_mcap", frames)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(bag.read_bytes()[: bag.stat().st_size // 2])
+    out = tmp_path / "out"
+    assert _run(cut, out, models["preferable"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"sevnav bag: error: cannot read the bag {cut}")
+    assert not out.exists() and not list(tmp_path.glob(".out*"))
+
+
+def test_a_fisheye_camera_info_is_taken(models, frames, tmp_path, monkeypatch, capsys):
+    original = sb._camera_info_msg
+
+    def fisheye(out, s, spec):
+        import dataclasses
+
+        msg = original(out, s, spec)
+        d = np.array([0.01, 0.0, 0.0, 0.0])
+        return dataclasses.replace(
+            msg, distortion_model="equidistant", **{"D" if out.ros1 else "d": d}
+        )
+
+    monkeypatch.setattr(sb, "_camera_info_msg", fisheye)
+    bag = _write_input(tmp_path, "mcap", frames)
+    assert _run(bag, tmp_path / "out", models["preferable"]) == 0
+    assert len(_read(tmp_path / "out")[0][TOPICS["costmap"]]) == N
