@@ -3,7 +3,8 @@
 What ``sevnav bag`` does per frame, and what a live node does per message, is
 :meth:`FrameStream.process`: the frame's costmap (:func:`sevnav.pipeline.costmap_from_frame`)
 or, with planning, its plan (:func:`sevnav.pipeline.plan_from_frame`), both from the same
-probabilities (the cautious ones with ``samples > 1`` and a ``caution``); then, with a pose,
+probabilities (the cautious ones of the stream's :class:`~sevnav.costmap.Sampling` with MC
+samples); then, with a pose,
 those same probabilities fused into the odometry-frame window
 (:meth:`sevnav.costmap.RollingCostmap.update_from_image`) by the same cost model, so the
 fused grid's lethal cells follow the per-frame rule. The result is a :class:`FrameRecord`,
@@ -32,24 +33,25 @@ from numpy.typing import NDArray
 
 from sevnav.costmap import (
     DEFAULT_GRID,
+    DEFAULT_SAMPLING,
     CameraModel,
     Costmap,
     CostModel,
     GridSpec,
     GroundProjector,
     RollingCostmap,
+    Sampling,
 )
 from sevnav.costmap.cost_model import resolve_cost_model
 from sevnav.pipeline import (
     START,
     SegmenterLike,
     costmap_from_frame,
-    frame_probabilities,
     plan_from_frame,
 )
-from sevnav.planning import PlannedPath
+from sevnav.planning import PlannedPath, PlannerOptions
 
-__all__ = ["FrameRecord", "FrameStream", "FusedWindow", "PlanSettings", "predict_ahead"]
+__all__ = ["FrameRecord", "FrameStream", "FusedWindow", "predict_ahead"]
 
 _log = logging.getLogger(__name__)
 
@@ -67,23 +69,6 @@ class FusedWindow:
     size_m: tuple[float, float] = (40.0, 40.0)
     resolution: float = 0.1
     decay: float = 0.9
-
-
-@dataclass(frozen=True)
-class PlanSettings:
-    """How each frame is planned on (:func:`sevnav.pipeline.plan_from_frame`'s options).
-
-    Attributes:
-        planner: A key of ``sevnav.planning.PLANNERS``.
-        time_limit: Planner budget per frame [s].
-        seed: OMPL's random seed.
-        smooth: Shortcut the path without raising J.
-    """
-
-    planner: str = "bitstar"
-    time_limit: float = 0.25
-    seed: int = 0
-    smooth: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,9 +114,10 @@ class FrameStream:
         segmenter: Anything with ``predict(image, samples=...)`` (a ``Segmenter``).
         cost_model: Level costs, lethal rule and J's weights of every frame and of the fused
             window; None = ``CostModel()``.
-        samples: Forward passes per frame (N >= 2: MC dropout).
-        caution: With ``samples > 1``, ``k`` of the cautious costmap; None = the mean.
-        plan: Planner settings, or None to stop at the costmap.
+        sampling: Forward passes per frame and the caution of MC dropout
+            (:class:`~sevnav.costmap.Sampling`; default one pass).
+        plan: Planner, budget, seed and smoothing of every frame
+            (:class:`~sevnav.planning.PlannerOptions`), or None to stop at the costmap.
         grid: The single-frame base grid (default :data:`sevnav.costmap.DEFAULT_GRID`).
         fused: The odometry window, or None not to fuse.
         base_frame: The costmaps' and the path's frame.
@@ -144,9 +130,8 @@ class FrameStream:
         segmenter: SegmenterLike,
         *,
         cost_model: CostModel | None = None,
-        samples: int = 1,
-        caution: float | None = None,
-        plan: PlanSettings | None = None,
+        sampling: Sampling = DEFAULT_SAMPLING,
+        plan: PlannerOptions | None = None,
         grid: GridSpec = DEFAULT_GRID,
         fused: FusedWindow | None = None,
         base_frame: str = "base_link",
@@ -155,7 +140,7 @@ class FrameStream:
     ) -> None:
         self.segmenter = segmenter
         self.cost_model = resolve_cost_model(cost_model)
-        self.samples, self.caution, self.plan = samples, caution, plan
+        self.sampling, self.plan = sampling, plan
         self.grid, self.base_frame, self.start = grid, base_frame, start
         self.rolling: RollingCostmap | None = None
         if fused is not None:
@@ -201,8 +186,7 @@ class FrameStream:
         """
         common: dict[str, Any] = {
             "projector": projector,
-            "samples": self.samples,
-            "caution": self.caution,
+            "sampling": self.sampling,
             "cost_model": self.cost_model,
             "frame_id": self.base_frame,
             "prediction": prediction,
@@ -212,22 +196,17 @@ class FrameStream:
             frame = costmap_from_frame(image, camera, self.segmenter, **common)
             prediction, probs, costmap = frame.prediction, frame.probs, frame.costmap
         else:
-            p = self.plan
             result = plan_from_frame(
                 image,
                 camera,
                 self.segmenter,
-                planner=p.planner,
-                time_limit=p.time_limit,
-                seed=p.seed,
-                smooth=p.smooth,
+                options=self.plan,
                 start=self.start,
                 **common,
             )
             prediction, costmap = result.prediction, result.costmap
             path, failure = result.path, result.failure
-            # what the costmap was projected from: the same rule, on the same prediction
-            probs = frame_probabilities(prediction, samples=self.samples, caution=self.caution)
+            probs = result.probs  # what the costmap was projected from
             if path is None:
                 _log.info("no path: %s", failure)
         fused = None

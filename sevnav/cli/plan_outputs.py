@@ -7,7 +7,7 @@
   (Nav2 inflates by its own footprint), map_server scale mode;
 * ``summary.csv`` when the run has more than one frame, one row per processed frame
   (:data:`SUMMARY_COLUMNS`);
-* a video of the panels with ``--video-out`` (:class:`PanelVideo`).
+* a video of the panels with ``--video-out`` (:class:`sevnav.cli.panel_video.PanelVideo`).
 
 :class:`FrameWriter` renders and writes each frame on one background thread, in order, while
 the caller plans the next frame (PNG encoding and most drawing release the GIL, so the two
@@ -23,11 +23,8 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import errno
 import io
 import json
-import math
-import os
 from collections import deque
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -41,15 +38,14 @@ from numpy.typing import NDArray
 
 from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
+from sevnav.cli.panel_video import PanelVideo
 from sevnav.costmap import CameraModel
-from sevnav.errors import InputError
-from sevnav.files import json_safe, lock_folder, partial_path, remove_stale_partials, write_atomic
+from sevnav.files import json_safe, lock_folder, write_atomic
 from sevnav.pipeline import FramePlan
 
 __all__ = [
     "SUMMARY_COLUMNS",
     "FrameWriter",
-    "PanelVideo",
     "WriteJob",
     "caption",
     "encode_png",
@@ -80,9 +76,6 @@ SUMMARY_COLUMNS = (
 )
 """Columns of ``summary.csv``: the frame's output stem, its file, its index, the result, J
 [m] and length [m] (empty without a path), the goal [m] (empty without one), stage times [s]."""
-
-VIDEO_CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
-"""``--video-out`` suffix → FourCC that OpenCV's bundled FFmpeg writes."""
 
 
 def encode_png(picture: NDArray[np.uint8]) -> bytes:
@@ -180,117 +173,6 @@ def lock_outputs(out: Path | None) -> contextlib.AbstractContextManager[Any]:
     if out is None or (out.exists() and not out.is_dir()):
         return contextlib.nullcontext()  # a file as --out: the run's own check names it
     return lock_folder(out, what="plan-from-image run")
-
-
-def _video_is_whole(path: Path) -> bool:
-    """Whether the file's top-level boxes (mp4) or chunks (avi) tile it exactly.
-
-    A video cut short (a full disk, a killed writer) fails this: its index (``moov``,
-    ``idx1``) is missing or its last box runs past the end. Read without a decoder, so no
-    FFmpeg message reaches stderr.
-    """
-    size = path.stat().st_size
-    with path.open("rb") as f:
-        head = f.read(12)
-        if head[:4] == b"RIFF":  # AVI: RIFF chunks (OpenDML adds RIFF AVIX ones)
-            pos, kinds = 0, set()
-            while pos + 12 <= size:
-                f.seek(pos)
-                chunk = f.read(12)  # "RIFF", length, form type
-                length, kind = int.from_bytes(chunk[4:8], "little"), chunk[8:12]
-                kinds.add(kind)
-                pos += 8 + length + (length & 1)
-            return pos == size and b"AVI " in kinds
-        pos, boxes = 0, set()
-        while pos + 8 <= size:
-            f.seek(pos)
-            length, kind = int.from_bytes(f.read(4), "big"), f.read(4)
-            if length == 1:
-                length = int.from_bytes(f.read(8), "big")
-            elif length == 0:
-                length = size - pos
-            if length < 8:
-                return False
-            boxes.add(kind)
-            pos += length
-        return pos == size and {b"moov", b"mdat"} <= boxes
-
-
-class PanelVideo:
-    """A video of the panels, opened at the first panel's size (later panels are resized).
-
-    Written under a temporary name in the target folder (``.<stem>.<pid>.partial<suffix>``)
-    and renamed on :meth:`close` once the file is whole; :meth:`discard` removes it, and so
-    does the next run writing the same video when a run was killed.
-
-    Args:
-        path: Target ``.mp4`` or ``.avi`` file.
-        fps: Frame rate [1/s], > 0.
-
-    Raises:
-        ValueError: Another suffix, or a frame rate that is not positive.
-    """
-
-    def __init__(self, path: Path, fps: float) -> None:
-        suffix = path.suffix.lower()
-        if suffix not in VIDEO_CODECS:
-            raise InputError(
-                f"--video-out must end in {' or '.join(VIDEO_CODECS)}, got {path.name!r}"
-            )
-        if not (math.isfinite(fps) and fps > 0):
-            raise InputError(f"the panel video needs a frame rate > 0, got {fps!r}")
-        self.path = path
-        self.fps = float(fps)
-        self._tmp = partial_path(path)
-        self._writer: Any = None
-        self._size: tuple[int, int] | None = None
-        self.frames = 0
-
-    def write(self, panel: NDArray[np.uint8]) -> None:
-        """Append one RGB panel."""
-        h, w = panel.shape[:2]
-        if self._writer is None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            remove_stale_partials(self.path)
-            self._size = (w - w % 2, h - h % 2)  # even sizes for the codecs' chroma planes
-            fourcc = cv2.VideoWriter.fourcc(*VIDEO_CODECS[self.path.suffix.lower()])
-            self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, self._size)
-            if not self._writer.isOpened():
-                self._writer = None
-                raise InputError(f"OpenCV cannot write the video {self.path}")
-        assert self._size is not None
-        bgr = cv2.cvtColor(panel, cv2.COLOR_RGB2BGR)
-        if (w, h) != self._size:
-            bgr = cv2.resize(bgr, self._size, interpolation=cv2.INTER_AREA)
-        self._writer.write(bgr)
-        self.frames += 1
-
-    def close(self) -> Path | None:
-        """Finish the file and move it into place; None when no panel was written.
-
-        Raises:
-            OSError: The file is not whole (a full disk): it is removed, never reported.
-        """
-        if self._writer is None:
-            return None
-        self._writer.release()
-        self._writer = None
-        if not _video_is_whole(self._tmp):  # OpenCV does not report failed writes
-            self._tmp.unlink(missing_ok=True)
-            raise OSError(
-                errno.EIO,
-                f"the video could not be written whole ({self.frames} panels; disk full?)",
-                str(self.path),
-            )
-        os.replace(self._tmp, self.path)
-        return self.path
-
-    def discard(self) -> None:
-        """Drop a partly written video."""
-        if self._writer is not None:
-            self._writer.release()
-            self._writer = None
-        self._tmp.unlink(missing_ok=True)
 
 
 @dataclass(frozen=True, eq=False)
