@@ -22,7 +22,7 @@ ALLOWED = {
     "pipeline": {"costmap", "levels", "perception", "planning"},
     "stream": {"costmap", "levels", "pipeline", "planning"},
     "sim_env": {"costmap", "levels", "perception", "pipeline", "planning"},
-    "rosbag": {"costmap", "levels"},
+    "rosbag": {"costmap", "levels", "perception"},
 }
 
 # modules of ours that every component may import: each imports nothing of ours
@@ -104,6 +104,9 @@ def violations(package: Path) -> list[str]:
                     continue
                 if target not in ALLOWED[component]:
                     out.append(f"{where} imports {name}")
+                elif component == "rosbag" and target == "perception":
+                    if not name.startswith("sevnav.perception.image_files"):  # the decode rule
+                        out.append(f"{where} imports {name} (rosbag may import image_files only)")
                 elif component == "sim_env" and target == "perception" and eager:
                     torch_free = name.startswith(SIM_ENV_EAGER) or name in {
                         "sevnav.perception",

@@ -8,6 +8,11 @@
 * A **video file** (by suffix; whatever OpenCV's ``VideoCapture`` reads) gives frames
   ``0, N, 2N, …`` named ``<stem>_<index:06d>`` (index = frame number in the video).
 
+Every frame follows the one decode rule of :mod:`sevnav.perception.image_files`: image files
+are read as bytes (any file name works), videos by :mod:`sevnav.cli.video_files` (size from the
+container, frames shrunk, damage an input error, a name that is not UTF-8 refused by name). In a
+sequence, an input that cannot be read is skipped and counted (:class:`FrameReader`).
+
 Frames are read one at a time (a video is never held in memory) as ``(H, W, 3)`` uint8 RGB;
 :func:`sevnav.stream.predict_ahead` runs the model on the next frames on a background thread
 while the caller plans the current one.
@@ -23,15 +28,17 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.cli.video_files import opencv_path, read_video, video_fps, video_frame_count
 from sevnav.errors import InputError
+from sevnav.perception.datasets.frame import utf8_name
 
 __all__ = [
     "IMAGE_SUFFIXES",
     "VIDEO_SUFFIXES",
+    "FrameReader",
     "FrameSource",
     "InputFrame",
     "check_output_names",
@@ -56,7 +63,8 @@ class InputFrame:
 
     Attributes:
         image: ``(H, W, 3)`` uint8 RGB.
-        name: Output stem: the image's stem, or ``<video stem>_<index:06d>``.
+        name: Output stem: the image's stem, or ``<video stem>_<index:06d>`` (valid UTF-8:
+            the bytes of a file name that is not are written ``%XX``).
         source: The file it came from.
         index: Frame number in its video, position in its folder, or 0 for an image file.
         video: Whether it came from a video.
@@ -88,20 +96,57 @@ class FrameSource:
     def frames(self) -> Iterator[InputFrame]:
         """The source's frames, read one at a time."""
         if not self.video:
-            yield InputFrame(read_image(self.path), self.path.stem, self.path, self.index, False)
+            name = utf8_name(self.path.stem)  # valid UTF-8, for output names, CSV and JSON
+            yield InputFrame(read_image(self.path), name, self.path, self.index, False)
             return
-        yield from _video_frames(self.path, self.every)
+        for index, rgb in read_video(self.path, self.every):
+            yield InputFrame(rgb, f"{self.path.stem}_{index:06d}", self.path, index, True)
+
+    def fps(self) -> float | None:
+        """A video's frame rate [1/s] from its container (None for an image, or unknown)."""
+        return video_fps(self.path) if self.video else None
 
     def expected_count(self) -> int | None:
         """How many frames :meth:`frames` will give (a video's container may not say: None)."""
         if not self.video:
             return 1
-        capture = cv2.VideoCapture(str(self.path))
-        try:
-            total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
-        finally:
-            capture.release()
-        return -(-total // self.every) if total > 0 else None
+        total = video_frame_count(self.path)
+        return -(-total // self.every) if total is not None else None
+
+
+class FrameReader:
+    """The frames of every source in order; in a sequence a damaged input is skipped.
+
+    With one source, a frame that cannot be decoded raises (the command exits 2 naming it).
+    With several, it is counted in :attr:`skipped` (and logged at debug level) and the next
+    source follows (a damaged video: its frames from the damage on); :meth:`report` sums them
+    up in one line.
+
+    Attributes:
+        sources: The frame sources.
+        skipped: ``(file, reason)`` of every input skipped so far.
+    """
+
+    def __init__(self, sources: Sequence[FrameSource]) -> None:
+        self.sources = list(sources)
+        self.skipped: list[tuple[Path, str]] = []
+
+    def __iter__(self) -> Iterator[InputFrame]:
+        for source in self.sources:
+            try:
+                yield from source.frames()
+            except InputError as exc:
+                if len(self.sources) == 1:
+                    raise
+                self.skipped.append((source.path, str(exc)))
+                _log.debug("skipped: %s", exc)  # the caller reports them all in one line
+
+    def report(self) -> str | None:
+        """One line saying how many inputs were skipped (None when none was)."""
+        if not self.skipped:
+            return None
+        n, first = len(self.skipped), self.skipped[0][1]
+        return f"{n} of {len(self.sources)} inputs skipped as unreadable (first: {first})"
 
 
 def read_image(path: Path) -> NDArray[np.uint8]:
@@ -117,30 +162,6 @@ def read_image(path: Path) -> NDArray[np.uint8]:
     from sevnav.perception.image_files import read_frame
 
     return read_frame(path)
-
-
-def _video_frames(path: Path, every: int) -> Iterator[InputFrame]:
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        capture.release()
-        raise InputError(f"cannot open {path} as a video (corrupt, or a codec OpenCV lacks)")
-    try:
-        index, count = 0, 0
-        while True:
-            if index % every == 0:
-                ok, bgr = capture.read()
-                if not ok:
-                    break
-                count += 1
-                rgb = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
-                yield InputFrame(rgb, f"{path.stem}_{index:06d}", path, index, True)
-            elif not capture.grab():  # skipped frames are not converted
-                break
-            index += 1
-    finally:
-        capture.release()
-    if count == 0:
-        raise InputError(f"the video {path} has no frame OpenCV can decode")
 
 
 def _folder_images(folder: Path) -> list[Path]:
@@ -183,6 +204,8 @@ def expand_inputs(inputs: Sequence[Path], every: int = 1) -> list[FrameSource]:
             sources += [FrameSource(p, False, i * every) for i, p in enumerate(kept)]
         elif path.is_file():
             video = path.suffix.lower() in VIDEO_SUFFIXES
+            if video:
+                opencv_path(path, "the video")
             sources.append(FrameSource(path, video, 0, every if video else 1))
         else:
             raise FileNotFoundError(f"frame not found: {path}")
@@ -203,7 +226,8 @@ def check_output_names(sources: Sequence[FrameSource], out: Path | None) -> None
     seen: dict[tuple[Path, str], Path] = {}
     for source in sources:
         folder = (out if out is not None else source.path.parent).resolve()
-        key = (folder, f"{source.path.stem}_*" if source.video else source.path.stem)
+        stem = utf8_name(source.path.stem)
+        key = (folder, f"{stem}_*" if source.video else stem)
         if key in seen:
             raise InputError(
                 f"{seen[key]} and {source.path} would write the same output files "

@@ -197,7 +197,7 @@ def test_a_frame_too_large_to_decode_exits_2_at_once(model_file, tmp_path, capsy
     big.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b""))
     assert _plan(big, model_file, tmp_path / "out") == 2
     err = _errors(capsys)
-    assert len(err) == 1 and "20000×20000 px (400 MP)" in err[0] and "up to 100 MP" in err[0]
+    assert len(err) == 1 and "20000x20000 px (400 MP)" in err[0] and "up to 100 MP" in err[0]
 
 
 def test_a_full_disk_exits_2_and_leaves_no_temporary_or_empty_file(

@@ -38,9 +38,10 @@ def test_panel_video_discard_and_bad_arguments(tmp_path):
         PanelVideo(tmp_path / "p.mp4", 0.0)
 
 
-class _Source:
-    def __init__(self, path, video):
-        self.path, self.video = path, video
+def _Source(path, video):  # noqa: N802 - reads as the source it builds
+    from sevnav.cli.frame_sources import FrameSource
+
+    return FrameSource(path, video)
 
 
 def test_panel_fps_follows_the_first_video_over_every(tmp_path):
@@ -134,3 +135,10 @@ def test_the_temporary_video_of_a_killed_run_is_removed_by_the_next(tmp_path):
     assert not left.exists()
     assert video.close() == tmp_path / "panels.mp4"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["panels.mp4"]
+
+
+def test_a_video_name_that_is_not_utf8_is_refused_before_opencv_sees_it(tmp_path):
+    import os
+
+    with pytest.raises(ValueError, match=r"^--video-out .*v\\xff\.mp4: OpenCV reads and writes"):
+        PanelVideo(tmp_path / os.fsdecode(b"v\xff.mp4"), 5.0)  # OpenCV would crash on it
