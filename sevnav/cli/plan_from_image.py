@@ -38,9 +38,11 @@ a failing environment (one line on stderr), 3 an internal error (``-v`` shows th
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -126,11 +128,23 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)
-    return run_guarded(PROG, lambda: run(args), verbose=args.verbose)
+    return run_guarded(PROG, lambda: _run_locked(args), verbose=args.verbose)
 
 
-def run(args: argparse.Namespace) -> int:
-    """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
+def _run_locked(args: argparse.Namespace) -> int:
+    """:func:`run` holding ``--out``'s lock: a second run there exits 2 naming the first."""
+    from sevnav.cli.plan_outputs import lock_outputs
+
+    with contextlib.ExitStack() as held:  # taken once the options are checked
+        return run(args, checked=lambda: held.enter_context(lock_outputs(args.out)))
+
+
+def run(args: argparse.Namespace, *, checked: Callable[[], object] | None = None) -> int:
+    """The command behind :func:`main` (raises on bad input; see ``run_guarded``).
+
+    ``checked`` is called once the options, inputs and model are checked, before anything is
+    written.
+    """
     t_start = time.perf_counter()
     settings = settings_from_args(args, grid=(X_RANGE, Y_RANGE))
 
@@ -165,6 +179,8 @@ def run(args: argparse.Namespace) -> int:
     t = time.perf_counter()
     segmenter = Segmenter.load(args.weights)
     load_s = time.perf_counter() - t
+    if checked is not None:
+        checked()
     startup_s = time.perf_counter() - t_start
     try:
         rows, unsolved = _plan_frames(

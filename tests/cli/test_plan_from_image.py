@@ -484,7 +484,9 @@ def test_a_damaged_frame_in_a_sequence_is_skipped_counted_and_reported(
     assert len(err) == 1 and "1 of 2 inputs skipped as unreadable" in err[0]
     assert "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
-    assert not list(out.glob("zz_corrupt*")) and not list(out.glob(".*"))
+    assert not (out / "summary.csv").exists()
+    assert not list(out.glob("zz_corrupt*"))
+    assert [p.name for p in out.glob(".*")] == [".sevnav.lock"]  # no temporary file, the lock
     other = tmp_path / "zz_other.jpg"
     other.write_bytes(b"\xff\xd8\xff\xe0 cut")
     capsys.readouterr()
@@ -588,6 +590,28 @@ def test_bad_caution_exits_2(frame, models, capsys):
     ):
         assert main(argv) == 2, argv
         _one_line_error(capsys, needle)
+
+
+def test_a_second_run_on_one_out_exits_2_naming_the_first(frame, models, tmp_path, capsys):
+    import os
+
+    from sevnav.files import lock_folder
+
+    out = tmp_path / "out"
+    argv = [str(frame), "--weights", str(models["preferable"]), "--planner", "grid"]
+    with lock_folder(out, what="plan-from-image run"):  # another run writes there
+        assert main([*argv, "--out", str(out)]) == 2
+    _one_line_error(capsys, f"{out}: in use by another plan-from-image run", str(os.getpid()))
+    assert [p.name for p in out.iterdir()] == [".sevnav.lock"]
+    assert main([*argv, "--out", str(out)]) == 0
+
+
+def test_bad_input_creates_no_out_folder(frame, tmp_path, capsys):
+    out = tmp_path / "out"
+    never = ["--weights", str(tmp_path / "never-loaded.pt")]
+    assert main([str(frame), *never, "--every", "0", "--out", str(out)]) == 2
+    assert main([str(frame), *never, "--out", str(out)]) == 2  # the model file is missing
+    assert not out.exists()  # the lock is taken only once everything is checked
 
 
 def test_a_long_sequence_announces_its_planning_time_up_front(
