@@ -1,11 +1,17 @@
-"""Writing files safely: atomic replacement, UTF-8 text, JSON-safe values, a folder lock.
+"""Writing files safely: atomic replacement, new outputs, UTF-8 text, JSON-safe values, a lock.
 
 Imports nothing of ours, so every part may use it. An atomic write goes to a temporary file with a
 unique name in the target's own folder (so two processes writing into one folder never share
 one, and ``os.replace`` stays on one file system), then replaces the target in one step. When
 anything fails — a full disk, no permission, an interrupt — the temporary file is removed and
 the target keeps its old content (or stays absent): no ``.tmp`` leftovers, no zero-byte outputs.
-Text is always UTF-8, whatever the locale.
+Text is always UTF-8, whatever the locale. Replacing a path that is a symbolic link replaces
+the link, never what it points to; nothing here writes through a link it did not make.
+
+:func:`new_output` builds a new file or folder (a bag) under a temporary sibling name and moves
+it into place when it is complete, never over something that exists; a run killed meanwhile
+leaves only its temporary sibling, which the next run on that path takes over; a second run
+while the first still writes fails at once, naming the first.
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ import contextlib
 import errno
 import math
 import os
+import re
+import shutil
 import uuid
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -24,7 +32,10 @@ __all__ = [
     "atomic_path",
     "json_safe",
     "lock_folder",
+    "new_output",
     "open_atomic",
+    "partial_path",
+    "remove_stale_partials",
     "write_atomic",
 ]
 
@@ -160,7 +171,8 @@ class FolderInUseError(OSError):
 def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> Iterator[Path]:
     """Hold an exclusive lock on ``folder`` (created) while the block runs.
 
-    The lock is ``fcntl.flock`` on ``folder/.sevnav.lock``, which holds the owner's process id;
+    The lock is ``fcntl.flock`` on ``folder/.sevnav.lock``, which holds the owner's process id
+    and ``what`` (so a second run of another command names the first correctly);
     the operating system releases it when the owner exits, even by ``kill -9``, so a stale lock
     file never blocks a later run. Not available on Windows (the block runs unlocked there).
 
@@ -171,6 +183,8 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
     Raises:
         FolderInUseError: Another process holds the lock; the message names the folder and
             the other process.
+        OSError: The lock file cannot be opened (a symbolic link there is refused, never
+            followed).
     """
     path = Path(folder)
     path.mkdir(parents=True, exist_ok=True)
@@ -180,19 +194,209 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
         yield path
         return
     lock = path / LOCK_NAME
-    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as exc:
+        if lock.is_symlink():
+            raise OSError(
+                exc.errno, "is a symbolic link; sevnav never writes through a link", str(lock)
+            ) from None
+        raise
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            owner = os.pread(fd, 32, 0).decode(ENCODING, "replace").strip() or "unknown"
+            pid, _, holder = os.pread(fd, 200, 0).decode(ENCODING, "replace").partition("\n")
             raise FolderInUseError(
                 errno.EBUSY,
-                f"in use by another {what} (process {owner}); wait for it or use another folder",
+                f"in use by another {holder.strip() or what} (process {pid.strip() or 'unknown'}); "
+                "wait for it or use another folder",
                 str(path),
             ) from None
         os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(ENCODING), 0)
+        os.pwrite(fd, f"{os.getpid()}\n{what}\n".encode(ENCODING), 0)
         yield path
     finally:
         os.close(fd)  # releases the lock
+
+
+PARTIAL = ".partial"
+"""Suffix of the temporary sibling of an output being written."""
+OWNER_NAME = ".owner"
+"""File in a :func:`new_output` temporary folder holding the writer's process id."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def partial_path(path: str | os.PathLike[str]) -> Path:
+    """The temporary sibling this process writes ``path`` under: ``.<stem>.<pid>.partial<suffix>``.
+
+    It keeps the suffix (writers pick the format from it); :func:`remove_stale_partials`
+    recognises it.
+    """
+    target = Path(path)
+    return target.with_name(f".{target.stem}.{os.getpid()}{PARTIAL}{target.suffix}")
+
+
+def remove_stale_partials(path: str | os.PathLike[str]) -> list[Path]:
+    """Remove the :func:`partial_path` siblings of ``path`` whose process no longer runs.
+
+    A run killed while it wrote (SIGKILL, power loss) leaves its temporary sibling; the next
+    run on the same path calls this. Siblings of running processes are kept.
+
+    Returns:
+        The paths removed.
+    """
+    target = Path(path)
+    pattern = re.compile(
+        rf"\.{re.escape(target.stem)}\.(\d+){re.escape(PARTIAL)}{re.escape(target.suffix)}"
+    )
+    removed: list[Path] = []
+    if not target.parent.is_dir():
+        return removed
+    for sibling in target.parent.iterdir():
+        match = pattern.fullmatch(sibling.name)
+        if match is None or int(match[1]) == os.getpid() or _alive(int(match[1])):
+            continue
+        if sibling.is_dir() and not sibling.is_symlink():
+            shutil.rmtree(sibling, ignore_errors=True)
+        else:
+            sibling.unlink(missing_ok=True)
+        removed.append(sibling)
+    return removed
+
+
+def _link_or_rename(src: Path, target: Path) -> None:
+    """Move the file ``src`` to ``target`` unless ``target`` exists (a hard link is atomic)."""
+    try:
+        os.link(src, target)  # fails when the target exists: never replaced
+    except FileExistsError:
+        raise
+    except OSError as exc:  # a file system without hard links
+        if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV, errno.EMLINK):
+            raise
+        os.rename(src, target)
+
+
+def _exists_error(target: Path, detail: str) -> FileExistsError:
+    return FileExistsError(errno.EEXIST, detail, str(target))
+
+
+def _clear(folder: Path) -> None:
+    for child in folder.iterdir():
+        if child.is_dir() and not child.is_symlink():
+            shutil.rmtree(child)
+        else:
+            child.unlink()
+
+
+def _claim(work: Path, target: Path) -> int | None:
+    """Create (or take over from a killed run) and lock the folder ``work``.
+
+    Returns:
+        The descriptor that holds the lock (``flock`` on the folder itself, released by the
+        operating system however the process ends); None where there is no ``flock``.
+
+    Raises:
+        FileExistsError: Another running process holds ``work``: it is writing ``target``.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: the folder itself is the claim
+        work.mkdir()
+        return None
+    for _ in range(5):
+        with contextlib.suppress(FileExistsError):
+            work.mkdir()
+        fd = os.open(work, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            try:
+                owner = (work / OWNER_NAME).read_text(encoding=ENCODING).strip() or "unknown"
+            except OSError:
+                owner = "unknown"
+            raise FileExistsError(
+                errno.EEXIST,
+                f"is being written by another run (process {owner}); wait for it or use "
+                "another name",
+                str(target),
+            ) from None
+        try:
+            ours = os.path.samestat(os.fstat(fd), os.stat(work, follow_symlinks=False))
+        except FileNotFoundError:
+            ours = False
+        if not ours:  # removed by a run that just finished: try again
+            os.close(fd)
+            continue
+        _clear(work)  # what a killed run left
+        (work / OWNER_NAME).write_text(f"{os.getpid()}\n", encoding=ENCODING)
+        return fd
+    raise FileExistsError(errno.EEXIST, "is being written by another run", str(target))
+
+
+@contextlib.contextmanager
+def new_output(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A path to build a new file or folder at; on a clean exit it becomes ``path``.
+
+    The yielded path has ``path``'s own name, inside the temporary sibling folder
+    ``.<name>.partial`` (so a writer that names inner files after it, as a rosbag2 folder
+    does, names them right). That folder is locked while this process writes (``flock``), so
+    a second run on the same path fails at once, naming the first; a run killed meanwhile
+    leaves it unlocked, and the next run takes it over and empties it. On a clean exit the
+    result is moved to ``path`` in one step; on an exception it is removed.
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "bag"
+        >>> with new_output(out) as tmp:
+        ...     tmp.mkdir()
+        ...     _ = (tmp / "metadata.yaml").write_text("done", encoding="utf-8")
+        >>> sorted(p.name for p in out.parent.iterdir()), (out / "metadata.yaml").read_text()
+        (['bag'], 'done')
+
+    Raises:
+        FileExistsError: Something exists at ``path`` (checked first, and again at the end:
+            an output that appeared meanwhile is kept, this one dropped), or another running
+            process is writing it (the message names the process).
+        OSError: The temporary folder cannot be made (permission, full disk).
+    """
+    target = Path(path)
+    if target.exists() or target.is_symlink():
+        raise _exists_error(target, "exists already; never overwritten")
+    _parent_folder(target)
+    work = target.with_name(f".{target.name}{PARTIAL}")
+    try:
+        fd = _claim(work, target)
+    except FileExistsError:
+        raise
+    except OSError as exc:
+        raise _naming(exc, target) from None
+    inner = work / target.name
+    try:
+        yield inner
+        if target.exists() or target.is_symlink():
+            raise _exists_error(target, "was created by another run meanwhile; not replaced")
+        if inner.is_dir():
+            os.rename(inner, target)  # fails on a non-empty folder: never merged
+        else:
+            _link_or_rename(inner, target)
+    except FileExistsError as exc:
+        raise _exists_error(target, "was created by another run meanwhile; not replaced") from exc
+    except OSError as exc:
+        if exc.errno == errno.ENOTEMPTY:
+            raise _exists_error(target, "was created by another run meanwhile") from exc
+        raise _naming(exc, target) from None
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        if fd is not None:
+            os.close(fd)  # releases the lock
