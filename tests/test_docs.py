@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -153,3 +154,42 @@ def test_the_link_check_finds_a_broken_link(tmp_path: Path) -> None:
     )
     assert relative_links(page) == ["other.md#a-heading", "missing.md", "other.md#b"]
     assert anchors(tmp_path / "other.md") == {"a-heading"}
+
+
+def _python_blocks(text: str) -> list[str]:
+    """The contents of the fenced blocks opened with ```python."""
+    blocks: list[str] = []
+    current: list[str] | None = None
+    for line in text.splitlines():
+        stripped = line.strip()
+        if current is None and stripped == "```python":
+            current = []
+        elif current is not None and _FENCE.match(stripped):
+            blocks.append("\n".join(current))
+            current = None
+        elif current is not None:
+            current.append(line)
+    return blocks
+
+
+def test_the_readme_python_example_runs_on_the_demo_frame(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The README's library example runs as written on the demo frame at (240, 480)."""
+    from PIL import Image
+
+    blocks = _python_blocks(README.read_text(encoding="utf-8"))
+    assert len(blocks) == 1, f"README.md has {len(blocks)} python blocks, the test expects one"
+    with Image.open(ROOT / "examples" / "demo_frame.png") as frame:
+        image = np.asarray(frame.convert("RGB").resize((480, 240)), dtype=np.uint8)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {"image": image}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102 - the README's own code
+    cm = namespace["cm"]
+    path = namespace["path"]
+    assert cm.cost.shape == (200, 200)  # type: ignore[attr-defined]
+    assert (tmp_path / "map.yaml").is_file()
+    assert namespace["msg"]["info"]["width"] == 200  # type: ignore[index]
+    waypoints = np.asarray(path.waypoints)  # type: ignore[attr-defined]
+    assert np.allclose(waypoints[0], (0.0, 0.0), atol=0.11)
+    assert np.hypot(*(waypoints[-1] - (15.0, 2.0))) < 0.5
