@@ -29,7 +29,8 @@ def test_the_model_terms_are_stated_where_an_installing_user_sees_them():
     card = REPO / "sevnav" / "perception" / "weights" / "MODEL_CARD.md"
     assert "non-commercial" in card.read_text(encoding="utf-8")
     shipped = PYPROJECT["tool"]["setuptools"]["package-data"]["sevnav"]
-    for name in ("perception/weights/MODEL_CARD.md", "perception/weights/default.pt", "py.typed"):
+    names = ("MODEL_CARD.md", "default.pt", "default.onnx")
+    for name in (*(f"perception/weights/{n}" for n in names), "py.typed"):
         assert any(fnmatch.fnmatch(name, pattern) for pattern in shipped), name
 
 

@@ -45,6 +45,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_from_args
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
 from sevnav.cli.planner_options import check_planner_options
@@ -87,6 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plan", action="store_true", help="also plan a path per frame")
     parser.add_argument("--every", type=int, default=1, metavar="N", help="use frames 0, N, 2N...")
     parser.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    add_backend_argument(parser)
     parser.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
     parser.add_argument(
         "--planner", default=PLANNER.planner, help=f"with --plan (default {PLANNER.planner})"
@@ -236,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
         configure_runtime(threads=1)
         from sevnav.perception import Segmenter
 
-        segmenter = Segmenter.load(args.weights)
+        segmenter = Segmenter.load(args.weights, backend=backend_from_args(args))
         planner = PlanSettings(args.planner, args.time_limit, args.seed, not args.no_smooth)
         stream = FrameStream(
             segmenter,

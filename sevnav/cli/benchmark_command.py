@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
 from sevnav.errors import InputError
 from sevnav.files import lock_folder, write_atomic
@@ -89,6 +90,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--weights", type=Path, help="model weights (model mode; default bundled)")
+    add_backend_argument(parser)
     parser.add_argument("--predictions", type=Path, help="`sevnav predict` folder (cached mode)")
     parser.add_argument("--camera", type=Path, help="sevnav camera YAML (default: the dataset's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of frames and goals (default 0)")
@@ -184,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
         predictions=args.predictions,
         samples=args.samples,
         caution=caution,
+        backend=backend_from_args(args) if args.perception == "model" else None,
     )
     if args.perception == "model" and args.workers > 1:  # each worker runs the model
         threads = max(1, len(os.sched_getaffinity(0)) // args.workers)

@@ -21,6 +21,7 @@ import json
 import math
 from pathlib import Path
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.errors import EXIT_OK, setup_logging
 from sevnav.errors import InputError
 from sevnav.files import write_atomic
@@ -54,6 +55,7 @@ def add_dataset_arguments(parser: argparse.ArgumentParser) -> None:
         "--device", type=_device, default="cpu", help="cpu, cuda or cuda:N (default cpu)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_argument(parser)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -120,7 +122,7 @@ def open_split(args: argparse.Namespace):  # noqa: ANN201 - (segmenter, frames)
         if not torch.cuda.is_available():
             raise InputError(f"--device {args.device} asked for, but torch sees no CUDA device")
     frames = open_dataset(args.dataset, args.root, split=args.split)
-    segmenter = Segmenter.load(args.weights, device=args.device)
+    segmenter = Segmenter.load(args.weights, backend=backend_from_args(args), device=args.device)
     segmenter.batch_size = args.batch_size
     return segmenter, frames
 

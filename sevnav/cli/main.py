@@ -25,6 +25,7 @@ SUBCOMMANDS = {
     "calibrate": "fit a model file's softmax temperature on held-out labelled frames",
     "benchmark": "benchmark planners on a labelled dataset with the replay environment",
     "bag": "ROS bag in (camera, CameraInfo, TF, odometry); costmaps, plans, overlays out",
+    "export": "write a model file as ONNX for the onnxruntime backend (the default)",
 }
 
 

@@ -43,6 +43,7 @@ import time
 from pathlib import Path
 from typing import Any, NoReturn
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.errors import (
     EXIT_BAD_INPUT,
     EXIT_NO_PATH,
@@ -84,6 +85,7 @@ def _parser() -> argparse.ArgumentParser:
         "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
     )
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    add_backend_argument(p)
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
     p.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
@@ -197,6 +199,7 @@ def _parameters(args: argparse.Namespace, segmenter: Any, smooth: bool) -> dict[
         "every": args.every,
         "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
         "weights": "bundled" if args.weights is None else str(args.weights),
+        "backend": segmenter.backend,
         "model_input_size": list(segmenter.input_size),
         "grid": {"resolution": RESOLUTION, "x_range": list(X_RANGE), "y_range": list(Y_RANGE)},
     }
@@ -251,7 +254,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         configure_runtime()  # the one documented runtime setup
     t = time.perf_counter()
-    segmenter = Segmenter.load(args.weights)
+    segmenter = Segmenter.load(args.weights, backend=backend_from_args(args))
     load_s = time.perf_counter() - t
     startup_s = time.perf_counter() - t_start
     try:

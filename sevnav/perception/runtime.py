@@ -54,7 +54,9 @@ from sevnav.errors import InputError
 __all__ = [
     "INFERENCE_SPIN_COUNT",
     "RuntimeSettings",
+    "apply_pending_torch_threads",
     "configure_runtime",
+    "configured_threads",
     "cpu_has_native_bf16",
     "inference_threads",
     "tune_malloc",
@@ -93,6 +95,7 @@ class RuntimeSettings:
 
 
 _state: dict[str, RuntimeSettings] = {}
+"""``settings``: what configure_runtime set; ``applied``: present once torch got them."""
 
 
 def tune_malloc() -> bool:
@@ -142,22 +145,31 @@ def _set_openmp_env() -> tuple[tuple[str, str], ...]:
     return (("GOMP_SPINCOUNT", str(INFERENCE_SPIN_COUNT)),)
 
 
+def _omp_num_threads() -> int | None:
+    """``OMP_NUM_THREADS`` as a positive int (its first entry), or None when unset or not one."""
+    value = os.environ.get("OMP_NUM_THREADS", "").split(",")[0].strip()
+    return int(value) if value.isdigit() and int(value) > 0 else None
+
+
 def configure_runtime(
     threads: int | None = None, *, adaptive: bool | None = None
 ) -> RuntimeSettings:
-    """Set this process up for torch on the CPU: OpenMP waiting, threads, malloc (see above).
+    """Set this process up for inference on the CPU: OpenMP waiting, threads, malloc (above).
 
     Call it once, early, before torch is imported (later calls only change the thread count
     when one is given). The command line calls it for every command that runs the model;
-    scripts and benchmarks may.
+    scripts and benchmarks may. It imports no torch: while torch is not imported, the thread
+    count is applied when a torch model is first wrapped for inference
+    (:func:`apply_pending_torch_threads`), and ONNX Runtime sessions created afterwards use it
+    (:func:`configured_threads`), so a process that runs only ONNX Runtime never loads torch.
 
     Args:
         threads: Intra-op threads. None: on the first call, one per CPU available to this
-            process (unless ``OMP_NUM_THREADS`` is set, which torch already honours); on later
-            calls, the count configured before.
-        adaptive: Let :func:`inference_threads` run each inference call at the fastest of 1,
-            half and all of ``threads`` (module docstring). None: on when the first call gives
-            no ``threads``; later calls keep the setting.
+            process (``OMP_NUM_THREADS`` when it is set); on later calls, the count configured
+            before.
+        adaptive: Let :func:`inference_threads` run each torch inference call at the fastest of
+            1, half and all of ``threads`` (module docstring). None: on when the first call
+            gives no ``threads``; later calls keep the setting.
 
     Returns:
         The settings now in effect.
@@ -172,28 +184,51 @@ def configure_runtime(
         raise InputError(f"threads must be a positive int or None, got {threads!r}")
     first = "settings" not in _state
     openmp_env = _set_openmp_env() if first else _state["settings"].openmp_env
-    import torch
-
     malloc_tuned = tune_malloc() if first else _state["settings"].malloc_tuned
     if adaptive is None:
         adaptive = threads is None if first else _state["settings"].adaptive
     if threads is None and not first:
         threads = _state["settings"].threads
-    elif threads is None and "OMP_NUM_THREADS" not in os.environ:
-        threads = _available_cpus()
-    if threads is not None and threads != torch.get_num_threads():
-        torch.set_num_threads(threads)
+    elif threads is None:
+        threads = _omp_num_threads() or _available_cpus()
     settings = RuntimeSettings(
-        threads=torch.get_num_threads(),
+        threads=threads,
         malloc_tuned=malloc_tuned,
         openmp_env=openmp_env,
         adaptive=bool(adaptive),
     )
+    _state["settings"] = settings
+    _state.pop("applied", None)
+    if "torch" in sys.modules:
+        apply_pending_torch_threads()
     _TUNER.reset(settings.threads if settings.adaptive else None)
     if first:
-        _log.debug("torch runtime: %s", settings)
-    _state["settings"] = settings
+        _log.debug("inference runtime: %s", settings)
     return settings
+
+
+def configured_threads() -> int | None:
+    """The thread count :func:`configure_runtime` set, or None when it was not called."""
+    settings = _state.get("settings")
+    return None if settings is None else settings.threads
+
+
+def apply_pending_torch_threads() -> None:
+    """Give torch the thread count :func:`configure_runtime` set, if it has not got it yet.
+
+    A no-op when :func:`configure_runtime` was not called (the library changes no process-wide
+    state by itself) or its count was already applied. The torch backend calls it when it
+    wraps a model, so a process that configured the runtime before importing torch runs torch
+    with that count.
+    """
+    settings = _state.get("settings")
+    if settings is None or "applied" in _state:
+        return
+    import torch
+
+    if settings.threads != torch.get_num_threads():
+        torch.set_num_threads(settings.threads)
+    _state["applied"] = settings
 
 
 class _ThreadTuner:

@@ -1,9 +1,18 @@
 """Driveability inference: image in, per-pixel probabilities over the 3 levels out.
 
-:class:`Segmenter` does everything inference needs in one place: colour
-conversion, resizing to the model's input size (bilinear, aspect not kept, as the paper) and
-back, eval mode, ``torch.inference_mode()``, softmax, and optional MC dropout. The model's
-train/eval flags are restored after every call, so inference never leaves a side effect.
+:class:`Segmenter` does everything inference needs in one place: colour conversion, resizing
+to the model's input size (bilinear, aspect not kept, as the paper) and back, the softmax with
+the calibration temperature, and optional MC dropout. The network runs on one of two backends:
+
+* ``"onnxruntime"`` (the default for the bundled model and ``.onnx`` files): an ONNX Runtime
+  session (:mod:`sevnav.perception.onnx_backend`); imports no torch, so a one-pass program
+  starts in a fraction of a second.
+* ``"torch"`` (sevnav ``.pt`` model files, training, calibration, MC dropout): the SegNet in
+  eval mode under ``torch.inference_mode()`` (:mod:`sevnav.perception.torch_backend`); its
+  train/eval flags are restored after every call, so inference never leaves a side effect.
+
+This module imports neither torch nor onnxruntime itself: the backend's module is imported
+when a model is loaded or wrapped.
 
 Convention:
     Probabilities are ordered [impossible, possible, preferable] (levels 1, 2, 3); sizes are
@@ -12,34 +21,54 @@ Convention:
 
 from __future__ import annotations
 
-import contextlib
-import copy
 import importlib.resources
+import logging
 import math
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import cv2
 import numpy as np
-import torch
 from numpy.typing import NDArray
-from torch import nn
 
 from sevnav.errors import InputError
 from sevnav.levels import expected_driveability
-from sevnav.perception.checkpoint import load_model
-from sevnav.perception.model import SegNet
-from sevnav.perception.runtime import cpu_has_native_bf16, inference_threads
 
-__all__ = ["Driveability", "Segmenter"]
+if TYPE_CHECKING:
+    import torch
+
+    from sevnav.perception.model import SegNet
+    from sevnav.perception.onnx_backend import OnnxModel
+
+__all__ = ["BACKENDS", "Driveability", "Segmenter", "bundled_model_file"]
+
+_log = logging.getLogger(__name__)
+
+Backend = Literal["onnxruntime", "torch"]
+BACKENDS: tuple[str, ...] = ("onnxruntime", "torch")
+"""Inference backends; the first is the default."""
 
 _BUNDLED_DIR = "weights"
-_BUNDLED_NAME = "default.pt"
-_DROPOUT = (nn.Dropout, nn.Dropout1d, nn.Dropout2d, nn.Dropout3d, nn.AlphaDropout)
-_MC_BATCH = 16
-"""Most images (inputs × MC copies) per forward of the layers after the first dropout."""
+_BUNDLED_NAMES = {"onnxruntime": "default.onnx", "torch": "default.pt"}
+
+
+class _Engine(Protocol):
+    """What a backend does for the segmenter (``TorchBackend``, ``OnnxModel``)."""
+
+    name: str
+    in_channels: int
+    bf16: bool
+
+    def logits(self, batch: NDArray[np.uint8]) -> NDArray[np.float32]: ...
+
+    def sampled_probs(
+        self, batch: NDArray[np.uint8], samples: int, temperature: float
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]: ...
+
+    def describe(self) -> str: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,39 +98,57 @@ class Driveability:
         return None if self.variance is None else np.sqrt(self.variance)
 
 
-def _bundled_weights() -> Path:
-    resource = importlib.resources.files(__package__) / _BUNDLED_DIR / _BUNDLED_NAME
+def bundled_model_file(backend: str = "onnxruntime") -> Path:
+    """The bundled default model's file for a backend (``default.onnx`` or ``default.pt``).
+
+    Raises:
+        ValueError: Unknown backend.
+        FileNotFoundError: That file is not installed.
+    """
+    name = _BUNDLED_NAMES.get(backend)
+    if name is None:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    resource = importlib.resources.files(__package__) / _BUNDLED_DIR / name
     if not resource.is_file():
         raise FileNotFoundError(
-            f"no bundled model is installed (sevnav/perception/{_BUNDLED_DIR}/{_BUNDLED_NAME} "
+            f"no bundled model is installed (sevnav/perception/{_BUNDLED_DIR}/{name} "
             "is missing); pass a weights file: Segmenter.load(path) or --weights FILE"
         )
     return Path(str(resource))
 
 
-@contextlib.contextmanager
-def _inference_modes(model: nn.Module, mc_dropout: bool) -> Iterator[None]:
-    """Eval mode (dropout in train mode for MC sampling); every module's flag restored after."""
-    saved = [(m, m.training) for m in model.modules()]
+def _is_torch_file(path: Path) -> bool:
+    """Whether ``path`` is a torch model file (a ``torch.save`` zip or legacy pickle)."""
     try:
-        model.eval()
-        if mc_dropout:
-            for m in model.modules():
-                if isinstance(m, _DROPOUT):
-                    m.train()
-        yield
-    finally:
-        for m, training in saved:
-            m.training = training
+        with path.open("rb") as f:
+            head = f.read(4)
+    except OSError:
+        return False
+    return head.startswith(b"PK") or head[:1] == b"\x80"
 
 
-def _is_channels_last(model: nn.Module) -> bool:
-    """Whether every 4-D parameter of ``model`` is ``channels_last``-contiguous."""
-    return all(
-        p.is_contiguous(memory_format=torch.channels_last)
-        for p in model.parameters()
-        if p.dim() == 4
-    )
+def _resolve_backend(path: Path | None, backend: str | None, device: Any) -> str:
+    """The backend for ``load``: as asked, else onnxruntime unless the file is a torch one."""
+    if backend is not None and backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    on_cpu = str(device) == "cpu"
+    if backend is None:
+        torch_file = path is not None and path.is_file() and _is_torch_file(path)
+        backend = "torch" if torch_file or not on_cpu else "onnxruntime"
+    if backend == "onnxruntime":
+        if not on_cpu:
+            raise InputError(f"the onnxruntime backend runs on the CPU, got device {device!r}")
+        if path is not None and path.is_file() and _is_torch_file(path):
+            raise InputError(
+                f"{path} is a torch model file; onnxruntime runs ONNX files: write one with "
+                f"`sevnav export --weights {path} --out MODEL.onnx`, or use the torch backend"
+            )
+    elif path is not None and path.is_file() and not _is_torch_file(path):
+        raise InputError(
+            f"{path} is not a torch model file (an ONNX file?); the torch backend reads the "
+            "files save_model writes: use the onnxruntime backend for ONNX files"
+        )
+    return backend
 
 
 def _checked_temperature(temperature: float) -> float:
@@ -125,80 +172,108 @@ def _check_image(image: object, index: int) -> NDArray[np.uint8]:
     return image
 
 
+def _softmax(logits: NDArray[np.float32], temperature: float) -> NDArray[np.float32]:
+    """Softmax over axis 1 of ``(N, 3, h, w)`` logits divided by ``temperature``; float32."""
+    z = np.array(logits, dtype=np.float32) / np.float32(temperature)
+    z -= z.max(axis=1, keepdims=True)
+    np.exp(z, out=z)
+    z /= z.sum(axis=1, keepdims=True)
+    return z
+
+
 class Segmenter:
-    """A SegNet wrapped for inference on images of any size.
+    """A segmentation model wrapped for inference on images of any size.
 
     Attributes:
-        model: The network (3 classes). On the CPU its weights are in ``channels_last`` memory
-            format (values unchanged), measured faster (docs/benchmarks.md): the model passed
-            in when it already is, else a private copy converted (the caller's model is never
-            changed).
+        backend: ``"onnxruntime"`` or ``"torch"``.
+        model: The network the backend runs: a :class:`~sevnav.perception.model.SegNet` (torch;
+            on the CPU its weights are in ``channels_last`` memory format, values unchanged,
+            measured faster: the model passed in when it already is, else a private converted
+            copy, so the caller's model is never changed) or an
+            :class:`~sevnav.perception.onnx_backend.OnnxModel` (onnxruntime).
         input_size: ``(h, w)`` [px] the model runs at.
         in_channels: 1 (images converted to gray) or 3 (RGB).
-        bf16: Whether the forward pass runs under bf16 autocast.
+        device: Where the model runs (torch's device; ``"cpu"`` for onnxruntime).
+        bf16: Whether the forward pass runs under bf16 autocast (torch only).
         batch_size: Images per forward pass in :meth:`predict_batch`.
+        temperature: Logits are divided by it before the softmax.
     """
 
     def __init__(
         self,
-        model: SegNet,
-        input_size: tuple[int, int] = (240, 480),
+        model: SegNet | OnnxModel,
+        input_size: tuple[int, int] | None = None,
         *,
         bf16: bool | None = None,
         batch_size: int = 8,
-        temperature: float = 1.0,
+        temperature: float | None = None,
+        _copy_model: bool = True,
     ) -> None:
         """Wrap a model; see :meth:`from_model`."""
-        if not isinstance(model, SegNet) or model.num_classes != 3:
-            got = model.num_classes if isinstance(model, SegNet) else type(model).__name__
-            raise InputError(f"Segmenter needs a 3-class SegNet, got {got}")
-        if model.in_channels not in (1, 3):
-            raise InputError(f"Segmenter supports 1 or 3 input channels, got {model.in_channels}")
+        from sevnav.perception.onnx_backend import OnnxModel  # torch-free, onnxruntime lazily
+
+        engine: _Engine
+        if isinstance(model, OnnxModel):
+            if input_size is not None and tuple(input_size) != model.input_size:
+                raise InputError(
+                    f"an ONNX model runs at its own input size {model.input_size}, "
+                    f"got input_size={tuple(input_size)}"
+                )
+            input_size = model.input_size
+            temperature = model.temperature if temperature is None else temperature
+            engine = model
+            self.device: Any = "cpu"
+        else:
+            from sevnav.perception.torch_backend import TorchBackend  # imports torch
+
+            engine = TorchBackend(model, bf16=bf16, copy_model=_copy_model)  # type: ignore[arg-type]
+            self.device = engine.device
+            input_size = (240, 480) if input_size is None else input_size
+            temperature = 1.0 if temperature is None else temperature
         if len(input_size) != 2 or min(input_size) < 32:
             raise InputError(f"input_size must be (h, w) >= 32 px, got {tuple(input_size)}")
         if not isinstance(batch_size, int) or batch_size < 1:
             raise InputError(f"batch_size must be a positive int, got {batch_size!r}")
         self.temperature = _checked_temperature(temperature)
         self.input_size = (int(input_size[0]), int(input_size[1]))
-        self.in_channels = model.in_channels
+        self.in_channels = engine.in_channels
         self.batch_size = batch_size
-        self.device = next(model.parameters()).device
-        cpu = self.device.type == "cpu"
-        self.bf16 = (cpu and cpu_has_native_bf16()) if bf16 is None else bool(bf16)
-        self._memory_format = torch.channels_last if cpu else torch.contiguous_format
-        if cpu and not _is_channels_last(model):
-            # torch's stubs lack the memory_format overload of Module.to
-            model = copy.deepcopy(model).to(memory_format=torch.channels_last)  # type: ignore[call-overload, unused-ignore]
-        self.model = model
+        self.bf16 = engine.bf16
+        self.backend = engine.name
+        self._engine = engine
+        self.model: Any = engine.model if self.backend == "torch" else engine  # type: ignore[attr-defined]
 
     @classmethod
     def from_model(
         cls,
-        model: SegNet,
-        input_size: tuple[int, int] = (240, 480),
+        model: SegNet | OnnxModel,
+        input_size: tuple[int, int] | None = None,
         *,
         bf16: bool | None = None,
         batch_size: int = 8,
-        temperature: float = 1.0,
+        temperature: float | None = None,
     ) -> Segmenter:
         """Wrap an in-memory model (e.g. during training or in tests).
 
         Args:
-            model: A 3-class SegNet with 1 or 3 input channels, on any device.
-            input_size: ``(h, w)`` [px] images are resized to.
-            bf16: bf16 autocast. None: on for CPUs with native bf16 (AVX512-BF16 / AMX),
-                where it was measured 1.5–4.6× faster, with levels agreeing on 99.4 % of the
-                pixels of real frames for a trained model (docs/benchmarks.md); off
+            model: A 3-class SegNet with 1 or 3 input channels, on any device (torch), or an
+                :class:`~sevnav.perception.onnx_backend.OnnxModel` (onnxruntime).
+            input_size: ``(h, w)`` [px] images are resized to. None: (240, 480) for a SegNet;
+                an ONNX model's own (the only one it takes).
+            bf16: bf16 autocast (torch). None: on for CPUs with native bf16 (AVX512-BF16 /
+                AMX), where it was measured 1.5–4.6× faster, with levels agreeing on 99.4 % of
+                the pixels of real frames for a trained model (docs/benchmarks.md); off
                 elsewhere. False: exact fp32.
             batch_size: Images per forward pass in :meth:`predict_batch`.
             temperature: Logits are divided by it before the softmax (temperature scaling,
                 :mod:`sevnav.perception.calibration`); it never changes the argmax at the
                 model's input size (resizing back to the image may move a few boundary pixels).
+                None: 1 for a SegNet, the ONNX file's calibrated one.
 
         Returns:
-            The segmenter. It shares ``model`` when that needs no conversion (not on the CPU, or
-            already ``channels_last``); otherwise it wraps a ``channels_last`` copy (same
-            values, faster convolutions), so the model passed in is never changed.
+            The segmenter. A SegNet is shared when it needs no conversion (not on the CPU, or
+            already ``channels_last``); otherwise a ``channels_last`` copy (same values, faster
+            convolutions) is wrapped, so the model passed in is never changed.
 
         Raises:
             ValueError: Not a 3-class SegNet, bad ``input_size`` or ``batch_size``.
@@ -210,6 +285,7 @@ class Segmenter:
         cls,
         path: str | os.PathLike[str] | None = None,
         *,
+        backend: Backend | None = None,
         device: str | torch.device = "cpu",
         bf16: bool | None = None,
     ) -> Segmenter:
@@ -220,32 +296,43 @@ class Segmenter:
         :func:`sevnav.perception.runtime.configure_runtime` itself, as the CLI does.
 
         Args:
-            path: A file written by ``save_model``; None = the bundled default
-                ``sevnav/perception/weights/default.pt``.
-            device: Device to run on.
-            bf16: bf16 autocast; see :meth:`from_model`.
+            path: A sevnav ONNX file (``sevnav export``) or torch model file (``save_model``);
+                None = the bundled default model (``sevnav/perception/weights/default.onnx``
+                for onnxruntime, ``default.pt`` for torch: the same network).
+            backend: ``"onnxruntime"`` or ``"torch"``. None: onnxruntime, except for a torch
+                model file or a device other than the CPU (torch). MC dropout
+                (``predict(..., samples > 0)``) needs torch.
+            device: Device to run on (torch; onnxruntime runs on the CPU).
+            bf16: bf16 autocast (torch); see :meth:`from_model`.
 
         Returns:
             The segmenter, at the model file's input size, with the file's calibrated
-            temperature (``meta["temperature"]``, written by ``sevnav calibrate``; 1 if none).
+            temperature (written by ``sevnav calibrate``; 1 if none).
 
         Raises:
             FileNotFoundError: No file at ``path``, or no bundled model installed.
-            ValueError: The file is not a sevnav model file, or not a 3-class model.
+            ValueError: The file is not a sevnav model file of the backend's kind, or not a
+                3-class model; an unknown backend.
         """
-        weights = _bundled_weights() if path is None else Path(path)
+        given = None if path is None else Path(path)
+        chosen = _resolve_backend(given, backend, device)
+        weights = bundled_model_file(chosen) if given is None else given
+        if chosen == "onnxruntime":
+            from sevnav.perception.onnx_backend import OnnxModel
+
+            return cls(OnnxModel.load(weights))
+        from sevnav.perception.checkpoint import load_model
+
         model, info = load_model(weights, map_location=device)
-        if next(model.parameters()).device.type == "cpu":
-            # our own copy: converted in place (torch's stubs lack the memory_format overload)
-            model.to(memory_format=torch.channels_last)  # type: ignore[call-overload, unused-ignore]
         h, w = info["config"]["input_size"]
         temperature = float((info.get("meta") or {}).get("temperature", 1.0))
-        return cls(model, (h, w), bf16=bf16, temperature=temperature)
+        # our own copy: converted in place
+        return cls(model, (h, w), bf16=bf16, temperature=temperature, _copy_model=False)
 
     def __repr__(self) -> str:
         return (
-            f"Segmenter(width={self.model.width}, in_channels={self.in_channels}, "
-            f"input_size={self.input_size}, device={self.device}, bf16={self.bf16}, "
+            f"Segmenter(backend={self.backend}, {self._engine.describe()}, "
+            f"in_channels={self.in_channels}, input_size={self.input_size}, "
             f"temperature={self.temperature:g})"
         )
 
@@ -254,18 +341,19 @@ class Segmenter:
 
         Args:
             image: ``(H, W, 3)`` uint8 RGB or ``(H, W)`` uint8 gray, any size.
-            samples: 0 = one deterministic pass; K > 0 = MC dropout with K samples (dropout
-                layers sampling, BatchNorm in eval; torch's global RNG), giving mean
-                probabilities and their variance. The layers before the first dropout run
-                once; only the rest runs K times, on the K copies batched (K = 8 costs
-                about 3.6–3.9 one passes on 2 CPU cores, ``benchmarks/bench_mc_dropout.py``).
+            samples: 0 = one deterministic pass; K > 0 = MC dropout with K samples (torch
+                backend only: dropout layers sampling, BatchNorm in eval; torch's global RNG),
+                giving mean probabilities and their variance. The layers before the first
+                dropout run once; only the rest runs K times, on the K copies batched (K = 8
+                costs about 3.6–3.9 one passes on 2 CPU cores,
+                ``benchmarks/bench_mc_dropout.py``).
 
         Returns:
             The result at the image's size.
 
         Raises:
-            ValueError: Wrong type, dtype, rank, channel count, an empty image, or
-                ``samples < 0``.
+            ValueError: Wrong type, dtype, rank, channel count, an empty image,
+                ``samples < 0``, or ``samples > 0`` on the onnxruntime backend.
         """
         return self.predict_batch([image], samples=samples)[0]
 
@@ -286,12 +374,20 @@ class Segmenter:
         """
         if not isinstance(samples, int) or samples < 0:
             raise InputError(f"samples must be an int >= 0, got {samples!r}")
+        if samples > 0 and self.backend != "torch":
+            raise InputError(
+                "MC dropout (samples > 0) runs on the torch backend: "
+                "Segmenter.load(..., backend='torch')"
+            )
         checked = [_check_image(im, i) for i, im in enumerate(images)]
         results: list[Driveability] = []
         for start in range(0, len(checked), self.batch_size):
             chunk = checked[start : start + self.batch_size]
             batch = np.stack([self._prepare(im) for im in chunk])
-            mean, var = self._probs_at_input_size(batch, samples)
+            if samples == 0:
+                mean, var = _softmax(self._engine.logits(batch), self.temperature), None
+            else:
+                mean, var = self._engine.sampled_probs(batch, samples, self.temperature)
             for i, im in enumerate(chunk):
                 variance = None if var is None else var[i]
                 results.append(self._to_image_size(mean[i], variance, im.shape[:2]))
@@ -306,10 +402,8 @@ class Segmenter:
         Returns:
             ``(3, h, w)`` float32 with ``(h, w) = input_size``.
         """
-        x = self._to_tensor(self._prepare(_check_image(image, 0))[None])
-        modes = _inference_modes(self.model, mc_dropout=False)
-        with modes, torch.inference_mode(), inference_threads(x.shape):
-            return self._forward_logits(x)[0].cpu().numpy()
+        batch = self._prepare(_check_image(image, 0))[None]
+        return self._engine.logits(batch)[0]
 
     def from_logits(
         self,
@@ -343,7 +437,7 @@ class Segmenter:
         if len(size) != 2 or min(size) < 1:
             raise InputError(f"image_size must be (H, W) >= 1 px, got {image_size!r}")
         t = self.temperature if temperature is None else _checked_temperature(temperature)
-        probs = torch.softmax(torch.from_numpy(z)[None] / t, dim=1)[0].numpy()
+        probs = _softmax(z[None], t)[0]
         return self._to_image_size(probs, None, (size[0], size[1]))
 
     def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -359,46 +453,10 @@ class Segmenter:
         return image[None] if image.ndim == 2 else np.ascontiguousarray(image.transpose(2, 0, 1))
 
     def _to_tensor(self, batch: NDArray[np.uint8]) -> torch.Tensor:
-        """``(N, C, h, w)`` uint8 → float32 tensor on the model's device and memory format."""
-        x = torch.from_numpy(batch).to(self.device, dtype=torch.float32)
-        return x.contiguous(memory_format=self._memory_format)
-
-    def _autocast(self) -> torch.autocast:
-        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
-
-    def _forward_logits(self, x: torch.Tensor) -> torch.Tensor:
-        with self._autocast():
-            return self.model(x).float()
-
-    def _forward_probs(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.softmax(self._forward_logits(x) / self.temperature, dim=1)
-
-    def _probs_at_input_size(
-        self, batch: NDArray[np.uint8], samples: int
-    ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
-        """Softmax probabilities ``(N, 3, h, w)`` (MC mean) and the MC variance or None."""
-        x = self._to_tensor(batch)
-        modes = _inference_modes(self.model, mc_dropout=samples > 0)
-        with modes, torch.inference_mode(), inference_threads((x.shape, samples)):
-            if samples == 0:
-                return self._forward_probs(x).cpu().numpy(), None
-            n = x.shape[0]
-            with self._autocast():
-                stem = self.model.forward_stem(x)  # the layers before the first dropout: once
-            group = max(1, _MC_BATCH // n)  # copies of the batch per forward of the tail
-            draws = []
-            for start in range(0, samples, group):
-                copies = min(group, samples - start)
-                with self._autocast():
-                    logits = self.model.forward_tail(stem, copies).float()
-                p = torch.softmax(logits / self.temperature, dim=1).cpu()
-                draws.append(p.view(copies, n, *p.shape[1:]))
-            # mean and population variance over the samples, float32, two-pass (stable; and
-            # measured 20x faster than torch.var_mean over dim 0)
-            stacked = torch.cat(draws)
-            mean = stacked.mean(dim=0)
-            var = (stacked - mean).square_().mean(dim=0)
-            return mean.numpy(), var.numpy()
+        """``(N, C, h, w)`` uint8 → float32 tensor on the model's device (torch backend)."""
+        if self.backend != "torch":
+            raise InputError("this needs the torch backend: Segmenter.load(..., backend='torch')")
+        return self._engine.to_tensor(batch)  # type: ignore[attr-defined, no-any-return]
 
     def _to_image_size(
         self,

@@ -153,11 +153,17 @@ class ModelPredictor(ProbabilityPredictor):
         weights: str | os.PathLike[str] | None = None,
         samples: int = 1,
         caution: float = DEFAULT_CAUTION,
+        backend: str | None = None,
     ) -> ModelPredictor:
-        """Load ``Segmenter.load(weights)`` (None: the bundled default model)."""
-        from sevnav.perception import Segmenter  # torch: only here
+        """Load ``Segmenter.load(weights, backend=...)`` (None: the bundled default model).
 
-        return cls(Segmenter.load(weights), samples, caution)
+        MC dropout (``samples > 1``) runs on torch: ``backend`` None then means torch.
+        """
+        from sevnav.perception import Segmenter  # a backend: only here
+
+        if backend is None and samples > 1:
+            backend = "torch"
+        return cls(Segmenter.load(weights, backend=backend), samples, caution)  # type: ignore[arg-type]
 
     def costmap(
         self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
@@ -284,6 +290,7 @@ def make_predictor(
     predictions: str | os.PathLike[str] | None = None,
     samples: int = 1,
     caution: float = DEFAULT_CAUTION,
+    backend: str | None = None,
 ) -> Predictor:
     """Build the predictor of a perception mode (the ``perception=`` shorthand).
 
@@ -293,6 +300,7 @@ def make_predictor(
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
         samples: MC-dropout samples for ``model``; 1 = one deterministic pass.
         caution: ``k`` of the cautious rule with ``samples > 1``.
+        backend: Inference backend for ``model`` (None: ``ModelPredictor.load``'s choice).
 
     Raises:
         ValueError: Unknown mode, ``cached`` without a predictions folder, or ``samples`` not
@@ -306,7 +314,7 @@ def make_predictor(
     if mode == "oracle":
         return OraclePredictor()
     if mode == "model":
-        return ModelPredictor.load(weights, samples, caution)
+        return ModelPredictor.load(weights, samples, caution, backend)
     if mode == "cached":
         if predictions is None:
             raise InputError("perception 'cached' needs the folder written by `sevnav predict`")

@@ -90,6 +90,8 @@ class ReplayEnv(gymnasium.Env):
         samples: MC-dropout samples for ``perception="model"`` (1: one pass; more: the
             cautious costmap of :class:`~sevnav.sim_env.predictors.ModelPredictor`).
         caution: ``k`` of the cautious rule (standard deviations), with ``samples > 1``.
+        backend: Inference backend of ``perception="model"`` (``"onnxruntime"`` or
+            ``"torch"``; None: ``Segmenter.load``'s choice, torch with ``samples > 1``).
         dataset: Dataset name: read with ``open_dataset(dataset, root, split)`` when ``frames``
             is None, and the name of the default camera (``cameras.DATASET_CAMERAS``).
         root: Dataset folder.
@@ -131,6 +133,7 @@ class ReplayEnv(gymnasium.Env):
         predictions: str | os.PathLike[str] | None = None,
         samples: int = 1,
         caution: float = DEFAULT_CAUTION,
+        backend: str | None = None,
         dataset: str | None = None,
         root: str | os.PathLike[str] | None = None,
         split: str | None = None,
@@ -190,7 +193,9 @@ class ReplayEnv(gymnasium.Env):
         self.frames: Sequence[FrameLike] = frames
         self.dataset = dataset
         self.camera = camera
-        self.predictor = _predictor(predictor, perception, weights, predictions, samples, caution)
+        self.predictor = _predictor(
+            predictor, perception, weights, predictions, samples, caution, backend
+        )
         self.grid_spec = grid if grid is not None else GridSpec.from_ranges()
         self.start = (float(start[0]), float(start[1]))
         self.goal_range = (float(lo), float(hi))
@@ -468,6 +473,7 @@ def _predictor(
     predictions: str | os.PathLike[str] | None,
     samples: int = 1,
     caution: float = DEFAULT_CAUTION,
+    backend: str | None = None,
 ) -> Predictor:
     """The predictor object, or the one the ``perception`` shorthand names."""
     if predictor is None:
@@ -477,8 +483,10 @@ def _predictor(
             predictions=predictions,
             samples=samples,
             caution=caution,
+            backend=backend,
         )
-    if perception is not None or weights is not None or predictions is not None or samples != 1:
+    shorthand = (perception, weights, predictions, backend)
+    if any(v is not None for v in shorthand) or samples != 1:
         raise InputError(
             "give a predictor object or the perception shorthand (with weights / predictions), "
             "not both"
