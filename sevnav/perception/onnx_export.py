@@ -20,6 +20,7 @@ Needs torch and the ``onnx`` package (the ``export`` extra); running the file ne
 from __future__ import annotations
 
 import contextlib
+import importlib.metadata
 import io
 import json
 import os
@@ -137,12 +138,14 @@ def _half_initialisers(model: Any) -> int:
 def _metadata(
     model: SegNet, input_size: tuple[int, int], temperature: float, meta: dict[str, Any]
 ) -> dict[str, str]:
-    from sevnav import __version__
-
+    try:
+        version = importlib.metadata.version("sevnav")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree
+        version = "unknown"
     return {
         "sevnav_format": FORMAT,
         "sevnav_format_version": str(FORMAT_VERSION),
-        "sevnav_version": __version__,
+        "sevnav_version": version,
         "input_size": json.dumps(list(input_size)),
         "in_channels": str(model.in_channels),
         "num_classes": str(model.num_classes),

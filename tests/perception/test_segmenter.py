@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from sevnav.perception import segmenter as segmenter_module
+from sevnav.perception import torch_backend
 from sevnav.perception.checkpoint import save_model
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Driveability, Segmenter
@@ -170,7 +171,7 @@ def test_mc_dropout_without_dropout_equals_one_pass_with_zero_variance(monkeypat
     # p = 0: every sample is the deterministic pass, so the batched copies, their grouping and
     # the copy-major order are checked exactly (up to float rounding of batched convolutions).
     seg = _without_dropout(_segmenter())
-    monkeypatch.setattr(segmenter_module, "_MC_BATCH", 2)  # 2 images: one copy per forward
+    monkeypatch.setattr(torch_backend, "_MC_BATCH", 2)  # 2 images: one copy per forward
     images = [_image((30, 41, 3)), _image((50, 37), seed=1)]
     plain = seg.predict_batch(images)
     sampled = seg.predict_batch(images, samples=3)
@@ -270,16 +271,18 @@ def test_load_missing_file_raises(tmp_path):
         Segmenter.load(tmp_path / "absent.pt")
 
 
-def test_load_without_bundled_weights_raises(monkeypatch):
-    monkeypatch.setattr(segmenter_module, "_BUNDLED_NAME", "not-installed.pt")
+@pytest.mark.parametrize("backend", ["onnxruntime", "torch"])
+def test_load_without_bundled_weights_raises(monkeypatch, backend):
+    names = {"onnxruntime": "not-installed.onnx", "torch": "not-installed.pt"}
+    monkeypatch.setattr(segmenter_module, "_BUNDLED_NAMES", names)
     with pytest.raises(FileNotFoundError, match="no bundled model is installed"):
-        Segmenter.load()
+        Segmenter.load(backend=backend)
 
 
 def test_load_default_follows_what_is_installed():
     bundled = segmenter_module.importlib.resources.files("sevnav.perception") / "weights"
-    if (bundled / "default.pt").is_file():
-        assert isinstance(Segmenter.load(), Segmenter)
+    if (bundled / "default.onnx").is_file():
+        assert Segmenter.load().backend == "onnxruntime"
     else:
         with pytest.raises(FileNotFoundError, match="pass a weights file"):
             Segmenter.load()
