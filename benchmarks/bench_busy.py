@@ -87,7 +87,7 @@ def _child(setup: str, busy_pid: int, rounds: int, calls: int, warmup: int, sett
 
     from sevnav.perception import Segmenter
 
-    segmenter = Segmenter.load()
+    segmenter = Segmenter.load(backend="torch")  # the torch runtime setups are measured
     image = np.random.default_rng(0).integers(0, 256, (360, 480, 3), dtype=np.uint8)
 
     import torch

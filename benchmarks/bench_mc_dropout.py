@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from sevnav.perception.segmenter import Segmenter
 
-    seg = Segmenter.load(args.weights)
+    seg = Segmenter.load(args.weights, backend="torch")  # MC dropout runs on torch
     image = np.asarray(Image.open(args.image).convert("RGB"))
     n = args.samples
     cases: dict[str, Callable[[], object]] = {

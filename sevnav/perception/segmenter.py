@@ -285,7 +285,7 @@ class Segmenter:
         cls,
         path: str | os.PathLike[str] | None = None,
         *,
-        backend: Backend | None = None,
+        backend: str | None = None,
         device: str | torch.device = "cpu",
         bf16: bool | None = None,
     ) -> Segmenter:

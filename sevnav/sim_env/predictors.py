@@ -163,7 +163,7 @@ class ModelPredictor(ProbabilityPredictor):
 
         if backend is None and samples > 1:
             backend = "torch"
-        return cls(Segmenter.load(weights, backend=backend), samples, caution)  # type: ignore[arg-type]
+        return cls(Segmenter.load(weights, backend=backend), samples, caution)
 
     def costmap(
         self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
