@@ -199,7 +199,7 @@ def _parameters(args: argparse.Namespace, segmenter: Any, smooth: bool) -> dict[
         "every": args.every,
         "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
         "weights": "bundled" if args.weights is None else str(args.weights),
-        "backend": segmenter.backend,
+        "backend": getattr(segmenter, "backend", None),
         "model_input_size": list(segmenter.input_size),
         "grid": {"resolution": RESOLUTION, "x_range": list(X_RANGE), "y_range": list(Y_RANGE)},
     }

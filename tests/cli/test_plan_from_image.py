@@ -419,7 +419,7 @@ def test_any_frame_without_a_path_exits_1_and_writes_everything(models, tmp_path
             probs[0 if image.mean() > 128 else 2] = 1.0
             return SimpleNamespace(probs=probs, levels=probs.argmax(0).astype(np.uint8) + 1)
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: BrightIsBlocked()))
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None, **kw: BrightIsBlocked()))
     folder = tmp_path / "seq"
     folder.mkdir()
     for name, value in (("a_dark", 20), ("b_bright", 230), ("c_dark", 30)):
@@ -554,7 +554,7 @@ def test_samples_plan_on_the_cautious_costmap(tmp_path, monkeypatch):
                 probs=probs, levels=np.full((h, w), 3, np.uint8), std=std if samples > 1 else None
             )
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: Unsure()))
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None, **kw: Unsure()))
     frame = tmp_path / "frame01.png"
     cv2.imwrite(str(frame), np.full((H, W, 3), 90, np.uint8))
     grid = [str(frame), "--planner", "grid"]

@@ -211,3 +211,14 @@ def test_bad_samples(mode, samples, message):
 def test_bad_caution_is_refused_when_the_predictor_is_made(caution):
     with pytest.raises(ValueError, match="caution must be a finite number >= 0"):
         ModelPredictor(object(), samples=4, caution=caution)
+
+
+def test_model_predictor_backend_follows_samples_unless_given():
+    import importlib.resources
+
+    weights = importlib.resources.files("sevnav.perception") / "weights"
+    if not ((weights / "default.onnx").is_file() and (weights / "default.pt").is_file()):
+        pytest.skip("the bundled model is not installed")
+    assert make_predictor("model").segmenter.backend == "onnxruntime"
+    assert make_predictor("model", samples=2).segmenter.backend == "torch"  # MC dropout
+    assert make_predictor("model", backend="torch").segmenter.backend == "torch"
