@@ -118,7 +118,13 @@ def bundled_model_file(backend: str = "onnxruntime") -> Path:
 
 
 def _is_torch_file(path: Path) -> bool:
-    """Whether ``path`` is a torch model file (a ``torch.save`` zip or legacy pickle)."""
+    """Whether ``path`` is a torch model file: by suffix (``.pt``, ``.pth`` / ``.onnx``).
+
+    Other names are judged by their first bytes (a ``torch.save`` zip or a legacy pickle).
+    """
+    suffix = path.suffix.lower()
+    if suffix in (".pt", ".pth", ".onnx"):
+        return suffix != ".onnx"
     try:
         with path.open("rb") as f:
             head = f.read(4)
@@ -133,17 +139,17 @@ def _resolve_backend(path: Path | None, backend: str | None, device: Any) -> str
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     on_cpu = str(device) == "cpu"
     if backend is None:
-        torch_file = path is not None and path.is_file() and _is_torch_file(path)
+        torch_file = path is not None and _is_torch_file(path)
         backend = "torch" if torch_file or not on_cpu else "onnxruntime"
     if backend == "onnxruntime":
         if not on_cpu:
             raise InputError(f"the onnxruntime backend runs on the CPU, got device {device!r}")
-        if path is not None and path.is_file() and _is_torch_file(path):
+        if path is not None and _is_torch_file(path):
             raise InputError(
                 f"{path} is a torch model file; onnxruntime runs ONNX files: write one with "
                 f"`sevnav export --weights {path} --out MODEL.onnx`, or use the torch backend"
             )
-    elif path is not None and path.is_file() and not _is_torch_file(path):
+    elif path is not None and path.exists() and not _is_torch_file(path):
         raise InputError(
             f"{path} is not a torch model file (an ONNX file?); the torch backend reads the "
             "files save_model writes: use the onnxruntime backend for ONNX files"
@@ -315,6 +321,8 @@ class Segmenter:
                 3-class model; an unknown backend.
         """
         given = None if path is None else Path(path)
+        if given is not None and not given.is_file():
+            raise FileNotFoundError(f"model file not found: {given}")
         chosen = _resolve_backend(given, backend, device)
         weights = bundled_model_file(chosen) if given is None else given
         if chosen == "onnxruntime":

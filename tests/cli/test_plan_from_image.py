@@ -419,7 +419,8 @@ def test_any_frame_without_a_path_exits_1_and_writes_everything(models, tmp_path
             probs[0 if image.mean() > 128 else 2] = 1.0
             return SimpleNamespace(probs=probs, levels=probs.argmax(0).astype(np.uint8) + 1)
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None, **kw: BrightIsBlocked()))
+    fake = classmethod(lambda cls, path=None, **kw: BrightIsBlocked())
+    monkeypatch.setattr(Segmenter, "load", fake)
     folder = tmp_path / "seq"
     folder.mkdir()
     for name, value in (("a_dark", 20), ("b_bright", 230), ("c_dark", 30)):
