@@ -1,4 +1,4 @@
-"""Process-wide CPU settings for torch: OpenMP waiting, thread count, allocator.
+"""Process-wide CPU settings for inference: OpenMP waiting, thread count, allocator.
 
 The library never changes these by itself: importing sevnav or loading a model leaves the
 process alone. A program that runs the model makes one call, :func:`configure_runtime`, as
@@ -32,7 +32,12 @@ What it sets (measured: ``docs/benchmarks.md``):
   ``M_TRIM_THRESHOLD`` keeps the buffers on the heap (measured 10–35 % faster). Skipped where
   the C library is not glibc, or where the user set ``MALLOC_MMAP_THRESHOLD_``.
 
-This module imports torch only inside its functions, so importing it sets nothing in motion.
+The thread count also sizes the ONNX Runtime sessions created after the call
+(:func:`configured_threads`); the OpenMP and adaptive-thread settings concern torch only.
+
+This module imports torch only inside its functions, and :func:`configure_runtime` only when
+torch is already imported, so importing it or configuring a process that runs only ONNX
+Runtime sets nothing of torch's in motion.
 """
 
 from __future__ import annotations
