@@ -138,7 +138,7 @@ class OnnxModel:
             path: A file written by ``sevnav export``.
             threads: Intra-op threads. None: the count :func:`~sevnav.perception.runtime.
                 configure_runtime` set up, if it was called, else ONNX Runtime's default (one
-                per physical core). Spinning waits are ONNX Runtime's default.
+                per physical core). Idle worker threads sleep instead of spinning.
 
         Returns:
             The model.
@@ -162,6 +162,10 @@ class OnnxModel:
                 raise InputError(f"threads must be an int >= 0 or None, got {n!r}")
             options.intra_op_num_threads = n
         options.inter_op_num_threads = 1
+        # Waiting threads sleep rather than spin: on a shared machine a spinning worker holds a
+        # core another process wants (as GOMP_SPINCOUNT for torch, sevnav.perception.runtime);
+        # measured the same idle speed, less CPU time and a shorter tail under load.
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         options.log_severity_level = 3  # errors only; warnings are logged on ONNX Runtime's side
         try:
             session = ort.InferenceSession(

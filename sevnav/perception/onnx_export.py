@@ -26,7 +26,7 @@ import json
 import os
 import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -97,7 +97,7 @@ def _max_pool2d_with_indices_symbolic(
 @contextlib.contextmanager
 def _symbolics() -> Iterator[None]:
     """The pooling symbolics, registered for one export and removed after."""
-    ops = {
+    ops: dict[str, Callable[..., Any]] = {
         "aten::max_unpool2d": _max_unpool2d_symbolic,
         "aten::max_pool2d_with_indices": _max_pool2d_with_indices_symbolic,
     }
@@ -199,7 +199,8 @@ def export_onnx(
             warnings.simplefilter("ignore", DeprecationWarning)
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
             torch.onnx.export(
-                model, (x,), buffer, dynamo=False, opset_version=OPSET,
+                model, (x,), buffer,  # type: ignore[arg-type, unused-ignore] # stubs: paths only
+                dynamo=False, opset_version=OPSET,
                 do_constant_folding=False, input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
                 dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
             )  # fmt: skip

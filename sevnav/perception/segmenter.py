@@ -42,6 +42,7 @@ if TYPE_CHECKING:
 
     from sevnav.perception.model import SegNet
     from sevnav.perception.onnx_backend import OnnxModel
+    from sevnav.perception.torch_backend import TorchBackend
 
 __all__ = ["BACKENDS", "Driveability", "Segmenter", "bundled_model_file"]
 
@@ -219,6 +220,7 @@ class Segmenter:
         from sevnav.perception.onnx_backend import OnnxModel  # torch-free, onnxruntime lazily
 
         engine: _Engine
+        self._torch: TorchBackend | None = None
         if isinstance(model, OnnxModel):
             if input_size is not None and tuple(input_size) != model.input_size:
                 raise InputError(
@@ -228,12 +230,14 @@ class Segmenter:
             input_size = model.input_size
             temperature = model.temperature if temperature is None else temperature
             engine = model
+            self.model: Any = model
             self.device: Any = "cpu"
         else:
             from sevnav.perception.torch_backend import TorchBackend  # imports torch
 
-            engine = TorchBackend(model, bf16=bf16, copy_model=_copy_model)  # type: ignore[arg-type]
-            self.device = engine.device
+            engine = self._torch = TorchBackend(model, bf16=bf16, copy_model=_copy_model)
+            self.model = self._torch.model
+            self.device = self._torch.device
             input_size = (240, 480) if input_size is None else input_size
             temperature = 1.0 if temperature is None else temperature
         if len(input_size) != 2 or min(input_size) < 32:
@@ -247,7 +251,6 @@ class Segmenter:
         self.bf16 = engine.bf16
         self.backend = engine.name
         self._engine = engine
-        self.model: Any = engine.model if self.backend == "torch" else engine  # type: ignore[attr-defined]
 
     @classmethod
     def from_model(
@@ -462,9 +465,9 @@ class Segmenter:
 
     def _to_tensor(self, batch: NDArray[np.uint8]) -> torch.Tensor:
         """``(N, C, h, w)`` uint8 → float32 tensor on the model's device (torch backend)."""
-        if self.backend != "torch":
+        if self._torch is None:
             raise InputError("this needs the torch backend: Segmenter.load(..., backend='torch')")
-        return self._engine.to_tensor(batch)  # type: ignore[attr-defined, no-any-return]
+        return self._torch.to_tensor(batch)
 
     def _to_image_size(
         self,
