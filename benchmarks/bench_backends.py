@@ -244,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
             if name in skip:
                 continue
             lines = section()
+            if not lines:
+                continue
             print("\n".join(lines), flush=True)
             print(f"  (load average now: {' '.join(f'{v:.2f}' for v in os.getloadavg())})")
     return 0

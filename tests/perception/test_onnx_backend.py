@@ -56,8 +56,9 @@ def test_bundled_load_defaults_to_onnxruntime_with_the_pt_files_settings(both):
 
 def test_backends_agree_on_the_demo_frame(both):
     # Both compute in float32; they differ only where their (different) convolution rounding
-    # breaks a near-tie of a 2x2 max-pool differently, which moves one unpooled value: a few
-    # small patches (docs/benchmarks.md). Everywhere else they agree to float rounding.
+    # breaks a near-tie of a 2x2 max-pool differently, which moves one unpooled value: on this
+    # frame 1 of the 172,800 first-pool indices (its two candidates 3.9e-7 apart, relative),
+    # one patch of about 30 of the 28,800 model pixels. Elsewhere they agree to float rounding.
     dp, levels = _agreement(*both, _demo())
     assert np.median(dp) <= 1e-6
     assert (dp > 1e-4).mean() <= 0.005
