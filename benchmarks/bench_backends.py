@@ -17,12 +17,15 @@ Cases:
   :func:`~sevnav.perception.runtime.configure_runtime` called first, per backend: median of
   ``--calls`` calls after 3 warm-up calls. Target: without ≤ 1.15× with (onnxruntime, the
   default).
+* **agreement**: ``Segmenter.predict`` probabilities of onnxruntime and torch (exact fp32) on
+  ``--frames`` real frames of CamVid, IDD-Lite and YCOR (``$SEVNAV_DATA``), when present.
 * **parts**: in fresh processes, ``import onnxruntime`` vs ``import torch``; creating the
   session / loading the model (``Segmenter.load``); one forward pass of the network at the
   bundled model's 120×240 (``OnnxModel.run`` vs the SegNet under ``torch.inference_mode``,
   fp32, no runtime set-up).
 
-Usage: ``python benchmarks/bench_backends.py [--repeats 7] [--calls 30] [--skip video,bag]``;
+Usage: ``python benchmarks/bench_backends.py [--repeats 7] [--calls 30] [--frames 60]
+[--skip video,bag]``;
 prints plain-text tables (docs/benchmarks.md quotes them).
 """
 
@@ -224,11 +227,51 @@ def _parts(repeats: int, calls: int) -> list[str]:
     return lines
 
 
+_REAL = (("camvid", "camvid", "val"), ("idd-lite", "idd20k_lite", "train"),
+         ("ycor", "yamaha_v0", "train"))  # fmt: skip
+
+
+def _agreement(frames_per_set: int) -> list[str]:
+    """Probabilities of both backends (torch in exact fp32) on real frames, at image size."""
+    import numpy as np
+
+    from sevnav.perception import Segmenter, open_dataset
+
+    data = Path(os.environ.get("SEVNAV_DATA", REPO.parent / "shared" / "data"))
+    onnx_seg, torch_seg = Segmenter.load(), Segmenter.load(backend="torch", bf16=False)
+    lines = [f"probabilities, onnxruntime vs torch fp32, {frames_per_set} frames per set:"]
+    for name, folder, split in _REAL:
+        if not (data / folder).is_dir():
+            lines.append(f"  {name}: not found under {data} (set SEVNAV_DATA)")
+            continue
+        frames = open_dataset(name, data / folder, split)
+        picks = np.linspace(0, len(frames) - 1, min(frames_per_set, len(frames))).astype(int)
+        worst, share, levels = [], [], []
+        for i in picks:
+            image = frames[int(i)].image
+            a, b = onnx_seg.predict(image), torch_seg.predict(image)
+            dp = np.abs(a.probs - b.probs).max(axis=0)
+            worst.append(float(dp.max()))
+            share.append(float((dp > 1e-4).mean()))
+            levels.append(float((a.levels == b.levels).mean()))
+        within = sum(w <= 1e-4 for w in worst)
+        lines.append(
+            f"  {name}:{split}: max |dp| median {np.median(worst):.1e}, worst {max(worst):.1e}; "
+            f"frames within 1e-4 everywhere {within}/{len(picks)}; pixels > 1e-4 mean "
+            f"{100 * np.mean(share):.3f} %, worst frame {100 * max(share):.2f} %; levels agree "
+            f"min {100 * min(levels):.3f} %"
+        )
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7, help="rounds per comparison (>= 5)")
     parser.add_argument("--calls", type=int, default=30, help="timed calls per process")
-    parser.add_argument("--skip", default="", help="comma-separated: demo,video,bag,predict,parts")
+    parser.add_argument("--frames", type=int, default=60, help="real frames per data set")
+    parser.add_argument(
+        "--skip", default="", help="comma-separated: demo,predict,parts,video,bag,agreement"
+    )
     args = parser.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())}, "
@@ -239,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
             ("predict", lambda: _predict(args.repeats, args.calls)),
             ("parts", lambda: _parts(args.repeats, args.calls)),
             ("sequences", lambda: _sequences(args.repeats, Path(tmp), skip)),
+            ("agreement", lambda: _agreement(args.frames)),
         ]
         for name, section in sections:
             if name in skip:
