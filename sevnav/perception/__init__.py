@@ -1,9 +1,12 @@
 """Perception: driveability segmentation (SORD + loss-weighted SegNet) and dataset readers.
 
-The only subpackage that imports torch — and only when a model is used: ``open_dataset`` and
-``Frame`` are torch-free, ``Segmenter`` and ``Driveability`` are loaded lazily on first access.
+The only subpackage that imports torch — and only when torch runs a model: ``open_dataset`` and
+``Frame`` are torch-free, ``Segmenter`` and ``Driveability`` are loaded lazily on first access,
+and the default inference backend, ONNX Runtime (``onnx_backend``), imports no torch at all.
 
-Inference: ``model``, ``checkpoint``, ``segmenter`` (with ``runtime`` and ``mc_dropout``);
+Inference: ``segmenter`` on one of two backends, ``onnx_backend`` (the default; files written by
+``onnx_export``, ``sevnav export``) and ``torch_backend`` (``model``, ``checkpoint``, with
+``runtime`` and ``mc_dropout``; MC dropout, calibration and training run on torch);
 evaluation: ``metrics``, ``loss_weights``, ``evaluation``, ``calibration``; training, which
 nothing of the inference path imports: the :mod:`sevnav.perception.training` subpackage.
 """

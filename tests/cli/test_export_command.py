@@ -54,3 +54,10 @@ def test_export_of_a_non_model_file_exits_2(tmp_path, capsys):
     bogus.write_bytes(b"not a model")
     assert main(["export", "--weights", str(bogus), "--out", str(tmp_path / "m.onnx")]) == 2
     assert "bogus.pt is not a sevnav model file" in capsys.readouterr().err
+
+
+def test_export_without_the_onnx_package_exits_2_naming_the_extra(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(__import__("sys").modules, "onnx", None)  # import onnx now fails
+    assert main(["export", "--out", str(tmp_path / "m.onnx")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pip install 'sevnav[export]'" in err
