@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -141,15 +142,19 @@ def _row(name: str, values: list[float], unit: str = "s", scale: float = 1.0) ->
 
 
 def _demo(repeats: int, tmp: Path) -> list[str]:
+    # the console script as the README runs it (python -m when it is not installed)
+    script = shutil.which("plan-from-image", path=str(Path(sys.executable).parent))
+    command = [script] if script else [sys.executable, "-m", "sevnav.cli.plan_from_image"]
+
     def case(backend: str) -> Callable[[], float]:
         out = tmp / f"demo_{backend}"
-        cmd = [sys.executable, "-m", "sevnav.cli.plan_from_image", str(DEMO), "--camera",
-               str(CAMERA), "--out", str(out), "--backend", backend]  # fmt: skip
+        cmd = [*command, str(DEMO), "--camera", str(CAMERA), "--out", str(out),
+               "--backend", backend]  # fmt: skip
         return lambda: _wall(cmd)
 
     values = _interleaved({b: case(b) for b in BACKENDS}, repeats)
     ratio = statistics.median(values["onnxruntime"]) / statistics.median(values["torch"])
-    lines = ["README demo, whole process (plan-from-image demo_frame.png --camera ...):"]
+    lines = [f"README demo, whole process ({Path(command[-1]).name} demo_frame.png --camera ...):"]
     lines += [_row(f"--backend {b}", values[b]) for b in BACKENDS]
     lines.append(f"  ratio onnxruntime / torch (medians): {ratio:.2f}  (target <= 0.5)")
     return lines
