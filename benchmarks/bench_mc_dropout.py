@@ -66,7 +66,7 @@ def _sequential(seg: Segmenter, image: np.ndarray, samples: int) -> Callable[[],
     """The previous ``predict(samples=N)``: N full passes, one after the other, nn.Dropout."""
     import torch
 
-    from sevnav.perception.segmenter import _inference_modes
+    from sevnav.perception.torch_backend import _inference_modes
 
     x = seg._to_tensor(seg._prepare(image)[None])
 
@@ -77,7 +77,9 @@ def _sequential(seg: Segmenter, image: np.ndarray, samples: int) -> Callable[[],
             torch.inference_mode(),
         ):
             for _ in range(samples):
-                seg._forward_probs(x).cpu()
+                with torch.autocast(seg.device.type, dtype=torch.bfloat16, enabled=seg.bf16):
+                    logits = seg.model(x).float()
+                torch.softmax(logits / seg.temperature, dim=1).cpu()
 
     return run
 
