@@ -26,6 +26,7 @@ def test_the_model_terms_are_stated_where_an_installing_user_sees_them():
     assert "non-commercial research use only" in project["description"]
     notice = (REPO / "NOTICE").read_text(encoding="utf-8")
     assert "default.pt" in notice and "non-commercial research use only" in notice
+    assert "default.onnx" in notice  # the same weights, the same terms
     card = REPO / "sevnav" / "perception" / "weights" / "MODEL_CARD.md"
     assert "non-commercial" in card.read_text(encoding="utf-8")
     shipped = PYPROJECT["tool"]["setuptools"]["package-data"]["sevnav"]
