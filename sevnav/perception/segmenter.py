@@ -22,6 +22,7 @@ Convention:
 from __future__ import annotations
 
 import importlib.resources
+import importlib.util
 import logging
 import math
 import os
@@ -139,9 +140,18 @@ def _resolve_backend(path: Path | None, backend: str | None, device: Any) -> str
     if backend is not None and backend not in BACKENDS:
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     on_cpu = str(device) == "cpu"
+    asked = backend is not None
     if backend is None:
         torch_file = path is not None and _is_torch_file(path)
         backend = "torch" if torch_file or not on_cpu else "onnxruntime"
+    if backend == "onnxruntime" and importlib.util.find_spec("onnxruntime") is None:
+        if path is None and not asked:  # the bundled model ships for torch as well
+            _log.warning("onnxruntime is not installed; the bundled model runs on torch")
+            return "torch"
+        raise InputError(
+            f"{path or 'the onnxruntime backend'} needs the onnxruntime package (a sevnav "
+            "dependency): pip install onnxruntime"
+        )
     if backend == "onnxruntime":
         if not on_cpu:
             raise InputError(f"the onnxruntime backend runs on the CPU, got device {device!r}")

@@ -157,3 +157,20 @@ def test_the_onnxruntime_path_imports_no_torch():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert out.stdout.split() == ["(3,", "50,", "70)", "False"]
+
+
+def test_without_onnxruntime_the_bundled_model_falls_back_to_torch(monkeypatch, tmp_path):
+    _require_bundled()
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "onnxruntime" else real(name, *a),
+    )
+    assert Segmenter.load().backend == "torch"
+    with pytest.raises(ValueError, match="needs the onnxruntime package"):
+        Segmenter.load(backend="onnxruntime")
+    with pytest.raises(ValueError, match="default.onnx needs the onnxruntime package"):
+        Segmenter.load(WEIGHTS / "default.onnx")
