@@ -159,7 +159,7 @@ def test_the_onnxruntime_path_imports_no_torch():
     assert out.stdout.split() == ["(3,", "50,", "70)", "False"]
 
 
-def test_without_onnxruntime_the_bundled_model_falls_back_to_torch(monkeypatch, tmp_path):
+def test_without_onnxruntime_the_bundled_model_falls_back_to_torch(monkeypatch):
     _require_bundled()
     import importlib.util
 
