@@ -124,6 +124,7 @@ def test_load_refuses_files_it_cannot_run(tmp_path):
             [helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 3, 32, 32])],
         ), opset_imports=[helper.make_opsetid("", 17)],
     )  # fmt: skip
+    identity.ir_version = 8  # what torch's exporter writes at opset 17 (older runtimes read it)
     foreign = tmp_path / "foreign.onnx"
     onnx.save(identity, str(foreign))
     with pytest.raises(ValueError, match="foreign.onnx is not a sevnav ONNX model"):
