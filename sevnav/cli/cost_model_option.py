@@ -8,6 +8,7 @@ applied on top. ``sevnav bag`` takes them; ``plan-from-image`` has the same opti
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -36,31 +37,33 @@ def cost_model_from_args(args: argparse.Namespace) -> Any:
         OSError: The file cannot be read.
     """
     from sevnav.costmap import CostModel
-    from sevnav.costmap.cost_model import UNSET, resolve_cost_model
 
-    base = None
+    model = CostModel()
     if args.cost_model is not None:
         try:
             text = args.cost_model.read_text(encoding="utf-8")
         except UnicodeDecodeError:
             raise InputError(f"--cost-model {args.cost_model} is not UTF-8 JSON text") from None
         try:
-            base = CostModel.from_json(text)
+            model = CostModel.from_json(text)
         except RecursionError:
             raise InputError(f"--cost-model {args.cost_model}: JSON nested too deeply") from None
         except ValueError as exc:
             raise InputError(f"--cost-model {args.cost_model}: {exc}") from None
-    unknown: Any = UNSET
+    changes: dict[str, Any] = {}
     if args.unknown_cost is not None:
-        unknown = None if args.unknown_cost == "forbid" else _float_option(args.unknown_cost)
-    weight = UNSET if args.length_weight is None else args.length_weight
+        changes["unknown_cost"] = _unknown_cost(args.unknown_cost)
+    if args.length_weight is not None:
+        changes["length_weight"] = args.length_weight
     try:
-        return resolve_cost_model(base, length_weight=weight, unknown_cost=unknown)
+        return dataclasses.replace(model, **changes) if changes else model
     except ValueError as exc:
         raise InputError(f"cost model options: {exc}") from None
 
 
-def _float_option(text: str) -> float:
+def _unknown_cost(text: str) -> float | None:
+    if text == "forbid":
+        return None
     try:
         return float(text)
     except ValueError:

@@ -9,7 +9,13 @@ Convention:
 """
 
 from sevnav.costmap.camera import CameraModel, mounting_transform
-from sevnav.costmap.cautious import DEFAULT_CAUTION, cautious_probs
+from sevnav.costmap.cautious import (
+    DEFAULT_CAUTION,
+    DEFAULT_SAMPLING,
+    MAX_SAMPLES,
+    Sampling,
+    cautious_probs,
+)
 from sevnav.costmap.cost_model import DEFAULT_COST_MODEL, CostModel
 from sevnav.costmap.grid import DEFAULT_GRID, Costmap, GridSpec
 from sevnav.costmap.inflation import inflate, inflation_cost, inscribed_mask
@@ -22,6 +28,8 @@ from sevnav.levels import cost_from_levels, expected_driveability, severity_cost
 __all__ = [
     "DEFAULT_COST_MODEL",
     "DEFAULT_CAUTION",
+    "DEFAULT_SAMPLING",
+    "MAX_SAMPLES",
     "DEFAULT_GRID",
     "CameraModel",
     "CostModel",
@@ -29,6 +37,7 @@ __all__ = [
     "GridSpec",
     "GroundProjector",
     "RollingCostmap",
+    "Sampling",
     "cautious_probs",
     "cost_from_levels",
     "expected_driveability",
