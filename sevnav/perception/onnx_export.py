@@ -240,7 +240,7 @@ def export_model_file(weights: str | os.PathLike[str] | None, path: str | os.Pat
         ValueError: Not a sevnav model file.
     """
     from sevnav.perception.checkpoint import load_model
-    from sevnav.perception.segmenter import bundled_model_file
+    from sevnav.perception.model_files import bundled_model_file
 
     source = bundled_model_file("torch") if weights is None else Path(weights)
     model, info = load_model(source)

@@ -21,15 +21,12 @@ Convention:
 
 from __future__ import annotations
 
-import importlib.resources
-import importlib.util
-import logging
 import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import cv2
 import numpy as np
@@ -37,6 +34,7 @@ from numpy.typing import NDArray
 
 from sevnav.errors import InputError
 from sevnav.levels import expected_driveability
+from sevnav.perception.model_files import BACKENDS, bundled_model_file, resolve_backend
 
 if TYPE_CHECKING:
     import torch
@@ -46,15 +44,6 @@ if TYPE_CHECKING:
     from sevnav.perception.torch_backend import TorchBackend
 
 __all__ = ["BACKENDS", "Driveability", "Segmenter", "bundled_model_file"]
-
-_log = logging.getLogger(__name__)
-
-Backend = Literal["onnxruntime", "torch"]
-BACKENDS: tuple[str, ...] = ("onnxruntime", "torch")
-"""Inference backends; the first is the default."""
-
-_BUNDLED_DIR = "weights"
-_BUNDLED_NAMES = {"onnxruntime": "default.onnx", "torch": "default.pt"}
 
 
 class _Engine(Protocol):
@@ -98,74 +87,6 @@ class Driveability:
         What ``sevnav.costmap.cautious_probs`` takes with :attr:`probs` for a cautious costmap.
         """
         return None if self.variance is None else np.sqrt(self.variance)
-
-
-def bundled_model_file(backend: str = "onnxruntime") -> Path:
-    """The bundled default model's file for a backend (``default.onnx`` or ``default.pt``).
-
-    Raises:
-        ValueError: Unknown backend.
-        FileNotFoundError: That file is not installed.
-    """
-    name = _BUNDLED_NAMES.get(backend)
-    if name is None:
-        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    resource = importlib.resources.files(__package__) / _BUNDLED_DIR / name
-    if not resource.is_file():
-        raise FileNotFoundError(
-            f"no bundled model is installed (sevnav/perception/{_BUNDLED_DIR}/{name} "
-            "is missing); pass a weights file: Segmenter.load(path) or --weights FILE"
-        )
-    return Path(str(resource))
-
-
-def _is_torch_file(path: Path) -> bool:
-    """Whether ``path`` is a torch model file: by suffix (``.pt``, ``.pth`` / ``.onnx``).
-
-    Other names are judged by their first bytes (a ``torch.save`` zip or a legacy pickle).
-    """
-    suffix = path.suffix.lower()
-    if suffix in (".pt", ".pth", ".onnx"):
-        return suffix != ".onnx"
-    try:
-        with path.open("rb") as f:
-            head = f.read(4)
-    except OSError:
-        return False
-    return head.startswith(b"PK") or head[:1] == b"\x80"
-
-
-def _resolve_backend(path: Path | None, backend: str | None, device: Any) -> str:
-    """The backend for ``load``: as asked, else onnxruntime unless the file is a torch one."""
-    if backend is not None and backend not in BACKENDS:
-        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    on_cpu = str(device) == "cpu"
-    asked = backend is not None
-    if backend is None:
-        torch_file = path is not None and _is_torch_file(path)
-        backend = "torch" if torch_file or not on_cpu else "onnxruntime"
-    if backend == "onnxruntime" and importlib.util.find_spec("onnxruntime") is None:
-        if path is None and not asked:  # the bundled model ships for torch as well
-            _log.warning("onnxruntime is not installed; the bundled model runs on torch")
-            return "torch"
-        raise InputError(
-            f"{path or 'the onnxruntime backend'} needs the onnxruntime package (a sevnav "
-            "dependency): pip install onnxruntime"
-        )
-    if backend == "onnxruntime":
-        if not on_cpu:
-            raise InputError(f"the onnxruntime backend runs on the CPU, got device {device!r}")
-        if path is not None and _is_torch_file(path):
-            raise InputError(
-                f"{path} is a torch model file; onnxruntime runs ONNX files: write one with "
-                f"`sevnav export --weights {path} --out MODEL.onnx`, or use the torch backend"
-            )
-    elif path is not None and path.exists() and not _is_torch_file(path):
-        raise InputError(
-            f"{path} is not a torch model file (an ONNX file?); the torch backend reads the "
-            "files save_model writes: use the onnxruntime backend for ONNX files"
-        )
-    return backend
 
 
 def _checked_temperature(temperature: float) -> float:
@@ -336,7 +257,7 @@ class Segmenter:
         given = None if path is None else Path(path)
         if given is not None and not given.is_file():
             raise FileNotFoundError(f"model file not found: {given}")
-        chosen = _resolve_backend(given, backend, device)
+        chosen = resolve_backend(given, backend, device)
         weights = bundled_model_file(chosen) if given is None else given
         if chosen == "onnxruntime":
             from sevnav.perception.onnx_backend import OnnxModel

@@ -2,14 +2,14 @@ from __future__ import annotations
 
 import copy
 import functools
+import importlib.resources
 
 import cv2
 import numpy as np
 import pytest
 import torch
 
-from sevnav.perception import segmenter as segmenter_module
-from sevnav.perception import torch_backend
+from sevnav.perception import model_files, torch_backend
 from sevnav.perception.checkpoint import save_model
 from sevnav.perception.model import build_segnet
 from sevnav.perception.segmenter import Driveability, Segmenter
@@ -274,13 +274,13 @@ def test_load_missing_file_raises(tmp_path):
 @pytest.mark.parametrize("backend", ["onnxruntime", "torch"])
 def test_load_without_bundled_weights_raises(monkeypatch, backend):
     names = {"onnxruntime": "not-installed.onnx", "torch": "not-installed.pt"}
-    monkeypatch.setattr(segmenter_module, "_BUNDLED_NAMES", names)
+    monkeypatch.setattr(model_files, "_BUNDLED_NAMES", names)
     with pytest.raises(FileNotFoundError, match="no bundled model is installed"):
         Segmenter.load(backend=backend)
 
 
 def test_load_default_follows_what_is_installed():
-    bundled = segmenter_module.importlib.resources.files("sevnav.perception") / "weights"
+    bundled = importlib.resources.files("sevnav.perception") / "weights"
     if (bundled / "default.onnx").is_file():
         assert Segmenter.load().backend == "onnxruntime"
     else:
