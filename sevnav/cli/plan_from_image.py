@@ -38,10 +38,11 @@ a failing environment (one line on stderr), 3 an internal error (``-v`` shows th
 from __future__ import annotations
 
 import argparse
-import itertools
+import contextlib
 import logging
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -66,6 +67,9 @@ RESOLUTION, X_RANGE, Y_RANGE = DEFAULT_GRID.resolution, DEFAULT_GRID.x_range, DE
 GRID = {"resolution": RESOLUTION, "x_range": X_RANGE, "y_range": Y_RANGE}
 START = (0.0, 0.0)
 DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
+
+LONG_RUN_S = 60.0
+"""A sequence whose planning alone takes at least this long [s] is announced up front."""
 
 _log = logging.getLogger(__name__)
 
@@ -126,11 +130,23 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)
-    return run_guarded(PROG, lambda: run(args), verbose=args.verbose)
+    return run_guarded(PROG, lambda: _run_locked(args), verbose=args.verbose)
 
 
-def run(args: argparse.Namespace) -> int:
-    """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
+def _run_locked(args: argparse.Namespace) -> int:
+    """:func:`run` holding ``--out``'s lock: a second run there exits 2 naming the first."""
+    from sevnav.cli.plan_outputs import lock_outputs
+
+    with contextlib.ExitStack() as held:  # taken once the options are checked
+        return run(args, checked=lambda: held.enter_context(lock_outputs(args.out)))
+
+
+def run(args: argparse.Namespace, *, checked: Callable[[], object] | None = None) -> int:
+    """The command behind :func:`main` (raises on bad input; see ``run_guarded``).
+
+    ``checked`` is called once the options, inputs and model are checked, before anything is
+    written.
+    """
     t_start = time.perf_counter()
     settings = settings_from_args(args, grid=(X_RANGE, Y_RANGE))
 
@@ -165,6 +181,8 @@ def run(args: argparse.Namespace) -> int:
     t = time.perf_counter()
     segmenter = Segmenter.load(args.weights, backend=backend_from_args(args))
     load_s = time.perf_counter() - t
+    if checked is not None:
+        checked()
     startup_s = time.perf_counter() - t_start
     try:
         rows, unsolved = _plan_frames(
@@ -202,7 +220,9 @@ def _plan_frames(
     """
     from tqdm import tqdm
 
+    from sevnav.cli.frame_sources import FrameReader
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
+    from sevnav.errors import InputError
     from sevnav.pipeline import plan_from_frame
     from sevnav.stream import predict_ahead
 
@@ -210,6 +230,17 @@ def _plan_frames(
     counts = [source.expected_count() for source in sources]
     total = None if None in counts else sum(c for c in counts if c is not None)
     bar = tqdm(total=total, desc=PROG, unit="frame", file=sys.stderr, disable=total == 1 or None)
+    options = settings.options
+    if total is not None and options.planner != "grid" and total * options.time_limit >= LONG_RUN_S:
+        # an OMPL planner plans for its whole budget: that, not reading, bounds the frame rate
+        _log.info(
+            "%d frames: at least %.0f min with %s's %g s budget per frame; --planner grid or a "
+            "lower --time-limit is faster",
+            total,
+            total * options.time_limit / 60,
+            options.planner,
+            options.time_limit,
+        )
 
     def report(job: WriteJob, record: dict[str, Any]) -> None:
         png = Path(record["outputs"]["png"])
@@ -225,7 +256,8 @@ def _plan_frames(
         video=video,
         report=report,
     )
-    frames = itertools.chain.from_iterable(source.frames() for source in sources)
+    reader = FrameReader(sources)  # in a sequence, a damaged frame is skipped and counted
+    frames = iter(reader)
     first = True
     try:
         for frame, prediction, read_s, perception_s in predict_ahead(
@@ -256,6 +288,11 @@ def _plan_frames(
     finally:
         writer.close()  # the frames before an error keep their files
         bar.close()
+    skipped = reader.report()
+    if skipped is not None:
+        if not writer.rows:
+            raise InputError(f"no input could be read: {skipped}")
+        _log.warning("%s", skipped)
     return writer.rows, writer.unsolved
 
 

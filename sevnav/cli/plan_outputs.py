@@ -21,6 +21,7 @@ Convention:
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -39,7 +40,7 @@ from sevnav.cli import viz
 from sevnav.cli.frame_sources import InputFrame
 from sevnav.cli.panel_video import PanelVideo
 from sevnav.costmap import CameraModel
-from sevnav.files import json_safe, write_atomic
+from sevnav.files import json_safe, lock_folder, write_atomic
 from sevnav.pipeline import FramePlan
 
 __all__ = [
@@ -49,6 +50,7 @@ __all__ = [
     "caption",
     "encode_png",
     "frame_record",
+    "lock_outputs",
     "summary_row",
     "write_atomic",
     "write_summary",
@@ -158,7 +160,20 @@ def write_summary(path: Path, rows: list[dict[str, Any]]) -> None:
     writer = csv.DictWriter(buffer, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    write_atomic(path, buffer.getvalue().encode("utf-8"))
+    # a source path that is not UTF-8 keeps its own bytes (Python holds them as surrogates)
+    write_atomic(path, buffer.getvalue().encode("utf-8", "surrogateescape"))
+
+
+def lock_outputs(out: Path | None) -> contextlib.AbstractContextManager[Any]:
+    """Hold the lock of the ``--out`` folder while a run writes there (nothing without one).
+
+    Two runs on one folder would mix one frame's picture and JSON from different runs: the
+    second one exits 2, naming the folder and the process that holds it
+    (:func:`sevnav.files.lock_folder`, a ``.sevnav.lock`` file in the folder).
+    """
+    if out is None or (out.exists() and not out.is_dir()):
+        return contextlib.nullcontext()  # a file as --out: the run's own check names it
+    return lock_folder(out, what="plan-from-image run")
 
 
 @dataclass(frozen=True, eq=False)
