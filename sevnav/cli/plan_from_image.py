@@ -46,6 +46,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.cost_model_option import add_cost_model_arguments
 from sevnav.cli.errors import (
     EXIT_BAD_INPUT,
@@ -89,6 +90,7 @@ def _parser() -> argparse.ArgumentParser:
         "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
     )
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    add_backend_argument(p)
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
     p.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
@@ -177,7 +179,7 @@ def run(args: argparse.Namespace, *, checked: Callable[[], object] | None = None
     else:
         configure_runtime()  # the one documented runtime setup
     t = time.perf_counter()
-    segmenter = Segmenter.load(args.weights)
+    segmenter = Segmenter.load(args.weights, backend=backend_from_args(args))
     load_s = time.perf_counter() - t
     if checked is not None:
         checked()

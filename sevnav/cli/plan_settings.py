@@ -106,6 +106,7 @@ def parameters(
         "every": args.every,
         "goal_rule": "given" if args.goal is not None else "sevnav.planning.default_goal",
         "weights": "bundled" if args.weights is None else str(args.weights),
+        "backend": getattr(segmenter, "backend", None),
         "model_input_size": list(segmenter.input_size),
         "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in grid.items()},
     }

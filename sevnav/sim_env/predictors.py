@@ -147,12 +147,20 @@ class ModelPredictor(ProbabilityPredictor):
 
     @classmethod
     def load(
-        cls, weights: str | os.PathLike[str] | None = None, sampling: Sampling = DEFAULT_SAMPLING
+        cls,
+        weights: str | os.PathLike[str] | None = None,
+        sampling: Sampling = DEFAULT_SAMPLING,
+        backend: str | None = None,
     ) -> ModelPredictor:
-        """Load ``Segmenter.load(weights)`` (None: the bundled default model)."""
-        from sevnav.perception import Segmenter  # torch: only here
+        """Load ``Segmenter.load(weights, backend=...)`` (None: the bundled default model).
 
-        return cls(Segmenter.load(weights), sampling)
+        MC dropout (more than one sample) runs on torch: ``backend`` None then means torch.
+        """
+        from sevnav.perception import Segmenter  # a backend: only here
+
+        if backend is None and sampling.samples > 1:
+            backend = "torch"
+        return cls(Segmenter.load(weights, backend=backend), sampling)
 
     def costmap(
         self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
@@ -287,6 +295,7 @@ def make_predictor(
     weights: str | os.PathLike[str] | None = None,
     predictions: str | os.PathLike[str] | None = None,
     sampling: Sampling = DEFAULT_SAMPLING,
+    backend: str | None = None,
 ) -> Predictor:
     """Build the predictor of a perception mode (the ``perception=`` shorthand).
 
@@ -295,6 +304,7 @@ def make_predictor(
         weights: Model weights file for ``model`` (None: the bundled default model).
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
         sampling: MC-dropout samples and caution for ``model`` (default one pass).
+        backend: Inference backend for ``model`` (None: ``ModelPredictor.load``'s choice).
 
     Raises:
         ValueError: Unknown mode, ``cached`` without a predictions folder, or ``sampling`` not
@@ -308,7 +318,7 @@ def make_predictor(
     if mode == "oracle":
         return OraclePredictor()
     if mode == "model":
-        return ModelPredictor.load(weights, sampling)
+        return ModelPredictor.load(weights, sampling, backend)
     if mode == "cached":
         if predictions is None:
             raise InputError("perception 'cached' needs the folder written by `sevnav predict`")

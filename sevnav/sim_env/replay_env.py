@@ -89,6 +89,8 @@ class ReplayEnv(gymnasium.Env):
         sampling: MC-dropout samples and caution for ``perception="model"``
             (:class:`~sevnav.costmap.Sampling`; default one pass; more samples: the cautious
             costmap of :class:`~sevnav.sim_env.predictors.ModelPredictor`).
+        backend: Inference backend of ``perception="model"`` (``"onnxruntime"`` or
+            ``"torch"``; None: ``Segmenter.load``'s choice, torch with more than one sample).
         dataset: Dataset name: read with ``open_dataset(dataset, root, split)`` when ``frames``
             is None, and the name of the default camera (``cameras.DATASET_CAMERAS``).
         root: Dataset folder.
@@ -120,6 +122,7 @@ class ReplayEnv(gymnasium.Env):
         weights: str | os.PathLike[str] | None = None,
         predictions: str | os.PathLike[str] | None = None,
         sampling: Sampling = DEFAULT_SAMPLING,
+        backend: str | None = None,
         dataset: str | None = None,
         root: str | os.PathLike[str] | None = None,
         split: str | None = None,
@@ -160,7 +163,7 @@ class ReplayEnv(gymnasium.Env):
         self.frames: Sequence[FrameLike] = frames
         self.dataset = dataset
         self.camera = camera
-        self.predictor = _predictor(predictor, perception, weights, predictions, sampling)
+        self.predictor = _predictor(predictor, perception, weights, predictions, sampling, backend)
         self.grid_spec = grid if grid is not None else GridSpec.from_ranges()
         self.episode_options = episodes
         self.start = episodes.start
@@ -437,13 +440,18 @@ def _predictor(
     weights: str | os.PathLike[str] | None,
     predictions: str | os.PathLike[str] | None,
     sampling: Sampling = DEFAULT_SAMPLING,
+    backend: str | None = None,
 ) -> Predictor:
     """The predictor object, or the one the ``perception`` shorthand names."""
     if predictor is None:
         return make_predictor(
-            perception or "oracle", weights=weights, predictions=predictions, sampling=sampling
+            perception or "oracle",
+            weights=weights,
+            predictions=predictions,
+            sampling=sampling,
+            backend=backend,
         )
-    given = (perception, weights, predictions)
+    given = (perception, weights, predictions, backend)
     if any(v is not None for v in given) or sampling != DEFAULT_SAMPLING:
         raise InputError(
             "give a predictor object or the perception shorthand (with weights / predictions), "

@@ -241,3 +241,14 @@ def test_saved_probabilities_replace_a_planted_link_not_its_target(tmp_path, sma
     assert not path.is_symlink() and np.array_equal(np.load(path), _soft(frame))
     assert victim.read_bytes() == b"precious"
     assert sorted(p.name for p in out.iterdir()) == [path.name]  # no temporary file left
+
+
+def test_model_predictor_backend_follows_samples_unless_given():
+    import importlib.resources
+
+    weights = importlib.resources.files("sevnav.perception") / "weights"
+    if not ((weights / "default.onnx").is_file() and (weights / "default.pt").is_file()):
+        pytest.skip("the bundled model is not installed")
+    assert make_predictor("model").segmenter.backend == "onnxruntime"
+    assert make_predictor("model", sampling=Sampling(2)).segmenter.backend == "torch"  # MC
+    assert make_predictor("model", backend="torch").segmenter.backend == "torch"
