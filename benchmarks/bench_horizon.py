@@ -1,0 +1,161 @@
+"""Pitch from the frame (``sevnav.costmap.horizon.estimate_pitch``): error and safety.
+
+Synthetic part: scenes rendered with a known pitch (−4° … +12°) and field of view (50°, 60°,
+90°), camera 1.2 m high, frames 240×480; the estimate from the oracle levels of the render and
+from the bundled model's prediction. Two kinds of scene:
+
+* ``open``: ``random_scene``'s layout in the first 40 m, open grass (and the road) beyond it up
+  to 400 m, so that the ground reaches near the horizon (a highway, a field);
+* ``map30``: ``random_scene`` as the replay environment uses it (ground ends at 30 m, then
+  impossible), where the top of the ground lies ``atan(1.2 / 30) ≈ 2.3°`` below the horizon.
+
+Error = estimated − true pitch [deg] (negative = the estimate looks less down).
+
+Real part: the dataset's frames with the model's prediction and the dataset's documented
+intrinsics (``sevnav.sim_env.cameras``); a frame is *safe* when at most 0.1 % of its
+ground-truth ground pixels (levels 2/3; at least one pixel allowed) lie on or above the
+estimated horizon row. Frames without an estimate use the dataset's default pitch.
+
+Usage::
+
+    python benchmarks/bench_horizon.py [--seeds 3] [--real 100] [--no-model]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sevnav.costmap import CameraModel
+from sevnav.costmap.horizon import estimate_pitch
+from sevnav.sim_env.cameras import DATASET_CAMERAS
+from sevnav.sim_env.scene import GroundScene, random_scene, render_scene
+
+PITCHES = (-4.0, -2.0, 0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0)
+HFOVS = (50.0, 60.0, 90.0)
+SIZE = (240, 480)
+REAL = (("camvid", "camvid", "val"), ("idd-lite", "idd20k_lite", "train"), ("ycor", "yamaha_v0", "train"))
+
+
+def open_scene(seed: int) -> GroundScene:
+    """``random_scene(seed)`` at 0.5 m cells to 400 m, with impossible ground beyond 40 m opened."""
+    scene = random_scene(seed, resolution=0.5, x_range=(0.0, 400.0), y_range=(-400.0, 400.0))
+    levels = np.array(scene.levels)
+    far = scene.origin[0] + (np.arange(levels.shape[1]) + 0.5) * scene.resolution > 40.0
+    block = levels[:, far]
+    block[block == 1] = 2
+    levels[:, far] = block
+    return GroundScene(levels, scene.resolution, scene.origin, scene.obstacles, scene.marking)
+
+
+def _stats(name: str, err: list[float]) -> str:
+    a = np.abs(np.asarray(err))
+    s = np.asarray(err)
+    return (
+        f"{name}: n={len(a)} |err| median {np.median(a):.2f} deg, p90 {np.quantile(a, 0.9):.2f} "
+        f"deg, max {a.max():.2f} deg; signed median {np.median(s):+.2f} deg"
+    )
+
+
+def synthetic(seeds: int, segmenter: object | None) -> None:
+    for kind in ("open", "map30"):
+        scenes = [open_scene(s) if kind == "open" else random_scene(s) for s in range(seeds)]
+        errors: dict[str, list[float]] = {"oracle": [], "model": []}
+        none = {"oracle": 0, "model": 0}
+        per_fov: dict[float, list[float]] = {f: [] for f in HFOVS}
+        for hfov in HFOVS:
+            for pitch in PITCHES:
+                cam = CameraModel.from_fov(SIZE, hfov_deg=hfov, height=1.2, pitch_deg=pitch)
+                for i, scene in enumerate(scenes):
+                    r = render_scene(scene, cam, seed=i)
+                    sources = {"oracle": r.levels}
+                    if segmenter is not None:
+                        sources["model"] = segmenter.predict(r.image).levels  # type: ignore[attr-defined]
+                    for src, levels in sources.items():
+                        e = estimate_pitch(levels, cam)
+                        if e is None:
+                            none[src] += 1
+                            continue
+                        errors[src].append(e.pitch_deg - pitch)
+                        if src == "oracle":
+                            per_fov[hfov].append(e.pitch_deg - pitch)
+        for src, err in errors.items():
+            if err:
+                print(f"[{kind}] " + _stats(src, err) + f"; no estimate {none[src]}")
+        for hfov, err in per_fov.items():
+            print(f"[{kind}]   oracle hfov {hfov:g}: " + _stats("", err))
+
+
+def real(limit: int, segmenter: object) -> None:
+    from sevnav.perception import open_dataset
+
+    data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
+    total_safe = total = 0
+    for name, folder, split in REAL:
+        root = data / folder
+        if not root.is_dir():
+            print(f"[real] {name}: {root} missing, skipped")
+            continue
+        frames = open_dataset(name, root, split=split)
+        step = max(1, len(frames) // limit)
+        safe = n = fallback = 0
+        pitches, confs = [], []
+        for i in range(0, len(frames), step)[:limit]:
+            f = frames[i]
+            assumption = DATASET_CAMERAS[name]
+            cam = assumption.camera(f.levels.shape)
+            pred = segmenter.predict(f.image).levels  # type: ignore[attr-defined]
+            e = estimate_pitch(pred, cam)
+            if e is None:
+                fallback += 1
+                pitch = assumption.pitch_deg
+                row = cam.cy - cam.fy * math.tan(math.radians(pitch))
+            else:
+                pitch, row = e.pitch_deg, e.horizon_row
+                pitches.append(pitch)
+                confs.append(e.confidence)
+            gt = np.isin(f.levels, (2, 3))
+            rows = np.nonzero(gt)[0]
+            above = int((rows <= row).sum())
+            ok = above <= max(1, 0.001 * rows.size)
+            safe += ok
+            n += 1
+        total_safe += safe
+        total += n
+        print(
+            f"[real] {name} {split}: {safe}/{n} safe ({safe / max(n, 1):.1%}); no estimate "
+            f"{fallback}; pitch median {np.median(pitches):.1f} deg (p10 "
+            f"{np.quantile(pitches, 0.1):.1f}, p90 {np.quantile(pitches, 0.9):.1f}); confidence "
+            f"median {np.median(confs):.2f}; assumed pitch {DATASET_CAMERAS[name].pitch_deg:g}"
+        )
+    if total:
+        print(f"[real] all: {total_safe}/{total} safe ({total_safe / total:.1%})")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--real", type=int, default=100, help="frames per dataset (0: none)")
+    p.add_argument("--no-model", action="store_true", help="oracle levels only")
+    args = p.parse_args()
+    segmenter = None
+    if not args.no_model:
+        from sevnav.perception import Segmenter
+        from sevnav.perception.runtime import configure_runtime
+
+        configure_runtime()
+        segmenter = Segmenter.load()
+    t = time.perf_counter()
+    synthetic(args.seeds, segmenter)
+    if segmenter is not None and args.real > 0:
+        real(args.real, segmenter)
+    print(f"total {time.perf_counter() - t:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

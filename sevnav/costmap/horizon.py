@@ -1,0 +1,203 @@
+"""The camera's pitch from one frame's levels: the horizon above the visible ground.
+
+When no mounting is given, :func:`estimate_pitch` finds the horizon row from the upper
+boundary of the ground (levels 2 and 3) in a frame's level map, predicted or ground truth, and
+turns it into the pitch with the camera's intrinsics (``fy``, ``cy``; the mounting of the camera
+passed in is ignored). :class:`PitchHold` makes one estimate for a sequence from its first
+confident frames and then holds it.
+
+Method (per frame):
+    1. Ground mask = levels 2 or 3, opened vertically (specks shorter than ~1.5 % of the image
+       height removed, so a few misclassified sky pixels do not count as ground).
+    2. Per column, the top row of the ground; over the columns that have ground, a low
+       quantile (2 %) of those rows: the top of the visible ground, robust to a few outlier
+       columns.
+    3. The horizon row is that row minus a margin (0.25° as rows through ``fy``): the horizon
+       always lies above the ground one sees, so the estimate is biased to lie above it (a
+       horizon too low sends ground pixels to infinity; too high only shortens the range).
+    4. ``pitch = atan((cy − v_horizon) / fy)``, exact for a pinhole camera without roll, where
+       the horizon is one image row.
+
+Assumptions: flat ground, camera roll ≈ 0, pinhole intrinsics (distortion ignored), and the
+visible ground reaches close to the horizon somewhere in the frame (an open road, a field). Where
+the ground ends nearer (a wall, a car ahead, a city street), the top of the ground at distance
+``D`` lies ``atan(h / D)`` below the horizon and the pitch comes out smaller (the camera seems
+to look less down) by up to that angle, never larger: the estimate is a lower bound of the
+pitch. The confidence says how much of the frame's width the evidence spans.
+
+Convention:
+    Pitch [deg], positive looks down (:mod:`sevnav.costmap.camera`); pixel rows ``v`` [px]
+    from the top; levels 0 void, 1 impossible, 2 possible, 3 preferable.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from sevnav.costmap.camera import CameraModel
+from sevnav.errors import InputError
+
+__all__ = ["PitchEstimate", "PitchHold", "estimate_pitch"]
+
+COLUMN_QUANTILE = 0.02
+"""Share of the ground columns allowed to reach above the top-of-ground row (outliers)."""
+
+MARGIN_DEG = 0.25
+"""Angle [deg] the horizon is placed above the top of the visible ground."""
+
+NEAR_BAND_DEG = 1.0
+"""Columns whose ground reaches within this angle [deg] of the top count as horizon evidence."""
+
+
+@dataclass(frozen=True)
+class PitchEstimate:
+    """A pitch estimated from a frame.
+
+    Attributes:
+        pitch_deg: Downward pitch [deg] (positive looks down).
+        confidence: In [0, 1]: 1 when the ground's upper boundary is long, flat and spans most
+            of the width; low when it is a narrow spike or touches the top of the frame.
+        horizon_row: The estimated horizon row ``v`` [px] at the estimate's image size.
+        evidence: What it used, in words (for logs and the plan's JSON).
+    """
+
+    pitch_deg: float
+    confidence: float
+    horizon_row: float
+    evidence: str
+
+
+def _ground_top_rows(levels: NDArray[np.uint8]) -> NDArray[np.float64]:
+    """``(W,)`` top ground row per column [px]; NaN where a column has no ground."""
+    h = levels.shape[0]
+    ground = ((levels == 2) | (levels == 3)).astype(np.uint8)
+    k = max(3, round(0.015 * h))
+    ground = cv2.morphologyEx(ground, cv2.MORPH_OPEN, np.ones((k, 1), np.uint8))
+    has = ground.any(axis=0)
+    top = np.argmax(ground > 0, axis=0).astype(np.float64)
+    top[~has] = np.nan
+    return top
+
+
+def estimate_pitch(levels: NDArray[np.uint8], camera: CameraModel) -> PitchEstimate | None:
+    """The camera's downward pitch [deg] from the ground's upper boundary in ``levels``.
+
+    See the module docstring for the method and its assumptions.
+
+    Args:
+        levels: ``(H, W)`` uint8 level map (0 void, 1 impossible, 2 possible, 3 preferable),
+            predicted or ground truth.
+        camera: A camera whose intrinsics (``fy``, ``cy``) describe the frame; only they are
+            used (its mounting is ignored); scaled to the frame's size when needed.
+
+    Returns:
+        The estimate, or None when the frame holds no usable ground evidence (less than 0.5 %
+        of the pixels are ground, or no column has ground after the speck removal).
+
+    Raises:
+        ValueError: ``levels`` is not a 2-D array.
+
+    Example:
+        >>> cam = CameraModel.from_fov((120, 240), hfov_deg=60.0)
+        >>> levels = np.ones((120, 240), np.uint8); levels[70:] = 3   # ground from row 70 down
+        >>> e = estimate_pitch(levels, cam)
+        >>> round(e.pitch_deg, 1), e.confidence
+        (-2.9, 1.0)
+    """
+    levels = np.asarray(levels)
+    if levels.ndim != 2:
+        raise InputError(f"levels must be an (H, W) level map, got shape {levels.shape}")
+    if tuple(levels.shape) != camera.image_size:
+        camera = camera.scaled_to((int(levels.shape[0]), int(levels.shape[1])))
+    ground_share = float(np.isin(levels, (2, 3)).mean())
+    if ground_share < 0.005:
+        return None
+    top = _ground_top_rows(levels)
+    columns = top[np.isfinite(top)]
+    if columns.size == 0:
+        return None
+    coverage = columns.size / top.size
+    v_top = float(np.quantile(columns, COLUMN_QUANTILE, method="lower"))
+    fy, cy = camera.fy, camera.cy
+    band = fy * math.tan(math.radians(NEAR_BAND_DEG))
+    near_share = float((columns <= v_top + band).sum()) / top.size
+    # The top of the ground at row v_top (upper pixel edge at v_top − 0.5) minus the margin.
+    horizon = v_top - 0.5 - fy * math.tan(math.radians(MARGIN_DEG))
+    pitch = math.degrees(math.atan2(cy - horizon, fy))
+    confidence = min(1.0, coverage / 0.5) * (0.3 + 0.7 * min(1.0, near_share / 0.25))
+    evidence = (
+        f"upper boundary of the ground: row {v_top:.0f} of {levels.shape[0]} "
+        f"({coverage:.0%} of the columns have ground, {near_share:.0%} reach within "
+        f"{NEAR_BAND_DEG:g} deg of the top)"
+    )
+    if v_top <= 0:
+        # The ground reaches the top of the frame: the horizon is above the image, and the
+        # estimate only bounds the pitch from below.
+        confidence = min(confidence, 0.1)
+        evidence = "ground reaches the top of the frame (horizon not in view); " + evidence
+    return PitchEstimate(pitch, round(confidence, 3), horizon, evidence)
+
+
+@dataclass
+class PitchHold:
+    """One pitch for a sequence: the median of its first ``k`` confident estimates, then held.
+
+    Before ``k`` confident estimates have come, :attr:`current` is the median of those seen so
+    far (None before the first); from the ``k``-th on it no longer changes, so the costmaps of a
+    sequence do not jump from frame to frame.
+
+    Args:
+        k: Confident estimates to collect before holding.
+        min_confidence: Estimates below this confidence are not used.
+
+    Example:
+        >>> hold = PitchHold(k=2)
+        >>> for p in (3.0, 5.0, 9.0):
+        ...     _ = hold.update(PitchEstimate(p, 0.9, 0.0, "test"))
+        >>> hold.current.pitch_deg, hold.held
+        (4.0, True)
+    """
+
+    k: int = 5
+    min_confidence: float = 0.5
+    _used: list[PitchEstimate] = field(default_factory=list, repr=False)
+    _current: PitchEstimate | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.k < 1:
+            raise InputError(f"k must be >= 1 estimates, got {self.k}")
+        if not 0.0 <= self.min_confidence <= 1.0:
+            raise InputError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
+
+    @property
+    def held(self) -> bool:
+        """Whether the estimate is final (``k`` confident estimates collected)."""
+        return len(self._used) >= self.k
+
+    @property
+    def current(self) -> PitchEstimate | None:
+        """The sequence's estimate so far (None until a confident frame has come)."""
+        return self._current
+
+    def update(self, estimate: PitchEstimate | None) -> PitchEstimate | None:
+        """Take one frame's estimate (None = no evidence); returns :attr:`current`."""
+        if self.held or estimate is None or estimate.confidence < self.min_confidence:
+            return self._current
+        self._used.append(estimate)
+        pitch = statistics.median(e.pitch_deg for e in self._used)
+        confidence = statistics.median(e.confidence for e in self._used)
+        horizon = statistics.median(e.horizon_row for e in self._used)
+        state = "held" if self.held else "so far"
+        self._current = PitchEstimate(
+            pitch,
+            confidence,
+            horizon,
+            f"median of {len(self._used)} frames' estimates ({state}); last: {estimate.evidence}",
+        )
+        return self._current
