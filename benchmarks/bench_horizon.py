@@ -39,7 +39,11 @@ from sevnav.sim_env.scene import GroundScene, random_scene, render_scene
 PITCHES = (-4.0, -2.0, 0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0)
 HFOVS = (50.0, 60.0, 90.0)
 SIZE = (240, 480)
-REAL = (("camvid", "camvid", "val"), ("idd-lite", "idd20k_lite", "train"), ("ycor", "yamaha_v0", "train"))
+REAL = (
+    ("camvid", "camvid", "val"),
+    ("idd-lite", "idd20k_lite", "train"),
+    ("ycor", "yamaha_v0", "train"),
+)
 
 
 def open_scene(seed: int) -> GroundScene:
@@ -65,30 +69,31 @@ def _stats(name: str, err: list[float]) -> str:
 def synthetic(seeds: int, segmenter: object | None) -> None:
     for kind in ("open", "map30"):
         scenes = [open_scene(s) if kind == "open" else random_scene(s) for s in range(seeds)]
-        errors: dict[str, list[float]] = {"oracle": [], "model": []}
-        none = {"oracle": 0, "model": 0}
+        errors: dict[str, list[float]] = {"oracle": [], "oracle, margin 0.25": [], "model": []}
+        none = dict.fromkeys(errors, 0)
         per_fov: dict[float, list[float]] = {f: [] for f in HFOVS}
         for hfov in HFOVS:
             for pitch in PITCHES:
                 cam = CameraModel.from_fov(SIZE, hfov_deg=hfov, height=1.2, pitch_deg=pitch)
                 for i, scene in enumerate(scenes):
                     r = render_scene(scene, cam, seed=i)
-                    sources = {"oracle": r.levels}
+                    sources = {"oracle": r.levels, "oracle, margin 0.25": r.levels}
                     if segmenter is not None:
                         sources["model"] = segmenter.predict(r.image).levels  # type: ignore[attr-defined]
                     for src, levels in sources.items():
-                        e = estimate_pitch(levels, cam)
+                        margin = {"margin_deg": 0.25} if "0.25" in src else {}
+                        e = estimate_pitch(levels, cam, **margin)
                         if e is None:
                             none[src] += 1
                             continue
                         errors[src].append(e.pitch_deg - pitch)
-                        if src == "oracle":
+                        if "0.25" in src:
                             per_fov[hfov].append(e.pitch_deg - pitch)
         for src, err in errors.items():
             if err:
                 print(f"[{kind}] " + _stats(src, err) + f"; no estimate {none[src]}")
         for hfov, err in per_fov.items():
-            print(f"[{kind}]   oracle hfov {hfov:g}: " + _stats("", err))
+            print(f"[{kind}]   oracle, margin 0.25, hfov {hfov:g}" + _stats("", err))
 
 
 def real(limit: int, segmenter: object) -> None:
@@ -104,7 +109,7 @@ def real(limit: int, segmenter: object) -> None:
         frames = open_dataset(name, root, split=split)
         step = max(1, len(frames) // limit)
         safe = n = fallback = 0
-        pitches, confs = [], []
+        pitches, confs, need = [], [], []
         for i in range(0, len(frames), step)[:limit]:
             f = frames[i]
             assumption = DATASET_CAMERAS[name]
@@ -123,6 +128,8 @@ def real(limit: int, segmenter: object) -> None:
             rows = np.nonzero(gt)[0]
             above = int((rows <= row).sum())
             ok = above <= max(1, 0.001 * rows.size)
+            allowed = rows[np.argsort(rows)][int(max(1, 0.001 * rows.size))]
+            need.append(math.degrees(math.atan((row - allowed) / cam.fy)))
             safe += ok
             n += 1
         total_safe += safe
@@ -132,6 +139,11 @@ def real(limit: int, segmenter: object) -> None:
             f"{fallback}; pitch median {np.median(pitches):.1f} deg (p10 "
             f"{np.quantile(pitches, 0.1):.1f}, p90 {np.quantile(pitches, 0.9):.1f}); confidence "
             f"median {np.median(confs):.2f}; assumed pitch {DATASET_CAMERAS[name].pitch_deg:g}"
+        )
+        q = np.quantile(need, [0.5, 0.9, 0.98])
+        print(
+            f"[real]   {name}: GT ground above the estimated horizon by (deg; > 0 unsafe) "
+            f"median {q[0]:+.2f}, p90 {q[1]:+.2f}, p98 {q[2]:+.2f}"
         )
     if total:
         print(f"[real] all: {total_safe}/{total} safe ({total_safe / total:.1%})")

@@ -5,6 +5,11 @@ scaled to each frame's size, or ``CameraModel.from_fov`` at the frame's own size
 documented defaults; ``--height`` / ``--pitch`` override the mounting. Frames of one size share
 the scaled camera, its JSON record and one ``GroundProjector`` (its set-up is the costly part).
 
+With ``estimate=True`` the pitch comes from the frames (:mod:`sevnav.costmap.horizon`): each
+frame's levels go to :meth:`CameraSetups.observe` before its setup is asked for; the median of
+the first 5 confident estimates is then held. Until a frame gives evidence, the default pitch
+is used and the record's ``source`` says so.
+
 Convention:
     Sizes are ``(height, width)`` [px]; the grid is ``(resolution [m/cell], x_range [m],
     y_range [m])`` in the base frame.
@@ -17,7 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from sevnav.costmap import CameraModel, CostModel, GroundProjector
+from sevnav.costmap.horizon import PitchHold, camera_with_pitch, estimate_pitch
 from sevnav.errors import InputError
 
 __all__ = ["CameraSetups", "SizeSetup"]
@@ -50,6 +59,8 @@ class CameraSetups:
         cost_model: The projector's cost model.
         rectified: Frames are rectified: a ROS camera_info's ``projection_matrix`` is used,
             without distortion.
+        estimate: Estimate the pitch from the frames (``pitch_deg`` must be None): without a
+            file, or with a ROS camera_info file (its intrinsics; ``height`` or the default's).
 
     Raises:
         FileNotFoundError, ValueError: The camera file is missing or invalid (read here, once).
@@ -65,9 +76,12 @@ class CameraSetups:
         grid: tuple[float, tuple[float, float], tuple[float, float]],
         cost_model: CostModel,
         rectified: bool = False,
+        estimate: bool = False,
     ) -> None:
         if rectified and camera_file is None:
             raise InputError("--rectified needs --camera with a ROS camera_info file")
+        if estimate and pitch_deg is not None:
+            raise InputError("the pitch is either given or estimated (--pitch auto), not both")
         self.rectified = rectified
         self.mounting: dict[str, float] = {}
         if height is not None:
@@ -75,25 +89,61 @@ class CameraSetups:
         if pitch_deg is not None:
             self.mounting["pitch_deg"] = pitch_deg
         self.file = camera_file
-        self.base = (
-            None
-            if camera_file is None
-            else CameraModel.load(camera_file, rectified=rectified, **self.mounting)
-        )
+        self.hold = PitchHold() if estimate else None
         self.default = dict(default)
+        if camera_file is None:
+            self.base = None
+        elif estimate:
+            level = {"height": float(self.default.get("height", 1.2)), **self.mounting}
+            try:
+                self.base = CameraModel.load(
+                    camera_file, rectified=rectified, **level, pitch_deg=0.0
+                )
+            except InputError as exc:
+                if "sevnav camera file" in str(exc):
+                    raise InputError(
+                        f"--pitch auto needs no --camera or a ROS camera_info file; {camera_file}"
+                        " is a sevnav camera file, which holds its mounting"
+                    ) from exc
+                raise
+        else:
+            self.base = CameraModel.load(camera_file, rectified=rectified, **self.mounting)
         self.grid = grid
         self.cost_model = cost_model
-        self._by_size: dict[tuple[int, int], SizeSetup] = {}
+        self._by_size: dict[tuple[Any, ...], SizeSetup] = {}
 
     def __call__(self, size: tuple[int, int]) -> SizeSetup:
-        """The setup of frames of ``size = (h, w)`` [px]."""
-        key = (int(size[0]), int(size[1]))
+        """The setup of frames of ``size = (h, w)`` [px] (with the pitch estimated so far)."""
+        key: tuple[Any, ...] = (int(size[0]), int(size[1]))
+        if self.hold is not None:
+            current = self.hold.current
+            key += (None,) if current is None else (current.pitch_deg, current.confidence)
         if key not in self._by_size:
-            self._by_size[key] = self._build(key)
+            self._by_size[key] = self._build((key[0], key[1]))
         return self._by_size[key]
 
+    def prepare(self, size: tuple[int, int]) -> None:
+        """Build the setup of ``size`` ahead of its frame, unless the pitch is estimated."""
+        if self.hold is None:
+            self(size)
+
+    def observe(self, levels: NDArray[np.uint8]) -> None:
+        """Estimate the pitch from one frame's ``(H, W)`` levels (without ``estimate``: no-op)."""
+        if self.hold is None or self.hold.held:
+            return
+        size = (int(levels.shape[0]), int(levels.shape[1]))
+        self.hold.update(estimate_pitch(levels, self._level_camera(size)))
+
+    def _level_camera(self, size: tuple[int, int]) -> CameraModel:
+        if self.base is not None:
+            return self.base.scaled_to(size)
+        params = {**self.default, **self.mounting, "pitch_deg": 0.0}
+        return CameraModel.from_fov(size, **params)
+
     def _build(self, size: tuple[int, int]) -> SizeSetup:
-        if self.base is None:
+        if self.hold is not None:
+            camera, source = self._estimated(size)
+        elif self.base is None:
             params = {**self.default, **self.mounting}
             camera = CameraModel.from_fov(size, **params)
             source: dict[str, Any] = {"source": "default from_fov", **params}
@@ -106,3 +156,32 @@ class CameraSetups:
             camera, resolution, x_range, y_range, cost_model=self.cost_model
         )
         return SizeSetup(camera, info, projector)
+
+    def _estimated(self, size: tuple[int, int]) -> tuple[CameraModel, dict[str, Any]]:
+        assert self.hold is not None
+        current = self.hold.current
+        fixed: dict[str, Any]
+        if self.base is None:
+            given = "default from_fov"
+            fixed = {k: v for k, v in {**self.default, **self.mounting}.items() if k != "pitch_deg"}
+        else:
+            given = str(self.file)
+            fixed = {"rectified": self.rectified, "height": self.base.height}
+        if current is None:
+            pitch = float(self.default.get("pitch_deg", 5.0))
+            source: dict[str, Any] = {
+                "source": f"{given}, default pitch (no horizon evidence)",
+                **fixed,
+                "pitch_deg": pitch,
+            }
+        else:
+            pitch = current.pitch_deg
+            source = {
+                "source": f"{given}, pitch estimated from the frame",
+                **fixed,
+                "pitch_deg": round(pitch, 3),
+                "pitch_confidence": current.confidence,
+                "pitch_held": self.hold.held,
+                "pitch_evidence": current.evidence,
+            }
+        return camera_with_pitch(self._level_camera(size), pitch), source

@@ -22,8 +22,12 @@ decode to more than 100 MP are refused (exit 2). The camera follows the frame's 
 
 Camera: ``--camera FILE`` is a sevnav camera YAML (intrinsics + mounting) or a ROS camera_info
 YAML plus ``--height``/``--pitch``; it is rescaled to the frame's size. Without it the camera is
-``CameraModel.from_fov((h, w), hfov_deg=60, height=1.2, pitch_deg=5)`` at the frame's own size
-(``--height``/``--pitch`` override the mounting).
+``CameraModel.from_fov((h, w), hfov_deg=60, height=1.2)`` at the frame's own size
+(``--height``/``--pitch`` override the mounting), and without ``--pitch`` (or with ``--pitch
+auto``, also beside a camera_info) the pitch is estimated from the frames' predicted ground
+(:mod:`sevnav.costmap.horizon`; on a sequence, the median of the first 5 confident frames, then
+held); with no evidence the default 5° is used. The JSON's ``parameters.camera.source`` and the
+panel say which.
 
 Writes into ``--out`` (default: beside each input) ``<name>_plan.png`` and ``<name>_plan.json``
 per frame, also when no path is found, where ``<name>`` is an image's stem or
@@ -87,7 +91,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
-    p.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
+    p.add_argument(
+        "--pitch",
+        type=_pitch,
+        help="camera pitch [deg], positive looks down, or 'auto': estimated from the frames "
+        "(the default without --camera)",
+    )
     p.add_argument(
         "--rectified",
         action="store_true",
@@ -116,6 +125,18 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _pitch(text: str) -> float | str:
+    """``--pitch``: a number [deg] or ``auto``."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a pitch in degrees or 'auto', got {text!r}"
+        ) from None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit code (0 solved, 1 a frame unsolved, 2 bad input, 3 bug)."""
     setup_output()
@@ -138,14 +159,16 @@ def run(args: argparse.Namespace) -> int:
 
     sources = expand_inputs(args.inputs, args.every)
     check_output_names(sources, args.out)
+    estimate = args.pitch == "auto" or (args.pitch is None and args.camera is None)
     setups = CameraSetups(
         args.camera,
         height=args.height,
-        pitch_deg=args.pitch,
+        pitch_deg=None if estimate else args.pitch,
         default=DEFAULT_CAMERA,
         grid=(RESOLUTION, X_RANGE, Y_RANGE),
         cost_model=settings.cost_model,
         rectified=args.rectified,
+        estimate=estimate,
     )
     video = None
     if args.video_out is not None:
@@ -227,12 +250,16 @@ def _plan_frames(
     first = True
     try:
         for frame, prediction, read_s, perception_s in predict_ahead(
-            frames, segmenter, settings.sampling.samples, lambda read: setups(read.image.shape[:2])
+            frames,
+            segmenter,
+            settings.sampling.samples,
+            lambda read: setups.prepare(read.image.shape[:2]),
         ):
             timings = {"read_s": read_s}
             if first:
                 timings.update(load_model_s=load_s, startup_s=startup_s)
                 first = False
+            setups.observe(prediction.levels)  # the pitch from the frame, when estimated
             setup = setups(frame.image.shape[:2])
             result = plan_from_frame(
                 frame.image,

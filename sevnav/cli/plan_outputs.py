@@ -250,7 +250,7 @@ class FrameWriter:
             start=self.start,
             goal=result.goal,
             waypoints=None if path is None else path.waypoints,
-            caption=caption(self.planner, result),
+            caption=f"{caption(self.planner, result)} | {viz.camera_line(job.camera_info)}",
         )
         write_atomic(files["png"], encode_png(panel))
         if self.nav2:

@@ -13,6 +13,10 @@ Convention:
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+from typing import Any
+
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -147,6 +151,31 @@ def _path_points(costmap: Costmap, waypoints: ArrayLike | None) -> NDArray[np.fl
     if path is None or len(path) < 2:
         return None
     return _densify(path, 0.5 * costmap.resolution)
+
+
+def camera_line(camera_info: Mapping[str, Any]) -> str:
+    """A short caption line: the camera's pitch as used and where it came from.
+
+    Args:
+        camera_info: A plan JSON's ``parameters.camera`` record (``source``, ``pitch_deg``,
+            ``pitch_confidence`` when estimated).
+
+    Example:
+        >>> camera_line({"source": "default from_fov, pitch estimated from the frame",
+        ...              "pitch_deg": 1.234, "pitch_confidence": 0.8})
+        'camera: pitch 1.2 deg estimated (confidence 0.80)'
+    """
+    source = str(camera_info.get("source", ""))
+    pitch = camera_info.get("pitch_deg")
+    if pitch is None and "base_from_camera" in camera_info:  # the optical axis' downward angle
+        axis_z = float(np.asarray(camera_info["base_from_camera"])[2, 2])
+        pitch = math.degrees(math.asin(max(-1.0, min(1.0, -axis_z))))
+    text = "camera: pitch " + ("?" if pitch is None else f"{float(pitch):.1f} deg")
+    if "estimated" in source:
+        return text + f" estimated (confidence {float(camera_info['pitch_confidence']):.2f})"
+    if "no horizon evidence" in source:
+        return text + " default (no horizon evidence)"
+    return text + (" default" if source.startswith("default") else " given")
 
 
 def frame_overlay(

@@ -12,9 +12,11 @@ Method (per frame):
     2. Per column, the top row of the ground; over the columns that have ground, a low
        quantile (2 %) of those rows: the top of the visible ground, robust to a few outlier
        columns.
-    3. The horizon row is that row minus a margin (0.25° as rows through ``fy``): the horizon
-       always lies above the ground one sees, so the estimate is biased to lie above it (a
-       horizon too low sends ground pixels to infinity; too high only shortens the range).
+    3. The horizon row is that row minus a margin (``margin_deg``, default 1.5°, as rows
+       through ``fy``): the horizon always lies above the ground one sees, and a model's
+       prediction usually stops short of the far ground (haze, low contrast), so the estimate
+       is biased to lie above it (a horizon too low sends ground pixels to infinity; too high
+       only shortens the range). With exact labels 0.25° is enough.
     4. ``pitch = atan((cy − v_horizon) / fy)``, exact for a pinhole camera without roll, where
        the horizon is one image row.
 
@@ -43,13 +45,13 @@ from numpy.typing import NDArray
 from sevnav.costmap.camera import CameraModel
 from sevnav.errors import InputError
 
-__all__ = ["PitchEstimate", "PitchHold", "estimate_pitch"]
+__all__ = ["PitchEstimate", "PitchHold", "camera_with_pitch", "estimate_pitch"]
 
 COLUMN_QUANTILE = 0.02
 """Share of the ground columns allowed to reach above the top-of-ground row (outliers)."""
 
-MARGIN_DEG = 0.25
-"""Angle [deg] the horizon is placed above the top of the visible ground."""
+MARGIN_DEG = 1.5
+"""Angle [deg] the horizon is placed above the top of the predicted ground (by default)."""
 
 NEAR_BAND_DEG = 1.0
 """Columns whose ground reaches within this angle [deg] of the top count as horizon evidence."""
@@ -85,7 +87,9 @@ def _ground_top_rows(levels: NDArray[np.uint8]) -> NDArray[np.float64]:
     return top
 
 
-def estimate_pitch(levels: NDArray[np.uint8], camera: CameraModel) -> PitchEstimate | None:
+def estimate_pitch(
+    levels: NDArray[np.uint8], camera: CameraModel, *, margin_deg: float = MARGIN_DEG
+) -> PitchEstimate | None:
     """The camera's downward pitch [deg] from the ground's upper boundary in ``levels``.
 
     See the module docstring for the method and its assumptions.
@@ -95,13 +99,14 @@ def estimate_pitch(levels: NDArray[np.uint8], camera: CameraModel) -> PitchEstim
             predicted or ground truth.
         camera: A camera whose intrinsics (``fy``, ``cy``) describe the frame; only they are
             used (its mounting is ignored); scaled to the frame's size when needed.
+        margin_deg: Angle [deg] >= 0 the horizon is placed above the top of the ground.
 
     Returns:
         The estimate, or None when the frame holds no usable ground evidence (less than 0.5 %
         of the pixels are ground, or no column has ground after the speck removal).
 
     Raises:
-        ValueError: ``levels`` is not a 2-D array.
+        ValueError: ``levels`` is not a 2-D array, or ``margin_deg`` is negative.
 
     Example:
         >>> cam = CameraModel.from_fov((120, 240), hfov_deg=60.0)
@@ -113,6 +118,8 @@ def estimate_pitch(levels: NDArray[np.uint8], camera: CameraModel) -> PitchEstim
     levels = np.asarray(levels)
     if levels.ndim != 2:
         raise InputError(f"levels must be an (H, W) level map, got shape {levels.shape}")
+    if not (math.isfinite(margin_deg) and margin_deg >= 0.0):
+        raise InputError(f"margin_deg must be >= 0 deg, got {margin_deg!r}")
     if tuple(levels.shape) != camera.image_size:
         camera = camera.scaled_to((int(levels.shape[0]), int(levels.shape[1])))
     ground_share = float(np.isin(levels, (2, 3)).mean())
@@ -128,7 +135,7 @@ def estimate_pitch(levels: NDArray[np.uint8], camera: CameraModel) -> PitchEstim
     band = fy * math.tan(math.radians(NEAR_BAND_DEG))
     near_share = float((columns <= v_top + band).sum()) / top.size
     # The top of the ground at row v_top (upper pixel edge at v_top − 0.5) minus the margin.
-    horizon = v_top - 0.5 - fy * math.tan(math.radians(MARGIN_DEG))
+    horizon = v_top - 0.5 - fy * math.tan(math.radians(margin_deg))
     pitch = math.degrees(math.atan2(cy - horizon, fy))
     confidence = min(1.0, coverage / 0.5) * (0.3 + 0.7 * min(1.0, near_share / 0.25))
     evidence = (
@@ -142,6 +149,36 @@ def estimate_pitch(levels: NDArray[np.uint8], camera: CameraModel) -> PitchEstim
         confidence = min(confidence, 0.1)
         evidence = "ground reaches the top of the frame (horizon not in view); " + evidence
     return PitchEstimate(pitch, round(confidence, 3), horizon, evidence)
+
+
+def camera_with_pitch(camera: CameraModel, pitch_deg: float) -> CameraModel:
+    """``camera`` tilted down by ``pitch_deg`` [deg] about the base frame's y axis.
+
+    ``camera`` must be mounted with pitch 0 (yaw and roll 0 too, as ``from_fov`` and a
+    camera_info with ``pitch_deg=0`` build it; a rectified camera_info's R is kept): the result's
+    rotation is ``R_y(pitch) · R``, its position and intrinsics unchanged.
+
+    Example:
+        >>> level = CameraModel.from_fov((120, 240), pitch_deg=0.0)
+        >>> tilted = camera_with_pitch(level, 5.0)
+        >>> bool(np.allclose(tilted.base_from_camera,
+        ...      CameraModel.from_fov((120, 240), pitch_deg=5.0).base_from_camera))
+        True
+    """
+    a = math.radians(pitch_deg)
+    c, s = math.cos(a), math.sin(a)
+    T = np.array(camera.base_from_camera, dtype=np.float64)
+    T[:3, :3] = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]) @ T[:3, :3]
+    return CameraModel(
+        camera.image_size,
+        camera.fx,
+        camera.fy,
+        camera.cx,
+        camera.cy,
+        T,
+        camera.distortion,
+        camera.distortion_model,
+    )
 
 
 @dataclass
