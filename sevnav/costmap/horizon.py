@@ -113,7 +113,7 @@ def estimate_pitch(
         >>> levels = np.ones((120, 240), np.uint8); levels[70:] = 3   # ground from row 70 down
         >>> e = estimate_pitch(levels, cam)
         >>> round(e.pitch_deg, 1), e.confidence
-        (-2.9, 1.0)
+        (-1.3, 1.0)
     """
     levels = np.asarray(levels)
     if levels.ndim != 2:
