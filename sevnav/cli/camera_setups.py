@@ -118,6 +118,7 @@ class CameraSetups:
         if self.hold is not None:
             current = self.hold.current
             key += (None,) if current is None else (current.pitch_deg, current.confidence)
+            key += (self.hold.held,)
         if key not in self._by_size:
             self._by_size[key] = self._build((key[0], key[1]))
         return self._by_size[key]

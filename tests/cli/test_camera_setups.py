@@ -1,9 +1,11 @@
 """Camera and projector per frame size: built once, scaled from the file, default from_fov."""
 
+import numpy as np
 import pytest
 
 from sevnav.cli.camera_setups import CameraSetups
 from sevnav.costmap import CameraModel, CostModel
+from sevnav.errors import InputError
 
 GRID = (0.2, (0.0, 10.0), (-5.0, 5.0))
 DEFAULT = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
@@ -32,3 +34,45 @@ def test_camera_file_is_read_once_and_scaled(tmp_path):
     half = setups((60, 120))
     assert half.camera.fx == pytest.approx(cam.fx / 2)
     assert half.camera_info["source"] == str(path) and half.camera_info["image_size"] == [60, 120]
+
+
+def _levels(row, size=(60, 120)):
+    levels = np.ones(size, np.uint8)
+    levels[row:] = 2
+    return levels
+
+
+def test_estimated_pitch_is_used_and_recorded_after_observe():
+    setups = CameraSetups(
+        None,
+        height=None,
+        pitch_deg=None,
+        default=DEFAULT,
+        grid=GRID,
+        cost_model=CostModel(),
+        estimate=True,
+    )
+    before = setups((60, 120))
+    assert before.camera_info["source"] == "default from_fov, default pitch (no horizon evidence)"
+    assert before.camera_info["pitch_deg"] == 5.0
+    setups.prepare((60, 120))  # nothing built ahead while estimating
+    setups.observe(np.ones((60, 120), np.uint8))  # no ground: no evidence, still the default
+    assert setups((60, 120)) is before
+    setups.observe(_levels(20))
+    after = setups((60, 120))
+    info = after.camera_info
+    assert "estimated" in info["source"] and info["pitch_confidence"] == 1.0
+    assert info["pitch_deg"] > 5.0 and "pitch_deg" in info and info["height"] == 1.2
+    assert after.camera.horizon_row() == pytest.approx(
+        20 - 0.5 - after.camera.fy * 0.02619, abs=0.01
+    )
+    assert after.projector.camera is after.camera
+
+
+def test_estimate_refuses_a_given_pitch_and_a_sevnav_camera_file(tmp_path):
+    kwargs = {"default": DEFAULT, "grid": GRID, "cost_model": CostModel(), "estimate": True}
+    with pytest.raises(InputError, match="given or estimated"):
+        CameraSetups(None, height=None, pitch_deg=3.0, **kwargs)
+    path = CameraModel.from_fov((60, 120)).save(tmp_path / "cam.yaml")
+    with pytest.raises(InputError, match="--pitch auto"):
+        CameraSetups(path, height=None, pitch_deg=None, **kwargs)

@@ -72,7 +72,8 @@ def test_solved_with_a_goal_writes_png_and_json(frame, models, capsys):
     params = record["parameters"]
     assert params["planner"] == "grid" and params["time_limit_s"] == 0.25
     assert params["camera"]["image_size"] == [H, W]
-    assert params["camera"]["source"] == "default from_fov"
+    # ground everywhere, to the top of the frame: no horizon in view, the default pitch is used
+    assert params["camera"]["source"] == "default from_fov, default pitch (no horizon evidence)"
     assert params["camera"]["height"] == 1.2 and params["camera"]["pitch_deg"] == 5.0
     assert params["grid"] == {"resolution": 0.1, "x_range": [0.0, 20.0], "y_range": [-10.0, 10.0]}
     stages = {
@@ -581,3 +582,93 @@ def test_bad_caution_exits_2(frame, models, capsys):
     ):
         assert main(argv) == 2, argv
         _one_line_error(capsys, needle)
+
+
+class _GroundBelowRow:
+    """Ground (preferable) from row ``r`` down, where ``r`` is the frame's grey value."""
+
+    input_size = (32, 64)
+
+    def predict(self, image, samples=1):
+        from types import SimpleNamespace
+
+        h, w = image.shape[:2]
+        row = round(float(image.mean()))
+        levels = np.ones((h, w), np.uint8)
+        levels[row:] = 3
+        probs = np.stack([levels == k for k in (1, 2, 3)]).astype(np.float32)
+        return SimpleNamespace(probs=probs, levels=levels, std=None)
+
+
+def _expected_pitch(row, h=H, w=W, hfov=60.0, margin=1.5):
+    f = (w / 2) / np.tan(np.radians(hfov / 2))
+    horizon = row - 0.5 - f * np.tan(np.radians(margin))
+    return float(np.degrees(np.arctan2((h - 1) / 2 - horizon, f)))
+
+
+@pytest.mark.parametrize("row", [30, 70])  # horizon above the centre (looks down), below (up)
+def test_pitch_is_estimated_from_the_frame_and_recorded(tmp_path, monkeypatch, row):
+    from sevnav.perception import Segmenter
+
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: _GroundBelowRow()))
+    frame = tmp_path / "frame01.png"
+    cv2.imwrite(str(frame), np.full((H, W, 3), row, np.uint8))
+    assert main([str(frame), "--planner", "grid", "--goal", "5", "0"]) in (0, 1)
+    cam = _read(tmp_path)["parameters"]["camera"]
+    assert "estimated" in cam["source"] and cam["pitch_confidence"] == 1.0
+    assert cam["pitch_deg"] == pytest.approx(_expected_pitch(row), abs=1e-3)
+    assert (cam["pitch_deg"] > 0) == (row < H / 2)
+    # the camera used is the recorded one: its optical axis is tilted down by that pitch
+    axis_z = np.asarray(cam["base_from_camera"])[2, 2]
+    assert np.degrees(np.arcsin(-axis_z)) == pytest.approx(cam["pitch_deg"], abs=1e-3)
+    # a given pitch is not estimated
+    assert main([str(frame), "--planner", "grid", "--goal", "5", "0", "--pitch", "2"]) in (0, 1)
+    cam = _read(tmp_path)["parameters"]["camera"]
+    assert cam["source"] == "default from_fov" and cam["pitch_deg"] == 2.0
+
+
+def test_a_sequence_holds_the_median_of_its_first_five_estimates(tmp_path, monkeypatch):
+    from sevnav.perception import Segmenter
+
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: _GroundBelowRow()))
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    rows = [50, 56, 44, 52, 48, 20, 75]
+    for i, row in enumerate(rows):
+        cv2.imwrite(str(folder / f"f{i}.png"), np.full((H, W, 3), row, np.uint8))
+    main([str(folder), "--planner", "grid", "--goal", "5", "0", "--out", str(tmp_path / "o")])
+    cams = [_read(tmp_path / "o", f"f{i}")["parameters"]["camera"] for i in range(len(rows))]
+    pitches = [c["pitch_deg"] for c in cams]
+    assert pitches[0] == pytest.approx(_expected_pitch(50), abs=1e-3)
+    assert pitches[1] == pytest.approx(np.median([_expected_pitch(r) for r in rows[:2]]), abs=1e-3)
+    held = np.median([_expected_pitch(r) for r in rows[:5]])
+    assert pitches[4:] == pytest.approx([held] * 3, abs=1e-3)  # frames 6 and 7 do not move it
+    assert [c["pitch_held"] for c in cams] == [False] * 4 + [True] * 3
+
+
+def test_pitch_auto_beside_a_camera_info_uses_its_intrinsics(tmp_path, monkeypatch, capsys):
+    from sevnav.perception import Segmenter
+
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: _GroundBelowRow()))
+    info = tmp_path / "info.yaml"
+    info.write_text(
+        "image_width: 320\nimage_height: 192\n"
+        "camera_matrix: {rows: 3, cols: 3, data: [200, 0, 160, 0, 200, 96, 0, 0, 1]}\n"
+    )
+    frame = tmp_path / "frame01.png"
+    cv2.imwrite(str(frame), np.full((H, W, 3), 30, np.uint8))
+    argv = [str(frame), "--camera", str(info), "--pitch", "auto", "--planner", "grid"]
+    assert main([*argv, "--goal", "5", "0"]) in (0, 1)
+    cam = _read(tmp_path)["parameters"]["camera"]
+    assert cam["source"] == f"{info}, pitch estimated from the frame" and cam["height"] == 1.2
+    f, cy = 100.0, 47.75  # the camera_info's K at half the size
+    horizon = 30 - 0.5 - f * np.tan(np.radians(1.5))
+    expected = np.degrees(np.arctan2(cy - horizon, f))
+    assert cam["pitch_deg"] == pytest.approx(expected, abs=1e-3)
+    # a sevnav camera file holds its mounting: auto is refused; a bad value too
+    sevnav_file = CameraModel.from_fov((H, W)).save(tmp_path / "cam.yaml")
+    bad = [str(frame), "--camera", str(sevnav_file), "--pitch", "auto"]
+    capsys.readouterr()
+    assert main(bad) == 2 and "--pitch auto" in capsys.readouterr().err
+    assert main([str(frame), "--pitch", "steep"]) == 2
+    assert "'auto'" in capsys.readouterr().err

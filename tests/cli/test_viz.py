@@ -103,3 +103,17 @@ def test_frame_overlay_is_the_left_panel_of_draw_plan():
     np.testing.assert_array_equal(frame_overlay(image, levels, cam, cm)[void], image[void])
     with pytest.raises(ValueError, match="camera's image size"):
         frame_overlay(image[:-1], levels[:-1], cam, cm)
+
+
+def test_camera_line_says_whether_the_pitch_was_estimated_given_or_assumed():
+    from sevnav.cli.viz import camera_line
+
+    est = {"source": "x.yaml, pitch estimated from the frame", "pitch_deg": -1.26}
+    assert camera_line({**est, "pitch_confidence": 0.5}) == (
+        "camera: pitch -1.3 deg estimated (confidence 0.50)"
+    )
+    fallback = {"source": "default from_fov, default pitch (no horizon evidence)", "pitch_deg": 5}
+    assert camera_line(fallback) == "camera: pitch 5.0 deg default (no horizon evidence)"
+    assert camera_line({"source": "default from_fov", "pitch_deg": 2.0}).endswith("2.0 deg default")
+    given = CameraModel.from_fov((96, 160), pitch_deg=7.0).to_json()  # a file: no pitch key
+    assert camera_line({"source": "cam.yaml", **given}) == "camera: pitch 7.0 deg given"
