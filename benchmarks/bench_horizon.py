@@ -14,7 +14,8 @@ Error = estimated − true pitch [deg] (negative = the estimate looks less down)
 Real part: the dataset's frames with the model's prediction and the dataset's documented
 intrinsics (``sevnav.sim_env.cameras``); a frame is *safe* when at most 0.1 % of its
 ground-truth ground pixels (levels 2/3; at least one pixel allowed) lie on or above the
-estimated horizon row. Frames without an estimate use the dataset's default pitch.
+estimated horizon row (pixel centre at or above it); also shown with 1 % allowed.
+Frames without an estimate use the dataset's default pitch.
 
 Usage::
 
@@ -100,7 +101,7 @@ def real(limit: int, segmenter: object) -> None:
     from sevnav.perception import open_dataset
 
     data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
-    total_safe = total = 0
+    total_safe = total_loose = total = 0
     for name, folder, split in REAL:
         root = data / folder
         if not root.is_dir():
@@ -108,7 +109,7 @@ def real(limit: int, segmenter: object) -> None:
             continue
         frames = open_dataset(name, root, split=split)
         step = max(1, len(frames) // limit)
-        safe = n = fallback = 0
+        safe = loose = n = fallback = 0
         pitches, confs, need = [], [], []
         for i in range(0, len(frames), step)[:limit]:
             f = frames[i]
@@ -131,11 +132,14 @@ def real(limit: int, segmenter: object) -> None:
             allowed = rows[np.argsort(rows)][int(max(1, 0.001 * rows.size))]
             need.append(math.degrees(math.atan((row - allowed) / cam.fy)))
             safe += ok
+            loose += above <= max(1, 0.01 * rows.size)
             n += 1
         total_safe += safe
+        total_loose += loose
         total += n
         print(
-            f"[real] {name} {split}: {safe}/{n} safe ({safe / max(n, 1):.1%}); no estimate "
+            f"[real] {name} {split}: {safe}/{n} safe ({safe / max(n, 1):.1%}; with 1 % of the "
+            f"ground allowed above: {loose / max(n, 1):.1%}); no estimate "
             f"{fallback}; pitch median {np.median(pitches):.1f} deg (p10 "
             f"{np.quantile(pitches, 0.1):.1f}, p90 {np.quantile(pitches, 0.9):.1f}); confidence "
             f"median {np.median(confs):.2f}; assumed pitch {DATASET_CAMERAS[name].pitch_deg:g}"
@@ -146,7 +150,10 @@ def real(limit: int, segmenter: object) -> None:
             f"median {q[0]:+.2f}, p90 {q[1]:+.2f}, p98 {q[2]:+.2f}"
         )
     if total:
-        print(f"[real] all: {total_safe}/{total} safe ({total_safe / total:.1%})")
+        print(
+            f"[real] all: {total_safe}/{total} safe ({total_safe / total:.1%}; 1 % allowed: "
+            f"{total_loose / total:.1%})"
+        )
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ Method (per frame):
     1. Ground mask = levels 2 or 3, opened vertically (specks shorter than ~1.5 % of the image
        height removed, so a few misclassified sky pixels do not count as ground).
     2. Per column, the top row of the ground; over the columns that have ground, a low
-       quantile (2 %) of those rows: the top of the visible ground, robust to a few outlier
+       quantile (1 %) of those rows: the top of the visible ground, robust to a few outlier
        columns.
     3. The horizon row is that row minus a margin (``margin_deg``, default 1.5°, as rows
        through ``fy``): the horizon always lies above the ground one sees, and a model's
@@ -47,7 +47,7 @@ from sevnav.errors import InputError
 
 __all__ = ["PitchEstimate", "PitchHold", "camera_with_pitch", "estimate_pitch"]
 
-COLUMN_QUANTILE = 0.02
+COLUMN_QUANTILE = 0.01
 """Share of the ground columns allowed to reach above the top-of-ground row (outliers)."""
 
 MARGIN_DEG = 1.5
