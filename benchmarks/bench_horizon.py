@@ -17,9 +17,15 @@ ground-truth ground pixels (levels 2/3; at least one pixel allowed) lie on or ab
 estimated horizon row (pixel centre at or above it); also shown with 1 % allowed.
 Frames without an estimate use the dataset's default pitch.
 
+Replay part (``--camera-out DATASET FILE``): the pitch estimated as a sequence would (the median
+of the first 5 confident frames of the split, :class:`~sevnav.costmap.horizon.PitchHold`) and
+written as a sevnav camera YAML with the dataset's assumed height and field of view, for
+``sevnav benchmark ... --camera FILE`` beside the run with the assumed camera.
+
 Usage::
 
     python benchmarks/bench_horizon.py [--seeds 3] [--real 100] [--no-model]
+    python benchmarks/bench_horizon.py --camera-out camvid est.yaml [--split val]
 """
 
 from __future__ import annotations
@@ -156,11 +162,40 @@ def real(limit: int, segmenter: object) -> None:
         )
 
 
+def camera_out(dataset: str, out: Path, split: str, segmenter: object) -> None:
+    from sevnav.costmap.horizon import PitchHold
+    from sevnav.perception import open_dataset
+
+    data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
+    folder = {name: f for name, f, _ in REAL}[dataset]
+    frames = open_dataset(dataset, data / folder, split=split)
+    assumption = DATASET_CAMERAS[dataset]
+    hold = PitchHold()
+    for frame in frames:
+        cam = assumption.camera(frame.levels.shape)
+        hold.update(estimate_pitch(segmenter.predict(frame.image).levels, cam))  # type: ignore[attr-defined]
+        if hold.held:
+            break
+    if hold.current is None:
+        raise SystemExit(f"{dataset}: no horizon evidence in {len(frames)} frames")
+    pitch = hold.current.pitch_deg
+    size = frames[0].levels.shape
+    CameraModel.from_fov(
+        size, hfov_deg=assumption.hfov_deg, height=assumption.height, pitch_deg=pitch
+    ).save(out)
+    print(
+        f"[replay] {dataset} {split}: estimated pitch {pitch:.2f} deg (confidence "
+        f"{hold.current.confidence:.2f}; assumed {assumption.pitch_deg:g}) -> {out}"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--real", type=int, default=100, help="frames per dataset (0: none)")
     p.add_argument("--no-model", action="store_true", help="oracle levels only")
+    p.add_argument("--camera-out", nargs=2, metavar=("DATASET", "FILE"))
+    p.add_argument("--split", default="val", help="split of --camera-out")
     args = p.parse_args()
     segmenter = None
     if not args.no_model:
@@ -170,6 +205,9 @@ def main() -> None:
         configure_runtime()
         segmenter = Segmenter.load()
     t = time.perf_counter()
+    if args.camera_out is not None:
+        camera_out(args.camera_out[0], Path(args.camera_out[1]), args.split, segmenter)
+        return
     synthetic(args.seeds, segmenter)
     if segmenter is not None and args.real > 0:
         real(args.real, segmenter)
