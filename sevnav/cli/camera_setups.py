@@ -142,12 +142,13 @@ class CameraSetups:
         return CameraModel.from_fov(size, **params)
 
     def _build(self, size: tuple[int, int]) -> SizeSetup:
+        source: dict[str, Any]
         if self.hold is not None:
             camera, source = self._estimated(size)
         elif self.base is None:
             params = {**self.default, **self.mounting}
             camera = CameraModel.from_fov(size, **params)
-            source: dict[str, Any] = {"source": "default from_fov", **params}
+            source = {"source": "default from_fov", **params}
         else:
             camera = self.base.scaled_to(size)
             source = {"source": str(self.file), "rectified": self.rectified, **self.mounting}
