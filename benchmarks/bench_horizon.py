@@ -86,10 +86,13 @@ def synthetic(seeds: int, segmenter: object | None) -> None:
                     r = render_scene(scene, cam, seed=i)
                     sources = {"oracle": r.levels, "oracle, margin 0.25": r.levels}
                     if segmenter is not None:
-                        sources["model"] = segmenter.predict(r.image).levels  # type: ignore[attr-defined]
+                        sources["model"] = segmenter.predict(r.image)  # type: ignore[attr-defined]
                     for src, levels in sources.items():
                         margin = {"margin_deg": 0.25} if "0.25" in src else {}
-                        e = estimate_pitch(levels, cam, **margin)
+                        if src == "model":
+                            e = estimate_pitch(levels.levels, cam, probs=levels.probs)
+                        else:
+                            e = estimate_pitch(levels, cam, **margin)
                         if e is None:
                             none[src] += 1
                             continue
@@ -121,8 +124,8 @@ def real(limit: int, segmenter: object) -> None:
             f = frames[i]
             assumption = DATASET_CAMERAS[name]
             cam = assumption.camera(f.levels.shape)
-            pred = segmenter.predict(f.image).levels  # type: ignore[attr-defined]
-            e = estimate_pitch(pred, cam)
+            pred = segmenter.predict(f.image)  # type: ignore[attr-defined]
+            e = estimate_pitch(pred.levels, cam, probs=pred.probs)
             if e is None:
                 fallback += 1
                 pitch = assumption.pitch_deg
@@ -173,7 +176,8 @@ def camera_out(dataset: str, out: Path, split: str, segmenter: object) -> None:
     hold = PitchHold()
     for frame in frames:
         cam = assumption.camera(frame.levels.shape)
-        hold.update(estimate_pitch(segmenter.predict(frame.image).levels, cam))  # type: ignore[attr-defined]
+        d = segmenter.predict(frame.image)  # type: ignore[attr-defined]
+        hold.update(estimate_pitch(d.levels, cam, probs=d.probs))
         if hold.held:
             break
     if hold.current is None:

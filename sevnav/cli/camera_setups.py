@@ -128,12 +128,15 @@ class CameraSetups:
         if self.hold is None:
             self(size)
 
-    def observe(self, levels: NDArray[np.uint8]) -> None:
-        """Estimate the pitch from one frame's ``(H, W)`` levels (without ``estimate``: no-op)."""
+    def observe(self, levels: NDArray[np.uint8], probs: NDArray[np.float32] | None = None) -> None:
+        """Estimate the pitch from one frame's ``(H, W)`` levels and ``(3, H, W)`` probabilities.
+
+        Without ``estimate``, or once the estimate is held: nothing.
+        """
         if self.hold is None or self.hold.held:
             return
         size = (int(levels.shape[0]), int(levels.shape[1]))
-        self.hold.update(estimate_pitch(levels, self._level_camera(size)))
+        self.hold.update(estimate_pitch(levels, self._level_camera(size), probs=probs))
 
     def _level_camera(self, size: tuple[int, int]) -> CameraModel:
         if self.base is not None:

@@ -259,7 +259,7 @@ def _plan_frames(
             if first:
                 timings.update(load_model_s=load_s, startup_s=startup_s)
                 first = False
-            setups.observe(prediction.levels)  # the pitch from the frame, when estimated
+            setups.observe(prediction.levels, prediction.probs)  # the pitch, when estimated
             setup = setups(frame.image.shape[:2])
             result = plan_from_frame(
                 frame.image,

@@ -7,8 +7,10 @@ passed in is ignored). :class:`PitchHold` makes one estimate for a sequence from
 confident frames and then holds it.
 
 Method (per frame):
-    1. Ground mask = levels 2 or 3, opened vertically (specks shorter than ~1.5 % of the image
-       height removed, so a few misclassified sky pixels do not count as ground).
+    1. Ground mask = levels 2 or 3 or, given the probabilities, ``P(possible) + P(preferable)
+       >= 0.4`` (a prediction's far ground is often uncertain rather than absent), opened
+       vertically (specks shorter than ~1.5 % of the image height removed, so a few
+       misclassified sky pixels do not count as ground).
     2. Per column, the top row of the ground; over the columns that have ground, a low
        quantile (1 %) of those rows: the top of the visible ground, robust to a few outlier
        columns.
@@ -53,6 +55,9 @@ COLUMN_QUANTILE = 0.01
 MARGIN_DEG = 1.5
 """Angle [deg] the horizon is placed above the top of the predicted ground (by default)."""
 
+GROUND_PROBABILITY = 0.4
+"""``P(possible) + P(preferable)`` from which a pixel counts as ground (given the probabilities)."""
+
 NEAR_BAND_DEG = 1.0
 """Columns whose ground reaches within this angle [deg] of the top count as horizon evidence."""
 
@@ -75,10 +80,10 @@ class PitchEstimate:
     evidence: str
 
 
-def _ground_top_rows(levels: NDArray[np.uint8]) -> NDArray[np.float64]:
+def _ground_top_rows(ground_mask: NDArray[np.bool_]) -> NDArray[np.float64]:
     """``(W,)`` top ground row per column [px]; NaN where a column has no ground."""
-    h = levels.shape[0]
-    ground = ((levels == 2) | (levels == 3)).astype(np.uint8)
+    h = ground_mask.shape[0]
+    ground = ground_mask.astype(np.uint8)
     k = max(3, round(0.015 * h))
     ground = cv2.morphologyEx(ground, cv2.MORPH_OPEN, np.ones((k, 1), np.uint8))
     has = ground.any(axis=0)
@@ -88,7 +93,12 @@ def _ground_top_rows(levels: NDArray[np.uint8]) -> NDArray[np.float64]:
 
 
 def estimate_pitch(
-    levels: NDArray[np.uint8], camera: CameraModel, *, margin_deg: float = MARGIN_DEG
+    levels: NDArray[np.uint8],
+    camera: CameraModel,
+    *,
+    probs: NDArray[np.float32] | None = None,
+    ground_probability: float = GROUND_PROBABILITY,
+    margin_deg: float = MARGIN_DEG,
 ) -> PitchEstimate | None:
     """The camera's downward pitch [deg] from the ground's upper boundary in ``levels``.
 
@@ -99,6 +109,10 @@ def estimate_pitch(
             predicted or ground truth.
         camera: A camera whose intrinsics (``fy``, ``cy``) describe the frame; only they are
             used (its mounting is ignored); scaled to the frame's size when needed.
+        probs: ``(3, H, W)`` probabilities [impossible, possible, preferable] of a prediction,
+            or None: then the ground is where ``P(possible) + P(preferable) >=
+            ground_probability``, and ``levels`` only gives the size.
+        ground_probability: See ``probs``, in (0, 1].
         margin_deg: Angle [deg] >= 0 the horizon is placed above the top of the ground.
 
     Returns:
@@ -106,7 +120,8 @@ def estimate_pitch(
         of the pixels are ground, or no column has ground after the speck removal).
 
     Raises:
-        ValueError: ``levels`` is not a 2-D array, or ``margin_deg`` is negative.
+        ValueError: ``levels`` is not a 2-D array, ``probs`` not ``(3, H, W)``, or
+            ``margin_deg`` is negative.
 
     Example:
         >>> cam = CameraModel.from_fov((120, 240), hfov_deg=60.0)
@@ -122,10 +137,20 @@ def estimate_pitch(
         raise InputError(f"margin_deg must be >= 0 deg, got {margin_deg!r}")
     if tuple(levels.shape) != camera.image_size:
         camera = camera.scaled_to((int(levels.shape[0]), int(levels.shape[1])))
-    ground_share = float(np.isin(levels, (2, 3)).mean())
-    if ground_share < 0.005:
+    if probs is None:
+        ground = np.isin(levels, (2, 3))
+    else:
+        probs = np.asarray(probs)
+        if probs.shape != (3, *levels.shape):
+            raise InputError(
+                f"probs must be (3, {levels.shape[0]}, {levels.shape[1]}), got {probs.shape}"
+            )
+        if not 0.0 < ground_probability <= 1.0:
+            raise InputError(f"ground_probability must be in (0, 1], got {ground_probability!r}")
+        ground = (probs[1] + probs[2]) >= ground_probability
+    if float(ground.mean()) < 0.005:
         return None
-    top = _ground_top_rows(levels)
+    top = _ground_top_rows(ground)
     columns = top[np.isfinite(top)]
     if columns.size == 0:
         return None

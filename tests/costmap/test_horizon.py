@@ -119,3 +119,23 @@ def test_hold_takes_the_median_of_the_first_k_confident_estimates_then_holds():
     for pitch in (30.0, -10.0, 30.0):  # later frames do not move it
         assert hold.update(_e(pitch)).pitch_deg == 3.0
     assert "held" in hold.current.evidence
+
+
+def test_uncertain_far_ground_counts_with_the_probabilities():
+    """Rows 40-69 are 'impossible' by argmax but P(ground) 0.45: ground with the probabilities."""
+    cam = CameraModel.from_fov(SIZE)
+    probs = np.zeros((3, *SIZE), np.float32)
+    probs[0] = 1.0
+    probs[:, 40:70] = np.array([0.55, 0.25, 0.2])[:, None, None]
+    probs[:, 70:] = np.array([0.1, 0.1, 0.8])[:, None, None]
+    levels = (probs.argmax(0) + 1).astype(np.uint8)
+    by_levels = estimate_pitch(levels, cam)
+    by_probs = estimate_pitch(levels, cam, probs=probs)
+    strict = estimate_pitch(levels, cam, probs=probs, ground_probability=0.5)
+    assert by_levels is not None and by_probs is not None and strict is not None
+    assert by_probs.horizon_row == pytest.approx(by_levels.horizon_row - 30)
+    assert strict.pitch_deg == pytest.approx(by_levels.pitch_deg)
+    with pytest.raises(InputError, match="probs"):
+        estimate_pitch(levels, cam, probs=probs[:, :10])
+    with pytest.raises(InputError, match="ground_probability"):
+        estimate_pitch(levels, cam, probs=probs, ground_probability=0.0)
