@@ -83,9 +83,9 @@ class PitchEstimate:
 def _ground_top_rows(ground_mask: NDArray[np.bool_]) -> NDArray[np.float64]:
     """``(W,)`` top ground row per column [px]; NaN where a column has no ground."""
     h = ground_mask.shape[0]
-    ground = ground_mask.astype(np.uint8)
     k = max(3, round(0.015 * h))
-    ground = cv2.morphologyEx(ground, cv2.MORPH_OPEN, np.ones((k, 1), np.uint8))
+    kernel = np.ones((k, 1), np.uint8)
+    ground = np.asarray(cv2.morphologyEx(ground_mask.astype(np.uint8), cv2.MORPH_OPEN, kernel))
     has = ground.any(axis=0)
     top = np.argmax(ground > 0, axis=0).astype(np.float64)
     top[~has] = np.nan
