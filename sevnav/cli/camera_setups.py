@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.costmap import CameraModel, CostModel, GroundProjector
+from sevnav.costmap.camera import check_mounting
 from sevnav.costmap.horizon import PitchHold, camera_with_pitch, estimate_pitch
 from sevnav.errors import InputError
 
@@ -63,7 +64,9 @@ class CameraSetups:
             file, or with a ROS camera_info file (its intrinsics; ``height`` or the default's).
 
     Raises:
-        FileNotFoundError, ValueError: The camera file is missing or invalid (read here, once).
+        FileNotFoundError, ValueError: The camera file is missing or invalid (read here, once),
+            or ``height`` / ``pitch_deg`` are outside ``MOUNTING_BOUNDS`` (named as
+            ``--height`` / ``--pitch``).
     """
 
     def __init__(
@@ -84,10 +87,10 @@ class CameraSetups:
             raise InputError("the pitch is either given or estimated (--pitch auto), not both")
         self.rectified = rectified
         self.mounting: dict[str, float] = {}
-        if height is not None:
-            self.mounting["height"] = height
+        if height is not None:  # bounded here, so a bad option is refused before any frame
+            self.mounting["height"] = check_mounting("height", height, "--height")
         if pitch_deg is not None:
-            self.mounting["pitch_deg"] = pitch_deg
+            self.mounting["pitch_deg"] = check_mounting("pitch_deg", pitch_deg, "--pitch")
         self.file = camera_file
         self.hold = PitchHold() if estimate else None
         self.default = dict(default)

@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from sevnav.cli.video_files import opencv_path
 from sevnav.errors import InputError
 
 __all__ = ["PANEL_FPS_OF_IMAGES", "VIDEO_CODECS", "PanelVideo", "panel_fps"]
@@ -35,18 +36,11 @@ def panel_fps(sources: Sequence[Any], every: int) -> float:
     """Frame rate [1/s] of the panel video: the first source's (a video) over ``every``.
 
     Args:
-        sources: The inputs (``frame_sources.FrameSource``: ``path``, ``video``), first first.
+        sources: The inputs (``frame_sources.FrameSource``, with ``fps()``), first first.
         every: Every how many frames of a video are planned (``--every``).
     """
-    first = sources[0]
-    if not first.video:
-        return PANEL_FPS_OF_IMAGES
-    capture = cv2.VideoCapture(str(first.path))
-    try:
-        fps = float(capture.get(cv2.CAP_PROP_FPS))
-    finally:
-        capture.release()
-    return fps / every if math.isfinite(fps) and fps > 0 else PANEL_FPS_OF_IMAGES
+    fps = sources[0].fps()  # opened quietly: a damaged video's FFmpeg messages are caught
+    return fps / every if fps is not None else PANEL_FPS_OF_IMAGES
 
 
 class PanelVideo:
@@ -71,6 +65,7 @@ class PanelVideo:
             )
         if not (math.isfinite(fps) and fps > 0):
             raise InputError(f"the panel video needs a frame rate > 0, got {fps!r}")
+        opencv_path(path, "--video-out")  # OpenCV crashes on a name that is not UTF-8
         self.path = path
         self.fps = float(fps)
         self._tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}")

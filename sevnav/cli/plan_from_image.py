@@ -42,7 +42,6 @@ a failing environment (one line on stderr), 3 an internal error (``-v`` shows th
 from __future__ import annotations
 
 import argparse
-import itertools
 import logging
 import sys
 import time
@@ -69,6 +68,9 @@ RESOLUTION, X_RANGE, Y_RANGE = DEFAULT_GRID.resolution, DEFAULT_GRID.x_range, DE
 GRID = {"resolution": RESOLUTION, "x_range": X_RANGE, "y_range": Y_RANGE}
 START = (0.0, 0.0)
 DEFAULT_CAMERA = {"hfov_deg": 60.0, "height": 1.2, "pitch_deg": 5.0}
+
+LONG_RUN_S = 60.0
+"""A sequence whose planning alone takes at least this long [s] is announced up front."""
 
 _log = logging.getLogger(__name__)
 
@@ -223,7 +225,9 @@ def _plan_frames(
     """
     from tqdm import tqdm
 
+    from sevnav.cli.frame_sources import FrameReader
     from sevnav.cli.plan_outputs import FrameWriter, WriteJob
+    from sevnav.errors import InputError
     from sevnav.pipeline import plan_from_frame
     from sevnav.stream import predict_ahead
 
@@ -231,6 +235,17 @@ def _plan_frames(
     counts = [source.expected_count() for source in sources]
     total = None if None in counts else sum(c for c in counts if c is not None)
     bar = tqdm(total=total, desc=PROG, unit="frame", file=sys.stderr, disable=total == 1 or None)
+    options = settings.options
+    if total is not None and options.planner != "grid" and total * options.time_limit >= LONG_RUN_S:
+        # an OMPL planner plans for its whole budget: that, not reading, bounds the frame rate
+        _log.info(
+            "%d frames: at least %.0f min with %s's %g s budget per frame; --planner grid or a "
+            "lower --time-limit is faster",
+            total,
+            total * options.time_limit / 60,
+            options.planner,
+            options.time_limit,
+        )
 
     def report(job: WriteJob, record: dict[str, Any]) -> None:
         png = Path(record["outputs"]["png"])
@@ -246,7 +261,8 @@ def _plan_frames(
         video=video,
         report=report,
     )
-    frames = itertools.chain.from_iterable(source.frames() for source in sources)
+    reader = FrameReader(sources)  # in a sequence, a damaged frame is skipped and counted
+    frames = iter(reader)
     first = True
     try:
         for frame, prediction, read_s, perception_s in predict_ahead(
@@ -281,6 +297,11 @@ def _plan_frames(
     finally:
         writer.close()  # the frames before an error keep their files
         bar.close()
+    skipped = reader.report()
+    if skipped is not None:
+        if not writer.rows:
+            raise InputError(f"no input could be read: {skipped}")
+        _log.warning("%s", skipped)
     return writer.rows, writer.unsolved
 
 

@@ -76,3 +76,19 @@ def test_estimate_refuses_a_given_pitch_and_a_sevnav_camera_file(tmp_path):
     path = CameraModel.from_fov((60, 120)).save(tmp_path / "cam.yaml")
     with pytest.raises(InputError, match="--pitch auto"):
         CameraSetups(path, height=None, pitch_deg=None, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("height", "pitch", "message"),
+    [
+        (None, 1e308, r"^--pitch must be in \[-90, 90\] deg, got 1e\+308$"),
+        (None, float("nan"), "^--pitch must be finite"),
+        (500.0, None, r"^--height must be in \[0, 100\] m"),
+        (0.0, None, "^--height: camera height must be > 0 m"),
+    ],
+)
+def test_mounting_options_are_bounded_before_any_frame(height, pitch, message):
+    with pytest.raises(ValueError, match=message):
+        CameraSetups(
+            None, height=height, pitch_deg=pitch, default=DEFAULT, grid=GRID, cost_model=CostModel()
+        )

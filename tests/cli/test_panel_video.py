@@ -38,9 +38,10 @@ def test_panel_video_discard_and_bad_arguments(tmp_path):
         PanelVideo(tmp_path / "p.mp4", 0.0)
 
 
-class _Source:
-    def __init__(self, path, video):
-        self.path, self.video = path, video
+def _Source(path, video):  # noqa: N802 - reads as the source it builds
+    from sevnav.cli.frame_sources import FrameSource
+
+    return FrameSource(path, video)
 
 
 def test_panel_fps_follows_the_first_video_over_every(tmp_path):
@@ -53,3 +54,10 @@ def test_panel_fps_follows_the_first_video_over_every(tmp_path):
     assert panel_fps([_Source(tmp_path / "a.png", False), _Source(clip, True)], 3) == (
         PANEL_FPS_OF_IMAGES
     )
+
+
+def test_a_video_name_that_is_not_utf8_is_refused_before_opencv_sees_it(tmp_path):
+    import os
+
+    with pytest.raises(ValueError, match=r"^--video-out .*v\\xff\.mp4: OpenCV reads and writes"):
+        PanelVideo(tmp_path / os.fsdecode(b"v\xff.mp4"), 5.0)  # OpenCV would crash on it

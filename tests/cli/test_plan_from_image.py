@@ -473,18 +473,25 @@ def test_bad_sequence_inputs_exit_2_before_the_model_loads(models, tmp_path, cap
     _one_line_error(capsys, "broken.mp4")
 
 
-def test_a_bad_frame_later_in_the_list_exits_2_after_writing_the_earlier_ones(
-    frame, models, tmp_path, capsys
+def test_a_damaged_frame_in_a_sequence_is_skipped_counted_and_reported(
+    frame, models, tmp_path, capsys, caplog
 ):
     corrupt = tmp_path / "zz_corrupt.png"
     corrupt.write_bytes(b"\x89PNG not really")
     out = tmp_path / "out"
     argv = [str(frame), str(corrupt), "--weights", str(models["preferable"]), "--planner", "grid"]
-    assert main([*argv, "--out", str(out)]) == 2
-    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
-    assert len(err) == 1 and "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
+    assert main([*argv, "--out", str(out)]) == 0
+    err = [r.getMessage() for r in caplog.records if "skipped" in r.getMessage()]
+    assert len(err) == 1 and "1 of 2 inputs skipped as unreadable" in err[0]
+    assert "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
-    assert not (out / "summary.csv").exists() and not list(out.glob(".*"))
+    assert not list(out.glob("zz_corrupt*")) and not list(out.glob(".*"))
+    other = tmp_path / "zz_other.jpg"
+    other.write_bytes(b"\xff\xd8\xff\xe0 cut")
+    capsys.readouterr()
+    assert main([str(corrupt), str(other), *argv[2:], "--out", str(out)]) == 2  # nothing read
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("plan-from-image: error: no input could be read: 2 of 2 inputs")
 
 
 def _info_file(tmp_path, width, height, model_lines=""):
@@ -672,3 +679,23 @@ def test_pitch_auto_beside_a_camera_info_uses_its_intrinsics(tmp_path, monkeypat
     assert main(bad) == 2 and "--pitch auto" in capsys.readouterr().err
     assert main([str(frame), "--pitch", "steep"]) == 2
     assert "'auto'" in capsys.readouterr().err
+
+
+def test_a_long_sequence_announces_its_planning_time_up_front(
+    frame, models, tmp_path, caplog, monkeypatch
+):
+    import shutil
+
+    from sevnav.cli import plan_from_image
+
+    monkeypatch.setattr(plan_from_image, "LONG_RUN_S", 0.3)  # 2 frames × 0.2 s ≥ 0.3 s
+    (tmp_path / "in").mkdir()
+    for name in ("a.png", "b.png"):
+        shutil.copy(frame, tmp_path / "in" / name)
+    argv = [str(tmp_path / "in"), "--weights", str(models["preferable"]), "--time-limit", "0.2"]
+    main([*argv, "--out", str(tmp_path / "a")])
+    notes = [r.getMessage() for r in caplog.records if "budget per frame" in r.getMessage()]
+    assert len(notes) == 1 and notes[0].startswith("2 frames: at least 0 min with ")
+    caplog.clear()
+    main([*argv, "--planner", "grid", "--out", str(tmp_path / "b")])  # exact: no budget to spend
+    assert not [r for r in caplog.records if "budget per frame" in r.getMessage()]
