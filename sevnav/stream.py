@@ -157,6 +157,7 @@ class FrameStream:
         self.cost_model = resolve_cost_model(cost_model)
         self.samples, self.caution, self.plan = samples, caution, plan
         self.grid, self.base_frame, self.start = grid, base_frame, start
+        self.odom_frame = odom_frame
         self.rolling: RollingCostmap | None = None
         if fused is not None:
             self.rolling = RollingCostmap(
@@ -182,6 +183,7 @@ class FrameStream:
         *,
         prediction: Any = None,
         pose: tuple[float, float, float] | None = None,
+        goal: tuple[float, float] | None = None,
     ) -> FrameRecord:
         """Costmap, plan (when planning) and fused window of one frame.
 
@@ -192,6 +194,8 @@ class FrameStream:
             prediction: The frame's prediction when already made (:func:`predict_ahead`).
             pose: The base frame's pose ``(x, y, yaw)`` in the odometry frame at the frame's
                 stamp; None = not fused.
+            goal: The goal ``(x, y)`` [m] in the base frame when planning; None = the
+                default goal rule.
 
         Returns:
             The :class:`FrameRecord`.
@@ -222,6 +226,7 @@ class FrameStream:
                 seed=p.seed,
                 smooth=p.smooth,
                 start=self.start,
+                goal=goal,
                 **common,
             )
             prediction, costmap = result.prediction, result.costmap

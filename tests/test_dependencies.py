@@ -23,6 +23,7 @@ ALLOWED = {
     "stream": {"costmap", "levels", "pipeline", "planning"},
     "sim_env": {"costmap", "levels", "perception", "pipeline", "planning"},
     "rosbag": {"costmap", "levels"},
+    "ros2": {"costmap", "levels", "pipeline", "planning", "rosbag", "stream"},
 }
 
 # modules of ours that every component may import: each imports nothing of ours
@@ -211,6 +212,9 @@ def _modules_after(statement: str) -> set[str]:
         ("from sevnav import plan_from_frame", {"torch", "ompl", "gymnasium"}),
         ("import sevnav.stream", {"torch", "gymnasium", "rosbags"}),
         ("import sevnav.sim_env", {"torch"}),
+        ("import sevnav.ros2", {"torch", "ompl", "rclpy", "rosbags"}),
+        ("import sevnav.ros2.frames", {"torch", "rclpy", "rosbags"}),
+        ("import sevnav.cli.ros2_command", {"torch", "rclpy", "rosbags"}),
     ],
 )
 def test_light_imports(statement, forbidden):

@@ -1,6 +1,6 @@
 """``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``calibrate``, ``benchmark``, ``bag``.
 
-Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
+``ros2`` too. Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
 ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when used.
 """
 
@@ -25,6 +25,7 @@ SUBCOMMANDS = {
     "calibrate": "fit a model file's softmax temperature on held-out labelled frames",
     "benchmark": "benchmark planners on a labelled dataset with the replay environment",
     "bag": "ROS bag in (camera, CameraInfo, TF, odometry); costmaps, plans, overlays out",
+    "ros2": "ROS 2 live: the node (run) and a bag player (play); the optional extra ros2",
 }
 
 

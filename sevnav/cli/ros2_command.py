@@ -1,0 +1,273 @@
+r"""``sevnav ros2``: the live node (``run``) and a bag player (``play``), on real rclpy.
+
+Example::
+
+    sevnav ros2 play examples/demo_drive.mcap --loop &
+    sevnav ros2 run --plan --height 1.2 --pitch 5 --image-topic /camera/image_raw
+    sevnav ros2 run --height 1.2 --ros-args -p pitch_deg:=3 --params-file sevnav.yaml
+
+``run`` publishes, per camera frame and stamped with its stamp, the topics ``sevnav bag``
+writes with the same content (:class:`sevnav.ros2.node.LiveNode`): ``/sevnav/costmap``,
+``/sevnav/fused_costmap`` (with odometry), ``/sevnav/plan`` (with ``--plan``; the goal from
+``--goal-topic``, else the default goal rule), ``/sevnav/overlay`` (while subscribed) and the
+latched ``/sevnav/info`` (settings and frame counters). Every option is also a ROS parameter
+of the same name with ``_`` for ``-`` (``--pitch`` and ``--height`` are ``pitch_deg`` and
+``height_m``); ``--ros-args -p`` and ``--params-file`` override the command line.
+
+The intrinsics come from the CameraInfo beside the image topic (else ``--camera``), the mounting
+from ``--camera`` (a sevnav camera file) or ``--height``/``--pitch``: the node reads no TF
+(there is no ``tf2_msgs`` wheel).
+
+``play`` publishes the image, CameraInfo and odometry topics of a ROS 1 bag, rosbag2 folder or
+``.mcap`` at the recorded pace (``--rate``), again and again with ``--loop``, stamped with the
+time of sending with ``--restamp``.
+
+Both need the optional extra (``pip install -e ".[ros2]"``); without it they exit 2 naming the
+pip command. SIGINT and SIGTERM end both with exit 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_from_args
+from sevnav.cli.errors import EXIT_OK
+from sevnav.cli.planner_options import check_planner_options
+from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
+from sevnav.errors import InputError
+from sevnav.stream import FusedWindow, PlanSettings
+
+if TYPE_CHECKING:
+    from sevnav.ros2.node import LiveConfig
+
+__all__ = ["PARAMETER_NAMES", "add_arguments", "run"]
+
+_log = logging.getLogger(__name__)
+
+FUSED = FusedWindow(size_m=(40.0, 40.0), resolution=0.1, decay=0.9)
+PLANNER = PlanSettings(planner="bitstar", time_limit=0.25, seed=0)
+
+PARAMETER_NAMES = {"pitch": "pitch_deg", "height": "height_m"}
+"""ROS parameter names that differ from the option's (``--pitch`` -> ``pitch_deg``)."""
+
+_NOT_PARAMETERS = {"help", "verbose", "ros_args", "ros2_command", "command", "_run"}
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
+    p.add_argument("--height", type=float, help="camera height above the ground [m]")
+    p.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
+    p.add_argument("--image-topic", default="/camera/image_raw", help="sensor_msgs/Image topic")
+    p.add_argument("--camera-info-topic", help="default: camera_info beside the image topic")
+    p.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry ('' = none)")
+    p.add_argument("--goal-topic", default="/goal_pose", help="PoseStamped goal, with --plan")
+    p.add_argument("--base-frame", default="base_link", help="the robot's base frame")
+    p.add_argument("--odom-frame", default="odom", help="the fused grid's frame")
+    p.add_argument("--plan", action="store_true", help="also plan a path per frame")
+    p.add_argument("--planner", default=PLANNER.planner, help="with --plan")
+    p.add_argument("--time-limit", type=float, default=PLANNER.time_limit, help="[s] per frame")
+    p.add_argument("--seed", type=int, default=PLANNER.seed, help="OMPL random seed")
+    p.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
+    p.add_argument("--no-overlay", action="store_true", help="never draw /sevnav/overlay")
+    p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    p.add_argument("--status-period", type=float, default=5.0, help="[s] between status logs")
+    add_sampling_arguments(p)
+    add_cost_model_arguments(p)
+    p.add_argument("--ros-args", nargs=argparse.REMAINDER, help="ROS arguments (-p, --params-file)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``ros2 run`` and ``ros2 play`` subcommands to ``parser``."""
+    sub = parser.add_subparsers(dest="ros2_command", metavar="{run,play}", required=True)
+    run_p = sub.add_parser("run", help="the live node", description="the live sevnav node")
+    _run_arguments(run_p)
+    play_p = sub.add_parser("play", help="publish a bag's camera topics live")
+    play_p.add_argument("input", type=Path, metavar="IN", help=".bag, rosbag2 folder or .mcap")
+    play_p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    play_p.add_argument("--loop", action="store_true", help="start over at the end")
+    play_p.add_argument("--restamp", action="store_true", help="stamp with the time of sending")
+    play_p.add_argument("--ros-args", nargs=argparse.REMAINDER, help="ROS arguments")
+    parser.set_defaults(_parsers={"run": run_p})
+
+
+def _parameters(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[dict, dict]:
+    """``(defaults, kinds)`` of the ROS parameters: one per option of ``run``."""
+    defaults, kinds = {}, {}
+    for action in parser._actions:  # noqa: SLF001 - argparse offers no public listing
+        if action.dest in _NOT_PARAMETERS:
+            continue
+        name = PARAMETER_NAMES.get(action.dest, action.dest)
+        value = getattr(args, action.dest)
+        if isinstance(action, argparse._StoreTrueAction):  # noqa: SLF001
+            kind: type = bool
+        elif action.type in (int, float):
+            kind = action.type  # type: ignore[assignment]
+        else:
+            kind = str
+        defaults[name] = str(value) if isinstance(value, Path) else value
+        kinds[name] = kind
+    return defaults, kinds
+
+
+def _apply(args: argparse.Namespace, values: dict[str, Any], kinds: dict[str, type]) -> None:
+    """Write the parameters' values back into ``args`` (paths as paths, '' as unset)."""
+    by_name = {PARAMETER_NAMES.get(k, k): k for k in vars(args)}
+    for name, value in values.items():
+        dest = by_name[name]
+        if isinstance(getattr(args, dest), Path) or dest in ("camera", "weights", "cost_model"):
+            value = Path(value) if value else None
+        setattr(args, dest, value)
+
+
+def _check(args: argparse.Namespace) -> None:
+    check_planner_options(args)
+    caution_from_args(args)
+    cost_model_from_args(args)
+    if args.camera is not None and not args.camera.is_file():
+        raise FileNotFoundError(f"camera file not found: {args.camera}")
+    if not args.image_topic or not args.image_topic.startswith("/"):
+        raise InputError(f"--image-topic must be an absolute topic name, got {args.image_topic!r}")
+    if not args.status_period > 0:
+        raise InputError(f"--status-period must be > 0 s, got {args.status_period}")
+
+
+def _config(args: argparse.Namespace) -> LiveConfig:
+    from sevnav.cli.bag_command import _file_camera
+    from sevnav.ros2.node import LiveConfig
+    from sevnav.rosbag.sources import camera_info_topic_for
+
+    camera, own_mounting = _file_camera(args)
+    if not own_mounting and args.height is None:
+        raise InputError(
+            "no camera mounting: give --height H --pitch P or --camera CAM.yaml (a sevnav "
+            "camera); the node reads no /tf_static"
+        )
+    info_topic = args.camera_info_topic or camera_info_topic_for(args.image_topic)
+    name = args.image_topic.rstrip("/").removesuffix("/compressed").rsplit("/", 1)[-1]
+    return LiveConfig(
+        image_topic=args.image_topic,
+        camera_info_topic=info_topic,
+        odom_topic=args.odom_topic or None,
+        goal_topic=args.goal_topic or None if args.plan else None,
+        camera=camera,
+        camera_has_mounting=own_mounting,
+        camera_source=f"--camera {args.camera}",
+        height=args.height,
+        pitch=args.pitch,
+        rectified="rect" in name,
+        status_period=args.status_period,
+    )
+
+
+def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
+    from dataclasses import asdict, replace
+
+    from sevnav.cli.viz import draw_plan
+    from sevnav.perception.runtime import configure_runtime
+    from sevnav.ros2 import context as ros_context
+    from sevnav.ros2.node import LiveNode
+    from sevnav.rosbag.messages import TOPICS
+    from sevnav.stream import FrameStream
+
+    parser = args._parsers["run"]
+    defaults, kinds = _parameters(parser, args)
+    values = ros_context.declare_parameters(node, defaults, kinds)
+    _apply(args, values, kinds)
+    _check(args)
+    config = _config(args)
+    configure_runtime(threads=1)
+    from sevnav.perception import Segmenter
+
+    segmenter = Segmenter.load(args.weights)
+    planner = PlanSettings(args.planner, args.time_limit, args.seed, not args.no_smooth)
+    stream = FrameStream(
+        segmenter,
+        cost_model=cost_model_from_args(args),
+        samples=args.samples,
+        caution=caution_from_args(args),
+        plan=planner if args.plan else None,
+        fused=FUSED if config.odom_topic else None,
+        base_frame=args.base_frame,
+        odom_frame=args.odom_frame,
+    )
+    grid = stream.grid
+    settings = {
+        "parameters": values,
+        "model_input_size": list(segmenter.input_size),
+        "grid": {"resolution": grid.resolution, "x_range": grid.x_range, "y_range": grid.y_range},
+        "fused": asdict(FUSED) if config.odom_topic else None,
+        "cost_model": stream.cost_model.to_json(),
+        "topics": {k: v for k, v in TOPICS.items() if k != "costmap_raw"},
+        "camera_info_topic": config.camera_info_topic,
+    }
+    config = replace(config, settings=settings)
+
+    def overlay(image: Any, camera: Any, record: Any) -> Any:
+        h, w = camera.image_size
+        picture = draw_plan(
+            image,
+            record.prediction.levels,
+            camera,
+            record.costmap,
+            start=stream.start,
+            goal=None,
+            waypoints=record.waypoints,
+        )
+        return picture[:h, :w]
+
+    live = LiveNode(node, stream, config, None if args.no_overlay else overlay)
+    _log.info(
+        "sevnav node up: %s (CameraInfo %s) -> /sevnav/*",
+        config.image_topic,
+        config.camera_info_topic,
+    )
+    try:
+        ros_context.spin(node, context)
+    finally:
+        live.stop()
+    _log.info("frames: %s", live.counters.as_dict())
+    return EXIT_OK
+
+
+def _play(args: argparse.Namespace, context: Any, node: Any) -> int:
+    from sevnav.ros2.player import play
+    from sevnav.rosbag import BagReader
+
+    if not args.rate > 0:
+        raise InputError(f"--rate must be > 0, got {args.rate}")
+    if not args.input.exists():
+        raise FileNotFoundError(f"bag not found: {args.input}")
+    with BagReader(args.input) as bag:
+        try:
+            sent = play(
+                node, bag, rate=args.rate, loop=args.loop, restamp=args.restamp, running=context.ok
+            )
+        except Exception:
+            if not context.ok():  # interrupted while publishing
+                return EXIT_OK
+            raise
+    _log.info("%d messages published", sent)
+    return EXIT_OK
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sevnav ros2 run`` or ``sevnav ros2 play``; returns the exit code."""
+    from sevnav.ros2 import require_rclpy
+
+    require_rclpy()
+    from sevnav.ros2 import context as ros_context
+
+    ros_args = args.ros_args or []
+    if ros_args:
+        ros_args = ["--ros-args", *ros_args]
+    name = "sevnav" if args.ros2_command == "run" else "sevnav_player"
+    context, node = ros_context.start(ros_args, name)
+    try:
+        if args.ros2_command == "run":
+            return _run_node(args, context, node)
+        return _play(args, context, node)
+    finally:
+        ros_context.stop(node, context)

@@ -1,0 +1,111 @@
+"""The live node's state between messages: the newest waiting frame, odometry, counters.
+
+Nothing here imports rclpy: these are the parts of the node that tests can drive directly.
+
+Convention:
+    Stamps are integer nanoseconds; poses ``(x, y, yaw)`` [m, m, rad] of the base frame in the
+    odometry frame.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from dataclasses import asdict, dataclass
+from typing import Generic, TypeVar
+
+from sevnav.rosbag.transforms import PoseTrack
+
+__all__ = ["Counters", "LatestSlot", "OdometryBuffer"]
+
+T = TypeVar("T")
+
+
+@dataclass
+class Counters:
+    """What happened to the frames the node received.
+
+    Attributes:
+        received: Image messages received.
+        processed: Frames whose messages were published.
+        dropped: Frames replaced by a newer one before the pipeline took them.
+        bad: Frames skipped as unreadable (encoding, size, corrupt payload) or failing.
+        waiting: Frames skipped while no CameraInfo (and no ``--camera``) was known.
+        no_path: Processed frames without a path (with planning).
+    """
+
+    received: int = 0
+    processed: int = 0
+    dropped: int = 0
+    bad: int = 0
+    waiting: int = 0
+    no_path: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        """The counters by name (JSON-ready)."""
+        return asdict(self)
+
+
+class LatestSlot(Generic[T]):
+    """One waiting item: a new one replaces the one waiting (latest wins), never queues.
+
+    Thread-safe: the subscription callback puts, the pipeline's thread takes.
+    """
+
+    def __init__(self) -> None:
+        self._item: T | None = None
+        self._ready = threading.Condition()
+
+    def put(self, item: T) -> bool:
+        """Make ``item`` the waiting one; returns whether it replaced a waiting item."""
+        with self._ready:
+            replaced = self._item is not None
+            self._item = item
+            self._ready.notify()
+        return replaced
+
+    def take(self, timeout: float) -> T | None:
+        """The waiting item (the slot is then empty), or None after ``timeout`` [s]."""
+        with self._ready:
+            if self._item is None:
+                self._ready.wait(timeout)
+            item, self._item = self._item, None
+        return item
+
+
+class OdometryBuffer:
+    """The recent odometry poses, looked up at an image's stamp.
+
+    Args:
+        keep_ns: How far back poses are kept [ns].
+        tolerance_ns: How far outside the kept span a stamp may lie and still take the
+            nearest pose [ns]; beyond that there is no pose.
+    """
+
+    def __init__(self, keep_ns: int = 5_000_000_000, tolerance_ns: int = 500_000_000) -> None:
+        self.keep_ns, self.tolerance_ns = keep_ns, tolerance_ns
+        self._samples: deque[tuple[int, tuple[float, float, float]]] = deque()
+        self._lock = threading.Lock()
+        self.frames: tuple[str, str] | None = None  # (odom frame, base frame) of the messages
+
+    def add(self, stamp_ns: int, pose: tuple[float, float, float], frames: tuple[str, str]) -> None:
+        """Keep one pose; poses older than ``keep_ns`` before the newest are forgotten."""
+        with self._lock:
+            if self._samples and stamp_ns < self._samples[-1][0]:
+                self._samples.clear()  # time went back (a replay looped): start over
+            self._samples.append((stamp_ns, pose))
+            while self._samples[-1][0] - self._samples[0][0] > self.keep_ns:
+                self._samples.popleft()
+            self.frames = frames
+
+    def at(self, stamp_ns: int) -> tuple[float, float, float] | None:
+        """The pose at ``stamp_ns`` (interpolated), or None without a pose near it."""
+        with self._lock:
+            samples = list(self._samples)
+        if not samples:
+            return None
+        first, last = samples[0][0], samples[-1][0]
+        if not first - self.tolerance_ns <= stamp_ns <= last + self.tolerance_ns:
+            return None
+        track = PoseTrack([t for t, _ in samples], [p for _, p in samples])
+        return track.at(stamp_ns)

@@ -1,0 +1,346 @@
+"""The live node: camera frames in, the topics of ``sevnav bag`` out, never behind the camera.
+
+:class:`LiveNode` subscribes to the image (``sensor_msgs/Image``, or ``CompressedImage`` on a
+topic ending in ``/compressed``), its ``CameraInfo`` (the image_transport convention of
+:func:`sevnav.rosbag.sources.camera_info_topic_for`), optionally ``nav_msgs/Odometry`` (the
+fused grid) and, when planning, a goal (``geometry_msgs/PoseStamped``). Each frame goes through
+:meth:`sevnav.stream.FrameStream.process` on one pipeline thread, and the messages of
+:func:`sevnav.rosbag.messages.frame_messages` are published with :func:`.convert.to_message`:
+the same function and the same fields as the bag writer's, stamped with the image's stamp.
+
+Drop policy: the subscription callback only puts the frame into a one-place slot
+(:class:`~.frames.LatestSlot`); a new frame replaces a waiting one (counted as dropped), so a
+frame never queues behind a busy pipeline. The counters are logged and republished on the
+latched ``/sevnav/info`` every ``status_period`` seconds.
+
+Convention:
+    Stamps ``(sec, nanosec)`` as in the image header; frames as in :mod:`sevnav.rosbag.messages`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sevnav.costmap import CameraModel, GroundProjector
+from sevnav.ros2.convert import grid_qos, message_class, sensor_qos, to_message
+from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer
+from sevnav.rosbag.images import decode_compressed_image, decode_image
+from sevnav.rosbag.messages import TOPICS, Message, frame_messages, start_messages
+from sevnav.rosbag.mounting import Mounting, choose_mounting
+from sevnav.rosbag.sources import Intrinsics
+from sevnav.rosbag.transforms import (
+    TransformTree,
+    frame_name,
+    matrix_from_transform,
+    planar_pose,
+    stamp_ns,
+)
+from sevnav.stream import FrameRecord, FrameStream
+
+__all__ = ["LiveConfig", "LiveNode", "Overlay"]
+
+_log = logging.getLogger(__name__)
+
+Overlay = Callable[[NDArray[np.uint8], CameraModel, FrameRecord], NDArray[np.uint8]]
+"""``(image, camera, record) -> (H, W, 3)`` uint8 RGB picture of the frame under its overlay."""
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """What the node listens to and how it places the camera.
+
+    Attributes:
+        image_topic: The camera topic (``.../compressed``: ``CompressedImage``).
+        camera_info_topic: Its CameraInfo topic.
+        odom_topic: ``nav_msgs/Odometry`` topic, or None (no fused grid).
+        goal_topic: ``geometry_msgs/PoseStamped`` goal topic when planning, else None.
+        camera: A camera given as a file: its intrinsics serve until a CameraInfo arrives
+            (and its mounting with ``camera_has_mounting``), or None.
+        camera_has_mounting: Whether ``camera`` holds the mounting (a sevnav camera file).
+        camera_source: How ``camera`` was given, for logs and the settings.
+        height: Camera height [m] for the mounting, or None.
+        pitch: Camera pitch [deg], positive looks down, or None.
+        rectified: Whether the images are rectified (the CameraInfo's ``P`` applies).
+        status_period: Seconds between status logs and ``/sevnav/info`` updates.
+        settings: The run's settings (JSON-ready), published on ``/sevnav/info``.
+    """
+
+    image_topic: str
+    camera_info_topic: str
+    odom_topic: str | None = None
+    goal_topic: str | None = None
+    camera: CameraModel | None = None
+    camera_has_mounting: bool = False
+    camera_source: str = "--camera"
+    height: float | None = None
+    pitch: float | None = None
+    rectified: bool = False
+    status_period: float = 5.0
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+class LiveNode:
+    """sevnav on an rclpy node (made by the caller, its parameters already read).
+
+    Args:
+        node: The rclpy node.
+        stream: The per-frame work (its base and odometry frames name the outputs).
+        config: Topics and camera.
+        overlay: Draws ``/sevnav/overlay`` (built only while someone subscribes), or None.
+    """
+
+    def __init__(
+        self, node: Any, stream: FrameStream, config: LiveConfig, overlay: Overlay | None = None
+    ) -> None:
+        self.node, self.stream, self.config, self.overlay = node, stream, config, overlay
+        self.counters = Counters()
+        self.odometry = OdometryBuffer()
+        self._slot: LatestSlot[Any] = LatestSlot()
+        self._stop = threading.Event()
+        self._intrinsics: Intrinsics | None = None
+        self._info_error: str | None = None
+        self._goal: tuple[str, tuple[float, float]] | None = None
+        self._projectors: dict[tuple[Any, ...], tuple[CameraModel, GroundProjector]] = {}
+        self._mounting: Mounting | None = None
+        self._publishers: dict[str, Any] = {}
+        self._missing: set[str] = set()
+        self._started = False
+        self._last_bad_log = 0.0
+        self._subscribe()
+        self._publish_info()
+        self._timer = node.create_timer(config.status_period, self._status)
+        self._thread = threading.Thread(target=self._work, name="sevnav-pipeline", daemon=True)
+        self._thread.start()
+
+    # -- subscriptions ----------------------------------------------------------------------
+
+    def _subscribe(self) -> None:
+        c, node = self.config, self.node
+        compressed = c.image_topic.rstrip("/").endswith("/compressed")
+        image_type = "sensor_msgs/msg/CompressedImage" if compressed else "sensor_msgs/msg/Image"
+        self._compressed = compressed
+        node.create_subscription(
+            message_class(image_type), c.image_topic, self._on_image, sensor_qos()
+        )
+        node.create_subscription(
+            message_class("sensor_msgs/msg/CameraInfo"),
+            c.camera_info_topic,
+            self._on_camera_info,
+            sensor_qos(),
+        )
+        if c.odom_topic:
+            node.create_subscription(
+                message_class("nav_msgs/msg/Odometry"), c.odom_topic, self._on_odometry, 50
+            )
+        if c.goal_topic:
+            node.create_subscription(
+                message_class("geometry_msgs/msg/PoseStamped"), c.goal_topic, self._on_goal, 1
+            )
+
+    def _on_image(self, msg: Any) -> None:
+        self.counters.received += 1
+        if self._slot.put(msg):
+            self.counters.dropped += 1
+
+    def _on_camera_info(self, msg: Any) -> None:
+        try:
+            intrinsics = Intrinsics.from_camera_info(msg, rectified=self.config.rectified)
+        except ValueError as exc:
+            self._info_error = f"{self.config.camera_info_topic}: {exc}"
+            return
+        self._info_error = None
+        if intrinsics != self._intrinsics:
+            _log.info("camera intrinsics from %s", self.config.camera_info_topic)
+        self._intrinsics = intrinsics
+
+    def _on_odometry(self, msg: Any) -> None:
+        pose = msg.pose.pose
+        matrix = matrix_from_transform(pose.position, pose.orientation)
+        frames = (frame_name(msg.header.frame_id), frame_name(msg.child_frame_id))
+        self.odometry.add(stamp_ns(msg.header.stamp), planar_pose(matrix), frames)
+
+    def _on_goal(self, msg: Any) -> None:
+        frame = frame_name(msg.header.frame_id) or self.stream.base_frame
+        xy = (float(msg.pose.position.x), float(msg.pose.position.y))
+        _log.info("goal (%.2f, %.2f) in %s", *xy, frame)
+        self._goal = (frame, xy)
+
+    # -- the pipeline thread ------------------------------------------------------------------
+
+    def _work(self) -> None:
+        while not self._stop.is_set():
+            msg = self._slot.take(timeout=0.1)
+            if msg is None:
+                continue
+            try:
+                self._handle(msg)
+            except ValueError as exc:  # a bad frame: skipped, counted, logged
+                self.counters.bad += 1
+                self._log_bad(str(exc))
+            except Exception:  # publishing after shutdown, or a bug: logged, the node lives
+                if self._stop.is_set():
+                    return
+                self.counters.bad += 1
+                _log.exception("frame failed")
+
+    def _log_bad(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_bad_log >= 2.0:
+            _log.warning("frame skipped: %s (%d skipped so far)", text, self.counters.bad)
+            self._last_bad_log = now
+
+    def _camera(self, image_size: tuple[int, int]) -> tuple[CameraModel, GroundProjector] | None:
+        intrinsics = self._intrinsics
+        if intrinsics is None and self.config.camera is not None:
+            intrinsics = Intrinsics.of_camera(self.config.camera)
+        if intrinsics is None or self._mounting is None:
+            return None
+        if intrinsics.image_size != image_size:
+            h, w = image_size
+            ih, iw = intrinsics.image_size
+            raise ValueError(f"image of {w}x{h} px, but the camera's calibration is {iw}x{ih}")
+        key = (intrinsics, image_size)
+        if key not in self._projectors:
+            camera = intrinsics.camera(self._mounting.base_from_optical, image_size)
+            self._projectors[key] = (camera, self.stream.projector(camera))
+        return self._projectors[key]
+
+    def _goal_in_base(self, pose: tuple[float, float, float] | None) -> tuple[float, float] | None:
+        if self._goal is None:
+            return None
+        frame, (gx, gy) = self._goal
+        if frame == self.stream.base_frame:
+            return gx, gy
+        if frame == self.stream.odom_frame and pose is not None:
+            x, y, yaw = pose
+            dx, dy = gx - x, gy - y
+            c, s = np.cos(yaw), np.sin(yaw)
+            return float(c * dx + s * dy), float(-s * dx + c * dy)
+        _log.warning("goal in frame %r cannot be placed: the default goal rule applies", frame)
+        self._goal = None
+        return None
+
+    def _handle(self, msg: Any) -> None:
+        header = msg.header
+        stamp = (int(header.stamp.sec), int(header.stamp.nanosec))
+        camera_frame = frame_name(header.frame_id)
+        try:
+            image = decode_compressed_image(msg) if self._compressed else decode_image(msg)
+        except ValueError as exc:
+            raise ValueError(f"{self.config.image_topic}: {exc}") from None
+        if self._mounting is None:
+            c = self.config
+            self._mounting = choose_mounting(
+                TransformTree(),
+                self.stream.base_frame,
+                camera_frame,
+                camera=c.camera if c.camera_has_mounting else None,
+                camera_source=c.camera_source,
+                height=c.height,
+                pitch=c.pitch,
+            )
+        chosen = self._camera(image.shape[:2])
+        if chosen is None:
+            self.counters.waiting += 1
+            return
+        camera, projector = chosen
+        pose = self.odometry.at(stamp_ns(header.stamp)) if self.config.odom_topic else None
+        record = self.stream.process(
+            image, camera, projector, pose=pose, goal=self._goal_in_base(pose)
+        )
+        if not self._started:
+            settings = self._settings()
+            for message in start_messages(self._mounting.edges, stamp, json.dumps(settings)):
+                self._publish(message)
+            self._started = True
+        overlay = None
+        if self.overlay is not None and self._subscribers(TOPICS["overlay"]):
+            overlay = np.ascontiguousarray(self.overlay(image, camera, record))
+        for message in frame_messages(
+            record,
+            stamp,
+            odom_frame=self.stream.odom_frame if pose is not None else None,
+            overlay=overlay,
+            camera_frame=camera_frame,
+            raw_costmap=False,
+        ):
+            self._publish(message)
+        self.counters.processed += 1
+        self.counters.no_path += record.planned and record.path is None
+
+    # -- publishing ---------------------------------------------------------------------------
+
+    def _subscribers(self, topic: str) -> int:
+        publisher = self._publishers.get(topic)
+        if publisher is None:
+            return 1  # not created yet: create it, then ask
+        return int(publisher.get_subscription_count())
+
+    def _publisher(self, message: Message) -> Any:
+        if message.topic in self._publishers:
+            return self._publishers[message.topic]
+        try:
+            cls = message_class(message.msgtype)
+        except ImportError:
+            if message.topic not in self._missing:
+                _log.warning("%s: %s is not installed: not published", *message[:2])
+                self._missing.add(message.topic)
+            return None
+        qos = grid_qos() if message.latched or message.topic.startswith("/sevnav/") else 10
+        publisher = self.node.create_publisher(cls, message.topic, qos)
+        self._publishers[message.topic] = publisher
+        return publisher
+
+    def _publish(self, message: Message) -> None:
+        publisher = self._publisher(message)
+        if publisher is not None:
+            publisher.publish(to_message(publisher.msg_type, message.data))
+
+    def _settings(self) -> dict[str, Any]:
+        mounting = self._mounting.source if self._mounting is not None else None
+        return {**self.config.settings, "mounting": mounting, "frames": self.counters.as_dict()}
+
+    def _publish_info(self) -> None:
+        now = self.node.get_clock().now().seconds_nanoseconds()
+        for message in start_messages([], now, json.dumps(self._settings())):
+            self._publish(message)
+
+    def _status(self) -> None:
+        c = self.counters
+        if c.received == 0:
+            _log.info("waiting for images on %s", self.config.image_topic)
+        elif self._intrinsics is None and self.config.camera is None:
+            why = f" ({self._info_error})" if self._info_error else ""
+            _log.info(
+                "waiting for sensor_msgs/CameraInfo on %s%s: %d frames skipped",
+                self.config.camera_info_topic,
+                why,
+                c.waiting,
+            )
+        else:
+            _log.info(
+                "frames: %d received, %d processed, %d dropped (replaced by a newer one), "
+                "%d bad, %d waiting for CameraInfo%s",
+                c.received,
+                c.processed,
+                c.dropped,
+                c.bad,
+                c.waiting,
+                f", {c.no_path} without a path" if self.stream.plan is not None else "",
+            )
+        self._publish_info()
+
+    def stop(self, timeout: float = 1.0) -> None:
+        """Stop the pipeline thread (waits up to ``timeout`` [s] for the frame in hand)."""
+        self._stop.set()
+        self._timer.cancel()
+        self._thread.join(timeout)
