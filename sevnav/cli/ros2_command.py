@@ -265,6 +265,7 @@ def run(args: argparse.Namespace) -> int:
         ros_args = ["--ros-args", *ros_args]
     name = "sevnav" if args.ros2_command == "run" else "sevnav_player"
     context, node = ros_context.start(ros_args, name)
+    ros_context.stop_on_signals(context)
     try:
         if args.ros2_command == "run":
             return _run_node(args, context, node)

@@ -1,7 +1,7 @@
 """Start-up and shutdown of a sevnav ROS 2 process, and its options as declared ROS parameters.
 
-:func:`start` initialises rclpy on its own context with the process's ``--ros-args`` (rclpy
-then handles SIGINT and SIGTERM by shutting the context down), :func:`declare_parameters`
+:func:`start` initialises rclpy on its own context with the process's ``--ros-args`` (the
+process ends on SIGINT and SIGTERM through :func:`stop_on_signals`), :func:`declare_parameters`
 declares every command-line option as a ROS parameter whose default is the option's value, so
 ``--ros-args -p name:=value`` and ``--params-file`` override the command line, and
 :func:`spin` serves the node until the context shuts down.
@@ -19,7 +19,7 @@ from typing import Any
 
 from sevnav.errors import InputError
 
-__all__ = ["declare_parameters", "start", "spin", "stop"]
+__all__ = ["declare_parameters", "spin", "start", "stop", "stop_on_signals"]
 
 _log = logging.getLogger(__name__)
 
@@ -28,6 +28,9 @@ _KIND_NAMES = {bool: "true or false", int: "an integer", float: "a number", str:
 
 def start(ros_args: list[str], name: str) -> tuple[Any, Any]:
     """``(context, node)``: rclpy initialised with ``ros_args`` and a node named ``name``.
+
+    rclpy installs no signal handlers here: the caller ends the context on SIGINT and SIGTERM
+    (:func:`stop_on_signals`).
 
     Args:
         ros_args: The arguments from ``--ros-args`` on (``["--ros-args", "-p", "a:=1"]``), or
@@ -39,10 +42,15 @@ def start(ros_args: list[str], name: str) -> tuple[Any, Any]:
     """
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
 
     context = Context()
     try:
-        rclpy.init(args=[name, *ros_args], context=context)
+        rclpy.init(
+            args=[name, *ros_args],
+            context=context,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
         node = rclpy.create_node(name, context=context)
     except Exception as exc:  # rclpy's RCLError and its kin: the arguments are at fault
         if context.ok():
@@ -102,6 +110,18 @@ def declare_parameters(
         parameter = node.declare_parameter(name, default, descriptor)
         out[name] = _coerce(name, parameter.value, kinds[name])
     return out
+
+
+def stop_on_signals(context: Any) -> None:
+    """Shut ``context`` down on SIGINT and SIGTERM (the command line's process-wide choice)."""
+    import signal
+
+    def handler(signum: int, frame: Any) -> None:
+        _log.info("%s: shutting down", signal.Signals(signum).name)
+        context.try_shutdown()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
 
 
 def spin(node: Any, context: Any) -> None:

@@ -342,5 +342,8 @@ class LiveNode:
     def stop(self, timeout: float = 1.0) -> None:
         """Stop the pipeline thread (waits up to ``timeout`` [s] for the frame in hand)."""
         self._stop.set()
-        self._timer.cancel()
+        try:
+            self._timer.cancel()
+        except Exception:  # noqa: BLE001 - destroyed with its context already
+            _log.debug("timer gone with its context")
         self._thread.join(timeout)

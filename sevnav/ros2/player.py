@@ -41,6 +41,7 @@ def play(
     loop: bool = False,
     restamp: bool = False,
     running: Callable[[], bool] = lambda: True,
+    discovery: float = 3.0,
 ) -> int:
     """Publish the bag's camera, CameraInfo and odometry messages, paced as recorded.
 
@@ -51,6 +52,8 @@ def play(
         loop: Start over at the end, until ``running()`` is false.
         restamp: Stamp each message with the time it is sent.
         running: Checked before each message; playing stops when it is false.
+        discovery: At most this long [s], wait until the image topics have a subscriber
+            (a node started beside the player gets the first frames).
 
     Returns:
         The number of messages published.
@@ -75,6 +78,12 @@ def play(
     publishers = {t: node.create_publisher(classes[t], t, qos) for t in topics}
     for topic, msgtype in sorted(topics.items()):
         _log.info("playing %s (%s, %d messages)", topic, msgtype, bag.count(topic))
+    images = [publishers[t] for t, m in topics.items() if "Image" in m] or list(publishers.values())
+    deadline = time.monotonic() + discovery
+    while running() and time.monotonic() < deadline:  # let a listening node discover us
+        if all(p.get_subscription_count() > 0 for p in images):
+            break
+        time.sleep(0.05)
     reader = bag.reader
     connections = [c for c in reader.connections if c.topic in topics]
     sent = 0
