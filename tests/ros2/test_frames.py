@@ -1,0 +1,51 @@
+"""The live node's state: the latest-frame slot, the odometry buffer, the counters."""
+
+import threading
+
+import pytest
+
+from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer
+
+
+def test_a_new_item_replaces_the_waiting_one():
+    slot = LatestSlot()
+    assert slot.put("a") is False
+    assert slot.put("b") is True  # "a" dropped, never handed out
+    assert slot.put("c") is True
+    assert slot.take(0.01) == "c"
+    assert slot.take(0.01) is None  # taken: empty
+
+
+def test_take_wakes_up_when_an_item_arrives():
+    slot = LatestSlot()
+    timer = threading.Timer(0.05, slot.put, args=("late",))
+    timer.start()
+    assert slot.take(2.0) == "late"
+    timer.join()
+
+
+def test_odometry_interpolates_and_forgets():
+    buf = OdometryBuffer(keep_ns=1000, tolerance_ns=100)
+    assert buf.at(0) is None
+    buf.add(0, (0.0, 0.0, 0.0), ("odom", "base_link"))
+    buf.add(500, (1.0, -2.0, 0.4), ("odom", "base_link"))
+    assert buf.at(250) == pytest.approx((0.5, -1.0, 0.2))
+    assert buf.at(550) == pytest.approx((1.0, -2.0, 0.4))  # held within the tolerance
+    assert buf.at(700) is None  # beyond it: no pose
+    buf.add(2000, (3.0, 0.0, 0.0), ("odom", "base_link"))
+    assert buf.at(0) is None  # older than keep_ns before the newest: forgotten
+    buf.add(100, (9.0, 9.0, 0.0), ("odom2", "base"))  # time went back (a loop): start over
+    assert buf.at(100) == pytest.approx((9.0, 9.0, 0.0))
+    assert buf.frames == ("odom2", "base")
+
+
+def test_counters_as_dict():
+    c = Counters(received=3, dropped=1)
+    assert c.as_dict() == {
+        "received": 3,
+        "processed": 0,
+        "dropped": 1,
+        "bad": 0,
+        "waiting": 0,
+        "no_path": 0,
+    }

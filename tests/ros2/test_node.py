@@ -1,0 +1,247 @@
+"""``sevnav ros2 run`` and ``sevnav ros2 play`` as separate processes on real rclpy.
+
+player (a synthetic recording) -> node (a tiny model) -> this test's receiver, on localhost
+discovery and a random domain; the node's grids are compared cell for cell with what
+``sevnav bag`` writes for the same frames.
+"""
+
+import importlib.util
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy", reason="rclpy absent: the ros2 extra is not installed")
+torch = pytest.importorskip("torch")
+
+from rosbags.highlevel import AnyReader  # noqa: E402
+
+from sevnav.cli.main import main  # noqa: E402
+from sevnav.perception.checkpoint import save_model  # noqa: E402
+from sevnav.perception.model import build_segnet  # noqa: E402
+
+_HELPER = Path(__file__).resolve().parents[1] / "rosbag" / "synthetic_bags.py"
+_spec = importlib.util.spec_from_file_location("synthetic_bags", _HELPER)
+sb = importlib.util.module_from_spec(_spec)
+sys.modules.setdefault("synthetic_bags", sb)
+_spec.loader.exec_module(sb)
+
+N = 6
+MOUNT = ["--height", "1.3", "--pitch", "8"]
+
+
+@pytest.fixture(scope="module")
+def env():
+    """Localhost discovery on a random domain, for every process of this module."""
+    out = dict(os.environ)
+    out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    out["ROS_DOMAIN_ID"] = str(random.randint(1, 100))
+    saved = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")}
+    os.environ.update({k: out[k] for k in saved})
+    yield out
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ros2")
+    torch.manual_seed(0)
+    model = save_model(root / "tiny.pt", build_segnet(3, width=0.125), input_size=(32, 64))
+    spec = sb.BagSpec(n=N, image_topic="/camera/image_raw", tf_static=False)
+    bag = sb.write_bag(root / "in", spec)
+    return {"root": root, "model": model, "bag": bag}
+
+
+@pytest.fixture(scope="module")
+def expected(files):
+    """``sevnav bag``'s costmaps of the same frames: stamp -> (frame id, int8 cells)."""
+    out = files["root"] / "out"
+    args = ["bag", str(files["bag"]), "--out", str(out), "--weights", str(files["model"])]
+    code = main([*args, *MOUNT])
+    assert code == 0
+    grids = {}
+    with AnyReader([out]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/sevnav/costmap"]
+        for c, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, c.msgtype)
+            key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            grids[key] = (msg.header.frame_id, np.asarray(msg.data, np.int8).copy())
+    assert len(grids) == N
+    return grids
+
+
+def _sevnav(*args, env):
+    cmd = [sys.executable, "-m", "sevnav.cli.main", *args]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+class Receiver:
+    """Subscriptions to the node's outputs in this process (its own rclpy context)."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        from sevnav.ros2.convert import grid_qos, message_class
+
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("receiver", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.got = {}
+        self.subscribe("/sevnav/costmap", "nav_msgs/msg/OccupancyGrid")
+        self.subscribe("/sevnav/fused_costmap", "nav_msgs/msg/OccupancyGrid")
+        self.subscribe("/sevnav/info", "std_msgs/msg/String")
+        self._classes = message_class
+        self._qos = grid_qos
+
+    def subscribe(self, topic, msgtype):
+        from sevnav.ros2.convert import grid_qos, message_class
+
+        self.got.setdefault(topic, [])
+        cb = self.got[topic].append
+        self.node.create_subscription(message_class(msgtype), topic, cb, grid_qos())
+
+    def spin(self, seconds, until=None):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not (until and until()):
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def _info(receiver):
+    return json.loads(receiver.got["/sevnav/info"][-1].data)
+
+
+@pytest.fixture(scope="module")
+def live(files, env):
+    """A running node and a receiver; the node is stopped with SIGINT at the end."""
+    node = _sevnav("ros2", "run", "--weights", str(files["model"]), *MOUNT, env=env)
+    try:
+        receiver = Receiver()
+        receiver.spin(30, until=lambda: receiver.got["/sevnav/info"])
+        assert receiver.got["/sevnav/info"], "the node published no /sevnav/info"
+        yield node, receiver
+        receiver.close()
+    finally:
+        if node.poll() is None:
+            node.send_signal(signal.SIGINT)
+            try:
+                node.wait(10)
+            except subprocess.TimeoutExpired:
+                node.kill()
+                node.wait()
+        node.stdout.close()
+        node.stderr.close()
+
+
+def _play(files, env, *extra):
+    player = _sevnav("ros2", "play", str(files["bag"]), *extra, env=env)
+    return player
+
+
+def test_player_node_receiver_equal_to_sevnav_bag(live, files, env, expected):
+    node, receiver = live
+    player = _play(files, env)
+    receiver.spin(40, until=lambda: len(receiver.got["/sevnav/costmap"]) >= N)
+    _, err = player.communicate(timeout=20)
+    assert player.returncode == 0, err
+    grids = receiver.got["/sevnav/costmap"]
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in grids]
+    assert stamps == sorted(expected)  # every frame, in order, each with its image's stamp
+    for msg, stamp in zip(grids, stamps, strict=True):
+        frame_id, cells = expected[stamp]
+        assert type(msg).__name__ == "OccupancyGrid"
+        assert msg.header.frame_id == frame_id == "base_link"
+        np.testing.assert_array_equal(np.asarray(msg.data, np.int8), cells)
+    fused = receiver.got["/sevnav/fused_costmap"]
+    assert fused and all(m.header.frame_id == "odom" for m in fused)
+    assert {(m.header.stamp.sec, m.header.stamp.nanosec) for m in fused} <= set(expected)
+
+
+def test_grids_are_reliable_transient_local_depth_1_and_late_joiners_get_them(live, expected):
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    _, receiver = live
+    infos = receiver.node.get_publishers_info_by_topic("/sevnav/costmap")
+    assert len(infos) == 1
+    qos = infos[0].qos_profile
+    assert qos.reliability == ReliabilityPolicy.RELIABLE
+    assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert qos.depth == 1 or qos.history.name == "UNKNOWN"  # depth is not always discovered
+    late = Receiver()  # joins after the frames: gets the last grid and the settings
+    try:
+        late.spin(10, until=lambda: late.got["/sevnav/costmap"] and late.got["/sevnav/info"])
+        (msg,) = late.got["/sevnav/costmap"]
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == max(expected)
+        settings = _info(late)
+        assert settings["parameters"]["height_m"] == 1.3
+        assert settings["parameters"]["pitch_deg"] == 8.0
+    finally:
+        late.close()
+
+
+def test_a_burst_drops_waiting_frames_and_counts_them(live, files, env):
+    node, receiver = live
+    before = len(receiver.got["/sevnav/costmap"])
+    player = _play(files, env, "--rate", "40", "--restamp", "--loop")
+    receiver.spin(6)
+    player.send_signal(signal.SIGTERM)
+    player.communicate(timeout=5)
+    assert player.returncode == 0
+    receiver.spin(7, until=lambda: _info(receiver)["frames"]["dropped"] > 0)
+    frames = _info(receiver)["frames"]
+    assert frames["dropped"] > 0
+    assert frames["processed"] + frames["dropped"] + frames["bad"] <= frames["received"]
+    new = receiver.got["/sevnav/costmap"][before:]
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in new]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+
+
+def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        node = _sevnav("ros2", "run", "--weights", str(files["model"]), *MOUNT, env=env)
+        deadline = time.monotonic() + 30
+        line = ""
+        while "node up" not in line and time.monotonic() < deadline:
+            line = node.stderr.readline()
+        node.send_signal(sig)
+        t0 = time.monotonic()
+        node.communicate(timeout=10)
+        assert node.returncode == 0
+        assert time.monotonic() - t0 < 2.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--ros-args", "-p", "time_limit:=abc"], "time_limit must be a number"),
+        (["--ros-args", "-p", "nonsense:=1"], "unknown ROS parameter nonsense"),
+        (["--ros-args", "-p", "planner:=nope"], "unknown planner"),
+        ([], "no camera mounting"),
+    ],
+)
+def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
+    mount = MOUNT if args else []
+    node = _sevnav("ros2", "run", "--weights", str(files["model"]), *mount, *args, env=env)
+    _, err = node.communicate(timeout=60)
+    assert node.returncode == 2
+    lines = [x for x in err.splitlines() if x.startswith("sevnav ros2")]
+    assert len(lines) == 1 and message in lines[0], err
