@@ -241,14 +241,9 @@ def _play(args: argparse.Namespace, context: Any, node: Any) -> int:
     if not args.input.exists():
         raise FileNotFoundError(f"bag not found: {args.input}")
     with BagReader(args.input) as bag:
-        try:
-            sent = play(
-                node, bag, rate=args.rate, loop=args.loop, restamp=args.restamp, running=context.ok
-            )
-        except Exception:
-            if not context.ok():  # interrupted while publishing
-                return EXIT_OK
-            raise
+        sent = play(
+            node, bag, rate=args.rate, loop=args.loop, restamp=args.restamp, running=context.ok
+        )
     _log.info("%d messages published", sent)
     return EXIT_OK
 
@@ -270,5 +265,10 @@ def run(args: argparse.Namespace) -> int:
         if args.ros2_command == "run":
             return _run_node(args, context, node)
         return _play(args, context, node)
+    except Exception:
+        if not context.ok():  # a signal ended the context while starting or publishing
+            _log.info("interrupted")
+            return EXIT_OK
+        raise
     finally:
         ros_context.stop(node, context)

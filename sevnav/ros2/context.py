@@ -128,6 +128,8 @@ def spin(node: Any, context: Any) -> None:
     """Serve ``node``'s callbacks until the context shuts down (SIGINT, SIGTERM)."""
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    if not context.ok():
+        return
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
@@ -136,7 +138,7 @@ def spin(node: Any, context: Any) -> None:
     except (ExternalShutdownException, KeyboardInterrupt):
         pass
     finally:
-        executor.shutdown(timeout_sec=0.5)
+        executor.shutdown(timeout_sec=0.2)
 
 
 def stop(node: Any, context: Any) -> None:

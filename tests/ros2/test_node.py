@@ -224,8 +224,8 @@ def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
             line = node.stderr.readline()
         node.send_signal(sig)
         t0 = time.monotonic()
-        node.communicate(timeout=10)
-        assert node.returncode == 0
+        _, err = node.communicate(timeout=10)
+        assert node.returncode == 0, err
         assert time.monotonic() - t0 < 2.0
 
 
