@@ -4,7 +4,8 @@ This process publishes 960x540 rgb8 frames (the synthetic demo scene, rendered o
 CameraInfo at a fixed rate, each stamped with its publish time, and receives the node's
 costmaps; the node runs as its own process (``sevnav ros2 run``, the bundled model) on
 localhost discovery and a random domain. Reports p50 / p95 latency [ms] over the frames that
-came back and the share of published frames processed.
+came back, the share of published frames processed, and the node's resident memory [MiB]
+every ``--rss-every`` seconds.
 
     python benchmarks/bench_ros2_latency.py --seconds 60
     python benchmarks/bench_ros2_latency.py --seconds 60 --plan     # --planner grid
@@ -32,12 +33,22 @@ def _frame(size: tuple[int, int]):
     return camera, render_scene(demo_scene(), camera).image
 
 
+def _rss_mib(pid: int) -> float:
+    """Resident set size of a process [MiB] (Linux ``/proc``)."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return round(int(line.split()[1]) / 1024, 1)
+    return float("nan")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--rate", type=float, default=10.0, help="frames per second")
     parser.add_argument("--plan", action="store_true", help="node plans with --planner grid")
     parser.add_argument("--warmup", type=float, default=5.0, help="[s] not counted")
+    parser.add_argument("--rss-every", type=float, default=10.0, help="[s] between RSS samples")
     args = parser.parse_args()
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -91,7 +102,12 @@ def main() -> int:
     period = 1.0 / args.rate
     i = 0
     counted = 0
+    rss_mib: list[float] = []
+    next_rss = t_start
     while time.monotonic() - t_start < args.warmup + args.seconds:
+        if time.monotonic() >= next_rss:
+            rss_mib.append(_rss_mib(node_proc.pid))
+            next_rss += args.rss_every
         target = t_start + i * period
         while time.monotonic() < target:
             executor.spin_once(timeout_sec=max(0.0, min(0.005, target - time.monotonic())))
@@ -109,7 +125,9 @@ def main() -> int:
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
     node_proc.send_signal(signal.SIGINT)
-    node_proc.communicate(timeout=10)
+    _, node_log = node_proc.communicate(timeout=10)
+    counters = [line for line in node_log.splitlines() if "frames:" in line]
+    print(counters[-1] if counters else node_log[-2000:], file=sys.stderr)
     latency = np.array([(got[s] - t) * 1e3 for s, t in sent.items() if s in got])
     result = {
         "frames_published": counted,
@@ -120,6 +138,7 @@ def main() -> int:
         "rate_hz": args.rate,
         "image": f"{w}x{h} rgb8",
         "plan": "grid" if args.plan else None,
+        "node_rss_mib": rss_mib,
     }
     print(json.dumps(result))
     executor.shutdown()

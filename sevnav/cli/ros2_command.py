@@ -71,6 +71,12 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=float, default=PLANNER.time_limit, help="[s] per frame")
     p.add_argument("--seed", type=int, default=PLANNER.seed, help="OMPL random seed")
     p.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
+    p.add_argument(
+        "--image-qos",
+        default="auto",
+        choices=("auto", "sensor_data", "reliable"),
+        help="image subscription: as the publishers offer (default), best effort, or reliable",
+    )
     p.add_argument("--no-overlay", action="store_true", help="never draw /sevnav/overlay")
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
     p.add_argument("--status-period", type=float, default=5.0, help="[s] between status logs")
@@ -130,6 +136,8 @@ def _check(args: argparse.Namespace) -> None:
         raise FileNotFoundError(f"camera file not found: {args.camera}")
     if not args.image_topic or not args.image_topic.startswith("/"):
         raise InputError(f"--image-topic must be an absolute topic name, got {args.image_topic!r}")
+    if args.image_qos not in ("auto", "sensor_data", "reliable"):
+        raise InputError(f"image_qos must be auto, sensor_data or reliable, got {args.image_qos!r}")
     if not args.status_period > 0:
         raise InputError(f"--status-period must be > 0 s, got {args.status_period}")
 
@@ -157,6 +165,7 @@ def _config(args: argparse.Namespace) -> LiveConfig:
         camera_source=f"--camera {args.camera}",
         height=args.height,
         pitch=args.pitch,
+        image_qos=args.image_qos,
         rectified="rect" in name,
         status_period=args.status_period,
     )

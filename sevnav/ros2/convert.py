@@ -135,17 +135,18 @@ def grid_qos() -> Any:
     )
 
 
-def sensor_qos() -> Any:
-    """QoS of the camera, CameraInfo and odometry subscriptions: the sensor-data profile, depth 1.
+def sensor_qos(reliable: bool = False) -> Any:
+    """QoS of the camera and CameraInfo subscriptions: the sensor-data profile, depth 1.
 
     Best effort, volatile, keep last 1: matches best-effort and reliable publishers alike, and
-    a frame that waits is replaced by the next one rather than queued.
+    a frame that waits is replaced by the next one rather than queued. ``reliable`` asks for
+    reliable delivery instead (matches reliable publishers only), still keeping the last 1.
     """
-    from rclpy.qos import HistoryPolicy, QoSProfile, qos_profile_sensor_data
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=1,
-        reliability=qos_profile_sensor_data.reliability,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else qos_profile_sensor_data.reliability,
         durability=qos_profile_sensor_data.durability,
     )

@@ -69,6 +69,8 @@ class LiveConfig:
         camera_source: How ``camera`` was given, for logs and the settings.
         height: Camera height [m] for the mounting, or None.
         pitch: Camera pitch [deg], positive looks down, or None.
+        image_qos: ``"auto"`` (as the image publishers offer: reliable when all of them do),
+            ``"sensor_data"`` (best effort) or ``"reliable"``; keep last 1 in every case.
         rectified: Whether the images are rectified (the CameraInfo's ``P`` applies).
         status_period: Seconds between status logs and ``/sevnav/info`` updates.
         settings: The run's settings (JSON-ready), published on ``/sevnav/info``.
@@ -83,6 +85,7 @@ class LiveConfig:
     camera_source: str = "--camera"
     height: float | None = None
     pitch: float | None = None
+    image_qos: str = "auto"
     rectified: bool = False
     status_period: float = 5.0
     settings: dict[str, Any] = field(default_factory=dict)
@@ -128,9 +131,11 @@ class LiveNode:
         compressed = c.image_topic.rstrip("/").endswith("/compressed")
         image_type = "sensor_msgs/msg/CompressedImage" if compressed else "sensor_msgs/msg/Image"
         self._compressed = compressed
-        node.create_subscription(
-            message_class(image_type), c.image_topic, self._on_image, sensor_qos()
-        )
+        self._image_type = message_class(image_type)
+        self._image_subscription: Any = None
+        self._image_retry: Any = None
+        if not self._subscribe_image():
+            self._image_retry = node.create_timer(0.5, self._subscribe_image)
         node.create_subscription(
             message_class("sensor_msgs/msg/CameraInfo"),
             c.camera_info_topic,
@@ -145,6 +150,39 @@ class LiveNode:
             node.create_subscription(
                 message_class("geometry_msgs/msg/PoseStamped"), c.goal_topic, self._on_goal, 1
             )
+
+    def _subscribe_image(self) -> bool:
+        """Subscribe to the images once the QoS is known; returns whether subscribed.
+
+        ``image_qos`` ``"auto"`` waits for a publisher: reliable when every publisher offers
+        reliable (a large image over best effort loses most fragments: measured 3 of 100
+        960x540 rgb8 frames through Fast DDS on localhost), else the sensor-data profile.
+        Both keep only the newest frame (depth 1).
+        """
+        if self._image_subscription is not None:
+            return True
+        c, node = self.config, self.node
+        mode = c.image_qos
+        if mode == "auto":
+            from rclpy.qos import ReliabilityPolicy
+
+            offered = node.get_publishers_info_by_topic(c.image_topic)
+            if not offered:
+                return False
+            reliable = ReliabilityPolicy.RELIABLE
+            mode = (
+                "reliable"
+                if all(i.qos_profile.reliability == reliable for i in offered)
+                else "sensor_data"
+            )
+        qos = sensor_qos(reliable=mode == "reliable")
+        self._image_subscription = node.create_subscription(
+            self._image_type, c.image_topic, self._on_image, qos
+        )
+        _log.info("images on %s: %s, keep last 1", c.image_topic, mode.replace("_", " "))
+        if self._image_retry is not None:
+            self._image_retry.cancel()
+        return True
 
     def _on_image(self, msg: Any) -> None:
         self.counters.received += 1
