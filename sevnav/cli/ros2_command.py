@@ -110,7 +110,7 @@ def _parameters(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tu
         if isinstance(action, argparse._StoreTrueAction):  # noqa: SLF001
             kind: type = bool
         elif action.type in (int, float):
-            kind = action.type  # type: ignore[assignment]
+            kind = int if action.type is int else float
         else:
             kind = str
         defaults[name] = str(value) if isinstance(value, Path) else value

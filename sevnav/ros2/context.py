@@ -69,7 +69,7 @@ def _coerce(name: str, value: Any, kind: type) -> Any:
         raise InputError(
             f"ROS parameter {name} must be {_KIND_NAMES.get(kind, kind.__name__)}, got {value!r}"
         )
-    if kind is float and not math.isfinite(value):
+    if isinstance(value, float) and not math.isfinite(value):
         raise InputError(f"ROS parameter {name} must be finite, got {value!r}")
     return value
 

@@ -49,7 +49,7 @@ _BASIC = {
 
 
 @cache
-def message_class(msgtype: str) -> type:
+def message_class(msgtype: str) -> Any:
     """The rclpy message class of ``"pkg/msg/Name"``.
 
     Raises:
@@ -97,7 +97,7 @@ def _value(slot: Any, value: Any) -> Any:
     return str(value)  # strings
 
 
-def to_message(cls: type, source: Any) -> Any:
+def to_message(cls: Any, source: Any) -> Any:
     """An rclpy message of ``cls`` with the fields of ``source``.
 
     Args:
