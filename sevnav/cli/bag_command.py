@@ -224,7 +224,13 @@ class _FrameWriter:
             camera_frame=frame.frame_id,
             raw_costmap=self.out.supports(messages.COSTMAP),
         ):
-            self.out.write(message.topic, message.msgtype, message.data, frame.log_time_ns)
+            self.out.write(
+                message.topic,
+                message.msgtype,
+                message.data,
+                frame.log_time_ns,
+                latched=message.latched,
+            )
         self.unsolved += record.planned and record.path is None
         self.frames += 1
 

@@ -333,7 +333,7 @@ class LiveNode:
                 _log.warning("%s: %s is not installed: not published", *message[:2])
                 self._missing.add(message.topic)
             return None
-        qos = grid_qos() if message.latched or message.topic.startswith("/sevnav/") else 10
+        qos = grid_qos() if message.latched else 100  # /tf: as tf2's broadcaster
         publisher = self.node.create_publisher(cls, message.topic, qos)
         self._publishers[message.topic] = publisher
         return publisher

@@ -17,7 +17,12 @@ writer and a live node publish :func:`frame_messages` (per frame) and :func:`sta
   fused grid used), with motion, written before the grids so that a replay places them;
 * once: ``/tf_static`` (latched: ROS 1 ``latching=1``, rosbag2 ``transient_local``) with the
   mounting's edges from the base frame to the camera's optical frame, and ``/sevnav/info``
-  (``std_msgs/String``): the settings as JSON.
+  (``std_msgs/String``, latched): the settings as JSON.
+
+Every ``/sevnav/*`` topic is latched like ``/tf_static`` (:attr:`Message.latched`): reliable,
+transient_local, depth 1, the QoS of Nav2's own costmap publishers, so a replayed bag feeds
+Nav2's static layer (``map_subscribe_transient_local: true``) and a late subscriber of the
+live node gets the newest grid.
 
 Convention:
     * Stamps are ``(sec, nanosec)`` pairs, copied exactly from the camera frame's header.
@@ -278,7 +283,8 @@ def frame_messages(
     Returns:
         ``/tf`` odometry -> base at the stamp first (with a pose: what follows is placed),
         the costmap, the raw costmap, the fused costmap (with a pose and a fused window),
-        the path (when planned) and the overlay.
+        the path (when planned) and the overlay; all but ``/tf`` latched (published and
+        recorded reliable, transient_local, depth 1, as Nav2 publishes its costmaps).
     """
     costmap = result.costmap
     out: list[Message] = []
@@ -286,18 +292,20 @@ def frame_messages(
     if pose is not None and odom_frame is not None:
         edge = transform_stamped(matrix_from_planar_pose(pose), stamp, odom_frame, costmap.frame_id)
         out.append(Message(TOPICS["tf"], TF_MESSAGE, tf_message([edge])))
-    out.append(Message(TOPICS["costmap"], OCCUPANCY_GRID, occupancy_grid_message(costmap, stamp)))
+    grid = occupancy_grid_message(costmap, stamp)
+    out.append(Message(TOPICS["costmap"], OCCUPANCY_GRID, grid, True))
     if raw_costmap:
         raw = nav2_costmap_message(costmap, stamp)
-        out.append(Message(TOPICS["costmap_raw"], COSTMAP, raw))
+        out.append(Message(TOPICS["costmap_raw"], COSTMAP, raw, True))
     if result.fused is not None and pose is not None:
         fused = occupancy_grid_message(result.fused, stamp)
-        out.append(Message(TOPICS["fused"], OCCUPANCY_GRID, fused))
+        out.append(Message(TOPICS["fused"], OCCUPANCY_GRID, fused, True))
     if result.planned:
         path = path_message(result.waypoints, stamp, costmap.frame_id, result.headings)
-        out.append(Message(TOPICS["plan"], PATH, path))
+        out.append(Message(TOPICS["plan"], PATH, path, True))
     if overlay is not None:
-        out.append(Message(TOPICS["overlay"], IMAGE, image_message(overlay, stamp, camera_frame)))
+        picture = image_message(overlay, stamp, camera_frame)
+        out.append(Message(TOPICS["overlay"], IMAGE, picture, True))
     return out
 
 
@@ -315,5 +323,5 @@ def start_messages(
     if edges:
         transforms = [transform_stamped(m, stamp, parent, child) for parent, child, m in edges]
         out.append(Message(TOPICS["tf_static"], TF_MESSAGE, tf_message(transforms), True))
-    out.append(Message(TOPICS["info"], STRING, {"data": settings}))
+    out.append(Message(TOPICS["info"], STRING, {"data": settings}, True))
     return out

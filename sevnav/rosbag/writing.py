@@ -6,11 +6,12 @@ or ROS 1 Noetic type store, plus ``nav2_msgs/Costmap`` registered from its defin
 ROS 2 and ``tf2_msgs/TFMessage`` for ROS 1): a field the type lacks is dropped, a field the
 dict lacks is zero or empty.
 
-A **latched** topic (``/tf_static``) is recorded the way its publisher offered it, so that a
-replay hands its last message to late subscribers: in a ROS 1 bag its connection has
-``latching=1``; in a rosbag2 bag its ``offered_qos_profiles`` is :data:`LATCHED_QOS` (reliable,
-``transient_local``, keep the last 1, as tf2's static broadcaster offers it), which
-``ros2 bag play`` takes as the topic's QoS.
+A **latched** topic (``/tf_static``, the grids) is recorded the way its publisher offered it,
+so that a replay hands its last message to late subscribers: in a ROS 1 bag its connection has
+``latching=1``; in a rosbag2 bag its ``offered_qos_profiles`` is :func:`latched_qos` (reliable,
+``transient_local``, keep the last 1, as tf2's static broadcaster and Nav2's costmap
+publishers offer it), which ``ros2 bag play`` takes as the topic's QoS. Every other rosbag2
+topic records reliable, volatile, keep last 100.
 
 A bag that fails while it is written is removed, so a bag on disk is always complete.
 """
@@ -37,17 +38,20 @@ __all__ = ["BagWriter", "latched_qos", "ros1_typestore", "ros2_typestore"]
 
 _log = logging.getLogger(__name__)
 
-# the oldest rosbag2 metadata version rosbags writes: read by the most releases
-ROS2_VERSION: Final = 8
+# rosbag2 metadata version 9: offered QoS and each type's RIHS01 hash, as Jazzy and later
+# record them (``ros2 bag play`` offers each topic with its recorded QoS)
+ROS2_VERSION: Final = 9
 _DTYPES = {"bool": np.bool_, "byte": np.uint8, "char": np.uint8}
 TF_MESSAGE_MSG: Final = "geometry_msgs/TransformStamped[] transforms\n"
 """Definition of ``tf2_msgs/TFMessage`` (ROS 1 md5 ``94810edda583a504dfda3829e70d7eec``)."""
 
 
-def latched_qos() -> Qos:
+def latched_qos(latched: bool = True) -> Qos:
     """The rosbag2 QoS of a latched topic: reliable, transient_local, keep last 1.
 
-    Durations 0 mean "unspecified" (no deadline, lifespan or lease).
+    With ``latched=False``, the QoS of the other topics (``/tf``): reliable, volatile, keep
+    last 100, as tf2's broadcaster offers it. Durations 0 mean "unspecified" (no deadline,
+    lifespan or lease).
     """
     from rosbags.interfaces import (
         Qos,
@@ -61,9 +65,9 @@ def latched_qos() -> Qos:
     never = QosTime(sec=0, nsec=0)
     return Qos(
         history=QosHistory.KEEP_LAST,
-        depth=1,
+        depth=1 if latched else 100,
         reliability=QosReliability.RELIABLE,
-        durability=QosDurability.TRANSIENT_LOCAL,
+        durability=QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
         deadline=never,
         lifespan=never,
         liveliness=QosLiveliness.AUTOMATIC,
@@ -215,7 +219,7 @@ class BagWriter:
             if self.ros_version == 1:
                 extra: dict[str, Any] = {"latching": 1} if latched else {}
             else:
-                extra = {"offered_qos_profiles": [latched_qos()]} if latched else {}
+                extra = {"offered_qos_profiles": [latched_qos(latched)]}
             connection = self._writer.add_connection(topic, msgtype, typestore=self._store, **extra)
             self._connections[topic] = (msgtype, latched, connection)
         known, was_latched, connection = self._connections[topic]

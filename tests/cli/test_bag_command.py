@@ -285,8 +285,31 @@ def test_ros2_output_read_with_the_mcap_reader(converted, frames, models):
         _check_grid(msg, grids[i], sb.stamp(i))
     # the static TF: latched as tf2's static broadcaster offers it, the mounting as used
     (qos,) = yaml.safe_load(channels[TOPICS["tf_static"]].metadata["offered_qos_profiles"])
-    assert (qos["durability"], qos["reliability"], qos["history"], qos["depth"]) == (1, 1, 1, 1)
-    assert channels[TOPICS["tf"]].metadata["offered_qos_profiles"] == ""
+    assert (qos["durability"], qos["reliability"], qos["history"], qos["depth"]) == (
+        "transient_local",
+        "reliable",
+        "keep_last",
+        1,
+    )
+    (tf_qos,) = yaml.safe_load(channels[TOPICS["tf"]].metadata["offered_qos_profiles"])
+    assert (tf_qos["durability"], tf_qos["reliability"], tf_qos["depth"]) == (
+        "volatile",
+        "reliable",
+        100,
+    )
+    # the grids: as Nav2 publishes its costmaps, so that a replay feeds its static layer
+    for role in ("costmap", "costmap_raw", "fused", "overlay", "info"):
+        (qos,) = yaml.safe_load(channels[TOPICS[role]].metadata["offered_qos_profiles"])
+        assert (qos["durability"], qos["reliability"], qos["depth"]) == (
+            "transient_local",
+            "reliable",
+            1,
+        ), role
+    # rosbag2 metadata version 9, every topic with its type hash
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9
+    for entry in info["topics_with_message_count"]:
+        assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_"), entry
     edges, base_from_optical = _input_mounting()
     ((log_time, static),) = tfs[TOPICS["tf_static"]]
     assert log_time == sb.stamp_ns(sb.stamp(0)) + 1_000_000

@@ -109,7 +109,8 @@ def test_frame_messages_in_order_with_motion_and_a_plan(costmap):
     assert [m.topic for m in out] == [
         TOPICS[k] for k in ("tf", "costmap", "costmap_raw", "fused", "plan", "overlay")
     ]
-    assert not any(m.latched for m in out)
+    # everything but /tf latched: reliable, transient_local, depth 1, as Nav2's costmaps
+    assert [m.latched for m in out] == [False, True, True, True, True, True]
     tf, grid, _, window, path, image = (m.data for m in out)
     ((edge,),) = [tf["transforms"]]
     assert (edge["header"]["frame_id"], edge["child_frame_id"]) == ("odom", "base_footprint")
@@ -144,6 +145,6 @@ def test_start_messages_latch_the_mounting_and_carry_the_settings():
         TOPICS["info"],
         STRING,
         {"data": '{"a": 1}'},
-        False,
+        True,
     )
     assert [m.topic for m in start_messages([], (3, 4), "{}")] == [TOPICS["info"]]

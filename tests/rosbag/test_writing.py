@@ -152,7 +152,9 @@ def test_a_latched_topic_is_recorded_latched(tmp_path, name):
         (qos,) = ext["/tf_static"].offered_qos_profiles
         assert qos.durability == QosDurability.TRANSIENT_LOCAL
         assert qos.reliability == QosReliability.RELIABLE and qos.depth == 1
-        assert ext["/tf"].offered_qos_profiles == []
+        (tf_qos,) = ext["/tf"].offered_qos_profiles
+        assert tf_qos.durability == QosDurability.VOLATILE and tf_qos.depth == 100
+        assert tf_qos.reliability == QosReliability.RELIABLE
     (edge,) = msg.transforms
     assert (edge.header.frame_id, edge.child_frame_id) == ("base_link", "cam")
     assert edge.transform.translation.z == 1.3 and edge.transform.rotation.w == 1.0
