@@ -271,3 +271,51 @@ def test_inscribed_mask_excludes_lethal_cells():
     expected = (_brute_distance((5, 6), [(2, 2)]) <= 0.15) & ~cm.lethal
     np.testing.assert_array_equal(mask, expected)
     assert mask.sum() == 8
+
+
+def _kilted():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).with_name("nav2_inflation_layer.py")
+    spec = importlib.util.spec_from_file_location("nav2_inflation_layer", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.nav2_inflate
+
+
+def test_export_against_nav2_kilted_brushfire_differs_only_where_it_takes_a_farther_source():
+    """Nav2's brushfire gives each cell the cost of the lethal cell whose chain reached it
+    first; sevnav takes the exact nearest. They agree cell for cell except at the few cells
+    where the first chain came from a farther lethal cell: there sevnav's cost is higher
+    (a ring cost, or 253 where Nav2 has a lower ring cost or keeps an unknown cell 255)."""
+    nav2_inflate = _kilted()
+    rng = np.random.default_rng(3)
+    shape = (60, 80)
+    differing = total = 0
+    for _ in range(3):
+        cost = rng.random(shape).astype(np.float32)
+        cost[rng.random(shape) < 0.15] = np.nan
+        lethal = rng.random(shape) < 0.02
+        lethal[20:24, 30:50] = True
+        cost[lethal] = 1.0
+        cm = Costmap(cost, lethal, RES, (0.0, -3.0), "base_link")
+        for r, rmax, k in [(0.0, 0.55, 10.0), (0.3, 0.55, 10.0), (0.25, 1.0, 3.0)]:
+            ours = to_nav2_costmap(
+                inflate(cm, inscribed_radius=r, inflation_radius=rmax, cost_scaling_factor=k),
+                inscribed=inscribed_mask(cm, r),
+            )
+            theirs = nav2_inflate(to_nav2_costmap(cm), RES, r, rmax, k)
+            d = ours != theirs
+            differing += int(d.sum())
+            total += d.size
+            assert (ours[d] > np.where(theirs[d] == 255, 0, theirs[d])).all()
+            exact = inflation_cost(
+                lethal_distance(lethal, RES),
+                inscribed_radius=r,
+                inflation_radius=rmax,
+                cost_scaling_factor=k,
+                resolution=RES,
+            )
+            assert (ours[d] == exact[d]).all()  # sevnav: the exact nearest lethal cell
+    assert 0 < differing < 1e-3 * total
