@@ -132,8 +132,17 @@ def _info(receiver):
 
 @pytest.fixture(scope="module")
 def live(files, env):
-    """A running node and a receiver; the node is stopped with SIGINT at the end."""
-    node = _sevnav("ros2", "run", "--weights", str(files["model"]), *MOUNT, env=env)
+    """A running node and a receiver; the node is stopped with SIGINT at the end.
+
+    The pitch comes from a ROS parameters file (an integer for a float parameter, as users
+    write it), the height from the command line: the grids equal ``sevnav bag``'s with both.
+    """
+    params = files["root"] / "params.yaml"
+    params.write_text("sevnav:\n  ros__parameters:\n    pitch_deg: 8\n")
+    ros_args = ["--ros-args", "--params-file", str(params)]
+    node = _sevnav(
+        "ros2", "run", "--weights", str(files["model"]), "--height", "1.3", *ros_args, env=env
+    )
     try:
         receiver = Receiver()
         receiver.spin(30, until=lambda: receiver.got["/sevnav/info"])
@@ -159,7 +168,7 @@ def _play(files, env, *extra):
 
 def test_player_node_receiver_equal_to_sevnav_bag(live, files, env, expected):
     node, receiver = live
-    player = _play(files, env)
+    player = _play(files, env, "--rate", "0.3")  # 3 Hz: no frame replaced on a loaded machine
     receiver.spin(40, until=lambda: len(receiver.got["/sevnav/costmap"]) >= N)
     _, err = player.communicate(timeout=20)
     assert player.returncode == 0, err
