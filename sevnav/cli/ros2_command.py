@@ -174,7 +174,7 @@ def _config(args: argparse.Namespace) -> LiveConfig:
 def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
     from dataclasses import asdict, replace
 
-    from sevnav.cli.viz import draw_plan
+    from sevnav.cli.viz import frame_overlay
     from sevnav.perception.runtime import configure_runtime
     from sevnav.ros2 import context as ros_context
     from sevnav.ros2.node import LiveNode
@@ -215,17 +215,8 @@ def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
     config = replace(config, settings=settings)
 
     def overlay(image: Any, camera: Any, record: Any) -> Any:
-        h, w = camera.image_size
-        picture = draw_plan(
-            image,
-            record.prediction.levels,
-            camera,
-            record.costmap,
-            start=stream.start,
-            goal=None,
-            waypoints=record.waypoints,
-        )
-        return picture[:h, :w]
+        levels, costmap = record.prediction.levels, record.costmap
+        return frame_overlay(image, levels, camera, costmap, waypoints=record.waypoints)
 
     live = LiveNode(node, stream, config, None if args.no_overlay else overlay)
     _log.info(
