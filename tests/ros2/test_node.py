@@ -65,20 +65,27 @@ def files(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def expected(files):
-    """``sevnav bag``'s costmaps of the same frames: stamp -> (frame id, int8 cells)."""
+    """``sevnav bag``'s costmaps and overlays of the same frames, by stamp.
+
+    Returns ``({stamp: (frame id, int8 cells)}, {stamp: uint8 overlay pixels})``.
+    """
     out = files["root"] / "out"
     args = ["bag", str(files["bag"]), "--out", str(out), "--weights", str(files["model"])]
     code = main([*args, *MOUNT])
     assert code == 0
-    grids = {}
+    grids, overlays = {}, {}
     with AnyReader([out]) as reader:
-        conns = [c for c in reader.connections if c.topic == "/sevnav/costmap"]
+        topics = ("/sevnav/costmap", "/sevnav/overlay")
+        conns = [c for c in reader.connections if c.topic in topics]
         for c, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, c.msgtype)
             key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-            grids[key] = (msg.header.frame_id, np.asarray(msg.data, np.int8).copy())
-    assert len(grids) == N
-    return grids
+            if c.topic == "/sevnav/overlay":
+                overlays[key] = np.asarray(msg.data, np.uint8).copy()
+            else:
+                grids[key] = (msg.header.frame_id, np.asarray(msg.data, np.int8).copy())
+    assert len(grids) == len(overlays) == N
+    return grids, overlays
 
 
 def _sevnav(*args, env):
@@ -105,6 +112,7 @@ class Receiver:
         self.subscribe("/sevnav/costmap", "nav_msgs/msg/OccupancyGrid")
         self.subscribe("/sevnav/fused_costmap", "nav_msgs/msg/OccupancyGrid")
         self.subscribe("/sevnav/info", "std_msgs/msg/String")
+        self.subscribe("/sevnav/overlay", "sensor_msgs/msg/Image")
         self._classes = message_class
         self._qos = grid_qos
 
@@ -169,23 +177,37 @@ def _play(files, env, *extra):
 def test_player_node_receiver_equal_to_sevnav_bag(live, files, env, expected):
     node, receiver = live
     player = _play(files, env, "--rate", "0.3")  # 3 Hz: no frame replaced on a loaded machine
-    receiver.spin(40, until=lambda: len(receiver.got["/sevnav/costmap"]) >= N)
+    got = receiver.got
+    receiver.spin(40, until=lambda: len(got["/sevnav/costmap"]) == len(got["/sevnav/overlay"]) == N)
     _, err = player.communicate(timeout=20)
     assert player.returncode == 0, err
+    expected_grids, expected_overlays = expected
     grids = receiver.got["/sevnav/costmap"]
     stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in grids]
-    assert stamps == sorted(expected)  # every frame, in order, each with its image's stamp
+    assert stamps == sorted(expected_grids)  # every frame, in order, with its image's stamp
     for msg, stamp in zip(grids, stamps, strict=True):
-        frame_id, cells = expected[stamp]
+        frame_id, cells = expected_grids[stamp]
         assert type(msg).__name__ == "OccupancyGrid"
         assert msg.header.frame_id == frame_id == "base_link"
         np.testing.assert_array_equal(np.asarray(msg.data, np.int8), cells)
     fused = receiver.got["/sevnav/fused_costmap"]
     assert fused and all(m.header.frame_id == "odom" for m in fused)
-    assert {(m.header.stamp.sec, m.header.stamp.nanosec) for m in fused} <= set(expected)
+    assert {(m.header.stamp.sec, m.header.stamp.nanosec) for m in fused} <= set(expected_grids)
+    overlays = receiver.got["/sevnav/overlay"]
+    assert len(overlays) == N
+    for msg in overlays:
+        assert (msg.header.frame_id, msg.encoding, msg.width, msg.height) == (
+            "cam_optical",
+            "rgb8",
+            sb.SIZE[1],
+            sb.SIZE[0],
+        )
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        np.testing.assert_array_equal(np.asarray(msg.data, np.uint8), expected_overlays[stamp])
 
 
 def test_grids_are_reliable_transient_local_depth_1_and_late_joiners_get_them(live, expected):
+    expected, _ = expected
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
     _, receiver = live
