@@ -236,10 +236,6 @@ def _play(args: argparse.Namespace, context: Any, node: Any) -> int:
     from sevnav.ros2.player import play
     from sevnav.rosbag import BagReader
 
-    if not args.rate > 0:
-        raise InputError(f"--rate must be > 0, got {args.rate}")
-    if not args.input.exists():
-        raise FileNotFoundError(f"bag not found: {args.input}")
     with BagReader(args.input) as bag:
         sent = play(
             node, bag, rate=args.rate, loop=args.loop, restamp=args.restamp, running=context.ok
@@ -254,6 +250,12 @@ def run(args: argparse.Namespace) -> int:
 
     require_rclpy()
     from sevnav.ros2 import context as ros_context
+
+    if args.ros2_command == "play":  # checked before rclpy starts
+        if not args.rate > 0:
+            raise InputError(f"--rate must be > 0, got {args.rate}")
+        if not args.input.exists():
+            raise FileNotFoundError(f"bag not found: {args.input}")
 
     ros_args = args.ros_args or []
     if ros_args:
