@@ -7,6 +7,7 @@ discovery and a random domain; the node's grids are compared cell for cell with 
 
 import importlib.util
 import json
+import math
 import os
 import random
 import signal
@@ -58,9 +59,14 @@ def files(tmp_path_factory):
     root = tmp_path_factory.mktemp("ros2")
     torch.manual_seed(0)
     model = save_model(root / "tiny.pt", build_segnet(3, width=0.125), input_size=(32, 64))
+    preferable = build_segnet(3, width=0.125)
+    with torch.no_grad():  # every pixel preferable: any goal on the grid is reachable
+        preferable.classifier.weight.zero_()
+        preferable.classifier.bias.copy_(torch.tensor([-2.0, 0.0, 2.0]))
+    flat = save_model(root / "flat.pt", preferable, input_size=(32, 64))
     spec = sb.BagSpec(n=N, image_topic="/camera/image_raw", tf_static=False)
     bag = sb.write_bag(root / "in", spec)
-    return {"root": root, "model": model, "bag": bag}
+    return {"root": root, "model": model, "flat": flat, "bag": bag}
 
 
 @pytest.fixture(scope="module")
@@ -276,3 +282,45 @@ def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
     assert node.returncode == 2
     lines = [x for x in err.splitlines() if x.startswith("sevnav ros2")]
     assert len(lines) == 1 and message in lines[0], err
+
+
+def test_plan_reaches_the_goal_sent_as_a_pose_stamped(files, env):
+    node = _sevnav(
+        "ros2",
+        "run",
+        "--weights",
+        str(files["flat"]),
+        *MOUNT,
+        "--plan",
+        "--planner",
+        "grid",
+        "--odom-topic",
+        "",
+        env=env,
+    )
+    receiver = Receiver()
+    try:
+        receiver.subscribe("/sevnav/plan", "nav_msgs/msg/Path")
+        goal_type = receiver._classes("geometry_msgs/msg/PoseStamped")
+        goals = receiver.node.create_publisher(goal_type, "/goal_pose", 1)
+        receiver.spin(30, until=lambda: goals.get_subscription_count() > 0)
+        goal = goal_type()
+        goal.header.frame_id = "base_link"
+        goal.pose.position.x, goal.pose.position.y = 7.05, -1.25
+        goal.pose.orientation.w = 1.0
+        goals.publish(goal)
+        receiver.spin(1.0)
+        player = _play(files, env, "--rate", "0.3")
+        plans = receiver.got["/sevnav/plan"]
+        receiver.spin(40, until=lambda: len(plans) >= N)
+        _, err = player.communicate(timeout=20)
+        assert player.returncode == 0, err
+        assert len(plans) == N
+        for path in plans:
+            assert path.header.frame_id == "base_link" and path.poses
+            end = path.poses[-1].pose.position
+            assert math.hypot(end.x - 7.05, end.y + 1.25) < 0.1
+    finally:
+        receiver.close()
+        node.send_signal(signal.SIGINT)
+        node.communicate(timeout=10)
