@@ -324,3 +324,68 @@ def test_plan_reaches_the_goal_sent_as_a_pose_stamped(files, env):
         receiver.close()
         node.send_signal(signal.SIGINT)
         node.communicate(timeout=10)
+
+
+def _image(receiver, stamp_sec, encoding="rgb8", size=sb.SIZE, data=None):
+    msg = receiver._classes("sensor_msgs/msg/Image")()
+    msg.header.stamp.sec, msg.header.frame_id = stamp_sec, "cam_optical"
+    msg.height, msg.width, msg.encoding = size[0], size[1], encoding
+    msg.step = size[1] * 3
+    msg.data = bytes(size[0] * size[1] * 3) if data is None else data
+    return msg
+
+
+def test_waits_for_camera_info_then_skips_and_counts_bad_frames(files, env):
+    node = _sevnav(
+        "ros2",
+        "run",
+        "--weights",
+        str(files["model"]),
+        *MOUNT,
+        "--status-period",
+        "0.5",
+        "--odom-topic",
+        "",
+        env=env,
+    )
+    receiver = Receiver()
+    try:
+        images = receiver.node.create_publisher(
+            receiver._classes("sensor_msgs/msg/Image"), "/camera/image_raw", 1
+        )
+        receiver.spin(30, until=lambda: images.get_subscription_count() > 0)
+        images.publish(_image(receiver, 1))  # no CameraInfo yet: waits, says so, skips
+        receiver.spin(1.5)
+        assert _info(receiver)["frames"]["waiting"] == 1
+        infos = receiver.node.create_publisher(
+            receiver._classes("sensor_msgs/msg/CameraInfo"), "/camera/camera_info", 1
+        )
+        cam = sb.known_camera()
+        info = receiver._classes("sensor_msgs/msg/CameraInfo")()
+        info.height, info.width, info.distortion_model = *cam.image_size, "plumb_bob"
+        info.k = cam.K.ravel()
+        info.p = np.hstack([cam.K, np.zeros((3, 1))]).ravel()
+        receiver.spin(5, until=lambda: infos.get_subscription_count() > 0)
+        infos.publish(info)
+        receiver.spin(0.5)
+        bad = [
+            _image(receiver, 2, encoding="32FC1"),  # no camera frame
+            _image(receiver, 3, data=bytes(10)),  # corrupt: too short
+            _image(receiver, 4, size=(24, 40)),  # not the calibrated size
+        ]
+        for msg in bad:
+            images.publish(msg)
+            receiver.spin(0.5)
+        images.publish(_image(receiver, 5))  # a good frame still goes through
+        receiver.spin(10, until=lambda: receiver.got["/sevnav/costmap"])
+        receiver.spin(1.5)
+        frames = _info(receiver)["frames"]
+        assert (frames["bad"], frames["processed"]) == (3, 1)
+        assert receiver.got["/sevnav/costmap"][-1].header.stamp.sec == 5
+    finally:
+        receiver.close()
+        node.send_signal(signal.SIGINT)
+        _, err = node.communicate(timeout=10)
+    assert node.returncode == 0
+    assert "waiting for sensor_msgs/CameraInfo on /camera/camera_info" in err
+    assert "32FC1" in err
