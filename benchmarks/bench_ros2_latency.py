@@ -48,6 +48,7 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=10.0, help="frames per second")
     parser.add_argument("--plan", action="store_true", help="node plans with --planner grid")
     parser.add_argument("--warmup", type=float, default=5.0, help="[s] not counted")
+    parser.add_argument("--threads", type=int, default=1, help="the node's torch threads")
     parser.add_argument("--rss-every", type=float, default=10.0, help="[s] between RSS samples")
     args = parser.parse_args()
 
@@ -63,7 +64,7 @@ def main() -> int:
     h, w = 540, 960
     camera, image = _frame((h, w))
     cmd = [sys.executable, "-m", "sevnav.cli.main", "ros2", "run", "--height", "1.2"]
-    cmd += ["--pitch", "5", "--odom-topic", "", "--no-overlay"]
+    cmd += ["--pitch", "5", "--odom-topic", "", "--no-overlay", "--threads", str(args.threads)]
     if args.plan:
         cmd += ["--plan", "--planner", "grid"]
     node_proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
@@ -138,6 +139,7 @@ def main() -> int:
         "rate_hz": args.rate,
         "image": f"{w}x{h} rgb8",
         "plan": "grid" if args.plan else None,
+        "threads": args.threads,
         "node_rss_mib": rss_mib,
     }
     print(json.dumps(result))

@@ -79,6 +79,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-overlay", action="store_true", help="never draw /sevnav/overlay")
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads of the model (default 1)")
     p.add_argument("--status-period", type=float, default=5.0, help="[s] between status logs")
     add_sampling_arguments(p)
     add_cost_model_arguments(p)
@@ -138,6 +139,8 @@ def _check(args: argparse.Namespace) -> None:
         raise InputError(f"--image-topic must be an absolute topic name, got {args.image_topic!r}")
     if args.image_qos not in ("auto", "sensor_data", "reliable"):
         raise InputError(f"image_qos must be auto, sensor_data or reliable, got {args.image_qos!r}")
+    if args.threads < 1:
+        raise InputError(f"--threads must be >= 1, got {args.threads}")
     if not args.status_period > 0:
         raise InputError(f"--status-period must be > 0 s, got {args.status_period}")
 
@@ -187,7 +190,7 @@ def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
     _apply(args, values, kinds)
     _check(args)
     config = _config(args)
-    configure_runtime(threads=1)
+    configure_runtime(threads=args.threads)
     from sevnav.perception import Segmenter
 
     segmenter = Segmenter.load(args.weights)
