@@ -111,6 +111,8 @@ class LiveNode:
         self._stop = threading.Event()
         self._intrinsics: Intrinsics | None = None
         self._info_error: str | None = None
+        self._info_frame = ""
+        self._warm: set[Intrinsics] = set()
         self._goal: tuple[str, tuple[float, float]] | None = None
         self._projectors: dict[tuple[Any, ...], tuple[CameraModel, GroundProjector]] = {}
         self._mounting: Mounting | None = None
@@ -196,6 +198,7 @@ class LiveNode:
             self._info_error = f"{self.config.camera_info_topic}: {exc}"
             return
         self._info_error = None
+        self._info_frame = frame_name(msg.header.frame_id)
         if intrinsics != self._intrinsics:
             _log.info("camera intrinsics from %s", self.config.camera_info_topic)
         self._intrinsics = intrinsics
@@ -218,6 +221,7 @@ class LiveNode:
         while not self._stop.is_set():
             msg = self._slot.take(timeout=0.1)
             if msg is None:
+                self._prepare()
                 continue
             try:
                 self._handle(msg)
@@ -229,6 +233,39 @@ class LiveNode:
                     return
                 self.counters.bad += 1
                 _log.exception("frame failed")
+
+    def _mount(self, camera_frame: str) -> None:
+        """Choose the mounting once (the camera frame names its ``/tf_static`` edge)."""
+        if self._mounting is None:
+            c = self.config
+            self._mounting = choose_mounting(
+                TransformTree(),
+                self.stream.base_frame,
+                camera_frame,
+                camera=c.camera if c.camera_has_mounting else None,
+                camera_source=c.camera_source,
+                height=c.height,
+                pitch=c.pitch,
+            )
+
+    def _prepare(self) -> None:
+        """Warm up between frames: the projector and one model pass, once per calibration.
+
+        So that the first frame after the CameraInfo is not the slow one.
+        """
+        intrinsics = self._intrinsics
+        if intrinsics is None and self.config.camera is not None:
+            intrinsics = Intrinsics.of_camera(self.config.camera)
+        if intrinsics is None or intrinsics in self._warm:
+            return
+        self._warm.add(intrinsics)
+        try:
+            self._mount(self._info_frame)
+            self._camera(intrinsics.image_size)
+            h, w = intrinsics.image_size
+            self.stream.segmenter.predict(np.zeros((h, w, 3), np.uint8))
+        except ValueError as exc:  # the frames will say it again
+            _log.debug("warm-up: %s", exc)
 
     def _log_bad(self, text: str) -> None:
         now = time.monotonic()
@@ -275,26 +312,14 @@ class LiveNode:
             image = decode_compressed_image(msg) if self._compressed else decode_image(msg)
         except ValueError as exc:
             raise ValueError(f"{self.config.image_topic}: {exc}") from None
-        if self._mounting is None:
-            c = self.config
-            self._mounting = choose_mounting(
-                TransformTree(),
-                self.stream.base_frame,
-                camera_frame,
-                camera=c.camera if c.camera_has_mounting else None,
-                camera_source=c.camera_source,
-                height=c.height,
-                pitch=c.pitch,
-            )
+        self._mount(camera_frame)
         chosen = self._camera(image.shape[:2])
         if chosen is None:
             self.counters.waiting += 1
             return
         camera, projector = chosen
         pose = self.odometry.at(stamp_ns(header.stamp)) if self.config.odom_topic else None
-        record = self.stream.process(
-            image, camera, projector, pose=pose, goal=self._goal_in_base(pose)
-        )
+        record = self._process(image, camera, projector, pose)
         if not self._started:
             settings = self._settings()
             for message in start_messages(self._mounting.edges, stamp, json.dumps(settings)):
@@ -314,6 +339,39 @@ class LiveNode:
             self._publish(message)
         self.counters.processed += 1
         self.counters.no_path += record.planned and record.path is None
+
+    def _process(
+        self,
+        image: NDArray[np.uint8],
+        camera: CameraModel,
+        projector: GroundProjector,
+        pose: tuple[float, float, float] | None,
+    ) -> FrameRecord:
+        """The frame's record; a goal that cannot be planned to is dropped (the default rule).
+
+        Perception runs once here, as in ``sevnav bag`` (:func:`sevnav.stream.predict_ahead`),
+        and the record is built from that prediction.
+        """
+        stream = self.stream
+        samples = stream.samples
+        segmenter = stream.segmenter
+        prediction = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
+        goal = self._goal_in_base(pose) if stream.plan is not None else None
+        try:
+            return stream.process(
+                image, camera, projector, prediction=prediction, pose=pose, goal=goal
+            )
+        except ValueError as exc:
+            if goal is None:
+                raise
+            _log.warning(
+                "goal (%.2f, %.2f) m in the base frame dropped (%s): the default goal rule "
+                "applies until the next goal",
+                *goal,
+                exc,
+            )
+            self._goal = None
+            return stream.process(image, camera, projector, prediction=prediction, pose=pose)
 
     # -- publishing ---------------------------------------------------------------------------
 

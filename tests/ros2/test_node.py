@@ -102,7 +102,7 @@ def _sevnav(*args, env):
 class Receiver:
     """Subscriptions to the node's outputs in this process (its own rclpy context)."""
 
-    def __init__(self):
+    def __init__(self, domain=None):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -110,7 +110,7 @@ class Receiver:
         from sevnav.ros2.convert import grid_qos, message_class
 
         self.context = Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=None if domain is None else int(domain))
         self.node = rclpy.create_node("receiver", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -173,6 +173,12 @@ def live(files, env):
                 node.wait()
         node.stdout.close()
         node.stderr.close()
+
+
+def _own_domain(env):
+    """``env`` with a domain of its own: a test's node unseen by the module's running node."""
+    taken = int(env["ROS_DOMAIN_ID"])
+    return {**env, "ROS_DOMAIN_ID": str(random.choice([d for d in range(1, 101) if d != taken]))}
 
 
 def _play(files, env, *extra):
@@ -253,6 +259,7 @@ def test_a_burst_drops_waiting_frames_and_counts_them(live, files, env):
 
 
 def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
+    env = _own_domain(env)
     for sig in (signal.SIGINT, signal.SIGTERM):
         node = _sevnav("ros2", "run", "--weights", str(files["model"]), *MOUNT, env=env)
         deadline = time.monotonic() + 30
@@ -276,6 +283,7 @@ def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
     ],
 )
 def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
+    env = _own_domain(env)
     mount = MOUNT if args else []
     node = _sevnav("ros2", "run", "--weights", str(files["model"]), *mount, *args, env=env)
     _, err = node.communicate(timeout=60)
@@ -285,6 +293,7 @@ def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
 
 
 def test_plan_reaches_the_goal_sent_as_a_pose_stamped(files, env):
+    env = _own_domain(env)
     node = _sevnav(
         "ros2",
         "run",
@@ -298,7 +307,7 @@ def test_plan_reaches_the_goal_sent_as_a_pose_stamped(files, env):
         "",
         env=env,
     )
-    receiver = Receiver()
+    receiver = Receiver(env["ROS_DOMAIN_ID"])
     try:
         receiver.subscribe("/sevnav/plan", "nav_msgs/msg/Path")
         goal_type = receiver._classes("geometry_msgs/msg/PoseStamped")
@@ -310,8 +319,11 @@ def test_plan_reaches_the_goal_sent_as_a_pose_stamped(files, env):
         goal.pose.orientation.w = 1.0
         goals.publish(goal)
         receiver.spin(1.0)
-        player = _play(files, env, "--rate", "0.3")
         plans = receiver.got["/sevnav/plan"]
+        _play(files, env, "--rate", "0.3").communicate(timeout=30)  # CameraInfo and warm-up
+        receiver.spin(2.0)
+        plans.clear()
+        player = _play(files, env, "--rate", "0.3")
         receiver.spin(40, until=lambda: len(plans) >= N)
         _, err = player.communicate(timeout=20)
         assert player.returncode == 0, err
@@ -320,6 +332,18 @@ def test_plan_reaches_the_goal_sent_as_a_pose_stamped(files, env):
             assert path.header.frame_id == "base_link" and path.poses
             end = path.poses[-1].pose.position
             assert math.hypot(end.x - 7.05, end.y + 1.25) < 0.1
+        goal.pose.position.x = 50.0  # outside the grid: dropped, the default goal rule plans
+        goals.publish(goal)
+        receiver.spin(1.0)
+        plans.clear()
+        player = _play(files, env, "--rate", "0.3")
+        receiver.spin(40, until=lambda: len(plans) >= N)
+        _, err = player.communicate(timeout=20)
+        assert player.returncode == 0, err
+        assert len(plans) == N
+        for path in plans:  # the default goal rule: a path on the grid (x < 20 m)
+            assert path.header.frame_id == "base_link" and path.poses
+            assert path.poses[-1].pose.position.x < 20.0
     finally:
         receiver.close()
         node.send_signal(signal.SIGINT)
@@ -336,6 +360,7 @@ def _image(receiver, stamp_sec, encoding="rgb8", size=sb.SIZE, data=None):
 
 
 def test_waits_for_camera_info_then_skips_and_counts_bad_frames(files, env):
+    env = _own_domain(env)
     node = _sevnav(
         "ros2",
         "run",
@@ -348,15 +373,19 @@ def test_waits_for_camera_info_then_skips_and_counts_bad_frames(files, env):
         "",
         env=env,
     )
-    receiver = Receiver()
+    receiver = Receiver(env["ROS_DOMAIN_ID"])
     try:
         images = receiver.node.create_publisher(
             receiver._classes("sensor_msgs/msg/Image"), "/camera/image_raw", 1
         )
         receiver.spin(30, until=lambda: images.get_subscription_count() > 0)
-        images.publish(_image(receiver, 1))  # no CameraInfo yet: waits, says so, skips
-        receiver.spin(1.5)
-        assert _info(receiver)["frames"]["waiting"] == 1
+        for _ in range(20):  # no CameraInfo yet: waits, says so, skips (until matched)
+            images.publish(_image(receiver, 1))
+            receiver.spin(0.6)
+            if _info(receiver)["frames"]["waiting"]:
+                break
+        waiting = _info(receiver)["frames"]["waiting"]
+        assert waiting >= 1
         infos = receiver.node.create_publisher(
             receiver._classes("sensor_msgs/msg/CameraInfo"), "/camera/camera_info", 1
         )
@@ -380,7 +409,7 @@ def test_waits_for_camera_info_then_skips_and_counts_bad_frames(files, env):
         receiver.spin(10, until=lambda: receiver.got["/sevnav/costmap"])
         receiver.spin(1.5)
         frames = _info(receiver)["frames"]
-        assert (frames["bad"], frames["processed"]) == (3, 1)
+        assert (frames["bad"], frames["processed"], frames["waiting"]) == (3, 1, waiting)
         assert receiver.got["/sevnav/costmap"][-1].header.stamp.sec == 5
     finally:
         receiver.close()
