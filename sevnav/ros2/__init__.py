@@ -6,8 +6,10 @@ this package: :func:`require_rclpy` says, as an input error, how to install it.
 
 Modules: :mod:`~sevnav.ros2.convert` (message fields -> rclpy messages, QoS profiles),
 :mod:`~sevnav.ros2.frames` (the latest-frame slot, odometry, counters),
-:mod:`~sevnav.ros2.context` (start-up, parameters, shutdown), :mod:`~sevnav.ros2.node`
-(:class:`~sevnav.ros2.node.LiveNode`), :mod:`~sevnav.ros2.player` (the player).
+:mod:`~sevnav.ros2.context` (start-up, parameters, shutdown), :mod:`~sevnav.ros2.outputs`
+(publishers), :mod:`~sevnav.ros2.camera` (calibration, mounting, projectors),
+:mod:`~sevnav.ros2.node` (:class:`~sevnav.ros2.node.LiveNode`), :mod:`~sevnav.ros2.player`
+(the player).
 """
 
 from __future__ import annotations

@@ -31,14 +31,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sevnav.costmap import CameraModel, GroundProjector
-from sevnav.ros2.convert import grid_qos, message_class, sensor_qos, to_message
+from sevnav.ros2.camera import LiveCamera
+from sevnav.ros2.convert import message_class, sensor_qos
 from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer
+from sevnav.ros2.outputs import Outputs
 from sevnav.rosbag.images import decode_compressed_image, decode_image
-from sevnav.rosbag.messages import TOPICS, Message, frame_messages, start_messages
-from sevnav.rosbag.mounting import Mounting, choose_mounting
-from sevnav.rosbag.sources import Intrinsics
+from sevnav.rosbag.messages import TOPICS, frame_messages, start_messages
 from sevnav.rosbag.transforms import (
-    TransformTree,
     frame_name,
     matrix_from_transform,
     planar_pose,
@@ -109,15 +108,9 @@ class LiveNode:
         self.odometry = OdometryBuffer()
         self._slot: LatestSlot[Any] = LatestSlot()
         self._stop = threading.Event()
-        self._intrinsics: Intrinsics | None = None
-        self._info_error: str | None = None
-        self._info_frame = ""
-        self._warm: set[Intrinsics] = set()
+        self.camera = LiveCamera(stream, config)
         self._goal: tuple[str, tuple[float, float]] | None = None
-        self._projectors: dict[tuple[Any, ...], tuple[CameraModel, GroundProjector]] = {}
-        self._mounting: Mounting | None = None
-        self._publishers: dict[str, Any] = {}
-        self._missing: set[str] = set()
+        self.outputs = Outputs(node)
         self._started = False
         self._last_bad_log = 0.0
         self._subscribe()
@@ -141,7 +134,7 @@ class LiveNode:
         node.create_subscription(
             message_class("sensor_msgs/msg/CameraInfo"),
             c.camera_info_topic,
-            self._on_camera_info,
+            self.camera.on_camera_info,
             sensor_qos(),
         )
         if c.odom_topic:
@@ -191,18 +184,6 @@ class LiveNode:
         if self._slot.put(msg):
             self.counters.dropped += 1
 
-    def _on_camera_info(self, msg: Any) -> None:
-        try:
-            intrinsics = Intrinsics.from_camera_info(msg, rectified=self.config.rectified)
-        except ValueError as exc:
-            self._info_error = f"{self.config.camera_info_topic}: {exc}"
-            return
-        self._info_error = None
-        self._info_frame = frame_name(msg.header.frame_id)
-        if intrinsics != self._intrinsics:
-            _log.info("camera intrinsics from %s", self.config.camera_info_topic)
-        self._intrinsics = intrinsics
-
     def _on_odometry(self, msg: Any) -> None:
         pose = msg.pose.pose
         matrix = matrix_from_transform(pose.position, pose.orientation)
@@ -221,7 +202,7 @@ class LiveNode:
         while not self._stop.is_set():
             msg = self._slot.take(timeout=0.1)
             if msg is None:
-                self._prepare()
+                self.camera.prepare()
                 continue
             try:
                 self._handle(msg)
@@ -234,60 +215,11 @@ class LiveNode:
                 self.counters.bad += 1
                 _log.exception("frame failed")
 
-    def _mount(self, camera_frame: str) -> None:
-        """Choose the mounting once (the camera frame names its ``/tf_static`` edge)."""
-        if self._mounting is None:
-            c = self.config
-            self._mounting = choose_mounting(
-                TransformTree(),
-                self.stream.base_frame,
-                camera_frame,
-                camera=c.camera if c.camera_has_mounting else None,
-                camera_source=c.camera_source,
-                height=c.height,
-                pitch=c.pitch,
-            )
-
-    def _prepare(self) -> None:
-        """Warm up between frames: the projector and one model pass, once per calibration.
-
-        So that the first frame after the CameraInfo is not the slow one.
-        """
-        intrinsics = self._intrinsics
-        if intrinsics is None and self.config.camera is not None:
-            intrinsics = Intrinsics.of_camera(self.config.camera)
-        if intrinsics is None or intrinsics in self._warm:
-            return
-        self._warm.add(intrinsics)
-        try:
-            self._mount(self._info_frame)
-            self._camera(intrinsics.image_size)
-            h, w = intrinsics.image_size
-            self.stream.segmenter.predict(np.zeros((h, w, 3), np.uint8))
-        except ValueError as exc:  # the frames will say it again
-            _log.debug("warm-up: %s", exc)
-
     def _log_bad(self, text: str) -> None:
         now = time.monotonic()
         if now - self._last_bad_log >= 2.0:
             _log.warning("frame skipped: %s (%d skipped so far)", text, self.counters.bad)
             self._last_bad_log = now
-
-    def _camera(self, image_size: tuple[int, int]) -> tuple[CameraModel, GroundProjector] | None:
-        intrinsics = self._intrinsics
-        if intrinsics is None and self.config.camera is not None:
-            intrinsics = Intrinsics.of_camera(self.config.camera)
-        if intrinsics is None or self._mounting is None:
-            return None
-        if intrinsics.image_size != image_size:
-            h, w = image_size
-            ih, iw = intrinsics.image_size
-            raise ValueError(f"image of {w}x{h} px, but the camera's calibration is {iw}x{ih}")
-        key = (intrinsics, image_size)
-        if key not in self._projectors:
-            camera = intrinsics.camera(self._mounting.base_from_optical, image_size)
-            self._projectors[key] = (camera, self.stream.projector(camera))
-        return self._projectors[key]
 
     def _goal_in_base(self, pose: tuple[float, float, float] | None) -> tuple[float, float] | None:
         if self._goal is None:
@@ -312,8 +244,8 @@ class LiveNode:
             image = decode_compressed_image(msg) if self._compressed else decode_image(msg)
         except ValueError as exc:
             raise ValueError(f"{self.config.image_topic}: {exc}") from None
-        self._mount(camera_frame)
-        chosen = self._camera(image.shape[:2])
+        self.camera.mount(camera_frame)
+        chosen = self.camera.camera(image.shape[:2])
         if chosen is None:
             self.counters.waiting += 1
             return
@@ -322,11 +254,12 @@ class LiveNode:
         record = self._process(image, camera, projector, pose)
         if not self._started:
             settings = self._settings()
-            for message in start_messages(self._mounting.edges, stamp, json.dumps(settings)):
-                self._publish(message)
+            edges = self.camera.mounting.edges if self.camera.mounting is not None else ()
+            for message in start_messages(edges, stamp, json.dumps(settings)):
+                self.outputs.publish(message)
             self._started = True
         overlay = None
-        if self.overlay is not None and self._subscribers(TOPICS["overlay"]):
+        if self.overlay is not None and self.outputs.subscribers(TOPICS["overlay"]):
             overlay = np.ascontiguousarray(self.overlay(image, camera, record))
         for message in frame_messages(
             record,
@@ -336,7 +269,7 @@ class LiveNode:
             camera_frame=camera_frame,
             raw_costmap=False,
         ):
-            self._publish(message)
+            self.outputs.publish(message)
         self.counters.processed += 1
         self.counters.no_path += record.planned and record.path is None
 
@@ -375,47 +308,22 @@ class LiveNode:
 
     # -- publishing ---------------------------------------------------------------------------
 
-    def _subscribers(self, topic: str) -> int:
-        publisher = self._publishers.get(topic)
-        if publisher is None:
-            return 1  # not created yet: create it, then ask
-        return int(publisher.get_subscription_count())
-
-    def _publisher(self, message: Message) -> Any:
-        if message.topic in self._publishers:
-            return self._publishers[message.topic]
-        try:
-            cls = message_class(message.msgtype)
-        except ImportError:
-            if message.topic not in self._missing:
-                _log.warning("%s: %s is not installed: not published", *message[:2])
-                self._missing.add(message.topic)
-            return None
-        qos = grid_qos() if message.latched else 100  # /tf: as tf2's broadcaster
-        publisher = self.node.create_publisher(cls, message.topic, qos)
-        self._publishers[message.topic] = publisher
-        return publisher
-
-    def _publish(self, message: Message) -> None:
-        publisher = self._publisher(message)
-        if publisher is not None:
-            publisher.publish(to_message(publisher.msg_type, message.data))
-
     def _settings(self) -> dict[str, Any]:
-        mounting = self._mounting.source if self._mounting is not None else None
-        return {**self.config.settings, "mounting": mounting, "frames": self.counters.as_dict()}
+        mounting = self.camera.mounting
+        source = mounting.source if mounting is not None else None
+        return {**self.config.settings, "mounting": source, "frames": self.counters.as_dict()}
 
     def _publish_info(self) -> None:
         now = self.node.get_clock().now().seconds_nanoseconds()
         for message in start_messages([], now, json.dumps(self._settings())):
-            self._publish(message)
+            self.outputs.publish(message)
 
     def _status(self) -> None:
         c = self.counters
         if c.received == 0:
             _log.info("waiting for images on %s", self.config.image_topic)
-        elif self._intrinsics is None and self.config.camera is None:
-            why = f" ({self._info_error})" if self._info_error else ""
+        elif self.camera.known() is None:
+            why = f" ({self.camera.info_error})" if self.camera.info_error else ""
             _log.info(
                 "waiting for sensor_msgs/CameraInfo on %s%s: %d frames skipped",
                 self.config.camera_info_topic,

@@ -1,0 +1,116 @@
+"""The live node's camera: calibration from CameraInfo, the mounting, one projector per size.
+
+:class:`LiveCamera` keeps the newest ``sensor_msgs/CameraInfo``'s intrinsics (else those of a
+camera file), the mounting chosen once by :func:`sevnav.rosbag.mounting.choose_mounting` (no
+``/tf_static`` live: the file's mounting or ``--height``/``--pitch``), and builds each
+calibration's ground projector once, as ``sevnav bag`` does.
+
+Convention: sizes ``(height, width)`` [px]; intrinsics [px].
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sevnav.costmap import CameraModel, GroundProjector
+from sevnav.rosbag.mounting import Mounting, choose_mounting
+from sevnav.rosbag.sources import Intrinsics
+from sevnav.rosbag.transforms import TransformTree, frame_name
+
+if TYPE_CHECKING:
+    from sevnav.ros2.node import LiveConfig
+    from sevnav.stream import FrameStream
+
+__all__ = ["LiveCamera"]
+
+_log = logging.getLogger(__name__)
+
+
+class LiveCamera:
+    """Calibration, mounting and projectors of the node's camera.
+
+    Args:
+        stream: The per-frame work (its base frame, grid and segmenter).
+        config: The node's configuration (camera file, height, pitch, CameraInfo topic).
+    """
+
+    def __init__(self, stream: FrameStream, config: LiveConfig) -> None:
+        self.stream, self.config = stream, config
+        self.intrinsics: Intrinsics | None = None
+        self.info_error: str | None = None
+        self.mounting: Mounting | None = None
+        self._info_frame = ""
+        self._warm: set[Intrinsics] = set()
+        self._projectors: dict[tuple[Any, ...], tuple[CameraModel, GroundProjector]] = {}
+
+    def on_camera_info(self, msg: Any) -> None:
+        """Take a ``sensor_msgs/CameraInfo`` (an uncalibrated one is remembered as the reason)."""
+        try:
+            intrinsics = Intrinsics.from_camera_info(msg, rectified=self.config.rectified)
+        except ValueError as exc:
+            self.info_error = f"{self.config.camera_info_topic}: {exc}"
+            return
+        self.info_error = None
+        self._info_frame = frame_name(msg.header.frame_id)
+        if intrinsics != self.intrinsics:
+            _log.info("camera intrinsics from %s", self.config.camera_info_topic)
+        self.intrinsics = intrinsics
+
+    def known(self) -> Intrinsics | None:
+        """The CameraInfo's intrinsics, else the camera file's, else None (waiting)."""
+        if self.intrinsics is None and self.config.camera is not None:
+            return Intrinsics.of_camera(self.config.camera)
+        return self.intrinsics
+
+    def mount(self, camera_frame: str) -> None:
+        """Choose the mounting once (the camera frame names its ``/tf_static`` edge)."""
+        if self.mounting is None:
+            c = self.config
+            self.mounting = choose_mounting(
+                TransformTree(),
+                self.stream.base_frame,
+                camera_frame,
+                camera=c.camera if c.camera_has_mounting else None,
+                camera_source=c.camera_source,
+                height=c.height,
+                pitch=c.pitch,
+            )
+
+    def camera(self, image_size: tuple[int, int]) -> tuple[CameraModel, GroundProjector] | None:
+        """``(camera, projector)`` for frames of ``image_size``, or None while waiting.
+
+        Raises:
+            ValueError: The frame's size is not the calibration's.
+        """
+        intrinsics = self.known()
+        if intrinsics is None or self.mounting is None:
+            return None
+        if intrinsics.image_size != image_size:
+            h, w = image_size
+            ih, iw = intrinsics.image_size
+            raise ValueError(f"image of {w}x{h} px, but the camera's calibration is {iw}x{ih}")
+        key = (intrinsics, image_size)
+        if key not in self._projectors:
+            camera = intrinsics.camera(self.mounting.base_from_optical, image_size)
+            self._projectors[key] = (camera, self.stream.projector(camera))
+        return self._projectors[key]
+
+    def prepare(self) -> None:
+        """Warm up between frames: the projector and one model pass, once per calibration.
+
+        So that the first frame after the CameraInfo is not the slow one.
+        """
+        intrinsics = self.known()
+        if intrinsics is None or intrinsics in self._warm:
+            return
+        self._warm.add(intrinsics)
+        try:
+            self.mount(self._info_frame)
+            self.camera(intrinsics.image_size)
+            h, w = intrinsics.image_size
+            self.stream.segmenter.predict(np.zeros((h, w, 3), np.uint8))
+        except ValueError as exc:  # the frames will say it again
+            _log.debug("warm-up: %s", exc)
