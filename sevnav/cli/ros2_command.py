@@ -89,9 +89,17 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``ros2 run`` and ``ros2 play`` subcommands to ``parser``."""
     sub = parser.add_subparsers(dest="ros2_command", metavar="{run,play}", required=True)
-    run_p = sub.add_parser("run", help="the live node", description="the live sevnav node")
+    epilog = (
+        "Every option is also a ROS parameter (--ros-args -p NAME:=VALUE, --params-file): its "
+        "name with _ for -, except --pitch -> pitch_deg and --height -> height_m."
+    )
+    run_p = sub.add_parser(
+        "run", help="the live node", description="the live sevnav node", epilog=epilog
+    )
     _run_arguments(run_p)
     play_p = sub.add_parser("play", help="publish a bag's camera topics live")
+    for p in (run_p, play_p):  # -v after the subcommand too; default: the one before it
+        p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS)
     play_p.add_argument("input", type=Path, metavar="IN", help=".bag, rosbag2 folder or .mcap")
     play_p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
     play_p.add_argument("--loop", action="store_true", help="start over at the end")

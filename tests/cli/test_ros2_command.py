@@ -44,7 +44,7 @@ def test_every_option_is_a_parameter_with_its_type():
     assert defaults["samples"] == 4 and kinds["samples"] is int
     assert defaults["image_topic"] == "/camera/image_raw" and kinds["image_topic"] is str
     assert "ros_args" not in defaults and "help" not in defaults
-    options = {a.dest for a in args._parsers["run"]._actions} - {"help", "ros_args"}
+    options = {a.dest for a in args._parsers["run"]._actions} - {"help", "ros_args", "verbose"}
     names = {ros2_command.PARAMETER_NAMES.get(d, d) for d in options}
     assert names == set(defaults)
 
