@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from sevnav.errors import InputError
@@ -40,6 +41,7 @@ def start(ros_args: list[str], name: str) -> tuple[Any, Any]:
     Raises:
         InputError: Malformed ``--ros-args`` or an unreadable ``--params-file``.
     """
+    _check_ros_args(ros_args)
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -58,6 +60,19 @@ def start(ros_args: list[str], name: str) -> tuple[Any, Any]:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(f"bad --ros-args {' '.join(ros_args[1:])!r}: {first}") from None
     return context, node
+
+
+def _check_ros_args(ros_args: list[str]) -> None:
+    """The mistakes rcl would report with a log line of its own: said here in one line."""
+    for i, flag in enumerate(ros_args):
+        value = ros_args[i + 1] if i + 1 < len(ros_args) else None
+        if flag in ("-p", "--param") and (value is None or ":=" not in value):
+            raise InputError(f"--ros-args {flag} needs NAME:=VALUE, got {value!r}")
+        if flag == "--params-file":
+            if value is None:
+                raise InputError("--ros-args --params-file needs a file")
+            if not Path(value).is_file():
+                raise FileNotFoundError(f"--params-file not found: {value}")
 
 
 def _coerce(name: str, value: Any, kind: type) -> Any:

@@ -280,6 +280,8 @@ def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
         (["--ros-args", "-p", "nonsense:=1"], "unknown ROS parameter nonsense"),
         (["--ros-args", "-p", "planner:=nope"], "unknown planner"),
         ([], "no camera mounting"),
+        (["--ros-args", "--params-file", "missing.yaml"], "--params-file not found: missing.yaml"),
+        (["--ros-args", "-p", "pitch_deg"], "needs NAME:=VALUE"),
     ],
 )
 def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
@@ -288,7 +290,7 @@ def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
     node = _sevnav("ros2", "run", "--weights", str(files["model"]), *mount, *args, env=env)
     _, err = node.communicate(timeout=60)
     assert node.returncode == 2
-    lines = [x for x in err.splitlines() if x.startswith("sevnav ros2")]
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], err
 
 
