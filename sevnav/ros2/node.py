@@ -227,7 +227,9 @@ class LiveNode:
         frame, (gx, gy) = self._goal
         if frame == self.stream.base_frame:
             return gx, gy
-        if frame == self.stream.odom_frame and pose is not None:
+        if frame == self.stream.odom_frame:
+            if pose is None:  # no odometry at this frame: the default goal rule, this frame
+                return None
             x, y, yaw = pose
             dx, dy = gx - x, gy - y
             c, s = np.cos(yaw), np.sin(yaw)
