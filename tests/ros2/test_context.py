@@ -1,0 +1,34 @@
+"""ROS parameters of the command line's options, and the --ros-args checks (no rclpy needed)."""
+
+import pytest
+
+from sevnav.errors import InputError
+from sevnav.ros2.context import _check_ros_args, _coerce
+
+
+def test_parameter_values_are_checked_against_the_options_types():
+    assert _coerce("pitch_deg", 3, float) == 3.0 and isinstance(_coerce("p", 3, float), float)
+    assert _coerce("samples", 4, int) == 4
+    assert _coerce("plan", True, bool) is True
+    assert _coerce("camera", None, str) is None  # unset
+    with pytest.raises(InputError, match="time_limit must be a number, got 'abc'"):
+        _coerce("time_limit", "abc", float)
+    with pytest.raises(InputError, match="samples must be an integer"):
+        _coerce("samples", True, int)  # a bool is no count
+    with pytest.raises(InputError, match="plan must be true or false"):
+        _coerce("plan", 1, bool)
+    with pytest.raises(InputError, match="must be finite"):
+        _coerce("height_m", float("nan"), float)
+
+
+def test_ros_args_mistakes_are_named(tmp_path):
+    params = tmp_path / "p.yaml"
+    params.write_text("sevnav:\n  ros__parameters: {}\n")
+    _check_ros_args(["--ros-args", "-p", "a:=1", "--params-file", str(params)])
+    _check_ros_args([])
+    with pytest.raises(InputError, match="needs NAME:=VALUE, got 'a=1'"):
+        _check_ros_args(["--ros-args", "-p", "a=1"])
+    with pytest.raises(InputError, match="needs NAME:=VALUE, got None"):
+        _check_ros_args(["--ros-args", "-p"])
+    with pytest.raises(FileNotFoundError, match="missing.yaml"):
+        _check_ros_args(["--ros-args", "--params-file", str(tmp_path / "missing.yaml")])
