@@ -137,6 +137,8 @@ class FrameStream:
         base_frame: The costmaps' and the path's frame.
         odom_frame: The fused window's frame.
         start: Where the robot stands in its base frame [m].
+        robot_radius: Robot radius [m] >= 0: with planning, the plan is made on the costmap
+            inflated by it (the record's costmap stays the frame's own).
     """
 
     def __init__(
@@ -152,8 +154,10 @@ class FrameStream:
         base_frame: str = "base_link",
         odom_frame: str = "odom",
         start: tuple[float, float] = START,
+        robot_radius: float = 0.0,
     ) -> None:
         self.segmenter = segmenter
+        self.robot_radius = robot_radius
         self.cost_model = resolve_cost_model(cost_model)
         self.samples, self.caution, self.plan = samples, caution, plan
         self.grid, self.base_frame, self.start = grid, base_frame, start
@@ -227,6 +231,7 @@ class FrameStream:
                 smooth=p.smooth,
                 start=self.start,
                 goal=goal,
+                robot_radius=self.robot_radius,
                 **common,
             )
             prediction, costmap = result.prediction, result.costmap

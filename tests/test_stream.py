@@ -149,3 +149,19 @@ def test_predict_ahead_keeps_order_and_defers_a_read_error():
         for f, _, _, _ in predict_ahead(frames(5, fail_at=3), seg, 1, lambda f: None):
             got.append(f.name)
     assert got == ["f0", "f1", "f2"]  # every frame before the bad one came out first
+
+
+def test_a_robot_radius_keeps_the_plan_off_the_inflated_obstacle():
+    cam = _camera()
+    plan = PlanSettings("grid", 0.25, 0, smooth=False)
+    thin, wide = _stream(plan=plan), _stream(plan=plan, robot_radius=0.5)
+    a = thin.process(IMAGE, cam, thin.projector(cam), goal=(6.0, -1.0))
+    b = wide.process(IMAGE, cam, wide.projector(cam), goal=(6.0, -1.0))
+    np.testing.assert_array_equal(a.costmap.cost, b.costmap.cost)  # the frame's own costmap
+    assert a.path is not None and b.path is not None
+    lethal = a.costmap.map_to_world(np.argwhere(a.costmap.lethal)[:, ::-1])
+
+    def clearance(path):  # [m] from the path's waypoints to the nearest lethal cell centre
+        return min(float(np.min(np.hypot(*(lethal - p).T))) for p in path.waypoints)
+
+    assert clearance(a.path) < 0.5 <= clearance(b.path)  # the radius moved the path off

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -71,6 +72,12 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=float, default=PLANNER.time_limit, help="[s] per frame")
     p.add_argument("--seed", type=int, default=PLANNER.seed, help="OMPL random seed")
     p.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
+    p.add_argument(
+        "--robot-radius",
+        type=float,
+        default=0.0,
+        help="[m] plan on the costmap inflated by it (the grids published stay the frame's)",
+    )
     p.add_argument(
         "--image-qos",
         default="auto",
@@ -147,6 +154,8 @@ def _check(args: argparse.Namespace) -> None:
         raise InputError(f"--image-topic must be an absolute topic name, got {args.image_topic!r}")
     if args.image_qos not in ("auto", "sensor_data", "reliable"):
         raise InputError(f"image_qos must be auto, sensor_data or reliable, got {args.image_qos!r}")
+    if not (math.isfinite(args.robot_radius) and args.robot_radius >= 0):
+        raise InputError(f"--robot-radius must be >= 0 m, got {args.robot_radius}")
     if args.threads < 1:
         raise InputError(f"--threads must be >= 1, got {args.threads}")
     if not args.status_period > 0:
@@ -212,6 +221,7 @@ def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
         fused=FUSED if config.odom_topic else None,
         base_frame=args.base_frame,
         odom_frame=args.odom_frame,
+        robot_radius=args.robot_radius,
     )
     grid = stream.grid
     settings = {

@@ -282,6 +282,7 @@ def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
         ([], "no camera mounting"),
         (["--ros-args", "--params-file", "missing.yaml"], "--params-file not found: missing.yaml"),
         (["--ros-args", "-p", "pitch_deg"], "needs NAME:=VALUE"),
+        (["--ros-args", "-p", "robot_radius:=-1"], "--robot-radius must be >= 0 m"),
     ],
 )
 def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
