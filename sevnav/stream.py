@@ -188,6 +188,7 @@ class FrameStream:
         prediction: Any = None,
         pose: tuple[float, float, float] | None = None,
         goal: tuple[float, float] | None = None,
+        on_costmap: Callable[[Costmap], object] | None = None,
     ) -> FrameRecord:
         """Costmap, plan (when planning) and fused window of one frame.
 
@@ -200,6 +201,8 @@ class FrameStream:
                 stamp; None = not fused.
             goal: The goal ``(x, y)`` [m] in the base frame when planning; None = the
                 default goal rule.
+            on_costmap: Called with the frame's costmap as soon as it is made, before the
+                planner runs (a live node publishes it then); the record holds the same one.
 
         Returns:
             The :class:`FrameRecord`.
@@ -216,10 +219,13 @@ class FrameStream:
             "prediction": prediction,
         }
         path, failure = None, None
-        if self.plan is None:
+        if self.plan is None or on_costmap is not None:
             frame = costmap_from_frame(image, camera, self.segmenter, **common)
             prediction, probs, costmap = frame.prediction, frame.probs, frame.costmap
-        else:
+            if on_costmap is not None:
+                on_costmap(costmap)
+            common["prediction"] = prediction  # planning below: perception is not repeated
+        if self.plan is not None:
             p = self.plan
             result = plan_from_frame(
                 image,
@@ -234,7 +240,7 @@ class FrameStream:
                 robot_radius=self.robot_radius,
                 **common,
             )
-            prediction, costmap = result.prediction, result.costmap
+            prediction, costmap = result.prediction, result.costmap  # the same costmap
             path, failure = result.path, result.failure
             # what the costmap was projected from: the same rule, on the same prediction
             probs = frame_probabilities(prediction, samples=self.samples, caution=self.caution)

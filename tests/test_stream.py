@@ -165,3 +165,17 @@ def test_a_robot_radius_keeps_the_plan_off_the_inflated_obstacle():
         return min(float(np.min(np.hypot(*(lethal - p).T))) for p in path.waypoints)
 
     assert clearance(a.path) < 0.5 <= clearance(b.path)  # the radius moved the path off
+
+
+def test_the_costmap_is_handed_out_before_planning_and_is_the_records():
+    cam = _camera()
+    seen = []
+    stream = _stream(plan=PlanSettings("grid", 0.25, 0, smooth=False))
+    record = stream.process(IMAGE, cam, stream.projector(cam), on_costmap=seen.append)
+    plain = _stream(plan=PlanSettings("grid", 0.25, 0, smooth=False))
+    expected = plain.process(IMAGE, cam, plain.projector(cam))
+    (early,) = seen
+    np.testing.assert_array_equal(early.cost, record.costmap.cost)
+    np.testing.assert_array_equal(early.lethal, expected.costmap.lethal)
+    np.testing.assert_array_equal(record.path.waypoints, expected.path.waypoints)
+    assert stream.segmenter.calls == [0]  # perception once

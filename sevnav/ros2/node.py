@@ -30,13 +30,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sevnav.costmap import CameraModel, GroundProjector
+from sevnav.costmap import CameraModel, Costmap, GroundProjector
 from sevnav.ros2.camera import LiveCamera
 from sevnav.ros2.convert import message_class, sensor_qos
 from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer
 from sevnav.ros2.outputs import Outputs
 from sevnav.rosbag.images import decode_compressed_image, decode_image
-from sevnav.rosbag.messages import TOPICS, frame_messages, start_messages
+from sevnav.rosbag.messages import TOPICS, costmap_message, frame_messages, start_messages
 from sevnav.rosbag.transforms import (
     frame_name,
     matrix_from_transform,
@@ -253,13 +253,20 @@ class LiveNode:
             return
         camera, projector = chosen
         pose = self.odometry.at(stamp_ns(header.stamp)) if self.config.odom_topic else None
-        record = self._process(image, camera, projector, pose)
-        if not self._started:
-            settings = self._settings()
-            edges = self.camera.mounting.edges if self.camera.mounting is not None else ()
-            for message in start_messages(edges, stamp, json.dumps(settings)):
-                self.outputs.publish(message)
-            self._started = True
+        early: list[str] = []
+
+        def publish_costmap(costmap: Costmap) -> None:  # before the planner runs
+            if early:  # once (a dropped goal plans again on the same costmap)
+                return
+            self._start(stamp)
+            self.outputs.publish(costmap_message(costmap, stamp))
+            early.append(TOPICS["costmap"])
+
+        planning = self.stream.plan is not None
+        record = self._process(
+            image, camera, projector, pose, publish_costmap if planning else None
+        )
+        self._start(stamp)
         overlay = None
         if self.overlay is not None and self.outputs.subscribers(TOPICS["overlay"]):
             overlay = np.ascontiguousarray(self.overlay(image, camera, record))
@@ -271,9 +278,19 @@ class LiveNode:
             camera_frame=camera_frame,
             raw_costmap=False,
         ):
-            self.outputs.publish(message)
+            if message.topic not in early:
+                self.outputs.publish(message)
         self.counters.processed += 1
         self.counters.no_path += record.planned and record.path is None
+
+    def _start(self, stamp: tuple[int, int]) -> None:
+        """At the first frame: ``/tf_static`` of the mounting and ``/sevnav/info``."""
+        if self._started:
+            return
+        self._started = True
+        edges = self.camera.mounting.edges if self.camera.mounting is not None else ()
+        for message in start_messages(edges, stamp, json.dumps(self._settings())):
+            self.outputs.publish(message)
 
     def _process(
         self,
@@ -281,6 +298,7 @@ class LiveNode:
         camera: CameraModel,
         projector: GroundProjector,
         pose: tuple[float, float, float] | None,
+        on_costmap: Callable[[Costmap], None] | None = None,
     ) -> FrameRecord:
         """The frame's record; a goal that cannot be planned to is dropped (the default rule).
 
@@ -294,7 +312,13 @@ class LiveNode:
         goal = self._goal_in_base(pose) if stream.plan is not None else None
         try:
             return stream.process(
-                image, camera, projector, prediction=prediction, pose=pose, goal=goal
+                image,
+                camera,
+                projector,
+                prediction=prediction,
+                pose=pose,
+                goal=goal,
+                on_costmap=on_costmap,
             )
         except ValueError as exc:
             if goal is None:
@@ -306,7 +330,9 @@ class LiveNode:
                 exc,
             )
             self._goal = None
-            return stream.process(image, camera, projector, prediction=prediction, pose=pose)
+            return stream.process(
+                image, camera, projector, prediction=prediction, pose=pose, on_costmap=on_costmap
+            )
 
     # -- publishing ---------------------------------------------------------------------------
 

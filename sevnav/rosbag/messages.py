@@ -62,6 +62,7 @@ __all__ = [
     "TOPICS",
     "FrameResult",
     "Message",
+    "costmap_message",
     "frame_messages",
     "header",
     "image_message",
@@ -261,6 +262,15 @@ class FrameResult(Protocol):
         ...
 
 
+def costmap_message(costmap: Costmap, stamp: tuple[int, int]) -> Message:
+    """The frame's ``/sevnav/costmap`` (latched), as :func:`frame_messages` lists it first.
+
+    A live node may publish it before the planner runs, then the rest of
+    :func:`frame_messages`.
+    """
+    return Message(TOPICS["costmap"], OCCUPANCY_GRID, occupancy_grid_message(costmap, stamp), True)
+
+
 def frame_messages(
     result: FrameResult,
     stamp: tuple[int, int],
@@ -292,8 +302,7 @@ def frame_messages(
     if pose is not None and odom_frame is not None:
         edge = transform_stamped(matrix_from_planar_pose(pose), stamp, odom_frame, costmap.frame_id)
         out.append(Message(TOPICS["tf"], TF_MESSAGE, tf_message([edge])))
-    grid = occupancy_grid_message(costmap, stamp)
-    out.append(Message(TOPICS["costmap"], OCCUPANCY_GRID, grid, True))
+    out.append(costmap_message(costmap, stamp))
     if raw_costmap:
         raw = nav2_costmap_message(costmap, stamp)
         out.append(Message(TOPICS["costmap_raw"], COSTMAP, raw, True))
