@@ -9,6 +9,7 @@ Convention:
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import deque
 from dataclasses import asdict, dataclass
@@ -16,7 +17,7 @@ from typing import Generic, TypeVar
 
 from sevnav.rosbag.transforms import PoseTrack
 
-__all__ = ["Counters", "LatestSlot", "OdometryBuffer"]
+__all__ = ["Counters", "LatestSlot", "OdometryBuffer", "goal_in_base"]
 
 T = TypeVar("T")
 
@@ -109,3 +110,28 @@ class OdometryBuffer:
             return None
         track = PoseTrack([t for t, _ in samples], [p for _, p in samples])
         return track.at(stamp_ns)
+
+
+def goal_in_base(
+    xy: tuple[float, float],
+    pose: tuple[float, float, float] | None,
+) -> tuple[float, float] | None:
+    """A goal given in the odometry frame, in the base frame of ``pose``.
+
+    Args:
+        xy: The goal ``(x, y)`` [m] in the odometry frame.
+        pose: The base frame's pose ``(x, y, yaw)`` [m, m, rad] in the odometry frame, or None.
+
+    Returns:
+        ``(x, y)`` [m] in the base frame, or None without a pose.
+
+    Example:
+        >>> tuple(round(v, 6) for v in goal_in_base((1.0, 3.0), (1.0, 1.0, math.pi / 2)))
+        (2.0, 0.0)
+    """
+    if pose is None:
+        return None
+    x, y, yaw = pose
+    dx, dy = xy[0] - x, xy[1] - y
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * dx + s * dy, -s * dx + c * dy

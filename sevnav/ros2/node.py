@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from sevnav.costmap import CameraModel, Costmap, GroundProjector
 from sevnav.ros2.camera import LiveCamera
 from sevnav.ros2.convert import message_class, sensor_qos
-from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer
+from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer, goal_in_base
 from sevnav.ros2.outputs import Outputs
 from sevnav.rosbag.images import decode_compressed_image, decode_image
 from sevnav.rosbag.messages import TOPICS, costmap_message, frame_messages, start_messages
@@ -227,13 +227,8 @@ class LiveNode:
         frame, (gx, gy) = self._goal
         if frame == self.stream.base_frame:
             return gx, gy
-        if frame == self.stream.odom_frame:
-            if pose is None:  # no odometry at this frame: the default goal rule, this frame
-                return None
-            x, y, yaw = pose
-            dx, dy = gx - x, gy - y
-            c, s = np.cos(yaw), np.sin(yaw)
-            return float(c * dx + s * dy), float(-s * dx + c * dy)
+        if frame == self.stream.odom_frame:  # without a pose: the default rule, this frame
+            return goal_in_base((gx, gy), pose)
         _log.warning("goal in frame %r cannot be placed: the default goal rule applies", frame)
         self._goal = None
         return None

@@ -2,9 +2,10 @@
 
 import threading
 
+import numpy as np
 import pytest
 
-from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer
+from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer, goal_in_base
 
 
 def test_a_new_item_replaces_the_waiting_one():
@@ -49,3 +50,12 @@ def test_counters_as_dict():
         "waiting": 0,
         "no_path": 0,
     }
+
+
+def test_a_goal_in_odometry_lands_in_the_base_frame():
+    pose = (2.0, -1.0, 0.5)  # base at (2, -1), turned 0.5 rad left
+    gx, gy = goal_in_base((5.0, 1.0), pose)
+    c, s = np.cos(0.5), np.sin(0.5)  # back: odom = base position + R(yaw) @ goal_in_base
+    assert (2.0 + c * gx - s * gy, -1.0 + s * gx + c * gy) == pytest.approx((5.0, 1.0))
+    assert gx > 0 and gy > 0  # ahead, on the left
+    assert goal_in_base((5.0, 1.0), None) is None
