@@ -3,14 +3,18 @@ r"""``sevnav ros2``: the live node (``run``) and a bag player (``play``), on rea
 Example::
 
     sevnav ros2 play examples/demo_drive.mcap --loop &
-    sevnav ros2 run --plan --height 1.2 --pitch 5 --image-topic /camera/image_raw
+    sevnav ros2 run --plan --camera examples/demo_camera.yaml \
+        --image-topic /camera/image_raw/compressed
     sevnav ros2 run --height 1.2 --ros-args -p pitch_deg:=3 --params-file sevnav.yaml
 
 ``run`` publishes, per camera frame and stamped with its stamp, the topics ``sevnav bag``
 writes with the same content (:class:`sevnav.ros2.node.LiveNode`): ``/sevnav/costmap``,
 ``/sevnav/fused_costmap`` (with odometry), ``/sevnav/plan`` (with ``--plan``; the goal from
 ``--goal-topic``, else the default goal rule), ``/sevnav/overlay`` (while subscribed) and the
-latched ``/sevnav/info`` (settings and frame counters). Every option is also a ROS parameter
+latched ``/sevnav/info`` (settings and frame counters); with ``--plan`` the costmap goes out
+before the planner runs. The image subscription is reliable when every image publisher offers
+reliable (a large frame over best effort mostly fails to arrive), else best effort
+(``--image-qos``); a frame that waits is replaced by the next. Every option is also a ROS parameter
 of the same name with ``_`` for ``-`` (``--pitch`` and ``--height`` are ``pitch_deg`` and
 ``height_m``); ``--ros-args -p`` and ``--params-file`` override the command line.
 
