@@ -40,10 +40,11 @@ from typing import TYPE_CHECKING, Any
 
 from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_from_args
 from sevnav.cli.errors import EXIT_OK
-from sevnav.cli.planner_options import check_planner_options
-from sevnav.cli.sampling import add_sampling_arguments, caution_from_args
+from sevnav.cli.planner_options import check_planner_options, planner_options_from_args
+from sevnav.cli.sampling import add_sampling_arguments, sampling_from_args
 from sevnav.errors import InputError
-from sevnav.stream import FusedWindow, PlanSettings
+from sevnav.planning import PlannerOptions
+from sevnav.stream import FusedWindow
 
 if TYPE_CHECKING:
     from sevnav.ros2.node import LiveConfig
@@ -53,7 +54,7 @@ __all__ = ["PARAMETER_NAMES", "add_arguments", "run"]
 _log = logging.getLogger(__name__)
 
 FUSED = FusedWindow(size_m=(40.0, 40.0), resolution=0.1, decay=0.9)
-PLANNER = PlanSettings(planner="bitstar", time_limit=0.25, seed=0)
+PLANNER = PlannerOptions(smooth=True)  # BIT*, 0.25 s, seed 0: the commands' defaults
 
 PARAMETER_NAMES = {"pitch": "pitch_deg", "height": "height_m"}
 """ROS parameter names that differ from the option's (``--pitch`` -> ``pitch_deg``)."""
@@ -150,7 +151,7 @@ def _apply(args: argparse.Namespace, values: dict[str, Any], kinds: dict[str, ty
 
 def _check(args: argparse.Namespace) -> None:
     check_planner_options(args)
-    caution_from_args(args)
+    sampling_from_args(args)
     cost_model_from_args(args)
     if args.camera is not None and not args.camera.is_file():
         raise FileNotFoundError(f"camera file not found: {args.camera}")
@@ -215,12 +216,11 @@ def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
     from sevnav.perception import Segmenter
 
     segmenter = Segmenter.load(args.weights)
-    planner = PlanSettings(args.planner, args.time_limit, args.seed, not args.no_smooth)
+    planner = planner_options_from_args(args, smooth=not args.no_smooth)
     stream = FrameStream(
         segmenter,
         cost_model=cost_model_from_args(args),
-        samples=args.samples,
-        caution=caution_from_args(args),
+        sampling=sampling_from_args(args),
         plan=planner if args.plan else None,
         fused=FUSED if config.odom_topic else None,
         base_frame=args.base_frame,

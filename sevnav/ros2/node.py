@@ -301,7 +301,7 @@ class LiveNode:
         and the record is built from that prediction.
         """
         stream = self.stream
-        samples = stream.samples
+        samples = stream.sampling.samples
         segmenter = stream.segmenter
         prediction = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
         goal = self._goal_in_base(pose) if stream.plan is not None else None
