@@ -22,7 +22,7 @@ ALLOWED = {
     "pipeline": {"costmap", "levels", "perception", "planning"},
     "stream": {"costmap", "levels", "pipeline", "planning"},
     "sim_env": {"costmap", "levels", "perception", "pipeline", "planning"},
-    "rosbag": {"costmap", "levels"},
+    "rosbag": {"costmap", "levels", "perception"},
     "ros2": {"costmap", "levels", "pipeline", "planning", "rosbag", "stream"},
 }
 
@@ -105,6 +105,9 @@ def violations(package: Path) -> list[str]:
                     continue
                 if target not in ALLOWED[component]:
                     out.append(f"{where} imports {name}")
+                elif component == "rosbag" and target == "perception":
+                    if not name.startswith("sevnav.perception.image_files"):  # the decode rule
+                        out.append(f"{where} imports {name} (rosbag may import image_files only)")
                 elif component == "sim_env" and target == "perception" and eager:
                     torch_free = name.startswith(SIM_ENV_EAGER) or name in {
                         "sevnav.perception",

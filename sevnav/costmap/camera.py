@@ -20,9 +20,10 @@ Convention:
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypedDict, cast
@@ -44,7 +45,14 @@ from sevnav.files import write_atomic
 if TYPE_CHECKING:
     from typing_extensions import Unpack
 
-__all__ = ["ASPECT_TOLERANCE_PX", "DISTORTION_MODELS", "CameraModel", "mounting_transform"]
+__all__ = [
+    "ASPECT_TOLERANCE_PX",
+    "DISTORTION_MODELS",
+    "MOUNTING_BOUNDS",
+    "CameraModel",
+    "check_mounting",
+    "mounting_transform",
+]
 
 DISTORTION_MODELS = SUPPORTED_MODELS
 """Distortion models :class:`CameraModel` supports, by their ROS ``camera_info`` names."""
@@ -85,6 +93,47 @@ def _rot_z(a: float) -> NDArray[np.float64]:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+MOUNTING_BOUNDS: dict[str, tuple[float, float]] = {
+    "height": (0.0, 100.0),
+    "pitch_deg": (-90.0, 90.0),
+    "roll_deg": (-360.0, 360.0),
+    "yaw_deg": (-360.0, 360.0),
+    "x": (-100.0, 100.0),
+    "y": (-100.0, 100.0),
+}
+"""Closed ranges of a camera mounting's values (height open at 0: above the ground) [m, deg].
+
+A robot's camera looks at most straight down or up (|pitch| <= 90 deg) and sits within 100 m of
+the robot's base; a value beyond is a typo or a unit mix-up, refused before any geometry."""
+
+
+def check_mounting(name: str, value: float, what: str | None = None) -> float:
+    """``value`` as a float once it is within :data:`MOUNTING_BOUNDS` for ``name``.
+
+    Args:
+        name: ``"height"``, ``"pitch_deg"``, ``"roll_deg"``, ``"yaw_deg"``, ``"x"`` or ``"y"``.
+        value: The value [m or deg].
+        what: How the input is called in the message (``"--pitch"``); default the name.
+
+    Raises:
+        InputError: Not a finite number in range (the message names ``what`` and the range).
+    """
+    low, high = MOUNTING_BOUNDS[name]
+    label = what or f"camera mounting {name}"
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{label} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise InputError(f"{label} must be finite, got {value!r}")
+    if name == "height" and number <= low:
+        raise InputError(f"{label}: camera height must be > 0 m above the ground, got {value!r}")
+    if not low <= number <= high:
+        unit = "m" if name in ("height", "x", "y") else "deg"
+        raise InputError(f"{label} must be in [{low:g}, {high:g}] {unit}, got {value!r}")
+    return number
+
+
 def mounting_transform(
     height: float,
     pitch_deg: float = 0.0,
@@ -103,6 +152,9 @@ def mounting_transform(
         x: Forward offset of the optical centre from the base origin [m].
         y: Leftward offset [m].
 
+    Raises:
+        InputError: A value outside :data:`MOUNTING_BOUNDS` or not finite.
+
     Example:
         >>> T = mounting_transform(1.0, pitch_deg=90.0)   # looking straight down
         >>> np.round(T[:3, 2], 6).tolist()                 # optical axis in the base frame
@@ -117,10 +169,7 @@ def mounting_transform(
         "y": y,
     }
     for name, value in values.items():
-        if not math.isfinite(float(value)):
-            raise InputError(f"camera mounting {name} must be finite, got {value!r}")
-    if height <= 0:
-        raise InputError(f"camera height must be > 0 m above the ground, got {height!r}")
+        check_mounting(name, value)
     rot = (
         _rot_z(math.radians(yaw_deg))
         @ _rot_y(math.radians(pitch_deg))
@@ -298,9 +347,10 @@ class CameraModel:
                 message names it), or invalid values.
         """
         data = _read_yaml(path)
-        return cls._from_camera_info_dict(
-            data, path, rectified=rectified, height=height, pitch_deg=pitch_deg, **mounting
-        )
+        with _naming_the_file(path):
+            return cls._from_camera_info_dict(
+                data, path, rectified=rectified, height=height, pitch_deg=pitch_deg, **mounting
+            )
 
     @classmethod
     def load(
@@ -322,21 +372,22 @@ class CameraModel:
                 distortion model, or has invalid values.
         """
         data = _read_yaml(path)
-        if "camera_matrix" in data or "projection_matrix" in data:
-            if "height" not in mounting:
+        with _naming_the_file(path):
+            if "camera_matrix" in data or "projection_matrix" in data:
+                if "height" not in mounting:
+                    raise InputError(
+                        f"{path} is a ROS camera_info file: it needs the mounting too "
+                        "(height [m] and pitch [deg], e.g. --height 1.2 --pitch 5)"
+                    )
+                return cls._from_camera_info_dict(data, path, rectified=rectified, **mounting)
+            if mounting:
+                raise InputError(f"{path} is a sevnav camera file; it already holds its mounting")
+            if rectified:
                 raise InputError(
-                    f"{path} is a ROS camera_info file: it needs the mounting too "
-                    "(height [m] and pitch [deg], e.g. --height 1.2 --pitch 5)"
+                    f"{path} is a sevnav camera file: rectified=True applies to ROS camera_info "
+                    "files only"
                 )
-            return cls._from_camera_info_dict(data, path, rectified=rectified, **mounting)
-        if mounting:
-            raise InputError(f"{path} is a sevnav camera file; it already holds its mounting")
-        if rectified:
-            raise InputError(
-                f"{path} is a sevnav camera file: rectified=True applies to ROS camera_info "
-                "files only"
-            )
-        return cls._from_sevnav_dict(data, path)
+            return cls._from_sevnav_dict(data, path)
 
     @classmethod
     def _from_sevnav_dict(
@@ -582,6 +633,18 @@ class CameraModel:
         return self.cy + self.fy * (-axis[2] / down[2])
 
 
+@contextlib.contextmanager
+def _naming_the_file(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Bad values read from a camera file: the message names the file (once)."""
+    try:
+        yield
+    except (ValueError, OverflowError) as exc:
+        text = " ".join(str(exc).split())
+        if str(path) in text:
+            raise
+        raise InputError(f"camera file {path}: {text}") from exc
+
+
 def _read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
@@ -592,6 +655,8 @@ def _read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise InputError(
             f"camera file {path} is not valid YAML ({exc.__class__.__name__})"
         ) from exc
+    except RecursionError:
+        raise InputError(f"camera file {path} is nested too deeply to be a camera") from None
     if not isinstance(data, dict):
         raise InputError(f"camera file {path} must hold a YAML mapping, got {type(data).__name__}")
     return data

@@ -93,3 +93,66 @@ def test_output_names_must_not_collide(tmp_path):
         check_output_names(sources, tmp_path / "out")
     clip = _video(tmp_path / "a" / "x.mp4", 1)
     check_output_names(expand_inputs([one, clip]), tmp_path)  # x_plan vs x_000000_plan
+
+
+def test_a_jpeg_bomb_exits_2_in_a_bounded_address_space(tmp_path, run_plan_from_image):
+    # A 50 KB progressive JPEG declaring 32000² px took 3.9 GB before it was refused from its
+    # header. Refusing it maps 3.7 GB of address space (torch's CUDA build; one CPU), within
+    # 6 GiB; decoding it would not fit.
+    import io
+    import struct
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.zeros((64, 64, 3), np.uint8)).save(buf, "JPEG", progressive=True)
+    data = bytearray(buf.getvalue())
+    struct.pack_into(">HH", data, data.index(b"\xff\xc2") + 5, 32000, 32000)
+    (tmp_path / "bomb.jpg").write_bytes(bytes(data))
+    run = run_plan_from_image(tmp_path / "bomb.jpg", "--out", tmp_path, limit_bytes=6 << 30)
+    assert run.returncode == 2, run.stderr
+    (line,) = run.stderr.decode().splitlines()
+    assert "bomb.jpg is 32000x32000 px (1024 MP)" in line
+
+
+def test_in_a_sequence_a_damaged_frame_is_skipped_and_counted(tmp_path):
+    from sevnav.cli.frame_sources import FrameReader
+
+    for name, value in [("a", 1), ("c", 3)]:
+        _image(tmp_path / f"{name}.png", value)
+    (tmp_path / "b.png").write_bytes(_image(tmp_path / "x.png", 2).read_bytes()[:60])
+    (tmp_path / "x.png").unlink()
+    reader = FrameReader(expand_inputs([tmp_path]))
+    assert [f.name for f in reader] == ["a", "c"]
+    assert [p.name for p, _ in reader.skipped] == ["b.png"]
+    assert reader.report().startswith("1 of 3 inputs skipped as unreadable (first: cannot decode")
+    alone = FrameReader(expand_inputs([tmp_path / "b.png"]))  # one input: its error is the result
+    with pytest.raises(ValueError, match=r"b\.png"):
+        list(alone)
+    assert FrameReader(expand_inputs([tmp_path / "a.png"])).report() is None
+
+
+def test_fps_of_a_video_and_none_for_an_image(tmp_path, capfd):
+    (clip,) = expand_inputs([_video(tmp_path / "clip.mp4", 2)])
+    (shot,) = expand_inputs([_image(tmp_path / "shot.png", 1)])
+    assert clip.fps() == pytest.approx(10.0) and shot.fps() is None
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes((tmp_path / "clip.mp4").read_bytes()[:300])
+    capfd.readouterr()
+    with pytest.raises(ValueError, match=r"cannot open .*cut\.mp4 as a video"):
+        expand_inputs([cut])[0].fps()
+    assert capfd.readouterr().err == ""
+
+
+def test_non_utf8_image_names_are_planned_under_utf8_frame_names(tmp_path, run_plan_from_image):
+    import os
+
+    (tmp_path / "in").mkdir()
+    _image(tmp_path / "in" / "b.png", 50)
+    os.rename(_image(tmp_path / "in" / "x.png", 60), tmp_path / "in" / os.fsdecode(b"a\xff.png"))
+    (one, two) = expand_inputs([tmp_path / "in"])
+    assert [f.name for s in (one, two) for f in s.frames()] == ["a%FF", "b"]
+    run = run_plan_from_image(tmp_path / "in", "--planner", "grid", "--out", tmp_path / "out")
+    assert run.returncode in (0, 1), run.stderr  # a crash would be negative
+    assert (tmp_path / "out" / "a%FF_plan.png").is_file()
+    assert b"/a\xff.png," in (tmp_path / "out" / "summary.csv").read_bytes()  # its own bytes

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sevnav.costmap.camera import CameraModel, mounting_transform
+from sevnav.costmap.camera import CameraModel, check_mounting, mounting_transform
 
 
 @pytest.fixture
@@ -163,6 +163,33 @@ def test_bad_mounting():
         mounting_transform(0.0)
     with pytest.raises(ValueError, match="pitch_deg must be finite"):
         mounting_transform(1.0, pitch_deg=float("inf"))
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("pitch_deg", 1e308, r"pitch_deg must be in \[-90, 90\] deg, got 1e\+308"),
+        ("pitch_deg", -90.5, r"pitch_deg must be in \[-90, 90\] deg"),
+        ("height", 1e6, r"height must be in \[0, 100\] m"),
+        ("height", -0.1, "height must be > 0 m above the ground"),
+        ("yaw_deg", 400.0, r"yaw_deg must be in \[-360, 360\] deg"),
+        ("x", -101.0, r"x must be in \[-100, 100\] m"),
+    ],
+)
+def test_mounting_values_are_bounded(key, value, message):
+    kwargs = {"height": 1.0} | {key: value}
+    with pytest.raises(ValueError, match=message):
+        mounting_transform(**kwargs)
+    with pytest.raises(ValueError, match=message):
+        CameraModel.from_fov((240, 480), **kwargs)
+
+
+def test_mounting_bounds_are_inclusive_and_name_the_input():
+    T = mounting_transform(100.0, pitch_deg=-90.0, yaw_deg=360.0)  # straight up, at the bound
+    np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, 1.0], atol=1e-12)
+    assert T[2, 3] == 100.0
+    with pytest.raises(ValueError, match=r"^--pitch must be in"):
+        check_mounting("pitch_deg", 91.0, "--pitch")
 
 
 def test_bad_files(tmp_path):
@@ -354,3 +381,31 @@ def test_scaled_fisheye_keeps_its_rays(fisheye):
     ray_full = fisheye.pixel_rays([[101.0, 303.0]])
     ray_half = half.pixel_rays([[101.5 / 2 - 0.5, 303.5 / 2 - 0.5]])
     assert ray_half == pytest.approx(ray_full, abs=1e-9)
+
+
+def test_a_file_nested_too_deeply_is_an_input_error_naming_it(tmp_path):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("a: " + "[" * 50_000 + "]" * 50_000 + "\n", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"camera file .*deep\.yaml is nested too deeply"):
+        CameraModel.load(deep)
+    with pytest.raises(ValueError, match=r"deep\.yaml"):
+        CameraModel.from_camera_info(deep, height=1.0)
+
+
+def test_bad_values_in_a_file_name_the_file_once(cam, tmp_path):
+    path = cam.save(tmp_path / "cam.yaml")
+    path.write_text(
+        path.read_text(encoding="utf-8").replace(f"fx: {cam.fx!r}", "fx: -2.0"), encoding="utf-8"
+    )
+    with pytest.raises(ValueError, match="focal lengths must be > 0 px") as info:
+        CameraModel.load(path)
+    assert str(info.value).startswith(f"camera file {path}: ")
+    k = {"rows": 3, "cols": 3, "data": [-310.0, 0, 331.5, 0, 290.0, 187.0, 0, 0, 1]}
+    info_file = _camera_info(tmp_path, model="plumb_bob", dist=[0.0] * 5, camera_matrix=k)
+    for load in (CameraModel.load, CameraModel.from_camera_info):
+        with pytest.raises(ValueError, match="focal lengths") as info:
+            load(info_file, height=1.0)
+        assert str(info.value).count(str(info_file)) == 1
+    with pytest.raises(ValueError, match="unsupported distortion model") as info:
+        CameraModel.load(_camera_info(tmp_path, model="kannala_brandt"), height=1.0)
+    assert str(info.value).count(str(tmp_path / "info.yaml")) == 1

@@ -96,3 +96,84 @@ def test_reader_must_be_open(tmp_path, frames):
     reader = BagReader(_write(tmp_path, "mcap", frames))
     with pytest.raises(RuntimeError, match="context manager"):
         reader.topics  # noqa: B018
+
+
+def test_a_damaged_frame_is_skipped_counted_and_reported(tmp_path, frames, monkeypatch, caplog):
+    from sevnav.errors import InputError
+    from sevnav.rosbag import reading
+
+    bag = _write(tmp_path, "mcap", frames)
+    real = reading.decode_image
+    calls = iter(range(100))
+
+    def damaged_second(msg):
+        if next(calls) == 1:
+            raise InputError("cannot decode the image (damaged)")
+        return real(msg)
+
+    monkeypatch.setattr(reading, "decode_image", damaged_second)
+    with BagReader(bag) as reader:
+        got = [f.index for f in reader.frames("/cam/image_raw")]
+    assert got == [0, 2]
+    (note,) = [r.getMessage() for r in caplog.records if "skipped" in r.getMessage()]
+    assert note == (
+        "1 of 3 frames skipped as unreadable (first: /cam/image_raw message 1: cannot decode the "
+        "image (damaged))"
+    )
+
+    def unsupported(msg):
+        raise InputError("image encoding '32FC1' is not supported")
+
+    monkeypatch.setattr(reading, "decode_image", unsupported)
+    with BagReader(bag) as reader, pytest.raises(ValueError, match="/cam/image_raw message 0"):
+        list(reader.frames("/cam/image_raw"))  # nothing decodes: the first reason is the error
+
+
+# -- damaged bags: one InputError naming the bag ------------------------------------------------
+
+
+def _read_all(path):
+    with BagReader(path) as reader:
+        for topic in reader.topics:
+            list(reader.messages(topic))
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.97])
+def test_a_truncated_mcap_is_an_input_error_naming_it(tmp_path, frames, keep):
+    data = (_write(tmp_path, "bare_mcap", frames)).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(ValueError, match=r"cannot read the bag .*cut\.mcap \(damaged"):
+        _read_all(cut)
+
+
+def test_an_altered_chunk_is_an_input_error_naming_the_bag(tmp_path, frames):
+    path = _write(tmp_path, "bare_mcap", frames)
+    data = bytearray(path.read_bytes())
+    pos = 8  # mcap: magic, then records of opcode (1 byte) + length (uint64 LE) + content
+    while data[pos] != 0x06:  # the first chunk of messages
+        pos += 9 + int.from_bytes(data[pos + 1 : pos + 9], "little")
+    data[pos + 9 + 24] ^= 0x10  # one bit of its CRC (after start, end and size: 3 × uint64)
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"cannot read the bag .*flipped\.mcap"):
+        _read_all(bad)
+
+
+@pytest.mark.parametrize(
+    "definition",
+    [b"pkg/Rec child\n", b"pkg/Rec[] children\n" + b"=" * 80 + b"\nMSG: pkg/Rec\npkg/Rec[] c\n"],
+)
+def test_a_message_definition_that_contains_itself_is_an_input_error(tmp_path, definition):
+    from mcap.writer import Writer
+
+    path = tmp_path / "recursive.mcap"
+    with path.open("wb") as f:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("pkg/msg/Rec", "ros2msg", definition)
+        channel = writer.register_channel("/cam/image_raw", "cdr", schema)
+        writer.add_message(channel, 1, b"\x00\x01\x00\x00" + bytes(8), 1)
+        writer.finish()
+    with pytest.raises(ValueError, match=r"recursive\.mcap .*contains itself"):
+        _read_all(path)
