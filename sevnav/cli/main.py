@@ -1,6 +1,6 @@
 """``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``calibrate``, ``benchmark``, ``bag``.
 
-Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
+``ros2`` too. Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
 ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when used.
 """
 
@@ -31,6 +31,7 @@ SUBCOMMANDS = {
     "benchmark": "benchmark planners on a labelled dataset with the replay environment",
     "bag": "ROS bag in (camera, CameraInfo, TF, odometry); costmaps, plans, overlays out",
     "export": "write a model file as ONNX for the onnxruntime backend (the default)",
+    "ros2": "ROS 2 live: the node (run) and a bag player (play); the optional extra ros2",
 }
 
 
