@@ -123,6 +123,8 @@ class FrameStream:
         base_frame: The costmaps' and the path's frame.
         odom_frame: The fused window's frame.
         start: Where the robot stands in its base frame [m].
+        robot_radius: Robot radius [m] >= 0: with planning, the plan is made on the costmap
+            inflated by it (the record's costmap stays the frame's own).
     """
 
     def __init__(
@@ -137,11 +139,14 @@ class FrameStream:
         base_frame: str = "base_link",
         odom_frame: str = "odom",
         start: tuple[float, float] = START,
+        robot_radius: float = 0.0,
     ) -> None:
         self.segmenter = segmenter
+        self.robot_radius = robot_radius
         self.cost_model = resolve_cost_model(cost_model)
         self.sampling, self.plan = sampling, plan
         self.grid, self.base_frame, self.start = grid, base_frame, start
+        self.odom_frame = odom_frame
         self.rolling: RollingCostmap | None = None
         if fused is not None:
             self.rolling = RollingCostmap(
@@ -167,6 +172,8 @@ class FrameStream:
         *,
         prediction: Any = None,
         pose: tuple[float, float, float] | None = None,
+        goal: tuple[float, float] | None = None,
+        on_costmap: Callable[[Costmap], object] | None = None,
     ) -> FrameRecord:
         """Costmap, plan (when planning) and fused window of one frame.
 
@@ -177,6 +184,10 @@ class FrameStream:
             prediction: The frame's prediction when already made (:func:`predict_ahead`).
             pose: The base frame's pose ``(x, y, yaw)`` in the odometry frame at the frame's
                 stamp; None = not fused.
+            goal: The goal ``(x, y)`` [m] in the base frame when planning; None = the
+                default goal rule.
+            on_costmap: Called with the frame's costmap as soon as it is made, before the
+                planner runs (a live node publishes it then); the record holds the same one.
 
         Returns:
             The :class:`FrameRecord`.
@@ -192,19 +203,24 @@ class FrameStream:
             "prediction": prediction,
         }
         path, failure = None, None
-        if self.plan is None:
+        if self.plan is None or on_costmap is not None:
             frame = costmap_from_frame(image, camera, self.segmenter, **common)
             prediction, probs, costmap = frame.prediction, frame.probs, frame.costmap
-        else:
+            if on_costmap is not None:
+                on_costmap(costmap)
+            common["prediction"] = prediction  # planning below: perception is not repeated
+        if self.plan is not None:
             result = plan_from_frame(
                 image,
                 camera,
                 self.segmenter,
                 options=self.plan,
                 start=self.start,
+                goal=goal,
+                robot_radius=self.robot_radius,
                 **common,
             )
-            prediction, costmap = result.prediction, result.costmap
+            prediction, costmap = result.prediction, result.costmap  # the same costmap
             path, failure = result.path, result.failure
             probs = result.probs  # what the costmap was projected from
             if path is None:

@@ -298,7 +298,7 @@ def test_samples_8_give_one_costmap_through_every_entry_point(tmp_path, monkeypa
     path = tmp_path / "frame.png"
     cv2.imwrite(str(path), image)
     seg = _UnsureSegmenter()
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, weights=None: seg))
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, weights=None, **kw: seg))
     seen = []
     real = sevnav.pipeline.plan_from_frame
 

@@ -45,6 +45,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_from_args
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
 from sevnav.cli.planner_options import check_planner_options, planner_options_from_args
@@ -88,6 +89,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plan", action="store_true", help="also plan a path per frame")
     parser.add_argument("--every", type=int, default=1, metavar="N", help="use frames 0, N, 2N...")
     parser.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    add_backend_argument(parser)
     parser.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
     parser.add_argument(
         "--planner", default=PLANNER.planner, help=f"with --plan (default {PLANNER.planner})"
@@ -127,7 +129,7 @@ def _file_camera(args: argparse.Namespace) -> tuple[CameraModel | None, bool]:
         raise FileNotFoundError(f"camera file not found: {args.camera}")
     try:
         is_ros = "camera_matrix" in (yaml.safe_load(args.camera.read_text()) or {})
-    except (yaml.YAMLError, TypeError, UnicodeDecodeError):
+    except (yaml.YAMLError, TypeError, UnicodeDecodeError, RecursionError):
         is_ros = False  # CameraModel.load names the problem
     if not is_ros:
         return CameraModel.load(args.camera), True
@@ -215,7 +217,13 @@ class _FrameWriter:
             camera_frame=frame.frame_id,
             raw_costmap=self.out.supports(messages.COSTMAP),
         ):
-            self.out.write(message.topic, message.msgtype, message.data, frame.log_time_ns)
+            self.out.write(
+                message.topic,
+                message.msgtype,
+                message.data,
+                frame.log_time_ns,
+                latched=message.latched,
+            )
         self.unsolved += record.planned and record.path is None
         self.frames += 1
 
@@ -239,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
         configure_runtime(threads=1)
         from sevnav.perception import Segmenter
 
-        segmenter = Segmenter.load(args.weights)
+        segmenter = Segmenter.load(args.weights, backend=backend_from_args(args))
         planner = planner_options_from_args(args, smooth=not args.no_smooth)
         stream = FrameStream(
             segmenter,

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.sampling import add_sampling_arguments, sampling_from_args
 from sevnav.errors import InputError
 from sevnav.files import lock_folder, write_atomic
@@ -100,6 +101,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--weights", type=Path, help="model weights (model mode; default bundled)")
+    add_backend_argument(parser)
     parser.add_argument("--predictions", type=Path, help="`sevnav predict` folder (cached mode)")
     parser.add_argument("--camera", type=Path, help="sevnav camera YAML (default: the dataset's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of frames and goals (default 0)")
@@ -120,8 +122,13 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     if path.is_file():
         try:
             previous = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path} is not a sevnav benchmark config ({exc})") from exc
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+            raise InputError(f"{path} is not a sevnav benchmark config ({exc})") from None
+        if not isinstance(previous, dict):
+            raise InputError(
+                f"{path} is not a sevnav benchmark config (a JSON object), got "
+                f"{type(previous).__name__}; use another --out to start a new run"
+            )
         if previous != config:
             diff = sorted(
                 k for k in config.keys() | previous.keys() if config.get(k) != previous.get(k)
@@ -194,6 +201,7 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
         predictions=args.predictions,
         sampling=sampling,
+        backend=backend_from_args(args) if args.perception == "model" else None,
     )
     if args.perception == "model" and args.workers > 1:  # each worker runs the model
         threads = max(1, len(os.sched_getaffinity(0)) // args.workers)

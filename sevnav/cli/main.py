@@ -1,17 +1,22 @@
 """``sevnav`` command: ``train``, ``evaluate``, ``predict``, ``calibrate``, ``benchmark``, ``bag``.
 
-Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
+``ros2`` too. Each subcommand lives in its own module ``sevnav.cli.<name>_command`` that defines
 ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when used.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import os
 import sys
 
-from sevnav.cli.errors import EXIT_BAD_INPUT, run_guarded, setup_logging, setup_output
+from sevnav.cli.errors import (
+    EXIT_BAD_INPUT,
+    OneLineParser,
+    run_guarded,
+    setup_logging,
+    setup_output,
+)
 
 __all__ = ["main"]
 
@@ -25,6 +30,8 @@ SUBCOMMANDS = {
     "calibrate": "fit a model file's softmax temperature on held-out labelled frames",
     "benchmark": "benchmark planners on a labelled dataset with the replay environment",
     "bag": "ROS bag in (camera, CameraInfo, TF, odometry); costmaps, plans, overlays out",
+    "export": "write a model file as ONNX for the onnxruntime backend (the default)",
+    "ros2": "ROS 2 live: the node (run) and a bag player (play); the optional extra ros2",
 }
 
 
@@ -41,9 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run one subcommand; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     setup_output()
-    parser = argparse.ArgumentParser(prog="sevnav", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="sevnav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    common = argparse.ArgumentParser(add_help=False)
+    common = OneLineParser(add_help=False)
     common.add_argument(
         "-v", "--verbose", action="store_true", help="debug logging, library messages, tracebacks"
     )
@@ -65,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
             p.set_defaults(_run=module.run)
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse prints its own one-line usage error
+    except SystemExit as exc:  # --help (0) or a one-line error (OneLineParser: 2)
         return int(exc.code or 0) and EXIT_BAD_INPUT
     setup_logging(args.verbose)
     if args.command in MODEL_COMMANDS or getattr(args, "perception", None) == "model":

@@ -42,12 +42,15 @@ a failing environment (one line on stderr), 3 an internal error (``-v`` shows th
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
+from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.cost_model_option import add_cost_model_arguments
 from sevnav.cli.errors import (
     EXIT_BAD_INPUT,
@@ -91,6 +94,7 @@ def _parser() -> argparse.ArgumentParser:
         "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
     )
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    add_backend_argument(p)
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
     p.add_argument(
@@ -147,11 +151,23 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)
-    return run_guarded(PROG, lambda: run(args), verbose=args.verbose)
+    return run_guarded(PROG, lambda: _run_locked(args), verbose=args.verbose)
 
 
-def run(args: argparse.Namespace) -> int:
-    """The command behind :func:`main` (raises on bad input; see ``run_guarded``)."""
+def _run_locked(args: argparse.Namespace) -> int:
+    """:func:`run` holding ``--out``'s lock: a second run there exits 2 naming the first."""
+    from sevnav.cli.plan_outputs import lock_outputs
+
+    with contextlib.ExitStack() as held:  # taken once the options are checked
+        return run(args, checked=lambda: held.enter_context(lock_outputs(args.out)))
+
+
+def run(args: argparse.Namespace, *, checked: Callable[[], object] | None = None) -> int:
+    """The command behind :func:`main` (raises on bad input; see ``run_guarded``).
+
+    ``checked`` is called once the options, inputs and model are checked, before anything is
+    written.
+    """
     t_start = time.perf_counter()
     settings = settings_from_args(args, grid=(X_RANGE, Y_RANGE))
 
@@ -186,8 +202,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         configure_runtime()  # the one documented runtime setup
     t = time.perf_counter()
-    segmenter = Segmenter.load(args.weights)
+    segmenter = Segmenter.load(args.weights, backend=backend_from_args(args))
     load_s = time.perf_counter() - t
+    if checked is not None:
+        checked()
     startup_s = time.perf_counter() - t_start
     try:
         rows, unsolved = _plan_frames(

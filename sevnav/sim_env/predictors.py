@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sevnav.costmap import DEFAULT_SAMPLING, Costmap, GroundProjector, Sampling
 from sevnav.errors import InputError
+from sevnav.files import open_atomic
 from sevnav.pipeline import costmap_from_frame, costmap_from_probabilities
 
 __all__ = [
@@ -146,12 +147,20 @@ class ModelPredictor(ProbabilityPredictor):
 
     @classmethod
     def load(
-        cls, weights: str | os.PathLike[str] | None = None, sampling: Sampling = DEFAULT_SAMPLING
+        cls,
+        weights: str | os.PathLike[str] | None = None,
+        sampling: Sampling = DEFAULT_SAMPLING,
+        backend: str | None = None,
     ) -> ModelPredictor:
-        """Load ``Segmenter.load(weights)`` (None: the bundled default model)."""
-        from sevnav.perception import Segmenter  # torch: only here
+        """Load ``Segmenter.load(weights, backend=...)`` (None: the bundled default model).
 
-        return cls(Segmenter.load(weights), sampling)
+        MC dropout (more than one sample) runs on torch: ``backend`` None then means torch.
+        """
+        from sevnav.perception import Segmenter  # a backend: only here
+
+        if backend is None and sampling.samples > 1:
+            backend = "torch"
+        return cls(Segmenter.load(weights, backend=backend), sampling)
 
     def costmap(
         self, frame: FrameLike, projector: GroundProjector, ground_truth: Costmap
@@ -220,7 +229,8 @@ def save_probabilities(folder: str | os.PathLike[str], name: str, probs: ArrayLi
     array = np.asarray(probs, dtype=np.float32)
     if array.ndim != 3 or array.shape[0] != 3:
         raise InputError(f"probs must be (3, H, W), got shape {array.shape}")
-    np.save(path, array)
+    with open_atomic(path, "wb") as f:  # never a truncated file, never through a link
+        np.save(f, array)
     return path
 
 
@@ -252,7 +262,15 @@ class CachedPredictor(ProbabilityPredictor):
                 f"no cached prediction for frame {frame.name!r}: {path} is missing "
                 "(write the probabilities with `sevnav predict`)"
             )
-        probs = np.load(path, allow_pickle=False)
+        try:
+            probs = np.load(path, allow_pickle=False)
+        except (EOFError, ValueError) as exc:  # empty, truncated, not a .npy
+            detail = " ".join(str(exc).split()) or type(exc).__name__
+            raise InputError(
+                f"{path} is not a probabilities file written by `sevnav predict` ({detail})"
+            ) from None
+        if not isinstance(probs, np.ndarray):
+            raise InputError(f"{path} holds no array (a .npz?), expected (3, H, W) float32")
         size = tuple(frame.levels.shape)
         if probs.shape != (3, *size):
             raise InputError(
@@ -277,6 +295,7 @@ def make_predictor(
     weights: str | os.PathLike[str] | None = None,
     predictions: str | os.PathLike[str] | None = None,
     sampling: Sampling = DEFAULT_SAMPLING,
+    backend: str | None = None,
 ) -> Predictor:
     """Build the predictor of a perception mode (the ``perception=`` shorthand).
 
@@ -285,6 +304,7 @@ def make_predictor(
         weights: Model weights file for ``model`` (None: the bundled default model).
         predictions: Folder of ``sevnav predict`` outputs for ``cached``.
         sampling: MC-dropout samples and caution for ``model`` (default one pass).
+        backend: Inference backend for ``model`` (None: ``ModelPredictor.load``'s choice).
 
     Raises:
         ValueError: Unknown mode, ``cached`` without a predictions folder, or ``sampling`` not
@@ -298,7 +318,7 @@ def make_predictor(
     if mode == "oracle":
         return OraclePredictor()
     if mode == "model":
-        return ModelPredictor.load(weights, sampling)
+        return ModelPredictor.load(weights, sampling, backend)
     if mode == "cached":
         if predictions is None:
             raise InputError("perception 'cached' needs the folder written by `sevnav predict`")

@@ -285,8 +285,31 @@ def test_ros2_output_read_with_the_mcap_reader(converted, frames, models):
         _check_grid(msg, grids[i], sb.stamp(i))
     # the static TF: latched as tf2's static broadcaster offers it, the mounting as used
     (qos,) = yaml.safe_load(channels[TOPICS["tf_static"]].metadata["offered_qos_profiles"])
-    assert (qos["durability"], qos["reliability"], qos["history"], qos["depth"]) == (1, 1, 1, 1)
-    assert channels[TOPICS["tf"]].metadata["offered_qos_profiles"] == ""
+    assert (qos["durability"], qos["reliability"], qos["history"], qos["depth"]) == (
+        "transient_local",
+        "reliable",
+        "keep_last",
+        1,
+    )
+    (tf_qos,) = yaml.safe_load(channels[TOPICS["tf"]].metadata["offered_qos_profiles"])
+    assert (tf_qos["durability"], tf_qos["reliability"], tf_qos["depth"]) == (
+        "volatile",
+        "reliable",
+        100,
+    )
+    # the grids: as Nav2 publishes its costmaps, so that a replay feeds its static layer
+    for role in ("costmap", "costmap_raw", "fused", "overlay", "info"):
+        (qos,) = yaml.safe_load(channels[TOPICS[role]].metadata["offered_qos_profiles"])
+        assert (qos["durability"], qos["reliability"], qos["depth"]) == (
+            "transient_local",
+            "reliable",
+            1,
+        ), role
+    # rosbag2 metadata version 9, every topic with its type hash
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9
+    for entry in info["topics_with_message_count"]:
+        assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_"), entry
     edges, base_from_optical = _input_mounting()
     ((log_time, static),) = tfs[TOPICS["tf_static"]]
     assert log_time == sb.stamp_ns(sb.stamp(0)) + 1_000_000
@@ -603,3 +626,34 @@ def test_a_bad_cost_model_is_exit_2_before_the_bag_is_read(
     assert _run(tmp_path / "missing.bag", tmp_path / "out", models["random"], *argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]), err
+
+
+def test_a_truncated_input_exits_2_with_one_line_and_writes_nothing(
+    models, frames, tmp_path, capsys
+):
+    bag = _write_input(tmp_path, "bare_mcap", frames)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(bag.read_bytes()[: bag.stat().st_size // 2])
+    out = tmp_path / "out"
+    assert _run(cut, out, models["preferable"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"sevnav bag: error: cannot read the bag {cut}")
+    assert not out.exists() and not list(tmp_path.glob(".out*"))
+
+
+def test_a_fisheye_camera_info_is_taken(models, frames, tmp_path, monkeypatch, capsys):
+    original = sb._camera_info_msg
+
+    def fisheye(out, s, spec):
+        import dataclasses
+
+        msg = original(out, s, spec)
+        d = np.array([0.01, 0.0, 0.0, 0.0])
+        return dataclasses.replace(
+            msg, distortion_model="equidistant", **{"D" if out.ros1 else "d": d}
+        )
+
+    monkeypatch.setattr(sb, "_camera_info_msg", fisheye)
+    bag = _write_input(tmp_path, "mcap", frames)
+    assert _run(bag, tmp_path / "out", models["preferable"]) == 0
+    assert len(_read(tmp_path / "out")[0][TOPICS["costmap"]]) == N

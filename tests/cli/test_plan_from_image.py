@@ -426,7 +426,8 @@ def test_any_frame_without_a_path_exits_1_and_writes_everything(models, tmp_path
             probs[0 if image.mean() > 128 else 2] = 1.0
             return SimpleNamespace(probs=probs, levels=probs.argmax(0).astype(np.uint8) + 1)
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: BrightIsBlocked()))
+    fake = classmethod(lambda cls, path=None, **kw: BrightIsBlocked())
+    monkeypatch.setattr(Segmenter, "load", fake)
     folder = tmp_path / "seq"
     folder.mkdir()
     for name, value in (("a_dark", 20), ("b_bright", 230), ("c_dark", 30)):
@@ -485,7 +486,9 @@ def test_a_damaged_frame_in_a_sequence_is_skipped_counted_and_reported(
     assert len(err) == 1 and "1 of 2 inputs skipped as unreadable" in err[0]
     assert "cannot decode" in err[0] and "zz_corrupt.png" in err[0]
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
-    assert not list(out.glob("zz_corrupt*")) and not list(out.glob(".*"))
+    assert not (out / "summary.csv").exists()
+    assert not list(out.glob("zz_corrupt*"))
+    assert [p.name for p in out.glob(".*")] == [".sevnav.lock"]  # no temporary file, the lock
     other = tmp_path / "zz_other.jpg"
     other.write_bytes(b"\xff\xd8\xff\xe0 cut")
     capsys.readouterr()
@@ -568,7 +571,7 @@ def test_samples_plan_on_the_cautious_costmap(tmp_path, monkeypatch):
                 probs=probs, levels=np.full((h, w), 3, np.uint8), std=std if samples > 1 else None
             )
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: Unsure()))
+    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None, **kw: Unsure()))
     frame = tmp_path / "frame01.png"
     cv2.imwrite(str(frame), np.full((H, W, 3), 90, np.uint8))
     grid = [str(frame), "--planner", "grid"]
@@ -607,6 +610,9 @@ class _GroundBelowRow:
         return SimpleNamespace(probs=probs, levels=levels, std=None)
 
 
+_LOAD_GROUND_BELOW_ROW = classmethod(lambda cls, path=None, **kw: _GroundBelowRow())
+
+
 def _expected_pitch(row, h=H, w=W, hfov=60.0, margin=1.5):
     f = (w / 2) / np.tan(np.radians(hfov / 2))
     horizon = row - 0.5 - f * np.tan(np.radians(margin))
@@ -617,7 +623,7 @@ def _expected_pitch(row, h=H, w=W, hfov=60.0, margin=1.5):
 def test_pitch_is_estimated_from_the_frame_and_recorded(tmp_path, monkeypatch, row):
     from sevnav.perception import Segmenter
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: _GroundBelowRow()))
+    monkeypatch.setattr(Segmenter, "load", _LOAD_GROUND_BELOW_ROW)
     frame = tmp_path / "frame01.png"
     cv2.imwrite(str(frame), np.full((H, W, 3), row, np.uint8))
     assert main([str(frame), "--planner", "grid", "--goal", "5", "0"]) in (0, 1)
@@ -637,7 +643,7 @@ def test_pitch_is_estimated_from_the_frame_and_recorded(tmp_path, monkeypatch, r
 def test_a_sequence_holds_the_median_of_its_first_five_estimates(tmp_path, monkeypatch):
     from sevnav.perception import Segmenter
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: _GroundBelowRow()))
+    monkeypatch.setattr(Segmenter, "load", _LOAD_GROUND_BELOW_ROW)
     folder = tmp_path / "seq"
     folder.mkdir()
     rows = [50, 56, 44, 52, 48, 20, 75]
@@ -656,7 +662,7 @@ def test_a_sequence_holds_the_median_of_its_first_five_estimates(tmp_path, monke
 def test_pitch_auto_beside_a_camera_info_uses_its_intrinsics(tmp_path, monkeypatch, capsys):
     from sevnav.perception import Segmenter
 
-    monkeypatch.setattr(Segmenter, "load", classmethod(lambda cls, path=None: _GroundBelowRow()))
+    monkeypatch.setattr(Segmenter, "load", _LOAD_GROUND_BELOW_ROW)
     info = tmp_path / "info.yaml"
     info.write_text(
         "image_width: 320\nimage_height: 192\n"
@@ -679,6 +685,28 @@ def test_pitch_auto_beside_a_camera_info_uses_its_intrinsics(tmp_path, monkeypat
     assert main(bad) == 2 and "--pitch auto" in capsys.readouterr().err
     assert main([str(frame), "--pitch", "steep"]) == 2
     assert "'auto'" in capsys.readouterr().err
+
+
+def test_a_second_run_on_one_out_exits_2_naming_the_first(frame, models, tmp_path, capsys):
+    import os
+
+    from sevnav.files import lock_folder
+
+    out = tmp_path / "out"
+    argv = [str(frame), "--weights", str(models["preferable"]), "--planner", "grid"]
+    with lock_folder(out, what="plan-from-image run"):  # another run writes there
+        assert main([*argv, "--out", str(out)]) == 2
+    _one_line_error(capsys, f"{out}: in use by another plan-from-image run", str(os.getpid()))
+    assert [p.name for p in out.iterdir()] == [".sevnav.lock"]
+    assert main([*argv, "--out", str(out)]) == 0
+
+
+def test_bad_input_creates_no_out_folder(frame, tmp_path, capsys):
+    out = tmp_path / "out"
+    never = ["--weights", str(tmp_path / "never-loaded.pt")]
+    assert main([str(frame), *never, "--every", "0", "--out", str(out)]) == 2
+    assert main([str(frame), *never, "--out", str(out)]) == 2  # the model file is missing
+    assert not out.exists()  # the lock is taken only once everything is checked
 
 
 def test_a_long_sequence_announces_its_planning_time_up_front(

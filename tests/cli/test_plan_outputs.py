@@ -59,3 +59,16 @@ def test_summary_rows_and_csv(tmp_path):
         read = list(csv.DictReader(f))
     assert tuple(read[0]) == SUMMARY_COLUMNS
     assert [r["index"] for r in read] == ["4", "4"] and read[1]["status"] == "No goal"
+
+
+def test_lock_outputs_makes_a_second_run_on_one_folder_fail_naming_the_first(tmp_path):
+    from sevnav.cli.plan_outputs import lock_outputs
+    from sevnav.files import FolderInUseError
+
+    out = tmp_path / "out"
+    with lock_outputs(out):
+        with pytest.raises(FolderInUseError, match=rf"plan-from-image run \(process {os.getpid()}"):
+            with lock_outputs(out):
+                pass
+    with lock_outputs(out), lock_outputs(None):
+        pass
