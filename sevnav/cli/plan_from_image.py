@@ -48,20 +48,18 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
-from sevnav.cli.backend_option import add_backend_argument, backend_from_args
-from sevnav.cli.cost_model_option import add_cost_model_arguments
+from sevnav.cli.backend_option import backend_from_args
 from sevnav.cli.errors import (
-    EXIT_BAD_INPUT,
     EXIT_NO_PATH,
     EXIT_OK,
     run_guarded,
     setup_logging,
     setup_output,
 )
+from sevnav.cli.plan_arguments import build_parser
 from sevnav.cli.plan_settings import PlanSettings, parameters, settings_from_args
-from sevnav.cli.sampling import add_sampling_arguments
 from sevnav.costmap.grid import DEFAULT_GRID
 
 __all__ = ["main"]
@@ -78,69 +76,8 @@ LONG_RUN_S = 60.0
 _log = logging.getLogger(__name__)
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage block), exit code 2."""
-
-    def error(self, message: str) -> NoReturn:
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(EXIT_BAD_INPUT)
-
-
 def _parser() -> argparse.ArgumentParser:
-    from sevnav.planning import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT
-
-    p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument(
-        "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
-    )
-    p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
-    add_backend_argument(p)
-    p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
-    p.add_argument("--height", type=float, help="camera height above the ground [m]")
-    p.add_argument(
-        "--pitch",
-        type=_pitch,
-        help="camera pitch [deg], positive looks down, or 'auto': estimated from the frames "
-        "(the default without --camera)",
-    )
-    p.add_argument(
-        "--rectified",
-        action="store_true",
-        help="frames are rectified: use the camera_info's projection_matrix, no distortion",
-    )
-    p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="goal [m], base frame")
-    p.add_argument("--planner", default=DEFAULT_PLANNER, help=f"default {DEFAULT_PLANNER}")
-    p.add_argument("--space", default="r2", help="r2, se2, dubins or reeds_shepp")
-    p.add_argument("--turning-radius", type=float, help="[m], for dubins and reeds_shepp")
-    p.add_argument("--robot-radius", type=float, help="[m]: plan on the inflated costmap")
-    add_sampling_arguments(p)
-    p.add_argument("--no-smooth", action="store_true", help="keep the planner's raw path")
-    add_cost_model_arguments(p)
-    p.add_argument(
-        "--time-limit",
-        type=float,
-        default=DEFAULT_TIME_LIMIT,
-        help=f"planner budget [s], at most 60 (default {DEFAULT_TIME_LIMIT:g})",
-    )
-    p.add_argument("--seed", type=int, default=0, help="OMPL random seed")
-    p.add_argument("--every", type=int, default=1, help="frames 0, N, 2N, ... of videos/folders")
-    p.add_argument("--out", type=Path, help="output folder (default: beside each input)")
-    p.add_argument("--nav2", action="store_true", help="also write Nav2 map_server files")
-    p.add_argument("--video-out", type=Path, help="also write the panels as a .mp4/.avi video")
-    p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    return p
-
-
-def _pitch(text: str) -> float | str:
-    """``--pitch``: a number [deg] or ``auto``."""
-    if text.strip().lower() == "auto":
-        return "auto"
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a pitch in degrees or 'auto', got {text!r}"
-        ) from None
+    return build_parser(PROG, __doc__.splitlines()[0])
 
 
 def main(argv: list[str] | None = None) -> int:

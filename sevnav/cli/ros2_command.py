@@ -19,8 +19,7 @@ of the same name with ``_`` for ``-`` (``--pitch`` and ``--height`` are ``pitch_
 ``height_m``); ``--ros-args -p`` and ``--params-file`` override the command line.
 
 The intrinsics come from the CameraInfo beside the image topic (else ``--camera``), the mounting
-from ``--camera`` (a sevnav camera file) or ``--height``/``--pitch``: the node reads no TF
-(there is no ``tf2_msgs`` wheel).
+from ``--camera`` (a sevnav camera file) or ``--height``/``--pitch``; no TF (no tf2_msgs wheel).
 
 ``play`` publishes the image, CameraInfo and odometry topics of a ROS 1 bag, rosbag2 folder or
 ``.mcap`` at the recorded pace (``--rate``), again and again with ``--loop``, stamped with the
