@@ -229,3 +229,9 @@ def test_importing_sevnav_imports_no_subpackage():
     code = "import sys, sevnav; print(','.join(m for m in sys.modules if m.startswith('sevnav.')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_every_command_line_module_is_at_most_300_lines():
+    """The CLI composes the library; work that grows a command module belongs in the library."""
+    sizes = {p.name: len(p.read_text(encoding="utf-8").splitlines()) for p in _files("cli")}
+    assert sizes and not {name: n for name, n in sizes.items() if n > 300}
