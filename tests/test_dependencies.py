@@ -233,5 +233,6 @@ def test_importing_sevnav_imports_no_subpackage():
 
 def test_every_command_line_module_is_at_most_300_lines():
     """The CLI composes the library; work that grows a command module belongs in the library."""
-    sizes = {p.name: len(p.read_text(encoding="utf-8").splitlines()) for p in _files("cli")}
+    paths = _files(PACKAGE, "cli")
+    sizes = {p.name: len(p.read_text(encoding="utf-8").splitlines()) for p in paths}
     assert sizes and not {name: n for name, n in sizes.items() if n > 300}
