@@ -40,7 +40,6 @@ import argparse
 import json
 import logging
 import math
-import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -269,9 +268,9 @@ def run(args: argparse.Namespace) -> int:
             # each frame's camera and projector are built as it is queued, while its
             # prediction runs (the first pass, the slowest, overlaps the projector's set-up)
             predicted = predict_ahead(frames, segmenter, args.samples, writer.camera)
-            for frame, prediction, _, _ in tqdm(
-                predicted, total=total, desc="sevnav bag", unit="frame", file=sys.stderr
-            ):
+            # progress on a terminal only (None), so a piped stderr holds just the error line
+            bar = tqdm(predicted, total=total, desc="sevnav bag", unit="frame", disable=None)
+            for frame, prediction, _, _ in bar:
                 if writer.frames == 0:
                     edges = setup.mounting.edges
                     for m in start_messages(edges, frame.stamp, json.dumps(settings)):
