@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import statistics
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -194,16 +194,7 @@ def camera_with_pitch(camera: CameraModel, pitch_deg: float) -> CameraModel:
     c, s = math.cos(a), math.sin(a)
     T = np.array(camera.base_from_camera, dtype=np.float64)
     T[:3, :3] = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]) @ T[:3, :3]
-    return CameraModel(
-        camera.image_size,
-        camera.fx,
-        camera.fy,
-        camera.cx,
-        camera.cy,
-        T,
-        camera.distortion,
-        camera.distortion_model,
-    )
+    return replace(camera, base_from_camera=T)
 
 
 @dataclass
