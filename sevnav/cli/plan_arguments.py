@@ -7,31 +7,21 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-from typing import NoReturn
 
 from sevnav.cli.backend_option import add_backend_argument
 from sevnav.cli.cost_model_option import add_cost_model_arguments
-from sevnav.cli.errors import EXIT_BAD_INPUT
+from sevnav.cli.errors import OneLineParser
 from sevnav.cli.sampling import add_sampling_arguments
 
 __all__ = ["build_parser"]
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage block), exit code 2."""
-
-    def error(self, message: str) -> NoReturn:
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(EXIT_BAD_INPUT)
 
 
 def build_parser(prog: str, description: str) -> argparse.ArgumentParser:
     """The parser of ``plan-from-image``: one-line errors, exit code 2."""
     from sevnav.planning import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT
 
-    p = _Parser(prog=prog, description=description)
+    p = OneLineParser(prog=prog, description=description)
     p.add_argument(
         "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
     )
