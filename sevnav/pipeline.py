@@ -226,7 +226,8 @@ def costmap_from_frame(
         sampling: Forward passes and caution (:class:`~sevnav.costmap.Sampling`; default one
             deterministic pass). With ``samples > 1`` torch's global generator draws the
             dropout masks, and the cautious probabilities are projected unless the caution is
-            None (the mean of the samples).
+            None (the mean of the samples). ``samples > 1`` needs a segmenter loaded with
+            ``backend="torch"`` (MC dropout is not in the ONNX graph).
         cost_model: Level costs and lethal rule; None = the projector's model
             (``CostModel()`` when this builds the projector).
         projector: A ready ``GroundProjector`` for frames of this size; None = build one on

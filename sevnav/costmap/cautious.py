@@ -118,6 +118,10 @@ class Sampling:
         caution: ``k`` of the cautious rule (standard deviations, finite, ≥ 0) with
             ``samples > 1``; None = the mean of the samples.
 
+    ``samples > 1`` is MC dropout, which runs on torch only: the segmenter must be loaded with
+    ``Segmenter.load(..., backend="torch")`` (the default ONNX Runtime backend raises an
+    :class:`~sevnav.errors.InputError` saying so). The command-line tools switch by themselves.
+
     Raises:
         ValueError: ``samples`` not an int in range, or a negative or non-finite caution (an
             :class:`~sevnav.errors.InputError`).
