@@ -4,11 +4,21 @@ This process publishes 960x540 rgb8 frames (the synthetic demo scene, rendered o
 CameraInfo at a fixed rate, each stamped with its publish time, and receives the node's
 costmaps; the node runs as its own process (``sevnav ros2 run``, the bundled model) on
 localhost discovery and a random domain. Reports p50 / p95 latency [ms] over the frames that
-came back, the share of published frames processed, and the node's resident memory [MiB]
-every ``--rss-every`` seconds.
+came back, the share of published frames processed, the node's own median time per stage of
+a frame (from its ``/sevnav/info``: waiting, decoding, the model, the costmap, the rest) and
+its resident memory [MiB] every ``--rss-every`` seconds, with the machine's load average
+before and after.
+
+``--variant NAME=ARGS`` (repeatable) compares node settings in one run: the variants take
+turns, ``--rounds`` times each (a fresh node and domain every turn, ``--seconds`` split
+between the turns), so a change of load on a shared machine falls on all of them; each
+variant's p50 and p95 are also given as a ratio to the first variant's.
 
     python benchmarks/bench_ros2_latency.py --seconds 60
     python benchmarks/bench_ros2_latency.py --seconds 60 --plan     # --planner grid
+    python benchmarks/bench_ros2_latency.py --seconds 120 --rounds 2 \
+        --variant "threads1=--threads 1" --variant "threads2=--threads 2"
+    python benchmarks/bench_ros2_latency.py --seconds 600 --rss-every 30   # memory over 10 min
 """
 
 from __future__ import annotations
@@ -16,7 +26,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import random
+import shlex
 import signal
 import subprocess
 import sys
@@ -42,18 +54,12 @@ def _rss_mib(pid: int) -> float:
     return float("nan")
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0)
-    parser.add_argument("--rate", type=float, default=10.0, help="frames per second")
-    parser.add_argument("--plan", action="store_true", help="node plans with --planner grid")
-    parser.add_argument("--warmup", type=float, default=5.0, help="[s] not counted")
-    parser.add_argument("--threads", type=int, default=1, help="the node's torch threads")
-    parser.add_argument("--rss-every", type=float, default=10.0, help="[s] between RSS samples")
-    args = parser.parse_args()
+def _load() -> list[float]:
+    return [round(v, 2) for v in os.getloadavg()]
 
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(random.randint(1, 100))
+
+def _turn(args, extra: list[str], camera, image, seconds: float) -> dict:
+    """One node run of ``seconds`` (after the warm-up) with ``extra`` node arguments."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -61,20 +67,22 @@ def main() -> int:
     from sevnav.ros2.convert import grid_qos, message_class, to_message
     from sevnav.rosbag.messages import image_message
 
-    h, w = 540, 960
-    camera, image = _frame((h, w))
+    domain = random.randint(1, 100)
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    env["ROS_DOMAIN_ID"] = str(domain)
+    h, w = image.shape[:2]
     cmd = [sys.executable, "-m", "sevnav.cli.main", "ros2", "run", "--height", "1.2"]
-    cmd += ["--pitch", "5", "--odom-topic", "", "--no-overlay", "--threads", str(args.threads)]
+    cmd += ["--pitch", "5", "--odom-topic", "", "--no-overlay", "--status-period", "2"]
     if args.plan:
         cmd += ["--plan", "--planner", "grid"]
-    node_proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    node_proc = subprocess.Popen([*cmd, *extra], env=env, stderr=subprocess.PIPE, text=True)
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node("bench", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    sent: dict[tuple[int, int], float] = {}
     got: dict[tuple[int, int], float] = {}
+    infos: list[str] = []
 
     def on_costmap(msg):
         got[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.monotonic()
@@ -82,70 +90,135 @@ def main() -> int:
     node.create_subscription(
         message_class("nav_msgs/msg/OccupancyGrid"), "/sevnav/costmap", on_costmap, grid_qos()
     )
-    image_type = message_class("sensor_msgs/msg/Image")
-    image_pub = node.create_publisher(image_type, "/camera/image_raw", 1)
-    info_pub = node.create_publisher(
-        message_class("sensor_msgs/msg/CameraInfo"), "/camera/camera_info", 1
+    string = message_class("std_msgs/msg/String")
+    node.create_subscription(string, "/sevnav/info", lambda m: infos.append(m.data), grid_qos())
+    image_pub = node.create_publisher(
+        message_class("sensor_msgs/msg/Image"), "/camera/image_raw", 1
     )
-    k = camera.K.ravel()
+    info_type = message_class("sensor_msgs/msg/CameraInfo")
+    info_pub = node.create_publisher(info_type, "/camera/camera_info", 1)
     info_fields = {
         "height": h,
         "width": w,
         "distortion_model": "plumb_bob",
         "d": np.zeros(5),
-        "k": k,
+        "k": camera.K.ravel(),
         "r": np.eye(3).ravel(),
         "p": np.hstack([camera.K, np.zeros((3, 1))]).ravel(),
     }
     while image_pub.get_subscription_count() == 0:  # the node is up
         executor.spin_once(timeout_sec=0.1)
+    sent: dict[tuple[int, int], float] = {}
     t_start = time.monotonic()
     period = 1.0 / args.rate
     i = 0
-    counted = 0
     rss_mib: list[float] = []
     next_rss = t_start
-    while time.monotonic() - t_start < args.warmup + args.seconds:
+    while time.monotonic() - t_start < args.warmup + seconds:
         if time.monotonic() >= next_rss:
             rss_mib.append(_rss_mib(node_proc.pid))
             next_rss += args.rss_every
         target = t_start + i * period
         while time.monotonic() < target:
             executor.spin_once(timeout_sec=max(0.0, min(0.005, target - time.monotonic())))
-        stamp = node.get_clock().now().seconds_nanoseconds()
+        msg = to_message(image_pub.msg_type, image_message(image, (0, 0), "camera"))
+        stamp = node.get_clock().now().seconds_nanoseconds()  # just before it is sent
+        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
         header = {"stamp": {"sec": stamp[0], "nanosec": stamp[1]}, "frame_id": "camera"}
-        info_pub.publish(to_message(info_pub.msg_type, {"header": header, **info_fields}))
-        msg = to_message(image_pub.msg_type, image_message(image, stamp, "camera"))
+        info_pub.publish(to_message(info_type, {"header": header, **info_fields}))
         t_pub = time.monotonic()
         image_pub.publish(msg)
         if t_pub - t_start >= args.warmup:
             sent[stamp] = t_pub
-            counted += 1
         i += 1
-    end = time.monotonic() + 2.0
+    end = time.monotonic() + 2.5  # the last costmaps, and an /sevnav/info after them
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
     node_proc.send_signal(signal.SIGINT)
     _, node_log = node_proc.communicate(timeout=10)
-    counters = [line for line in node_log.splitlines() if "frames:" in line]
-    print(counters[-1] if counters else node_log[-2000:], file=sys.stderr)
-    latency = np.array([(got[s] - t) * 1e3 for s, t in sent.items() if s in got])
-    result = {
-        "frames_published": counted,
-        "frames_processed": int(latency.size),
-        "share_processed": round(latency.size / max(counted, 1), 3),
-        "p50_ms": round(float(np.percentile(latency, 50)), 1) if latency.size else None,
-        "p95_ms": round(float(np.percentile(latency, 95)), 1) if latency.size else None,
-        "rate_hz": args.rate,
-        "image": f"{w}x{h} rgb8",
-        "plan": "grid" if args.plan else None,
-        "threads": args.threads,
-        "node_rss_mib": rss_mib,
-    }
-    print(json.dumps(result))
     executor.shutdown()
     node.destroy_node()
     context.try_shutdown()
+    if not infos:
+        raise SystemExit(f"the node published no /sevnav/info:\n{node_log[-2000:]}")
+    info = json.loads(infos[-1])
+    latency = [(got[s] - t) * 1e3 for s, t in sent.items() if s in got]
+    return {
+        "published": len(sent),
+        "latency_ms": latency,
+        "node_frames": info["frames"],
+        "node_median_ms": info.get("median_ms"),
+        "node_rss_mib": rss_mib,
+    }
+
+
+def _summary(name: str, extra: str, turns: list[dict]) -> dict:
+    latency = np.array([v for t in turns for v in t["latency_ms"]])
+    published = sum(t["published"] for t in turns)
+    pct = (lambda q: round(float(np.percentile(latency, q)), 1)) if latency.size else None
+    return {
+        "variant": name,
+        "node_args": extra,
+        "frames_published": published,
+        "frames_processed": int(latency.size),
+        "share_processed": round(latency.size / max(published, 1), 3),
+        "p50_ms": pct(50) if pct else None,
+        "p95_ms": pct(95) if pct else None,
+        "p50_ms_per_turn": [round(float(np.median(t["latency_ms"])), 1) for t in turns],
+        "node_median_ms_per_turn": [t["node_median_ms"] for t in turns],
+        "node_frames_per_turn": [t["node_frames"] for t in turns],
+        "node_rss_mib_per_turn": [t["node_rss_mib"] for t in turns],
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="[s] counted, per variant")
+    parser.add_argument("--rate", type=float, default=10.0, help="frames per second")
+    parser.add_argument("--plan", action="store_true", help="node plans with --planner grid")
+    parser.add_argument("--warmup", type=float, default=5.0, help="[s] not counted, per turn")
+    parser.add_argument("--rss-every", type=float, default=10.0, help="[s] between RSS samples")
+    parser.add_argument(
+        "--variant",
+        action="append",
+        metavar="NAME=ARGS",
+        help="node settings to compare (extra 'sevnav ros2 run' arguments); default: none",
+    )
+    parser.add_argument("--rounds", type=int, default=1, help="turns of each variant")
+    args = parser.parse_args()
+    variants = [v.partition("=")[::2] for v in args.variant or ["default="]]
+
+    import onnxruntime
+
+    camera, image = _frame((540, 960))
+    settings = {
+        "image": "960x540 rgb8",
+        "rate_hz": args.rate,
+        "seconds_per_variant": args.seconds,
+        "rounds": args.rounds,
+        "plan": "grid" if args.plan else None,
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "onnxruntime": onnxruntime.__version__,
+        "load_before": _load(),
+    }
+    turns: dict[str, list[dict]] = {name: [] for name, _ in variants}
+    for _ in range(args.rounds):
+        for name, extra in variants:
+            seconds = args.seconds / args.rounds
+            turns[name].append(_turn(args, shlex.split(extra), camera, image, seconds))
+            print(name, turns[name][-1]["node_frames"], file=sys.stderr)
+    settings["load_after"] = _load()
+    print(json.dumps(settings))
+    first = None
+    for name, extra in variants:
+        result = _summary(name, extra, turns[name])
+        if first is None:
+            first = result
+        elif first["p50_ms"] and result["p50_ms"]:
+            result["p50_ratio"] = round(result["p50_ms"] / first["p50_ms"], 3)
+            result["p95_ratio"] = round(result["p95_ms"] / first["p95_ms"], 3)
+        print(json.dumps(result))
     return 0
 
 

@@ -120,7 +120,11 @@ def _time_msg(stamp: float) -> dict[str, int]:
 
 
 def to_occupancy_grid(
-    costmap: Costmap, *, inscribed: ArrayLike | None = None, stamp: float = 0.0
+    costmap: Costmap,
+    *,
+    inscribed: ArrayLike | None = None,
+    stamp: float = 0.0,
+    as_array: bool = False,
 ) -> dict[str, Any]:
     """A ``nav_msgs/OccupancyGrid`` of the costmap, with values as Nav2 publishes them.
 
@@ -129,6 +133,8 @@ def to_occupancy_grid(
         inscribed: Optional inscribed mask, see :func:`to_nav2_costmap`.
         stamp: Header time [s] (``builtin_interfaces/Time``); ``map_load_time`` is left zero,
             as Nav2's publisher leaves it.
+        as_array: ``data`` as a ``(width · height,)`` int8 numpy array instead of a list (for
+            message builders: a list of ints costs milliseconds to turn back into an array).
 
     Returns:
         ``{"header": {"stamp", "frame_id"}, "info": {"map_load_time", "resolution", "width",
@@ -150,7 +156,7 @@ def to_occupancy_grid(
                 "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
             },
         },
-        "data": values.ravel().tolist(),
+        "data": values.ravel() if as_array else values.ravel().tolist(),
     }
 
 

@@ -22,6 +22,7 @@ from functools import cache
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 __all__ = [
     "grid_qos",
@@ -71,7 +72,8 @@ def _get(source: Any, name: str) -> Any:
 def _sequence(value: Any, typename: str) -> Any:
     dtype, code = _BASIC[typename]
     out = array.array(code)
-    out.frombytes(np.ascontiguousarray(np.asarray(value, dtype=dtype)).tobytes())
+    values: NDArray[Any] = np.ascontiguousarray(value, dtype=dtype)
+    out.frombytes(values.data.cast("B"))  # one copy, into the array
     return out
 
 

@@ -1,4 +1,4 @@
-"""The live node's state between messages: the newest waiting frame, odometry, counters.
+"""The live node's state between messages: the newest waiting frame, odometry, counters, spans.
 
 Nothing here imports rclpy: these are the parts of the node that tests can drive directly.
 
@@ -10,14 +10,16 @@ Convention:
 from __future__ import annotations
 
 import math
+import statistics
 import threading
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Generic, TypeVar
 
 from sevnav.rosbag.transforms import PoseTrack
 
-__all__ = ["Counters", "LatestSlot", "OdometryBuffer", "goal_in_base"]
+__all__ = ["Counters", "LatestSlot", "OdometryBuffer", "Spans", "goal_in_base"]
 
 T = TypeVar("T")
 
@@ -45,6 +47,35 @@ class Counters:
     def as_dict(self) -> dict[str, int]:
         """The counters by name (JSON-ready)."""
         return asdict(self)
+
+
+class Spans:
+    """Where the recent frames spent their time: per stage, the median of the last ``keep``.
+
+    The node records, per processed frame, the seconds of each stage (its receipt to the
+    pipeline taking it, decoding, the model, the costmap, ...); :meth:`medians_ms` is what the
+    status log and ``/sevnav/info`` report. Thread-safe.
+
+    Args:
+        keep: Frames remembered per stage.
+    """
+
+    def __init__(self, keep: int = 100) -> None:
+        self._spans: dict[str, deque[float]] = {}
+        self._keep = keep
+        self._lock = threading.Lock()
+
+    def add(self, seconds: Mapping[str, float]) -> None:
+        """Record one frame's stages ``{stage: seconds}`` (in the order they ran)."""
+        with self._lock:
+            for stage, value in seconds.items():
+                self._spans.setdefault(stage, deque(maxlen=self._keep)).append(value)
+
+    def medians_ms(self) -> dict[str, float]:
+        """``{stage: median [ms]}`` over the remembered frames, rounded to 0.1 ms."""
+        with self._lock:
+            spans = {k: list(v) for k, v in self._spans.items()}
+        return {k: round(statistics.median(v) * 1e3, 1) for k, v in spans.items() if v}
 
 
 class LatestSlot(Generic[T]):

@@ -10,8 +10,10 @@ the same function and the same fields as the bag writer's, stamped with the imag
 
 Drop policy: the subscription callback only puts the frame into a one-place slot
 (:class:`~.frames.LatestSlot`); a new frame replaces a waiting one (counted as dropped), so a
-frame never queues behind a busy pipeline. The counters are logged and republished on the
-latched ``/sevnav/info`` every ``status_period`` seconds.
+frame never queues behind a busy pipeline. The counters, and the median time of each stage
+of a frame (:class:`~.frames.Spans`: waiting, decoding, the model, the costmap, the rest), are
+logged and republished on the latched ``/sevnav/info`` every ``status_period`` seconds. The
+costmap is published as soon as it exists, before fusion, planning and the overlay.
 
 Convention:
     Stamps ``(sec, nanosec)`` as in the image header; frames as in :mod:`sevnav.rosbag.messages`.
@@ -33,7 +35,7 @@ from numpy.typing import NDArray
 from sevnav.costmap import CameraModel, Costmap, GroundProjector
 from sevnav.ros2.camera import LiveCamera
 from sevnav.ros2.convert import message_class, sensor_qos
-from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer, goal_in_base
+from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer, Spans, goal_in_base
 from sevnav.ros2.outputs import Outputs
 from sevnav.rosbag.images import decode_compressed_image, decode_image
 from sevnav.rosbag.messages import TOPICS, costmap_message, frame_messages, start_messages
@@ -105,6 +107,7 @@ class LiveNode:
     ) -> None:
         self.node, self.stream, self.config, self.overlay = node, stream, config, overlay
         self.counters = Counters()
+        self.spans = Spans()
         self.odometry = OdometryBuffer()
         self._slot: LatestSlot[Any] = LatestSlot()
         self._stop = threading.Event()
@@ -181,7 +184,7 @@ class LiveNode:
 
     def _on_image(self, msg: Any) -> None:
         self.counters.received += 1
-        if self._slot.put(msg):
+        if self._slot.put((msg, time.perf_counter(), time.time_ns())):
             self.counters.dropped += 1
 
     def _on_odometry(self, msg: Any) -> None:
@@ -200,12 +203,12 @@ class LiveNode:
 
     def _work(self) -> None:
         while not self._stop.is_set():
-            msg = self._slot.take(timeout=0.1)
-            if msg is None:
+            item = self._slot.take(timeout=0.1)
+            if item is None:
                 self.camera.prepare()
                 continue
             try:
-                self._handle(msg)
+                self._handle(*item)
             except ValueError as exc:  # a bad frame: skipped, counted, logged
                 self.counters.bad += 1
                 self._log_bad(str(exc))
@@ -233,7 +236,9 @@ class LiveNode:
         self._goal = None
         return None
 
-    def _handle(self, msg: Any) -> None:
+    def _handle(self, msg: Any, received: float, received_ns: int) -> None:
+        """One frame: ``received`` its receipt [s] (``perf_counter``), ``received_ns`` wall [ns]."""
+        marks = {"taken": time.perf_counter()}
         header = msg.header
         stamp = (int(header.stamp.sec), int(header.stamp.nanosec))
         camera_frame = frame_name(header.frame_id)
@@ -247,19 +252,19 @@ class LiveNode:
             self.counters.waiting += 1
             return
         camera, projector = chosen
-        pose = self.odometry.at(stamp_ns(header.stamp)) if self.config.odom_topic else None
+        marks["decoded"] = time.perf_counter()
         early: list[str] = []
 
-        def publish_costmap(costmap: Costmap) -> None:  # before the planner runs
+        def publish_costmap(costmap: Costmap) -> None:  # before fusion, planning, the overlay
             if early:  # once (a dropped goal plans again on the same costmap)
                 return
             self._start(stamp)
             self.outputs.publish(costmap_message(costmap, stamp))
             early.append(TOPICS["costmap"])
+            marks["costmap"] = time.perf_counter()
 
-        planning = self.stream.plan is not None
         record = self._process(
-            image, camera, projector, pose, publish_costmap if planning else None
+            image, camera, projector, stamp_ns(header.stamp), publish_costmap, marks
         )
         self._start(stamp)
         overlay = None
@@ -268,13 +273,14 @@ class LiveNode:
         for message in frame_messages(
             record,
             stamp,
-            odom_frame=self.stream.odom_frame if pose is not None else None,
+            odom_frame=self.stream.odom_frame if record.pose is not None else None,
             overlay=overlay,
             camera_frame=camera_frame,
             raw_costmap=False,
         ):
             if message.topic not in early:
                 self.outputs.publish(message)
+        self.spans.add(_stages(received, received_ns, stamp, marks, time.perf_counter()))
         self.counters.processed += 1
         self.counters.no_path += record.planned and record.path is None
 
@@ -292,18 +298,26 @@ class LiveNode:
         image: NDArray[np.uint8],
         camera: CameraModel,
         projector: GroundProjector,
-        pose: tuple[float, float, float] | None,
+        stamp: int,
         on_costmap: Callable[[Costmap], None] | None = None,
+        marks: dict[str, float] | None = None,
     ) -> FrameRecord:
-        """The frame's record; a goal that cannot be planned to is dropped (the default rule).
+        """The record of the frame stamped ``stamp`` [ns].
 
+        A goal that cannot be planned to is dropped (the default goal rule applies).
         Perception runs once here, as in ``sevnav bag`` (:func:`sevnav.stream.predict_ahead`),
-        and the record is built from that prediction.
+        and the record is built from that prediction. ``marks["model"]`` gets the time
+        (``perf_counter``) the prediction was made.
         """
         stream = self.stream
         samples = stream.sampling.samples
         segmenter = stream.segmenter
         prediction = segmenter.predict(image) if samples == 1 else segmenter.predict(image, samples)
+        if marks is not None:
+            marks["model"] = time.perf_counter()
+        # the pose at the frame's stamp, looked up after the model: odometry stamped with the
+        # frame but delivered just after it (another topic) is in by then
+        pose = self.odometry.at(stamp) if self.config.odom_topic else None
         goal = self._goal_in_base(pose) if stream.plan is not None else None
         try:
             return stream.process(
@@ -334,7 +348,9 @@ class LiveNode:
     def _settings(self) -> dict[str, Any]:
         mounting = self.camera.mounting
         source = mounting.source if mounting is not None else None
-        return {**self.config.settings, "mounting": source, "frames": self.counters.as_dict()}
+        frames = self.counters.as_dict()
+        spans = self.spans.medians_ms()
+        return {**self.config.settings, "mounting": source, "frames": frames, "median_ms": spans}
 
     def _publish_info(self) -> None:
         now = self.node.get_clock().now().seconds_nanoseconds()
@@ -364,6 +380,7 @@ class LiveNode:
                 c.waiting,
                 f", {c.no_path} without a path" if self.stream.plan is not None else "",
             )
+            _log.info("median ms per frame: %s", self.spans.medians_ms())
         self._publish_info()
 
     def stop(self, timeout: float = 1.0) -> None:
@@ -374,3 +391,28 @@ class LiveNode:
         except Exception:  # noqa: BLE001 - destroyed with its context already
             _log.debug("timer gone with its context")
         self._thread.join(timeout)
+
+
+def _stages(
+    received: float,
+    received_ns: int,
+    stamp: tuple[int, int],
+    marks: dict[str, float],
+    done: float,
+) -> dict[str, float]:
+    """Seconds of each stage of one frame, from its ``perf_counter`` marks.
+
+    ``stamp_to_receipt`` (the image's stamp to its receipt, on the wall clock) only where it
+    lies in [0, 5) s: a live camera on this machine's clock, not a replay's old stamps.
+    """
+    out: dict[str, float] = {}
+    age = (received_ns - (stamp[0] * 1_000_000_000 + stamp[1])) / 1e9
+    if 0.0 <= age < 5.0:
+        out["stamp_to_receipt"] = age
+    out["wait"] = marks["taken"] - received
+    out["decode"] = marks["decoded"] - marks["taken"]
+    out["model"] = marks["model"] - marks["decoded"]
+    out["costmap"] = marks["costmap"] - marks["model"]
+    out["rest"] = done - marks["costmap"]
+    out["receipt_to_costmap"] = marks["costmap"] - received
+    return out

@@ -130,9 +130,8 @@ def occupancy_grid_message(costmap: Costmap, stamp: tuple[int, int]) -> dict[str
     The fields are :func:`sevnav.costmap.to_occupancy_grid`'s, with the exact stamp and
     ``data`` as an int8 array.
     """
-    msg = to_occupancy_grid(costmap)
+    msg = to_occupancy_grid(costmap, as_array=True)
     msg["header"] = header(stamp, costmap.frame_id)
-    msg["data"] = np.asarray(msg["data"], dtype=np.int8)
     return msg
 
 

@@ -71,27 +71,30 @@ def files(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def expected(files):
-    """``sevnav bag``'s costmaps and overlays of the same frames, by stamp.
+    """``sevnav bag``'s costmaps, overlays and fused grids of the same frames, by stamp.
 
-    Returns ``({stamp: (frame id, int8 cells)}, {stamp: uint8 overlay pixels})``.
+    Returns ``({stamp: (frame id, int8 cells)}, {stamp: uint8 overlay pixels},
+    {stamp: fused OccupancyGrid})``.
     """
     out = files["root"] / "out"
     args = ["bag", str(files["bag"]), "--out", str(out), "--weights", str(files["model"])]
     code = main([*args, *MOUNT])
     assert code == 0
-    grids, overlays = {}, {}
+    grids, overlays, fused = {}, {}, {}
     with AnyReader([out]) as reader:
-        topics = ("/sevnav/costmap", "/sevnav/overlay")
+        topics = ("/sevnav/costmap", "/sevnav/overlay", "/sevnav/fused_costmap")
         conns = [c for c in reader.connections if c.topic in topics]
         for c, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, c.msgtype)
             key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
             if c.topic == "/sevnav/overlay":
                 overlays[key] = np.asarray(msg.data, np.uint8).copy()
+            elif c.topic == "/sevnav/fused_costmap":
+                fused[key] = msg
             else:
                 grids[key] = (msg.header.frame_id, np.asarray(msg.data, np.int8).copy())
-    assert len(grids) == len(overlays) == N
-    return grids, overlays
+    assert len(grids) == len(overlays) == len(fused) == N
+    return grids, overlays, fused
 
 
 def _sevnav(*args, env):
@@ -190,10 +193,11 @@ def test_player_node_receiver_equal_to_sevnav_bag(live, files, env, expected):
     node, receiver = live
     player = _play(files, env, "--rate", "0.3")  # 3 Hz: no frame replaced on a loaded machine
     got = receiver.got
-    receiver.spin(40, until=lambda: len(got["/sevnav/costmap"]) == len(got["/sevnav/overlay"]) == N)
+    topics = ("/sevnav/costmap", "/sevnav/overlay", "/sevnav/fused_costmap")
+    receiver.spin(40, until=lambda: all(len(got[t]) == N for t in topics))
     _, err = player.communicate(timeout=20)
     assert player.returncode == 0, err
-    expected_grids, expected_overlays = expected
+    expected_grids, expected_overlays, expected_fused = expected
     grids = receiver.got["/sevnav/costmap"]
     stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in grids]
     assert stamps == sorted(expected_grids)  # every frame, in order, with its image's stamp
@@ -202,9 +206,18 @@ def test_player_node_receiver_equal_to_sevnav_bag(live, files, env, expected):
         assert type(msg).__name__ == "OccupancyGrid"
         assert msg.header.frame_id == frame_id == "base_link"
         np.testing.assert_array_equal(np.asarray(msg.data, np.int8), cells)
+    # the fused grid, with the player's odometry: sevnav bag's, frame for frame, cell for cell
     fused = receiver.got["/sevnav/fused_costmap"]
-    assert fused and all(m.header.frame_id == "odom" for m in fused)
-    assert {(m.header.stamp.sec, m.header.stamp.nanosec) for m in fused} <= set(expected_grids)
+    assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in fused] == sorted(expected_fused)
+    for msg in fused:
+        want = expected_fused[(msg.header.stamp.sec, msg.header.stamp.nanosec)]
+        assert msg.header.frame_id == want.header.frame_id == "odom"
+        assert (msg.info.width, msg.info.height) == (want.info.width, want.info.height)
+        assert msg.info.resolution == pytest.approx(want.info.resolution, abs=1e-6)  # float32
+        origin, want_origin = msg.info.origin.position, want.info.origin.position
+        assert (origin.x, origin.y) == (want_origin.x, want_origin.y)
+        np.testing.assert_array_equal(np.asarray(msg.data, np.int8), want.data)
+    assert len({bytes(np.asarray(m.data, np.int8)) for m in fused}) == N  # the window moves
     overlays = receiver.got["/sevnav/overlay"]
     assert len(overlays) == N
     for msg in overlays:
@@ -219,7 +232,7 @@ def test_player_node_receiver_equal_to_sevnav_bag(live, files, env, expected):
 
 
 def test_grids_are_reliable_transient_local_depth_1_and_late_joiners_get_them(live, expected):
-    expected, _ = expected
+    expected, _, _ = expected
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
     _, receiver = live

@@ -244,3 +244,102 @@ def test_a_full_disk_names_the_output_and_leaves_nothing(tmp_path):
     )
     assert proc.stdout.strip() == f"error {target}", proc.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def _installed_share(package):
+    """The ``share/<package>`` folder of an installed ROS message wheel, or None."""
+    import sysconfig
+    from pathlib import Path
+
+    share = Path(sysconfig.get_path("data")) / "share" / package
+    return share if share.is_dir() else None
+
+
+def _rosidl_hashes(package, definitions, root):
+    """RIHS01 hashes rosidl's own generator gives ``{name: .msg text}`` of ``package``.
+
+    The definitions are converted to IDL (``rosidl_adapter``) and hashed by
+    ``rosidl_generator_type_description`` against the installed Kilted type descriptions of
+    the packages they use (geometry_msgs, std_msgs, builtin_interfaces).
+    """
+    import contextlib
+    import io
+    import json
+    from pathlib import Path
+
+    adapter = pytest.importorskip("rosidl_adapter.msg", reason="the ros2 extra is not installed")
+    generator = pytest.importorskip(
+        "rosidl_generator_type_description", reason="the ros2 extra is not installed"
+    )
+    source, idl = root / package, root / "idl" / package
+    (source / "msg").mkdir(parents=True)
+    (idl / "msg").mkdir(parents=True)
+    tuples = []
+    for name, text in definitions.items():
+        (source / "msg" / f"{name}.msg").write_text(text)
+        with contextlib.redirect_stdout(io.StringIO()):  # it prints the files it converts
+            adapter.convert_msg_to_idl(source, package, Path("msg", f"{name}.msg"), idl / "msg")
+        tuples.append(f"{idl}:msg/{name}.idl")
+    depends = ("geometry_msgs", "std_msgs", "builtin_interfaces")
+    arguments = {
+        "package_name": package,
+        "output_dir": str(root / "out" / package),
+        "idl_tuples": tuples,
+        "include_paths": [f"{d}:{_installed_share(d)}" for d in depends],
+    }
+    (root / f"{package}.json").write_text(json.dumps(arguments))
+    out = {}
+    for path in generator.generate_type_hash(str(root / f"{package}.json")):
+        top = json.loads(path.read_text())["type_hashes"][0]
+        out[top["type_name"]] = top["hash_string"]
+    return out
+
+
+def test_ros2_type_hashes_are_the_real_ros_packages(tmp_path, costmap):
+    """The metadata's RIHS01 hashes: those of the installed Kilted message packages.
+
+    Types with a wheel: the hash in the package's own type description
+    (``share/<pkg>/msg/<Name>.json``, what rclpy advertises). ``tf2_msgs`` and ``nav2_msgs``
+    have no wheel: the hash rosidl's generator computes from their definitions on the
+    installed Kilted packages, and for ``tf2_msgs/msg/TFMessage`` also the hash tf2's
+    broadcasters advertise on Jazzy and Kilted.
+    """
+    import json
+
+    from sevnav.rosbag.messages import COSTMAP_METADATA_MSG, COSTMAP_MSG, IMAGE, image_message
+    from sevnav.rosbag.writing import TF_MESSAGE_MSG
+
+    if _installed_share("nav_msgs") is None:
+        pytest.skip("the ros2 extra is not installed (no nav_msgs type descriptions)")
+    image = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(2, 3, 3)
+    with BagWriter(tmp_path / "out") as out:
+        out.write("/grid", OCCUPANCY_GRID, occupancy_grid_message(costmap, (3, 4)), 1)
+        out.write("/raw", COSTMAP, nav2_costmap_message(costmap, (3, 4)), 1)
+        out.write("/path", PATH, path_message([[0, 0], [1, 1]], (3, 4), "base_link"), 1)
+        out.write("/overlay", IMAGE, image_message(image, (3, 4), "cam"), 1)
+        out.write("/info", "std_msgs/msg/String", {"data": "{}"}, 1, latched=True)
+        out.write(
+            "/tf", TF_MESSAGE, tf_message([transform_stamped(np.eye(4), (3, 4), "a", "b")]), 1
+        )
+    meta = yaml.safe_load((tmp_path / "out" / "metadata.yaml").read_text())
+    recorded = {
+        t["topic_metadata"]["type"]: t["topic_metadata"]["type_description_hash"]
+        for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]
+    }
+    assert len(recorded) == 6
+    installed = {}
+    for msgtype in recorded:
+        package, _, name = msgtype.split("/")
+        share = _installed_share(package)
+        if share is not None:
+            description = json.loads((share / "msg" / f"{name}.json").read_text())
+            installed[msgtype] = description["type_hashes"][0]["hash_string"]
+    assert set(installed) == {OCCUPANCY_GRID, PATH, IMAGE, "std_msgs/msg/String"}
+    generated = _rosidl_hashes("tf2_msgs", {"TFMessage": TF_MESSAGE_MSG}, tmp_path / "gen")
+    definitions = {"CostmapMetaData": COSTMAP_METADATA_MSG, "Costmap": COSTMAP_MSG}
+    generated.update(_rosidl_hashes("nav2_msgs", definitions, tmp_path / "gen"))
+    assert set(generated) == {TF_MESSAGE, COSTMAP, "nav2_msgs/msg/CostmapMetaData"}
+    for msgtype, value in recorded.items():
+        assert value == installed.get(msgtype, generated.get(msgtype)), msgtype
+    tf2 = "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"
+    assert recorded[TF_MESSAGE] == tf2
