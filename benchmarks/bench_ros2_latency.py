@@ -9,15 +9,19 @@ a frame (from its ``/sevnav/info``: waiting, decoding, the model, the costmap, t
 its resident memory [MiB] every ``--rss-every`` seconds, with the machine's load average
 before and after.
 
-``--variant NAME=ARGS`` (repeatable) compares node settings in one run: the variants take
-turns, ``--rounds`` times each (a fresh node and domain every turn, ``--seconds`` split
-between the turns), so a change of load on a shared machine falls on all of them; each
+``--variant NAME=ARGS`` (repeatable) compares settings in one run: ARGS are extra
+``sevnav ros2 run`` arguments, after any ``KEY=VALUE`` environment settings of both ends
+(such as ``FASTDDS_DEFAULT_PROFILES_FILE=examples/fastdds_shm.xml``). The variants take
+turns, ``--rounds`` times each (fresh processes and a fresh domain every turn, ``--seconds``
+split between the turns), so a change of load on a shared machine falls on all of them; each
 variant's p50 and p95 are also given as a ratio to the first variant's.
 
     python benchmarks/bench_ros2_latency.py --seconds 60
     python benchmarks/bench_ros2_latency.py --seconds 60 --plan     # --planner grid
     python benchmarks/bench_ros2_latency.py --seconds 120 --rounds 2 \
         --variant "threads1=--threads 1" --variant "threads2=--threads 2"
+    python benchmarks/bench_ros2_latency.py --seconds 120 --rounds 4 --variant "udp=" \
+        --variant "shm=FASTDDS_DEFAULT_PROFILES_FILE=examples/fastdds_shm.xml"
     python benchmarks/bench_ros2_latency.py --seconds 600 --rss-every 30   # memory over 10 min
 """
 
@@ -25,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import random
@@ -58,8 +63,11 @@ def _load() -> list[float]:
     return [round(v, 2) for v in os.getloadavg()]
 
 
-def _turn(args, extra: list[str], camera, image, seconds: float) -> dict:
-    """One node run of ``seconds`` (after the warm-up) with ``extra`` node arguments."""
+def _turn(args, extra: list[str], seconds: float) -> dict:
+    """One node run of ``seconds`` (after the warm-up) with ``extra`` node arguments.
+
+    Runs in a process of its own (:func:`_in_process`), with the variant's environment.
+    """
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -67,6 +75,7 @@ def _turn(args, extra: list[str], camera, image, seconds: float) -> dict:
     from sevnav.ros2.convert import grid_qos, message_class, to_message
     from sevnav.rosbag.messages import image_message
 
+    camera, image = _frame((540, 960))
     domain = random.randint(1, 100)
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     env["ROS_DOMAIN_ID"] = str(domain)
@@ -152,13 +161,13 @@ def _turn(args, extra: list[str], camera, image, seconds: float) -> dict:
     }
 
 
-def _summary(name: str, extra: str, turns: list[dict]) -> dict:
+def _summary(name: str, extra: str, turns: list[dict], every: float) -> dict:
     latency = np.array([v for t in turns for v in t["latency_ms"]])
     published = sum(t["published"] for t in turns)
     pct = (lambda q: round(float(np.percentile(latency, q)), 1)) if latency.size else None
     return {
         "variant": name,
-        "node_args": extra,
+        "settings": extra,
         "frames_published": published,
         "frames_processed": int(latency.size),
         "share_processed": round(latency.size / max(published, 1), 3),
@@ -168,7 +177,43 @@ def _summary(name: str, extra: str, turns: list[dict]) -> dict:
         "node_median_ms_per_turn": [t["node_median_ms"] for t in turns],
         "node_frames_per_turn": [t["node_frames"] for t in turns],
         "node_rss_mib_per_turn": [t["node_rss_mib"] for t in turns],
+        "node_rss": [_rss_summary(t["node_rss_mib"], every) for t in turns],
     }
+
+
+def _rss_summary(samples: list[float], every: float) -> dict:
+    """Start, end and peak [MiB] of one turn's RSS samples, and their slope [MiB/min].
+
+    The slope is a straight line's, fitted to the samples from the second minute on (the
+    model and the buffers are allocated in the first).
+    """
+    out = {"start": samples[0], "end": samples[-1], "max": max(samples)}
+    later = samples[int(math.ceil(60.0 / every)) :]
+    if len(later) >= 3:
+        minutes = np.arange(len(later)) * every / 60.0
+        out["slope_mib_per_min"] = round(float(np.polyfit(minutes, later, 1)[0]), 3)
+    return out
+
+
+def _split(spec: str) -> tuple[str, dict[str, str], list[str]]:
+    """``NAME=[KEY=VALUE ...] [ARGS]`` -> ``(name, environment, node arguments)``."""
+    name, _, rest = spec.partition("=")
+    tokens = shlex.split(rest)
+    env = {}
+    while tokens and "=" in tokens[0] and tokens[0].split("=", 1)[0].isupper():
+        key, _, value = tokens.pop(0).partition("=")
+        env[key] = value
+    return name, env, tokens
+
+
+def _in_process(args, spec: str, seconds: float) -> dict:
+    """:func:`_turn` in a child process with the variant's environment."""
+    _, env, extra = _split(spec)
+    cmd = [sys.executable, __file__, "--turn", json.dumps({"extra": extra, "seconds": seconds})]
+    cmd += ["--rate", str(args.rate), "--warmup", str(args.warmup)]
+    cmd += ["--rss-every", str(args.rss_every)] + (["--plan"] if args.plan else [])
+    done = subprocess.run(cmd, env={**os.environ, **env}, stdout=subprocess.PIPE, check=True)
+    return json.loads(done.stdout)
 
 
 def main() -> int:
@@ -185,12 +230,17 @@ def main() -> int:
         help="node settings to compare (extra 'sevnav ros2 run' arguments); default: none",
     )
     parser.add_argument("--rounds", type=int, default=1, help="turns of each variant")
+    parser.add_argument("--turn", help=argparse.SUPPRESS)  # one turn, in a child process
     args = parser.parse_args()
-    variants = [v.partition("=")[::2] for v in args.variant or ["default="]]
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # this process's children too
+    if args.turn:
+        turn = json.loads(args.turn)
+        print(json.dumps(_turn(args, turn["extra"], turn["seconds"])))
+        return 0
+    variants = [(v.partition("=")[0], v) for v in args.variant or ["default="]]
 
     import onnxruntime
 
-    camera, image = _frame((540, 960))
     settings = {
         "image": "960x540 rgb8",
         "rate_hz": args.rate,
@@ -204,15 +254,14 @@ def main() -> int:
     }
     turns: dict[str, list[dict]] = {name: [] for name, _ in variants}
     for _ in range(args.rounds):
-        for name, extra in variants:
-            seconds = args.seconds / args.rounds
-            turns[name].append(_turn(args, shlex.split(extra), camera, image, seconds))
-            print(name, turns[name][-1]["node_frames"], file=sys.stderr)
+        for name, spec in variants:
+            turns[name].append(_in_process(args, spec, args.seconds / args.rounds))
+            print(name, turns[name][-1]["node_frames"], _load(), file=sys.stderr)
     settings["load_after"] = _load()
     print(json.dumps(settings))
     first = None
-    for name, extra in variants:
-        result = _summary(name, extra, turns[name])
+    for name, spec in variants:
+        result = _summary(name, spec.partition("=")[2], turns[name], args.rss_every)
         if first is None:
             first = result
         elif first["p50_ms"] and result["p50_ms"]:

@@ -90,6 +90,12 @@ def test_to_occupancy_grid_field_layout_row_major_from_cell_00():
             assert data[iy * 4 + ix] == _publisher_value(int(nav2[iy, ix]))
     assert data[1] == _publisher_value(63)  # cell (ix=1, iy=0) comes second
     assert data[2 * 4 + 3] == 100 and data[4 + 1] == -1
+    array = to_occupancy_grid(cm, stamp=12.25, as_array=True)
+    assert array["data"].dtype == np.int8 and array["data"].shape == (12,)
+    assert array["data"].tolist() == data
+    assert {k: v for k, v in array.items() if k != "data"} == {
+        k: v for k, v in msg.items() if k != "data"
+    }
 
 
 def test_to_occupancy_grid_rejects_bad_stamp():
