@@ -65,7 +65,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
     p.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
-    p.add_argument("--image-topic", default="/camera/image_raw", help="sensor_msgs/Image topic")
+    p.add_argument("--image-topic", default="/camera/image_raw", help="Image or its /compressed")
     p.add_argument("--camera-info-topic", help="default: camera_info beside the image topic")
     p.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry ('' = none)")
     p.add_argument("--goal-topic", default="/goal_pose", help="PoseStamped goal, with --plan")

@@ -60,7 +60,9 @@ class LiveConfig:
     """What the node listens to and how it places the camera.
 
     Attributes:
-        image_topic: The camera topic (``.../compressed``: ``CompressedImage``).
+        image_topic: The camera topic (``.../compressed``: ``CompressedImage``; with
+            ``image_qos`` ``"auto"``, a raw topic's ``/compressed`` when only that one has a
+            publisher).
         camera_info_topic: Its CameraInfo topic.
         odom_topic: ``nav_msgs/Odometry`` topic, or None (no fused grid).
         goal_topic: ``geometry_msgs/PoseStamped`` goal topic when planning, else None.
@@ -126,10 +128,7 @@ class LiveNode:
 
     def _subscribe(self) -> None:
         c, node = self.config, self.node
-        compressed = c.image_topic.rstrip("/").endswith("/compressed")
-        image_type = "sensor_msgs/msg/CompressedImage" if compressed else "sensor_msgs/msg/Image"
-        self._compressed = compressed
-        self._image_type = message_class(image_type)
+        self._use_image_topic(c.image_topic)
         self._image_subscription: Any = None
         self._image_retry: Any = None
         if not self._subscribe_image():
@@ -149,13 +148,22 @@ class LiveNode:
                 message_class("geometry_msgs/msg/PoseStamped"), c.goal_topic, self._on_goal, 1
             )
 
+    def _use_image_topic(self, topic: str) -> None:
+        """Take images from ``topic`` (``.../compressed``: ``sensor_msgs/CompressedImage``)."""
+        self._image_topic = topic
+        self._compressed = topic.rstrip("/").endswith("/compressed")
+        kind = "CompressedImage" if self._compressed else "Image"
+        self._image_type = message_class(f"sensor_msgs/msg/{kind}")
+
     def _subscribe_image(self) -> bool:
         """Subscribe to the images once the QoS is known; returns whether subscribed.
 
         ``image_qos`` ``"auto"`` waits for a publisher: reliable when every publisher offers
         reliable (a large image over best effort loses most fragments: measured 3 of 100
         960x540 rgb8 frames through Fast DDS on localhost), else the sensor-data profile.
-        Both keep only the newest frame (depth 1).
+        Both keep only the newest frame (depth 1). Without a publisher on a raw image topic
+        but with one on its ``/compressed`` beside it (image_transport's name), ``"auto"``
+        takes the compressed images.
         """
         if self._image_subscription is not None:
             return True
@@ -165,6 +173,11 @@ class LiveNode:
             from rclpy.qos import ReliabilityPolicy
 
             offered = node.get_publishers_info_by_topic(c.image_topic)
+            beside = c.image_topic.rstrip("/") + "/compressed"
+            if not offered and not self._compressed:
+                offered = node.get_publishers_info_by_topic(beside)
+                if offered:
+                    self._use_image_topic(beside)
             if not offered:
                 return False
             reliable = ReliabilityPolicy.RELIABLE
@@ -175,9 +188,9 @@ class LiveNode:
             )
         qos = sensor_qos(reliable=mode == "reliable")
         self._image_subscription = node.create_subscription(
-            self._image_type, c.image_topic, self._on_image, qos
+            self._image_type, self._image_topic, self._on_image, qos
         )
-        _log.info("images on %s: %s, keep last 1", c.image_topic, mode.replace("_", " "))
+        _log.info("images on %s: %s, keep last 1", self._image_topic, mode.replace("_", " "))
         if self._image_retry is not None:
             self._image_retry.cancel()
         return True
@@ -245,7 +258,7 @@ class LiveNode:
         try:
             image = decode_compressed_image(msg) if self._compressed else decode_image(msg)
         except ValueError as exc:
-            raise ValueError(f"{self.config.image_topic}: {exc}") from None
+            raise ValueError(f"{self._image_topic}: {exc}") from None
         self.camera.mount(camera_frame)
         chosen = self.camera.camera(image.shape[:2])
         if chosen is None:

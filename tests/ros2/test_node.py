@@ -434,3 +434,32 @@ def test_waits_for_camera_info_then_skips_and_counts_bad_frames(files, env):
     assert node.returncode == 0
     assert "waiting for sensor_msgs/CameraInfo on /camera/camera_info" in err
     assert "32FC1" in err
+
+
+def test_a_raw_image_topic_takes_its_compressed_beside_it_when_only_that_is_published(files, env):
+    """The demo recording publishes ``/camera/image_raw/compressed``: the default topic finds it."""
+    env = _own_domain(env)
+    spec = sb.BagSpec(
+        n=3, image_topic="/camera/image_raw/compressed", encoding="png", tf_static=False
+    )
+    bag = sb.write_bag(files["root"] / "compressed", spec)
+    node = _sevnav(
+        "ros2", "run", "--weights", str(files["model"]), *MOUNT, "--odom-topic", "", env=env
+    )
+    receiver = Receiver(env["ROS_DOMAIN_ID"])
+    try:
+        receiver.spin(30, until=lambda: receiver.got["/sevnav/info"])
+        player = _sevnav("ros2", "play", str(bag), "--rate", "0.3", env=env)
+        got = receiver.got["/sevnav/costmap"]
+        receiver.spin(40, until=lambda: len(got) == 3)
+        _, err = player.communicate(timeout=20)
+        assert player.returncode == 0, err
+        assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got] == [
+            sb.stamp_ns(sb.stamp(i)) for i in range(3)
+        ]
+    finally:
+        receiver.close()
+        node.send_signal(signal.SIGINT)
+        _, err = node.communicate(timeout=10)
+    assert node.returncode == 0
+    assert "images on /camera/image_raw/compressed" in err
