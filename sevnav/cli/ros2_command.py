@@ -90,7 +90,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-overlay", action="store_true", help="never draw /sevnav/overlay")
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
-    p.add_argument("--threads", type=int, default=1, help="torch threads of the model (default 1)")
+    p.add_argument("--threads", type=int, help="model threads (default: one per CPU)")
     p.add_argument("--status-period", type=float, default=5.0, help="[s] between status logs")
     add_sampling_arguments(p)
     add_cost_model_arguments(p)
@@ -160,7 +160,7 @@ def _check(args: argparse.Namespace) -> None:
         raise InputError(f"image_qos must be auto, sensor_data or reliable, got {args.image_qos!r}")
     if not (math.isfinite(args.robot_radius) and args.robot_radius >= 0):
         raise InputError(f"--robot-radius must be >= 0 m, got {args.robot_radius}")
-    if args.threads < 1:
+    if args.threads is not None and args.threads < 1:
         raise InputError(f"--threads must be >= 1, got {args.threads}")
     if not args.status_period > 0:
         raise InputError(f"--status-period must be > 0 s, got {args.status_period}")
