@@ -1,11 +1,11 @@
-"""The live node's state: the latest-frame slot, the odometry buffer, the counters."""
+"""The live node's state: the latest-frame slot, the odometry buffer, the counters, spans."""
 
 import threading
 
 import numpy as np
 import pytest
 
-from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer, goal_in_base
+from sevnav.ros2.frames import Counters, LatestSlot, OdometryBuffer, Spans, goal_in_base
 
 
 def test_a_new_item_replaces_the_waiting_one():
@@ -59,3 +59,17 @@ def test_a_goal_in_odometry_lands_in_the_base_frame():
     assert (2.0 + c * gx - s * gy, -1.0 + s * gx + c * gy) == pytest.approx((5.0, 1.0))
     assert gx > 0 and gy > 0  # ahead, on the left
     assert goal_in_base((5.0, 1.0), None) is None
+
+
+def test_spans_give_each_stage_s_median_over_the_last_frames_in_ms():
+    spans = Spans(keep=3)
+    assert spans.medians_ms() == {}
+    spans.add({"model": 0.050, "costmap": 0.004})
+    spans.add({"model": 0.070, "costmap": 0.002})
+    spans.add({"model": 0.060})  # a stage a frame lacks is not counted for it
+    assert spans.medians_ms() == {"model": 60.0, "costmap": 3.0}
+    spans.add({"model": 0.5, "costmap": 0.006})
+    spans.add({"model": 0.6})  # only the last 3 per stage: 0.06, 0.5, 0.6
+    assert spans.medians_ms() == {"model": 500.0, "costmap": 4.0}
+    spans.add({"wait": 0.00012345})
+    assert spans.medians_ms()["wait"] == 0.1
