@@ -6,9 +6,10 @@ documented defaults; ``--height`` / ``--pitch`` override the mounting. Frames of
 the scaled camera, its JSON record and one ``GroundProjector`` (its set-up is the costly part).
 
 With ``estimate=True`` the pitch comes from the frames (:mod:`sevnav.costmap.horizon`): each
-frame's levels go to :meth:`CameraSetups.observe` before its setup is asked for; the median of
-the first 5 confident estimates is then held. Until a frame gives evidence, the default pitch
-is used and the record's ``source`` says so.
+frame's levels go to :meth:`CameraSetups.observe` before its setup is asked for; a
+:class:`~sevnav.costmap.horizon.HorizonTracker` (the seam ``sevnav bag``, the live node and the
+replay environment share) holds the median of the first 5 confident estimates. Until a frame
+gives evidence, the default pitch is used and the record's ``source`` says so.
 
 Convention:
     Sizes are ``(height, width)`` [px]; the grid is ``(resolution [m/cell], x_range [m],
@@ -27,7 +28,7 @@ from numpy.typing import NDArray
 
 from sevnav.costmap import CameraModel, CostModel, GroundProjector
 from sevnav.costmap.camera import check_mounting
-from sevnav.costmap.horizon import PitchHold, camera_with_pitch, estimate_pitch
+from sevnav.costmap.horizon import HorizonTracker
 from sevnav.errors import InputError
 
 __all__ = ["CameraSetups", "SizeSetup"]
@@ -92,8 +93,10 @@ class CameraSetups:
         if pitch_deg is not None:
             self.mounting["pitch_deg"] = check_mounting("pitch_deg", pitch_deg, "--pitch")
         self.file = camera_file
-        self.hold = PitchHold() if estimate else None
         self.default = dict(default)
+        self.tracker = (
+            HorizonTracker(float(self.default.get("pitch_deg", 5.0))) if estimate else None
+        )
         if camera_file is None:
             self.base = None
         elif estimate:
@@ -118,17 +121,17 @@ class CameraSetups:
     def __call__(self, size: tuple[int, int]) -> SizeSetup:
         """The setup of frames of ``size = (h, w)`` [px] (with the pitch estimated so far)."""
         key: tuple[Any, ...] = (int(size[0]), int(size[1]))
-        if self.hold is not None:
-            current = self.hold.current
+        if self.tracker is not None:
+            current = self.tracker.current
             key += (None,) if current is None else (current.pitch_deg, current.confidence)
-            key += (self.hold.held,)
+            key += (self.tracker.held,)
         if key not in self._by_size:
             self._by_size[key] = self._build((key[0], key[1]))
         return self._by_size[key]
 
     def prepare(self, size: tuple[int, int]) -> None:
         """Build the setup of ``size`` ahead of its frame, unless the pitch is estimated."""
-        if self.hold is None:
+        if self.tracker is None:
             self(size)
 
     def observe(self, levels: NDArray[np.uint8], probs: NDArray[np.float32] | None = None) -> None:
@@ -136,10 +139,10 @@ class CameraSetups:
 
         Without ``estimate``, or once the estimate is held: nothing.
         """
-        if self.hold is None or self.hold.held:
+        if self.tracker is None or self.tracker.held:
             return
         size = (int(levels.shape[0]), int(levels.shape[1]))
-        self.hold.update(estimate_pitch(levels, self._level_camera(size), probs=probs))
+        self.tracker.observe(levels, self._level_camera(size), probs)
 
     def _level_camera(self, size: tuple[int, int]) -> CameraModel:
         if self.base is not None:
@@ -149,7 +152,7 @@ class CameraSetups:
 
     def _build(self, size: tuple[int, int]) -> SizeSetup:
         source: dict[str, Any]
-        if self.hold is not None:
+        if self.tracker is not None:
             camera, source = self._estimated(size)
         elif self.base is None:
             params = {**self.default, **self.mounting}
@@ -166,8 +169,7 @@ class CameraSetups:
         return SizeSetup(camera, info, projector)
 
     def _estimated(self, size: tuple[int, int]) -> tuple[CameraModel, dict[str, Any]]:
-        assert self.hold is not None
-        current = self.hold.current
+        assert self.tracker is not None
         fixed: dict[str, Any]
         if self.base is None:
             given = "default from_fov"
@@ -175,21 +177,6 @@ class CameraSetups:
         else:
             given = str(self.file)
             fixed = {"rectified": self.rectified, "height": self.base.height}
-        if current is None:
-            pitch = float(self.default.get("pitch_deg", 5.0))
-            source: dict[str, Any] = {
-                "source": f"{given}, default pitch (no horizon evidence)",
-                **fixed,
-                "pitch_deg": pitch,
-            }
-        else:
-            pitch = current.pitch_deg
-            source = {
-                "source": f"{given}, pitch estimated from the frame",
-                **fixed,
-                "pitch_deg": round(pitch, 3),
-                "pitch_confidence": current.confidence,
-                "pitch_held": self.hold.held,
-                "pitch_evidence": current.evidence,
-            }
-        return camera_with_pitch(self._level_camera(size), pitch), source
+        record = self.tracker.record()
+        source = {**record, "source": f"{given}, {record['source']}", **fixed}
+        return self.tracker.camera(self._level_camera(size)), source

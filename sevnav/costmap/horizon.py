@@ -14,20 +14,38 @@ Method (per frame):
     2. Per column, the top row of the ground; over the columns that have ground, a low
        quantile (1 %) of those rows: the top of the visible ground, robust to a few outlier
        columns.
-    3. The horizon row is that row minus a margin (``margin_deg``, default 1.5°, as rows
-       through ``fy``): the horizon always lies above the ground one sees, and a model's
-       prediction usually stops short of the far ground (haze, low contrast), so the estimate
-       is biased to lie above it (a horizon too low sends ground pixels to infinity; too high
-       only shortens the range). With exact labels 0.25° is enough.
-    4. ``pitch = atan((cy − v_horizon) / fy)``, exact for a pinhole camera without roll, where
+    3. The confidence (in [0, 1]): how much of the width has ground (full at half the
+       columns) times how much of it reaches within 1° of that top row (full at a quarter of
+       the columns). A narrow spike (a road vanishing between trees, a hill's crest) or ground
+       touching the top of the frame is little evidence.
+    4. The horizon row is that row minus a margin, as rows through ``fy``: ``margin_deg``
+       (default 1.5°) plus ``confidence_margin_deg · (1 − confidence)`` (default 10°, so 1.5°
+       on a flat boundary across the frame, 6.5° at confidence 0.5). The horizon always lies
+       above the ground one sees, and a model's prediction usually stops short of the far
+       ground (haze, low contrast), so the estimate is biased to lie above it (a horizon too
+       low sends ground pixels to infinity; too high only shortens the range). Weak evidence
+       (hills, ground seen through a gap) gets the larger margin. With exact labels and a
+       flat boundary, 0.25° is enough.
+    5. ``pitch = atan((cy − v_horizon) / fy)``, exact for a pinhole camera without roll, where
        the horizon is one image row.
+
+The two margins were chosen on the first half of each real split the benchmark reads (the
+second half held out; ``benchmarks/bench_horizon.py``, docs/benchmarks.md) with the synthetic
+targets as the bound: the base margin cannot grow much (the synthetic error grows with it,
+since a rendered flat boundary has confidence 1), the confidence margin costs nothing there.
 
 Assumptions: flat ground, camera roll ≈ 0, pinhole intrinsics (distortion ignored), and the
 visible ground reaches close to the horizon somewhere in the frame (an open road, a field). Where
 the ground ends nearer (a wall, a car ahead, a city street), the top of the ground at distance
 ``D`` lies ``atan(h / D)`` below the horizon and the pitch comes out smaller (the camera seems
 to look less down) by up to that angle, never larger: the estimate is a lower bound of the
-pitch. The confidence says how much of the frame's width the evidence spans.
+pitch. On a hill (ground rising towards the horizon) the ground's top lies above the level
+horizon and the pitch comes out too large; the confidence margin keeps most such frames safe,
+but not a hillside labelled as ground far above the road (see docs/benchmarks.md).
+
+A sequence (video, bag, live node, replay split) estimates through :class:`HorizonTracker`:
+per frame :func:`estimate_pitch`, into a :class:`PitchHold` (median of the first 5 confident
+frames, then held), so the camera never jumps from frame to frame once held.
 
 Convention:
     Pitch [deg], positive looks down (:mod:`sevnav.costmap.camera`); pixel rows ``v`` [px]
@@ -47,13 +65,22 @@ from numpy.typing import NDArray
 from sevnav.costmap.camera import CameraModel
 from sevnav.errors import InputError
 
-__all__ = ["PitchEstimate", "PitchHold", "camera_with_pitch", "estimate_pitch"]
+__all__ = [
+    "HorizonTracker",
+    "PitchEstimate",
+    "PitchHold",
+    "camera_with_pitch",
+    "estimate_pitch",
+]
 
 COLUMN_QUANTILE = 0.01
 """Share of the ground columns allowed to reach above the top-of-ground row (outliers)."""
 
 MARGIN_DEG = 1.5
 """Angle [deg] the horizon is placed above the top of the predicted ground (by default)."""
+
+CONFIDENCE_MARGIN_DEG = 10.0
+"""Angle [deg] added to the margin per unit of missing confidence (``· (1 − confidence)``)."""
 
 GROUND_PROBABILITY = 0.4
 """``P(possible) + P(preferable)`` from which a pixel counts as ground (given the probabilities)."""
@@ -99,6 +126,7 @@ def estimate_pitch(
     probs: NDArray[np.float32] | None = None,
     ground_probability: float = GROUND_PROBABILITY,
     margin_deg: float = MARGIN_DEG,
+    confidence_margin_deg: float = CONFIDENCE_MARGIN_DEG,
 ) -> PitchEstimate | None:
     """The camera's downward pitch [deg] from the ground's upper boundary in ``levels``.
 
@@ -114,6 +142,7 @@ def estimate_pitch(
             ground_probability``, and ``levels`` only gives the size.
         ground_probability: See ``probs``, in (0, 1].
         margin_deg: Angle [deg] >= 0 the horizon is placed above the top of the ground.
+        confidence_margin_deg: Angle [deg] >= 0 added per unit of missing confidence.
 
     Returns:
         The estimate, or None when the frame holds no usable ground evidence (less than 0.5 %
@@ -121,7 +150,7 @@ def estimate_pitch(
 
     Raises:
         ValueError: ``levels`` is not a 2-D array, ``probs`` not ``(3, H, W)``, or
-            ``margin_deg`` is negative.
+            a margin is negative.
 
     Example:
         >>> cam = CameraModel.from_fov((120, 240), hfov_deg=60.0)
@@ -133,8 +162,12 @@ def estimate_pitch(
     levels = np.asarray(levels)
     if levels.ndim != 2:
         raise InputError(f"levels must be an (H, W) level map, got shape {levels.shape}")
-    if not (math.isfinite(margin_deg) and margin_deg >= 0.0):
-        raise InputError(f"margin_deg must be >= 0 deg, got {margin_deg!r}")
+    for name, value in (
+        ("margin_deg", margin_deg),
+        ("confidence_margin_deg", confidence_margin_deg),
+    ):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise InputError(f"{name} must be >= 0 deg, got {value!r}")
     if tuple(levels.shape) != camera.image_size:
         camera = camera.scaled_to((int(levels.shape[0]), int(levels.shape[1])))
     if probs is None:
@@ -159,9 +192,6 @@ def estimate_pitch(
     fy, cy = camera.fy, camera.cy
     band = fy * math.tan(math.radians(NEAR_BAND_DEG))
     near_share = float((columns <= v_top + band).sum()) / top.size
-    # The top of the ground at row v_top (upper pixel edge at v_top − 0.5) minus the margin.
-    horizon = v_top - 0.5 - fy * math.tan(math.radians(margin_deg))
-    pitch = math.degrees(math.atan2(cy - horizon, fy))
     confidence = min(1.0, coverage / 0.5) * (0.3 + 0.7 * min(1.0, near_share / 0.25))
     evidence = (
         f"upper boundary of the ground: row {v_top:.0f} of {levels.shape[0]} "
@@ -173,7 +203,12 @@ def estimate_pitch(
         # estimate only bounds the pitch from below.
         confidence = min(confidence, 0.1)
         evidence = "ground reaches the top of the frame (horizon not in view); " + evidence
-    return PitchEstimate(pitch, round(confidence, 3), horizon, evidence)
+    confidence = round(confidence, 3)
+    margin = margin_deg + confidence_margin_deg * (1.0 - confidence)
+    # The top of the ground at row v_top (upper pixel edge at v_top − 0.5) minus the margin.
+    horizon = v_top - 0.5 - fy * math.tan(math.radians(margin))
+    pitch = math.degrees(math.atan2(cy - horizon, fy))
+    return PitchEstimate(pitch, confidence, horizon, evidence)
 
 
 def camera_with_pitch(camera: CameraModel, pitch_deg: float) -> CameraModel:
@@ -254,3 +289,94 @@ class PitchHold:
             f"median of {len(self._used)} frames' estimates ({state}); last: {estimate.evidence}",
         )
         return self._current
+
+
+class HorizonTracker:
+    """The pitch of one camera over a sequence: per-frame estimates held by a :class:`PitchHold`.
+
+    The one seam every sequence path uses (``plan-from-image`` on a video or folder,
+    ``sevnav bag``, the live node, the replay environment): :meth:`observe` each frame's
+    prediction until :attr:`held`, then :meth:`camera` gives the camera as used and
+    :meth:`record` what was assumed, for the outputs. Until a confident frame has come the
+    ``default_pitch_deg`` is used, and the record says so.
+
+    Args:
+        default_pitch_deg: Pitch [deg] used while no frame gave evidence.
+        k: Confident estimates collected before holding (:class:`PitchHold`).
+        min_confidence: Estimates below it are not used.
+
+    Example:
+        >>> level = CameraModel.from_fov((120, 240), pitch_deg=0.0)
+        >>> tracker = HorizonTracker(k=1)
+        >>> levels = np.ones((120, 240), np.uint8); levels[70:] = 3
+        >>> tracker.observe(levels, level).pitch_deg == tracker.pitch_deg, tracker.held
+        (True, True)
+        >>> tracker.record()["source"]
+        'pitch estimated from the frame'
+    """
+
+    def __init__(
+        self, default_pitch_deg: float = 5.0, *, k: int = 5, min_confidence: float = 0.5
+    ) -> None:
+        self.default_pitch_deg = float(default_pitch_deg)
+        self.hold = PitchHold(k=k, min_confidence=min_confidence)
+        self.frames = 0
+
+    @property
+    def held(self) -> bool:
+        """Whether the estimate is final."""
+        return self.hold.held
+
+    @property
+    def current(self) -> PitchEstimate | None:
+        """The estimate so far, or None (no confident frame yet)."""
+        return self.hold.current
+
+    @property
+    def pitch_deg(self) -> float:
+        """The pitch [deg] as used now: the estimate, else the default."""
+        current = self.hold.current
+        return self.default_pitch_deg if current is None else current.pitch_deg
+
+    def observe(
+        self,
+        levels: NDArray[np.uint8],
+        level_camera: CameraModel,
+        probs: NDArray[np.float32] | None = None,
+    ) -> PitchEstimate | None:
+        """Take one frame's ``(H, W)`` levels (and ``(3, H, W)`` probabilities); no-op once held.
+
+        ``level_camera`` gives the intrinsics (its mounting is ignored). Returns
+        :attr:`current`.
+        """
+        if not self.hold.held:
+            self.frames += 1
+            self.hold.update(estimate_pitch(levels, level_camera, probs=probs))
+        return self.hold.current
+
+    def camera(self, level_camera: CameraModel) -> CameraModel:
+        """``level_camera`` (mounted with pitch 0) tilted by :attr:`pitch_deg`."""
+        return camera_with_pitch(level_camera, self.pitch_deg)
+
+    def record(self) -> dict[str, object]:
+        """What was assumed, JSON-ready (for plan JSON, ``/sevnav/info``, benchmark rows).
+
+        ``source`` (contains "estimated", or "default" without evidence), ``pitch_deg``,
+        ``pitch_frames`` (frames observed) and, once estimated, ``pitch_confidence``,
+        ``pitch_held`` and ``pitch_evidence``.
+        """
+        current = self.hold.current
+        if current is None:
+            return {
+                "source": "default pitch (no horizon evidence)",
+                "pitch_deg": self.default_pitch_deg,
+                "pitch_frames": self.frames,
+            }
+        return {
+            "source": "pitch estimated from the frame",
+            "pitch_deg": round(current.pitch_deg, 3),
+            "pitch_confidence": current.confidence,
+            "pitch_held": self.hold.held,
+            "pitch_frames": self.frames,
+            "pitch_evidence": current.evidence,
+        }
