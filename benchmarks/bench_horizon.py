@@ -11,11 +11,14 @@ from the bundled model's prediction. Two kinds of scene:
 
 Error = estimated − true pitch [deg] (negative = the estimate looks less down).
 
-Real part: the dataset's frames with the model's prediction and the dataset's documented
-intrinsics (``sevnav.sim_env.cameras``); a frame is *safe* when at most 0.1 % of its
-ground-truth ground pixels (levels 2/3; at least one pixel allowed) lie on or above the
-estimated horizon row (pixel centre at or above it); also shown with 1 % allowed.
-Frames without an estimate use the dataset's default pitch.
+Real part: ``--real N`` evenly spaced frames of each split below with the model's prediction
+and the dataset's documented intrinsics (``sevnav.sim_env.cameras``); a frame is *safe* when at
+most 0.1 % of its ground-truth ground pixels (levels 2/3; at least one pixel allowed) lie on or
+above the estimated horizon row (pixel centre at or above it); also shown with 1 % allowed.
+Frames without an estimate use the dataset's default pitch. The first half of each split's
+chosen frames (in the split's order) is the *tuning* half the margins were chosen on, the second
+half is *held out*. The splits are CamVid val, IDD-Lite train and YCOR train: the data folder
+holds no IDD-Lite val or YCOR valid, so those two are train frames the model was trained on.
 
 Replay part (``--camera-out DATASET FILE``): the pitch estimated as a sequence would (the median
 of the first 5 confident frames of the split, :class:`~sevnav.costmap.horizon.PitchHold`) and
@@ -107,10 +110,11 @@ def synthetic(seeds: int, segmenter: object | None) -> None:
 
 
 def real(limit: int, segmenter: object) -> None:
+    """Safety on ``limit`` evenly spaced frames per split: first half tuning, second held out."""
     from sevnav.perception import open_dataset
 
     data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
-    total_safe = total_loose = total = 0
+    totals: dict[str, list[int]] = {"tuning": [0, 0, 0], "held out": [0, 0, 0]}
     for name, folder, split in REAL:
         root = data / folder
         if not root.is_dir():
@@ -118,51 +122,53 @@ def real(limit: int, segmenter: object) -> None:
             continue
         frames = open_dataset(name, root, split=split)
         step = max(1, len(frames) // limit)
-        safe = loose = n = fallback = 0
-        pitches, confs, need = [], [], []
-        for i in range(0, len(frames), step)[:limit]:
-            f = frames[i]
-            assumption = DATASET_CAMERAS[name]
-            cam = assumption.camera(f.levels.shape)
-            pred = segmenter.predict(f.image)  # type: ignore[attr-defined]
-            e = estimate_pitch(pred.levels, cam, probs=pred.probs)
-            if e is None:
-                fallback += 1
-                pitch = assumption.pitch_deg
-                row = cam.cy - cam.fy * math.tan(math.radians(pitch))
-            else:
-                pitch, row = e.pitch_deg, e.horizon_row
-                pitches.append(pitch)
-                confs.append(e.confidence)
-            gt = np.isin(f.levels, (2, 3))
-            rows = np.nonzero(gt)[0]
-            above = int((rows <= row).sum())
-            ok = above <= max(1, 0.001 * rows.size)
-            allowed = rows[np.argsort(rows)][int(max(1, 0.001 * rows.size))]
-            need.append(math.degrees(math.atan((row - allowed) / cam.fy)))
-            safe += ok
-            loose += above <= max(1, 0.01 * rows.size)
-            n += 1
-        total_safe += safe
-        total_loose += loose
-        total += n
-        print(
-            f"[real] {name} {split}: {safe}/{n} safe ({safe / max(n, 1):.1%}; with 1 % of the "
-            f"ground allowed above: {loose / max(n, 1):.1%}); no estimate "
-            f"{fallback}; pitch median {np.median(pitches):.1f} deg (p10 "
-            f"{np.quantile(pitches, 0.1):.1f}, p90 {np.quantile(pitches, 0.9):.1f}); confidence "
-            f"median {np.median(confs):.2f}; assumed pitch {DATASET_CAMERAS[name].pitch_deg:g}"
-        )
-        q = np.quantile(need, [0.5, 0.9, 0.98])
-        print(
-            f"[real]   {name}: GT ground above the estimated horizon by (deg; > 0 unsafe) "
-            f"median {q[0]:+.2f}, p90 {q[1]:+.2f}, p98 {q[2]:+.2f}"
-        )
-    if total:
-        print(
-            f"[real] all: {total_safe}/{total} safe ({total_safe / total:.1%}; 1 % allowed: "
-            f"{total_loose / total:.1%})"
-        )
+        chosen = list(range(0, len(frames), step))[:limit]
+        halves = {"tuning": chosen[: len(chosen) // 2], "held out": chosen[len(chosen) // 2 :]}
+        for part, indices in halves.items():
+            safe = loose = n = fallback = 0
+            pitches, confs, need = [], [], []
+            for i in indices:
+                f = frames[i]
+                assumption = DATASET_CAMERAS[name]
+                cam = assumption.camera(f.levels.shape)
+                pred = segmenter.predict(f.image)  # type: ignore[attr-defined]
+                e = estimate_pitch(pred.levels, cam, probs=pred.probs)
+                if e is None:
+                    fallback += 1
+                    pitch = assumption.pitch_deg
+                    row = cam.cy - cam.fy * math.tan(math.radians(pitch))
+                else:
+                    pitch, row = e.pitch_deg, e.horizon_row
+                    pitches.append(pitch)
+                    confs.append(e.confidence)
+                gt = np.isin(f.levels, (2, 3))
+                rows = np.sort(np.nonzero(gt)[0])
+                if rows.size == 0:
+                    continue
+                above = int((rows <= row).sum())
+                safe += above <= max(1, 0.001 * rows.size)
+                loose += above <= max(1, 0.01 * rows.size)
+                allowed = rows[min(rows.size - 1, int(max(1, 0.001 * rows.size)))]
+                need.append(math.degrees(math.atan((row - allowed) / cam.fy)))
+                n += 1
+            for j, v in enumerate((safe, loose, n)):
+                totals[part][j] += v
+            q = np.quantile(need, [0.5, 0.9]) if need else [math.nan, math.nan]
+            print(
+                f"[real] {name} {split} {part} ({n} frames): {safe / max(n, 1):.1%} safe "
+                f"({loose / max(n, 1):.1%} with 1 % of the ground allowed above); no estimate "
+                f"{fallback}; pitch median {np.median(pitches):.1f} deg (p10 "
+                f"{np.quantile(pitches, 0.1):.1f}, p90 {np.quantile(pitches, 0.9):.1f}; "
+                f"assumed {DATASET_CAMERAS[name].pitch_deg:g}); confidence median "
+                f"{np.median(confs):.2f}; GT ground above the horizon by (deg, > 0 unsafe) "
+                f"median {q[0]:+.2f}, p90 {q[1]:+.2f}"
+            )
+    for part, (safe, loose, n) in totals.items():
+        if n:
+            print(
+                f"[real] all, {part}: {safe}/{n} safe ({safe / n:.1%}; 1 % allowed: "
+                f"{loose / n:.1%})"
+            )
 
 
 def camera_out(dataset: str, out: Path, split: str, segmenter: object) -> None:

@@ -11,7 +11,8 @@ OUT is refused). The image topic, its CameraInfo, the mounting (``/tf_static``) 
 (``nav_msgs/Odometry`` or ``/tf``) are found by the rules of :mod:`sevnav.rosbag.sources`; the
 command logs which it used. Without a CameraInfo the intrinsics come from ``--camera``; without
 a ``/tf_static`` chain the mounting comes from ``--camera`` (a sevnav camera file) or
-``--height``/``--pitch``.
+``--height``/``--pitch``; without a pitch (or with ``--pitch auto``) the pitch is estimated from
+the first frames and held (:func:`sevnav.rosbag.setup.estimate_setup_pitch`).
 
 Per used frame (0, N, 2N, ... with ``--every N``), stamped with the frame's header stamp, the
 messages of :func:`sevnav.rosbag.messages.frame_messages` (``/sevnav/costmap``,
@@ -47,6 +48,7 @@ from typing import TYPE_CHECKING, Any
 from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_from_args
 from sevnav.cli.errors import EXIT_NO_PATH, EXIT_OK, setup_logging
+from sevnav.cli.plan_arguments import pitch_value
 from sevnav.cli.planner_options import check_planner_options, planner_options_from_args
 from sevnav.cli.sampling import add_sampling_arguments, caution_from_args, sampling_from_args
 from sevnav.errors import InputError
@@ -84,7 +86,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--odom-topic", help="nav_msgs/Odometry topic (default: the only one)")
     parser.add_argument("--camera", type=Path, help="sevnav camera YAML or ROS camera_info YAML")
     parser.add_argument("--height", type=float, help="camera height above the ground [m]")
-    parser.add_argument("--pitch", type=float, help="camera pitch [deg], positive looks down")
+    parser.add_argument("--pitch", type=pitch_value, help="camera pitch [deg] or 'auto'")
     parser.add_argument("--plan", action="store_true", help="also plan a path per frame")
     parser.add_argument("--every", type=int, default=1, metavar="N", help="use frames 0, N, 2N...")
     parser.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
@@ -134,7 +136,8 @@ def _file_camera(args: argparse.Namespace) -> tuple[CameraModel | None, bool]:
         return CameraModel.load(args.camera), True
     # a ROS camera_info file holds intrinsics only; its mounting comes from elsewhere
     mounting: dict[str, Any] = {"height": args.height if args.height is not None else 1.0}
-    return CameraModel.load(args.camera, pitch_deg=args.pitch or 0.0, **mounting), False
+    pitch = args.pitch if isinstance(args.pitch, float) else 0.0
+    return CameraModel.load(args.camera, pitch_deg=pitch, **mounting), False
 
 
 def _setup(bag: BagReader, args: argparse.Namespace) -> BagSetup:
@@ -150,7 +153,8 @@ def _setup(bag: BagReader, args: argparse.Namespace) -> BagSetup:
         camera_has_mounting=own_mounting,
         camera_source=f"--camera {args.camera}",
         height=args.height,
-        pitch=args.pitch,
+        pitch=args.pitch if isinstance(args.pitch, float) else None,
+        estimate=args.pitch == "auto",
     )
 
 
@@ -234,6 +238,7 @@ def run(args: argparse.Namespace) -> int:
     from sevnav.perception.runtime import configure_runtime
     from sevnav.rosbag import BagReader, BagWriter
     from sevnav.rosbag.messages import start_messages
+    from sevnav.rosbag.setup import estimate_setup_pitch
     from sevnav.stream import FrameStream, predict_ahead
 
     setup_logging(args.verbose)
@@ -247,6 +252,7 @@ def run(args: argparse.Namespace) -> int:
         from sevnav.perception import Segmenter
 
         segmenter = Segmenter.load(args.weights, backend=backend_from_args(args))
+        setup = estimate_setup_pitch(setup, bag.frames(setup.image_topic, args.every), segmenter)
         planner = planner_options_from_args(args, smooth=not args.no_smooth)
         stream = FrameStream(
             segmenter,

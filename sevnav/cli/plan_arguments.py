@@ -31,7 +31,7 @@ def build_parser(prog: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--height", type=float, help="camera height above the ground [m]")
     p.add_argument(
         "--pitch",
-        type=_pitch,
+        type=pitch_value,
         help="camera pitch [deg], positive looks down, or 'auto': estimated from the frames "
         "(the default without --camera)",
     )
@@ -63,7 +63,7 @@ def build_parser(prog: str, description: str) -> argparse.ArgumentParser:
     return p
 
 
-def _pitch(text: str) -> float | str:
+def pitch_value(text: str) -> float | str:
     """``--pitch``: a number [deg] or ``auto``."""
     if text.strip().lower() == "auto":
         return "auto"

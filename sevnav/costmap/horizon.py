@@ -19,8 +19,8 @@ Method (per frame):
        the columns). A narrow spike (a road vanishing between trees, a hill's crest) or ground
        touching the top of the frame is little evidence.
     4. The horizon row is that row minus a margin, as rows through ``fy``: ``margin_deg``
-       (default 1.5°) plus ``confidence_margin_deg · (1 − confidence)`` (default 10°, so 1.5°
-       on a flat boundary across the frame, 6.5° at confidence 0.5). The horizon always lies
+       (default 1.5°) plus ``confidence_margin_deg · max(0, 0.8 − confidence)`` (default 15°,
+       so 1.5° from confidence 0.8 on, 6° at confidence 0.5, 10.5° at 0.2). The horizon always lies
        above the ground one sees, and a model's prediction usually stops short of the far
        ground (haze, low contrast), so the estimate is biased to lie above it (a horizon too
        low sends ground pixels to infinity; too high only shortens the range). Weak evidence
@@ -29,10 +29,12 @@ Method (per frame):
     5. ``pitch = atan((cy − v_horizon) / fy)``, exact for a pinhole camera without roll, where
        the horizon is one image row.
 
-The two margins were chosen on the first half of each real split the benchmark reads (the
-second half held out; ``benchmarks/bench_horizon.py``, docs/benchmarks.md) with the synthetic
-targets as the bound: the base margin cannot grow much (the synthetic error grows with it,
-since a rendered flat boundary has confidence 1), the confidence margin costs nothing there.
+The margins were chosen on the first half of each real split the benchmark reads (the second
+half held out; ``benchmarks/bench_horizon.py``, docs/benchmarks.md): the base margin is bound by
+the synthetic targets (a rendered flat boundary has confidence 1, so its error grows with the
+base margin only); of the confidence margins that keep >= 98 % of the tuning frames safe, this
+one adds the least margin on the median real frame (about 2.5° over the base; the price of the
+safety: on a city street whose ground ends near, the pitch comes out larger than the camera's).
 
 Assumptions: flat ground, camera roll ≈ 0, pinhole intrinsics (distortion ignored), and the
 visible ground reaches close to the horizon somewhere in the frame (an open road, a field). Where
@@ -79,8 +81,11 @@ COLUMN_QUANTILE = 0.01
 MARGIN_DEG = 1.5
 """Angle [deg] the horizon is placed above the top of the predicted ground (by default)."""
 
-CONFIDENCE_MARGIN_DEG = 10.0
-"""Angle [deg] added to the margin per unit of missing confidence (``· (1 − confidence)``)."""
+CONFIDENCE_MARGIN_DEG = 15.0
+"""Angle [deg] added to the margin per unit of confidence below :data:`ENOUGH_CONFIDENCE`."""
+
+ENOUGH_CONFIDENCE = 0.8
+"""Confidence from which only the base margin is added."""
 
 GROUND_PROBABILITY = 0.4
 """``P(possible) + P(preferable)`` from which a pixel counts as ground (given the probabilities)."""
@@ -142,7 +147,8 @@ def estimate_pitch(
             ground_probability``, and ``levels`` only gives the size.
         ground_probability: See ``probs``, in (0, 1].
         margin_deg: Angle [deg] >= 0 the horizon is placed above the top of the ground.
-        confidence_margin_deg: Angle [deg] >= 0 added per unit of missing confidence.
+        confidence_margin_deg: Angle [deg] >= 0 added per unit of confidence below
+            :data:`ENOUGH_CONFIDENCE`.
 
     Returns:
         The estimate, or None when the frame holds no usable ground evidence (less than 0.5 %
@@ -204,7 +210,7 @@ def estimate_pitch(
         confidence = min(confidence, 0.1)
         evidence = "ground reaches the top of the frame (horizon not in view); " + evidence
     confidence = round(confidence, 3)
-    margin = margin_deg + confidence_margin_deg * (1.0 - confidence)
+    margin = margin_deg + confidence_margin_deg * max(0.0, ENOUGH_CONFIDENCE - confidence)
     # The top of the ground at row v_top (upper pixel edge at v_top − 0.5) minus the margin.
     horizon = v_top - 0.5 - fy * math.tan(math.radians(margin))
     pitch = math.degrees(math.atan2(cy - horizon, fy))

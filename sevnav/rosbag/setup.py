@@ -4,6 +4,13 @@
 calibration, motion) and :mod:`sevnav.rosbag.mounting` (base frame, mounting) to an open bag,
 with a camera given beside it (a camera file) for what the bag lacks, and logs each choice.
 
+When nothing gives the camera's pitch (no ``/tf_static`` chain, no sevnav camera file, no
+``--pitch``) or the pitch is asked to be estimated (``--pitch auto``), the mounting is first the
+level one at the given (or assumed 1.2 m) height, and :func:`estimate_setup_pitch` estimates the
+pitch from the first frames' predictions (:class:`~sevnav.costmap.horizon.HorizonTracker`: the
+median of the first 5 confident frames) before any frame is written; every frame then uses that
+one held pitch, and ``sources["camera"]`` records the estimate.
+
 Convention: frames as in :mod:`sevnav.rosbag.transforms`; intrinsics [px]; sizes
 ``(height, width)``.
 """
@@ -11,10 +18,12 @@ Convention: frames as in :mod:`sevnav.rosbag.transforms`; intrinsics [px]; sizes
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
 from typing import Any
 
-from sevnav.costmap import CameraModel
+from sevnav.costmap import CameraModel, mounting_transform
+from sevnav.costmap.horizon import HorizonTracker
 from sevnav.errors import InputError
 from sevnav.rosbag.mounting import Mounting, base_frame_for, choose_mounting
 from sevnav.rosbag.reading import BagReader
@@ -28,9 +37,18 @@ from sevnav.rosbag.sources import (
     find_motion,
 )
 
-__all__ = ["BagSetup", "resolve_setup"]
+__all__ = ["BagSetup", "estimate_setup_pitch", "resolve_setup"]
 
 _log = logging.getLogger(__name__)
+
+ASSUMED_HEIGHT = 1.2
+"""Camera height [m] assumed when the pitch is estimated and no ``--height`` is given."""
+
+DEFAULT_PITCH = 5.0
+"""Pitch [deg] used when the pitch is to be estimated but no frame gives horizon evidence."""
+
+ESTIMATE_FRAMES = 50
+"""Used frames at most that :func:`estimate_setup_pitch` looks at before holding."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +64,8 @@ class BagSetup:
         mounting: The mounting as used and its ``/tf_static`` edges.
         motion: The robot's motion (odometry or ``/tf``), or None.
         sources: Where each part came from, for the logs and the settings (JSON-ready).
+        estimate_height: The height [m] of a level mounting whose pitch is still to be
+            estimated (:func:`estimate_setup_pitch`), else None.
     """
 
     image_topic: str
@@ -56,6 +76,7 @@ class BagSetup:
     mounting: Mounting
     motion: Motion | None
     sources: dict[str, Any]
+    estimate_height: float | None = None
 
     def camera(self, stamp_ns: int, image_size: tuple[int, int]) -> tuple[Any, CameraModel]:
         """``(key, camera)`` of a frame: its nearest CameraInfo (else the given camera's).
@@ -83,6 +104,7 @@ def resolve_setup(
     camera_source: str = "--camera",
     height: float | None = None,
     pitch: float | None = None,
+    estimate: bool = False,
 ) -> BagSetup:
     """Resolve the topics, calibration, motion and mounting of ``bag``.
 
@@ -97,14 +119,18 @@ def resolve_setup(
             camera_info file does not).
         camera_source: How to name ``camera`` in logs and messages (the option and file).
         height: Camera height [m] for the mounting without ``/tf_static``, or None.
-        pitch: Camera pitch [deg] with ``height``, or None (0).
+        pitch: Camera pitch [deg] with ``height``, or None: estimated from the frames when
+            nothing else gives the mounting (see the module docstring).
+        estimate: Estimate the pitch (``--pitch auto``; ``pitch`` must be None) unless a
+            ``/tf_static`` chain gives the mounting.
 
     Returns:
         The :class:`BagSetup`.
 
     Raises:
         ValueError: No image topic, no intrinsics (no CameraInfo and no camera), or no
-            mounting (:func:`sevnav.rosbag.mounting.choose_mounting`).
+            mounting (:func:`sevnav.rosbag.mounting.choose_mounting`), or ``estimate`` with
+            a pitch or a sevnav camera file (which holds its mounting).
     """
     topic = choose_image_topic(bag, image_topic)
     camera_frame = bag.first_frame_id(topic)
@@ -126,11 +152,22 @@ def resolve_setup(
             f"{camera_info_topic or camera_info_topic_for(topic)} (pick one with "
             "--camera-info-topic) and no --camera was given"
         )
+    own = camera if camera_has_mounting else None
+    chained = camera_frame in tree.frames and tree.chain(base, camera_frame) is not None
+    if estimate and (pitch is not None or own is not None):
+        raise InputError(
+            "--pitch auto estimates the pitch: give no --pitch and no sevnav camera file "
+            f"(which holds its mounting; {camera_source})"
+        )
+    estimate_height = None
+    if not chained and own is None and pitch is None:
+        estimate_height = ASSUMED_HEIGHT if height is None else height
+        height, pitch = estimate_height, 0.0  # level, tilted by estimate_setup_pitch
     mounting = choose_mounting(
         tree,
         base,
         camera_frame,
-        camera=camera if camera_has_mounting else None,
+        camera=own,
         camera_source=camera_source,
         height=height,
         pitch=pitch,
@@ -147,4 +184,41 @@ def resolve_setup(
     for key, value in sources.items():
         _log.info("%s: %s", key.replace("_", " "), value or "none (no fused costmap)")
     intrinsics = None if camera is None else Intrinsics.of_camera(camera)
-    return BagSetup(topic, camera_frame, base, infos, intrinsics, mounting, motion, sources)
+    return BagSetup(
+        topic, camera_frame, base, infos, intrinsics, mounting, motion, sources, estimate_height
+    )
+
+
+def estimate_setup_pitch(setup: BagSetup, frames: Iterable[Any], segmenter: Any) -> BagSetup:
+    """``setup`` with the pitch estimated from ``frames`` (a no-op unless it is to be estimated).
+
+    Args:
+        setup: From :func:`resolve_setup`; only one with ``estimate_height`` changes.
+        frames: The used frames in order (``image``, ``stamp_ns``: ``BagFrame``); read until
+            the estimate is held or :data:`ESTIMATE_FRAMES` were seen.
+        segmenter: Anything with ``predict(image)`` giving ``levels`` and ``probs``.
+
+    Returns:
+        The setup with the mounting tilted by the held pitch (or :data:`DEFAULT_PITCH` without
+        horizon evidence), ``estimate_height`` None, and ``sources["camera"]`` the tracker's
+        record (:meth:`~sevnav.costmap.horizon.HorizonTracker.record`) with the height.
+    """
+    height = setup.estimate_height
+    if height is None:
+        return setup
+    tracker = HorizonTracker(DEFAULT_PITCH)
+    for seen, frame in enumerate(frames):
+        if tracker.held or seen >= ESTIMATE_FRAMES:
+            break
+        _, level = setup.camera(frame.stamp_ns, frame.image.shape[:2])
+        prediction = segmenter.predict(frame.image)
+        tracker.observe(prediction.levels, level, prediction.probs)
+    record = {**tracker.record(), "height": height}
+    matrix = mounting_transform(height, tracker.pitch_deg)
+    source = f"height {height:g} m, {record['source']} ({tracker.pitch_deg:.2f} deg)"
+    edges = tuple((parent, child, matrix) for parent, child, _ in setup.mounting.edges)
+    _log.info("mounting: %s", source)
+    sources = {**setup.sources, "mounting": source, "camera": record}
+    return replace(
+        setup, mounting=Mounting(matrix, source, edges), sources=sources, estimate_height=None
+    )

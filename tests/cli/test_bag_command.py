@@ -392,8 +392,15 @@ def test_compressed_images_without_motion(tmp_path, frames, models):
 
 def test_mounting_and_calibration_from_the_options(tmp_path, frames, models, caplog):
     bag = _write_input(tmp_path, "mcap", frames, tf_static=False, motion=None)
-    assert _run(bag, tmp_path / "no_mount", models["random"]) == 2
-    assert not (tmp_path / "no_mount").exists()
+    # no mounting anywhere: the pitch is estimated; ground up to the top of every frame is no
+    # horizon evidence, so the default 5 deg at the assumed 1.2 m is used, and said
+    assert _run(bag, tmp_path / "estimated", models["preferable"]) == 0
+    msgs, _ = _read(tmp_path / "estimated")
+    info = json.loads(msgs[TOPICS["info"]][0][1].data)
+    assert info["sources"]["camera"]["source"] == "default pitch (no horizon evidence)"
+    assert info["sources"]["camera"]["pitch_frames"] == N
+    default = [("base_link", "cam_optical", mounting_transform(1.2, 5.0))]
+    _check_static_tf(msgs[TOPICS["tf_static"]][0][1], default, sb.stamp(0))
     with caplog.at_level(logging.INFO, logger="sevnav"):
         args = ["--height", "1.3", "--pitch", "8"]
         assert _run(bag, tmp_path / "out", models["random"], *args) == 0

@@ -1,6 +1,7 @@
 """resolve_setup: the topics, calibration, motion, base frame and mounting of one bag."""
 
 import logging
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,9 +16,11 @@ from synthetic_bags import (
     write_bag,
 )
 
-from sevnav.costmap import CameraModel
+from sevnav.costmap import CameraModel, mounting_transform
+from sevnav.costmap.horizon import camera_with_pitch
 from sevnav.rosbag.reading import BagReader
-from sevnav.rosbag.setup import resolve_setup
+from sevnav.rosbag.setup import estimate_setup_pitch, resolve_setup
+from sevnav.sim_env.scene import GroundScene, render_scene
 
 N = 2
 
@@ -68,3 +71,85 @@ def test_no_intrinsics_is_an_input_error(tmp_path, frames):
     with BagReader(_bag(tmp_path, frames, camera_info=False)) as bag:
         with pytest.raises(ValueError, match="no camera: .* no sensor_msgs/CameraInfo"):
             resolve_setup(bag)
+
+
+class _Oracle:
+    """A segmenter that returns each rendered frame's exact levels (and counts its calls)."""
+
+    def __init__(self, renders):
+        self.levels = {r.image.tobytes(): r.levels for r in renders}
+        self.calls = 0
+
+    def predict(self, image):
+        self.calls += 1
+        return SimpleNamespace(levels=self.levels[image.tobytes()], probs=None)
+
+
+def _open_ground():
+    """Grass to 300 m with a road: ground reaching near the horizon across the frame."""
+    levels = np.full((600, 300), 2, np.uint8)
+    levels[295:305, :] = 3
+    return GroundScene(levels, 1.0, (0.0, -300.0), ())
+
+
+def test_without_a_pitch_it_is_estimated_from_the_first_frames_and_held(tmp_path, frames):
+    path = _bag(tmp_path, frames, tf_static=False, motion=None)
+    with BagReader(path) as bag:
+        setup = resolve_setup(bag)  # no /tf_static, no camera file, no --pitch
+    assert setup.estimate_height == 1.2
+    t0 = stamp_ns(stamp(0))
+    _, level = setup.camera(t0, frames[0].shape[:2])
+    scene = _open_ground()
+    renders = [render_scene(scene, camera_with_pitch(level, 6.0), seed=i) for i in range(5)]
+    # frames after the hold, rendered 9 degrees higher: they must not move the estimate
+    renders += [render_scene(scene, camera_with_pitch(level, -3.0), seed=i) for i in range(3)]
+    oracle = _Oracle(renders)
+    seq = (SimpleNamespace(image=r.image, stamp_ns=t0) for r in renders)
+    estimated = estimate_setup_pitch(setup, seq, oracle)
+    assert oracle.calls == 5  # held after the 5th confident frame; the rest are not read
+    record = estimated.sources["camera"]
+    assert "estimated" in record["source"] and record["pitch_held"] and record["height"] == 1.2
+    # the horizon is put 1.5 deg above the ground's top: never below the true pitch
+    assert 6.0 <= record["pitch_deg"] <= 6.0 + 2.5
+    matrix = mounting_transform(1.2, record["pitch_deg"])
+    np.testing.assert_allclose(estimated.mounting.base_from_optical, matrix, atol=1e-3)
+    assert [e[:2] for e in estimated.mounting.edges] == [("base_link", "cam_optical")]
+    np.testing.assert_allclose(estimated.mounting.edges[0][2], matrix, atol=1e-3)
+    assert "estimated" in estimated.sources["mounting"] and estimated.estimate_height is None
+
+
+def test_no_horizon_evidence_keeps_the_default_pitch_and_says_so(tmp_path, frames):
+    with BagReader(_bag(tmp_path, frames, tf_static=False, motion=None)) as bag:
+        setup = resolve_setup(bag, height=0.9)
+    sky = SimpleNamespace(image=np.zeros((*frames[0].shape[:2], 3), np.uint8), stamp_ns=0)
+
+    class _NoGround:
+        def predict(self, image):
+            return SimpleNamespace(levels=np.ones(image.shape[:2], np.uint8), probs=None)
+
+    estimated = estimate_setup_pitch(setup, iter([sky] * 3), _NoGround())
+    record = estimated.sources["camera"]
+    assert record == {
+        "source": "default pitch (no horizon evidence)",
+        "pitch_deg": 5.0,
+        "pitch_frames": 3,
+        "height": 0.9,
+    }
+    np.testing.assert_allclose(
+        estimated.mounting.base_from_optical, mounting_transform(0.9, 5.0), atol=1e-12
+    )
+
+
+def test_a_given_pitch_or_tf_static_is_not_estimated(tmp_path, frames):
+    untouched = SimpleNamespace(predict=lambda image: pytest.fail("estimated"))
+    with BagReader(_bag(tmp_path / "a", frames, tf_static=False, motion=None)) as bag:
+        given = resolve_setup(bag, height=1.3, pitch=8.0)
+    with BagReader(_bag(tmp_path / "b", frames)) as bag:
+        chained = resolve_setup(bag, estimate=True)  # --pitch auto, but /tf_static has it
+    for setup in (given, chained):
+        assert setup.estimate_height is None and "camera" not in setup.sources
+        assert estimate_setup_pitch(setup, iter([]), untouched) is setup
+    cam = CameraModel.from_fov((48, 80), height=0.8, pitch_deg=3.0)
+    with BagReader(_bag(tmp_path / "c", frames, tf_static=False)) as bag:
+        with pytest.raises(ValueError, match="--pitch auto estimates the pitch"):
+            resolve_setup(bag, camera=cam, camera_has_mounting=True, estimate=True)
