@@ -20,6 +20,11 @@ image width, the principal point sits at the image centre, pixels are square.
 | bdd, mapillary, wilddash, tas500 | car dashcams of many kinds | 1.3 | 3 | 60 |
 | synthetic, folder | the ``CameraModel.from_fov`` defaults | 1.2 | 5 | 60 |
 
+With ``ReplayEnv(pitch="estimated")`` the pitch is not assumed but estimated over the split's
+first frames (:func:`estimate_split_pitch`, the :class:`~sevnav.costmap.horizon.HorizonTracker`
+every sequence path uses) on the assumption's level camera (height and field of view kept); a
+split without horizon evidence keeps the assumed pitch, and the record says so.
+
 Convention:
     Pitch is positive looking down (see :mod:`sevnav.costmap.camera`); sizes are
     ``(height, width)`` [px].
@@ -27,11 +32,20 @@ Convention:
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from sevnav.costmap.camera import CameraModel
+from sevnav.costmap.horizon import HorizonTracker
 
-__all__ = ["CameraAssumption", "DATASET_CAMERAS", "default_camera"]
+__all__ = ["CameraAssumption", "DATASET_CAMERAS", "default_camera", "estimate_split_pitch"]
+
+ESTIMATE_FRAMES = 50
+"""Frames at most that :func:`estimate_split_pitch` looks at before holding."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +68,12 @@ class CameraAssumption:
         """The camera for frames of ``image_size = (height, width)`` [px]."""
         return CameraModel.from_fov(
             image_size, hfov_deg=self.hfov_deg, height=self.height, pitch_deg=self.pitch_deg
+        )
+
+    def level_camera(self, image_size: tuple[int, int]) -> CameraModel:
+        """The camera for frames of ``image_size`` (h, w) [px] mounted level (pitch 0)."""
+        return CameraModel.from_fov(
+            image_size, hfov_deg=self.hfov_deg, height=self.height, pitch_deg=0.0
         )
 
 
@@ -101,3 +121,35 @@ def default_camera(dataset: str, image_size: tuple[int, int]) -> CameraModel:
             " (or pass a camera)"
         ) from None
     return assumption.camera(image_size)
+
+
+Evidence = Callable[[Any], tuple[NDArray[np.uint8], NDArray[np.float32] | None]]
+"""``frame -> ((H, W) levels, (3, H, W) probabilities or None)`` for the pitch estimate."""
+
+
+def estimate_split_pitch(
+    frames: Sequence[Any],
+    evidence: Evidence,
+    assumption: CameraAssumption,
+    max_frames: int = ESTIMATE_FRAMES,
+) -> HorizonTracker:
+    """The pitch of a split's camera from its first frames, held (one sequence, one camera).
+
+    Args:
+        frames: The split's frames in order.
+        evidence: A frame's levels and probabilities (the predictor's, or the labels).
+        assumption: Its height and field of view give the level camera; its pitch is the
+            fallback without horizon evidence.
+        max_frames: Frames looked at, at most, before giving up on holding.
+
+    Returns:
+        The tracker (``camera(level)``, ``record()``).
+    """
+    tracker = HorizonTracker(assumption.pitch_deg)
+    for frame in frames[:max_frames]:
+        if tracker.held:
+            break
+        levels, probs = evidence(frame)
+        size = (int(levels.shape[0]), int(levels.shape[1]))
+        tracker.observe(levels, assumption.level_camera(size), probs)
+    return tracker

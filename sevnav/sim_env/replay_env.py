@@ -54,11 +54,12 @@ from sevnav.costmap import (
     Sampling,
 )
 from sevnav.costmap.cost_model import resolve_cost_model
+from sevnav.costmap.horizon import HorizonTracker
 from sevnav.errors import InputError
 from sevnav.planning import PlannerOptions, plan
 from sevnav.planning.cost import path_cost
 from sevnav.planning.grid_planner import cost_field
-from sevnav.sim_env.cameras import DATASET_CAMERAS, default_camera
+from sevnav.sim_env.cameras import DATASET_CAMERAS, default_camera, estimate_split_pitch
 from sevnav.sim_env.encoding import (
     decode_path,
     encode_observation,
@@ -67,7 +68,12 @@ from sevnav.sim_env.encoding import (
     no_path_action,
 )
 from sevnav.sim_env.episode import Episode, EpisodeOptions, ReplayFrame
-from sevnav.sim_env.predictors import FrameLike, Predictor, make_predictor
+from sevnav.sim_env.predictors import (
+    FrameLike,
+    Predictor,
+    ProbabilityPredictor,
+    make_predictor,
+)
 from sevnav.sim_env.scoring import PathScore, ground_truth_costmap, score_path
 
 __all__ = ["ReplayEnv"]
@@ -97,6 +103,12 @@ class ReplayEnv(gymnasium.Env):
         split: Dataset split.
         camera: The camera of the frames (scaled to each frame's size); default the dataset's
             documented assumption (``"synthetic"`` when no dataset is named).
+        pitch: None (the camera's or the assumption's pitch) or ``"estimated"``: the pitch is
+            estimated over the first frames from what the planner sees (the predictor's
+            probabilities; the labels for the oracle) and held
+            (:func:`~sevnav.sim_env.cameras.estimate_split_pitch`), on the dataset's
+            assumption mounted level; not with ``camera``. Ground truth and prediction are
+            both projected with it. ``info["camera"]`` of ``reset`` and ``step`` records it.
         grid: The costmap grid; default ``GridSpec.from_ranges()`` (0.1 m cells, x 0–20 m,
             y −10–10 m).
         episode_options: Start, goal range, tolerances, action capacity and failure penalty
@@ -127,6 +139,7 @@ class ReplayEnv(gymnasium.Env):
         root: str | os.PathLike[str] | None = None,
         split: str | None = None,
         camera: CameraModel | None = None,
+        pitch: str | None = None,
         grid: GridSpec | None = None,
         episode_options: EpisodeOptions | None = None,
         cost_model: CostModel | None = None,
@@ -142,6 +155,10 @@ class ReplayEnv(gymnasium.Env):
             from sevnav.perception import open_dataset
 
             frames = open_dataset(dataset, root, split)
+        if pitch not in (None, "estimated"):
+            raise InputError(f"pitch must be None or 'estimated', got {pitch!r}")
+        if pitch is not None and camera is not None:
+            raise InputError("pitch='estimated' replaces the dataset's camera; give no camera")
         if camera is None and (dataset or "synthetic") not in DATASET_CAMERAS:
             raise KeyError(
                 f"no camera assumption for dataset {dataset!r}; known: "
@@ -163,6 +180,8 @@ class ReplayEnv(gymnasium.Env):
         self.frames: Sequence[FrameLike] = frames
         self.dataset = dataset
         self.camera = camera
+        self.pitch = pitch
+        self._tracker: HorizonTracker | None = None
         self.predictor = _predictor(predictor, perception, weights, predictions, sampling, backend)
         self.grid_spec = grid if grid is not None else GridSpec.from_ranges()
         self.episode_options = episodes
@@ -201,7 +220,9 @@ class ReplayEnv(gymnasium.Env):
         """The ground projector for frames of ``image_size = (h, w)`` [px] (built once)."""
         size = (int(image_size[0]), int(image_size[1]))
         if size not in self._projectors:
-            if self.camera is None:
+            if self.pitch is not None:
+                cam = self.pitch_tracker.camera(self._assumption.level_camera(size))
+            elif self.camera is None:
                 cam = default_camera(self.dataset or "synthetic", size)
             else:
                 cam = self.camera if self.camera.image_size == size else self.camera.scaled_to(size)
@@ -216,6 +237,41 @@ class ReplayEnv(gymnasium.Env):
                 raise InputError(f"grid {self.grid_spec} is not one a projector can build")
             self._projectors[size] = projector
         return self._projectors[size]
+
+    @property
+    def _assumption(self) -> Any:
+        return DATASET_CAMERAS[self.dataset or "synthetic"]
+
+    @property
+    def pitch_tracker(self) -> HorizonTracker:
+        """The split's pitch estimate (``pitch="estimated"`` only; made on first use)."""
+        if self.pitch is None:
+            raise InputError("the pitch is not estimated (pitch=None)")
+        if self._tracker is None:
+            predictor = self.predictor
+
+            def evidence(frame: FrameLike) -> tuple[NDArray[np.uint8], Any]:
+                if isinstance(predictor, ProbabilityPredictor):
+                    probs = predictor.probabilities(frame)
+                    return (np.argmax(probs, axis=0) + 1).astype(np.uint8), probs
+                return np.asarray(frame.levels), None  # the oracle sees the labels
+
+            self._tracker = estimate_split_pitch(self.frames, evidence, self._assumption)
+        return self._tracker
+
+    @property
+    def camera_record(self) -> dict[str, Any]:
+        """The camera as used, JSON-ready (``source``, ``pitch_deg``, the estimate's fields).
+
+        ``source`` names the dataset's assumption, "given", or is the tracker's record
+        ("estimated" or "default" in it; :meth:`~sevnav.costmap.horizon.HorizonTracker.record`).
+        """
+        if self.pitch is not None:
+            return self.pitch_tracker.record()
+        if self.camera is not None:
+            return {"source": "given", "height": self.camera.height}
+        pitch = self._assumption.pitch_deg
+        return {"source": f"{self.dataset or 'synthetic'} assumption", "pitch_deg": pitch}
 
     def replay_frame(self, index: int) -> ReplayFrame:
         """Frame ``index`` as replayed: costmaps, ground-truth levels, goal candidates.
@@ -292,8 +348,8 @@ class ReplayEnv(gymnasium.Env):
                 the goal [m] instead of sampling it.
 
         Returns:
-            ``(observation, info)``; info holds ``frame``, ``frame_index``, ``optimal_cost``
-            and ``optimal_length``.
+            ``(observation, info)``; info holds ``frame``, ``frame_index``, ``optimal_cost``,
+            ``optimal_length`` and ``camera`` (:attr:`camera_record`).
 
         Raises:
             ValueError: The chosen frame offers no goal, no frame of the dataset does, or a
@@ -346,6 +402,7 @@ class ReplayEnv(gymnasium.Env):
             "frame_index": index,
             "optimal_cost": self._episode.optimal_cost,
             "optimal_length": self._episode.optimal_length,
+            "camera": self.camera_record,
         }
         return self._observation(), info
 
@@ -357,7 +414,7 @@ class ReplayEnv(gymnasium.Env):
         Returns:
             ``(observation, reward, terminated=True, truncated=False, info)``; info holds the
             :class:`~sevnav.sim_env.scoring.PathScore` fields plus ``solved`` (a path was given),
-            ``frame`` and ``frame_index``.
+            ``frame``, ``frame_index`` and ``camera``.
 
         Raises:
             RuntimeError: ``step`` before ``reset`` or after the episode ended.
@@ -390,6 +447,7 @@ class ReplayEnv(gymnasium.Env):
             **score,
             "frame": ep.frame.name,
             "frame_index": ep.frame.index,
+            "camera": self.camera_record,
         }
         return self._observation(), float(reward), True, False, info
 

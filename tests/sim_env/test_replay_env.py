@@ -301,3 +301,61 @@ def test_cost_model_reaches_projection_ground_truth_and_score(small_frames, smal
     assert info["regret"] == pytest.approx(1.0)
     with pytest.raises(ValueError, match="unknown_cost"):
         ReplayEnv(small_frames, cost_model=CostModel(unknown_cost=None), **small_env_kwargs)
+
+
+def _open_ground_frames(level, pitches, size=(60, 120)):
+    """Frames of grass to 300 m with a road, rendered at each pitch [deg] (labels exact)."""
+    from sevnav.costmap.horizon import camera_with_pitch
+    from sevnav.sim_env.scene import GroundScene, render_scene
+
+    levels = np.full((600, 300), 2, np.uint8)
+    levels[295:305, :] = 3
+    scene = GroundScene(levels, 1.0, (0.0, -300.0), ())
+    out = []
+    for i, pitch in enumerate(pitches):
+        r = render_scene(scene, camera_with_pitch(level, pitch), seed=i)
+        out.append(Frame(r.image, r.levels, f"f{i}"))
+    return out
+
+
+def test_the_estimated_pitch_replaces_the_assumed_one_and_is_held():
+    from sevnav.costmap.horizon import camera_with_pitch
+    from sevnav.sim_env.cameras import DATASET_CAMERAS
+
+    level = DATASET_CAMERAS["synthetic"].level_camera((60, 120))
+    # five frames at 7 deg, then frames 10 deg higher: the hold must not follow them
+    frames = _open_ground_frames(level, [7.0] * 5 + [-3.0] * 3)
+    env = ReplayEnv(frames, dataset="synthetic", pitch="estimated")
+    record = env.camera_record
+    assert "estimated" in record["source"] and record["pitch_held"]
+    assert record["pitch_frames"] == 5
+    assert 7.0 <= record["pitch_deg"] <= 7.0 + 2.5  # the margin puts the horizon above
+    used = env.projector((60, 120)).camera
+    expected = camera_with_pitch(level, env.pitch_tracker.pitch_deg)
+    np.testing.assert_allclose(used.base_from_camera, expected.base_from_camera, atol=1e-12)
+    _, info = env.reset(seed=0, options={"frame": 6})
+    assert info["camera"] == record
+    path = plan(env.predicted_costmap, env.start, env.goal, options=GRID)
+    assert env.step(env.encode_path(path.waypoints))[4]["camera"] == record
+
+
+def test_the_assumed_or_given_camera_is_not_estimated():
+    from sevnav.sim_env.cameras import DATASET_CAMERAS
+
+    level = DATASET_CAMERAS["synthetic"].level_camera((60, 120))
+    frames = _open_ground_frames(level, [7.0] * 2)
+    assumed = ReplayEnv(frames, dataset="synthetic")
+    assert assumed.camera_record == {"source": "synthetic assumption", "pitch_deg": 5.0}
+    assert ReplayEnv(frames, camera=level).camera_record == {"source": "given", "height": 1.2}
+    with pytest.raises(ValueError, match="give no camera"):
+        ReplayEnv(frames, camera=level, pitch="estimated")
+    with pytest.raises(ValueError, match="pitch must be None or 'estimated'"):
+        ReplayEnv(frames, pitch="auto")
+    # labels without ground: no evidence, the assumed pitch stays and the record says so
+    sky = [Frame(f.image, np.ones_like(f.levels), f.name) for f in frames]
+    record = ReplayEnv(sky, dataset="synthetic", pitch="estimated").camera_record
+    assert record == {
+        "source": "default pitch (no horizon evidence)",
+        "pitch_deg": 5.0,
+        "pitch_frames": 2,
+    }
