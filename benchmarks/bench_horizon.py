@@ -20,15 +20,18 @@ chosen frames (in the split's order) is the *tuning* half the margins were chose
 half is *held out*. The splits are CamVid val, IDD-Lite train and YCOR train: the data folder
 holds no IDD-Lite val or YCOR valid, so those two are train frames the model was trained on.
 
-Replay part (``--camera-out DATASET FILE``): the pitch estimated as a sequence would (the median
-of the first 5 confident frames of the split, :class:`~sevnav.costmap.horizon.PitchHold`) and
-written as a sevnav camera YAML with the dataset's assumed height and field of view, for
-``sevnav benchmark ... --camera FILE`` beside the run with the assumed camera.
+Replay part (``--replay DATASET``): ``ReplayEnv`` with the dataset's assumed camera beside
+``ReplayEnv(pitch="estimated")`` (the split's pitch estimated over its first frames from the
+bundled model's prediction and held, :class:`~sevnav.costmap.horizon.HorizonTracker`; same
+height and field of view), the grid planner on the model's costmap, the same frames and seeds
+in both; success compared paired by (frame, seed), with a bootstrap CI over frames. The goal
+is sampled on each camera's own ground truth, so a pair is the same frame and seed, not the
+same metric goal.
 
 Usage::
 
     python benchmarks/bench_horizon.py [--seeds 3] [--real 100] [--no-model]
-    python benchmarks/bench_horizon.py --camera-out camvid est.yaml [--split val]
+    python benchmarks/bench_horizon.py --replay camvid --split val --frames 101 --seeds 4
 """
 
 from __future__ import annotations
@@ -171,31 +174,50 @@ def real(limit: int, segmenter: object) -> None:
             )
 
 
-def camera_out(dataset: str, out: Path, split: str, segmenter: object) -> None:
-    from sevnav.costmap.horizon import PitchHold
+def replay(dataset: str, split: str, frames_n: int, seeds: int, segmenter: object) -> None:
+    """Paired replay: the same frames and seeds with the assumed and the estimated pitch."""
     from sevnav.perception import open_dataset
+    from sevnav.sim_env.benchmark import run_episode
+    from sevnav.sim_env.predictors import ModelPredictor
+    from sevnav.sim_env.replay_env import ReplayEnv
 
     data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
     folder = {name: f for name, f, _ in REAL}[dataset]
     frames = open_dataset(dataset, data / folder, split=split)
-    assumption = DATASET_CAMERAS[dataset]
-    hold = PitchHold()
-    for frame in frames:
-        cam = assumption.camera(frame.levels.shape)
-        d = segmenter.predict(frame.image)  # type: ignore[attr-defined]
-        hold.update(estimate_pitch(d.levels, cam, probs=d.probs))
-        if hold.held:
-            break
-    if hold.current is None:
-        raise SystemExit(f"{dataset}: no horizon evidence in {len(frames)} frames")
-    pitch = hold.current.pitch_deg
-    size = frames[0].levels.shape
-    CameraModel.from_fov(
-        size, hfov_deg=assumption.hfov_deg, height=assumption.height, pitch_deg=pitch
-    ).save(out)
+    predictor = ModelPredictor(segmenter)
+    envs = {
+        "assumed": ReplayEnv(frames, predictor, dataset=dataset),
+        "estimated": ReplayEnv(frames, predictor, dataset=dataset, pitch="estimated"),
+    }
+    record = envs["estimated"].camera_record
+    print(f"[replay] {dataset} {split}: camera {record} (assumed {envs['assumed'].camera_record})")
+    step = max(1, len(frames) // frames_n)
+    chosen = list(range(0, len(frames), step))[:frames_n]
+    success: dict[str, np.ndarray] = {k: np.full((len(chosen), seeds), np.nan) for k in envs}
+    for name, env in envs.items():
+        for i, index in enumerate(chosen):
+            for seed in range(seeds):
+                (row,) = run_episode(env, (i * seeds + seed, index, seed, [("grid", 1.0)]))
+                if row["status"] != "no_goal":
+                    success[name][i, seed] = float(row["success"])
+    both = np.isfinite(success["assumed"]) & np.isfinite(success["estimated"])
+    diff = np.where(both, success["estimated"] - success["assumed"], np.nan)
+    per_frame = np.nanmean(diff, axis=1)
+    per_frame = per_frame[np.isfinite(per_frame)]
+    rng = np.random.default_rng(0)
+    boot = [rng.choice(per_frame, per_frame.size).mean() for _ in range(2000)]
+    lo, hi = np.quantile(boot, [0.025, 0.975])
+    for name in envs:
+        s = success[name]
+        print(
+            f"[replay]   {name}: success {np.nanmean(s):.1%} over {int(np.isfinite(s).sum())} "
+            f"episodes ({len(chosen)} frames x {seeds} seeds, grid planner); on the "
+            f"{int(both.sum())} episodes both have: {s[both].mean():.1%}"
+        )
     print(
-        f"[replay] {dataset} {split}: estimated pitch {pitch:.2f} deg (confidence "
-        f"{hold.current.confidence:.2f}; assumed {assumption.pitch_deg:g}) -> {out}"
+        f"[replay]   estimated - assumed, paired by (frame, seed): {100 * per_frame.mean():+.1f} "
+        f"points (95 % bootstrap CI over {per_frame.size} frames: {100 * lo:+.1f} .. "
+        f"{100 * hi:+.1f})"
     )
 
 
@@ -204,8 +226,9 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--real", type=int, default=100, help="frames per dataset (0: none)")
     p.add_argument("--no-model", action="store_true", help="oracle levels only")
-    p.add_argument("--camera-out", nargs=2, metavar=("DATASET", "FILE"))
-    p.add_argument("--split", default="val", help="split of --camera-out")
+    p.add_argument("--replay", metavar="DATASET", help="paired replay comparison only")
+    p.add_argument("--split", default="val", help="split of --replay")
+    p.add_argument("--frames", type=int, default=100, help="frames of --replay")
     args = p.parse_args()
     segmenter = None
     if not args.no_model:
@@ -215,8 +238,9 @@ def main() -> None:
         configure_runtime()
         segmenter = Segmenter.load()
     t = time.perf_counter()
-    if args.camera_out is not None:
-        camera_out(args.camera_out[0], Path(args.camera_out[1]), args.split, segmenter)
+    if args.replay is not None:
+        replay(args.replay, args.split, args.frames, args.seeds, segmenter)
+        print(f"total {time.perf_counter() - t:.0f} s")
         return
     synthetic(args.seeds, segmenter)
     if segmenter is not None and args.real > 0:

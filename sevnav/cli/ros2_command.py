@@ -20,6 +20,7 @@ of the same name with ``_`` for ``-`` (``--pitch`` and ``--height`` are ``pitch_
 
 The intrinsics come from the CameraInfo beside the image topic (else ``--camera``), the mounting
 from ``--camera`` (a sevnav camera file) or ``--height``/``--pitch``; no TF (no tf2_msgs wheel).
+Without a pitch it is estimated from the first frames and held (:mod:`sevnav.ros2.camera`).
 
 ``play`` publishes the image, CameraInfo and odometry topics of a ROS 1 bag, rosbag2 folder or
 ``.mcap`` at the recorded pace (``--rate``), again and again with ``--loop``, stamped with the
@@ -171,12 +172,7 @@ def _config(args: argparse.Namespace) -> LiveConfig:
     from sevnav.ros2.node import LiveConfig
     from sevnav.rosbag.sources import camera_info_topic_for
 
-    camera, own_mounting = _file_camera(args)
-    if not own_mounting and args.height is None:
-        raise InputError(
-            "no camera mounting: give --height H --pitch P or --camera CAM.yaml (a sevnav "
-            "camera); the node reads no /tf_static"
-        )
+    camera, own_mounting = _file_camera(args)  # no pitch: estimated from the first frames
     info_topic = args.camera_info_topic or camera_info_topic_for(args.image_topic)
     name = args.image_topic.rstrip("/").removesuffix("/compressed").rsplit("/", 1)[-1]
     return LiveConfig(

@@ -5,6 +5,13 @@ camera file), the mounting chosen once by :func:`sevnav.rosbag.mounting.choose_m
 ``/tf_static`` live: the file's mounting or ``--height``/``--pitch``), and builds each
 calibration's ground projector once, as ``sevnav bag`` does.
 
+Without a pitch (no sevnav camera file, no ``--pitch``) the pitch is estimated from the first
+frames as ``sevnav bag`` does (:class:`~sevnav.costmap.horizon.HorizonTracker`: the median of
+the first 5 confident frames, at most :data:`~sevnav.rosbag.setup.ESTIMATE_FRAMES` looked at;
+the default 5° without evidence) at ``--height`` or the assumed 1.2 m. Those first frames are
+only predicted (counted as waiting); the mounting is chosen once the estimate is held, so
+``/tf_static`` and every grid use the one held pitch, and ``/sevnav/info`` records it.
+
 Convention: sizes ``(height, width)`` [px]; intrinsics [px].
 """
 
@@ -15,8 +22,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sevnav.costmap import CameraModel, GroundProjector
+from sevnav.costmap import CameraModel, GroundProjector, mounting_transform
+from sevnav.costmap.horizon import HorizonTracker
 from sevnav.rosbag.mounting import Mounting, choose_mounting
+from sevnav.rosbag.setup import ASSUMED_HEIGHT, DEFAULT_PITCH, ESTIMATE_FRAMES
 from sevnav.rosbag.sources import Intrinsics
 from sevnav.rosbag.transforms import TransformTree, frame_name
 
@@ -45,6 +54,31 @@ class LiveCamera:
         self._info_frame = ""
         self._warm: set[Intrinsics] = set()
         self._projectors: dict[tuple[Any, ...], tuple[CameraModel, GroundProjector]] = {}
+        estimate = not config.camera_has_mounting and config.pitch is None
+        self.tracker = HorizonTracker(DEFAULT_PITCH) if estimate else None
+        self.height = ASSUMED_HEIGHT if config.height is None else config.height
+
+    def _estimating(self) -> bool:
+        """Whether the pitch is still being estimated (frames are not published yet)."""
+        t = self.tracker
+        return t is not None and not t.held and t.frames < ESTIMATE_FRAMES
+
+    def estimate_from(self, image: Any) -> None:
+        """While the pitch is estimated: predict ``image`` ``(H, W, 3)`` and observe it."""
+        intrinsics = self.known()
+        if not self._estimating() or intrinsics is None or self.tracker is None:
+            return
+        if intrinsics.image_size != tuple(image.shape[:2]):
+            return  # camera() says why
+        level = intrinsics.camera(mounting_transform(self.height, 0.0), intrinsics.image_size)
+        prediction = self.stream.segmenter.predict(image)
+        self.tracker.observe(prediction.levels, level, prediction.probs)
+
+    def pitch_record(self) -> dict[str, Any]:
+        """``{"camera": the estimate's record}`` when the pitch is estimated, else ``{}``."""
+        if self.tracker is None:
+            return {}
+        return {"camera": {**self.tracker.record(), "height": self.height}}
 
     def on_camera_info(self, msg: Any) -> None:
         """Take a ``sensor_msgs/CameraInfo`` (an uncalibrated one is remembered as the reason)."""
@@ -66,18 +100,29 @@ class LiveCamera:
         return self.intrinsics
 
     def mount(self, camera_frame: str) -> None:
-        """Choose the mounting once (the camera frame names its ``/tf_static`` edge)."""
-        if self.mounting is None:
+        """Choose the mounting once (the camera frame names its ``/tf_static`` edge).
+
+        While the pitch is estimated, not yet (:meth:`camera` then gives None).
+        """
+        if self.mounting is None and not self._estimating():
             c = self.config
+            pitch = c.pitch if self.tracker is None else self.tracker.pitch_deg
             self.mounting = choose_mounting(
                 TransformTree(),
                 self.stream.base_frame,
                 camera_frame,
                 camera=c.camera if c.camera_has_mounting else None,
                 camera_source=c.camera_source,
-                height=c.height,
-                pitch=c.pitch,
+                height=self.height if self.tracker is not None else c.height,
+                pitch=pitch,
             )
+            if self.tracker is not None:
+                record = self.tracker.record()
+                source = f"height {self.height:g} m, {record['source']} ({pitch:.2f} deg)"
+                self.mounting = Mounting(
+                    self.mounting.base_from_optical, source, self.mounting.edges
+                )
+                _log.info("mounting: %s", source)
 
     def camera(self, image_size: tuple[int, int]) -> tuple[CameraModel, GroundProjector] | None:
         """``(camera, projector)`` for frames of ``image_size``, or None while waiting.

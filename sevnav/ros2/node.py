@@ -241,6 +241,7 @@ class LiveNode:
             image = decode_compressed_image(msg) if self._compressed else decode_image(msg)
         except ValueError as exc:
             raise ValueError(f"{self.config.image_topic}: {exc}") from None
+        self.camera.estimate_from(image)  # without a pitch: over the first frames, then held
         self.camera.mount(camera_frame)
         chosen = self.camera.camera(image.shape[:2])
         if chosen is None:
@@ -334,7 +335,9 @@ class LiveNode:
     def _settings(self) -> dict[str, Any]:
         mounting = self.camera.mounting
         source = mounting.source if mounting is not None else None
-        return {**self.config.settings, "mounting": source, "frames": self.counters.as_dict()}
+        frames = self.counters.as_dict()
+        info = {**self.config.settings, "mounting": source, **self.camera.pitch_record()}
+        return {**info, "frames": frames}
 
     def _publish_info(self) -> None:
         now = self.node.get_clock().now().seconds_nanoseconds()
