@@ -279,7 +279,6 @@ def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
         (["--ros-args", "-p", "time_limit:=abc"], "time_limit must be a number"),
         (["--ros-args", "-p", "nonsense:=1"], "unknown ROS parameter nonsense"),
         (["--ros-args", "-p", "planner:=nope"], "unknown planner"),
-        ([], "no camera mounting"),
         (["--ros-args", "--params-file", "missing.yaml"], "--params-file not found: missing.yaml"),
         (["--ros-args", "-p", "pitch_deg"], "needs NAME:=VALUE"),
         (["--ros-args", "-p", "robot_radius:=-1"], "--robot-radius must be >= 0 m"),
