@@ -63,6 +63,9 @@ class CameraSetups:
             without distortion.
         estimate: Estimate the pitch from the frames (``pitch_deg`` must be None): without a
             file, or with a ROS camera_info file (its intrinsics; ``height`` or the default's).
+        sequence: The frames are a sequence (a video, several images): the median of the first
+            5 confident frames is held; else one frame's estimate alone
+            (:meth:`~sevnav.costmap.horizon.HorizonTracker.single_frame`).
 
     Raises:
         FileNotFoundError, ValueError: The camera file is missing or invalid (read here, once),
@@ -81,6 +84,7 @@ class CameraSetups:
         cost_model: CostModel,
         rectified: bool = False,
         estimate: bool = False,
+        sequence: bool = True,
     ) -> None:
         if rectified and camera_file is None:
             raise InputError("--rectified needs --camera with a ROS camera_info file")
@@ -94,9 +98,9 @@ class CameraSetups:
             self.mounting["pitch_deg"] = check_mounting("pitch_deg", pitch_deg, "--pitch")
         self.file = camera_file
         self.default = dict(default)
-        self.tracker = (
-            HorizonTracker(float(self.default.get("pitch_deg", 5.0))) if estimate else None
-        )
+        default_pitch = float(self.default.get("pitch_deg", 5.0))
+        make = HorizonTracker if sequence else HorizonTracker.single_frame
+        self.tracker = make(default_pitch) if estimate else None
         if camera_file is None:
             self.base = None
         elif estimate:

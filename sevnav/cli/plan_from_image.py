@@ -124,6 +124,7 @@ def run(args: argparse.Namespace, *, checked: Callable[[], object] | None = None
         cost_model=settings.cost_model,
         rectified=args.rectified,
         estimate=estimate,
+        sequence=len(sources) > 1 or sources[0].video,
     )
     video = None
     if args.video_out is not None:

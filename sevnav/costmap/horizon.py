@@ -46,8 +46,10 @@ horizon and the pitch comes out too large; the confidence margin keeps most such
 but not a hillside labelled as ground far above the road (see docs/benchmarks.md).
 
 A sequence (video, bag, live node, replay split) estimates through :class:`HorizonTracker`:
-per frame :func:`estimate_pitch`, into a :class:`PitchHold` (median of the first 5 confident
-frames, then held), so the camera never jumps from frame to frame once held.
+per frame :func:`estimate_pitch` with the base margin only, into a :class:`PitchHold` (median
+of the first 5 frames of confidence >= 0.5, then held), so the camera never jumps from frame to
+frame once held. One frame alone (:meth:`HorizonTracker.single_frame`) uses its estimate from
+confidence 0.2 on, with the confidence margin.
 
 Convention:
     Pitch [deg], positive looks down (:mod:`sevnav.costmap.camera`); pixel rows ``v`` [px]
@@ -86,6 +88,15 @@ CONFIDENCE_MARGIN_DEG = 15.0
 
 ENOUGH_CONFIDENCE = 0.8
 """Confidence from which only the base margin is added."""
+
+SEQUENCE_CONFIDENCE_MARGIN_DEG = 0.0
+"""The confidence margin of a sequence's frames (:class:`HorizonTracker`): its median of 5
+confident frames is the robustness; the replay benchmark lost success with the single-frame
+margin (docs/benchmarks.md)."""
+
+SINGLE_FRAME_MIN_CONFIDENCE = 0.2
+"""Confidence from which one frame's estimate is used alone (:meth:`HorizonTracker.single_frame`;
+ground reaching the top of the frame, at most 0.1, is not)."""
 
 GROUND_PROBABILITY = 0.4
 """``P(possible) + P(preferable)`` from which a pixel counts as ground (given the probabilities)."""
@@ -310,6 +321,8 @@ class HorizonTracker:
         default_pitch_deg: Pitch [deg] used while no frame gave evidence.
         k: Confident estimates collected before holding (:class:`PitchHold`).
         min_confidence: Estimates below it are not used.
+        confidence_margin_deg: Each frame's confidence margin (:func:`estimate_pitch`); a
+            sequence's by default, :meth:`single_frame` for one frame.
 
     Example:
         >>> level = CameraModel.from_fov((120, 240), pitch_deg=0.0)
@@ -322,11 +335,31 @@ class HorizonTracker:
     """
 
     def __init__(
-        self, default_pitch_deg: float = 5.0, *, k: int = 5, min_confidence: float = 0.5
+        self,
+        default_pitch_deg: float = 5.0,
+        *,
+        k: int = 5,
+        min_confidence: float = 0.5,
+        confidence_margin_deg: float = SEQUENCE_CONFIDENCE_MARGIN_DEG,
     ) -> None:
         self.default_pitch_deg = float(default_pitch_deg)
+        self.confidence_margin_deg = confidence_margin_deg
         self.hold = PitchHold(k=k, min_confidence=min_confidence)
         self.frames = 0
+
+    @classmethod
+    def single_frame(cls, default_pitch_deg: float = 5.0) -> HorizonTracker:
+        """The tracker of one frame: its estimate alone, with the confidence margin.
+
+        Used from confidence :data:`SINGLE_FRAME_MIN_CONFIDENCE` on, with
+        :data:`CONFIDENCE_MARGIN_DEG` (what ``benchmarks/bench_horizon.py`` measures per frame).
+        """
+        return cls(
+            default_pitch_deg,
+            k=1,
+            min_confidence=SINGLE_FRAME_MIN_CONFIDENCE,
+            confidence_margin_deg=CONFIDENCE_MARGIN_DEG,
+        )
 
     @property
     def held(self) -> bool:
@@ -357,7 +390,11 @@ class HorizonTracker:
         """
         if not self.hold.held:
             self.frames += 1
-            self.hold.update(estimate_pitch(levels, level_camera, probs=probs))
+            margin = self.confidence_margin_deg
+            estimate = estimate_pitch(
+                levels, level_camera, probs=probs, confidence_margin_deg=margin
+            )
+            self.hold.update(estimate)
         return self.hold.current
 
     def camera(self, level_camera: CameraModel) -> CameraModel:

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from sevnav.costmap import CameraModel
-from sevnav.costmap.horizon import PitchEstimate, PitchHold, camera_with_pitch, estimate_pitch
+from sevnav.costmap.horizon import (
+    HorizonTracker,
+    PitchEstimate,
+    PitchHold,
+    camera_with_pitch,
+    estimate_pitch,
+)
 from sevnav.errors import InputError
 from sevnav.sim_env.scene import GroundScene, Obstacle, render_scene
 
@@ -139,3 +145,64 @@ def test_uncertain_far_ground_counts_with_the_probabilities():
         estimate_pitch(levels, cam, probs=probs[:, :10])
     with pytest.raises(InputError, match="ground_probability"):
         estimate_pitch(levels, cam, probs=probs, ground_probability=0.0)
+
+
+def test_the_margin_grows_as_the_confidence_falls_below_0_8():
+    cam = CameraModel.from_fov(SIZE)
+    spike = np.ones(SIZE, np.uint8)
+    spike[70:, :60] = 2  # ground in a quarter of the columns: confidence 0.5 · 1.0
+    base = estimate_pitch(spike, cam, confidence_margin_deg=0.0)
+    wide = estimate_pitch(spike, cam)
+    assert base is not None and wide is not None and base.confidence == wide.confidence
+    assert base.confidence == pytest.approx(0.5)
+    # 1.5 deg + 15 deg · (0.8 − 0.5) = 6 deg above the top of the ground (row 69.5)
+    for e, margin in ((base, 1.5), (wide, 6.0)):
+        assert e.horizon_row == pytest.approx(69.5 - cam.fy * math.tan(math.radians(margin)))
+    flat = np.ones(SIZE, np.uint8)
+    flat[70:] = 2  # confidence 1: only the base margin, with or without the confidence margin
+    assert (
+        estimate_pitch(flat, cam).pitch_deg
+        == estimate_pitch(flat, cam, confidence_margin_deg=0.0).pitch_deg
+    )
+    with pytest.raises(InputError, match="confidence_margin_deg must be >= 0"):
+        estimate_pitch(flat, cam, confidence_margin_deg=-1.0)
+
+
+def test_tracker_holds_a_sequence_and_records_what_it_used(open_scene):
+    level = CameraModel.from_fov(SIZE, hfov_deg=60.0, height=1.2, pitch_deg=0.0)
+    tracker = HorizonTracker(default_pitch_deg=5.0)
+    assert tracker.record() == {
+        "source": "default pitch (no horizon evidence)",
+        "pitch_deg": 5.0,
+        "pitch_frames": 0,
+    }
+    np.testing.assert_allclose(
+        tracker.camera(level).base_from_camera,
+        CameraModel.from_fov(SIZE, hfov_deg=60.0, pitch_deg=5.0).base_from_camera,
+    )
+    seen = []
+    for pitch in [4.0] * 5 + [-2.0] * 3:  # after the hold the camera "moves": ignored
+        levels = render_scene(open_scene, camera_with_pitch(level, pitch)).levels
+        tracker.observe(levels, level)
+        seen.append(tracker.pitch_deg)
+    assert tracker.held and len(set(seen[4:])) == 1 and tracker.frames == 5
+    assert 4.0 <= seen[-1] <= 4.0 + 1.6  # the base margin only, above the true pitch
+    record = tracker.record()
+    assert record["source"] == "pitch estimated from the frame" and record["pitch_held"]
+    assert record["pitch_deg"] == pytest.approx(seen[-1], abs=1e-3)
+
+
+def test_a_single_frame_uses_a_weak_estimate_with_the_confidence_margin():
+    cam = CameraModel.from_fov(SIZE, pitch_deg=0.0)
+    spike = np.ones(SIZE, np.uint8)
+    spike[70:, :40] = 2  # ground in a sixth of the columns: confidence 1/3 · 0.77 ≈ 0.26
+    single = HorizonTracker.single_frame()
+    single.observe(spike, cam)
+    assert single.held and single.pitch_deg == estimate_pitch(spike, cam).pitch_deg
+    sequence = HorizonTracker()
+    sequence.observe(spike, cam)  # below the sequence's 0.5: not used
+    assert sequence.current is None and sequence.pitch_deg == 5.0
+    top = np.full(SIZE, 3, np.uint8)  # ground to the top: no horizon in view, not even alone
+    lone = HorizonTracker.single_frame()
+    lone.observe(top, cam)
+    assert lone.current is None and "default" in lone.record()["source"]
