@@ -19,6 +19,8 @@ Frames without an estimate use the dataset's default pitch. The first half of ea
 chosen frames (in the split's order) is the *tuning* half the margins were chosen on, the second
 half is *held out*. The splits are CamVid val, IDD-Lite train and YCOR train: the data folder
 holds no IDD-Lite val or YCOR valid, so those two are train frames the model was trained on.
+Also per split: the pitch held as a sequence path holds it (``HorizonTracker`` over the chosen
+frames in order) and the share of all chosen frames safe under that one held horizon.
 
 Replay part (``--replay DATASET``): ``ReplayEnv`` with the dataset's assumed camera beside
 ``ReplayEnv(pitch="estimated")`` (the split's pitch estimated over its first frames from the
@@ -45,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from sevnav.costmap import CameraModel
-from sevnav.costmap.horizon import estimate_pitch
+from sevnav.costmap.horizon import HorizonTracker, estimate_pitch
 from sevnav.sim_env.cameras import DATASET_CAMERAS
 from sevnav.sim_env.scene import GroundScene, random_scene, render_scene
 
@@ -127,6 +129,23 @@ def real(limit: int, segmenter: object) -> None:
         step = max(1, len(frames) // limit)
         chosen = list(range(0, len(frames), step))[:limit]
         halves = {"tuning": chosen[: len(chosen) // 2], "held out": chosen[len(chosen) // 2 :]}
+        assumption = DATASET_CAMERAS[name]
+        tracker = HorizonTracker(assumption.pitch_deg)  # as a sequence path holds it
+        held_safe = 0
+        for i in chosen:
+            f = frames[i]
+            pred = segmenter.predict(f.image) if not tracker.held else None  # type: ignore[attr-defined]
+            if pred is not None:
+                tracker.observe(pred.levels, assumption.level_camera(f.levels.shape), pred.probs)
+        for i in chosen:
+            cam = tracker.camera(assumption.level_camera(frames[i].levels.shape))
+            rows = np.sort(np.nonzero(np.isin(frames[i].levels, (2, 3)))[0])
+            held_safe += int((rows <= cam.horizon_row()).sum()) <= max(1, 0.001 * rows.size)
+        print(
+            f"[real] {name} {split}, held as a sequence ({tracker.record()['source']}, "
+            f"{tracker.pitch_deg:.2f} deg after {tracker.frames} frames): "
+            f"{held_safe}/{len(chosen)} frames safe ({held_safe / len(chosen):.1%})"
+        )
         for part, indices in halves.items():
             safe = loose = n = fallback = 0
             pitches, confs, need = [], [], []
