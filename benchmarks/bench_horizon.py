@@ -32,7 +32,7 @@ same metric goal.
 
 Usage::
 
-    python benchmarks/bench_horizon.py [--seeds 3] [--real 100] [--no-model]
+    python benchmarks/bench_horizon.py [--seeds 3] [--real 100] [--no-model] [--data DIR]
     python benchmarks/bench_horizon.py --replay camvid --split val --frames 101 --seeds 4
 """
 
@@ -114,11 +114,10 @@ def synthetic(seeds: int, segmenter: object | None) -> None:
             print(f"[{kind}]   oracle, margin 0.25, hfov {hfov:g}" + _stats("", err))
 
 
-def real(limit: int, segmenter: object) -> None:
+def real(limit: int, segmenter: object, data: Path) -> None:
     """Safety on ``limit`` evenly spaced frames per split: first half tuning, second held out."""
     from sevnav.perception import open_dataset
 
-    data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
     totals: dict[str, list[int]] = {"tuning": [0, 0, 0], "held out": [0, 0, 0]}
     for name, folder, split in REAL:
         root = data / folder
@@ -193,14 +192,15 @@ def real(limit: int, segmenter: object) -> None:
             )
 
 
-def replay(dataset: str, split: str, frames_n: int, seeds: int, segmenter: object) -> None:
+def replay(
+    dataset: str, split: str, frames_n: int, seeds: int, segmenter: object, data: Path
+) -> None:
     """Paired replay: the same frames and seeds with the assumed and the estimated pitch."""
     from sevnav.perception import open_dataset
     from sevnav.sim_env.benchmark import run_episode
     from sevnav.sim_env.predictors import ModelPredictor
     from sevnav.sim_env.replay_env import ReplayEnv
 
-    data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
     folder = {name: f for name, f, _ in REAL}[dataset]
     frames = open_dataset(dataset, data / folder, split=split)
     predictor = ModelPredictor(segmenter)
@@ -248,6 +248,8 @@ def main() -> None:
     p.add_argument("--replay", metavar="DATASET", help="paired replay comparison only")
     p.add_argument("--split", default="val", help="split of --replay")
     p.add_argument("--frames", type=int, default=100, help="frames of --replay")
+    default_data = os.environ.get("SEVNAV_DATA", "../shared/data")
+    p.add_argument("--data", type=Path, default=Path(default_data), help="datasets folder")
     args = p.parse_args()
     segmenter = None
     if not args.no_model:
@@ -258,12 +260,12 @@ def main() -> None:
         segmenter = Segmenter.load()
     t = time.perf_counter()
     if args.replay is not None:
-        replay(args.replay, args.split, args.frames, args.seeds, segmenter)
+        replay(args.replay, args.split, args.frames, args.seeds, segmenter, args.data)
         print(f"total {time.perf_counter() - t:.0f} s")
         return
     synthetic(args.seeds, segmenter)
     if segmenter is not None and args.real > 0:
-        real(args.real, segmenter)
+        real(args.real, segmenter, args.data)
     print(f"total {time.perf_counter() - t:.0f} s")
 
 
