@@ -1,6 +1,7 @@
 """Replay environment, scoring and synthetic scenes: score planned paths against ground truth.
 
-``gymnasium.make("sevnav/Replay-v0", ...)`` builds a :class:`ReplayEnv` (registered here) from
+``gymnasium.make("sevnav.sim_env:sevnav/Replay-v0", ...)`` (the module form: gymnasium imports
+this package, which registers the id) builds a :class:`ReplayEnv` from
 frames and a predictor (:class:`OraclePredictor`, :class:`ModelPredictor`,
 :class:`CachedPredictor`); :func:`score_path` scores a path on a ground-truth costmap;
 :class:`GridMetrics` pools the grid metrics ``far_lethal`` and ``near_missed``;

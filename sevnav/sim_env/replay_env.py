@@ -76,6 +76,12 @@ __all__ = ["ReplayEnv"]
 class ReplayEnv(gymnasium.Env):
     """Replays labelled frames as one-step planning episodes.
 
+    Made by ``gymnasium.make("sevnav.sim_env:sevnav/Replay-v0", frames=...)`` in any
+    interpreter: gymnasium imports the module before the colon, which registers the id.
+    ``gymnasium.make("sevnav/Replay-v0", ...)`` works only once ``sevnav.sim_env`` was imported
+    (gymnasium 1.x loads no plugins; before that import its ``NamespaceNotFound`` is raised inside
+    gymnasium, where sevnav cannot add to its message).
+
     Args:
         frames: Any sequence of frames (``image`` ``(H, W, 3)`` uint8 RGB, ``levels`` ``(H, W)``
             uint8 0 void / 1..3, unique ``name``); or None to read ``dataset``.
