@@ -58,7 +58,9 @@ def build_parser(prog: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=1, help="frames 0, N, 2N, ... of videos/folders")
     p.add_argument("--out", type=Path, help="output folder (default: beside each input)")
     p.add_argument("--nav2", action="store_true", help="also write Nav2 map_server files")
-    p.add_argument("--video-out", type=Path, help="also write the panels as a .mp4/.avi video")
+    p.add_argument(
+        "--video-out", type=Path, help="also write the panels as a .mp4 (H.264) or .webm (VP9)"
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
 

@@ -33,8 +33,9 @@ Writes into ``--out`` (default: beside each input) ``<name>_plan.png`` and ``<na
 per frame, also when no path is found, where ``<name>`` is an image's stem or
 ``<video stem>_<index:06d>``; ``--nav2`` adds map_server files ``<name>_costmap.yaml`` + ``.png``
 (scale mode, graded costs kept). More than one frame adds ``summary.csv`` (one row per processed
-frame, in ``--out`` or the first frame's folder); ``--video-out FILE.mp4`` (or ``.avi``) writes
-the panels as a video. One summary line per frame goes to stdout, logs and progress to stderr.
+frame, in ``--out`` or the first frame's folder); ``--video-out FILE.mp4`` (H.264; or
+``.webm``, VP9) writes the panels as a video a browser plays. One summary line per frame goes
+to stdout, logs and progress to stderr.
 Exit 0 every frame solved, 1 some frame without a path (all files still written), 2 bad input or
 a failing environment (one line on stderr), 3 an internal error (``-v`` shows the traceback).
 """

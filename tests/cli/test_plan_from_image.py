@@ -460,7 +460,7 @@ def test_bad_sequence_inputs_exit_2_before_the_model_loads(models, tmp_path, cap
     cases = [
         ([str(empty), *w], "holds no image files"),
         ([str(clip), *w, "--every", "0"], "--every must be >= 1"),
-        ([str(clip), *w, "--video-out", str(tmp_path / "p.gif")], "must end in .mp4 or .avi"),
+        ([str(clip), *w, "--video-out", str(tmp_path / "p.gif")], "must end in .mp4 or .webm"),
         ([str(clip), *w, "--video-out", str(tmp_path)], "--video-out must name a video file"),
         (
             [str(tmp_path / "a" / "x.png"), str(tmp_path / "b" / "x.png"), *w, "--out", "o"],
