@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from sevnav.cli.video_files import opencv_path, read_video, video_fps, video_frame_count
+from sevnav.cli.video_files import opencv_path, read_video_timed, video_fps, video_frame_count
 from sevnav.errors import InputError
 from sevnav.perception.datasets.frame import utf8_name
 
@@ -68,6 +68,7 @@ class InputFrame:
         source: The file it came from.
         index: Frame number in its video, position in its folder, or 0 for an image file.
         video: Whether it came from a video.
+        time_s: A video frame's time [s] from the container's timestamps (None for images).
     """
 
     image: NDArray[np.uint8]
@@ -75,6 +76,7 @@ class InputFrame:
     source: Path
     index: int
     video: bool
+    time_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -99,8 +101,9 @@ class FrameSource:
             name = utf8_name(self.path.stem)  # valid UTF-8, for output names, CSV and JSON
             yield InputFrame(read_image(self.path), name, self.path, self.index, False)
             return
-        for index, rgb in read_video(self.path, self.every):
-            yield InputFrame(rgb, f"{self.path.stem}_{index:06d}", self.path, index, True)
+        for index, time_s, rgb in read_video_timed(self.path, self.every):
+            name = f"{self.path.stem}_{index:06d}"
+            yield InputFrame(rgb, name, self.path, index, True, time_s)
 
     def fps(self) -> float | None:
         """A video's frame rate [1/s] from its container (None for an image, or unknown)."""

@@ -265,7 +265,8 @@ class FrameWriter:
             start=self.start,
             goal=result.goal,
             waypoints=None if path is None else path.waypoints,
-            caption=f"{caption(self.planner, result)} | {viz.camera_line(job.camera_info)}",
+            caption=[caption(self.planner, result), viz.camera_line(job.camera_info, job.camera)],
+            frame_text=viz.frame_line(frame.index, frame.time_s) if frame.video else "",
         )
         write_atomic(files["png"], encode_png(panel))
         if self.nav2:

@@ -33,7 +33,14 @@ from sevnav.errors import InputError
 from sevnav.perception.image_files import MAX_DECODED_PIXELS, fit_frame
 from sevnav.perception.native_output import native_messages
 
-__all__ = ["open_video", "opencv_path", "read_video", "video_fps", "video_frame_count"]
+__all__ = [
+    "open_video",
+    "opencv_path",
+    "read_video",
+    "read_video_timed",
+    "video_fps",
+    "video_frame_count",
+]
 
 _FFMPEG_LINE = re.compile(r"^\[[\w,.-]+ @ (0x)?[0-9a-fA-F]+\]")  # "[mov,mp4,… @ 0x55…] …"
 
@@ -116,15 +123,24 @@ def _check_size(capture: Any, path: Path) -> None:
 
 
 def read_video(path: Path, every: int = 1) -> Iterator[tuple[int, NDArray[np.uint8]]]:
-    """``(index, frame)`` of frames ``0, every, 2·every, …``, decoded one at a time.
+    """``(index, frame)`` of frames ``0, every, 2·every, …``: :func:`read_video_timed` untimed."""
+    for index, _, frame in read_video_timed(path, every):
+        yield index, frame
+
+
+def read_video_timed(
+    path: Path, every: int = 1
+) -> Iterator[tuple[int, float | None, NDArray[np.uint8]]]:
+    """``(index, time, frame)`` of frames ``0, every, 2·every, …``, decoded one at a time.
 
     Args:
         path: The video file.
         every: Keep every ``every``-th frame (the others are grabbed, not converted), ≥ 1.
 
     Yields:
-        The frame number and the ``(H, W, 3)`` uint8 RGB frame, longer side at most
-        ``MAX_FRAME_SIDE``.
+        The frame number, its time [s] from the container's timestamps (FFmpeg's
+        presentation time, via ``CAP_PROP_POS_MSEC``; None when it gives none) and the
+        ``(H, W, 3)`` uint8 RGB frame, longer side at most ``MAX_FRAME_SIDE``.
 
     Raises:
         InputError: A name that is not UTF-8, a file FFmpeg cannot open, frames beyond the
@@ -147,7 +163,10 @@ def read_video(path: Path, every: int = 1) -> Iterator[tuple[int, NDArray[np.uin
                 count += 1
                 if bgr.shape[0] * bgr.shape[1] > MAX_DECODED_PIXELS:  # the container lied
                     raise InputError(f"{path}: frame {index} is beyond the pixel limit")
-                yield index, fit_frame(np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.uint8))
+                msec = float(capture.get(cv2.CAP_PROP_POS_MSEC))
+                time_s = msec / 1000.0 if math.isfinite(msec) and msec >= 0 else None
+                rgb = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.uint8)
+                yield index, time_s, fit_frame(rgb)
             index += 1
     finally:
         capture.release()

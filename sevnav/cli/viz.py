@@ -3,8 +3,10 @@
 Left panel: the camera frame with the predicted levels blended in (red impossible, amber
 possible, green preferable) and the path drawn back into the image through the camera
 (ground plane z = 0). Right panel: the costmap seen from above with x (forward) pointing up and
-y (left) pointing left, the path, the start and the goal. A strip at the bottom holds the
-legend and a one-line caption.
+y (left) pointing left, the path, the start and the goal, with metric axes (x beside it, y under
+it) and the graded cost's colour bar (:mod:`sevnav.cli.panel_scales`). Under the frame: which
+frame of a sequence it is (index, time). A strip at the bottom holds the legend and the caption
+lines (the plan, the camera as used).
 
 Convention:
     Images are ``(H, W, 3)`` uint8 **RGB**; pixels ``(u, v) = (column, row)``. World points are
@@ -13,18 +15,26 @@ Convention:
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sevnav.cli import panel_scales
+from sevnav.cli.panel_scales import camera_line, frame_line
 from sevnav.costmap import CameraModel, Costmap
 from sevnav.errors import InputError
 
-__all__ = ["LEVEL_COLOURS", "bev_image", "draw_plan", "frame_overlay", "world_to_bev"]
+__all__ = [
+    "LEVEL_COLOURS",
+    "bev_image",
+    "camera_line",
+    "draw_plan",
+    "frame_line",
+    "frame_overlay",
+    "world_to_bev",
+]
 
 LEVEL_COLOURS = {1: (220, 40, 40), 2: (240, 170, 30), 3: (40, 180, 60)}
 """RGB colour of each driveability level (1 impossible, 2 possible, 3 preferable)."""
@@ -114,8 +124,8 @@ def _overlay(image: NDArray[np.uint8], levels: NDArray[np.uint8], alpha: float) 
     return out
 
 
-def _legend(width: int, caption: str) -> NDArray[np.uint8]:
-    """White strip: colour keys (wrapped to the width), then the caption."""
+def _legend(width: int, captions: Sequence[str]) -> NDArray[np.uint8]:
+    """White strip: colour keys (wrapped to the width), then one caption per line."""
     items = [
         ("preferable", LEVEL_COLOURS[3]),
         ("possible", LEVEL_COLOURS[2]),
@@ -134,14 +144,16 @@ def _legend(width: int, caption: str) -> NDArray[np.uint8]:
             u, row = 4, row + 1
         placed.append((u, row, name, colour))
         u += 22 + tw
-    strip = np.full(((row + 2) * line + 4, width, 3), 255, np.uint8)
+    lines = [text for text in captions if text] or [""]
+    strip = np.full(((row + 1 + len(lines)) * line + 4, width, 3), 255, np.uint8)
     for u, row, name, colour in placed:
         v = 4 + row * line
         cv2.rectangle(strip, (u, v), (u + 10, v + 10), colour, -1)
         cv2.rectangle(strip, (u, v), (u + 10, v + 10), (0, 0, 0), 1)
         cv2.putText(strip, name, (u + 13, v + 10), _FONT, scale, (0, 0, 0), 1, cv2.LINE_AA)
-    v = 4 + (row + 1) * line + 10
-    cv2.putText(strip, caption, (4, v), _FONT, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
+    for k, text in enumerate(lines):
+        v = 4 + (row + 1 + k) * line + 10
+        cv2.putText(strip, text, (4, v), _FONT, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
     return strip
 
 
@@ -151,31 +163,6 @@ def _path_points(costmap: Costmap, waypoints: ArrayLike | None) -> NDArray[np.fl
     if path is None or len(path) < 2:
         return None
     return _densify(path, 0.5 * costmap.resolution)
-
-
-def camera_line(camera_info: Mapping[str, Any]) -> str:
-    """A short caption line: the camera's pitch as used and where it came from.
-
-    Args:
-        camera_info: A plan JSON's ``parameters.camera`` record (``source``, ``pitch_deg``,
-            ``pitch_confidence`` when estimated).
-
-    Example:
-        >>> camera_line({"source": "default from_fov, pitch estimated from the frame",
-        ...              "pitch_deg": 1.234, "pitch_confidence": 0.8})
-        'camera: pitch 1.2 deg estimated (confidence 0.80)'
-    """
-    source = str(camera_info.get("source", ""))
-    pitch = camera_info.get("pitch_deg")
-    if pitch is None and "base_from_camera" in camera_info:  # the optical axis' downward angle
-        axis_z = float(np.asarray(camera_info["base_from_camera"])[2, 2])
-        pitch = math.degrees(math.asin(max(-1.0, min(1.0, -axis_z))))
-    text = "camera: pitch " + ("?" if pitch is None else f"{float(pitch):.1f} deg")
-    if "estimated" in source:
-        return text + f" estimated (confidence {float(camera_info['pitch_confidence']):.2f})"
-    if "no horizon evidence" in source:
-        return text + " default (no horizon evidence)"
-    return text + (" default" if source.startswith("default") else " given")
 
 
 def frame_overlay(
@@ -220,6 +207,22 @@ def frame_overlay(
     return frame
 
 
+def _scales(
+    costmap: Costmap, height: int, width: int
+) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """Ticks of the bird's-eye image's axes: ``(x [m], row v)`` and ``(y [m], column u)``."""
+    ny, nx = costmap.shape
+    res, (x0, y0) = costmap.resolution, costmap.origin
+    px_per_m = height / (nx * res)
+    xs = panel_scales.metric_ticks(x0, x0 + nx * res, px_per_m, min_gap_px=26.0)
+    ys = panel_scales.metric_ticks(y0, y0 + ny * res, px_per_m, min_gap_px=30.0)
+    v = world_to_bev(costmap, [[x, y0] for x in xs], height)[:, 1] if xs else np.zeros(0)
+    u = world_to_bev(costmap, [[x0, y] for y in ys], height)[:, 0] if ys else np.zeros(0)
+    clip_v = [min(max(float(r), 0.0), height - 1.0) for r in v]
+    clip_u = [min(max(float(c), 0.0), width - 1.0) for c in u]
+    return list(zip(xs, clip_v, strict=True)), list(zip(ys, clip_u, strict=True))
+
+
 def draw_plan(
     image: NDArray[np.uint8],
     levels: NDArray[np.uint8],
@@ -229,10 +232,16 @@ def draw_plan(
     start: tuple[float, float],
     goal: tuple[float, float] | None,
     waypoints: ArrayLike | None = None,
-    caption: str = "",
+    caption: str | Sequence[str] = "",
+    frame_text: str = "",
     alpha: float = 0.4,
 ) -> NDArray[np.uint8]:
     """Compose the plan picture.
+
+    Layout, left to right: the frame (``W`` columns), the x axis (``AXIS_WIDTH``), the map
+    (``W_bev = round(H · ny / nx)``), the colour bar (``BAR_WIDTH``); under them a row of
+    ``SCALE_ROW`` (``frame_text`` under the frame, the y axis under the map), then the legend
+    and caption lines.
 
     Args:
         image: ``(H, W, 3)`` uint8 RGB frame at the camera's image size.
@@ -242,17 +251,18 @@ def draw_plan(
         start: Start (x, y) [m].
         goal: Goal (x, y) [m], or None when there is none.
         waypoints: ``(N, 2)`` path (x, y) [m], or None when no path was found.
-        caption: One line of text under the panels.
+        caption: Text under the panels: one line, or several (the plan, :func:`camera_line`).
+        frame_text: Which frame of a sequence this is (:func:`frame_line`), or empty.
         alpha: Opacity of the level overlay, in [0, 1].
 
     Returns:
-        ``(H + legend height, W + W_bev, 3)`` uint8 RGB, ``W_bev = round(H · ny / nx)``.
+        ``(H + SCALE_ROW + legend height, W + AXIS_WIDTH + W_bev + BAR_WIDTH, 3)`` uint8 RGB.
 
     Raises:
         ValueError: Image and levels do not match the camera's image size.
     """
     frame = frame_overlay(image, levels, camera, costmap, waypoints=waypoints, alpha=alpha)
-    h = camera.image_size[0]
+    h, w = camera.image_size
     bev = bev_image(costmap, h)
     thick = max(1, round(h / 160))
     xy = _path_points(costmap, waypoints)
@@ -263,5 +273,15 @@ def draw_plan(
         u, v = world_to_bev(costmap, [point], h)[0]
         cv2.circle(bev, (round(u), round(v)), 2 * thick + 2, colour, -1, cv2.LINE_AA)
         cv2.circle(bev, (round(u), round(v)), 2 * thick + 2, (0, 0, 0), 1, cv2.LINE_AA)
-    panels = np.hstack((frame, bev))
-    return np.vstack((panels, _legend(panels.shape[1], caption)))
+    x_ticks, y_ticks = _scales(costmap, h, bev.shape[1])
+    x_axis = panel_scales.x_axis(h, x_ticks)
+    bar = panel_scales.colour_bar(h, _cost_colours)
+    panels = np.hstack((frame, x_axis, bev, bar))
+    under = np.full((panel_scales.SCALE_ROW, panels.shape[1], 3), 255, np.uint8)
+    under[:, w + x_axis.shape[1] : w + x_axis.shape[1] + bev.shape[1]] = panel_scales.y_axis(
+        bev.shape[1], y_ticks
+    )
+    if frame_text:
+        cv2.putText(under, frame_text, (4, 14), _FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    lines = [caption] if isinstance(caption, str) else list(caption)
+    return np.vstack((panels, under, _legend(panels.shape[1], lines)))
