@@ -391,7 +391,17 @@ def test_video_every_n_with_panel_video(models, tmp_path, capsys):
     out = tmp_path / "out"
     argv = [str(clip), "--weights", str(models["preferable"]), "--planner", "grid"]
     panels = tmp_path / "panels.mp4"
-    assert main([*argv, "--every", "3", "--out", str(out), "--video-out", str(panels)]) == 0
+    drawn, put_text = [], cv2.putText
+
+    def spy(img, text, *args, **kwargs):  # on the writer's thread
+        drawn.append(text)
+        return put_text(img, text, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cv2, "putText", spy)
+        assert main([*argv, "--every", "3", "--out", str(out), "--video-out", str(panels)]) == 0
+    frames = [t for t in drawn if t.startswith("frame ")]
+    assert frames == ["frame 0, t = 0.000 s", "frame 3, t = 0.250 s", "frame 6, t = 0.500 s"]
     names = sorted(p.name for p in out.glob("*_plan.png"))
     assert names == ["drive_000000_plan.png", "drive_000003_plan.png", "drive_000006_plan.png"]
     record = json.loads((out / "drive_000003_plan.json").read_text())

@@ -29,6 +29,15 @@ def test_frames_every_n_with_their_numbers_fps_and_count(tmp_path):
     assert video_fps(clip) == pytest.approx(10.0) and video_frame_count(clip) == 7
 
 
+def test_timed_frames_carry_the_containers_time(tmp_path):
+    clip = _video(tmp_path / "clip.mp4", 7)  # 10 fps
+    timed = list(video_files.read_video_timed(clip, every=3))
+    assert [i for i, _, _ in timed] == [0, 3, 6]
+    assert [t for _, t, _ in timed] == pytest.approx([0.0, 0.3, 0.6], abs=1e-6)
+    for (_, _, frame), (_, plain) in zip(timed, read_video(clip, every=3), strict=True):
+        np.testing.assert_array_equal(frame, plain)
+
+
 def test_a_name_that_is_not_utf8_is_refused_before_opencv_sees_it(tmp_path):
     odd = tmp_path / os.fsdecode(b"clip\xff.mp4")
     assert opencv_path(tmp_path / "clip.mp4") == str(tmp_path / "clip.mp4")
