@@ -1,7 +1,7 @@
 """Render the shipped example frame and video, and write a synthetic training set.
 
-The example frame ``examples/demo_frame.png`` and its camera ``examples/demo_camera.yaml`` are
-rendered from :func:`sevnav.sim_env.scene.demo_scene` (nothing is cut from a real dataset, so the
+The example frame ``examples/demo_frame.png`` and its camera ``examples/demo_camera.yaml`` (and
+their copies in ``sevnav/cli/demo/``, shipped for ``plan-from-image --demo``) are rendered from :func:`sevnav.sim_env.scene.demo_scene` (nothing is cut from a real dataset, so the
 project may ship them). ``--video`` also renders ``examples/demo_drive.mp4``: the same camera
 driving forward along the demo scene's road (``DRIVE_FRAMES`` frames at ``DRIVE_FPS``, the base
 moving ``DRIVE_STEP_M`` per frame along +x), with the known base poses in
@@ -20,6 +20,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import shutil
 from pathlib import Path
 
 import cv2
@@ -31,6 +32,7 @@ from sevnav.costmap import CameraModel
 from sevnav.sim_env.scene import demo_scene, random_scene, render_scene
 
 HERE = Path(__file__).resolve().parent
+PACKAGE_DEMO = HERE.parent / "sevnav" / "cli" / "demo"
 DEMO_CAMERA = {"image_size": (360, 640), "hfov_deg": 70.0, "height": 1.3, "pitch_deg": 6.0}
 DRIVE_FRAMES, DRIVE_FPS, DRIVE_STEP_M = 24, 6.0, 0.25
 
@@ -42,6 +44,9 @@ def write_example(out: Path) -> None:
     cv2.imwrite(str(out / "demo_frame.png"), cv2.cvtColor(rendered.image, cv2.COLOR_RGB2BGR))
     cv2.imwrite(str(out / "demo_levels.png"), rendered.levels)
     cam.save(out / "demo_camera.yaml")
+    if out.resolve() == HERE:  # the package ships the same two files for `plan-from-image --demo`
+        for name in ("demo_frame.png", "demo_camera.yaml"):
+            shutil.copyfile(out / name, PACKAGE_DEMO / name)
 
 
 def write_drive(out: Path) -> None:

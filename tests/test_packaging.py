@@ -60,3 +60,39 @@ def test_the_sdist_carries_every_test_file_and_the_examples(tmp_path):
     for example in ("examples/demo_frame.png", "examples/demo_camera.yaml"):
         assert example in members
     assert not any("__pycache__" in m for m in members)
+
+
+def test_the_wheel_carries_the_demo_frame_and_camera_the_examples_hold(tmp_path):
+    """A user who installed the wheel runs ``plan-from-image --demo`` on these files."""
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+
+    package = REPO / "sevnav" / "cli" / "demo"
+    for name in ("demo_frame.png", "demo_camera.yaml"):  # the same bytes as the examples
+        assert (package / name).read_bytes() == (REPO / "examples" / name).read_bytes(), name
+    code = (
+        "import sys; from setuptools import build_meta; "
+        "print(build_meta.build_wheel(sys.argv[1]))"
+    )
+    had_build = (REPO / "build").exists()
+    try:
+        out = subprocess.run(
+            [sys.executable, "-c", code, str(tmp_path)],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    finally:
+        if not had_build:  # setuptools stages the wheel in ./build; the next build starts clean
+            shutil.rmtree(REPO / "build", ignore_errors=True)
+    name = out.stdout.strip().splitlines()[-1]
+    with zipfile.ZipFile(tmp_path / name) as wheel:
+        members = set(wheel.namelist())
+        for shipped in ("demo_frame.png", "demo_camera.yaml"):
+            data = wheel.read(f"sevnav/cli/demo/{shipped}")
+            assert data == (package / shipped).read_bytes(), shipped
+    assert "sevnav/perception/weights/default.onnx" in members
+    assert not any(m.startswith(("examples/", "tests/")) for m in members)

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+from importlib import resources
 from pathlib import Path
 
 from sevnav.cli.backend_option import add_backend_argument
@@ -14,7 +15,13 @@ from sevnav.cli.cost_model_option import add_cost_model_arguments
 from sevnav.cli.errors import OneLineParser
 from sevnav.cli.sampling import add_sampling_arguments
 
-__all__ = ["build_parser"]
+__all__ = ["DEMO_CAMERA", "DEMO_FRAME", "build_parser", "resolve_inputs"]
+
+_DEMO = resources.files("sevnav.cli").joinpath("demo")
+DEMO_FRAME = Path(str(_DEMO.joinpath("demo_frame.png")))
+"""The demo frame shipped in the package (a copy of ``examples/demo_frame.png``)."""
+DEMO_CAMERA = Path(str(_DEMO.joinpath("demo_camera.yaml")))
+"""Its camera (a copy of ``examples/demo_camera.yaml``)."""
 
 
 def build_parser(prog: str, description: str) -> argparse.ArgumentParser:
@@ -23,7 +30,12 @@ def build_parser(prog: str, description: str) -> argparse.ArgumentParser:
 
     p = OneLineParser(prog=prog, description=description)
     p.add_argument(
-        "inputs", type=Path, nargs="+", metavar="INPUT", help="image files, folders, videos"
+        "inputs", type=Path, nargs="*", metavar="INPUT", help="image files, folders, videos"
+    )
+    p.add_argument(
+        "--demo",
+        action="store_true",
+        help="plan on the bundled demo frame and camera; outputs into --out (default: .)",
     )
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
     add_backend_argument(p)
@@ -63,6 +75,28 @@ def build_parser(prog: str, description: str) -> argparse.ArgumentParser:
     )
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
+
+
+def resolve_inputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Check INPUT against ``--demo`` and fill in the demo's frame, camera and output folder.
+
+    ``--demo`` plans on the package's own frame and camera (what the README's first command
+    does from a source checkout) and writes into ``--out`` or the current folder, never into
+    the installed package.
+
+    Raises:
+        SystemExit: Exit code 2 with one line: no INPUT without ``--demo``, or ``--demo`` with
+            INPUT or ``--camera``.
+    """
+    if not args.demo:
+        if not args.inputs:
+            parser.error("the following arguments are required: INPUT (or --demo)")
+        return
+    if args.inputs or args.camera is not None:
+        parser.error("--demo plans on the bundled frame and camera: give no INPUT or --camera")
+    args.inputs, args.camera = [DEMO_FRAME], DEMO_CAMERA
+    if args.out is None:
+        args.out = Path.cwd()
 
 
 def _pitch(text: str) -> float | str:

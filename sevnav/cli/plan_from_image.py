@@ -14,7 +14,8 @@ records it.
 
 Inputs (``INPUT...``): image files, folders of images and video files (what OpenCV's
 ``VideoCapture`` reads: mp4, avi, ...); ``--every N`` keeps frames 0, N, 2N, … of each video and
-each folder (see ``sevnav.cli.frame_sources``).
+each folder (see ``sevnav.cli.frame_sources``). ``--demo`` instead plans on the demo frame and
+camera shipped in the package, writing into ``--out`` or the current folder.
 
 Frames larger than 2048 px on their longer side are shrunk while they are decoded
 (``sevnav.perception.image_files``: JPEG at 1/2–1/8 by the decoder itself); frames that would
@@ -59,7 +60,7 @@ from sevnav.cli.errors import (
     setup_logging,
     setup_output,
 )
-from sevnav.cli.plan_arguments import build_parser
+from sevnav.cli.plan_arguments import build_parser, resolve_inputs
 from sevnav.cli.plan_settings import PlanSettings, parameters, settings_from_args
 from sevnav.costmap.grid import DEFAULT_GRID
 
@@ -84,8 +85,10 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit code (0 solved, 1 a frame unsolved, 2 bad input, 3 bug)."""
     setup_output()
+    parser = _parser()
     try:
-        args = _parser().parse_args(argv)
+        args = parser.parse_args(argv)
+        resolve_inputs(parser, args)  # --demo: the bundled frame and camera, outputs into .
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)

@@ -281,6 +281,39 @@ def test_readme_main_command_on_the_shipped_example(tmp_path, capsys):
     assert "solved" in capsys.readouterr().out
 
 
+def test_demo_plans_on_the_bundled_frame_into_the_current_folder(tmp_path, monkeypatch, capsys):
+    """`plan-from-image --demo`: what a wheel user runs; nothing is written into the package."""
+    from sevnav.cli.plan_arguments import DEMO_CAMERA, DEMO_FRAME
+
+    shipped = sorted(p.name for p in DEMO_FRAME.parent.iterdir())
+    monkeypatch.chdir(tmp_path)
+    assert main(["--demo", "--planner", "grid"]) == 0
+    record = json.loads((tmp_path / "demo_frame_plan.json").read_text())
+    assert record["solved"] and record["frame"] == str(DEMO_FRAME)
+    assert record["parameters"]["camera"]["source"] == str(DEMO_CAMERA)
+    assert record["parameters"]["camera"]["image_size"] == [360, 640]  # the demo camera's
+    assert cv2.imread(str(tmp_path / "demo_frame_plan.png")) is not None
+    assert sorted(p.name for p in DEMO_FRAME.parent.iterdir()) == shipped
+    out = tmp_path / "elsewhere"
+    assert main(["--demo", "--planner", "grid", "--out", str(out)]) == 0
+    assert (out / "demo_frame_plan.png").is_file()
+    assert "solved" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        ([], "required: INPUT (or --demo)"),
+        (["--demo", "frame.png"], "--demo plans on the bundled frame and camera"),
+        (["--demo", "--camera", "cam.yaml"], "--demo plans on the bundled frame and camera"),
+    ],
+)
+def test_demo_and_inputs_exit_2_with_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
 def _demo_argv(tmp_path):
     from pathlib import Path
 
