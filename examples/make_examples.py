@@ -1,8 +1,9 @@
 """Render the shipped example frame and video, and write a synthetic training set.
 
 The example frame ``examples/demo_frame.png`` and its camera ``examples/demo_camera.yaml`` (and
-their copies in ``sevnav/cli/demo/``, shipped for ``plan-from-image --demo``) are rendered from :func:`sevnav.sim_env.scene.demo_scene` (nothing is cut from a real dataset, so the
-project may ship them). ``--video`` also renders ``examples/demo_drive.mp4``: the same camera
+their copies in ``sevnav/cli/demo/``, shipped for ``plan-from-image --demo``) are rendered from
+:func:`sevnav.sim_env.scene.demo_scene` (nothing is cut from a real dataset, so the project may
+ship them). ``--video`` also renders ``examples/demo_drive.mp4``: the same camera
 driving forward along the demo scene's road (``DRIVE_FRAMES`` frames at ``DRIVE_FPS``, the base
 moving ``DRIVE_STEP_M`` per frame along +x), with the known base poses in
 ``examples/demo_drive_poses.csv`` (frame, t [s], x [m], y [m], yaw [rad] in the scene's frame).
