@@ -89,7 +89,10 @@ def test_solved_with_a_goal_writes_png_and_json(frame, models, capsys):
     assert set(record["timings_s"]) == stages
     assert all(v >= 0 for v in record["timings_s"].values())
     picture = cv2.imread(str(frame.parent / "frame01_plan.png"))
-    assert picture.shape[0] > H and picture.shape[1] == W + H  # 200 × 200 grid: square panel
+    from sevnav.cli.panel_scales import AXIS_WIDTH, BAR_WIDTH
+
+    assert picture.shape[0] > H  # 200 × 200 grid: a square map beside the frame, its scales
+    assert picture.shape[1] == W + AXIS_WIDTH + H + BAR_WIDTH
     assert not list(frame.parent.glob(".*tmp"))
 
 
