@@ -214,7 +214,7 @@ def _scales(
     ny, nx = costmap.shape
     res, (x0, y0) = costmap.resolution, costmap.origin
     px_per_m = height / (nx * res)
-    xs = panel_scales.metric_ticks(x0, x0 + nx * res, px_per_m, min_gap_px=26.0)
+    xs = panel_scales.metric_ticks(x0, x0 + nx * res, px_per_m, min_gap_px=34.0)
     ys = panel_scales.metric_ticks(y0, y0 + ny * res, px_per_m, min_gap_px=30.0)
     v = world_to_bev(costmap, [[x, y0] for x in xs], height)[:, 1] if xs else np.zeros(0)
     u = world_to_bev(costmap, [[x0, y] for y in ys], height)[:, 0] if ys else np.zeros(0)
