@@ -457,6 +457,36 @@ def test_video_every_n_with_panel_video(models, tmp_path, capsys):
     assert "3 panels ->" in capsys.readouterr().out
 
 
+def test_a_full_disk_under_the_panel_video_exits_2_naming_it_and_keeps_every_frame(
+    models, tmp_path, capsys, monkeypatch
+):
+    """The encoder's write fails at the second panel: the video stops, the frames go on."""
+    import errno
+
+    import av
+
+    clip = _write_video(tmp_path / "drive.mp4", 4)
+    out, panels = tmp_path / "out", tmp_path / "panels.mp4"
+    real_mux, calls = av.container.OutputContainer.mux, []
+
+    def full_disk(self, packets):
+        calls.append(1)
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_mux(self, packets)
+
+    monkeypatch.setattr(av.container.OutputContainer, "mux", full_disk)
+    argv = [str(clip), "--weights", str(models["preferable"]), "--planner", "grid"]
+    assert main([*argv, "--out", str(out), "--video-out", str(panels)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"plan-from-image: error: {panels}: the video could not be written whole (4 panels; "
+        "disk full?): No space left on device"
+    ]
+    assert len(list(out.glob("drive_*_plan.png"))) == 4 == len(list(out.glob("*_plan.json")))
+    assert not panels.exists() and not list(tmp_path.glob(".panels.*"))
+
+
 def test_any_frame_without_a_path_exits_1_and_writes_everything(models, tmp_path, monkeypatch):
     """Bright frames are 'impossible' everywhere, dark ones preferable."""
     from types import SimpleNamespace
