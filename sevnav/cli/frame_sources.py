@@ -69,6 +69,7 @@ class InputFrame:
         index: Frame number in its video, position in its folder, or 0 for an image file.
         video: Whether it came from a video.
         time_s: A video frame's time [s] from the container's timestamps (None for images).
+        in_folder: Whether it is one of a folder's images (its index: the position there).
     """
 
     image: NDArray[np.uint8]
@@ -77,6 +78,12 @@ class InputFrame:
     index: int
     video: bool
     time_s: float | None = None
+    in_folder: bool = False
+
+    @property
+    def in_sequence(self) -> bool:
+        """Whether it is one of a video's or a folder's frames (a lone image file is not)."""
+        return self.video or self.in_folder
 
 
 @dataclass(frozen=True)
@@ -88,18 +95,21 @@ class FrameSource:
         video: Whether to read it with ``cv2.VideoCapture``.
         index: Position in its folder (images), 0 otherwise.
         every: Keep video frames ``0, every, 2·every, …``.
+        in_folder: An image listed from a folder given as INPUT.
     """
 
     path: Path
     video: bool
     index: int = 0
     every: int = 1
+    in_folder: bool = False
 
     def frames(self) -> Iterator[InputFrame]:
         """The source's frames, read one at a time."""
         if not self.video:
             name = utf8_name(self.path.stem)  # valid UTF-8, for output names, CSV and JSON
-            yield InputFrame(read_image(self.path), name, self.path, self.index, False)
+            image = read_image(self.path)
+            yield InputFrame(image, name, self.path, self.index, False, in_folder=self.in_folder)
             return
         for index, time_s, rgb in read_video_timed(self.path, self.every):
             name = f"{self.path.stem}_{index:06d}"
@@ -204,7 +214,9 @@ def expand_inputs(inputs: Sequence[Path], every: int = 1) -> list[FrameSource]:
     for path in inputs:
         if path.is_dir():
             kept = _folder_images(path)[::every]
-            sources += [FrameSource(p, False, i * every) for i, p in enumerate(kept)]
+            sources += [
+                FrameSource(p, False, i * every, in_folder=True) for i, p in enumerate(kept)
+            ]
         elif path.is_file():
             video = path.suffix.lower() in VIDEO_SUFFIXES
             if video:

@@ -266,7 +266,7 @@ class FrameWriter:
             goal=result.goal,
             waypoints=None if path is None else path.waypoints,
             caption=[caption(self.planner, result), viz.camera_line(job.camera_info, job.camera)],
-            frame_text=viz.frame_line(frame.index, frame.time_s) if frame.video else "",
+            frame_text=viz.frame_line(frame.index, frame.time_s) if frame.in_sequence else "",
         )
         write_atomic(files["png"], encode_png(panel))
         if self.nav2:

@@ -406,7 +406,17 @@ def test_several_images_and_a_folder_keep_their_names(frame, models, tmp_path, c
         cv2.imwrite(str(folder / f"{name}.png"), rng.integers(0, 256, (H, W, 3), dtype=np.uint8))
     out = tmp_path / "out"
     argv = [str(frame), str(folder), "--weights", str(models["preferable"]), "--planner", "grid"]
-    assert main([*argv, "--out", str(out)]) == 0
+    drawn, put_text = [], cv2.putText
+
+    def spy(img, text, *args, **kwargs):  # on the writer's thread
+        drawn.append(text)
+        return put_text(img, text, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cv2, "putText", spy)
+        assert main([*argv, "--out", str(out)]) == 0
+    # a folder's images are a sequence: their position, no time; a lone image file: none
+    assert [t for t in drawn if t.startswith("frame ")] == ["frame 0", "frame 1"]
     assert sorted(p.name for p in out.glob("*_plan.*")) == [
         "a_plan.json", "a_plan.png", "b_plan.json", "b_plan.png",
         "frame01_plan.json", "frame01_plan.png",
