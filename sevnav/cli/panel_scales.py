@@ -109,7 +109,8 @@ def x_axis(height: int, ticks: Sequence[tuple[float, float]]) -> NDArray[np.uint
     """
     title = _vertical_title("x forward [m]", height)
     strip = np.full((height, AXIS_WIDTH, 3), 255, np.uint8)
-    strip[:, : title.shape[1]] = title[:, : AXIS_WIDTH - 20]
+    cols = min(title.shape[1], AXIS_WIDTH - 20)  # the labels and ticks take the rest
+    strip[:, :cols] = title[:, :cols]
     right = AXIS_WIDTH - 1
     for value, v in ticks:
         row = round(v)
