@@ -5,8 +5,8 @@ possible, green preferable) and the path drawn back into the image through the c
 (ground plane z = 0). Right panel: the costmap seen from above with x (forward) pointing up and
 y (left) pointing left, the path, the start and the goal, with metric axes (x beside it, y under
 it) and the graded cost's colour bar (:mod:`sevnav.cli.panel_scales`). Under the frame: which
-frame of a sequence it is (index, and a video frame's time). A strip at the bottom holds the legend and the caption
-lines (the plan, the camera as used).
+frame of a sequence it is (index, and a video frame's time). A strip at the bottom holds the
+legend and the caption lines (the plan, the camera as used).
 
 Convention:
     Images are ``(H, W, 3)`` uint8 **RGB**; pixels ``(u, v) = (column, row)``. World points are
