@@ -48,6 +48,8 @@ VIDEO_CODECS = {
 }
 """``--video-out`` suffix → the codec PyAV writes (H.264 in mp4, VP9 in WebM; yuv420p)."""
 
+_SPC_SMPTE170M, _RANGE_MPEG, _PRI_BT709, _TRC_SRGB = 6, 1, 1, 13  # FFmpeg's AVCOL_* values
+
 PANEL_FPS_OF_IMAGES = 5.0
 """Frame rate [1/s] of ``--video-out`` when the first input is not a video."""
 
@@ -186,6 +188,11 @@ class PanelVideo:
         stream.width, stream.height = width, height  # even: the chroma planes are halved
         stream.pix_fmt = "yuv420p"
         stream.options = dict(self.codec.options)
+        # say how the pixels were converted, so a player does not guess: FFmpeg's RGB → YUV is
+        # the BT.601 matrix in limited range; the panels are sRGB (BT.709 primaries)
+        ctx = stream.codec_context
+        ctx.colorspace, ctx.color_range = _SPC_SMPTE170M, _RANGE_MPEG
+        ctx.color_primaries, ctx.color_trc = _PRI_BT709, _TRC_SRGB
         self._container, self._stream = container, stream
 
     def write(self, panel: NDArray[np.uint8]) -> None:

@@ -53,11 +53,37 @@ def test_a_browser_codec_that_an_independent_decoder_reads_back(tmp_path, suffix
     assert sorted(p.name for p in tmp_path.iterdir()) == [target.name]
 
 
-def test_the_mp4_has_its_index_first_for_streaming(tmp_path):
+def test_the_mp4_has_its_index_first_for_streaming_and_says_its_colours(tmp_path):
+    import av
+
     video = PanelVideo(tmp_path / "panels.mp4", fps=5.0)
     video.write(_drawn_panel())
     data = video.close().read_bytes()
     assert data[4:8] == b"ftyp" and data.index(b"moov") < data.index(b"mdat")  # faststart
+    with av.open(str(tmp_path / "panels.mp4")) as container:
+        ctx = container.streams.video[0].codec_context
+        # BT.601 matrix, limited range (how FFmpeg converted the RGB), BT.709 primaries, sRGB
+        tags = (ctx.colorspace, ctx.color_range, ctx.color_primaries, ctx.color_trc)
+    assert tags == (6, 1, 1, 13)
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".webm"])
+def test_the_legend_colours_come_back_within_a_few_levels(tmp_path, suffix):
+    from sevnav.cli.viz import LEVEL_COLOURS
+
+    colours = [*LEVEL_COLOURS.values(), (30, 110, 255), (20, 20, 20), (128, 128, 128)]
+    panel = np.zeros((64, 32 * len(colours), 3), np.uint8)
+    for k, rgb in enumerate(colours):
+        panel[:, 32 * k : 32 * (k + 1)] = rgb
+    video = PanelVideo(tmp_path / f"flat{suffix}", fps=5.0)
+    for _ in range(3):
+        video.write(panel)
+    capture = cv2.VideoCapture(str(video.close()), cv2.CAP_FFMPEG)
+    ok, bgr = capture.read()
+    capture.release()
+    assert ok
+    back = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)[32, 16::32].astype(int)  # each patch's centre
+    assert np.abs(back - np.array(colours)).max() <= 4  # the player's matrix is the encoder's
 
 
 def test_panel_video_resizes_to_the_first_even_size(tmp_path):
