@@ -14,17 +14,23 @@ panel, in one process:
   CPU can exceed wall.
 
 Drawing: medians over the panels after the first ``--warmup`` [ms]; video: totals per panel;
-the ratios are against ``mp4v`` in the same run.
+the ratios are against ``mp4v`` in the same run. Then (``--command-runs R``, 0 to skip) the whole
+``plan-from-image`` on ``examples/demo_drive.mp4`` (grid planner) without ``--video-out`` and
+with ``.mp4`` and ``.webm``, ``R`` runs each, interleaved: median wall and CPU time [s] of the
+process, and their ratios to the run without a video.
 
-Usage: ``python benchmarks/bench_panels.py [--panels 40] [--warmup 3]``; prints a Markdown
-table.
+Usage: ``python benchmarks/bench_panels.py [--panels 40] [--warmup 3] [--command-runs 3]``;
+prints Markdown tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -38,6 +44,7 @@ from sevnav.costmap import CameraModel
 from sevnav.sim_env.scene import demo_scene, render_scene
 
 SIZE = (540, 960)
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _median_ms(times: list[float]) -> float:
@@ -105,10 +112,52 @@ def _per_panel(run, path: Path, panels: list[np.ndarray]) -> tuple[float, float]
     return 1e3 * (time.perf_counter() - wall) / n, 1e3 * (time.process_time() - cpu) / n
 
 
+def _command(video_suffix: str | None, tmp: Path) -> tuple[float, float]:
+    """Wall and CPU time [s] of one whole ``plan-from-image`` run on the demo video."""
+    out = Path(tempfile.mkdtemp(dir=tmp))
+    argv = [sys.executable, "-m", "sevnav.cli.plan_from_image", str(REPO / "examples" /
+            "demo_drive.mp4"), "--camera", str(REPO / "examples" / "demo_camera.yaml"),
+            "--planner", "grid", "--out", str(out)]  # fmt: skip
+    if video_suffix is not None:
+        argv += ["--video-out", str(out / f"panels{video_suffix}")]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return wall, cpu
+
+
+def _commands(runs: int) -> None:
+    """The whole command on the demo video without and with ``--video-out``, interleaved."""
+    configs = [("no video", None), ("--video-out .mp4", ".mp4"), ("--video-out .webm", ".webm")]
+    walls: dict[str, list[float]] = {name: [] for name, _ in configs}
+    cpus: dict[str, list[float]] = {name: [] for name, _ in configs}
+    with tempfile.TemporaryDirectory() as tmp:
+        for run in range(runs):
+            for name, suffix in configs[run % 3 :] + configs[: run % 3]:  # rotated: load drifts
+                wall, cpu = _command(suffix, Path(tmp))
+                walls[name].append(wall)
+                cpus[name].append(cpu)
+    print(f"\nplan-from-image examples/demo_drive.mp4 (24 frames of 640×360), {runs} runs each,")
+    print(f"--planner grid, interleaved; load average {os.getloadavg()[0]:.2f}\n")
+    print("| command | wall [s] (median) | × no video | CPU [s] (median) | × no video |")
+    print("|---|---:|---:|---:|---:|")
+    base_wall = statistics.median(walls["no video"])
+    base_cpu = statistics.median(cpus["no video"])
+    for name, _ in configs:
+        wall, cpu = statistics.median(walls[name]), statistics.median(cpus[name])
+        print(
+            f"| {name} | {wall:.2f} | {wall / base_wall:.2f} | {cpu:.2f} | {cpu / base_cpu:.2f} |"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--panels", type=int, default=40)
     parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument("--command-runs", type=int, default=3, help="0: skip the whole command")
     args = parser.parse_args()
     panels, draw, scales = _panels(args.panels)
     h, w = panels[0].shape[:2]
@@ -134,6 +183,8 @@ def main() -> None:
             base = base or cpu
             kib = path.stat().st_size / 1024 / len(panels)
             print(f"| {writer} | {codec} | {wall:.1f} | {cpu:.1f} | {cpu / base:.2f} | {kib:.1f} |")
+    if args.command_runs > 0:
+        _commands(args.command_runs)
 
 
 if __name__ == "__main__":
