@@ -59,6 +59,7 @@ def test_the_sdist_carries_every_test_file_and_the_examples(tmp_path):
     assert tests and tests <= members, sorted(tests - members)[:5]
     for example in ("examples/demo_frame.png", "examples/demo_camera.yaml"):
         assert example in members
+        assert f"sevnav/cli/demo/{example.split('/')[1]}" in members  # a wheel built from it
     assert not any("__pycache__" in m for m in members)
 
 
