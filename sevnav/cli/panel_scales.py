@@ -35,18 +35,19 @@ __all__ = [
     "colour_bar",
     "frame_line",
     "metric_ticks",
+    "text_scale",
     "x_axis",
     "y_axis",
 ]
 
 AXIS_WIDTH = 40
-"""Columns [px] of the x axis strip left of the bird's-eye view."""
+"""Columns [px] of the x axis strip left of the bird's-eye view (at :func:`text_scale` 1)."""
 
 BAR_WIDTH = 58
-"""Columns [px] of the colour bar strip right of the bird's-eye view."""
+"""Columns [px] of the colour bar strip right of the bird's-eye view (at scale 1)."""
 
 SCALE_ROW = 34
-"""Rows [px] of the strip under the panels (the y axis; the frame line under the frame)."""
+"""Rows [px] of the strip under the panels: the y axis, the frame line (at scale 1)."""
 
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
 _SCALE = 0.35
@@ -54,12 +55,28 @@ _INK = (0, 0, 0)
 _STEPS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
 
 
-def _text(img: NDArray[np.uint8], text: str, org: tuple[int, int], scale: float = _SCALE) -> None:
-    cv2.putText(img, text, org, _FONT, scale, _INK, 1, cv2.LINE_AA)
+def text_scale(height: int) -> float:
+    """How much larger than at 540 rows the panel's text and strips are drawn (at least 1).
+
+    Example:
+        >>> text_scale(240), text_scale(540), text_scale(1080)
+        (1.0, 1.0, 2.0)
+    """
+    return max(1.0, height / 540.0)
 
 
-def _size(text: str, scale: float = _SCALE) -> tuple[int, int]:
-    (w, h), _ = cv2.getTextSize(text, _FONT, scale, 1)
+def _px(n: float, scale: float) -> int:
+    return max(1, round(n * scale))
+
+
+def _text(
+    img: NDArray[np.uint8], text: str, org: tuple[int, int], scale: float, size: float = _SCALE
+) -> None:
+    cv2.putText(img, text, org, _FONT, size * scale, _INK, _px(1, scale), cv2.LINE_AA)
+
+
+def _size(text: str, scale: float = 1.0, size: float = _SCALE) -> tuple[int, int]:
+    (w, h), _ = cv2.getTextSize(text, _FONT, size * scale, _px(1, scale))
     return w, h
 
 
@@ -84,11 +101,12 @@ def metric_ticks(low: float, high: float, px_per_m: float, min_gap_px: float) ->
     return [v + 0.0 for v in values]  # no "-0"
 
 
-def _vertical_title(text: str, height: int) -> NDArray[np.uint8]:
-    """``text`` rotated to read bottom to top, as a white ``(height, text height + 4)`` strip."""
-    w, h = _size(text)
-    canvas = np.full((h + 6, max(w + 4, 1), 3), 255, np.uint8)
-    _text(canvas, text, (2, h + 2))
+def _vertical_title(text: str, height: int, scale: float) -> NDArray[np.uint8]:
+    """``text`` rotated to read bottom to top, as a white ``(height, text height + 6)`` strip."""
+    w, h = _size(text, scale)
+    pad = _px(2, scale)
+    canvas = np.full((h + 3 * pad, max(w + 2 * pad, 1), 3), 255, np.uint8)
+    _text(canvas, text, (pad, h + pad), scale)
     turned = np.rot90(canvas)  # counter-clockwise: the text runs upwards
     strip = np.full((height, turned.shape[1], 3), 255, np.uint8)
     rows = min(height, turned.shape[0])
@@ -97,33 +115,36 @@ def _vertical_title(text: str, height: int) -> NDArray[np.uint8]:
     return strip
 
 
-def x_axis(height: int, ticks: Sequence[tuple[float, float]]) -> NDArray[np.uint8]:
+def x_axis(height: int, ticks: Sequence[tuple[float, float]], scale: float = 1.0) -> NDArray:
     """The forward axis, drawn left of the map: ticks and labels [m], title and an up arrow.
 
     Args:
         height: Rows [px] of the bird's-eye image.
         ticks: ``(x [m], v [px])``: each tick's value and its row in the bird's-eye image.
+        scale: Size of text and strip (:func:`text_scale`).
 
     Returns:
-        ``(height, AXIS_WIDTH, 3)`` uint8 RGB.
+        ``(height, round(AXIS_WIDTH · scale), 3)`` uint8 RGB.
     """
-    title = _vertical_title("x forward [m]", height)
-    strip = np.full((height, AXIS_WIDTH, 3), 255, np.uint8)
-    cols = min(title.shape[1], AXIS_WIDTH - 20)  # the labels and ticks take the rest
+    width = _px(AXIS_WIDTH, scale)
+    title = _vertical_title("x forward [m]", height, scale)
+    strip = np.full((height, width, 3), 255, np.uint8)
+    cols = min(title.shape[1], width - _px(20, scale))  # the labels and ticks take the rest
     strip[:, :cols] = title[:, :cols]
-    right = AXIS_WIDTH - 1
+    right, tick, line = width - 1, _px(4, scale), _px(1, scale)
     for value, v in ticks:
         row = round(v)
-        cv2.line(strip, (right - 4, row), (right, row), _INK, 1)
+        cv2.line(strip, (right - tick, row), (right, row), _INK, line)
         text = _label(value)
-        w, h = _size(text)
+        w, h = _size(text, scale)
         base = min(max(row + h // 2, h), height - 1)  # the labels of the end ticks stay inside
-        _text(strip, text, (right - 6 - w, base))
-    cv2.arrowedLine(strip, (4, 26), (4, 4), _INK, 1, cv2.LINE_AA, tipLength=0.3)
+        _text(strip, text, (right - tick - _px(2, scale) - w, base), scale)
+    tail, tip = (_px(4, scale), _px(26, scale)), (_px(4, scale), _px(4, scale))
+    cv2.arrowedLine(strip, tail, tip, _INK, line, cv2.LINE_AA, tipLength=0.3)
     return strip
 
 
-def y_axis(width: int, ticks: Sequence[tuple[float, float]]) -> NDArray[np.uint8]:
+def y_axis(width: int, ticks: Sequence[tuple[float, float]], scale: float = 1.0) -> NDArray:
     """The left axis, drawn under the map: ticks and labels [m], title and a left arrow.
 
     +y is left (REP 103 seen from above, x up), so the values grow towards the left edge.
@@ -131,58 +152,66 @@ def y_axis(width: int, ticks: Sequence[tuple[float, float]]) -> NDArray[np.uint8
     Args:
         width: Columns [px] of the bird's-eye image.
         ticks: ``(y [m], u [px])``: each tick's value and its column in the bird's-eye image.
+        scale: Size of text and strip (:func:`text_scale`).
 
     Returns:
-        ``(SCALE_ROW, width, 3)`` uint8 RGB.
+        ``(round(SCALE_ROW · scale), width, 3)`` uint8 RGB.
     """
-    strip = np.full((SCALE_ROW, width, 3), 255, np.uint8)
+    rows, line = _px(SCALE_ROW, scale), _px(1, scale)
+    strip = np.full((rows, width, 3), 255, np.uint8)
     for value, u in ticks:
         col = round(u)
-        cv2.line(strip, (col, 0), (col, 4), _INK, 1)
+        cv2.line(strip, (col, 0), (col, _px(4, scale)), _INK, line)
         text = _label(value)
-        w, h = _size(text)
+        w, h = _size(text, scale)
         left = min(max(col - w // 2, 0), width - w)
-        _text(strip, text, (left, 6 + h))
+        _text(strip, text, (left, _px(6, scale) + h), scale)
     title = "y left [m]"
-    w, h = _size(title)
-    left = max((width - w) // 2, 14)
-    _text(strip, title, (left, SCALE_ROW - 4))
-    cv2.arrowedLine(
-        strip, (left - 4, SCALE_ROW - 7), (left - 16, SCALE_ROW - 7), _INK, 1, cv2.LINE_AA, 0, 0.4
-    )
+    w, h = _size(title, scale)
+    left = max((width - w) // 2, _px(14, scale))
+    _text(strip, title, (left, rows - _px(4, scale)), scale)
+    arrow_v = rows - _px(7, scale)
+    cv2.arrowedLine(strip, (left - _px(4, scale), arrow_v), (left - _px(16, scale), arrow_v),
+                    _INK, line, cv2.LINE_AA, 0, 0.4)  # fmt: skip
     return strip
 
 
 def colour_bar(
-    height: int, colours: Callable[[NDArray[np.float32]], NDArray[np.uint8]]
+    height: int,
+    colours: Callable[[NDArray[np.float32]], NDArray[np.uint8]],
+    scale: float = 1.0,
 ) -> NDArray[np.uint8]:
     """The graded cost's colour bar: cost 1 at the top, 0 at the bottom, ticks 0, 0.5, 1.
 
     Args:
         height: Rows [px] of the bird's-eye image.
         colours: The map's colour of a cost array (``(...)`` float → ``(..., 3)`` uint8 RGB).
+        scale: Size of text and strip (:func:`text_scale`).
 
     Returns:
-        ``(height, BAR_WIDTH, 3)`` uint8 RGB; the bar fills columns 4..15 of rows
-        ``pad .. height − 1 − pad`` (``pad = min(8, height // 8)``), row ``r`` coloured as the
-        cost ``(height − 1 − pad − r) / (height − 1 − 2·pad)``.
+        ``(height, round(BAR_WIDTH · scale), 3)`` uint8 RGB; at scale 1 the bar fills columns
+        4..15 of rows ``pad .. height − 1 − pad`` (``pad = min(8, height // 8)``), row ``r``
+        coloured as the cost ``(height − 1 − pad − r) / (height − 1 − 2·pad)``.
     """
-    strip = np.full((height, BAR_WIDTH, 3), 255, np.uint8)
-    pad = min(8, height // 8)
+    width = _px(BAR_WIDTH, scale)
+    strip = np.full((height, width, 3), 255, np.uint8)
+    pad = min(_px(8, scale), height // 8)
     top, bottom = pad, height - 1 - pad
     if bottom <= top:
         return strip
     cost = ((bottom - np.arange(top, bottom + 1)) / (bottom - top)).astype(np.float32)
-    strip[top : bottom + 1, 4:16] = colours(cost)[:, None, :]
+    left, right = _px(4, scale), _px(16, scale)
+    strip[top : bottom + 1, left:right] = colours(cost)[:, None, :]
     for value in (0.0, 0.5, 1.0):
         row = round(bottom - value * (bottom - top))
-        cv2.line(strip, (16, row), (19, row), _INK, 1)
+        cv2.line(strip, (right, row), (right + _px(3, scale), row), _INK, _px(1, scale))
         text = _label(value)
-        _, h = _size(text)
-        _text(strip, text, (21, min(max(row + h // 2, h), height - 1)))
-    title = _vertical_title("severity cost", height)
-    cols = min(title.shape[1], BAR_WIDTH - 42)
-    strip[:, BAR_WIDTH - cols :] = np.minimum(strip[:, BAR_WIDTH - cols :], title[:, :cols])
+        _, h = _size(text, scale)
+        base = min(max(row + h // 2, h), height - 1)
+        _text(strip, text, (right + _px(5, scale), base), scale)
+    title = _vertical_title("severity cost", height, scale)
+    cols = min(title.shape[1], width - _px(42, scale))
+    strip[:, width - cols :] = np.minimum(strip[:, width - cols :], title[:, :cols])
     return strip
 
 

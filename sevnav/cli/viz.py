@@ -124,8 +124,11 @@ def _overlay(image: NDArray[np.uint8], levels: NDArray[np.uint8], alpha: float) 
     return out
 
 
-def _legend(width: int, captions: Sequence[str]) -> NDArray[np.uint8]:
-    """White strip: colour keys (wrapped to the width), then one caption per line."""
+def _legend(width: int, captions: Sequence[str], zoom: float = 1.0) -> NDArray[np.uint8]:
+    """White strip: colour keys (wrapped to the width), then one caption per line.
+
+    ``zoom`` (:func:`~sevnav.cli.panel_scales.text_scale`) scales text and keys.
+    """
     items = [
         ("preferable", LEVEL_COLOURS[3]),
         ("possible", LEVEL_COLOURS[2]),
@@ -136,24 +139,28 @@ def _legend(width: int, captions: Sequence[str]) -> NDArray[np.uint8]:
         ("start", _START),
         ("goal", _GOAL),
     ]
-    scale, line = 0.35, 16
-    placed, u, row = [], 4, 0
+
+    def px(n: float) -> int:
+        return max(1, round(n * zoom))
+
+    scale, line, ink, thick = 0.35 * zoom, px(16), (0, 0, 0), px(1)
+    placed, u, row = [], px(4), 0
     for name, colour in items:
-        (tw, _), _ = cv2.getTextSize(name, _FONT, scale, 1)
-        if u + 14 + tw > width and u > 4:
-            u, row = 4, row + 1
+        (tw, _), _ = cv2.getTextSize(name, _FONT, scale, thick)
+        if u + px(14) + tw > width and u > px(4):
+            u, row = px(4), row + 1
         placed.append((u, row, name, colour))
-        u += 22 + tw
+        u += px(22) + tw
     lines = [text for text in captions if text] or [""]
-    strip = np.full(((row + 1 + len(lines)) * line + 4, width, 3), 255, np.uint8)
+    strip = np.full(((row + 1 + len(lines)) * line + px(4), width, 3), 255, np.uint8)
     for u, row, name, colour in placed:
-        v = 4 + row * line
-        cv2.rectangle(strip, (u, v), (u + 10, v + 10), colour, -1)
-        cv2.rectangle(strip, (u, v), (u + 10, v + 10), (0, 0, 0), 1)
-        cv2.putText(strip, name, (u + 13, v + 10), _FONT, scale, (0, 0, 0), 1, cv2.LINE_AA)
+        v, box = px(4) + row * line, px(10)
+        cv2.rectangle(strip, (u, v), (u + box, v + box), colour, -1)
+        cv2.rectangle(strip, (u, v), (u + box, v + box), ink, thick)
+        cv2.putText(strip, name, (u + px(13), v + box), _FONT, scale, ink, thick, cv2.LINE_AA)
     for k, text in enumerate(lines):
-        v = 4 + (row + 1 + k) * line + 10
-        cv2.putText(strip, text, (4, v), _FONT, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
+        v = px(4) + (row + 1 + k) * line + px(10)
+        cv2.putText(strip, text, (px(4), v), _FONT, 0.38 * zoom, ink, thick, cv2.LINE_AA)
     return strip
 
 
@@ -208,14 +215,14 @@ def frame_overlay(
 
 
 def _scales(
-    costmap: Costmap, height: int, width: int
+    costmap: Costmap, height: int, width: int, zoom: float = 1.0
 ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
     """Ticks of the bird's-eye image's axes: ``(x [m], row v)`` and ``(y [m], column u)``."""
     ny, nx = costmap.shape
     res, (x0, y0) = costmap.resolution, costmap.origin
     px_per_m = height / (nx * res)
-    xs = panel_scales.metric_ticks(x0, x0 + nx * res, px_per_m, min_gap_px=34.0)
-    ys = panel_scales.metric_ticks(y0, y0 + ny * res, px_per_m, min_gap_px=30.0)
+    xs = panel_scales.metric_ticks(x0, x0 + nx * res, px_per_m, min_gap_px=34.0 * zoom)
+    ys = panel_scales.metric_ticks(y0, y0 + ny * res, px_per_m, min_gap_px=30.0 * zoom)
     v = world_to_bev(costmap, [[x, y0] for x in xs], height)[:, 1] if xs else np.zeros(0)
     u = world_to_bev(costmap, [[x0, y] for y in ys], height)[:, 0] if ys else np.zeros(0)
     clip_v = [min(max(float(r), 0.0), height - 1.0) for r in v]
@@ -241,7 +248,7 @@ def draw_plan(
     Layout, left to right: the frame (``W`` columns), the x axis (``AXIS_WIDTH``), the map
     (``W_bev = round(H · ny / nx)``), the colour bar (``BAR_WIDTH``); under them a row of
     ``SCALE_ROW`` (``frame_text`` under the frame, the y axis under the map), then the legend
-    and caption lines.
+    and caption lines. Strips and text grow with ``panel_scales.text_scale(H)`` above 540 rows.
 
     Args:
         image: ``(H, W, 3)`` uint8 RGB frame at the camera's image size.
@@ -256,7 +263,8 @@ def draw_plan(
         alpha: Opacity of the level overlay, in [0, 1].
 
     Returns:
-        ``(H + SCALE_ROW + legend height, W + AXIS_WIDTH + W_bev + BAR_WIDTH, 3)`` uint8 RGB.
+        ``(H + SCALE_ROW + legend height, W + AXIS_WIDTH + W_bev + BAR_WIDTH, 3)`` uint8 RGB
+        (strips scaled by ``text_scale(H)``).
 
     Raises:
         ValueError: Image and levels do not match the camera's image size.
@@ -273,15 +281,16 @@ def draw_plan(
         u, v = world_to_bev(costmap, [point], h)[0]
         cv2.circle(bev, (round(u), round(v)), 2 * thick + 2, colour, -1, cv2.LINE_AA)
         cv2.circle(bev, (round(u), round(v)), 2 * thick + 2, (0, 0, 0), 1, cv2.LINE_AA)
-    x_ticks, y_ticks = _scales(costmap, h, bev.shape[1])
-    x_axis = panel_scales.x_axis(h, x_ticks)
-    bar = panel_scales.colour_bar(h, _cost_colours)
+    zoom = panel_scales.text_scale(h)
+    x_ticks, y_ticks = _scales(costmap, h, bev.shape[1], zoom)
+    x_axis = panel_scales.x_axis(h, x_ticks, zoom)
+    bar = panel_scales.colour_bar(h, _cost_colours, zoom)
     panels = np.hstack((frame, x_axis, bev, bar))
-    under = np.full((panel_scales.SCALE_ROW, panels.shape[1], 3), 255, np.uint8)
-    under[:, w + x_axis.shape[1] : w + x_axis.shape[1] + bev.shape[1]] = panel_scales.y_axis(
-        bev.shape[1], y_ticks
-    )
+    y_axis = panel_scales.y_axis(bev.shape[1], y_ticks, zoom)
+    under = np.full((y_axis.shape[0], panels.shape[1], 3), 255, np.uint8)
+    under[:, w + x_axis.shape[1] : w + x_axis.shape[1] + bev.shape[1]] = y_axis
     if frame_text:
-        cv2.putText(under, frame_text, (4, 14), _FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+        org, thick = (round(4 * zoom), round(14 * zoom)), max(1, round(zoom))
+        cv2.putText(under, frame_text, org, _FONT, 0.4 * zoom, (0, 0, 0), thick, cv2.LINE_AA)
     lines = [caption] if isinstance(caption, str) else list(caption)
-    return np.vstack((panels, under, _legend(panels.shape[1], lines)))
+    return np.vstack((panels, under, _legend(panels.shape[1], lines, zoom)))

@@ -208,3 +208,28 @@ def test_camera_line_says_where_height_and_field_of_view_came_from():
     line = camera_line({"source": "cam.yaml", **filed.to_json()}, filed)
     hfov = np.degrees(2 * np.arctan(80 / 100))
     assert line.endswith(f"height 0.80 m given, hfov {hfov:.1f} deg given")
+
+
+def test_text_and_strips_grow_with_tall_frames(monkeypatch):
+    """A 1080-row frame gets twice the text and strips of a 540-row one, so it reads alike."""
+    import cv2
+
+    sizes = []
+    real = cv2.putText
+
+    def spy(img, text, org, font, scale, *args, **kw):
+        sizes.append((text, scale))
+        return real(img, text, org, font, scale, *args, **kw)
+
+    monkeypatch.setattr(cv2, "putText", spy)
+    cm = Costmap(np.zeros((40, 40), np.float32), np.zeros((40, 40), bool), 0.5, (0.0, -10.0))
+    widths = {}
+    for h in (540, 1080):
+        cam = CameraModel.from_fov((h, 200), hfov_deg=60.0, height=1.2, pitch_deg=10.0)
+        image, levels = np.zeros((h, 200, 3), np.uint8), np.full((h, 200), 3, np.uint8)
+        sizes.clear()
+        panel = draw_plan(image, levels, cam, cm, start=(0.0, 0.0), goal=None, caption="c")
+        widths[h] = panel.shape[1] - 200 - h  # the x axis and the colour bar
+        font = dict(sizes)
+        assert font["y left [m]"] == pytest.approx(0.35 * h / 540) and font["c"] > 0.37 * h / 540
+    assert widths == {540: AXIS_WIDTH + BAR_WIDTH, 1080: 2 * (AXIS_WIDTH + BAR_WIDTH)}
