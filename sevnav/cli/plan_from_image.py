@@ -14,7 +14,8 @@ records it.
 
 Inputs (``INPUT...``): image files, folders of images and video files (what OpenCV's
 ``VideoCapture`` reads: mp4, avi, ...); ``--every N`` keeps frames 0, N, 2N, … of each video and
-each folder (see ``sevnav.cli.frame_sources``).
+each folder (see ``sevnav.cli.frame_sources``). ``--demo`` instead plans on the demo frame and
+camera shipped in the package, writing into ``--out`` or the current folder.
 
 Frames larger than 2048 px on their longer side are shrunk while they are decoded
 (``sevnav.perception.image_files``: JPEG at 1/2–1/8 by the decoder itself); frames that would
@@ -33,8 +34,9 @@ Writes into ``--out`` (default: beside each input) ``<name>_plan.png`` and ``<na
 per frame, also when no path is found, where ``<name>`` is an image's stem or
 ``<video stem>_<index:06d>``; ``--nav2`` adds map_server files ``<name>_costmap.yaml`` + ``.png``
 (scale mode, graded costs kept). More than one frame adds ``summary.csv`` (one row per processed
-frame, in ``--out`` or the first frame's folder); ``--video-out FILE.mp4`` (or ``.avi``) writes
-the panels as a video. One summary line per frame goes to stdout, logs and progress to stderr.
+frame, in ``--out`` or the first frame's folder); ``--video-out FILE.mp4`` (H.264; or
+``.webm``, VP9) writes the panels as a video a browser plays. One summary line per frame goes
+to stdout, logs and progress to stderr.
 Exit 0 every frame solved, 1 some frame without a path (all files still written), 2 bad input or
 a failing environment (one line on stderr), 3 an internal error (``-v`` shows the traceback).
 """
@@ -58,7 +60,7 @@ from sevnav.cli.errors import (
     setup_logging,
     setup_output,
 )
-from sevnav.cli.plan_arguments import build_parser
+from sevnav.cli.plan_arguments import build_parser, resolve_inputs
 from sevnav.cli.plan_settings import PlanSettings, parameters, settings_from_args
 from sevnav.costmap.grid import DEFAULT_GRID
 
@@ -83,8 +85,10 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit code (0 solved, 1 a frame unsolved, 2 bad input, 3 bug)."""
     setup_output()
+    parser = _parser()
     try:
-        args = _parser().parse_args(argv)
+        args = parser.parse_args(argv)
+        resolve_inputs(parser, args)  # --demo: the bundled frame and camera, outputs into .
     except SystemExit as exc:  # --help (0) or a one-line usage error (2)
         return int(exc.code or 0)
     setup_logging(args.verbose)

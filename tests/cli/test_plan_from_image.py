@@ -89,7 +89,10 @@ def test_solved_with_a_goal_writes_png_and_json(frame, models, capsys):
     assert set(record["timings_s"]) == stages
     assert all(v >= 0 for v in record["timings_s"].values())
     picture = cv2.imread(str(frame.parent / "frame01_plan.png"))
-    assert picture.shape[0] > H and picture.shape[1] == W + H  # 200 × 200 grid: square panel
+    from sevnav.cli.panel_scales import AXIS_WIDTH, BAR_WIDTH
+
+    assert picture.shape[0] > H  # 200 × 200 grid: a square map beside the frame, its scales
+    assert picture.shape[1] == W + AXIS_WIDTH + H + BAR_WIDTH
     assert not list(frame.parent.glob(".*tmp"))
 
 
@@ -281,6 +284,39 @@ def test_readme_main_command_on_the_shipped_example(tmp_path, capsys):
     assert "solved" in capsys.readouterr().out
 
 
+def test_demo_plans_on_the_bundled_frame_into_the_current_folder(tmp_path, monkeypatch, capsys):
+    """`plan-from-image --demo`: what a wheel user runs; nothing is written into the package."""
+    from sevnav.cli.plan_arguments import DEMO_CAMERA, DEMO_FRAME
+
+    shipped = sorted(p.name for p in DEMO_FRAME.parent.iterdir())
+    monkeypatch.chdir(tmp_path)
+    assert main(["--demo", "--planner", "grid"]) == 0
+    record = json.loads((tmp_path / "demo_frame_plan.json").read_text())
+    assert record["solved"] and record["frame"] == str(DEMO_FRAME)
+    assert record["parameters"]["camera"]["source"] == str(DEMO_CAMERA)
+    assert record["parameters"]["camera"]["image_size"] == [360, 640]  # the demo camera's
+    assert cv2.imread(str(tmp_path / "demo_frame_plan.png")) is not None
+    assert sorted(p.name for p in DEMO_FRAME.parent.iterdir()) == shipped
+    out = tmp_path / "elsewhere"
+    assert main(["--demo", "--planner", "grid", "--out", str(out)]) == 0
+    assert (out / "demo_frame_plan.png").is_file()
+    assert "solved" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        ([], "required: INPUT (or --demo)"),
+        (["--demo", "frame.png"], "--demo plans on the bundled frame and camera"),
+        (["--demo", "--camera", "cam.yaml"], "--demo plans on the bundled frame and camera"),
+    ],
+)
+def test_demo_and_inputs_exit_2_with_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
 def _demo_argv(tmp_path):
     from pathlib import Path
 
@@ -370,7 +406,17 @@ def test_several_images_and_a_folder_keep_their_names(frame, models, tmp_path, c
         cv2.imwrite(str(folder / f"{name}.png"), rng.integers(0, 256, (H, W, 3), dtype=np.uint8))
     out = tmp_path / "out"
     argv = [str(frame), str(folder), "--weights", str(models["preferable"]), "--planner", "grid"]
-    assert main([*argv, "--out", str(out)]) == 0
+    drawn, put_text = [], cv2.putText
+
+    def spy(img, text, *args, **kwargs):  # on the writer's thread
+        drawn.append(text)
+        return put_text(img, text, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cv2, "putText", spy)
+        assert main([*argv, "--out", str(out)]) == 0
+    # a folder's images are a sequence: their position, no time; a lone image file: none
+    assert [t for t in drawn if t.startswith("frame ")] == ["frame 0", "frame 1"]
     assert sorted(p.name for p in out.glob("*_plan.*")) == [
         "a_plan.json", "a_plan.png", "b_plan.json", "b_plan.png",
         "frame01_plan.json", "frame01_plan.png",
@@ -391,7 +437,17 @@ def test_video_every_n_with_panel_video(models, tmp_path, capsys):
     out = tmp_path / "out"
     argv = [str(clip), "--weights", str(models["preferable"]), "--planner", "grid"]
     panels = tmp_path / "panels.mp4"
-    assert main([*argv, "--every", "3", "--out", str(out), "--video-out", str(panels)]) == 0
+    drawn, put_text = [], cv2.putText
+
+    def spy(img, text, *args, **kwargs):  # on the writer's thread
+        drawn.append(text)
+        return put_text(img, text, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cv2, "putText", spy)
+        assert main([*argv, "--every", "3", "--out", str(out), "--video-out", str(panels)]) == 0
+    frames = [t for t in drawn if t.startswith("frame ")]
+    assert frames == ["frame 0, t = 0.000 s", "frame 3, t = 0.250 s", "frame 6, t = 0.500 s"]
     names = sorted(p.name for p in out.glob("*_plan.png"))
     assert names == ["drive_000000_plan.png", "drive_000003_plan.png", "drive_000006_plan.png"]
     record = json.loads((out / "drive_000003_plan.json").read_text())
@@ -409,6 +465,36 @@ def test_video_every_n_with_panel_video(models, tmp_path, capsys):
     assert ok and panel.shape[:2] == (png.shape[0] - png.shape[0] % 2, png.shape[1])
     capture.release()
     assert "3 panels ->" in capsys.readouterr().out
+
+
+def test_a_full_disk_under_the_panel_video_exits_2_naming_it_and_keeps_every_frame(
+    models, tmp_path, capsys, monkeypatch
+):
+    """The encoder's write fails at the second panel: the video stops, the frames go on."""
+    import errno
+
+    import av
+
+    clip = _write_video(tmp_path / "drive.mp4", 4)
+    out, panels = tmp_path / "out", tmp_path / "panels.mp4"
+    real_mux, calls = av.container.OutputContainer.mux, []
+
+    def full_disk(self, packets):
+        calls.append(1)
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_mux(self, packets)
+
+    monkeypatch.setattr(av.container.OutputContainer, "mux", full_disk)
+    argv = [str(clip), "--weights", str(models["preferable"]), "--planner", "grid"]
+    assert main([*argv, "--out", str(out), "--video-out", str(panels)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"plan-from-image: error: {panels}: the video could not be written whole (4 panels; "
+        "disk full?): No space left on device"
+    ]
+    assert len(list(out.glob("drive_*_plan.png"))) == 4 == len(list(out.glob("*_plan.json")))
+    assert not panels.exists() and not list(tmp_path.glob(".panels.*"))
 
 
 def test_any_frame_without_a_path_exits_1_and_writes_everything(models, tmp_path, monkeypatch):
@@ -460,7 +546,7 @@ def test_bad_sequence_inputs_exit_2_before_the_model_loads(models, tmp_path, cap
     cases = [
         ([str(empty), *w], "holds no image files"),
         ([str(clip), *w, "--every", "0"], "--every must be >= 1"),
-        ([str(clip), *w, "--video-out", str(tmp_path / "p.gif")], "must end in .mp4 or .avi"),
+        ([str(clip), *w, "--video-out", str(tmp_path / "p.gif")], "must end in .mp4 or .webm"),
         ([str(clip), *w, "--video-out", str(tmp_path)], "--video-out must name a video file"),
         (
             [str(tmp_path / "a" / "x.png"), str(tmp_path / "b" / "x.png"), *w, "--out", "o"],
