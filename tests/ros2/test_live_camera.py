@@ -1,4 +1,7 @@
-"""The live node's camera: a given mounting is used at once; without a pitch it is estimated."""
+"""sevnav.ros2.camera's LiveCamera: a given mounting at once; without a pitch, estimated.
+
+Named after the class: tests/costmap/test_camera.py already takes the module name.
+"""
 
 from types import SimpleNamespace
 
