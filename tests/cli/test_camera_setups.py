@@ -92,3 +92,23 @@ def test_mounting_options_are_bounded_before_any_frame(height, pitch, message):
         CameraSetups(
             None, height=height, pitch_deg=pitch, default=DEFAULT, grid=GRID, cost_model=CostModel()
         )
+
+
+def test_one_frame_uses_a_weak_estimate_with_its_confidence_margin_a_sequence_does_not():
+    from sevnav.costmap.horizon import estimate_pitch
+
+    weak = np.ones((60, 120), np.uint8)
+    weak[40:, :20] = 2  # ground in a sixth of the columns: confidence 1/3 · 0.77 ≈ 0.26
+    kwargs = {"height": None, "pitch_deg": None, "default": DEFAULT, "grid": GRID}
+    single = CameraSetups(None, **kwargs, cost_model=CostModel(), estimate=True, sequence=False)
+    several = CameraSetups(None, **kwargs, cost_model=CostModel(), estimate=True)
+    level = CameraModel.from_fov((60, 120), hfov_deg=60.0, height=1.2, pitch_deg=0.0)
+    alone = estimate_pitch(weak, level)
+    assert alone is not None and 0.2 <= alone.confidence < 0.5
+    for setups in (single, several):
+        setups.observe(weak)
+    one = single((60, 120)).camera_info
+    assert one["source"] == "default from_fov, pitch estimated from the frame"
+    assert one["pitch_deg"] == pytest.approx(alone.pitch_deg, abs=1e-3) and one["pitch_held"]
+    # a sequence waits for confident frames (>= 0.5): the default until then
+    assert several((60, 120)).camera_info["source"].endswith("default pitch (no horizon evidence)")
