@@ -159,6 +159,8 @@ def resolve_setup(
             "--pitch auto estimates the pitch: give no --pitch and no sevnav camera file "
             f"(which holds its mounting; {camera_source})"
         )
+    if estimate and chained:
+        _log.warning("the mounting comes from /tf_static; --pitch auto ignored")
     estimate_height = None
     if not chained and own is None and pitch is None:
         estimate_height = ASSUMED_HEIGHT if height is None else height

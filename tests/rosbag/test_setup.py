@@ -140,12 +140,13 @@ def test_no_horizon_evidence_keeps_the_default_pitch_and_says_so(tmp_path, frame
     )
 
 
-def test_a_given_pitch_or_tf_static_is_not_estimated(tmp_path, frames):
+def test_a_given_pitch_or_tf_static_is_not_estimated(tmp_path, frames, caplog):
     untouched = SimpleNamespace(predict=lambda image: pytest.fail("estimated"))
     with BagReader(_bag(tmp_path / "a", frames, tf_static=False, motion=None)) as bag:
         given = resolve_setup(bag, height=1.3, pitch=8.0)
-    with BagReader(_bag(tmp_path / "b", frames)) as bag:
+    with BagReader(_bag(tmp_path / "b", frames)) as bag, caplog.at_level(logging.WARNING):
         chained = resolve_setup(bag, estimate=True)  # --pitch auto, but /tf_static has it
+    assert "--pitch auto ignored" in caplog.text
     for setup in (given, chained):
         assert setup.estimate_height is None and "camera" not in setup.sources
         assert estimate_setup_pitch(setup, iter([]), untouched) is setup
