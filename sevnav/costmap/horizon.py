@@ -19,8 +19,8 @@ Method (per frame):
        the columns). A narrow spike (a road vanishing between trees, a hill's crest) or ground
        touching the top of the frame is little evidence.
     4. The horizon row is that row minus a margin, as rows through ``fy``: ``margin_deg``
-       (default 1.5°) plus ``confidence_margin_deg · max(0, 0.8 − confidence)`` (default 15°,
-       so 1.5° from confidence 0.8 on, 6° at confidence 0.5, 10.5° at 0.2). The horizon always lies
+       (default 1.5°) plus ``confidence_margin_deg · max(0, 0.8 − confidence)`` (default
+       15°, so 1.5° from confidence 0.8 on, 6° at 0.5, 10.5° at 0.2). The horizon always lies
        above the ground one sees, and a model's prediction usually stops short of the far
        ground (haze, low contrast), so the estimate is biased to lie above it (a horizon too
        low sends ground pixels to infinity; too high only shortens the range). Weak evidence
@@ -33,7 +33,7 @@ The margins were chosen on the first half of each real split the benchmark reads
 half held out; ``benchmarks/bench_horizon.py``, docs/benchmarks.md): the base margin is bound by
 the synthetic targets (a rendered flat boundary has confidence 1, so its error grows with the
 base margin only); of the confidence margins that keep >= 98 % of the tuning frames safe, this
-one adds the least margin on the median real frame (about 2.5° over the base; the price of the
+one adds the least margin on the median real frame (2–3° over the base; the price of the
 safety: on a city street whose ground ends near, the pitch comes out larger than the camera's).
 
 Assumptions: flat ground, camera roll ≈ 0, pinhole intrinsics (distortion ignored), and the
