@@ -11,21 +11,29 @@ from the bundled model's prediction. Two kinds of scene:
 
 Error = estimated − true pitch [deg] (negative = the estimate looks less down).
 
-Real part: the dataset's frames with the model's prediction and the dataset's documented
-intrinsics (``sevnav.sim_env.cameras``); a frame is *safe* when at most 0.1 % of its
-ground-truth ground pixels (levels 2/3; at least one pixel allowed) lie on or above the
-estimated horizon row (pixel centre at or above it); also shown with 1 % allowed.
-Frames without an estimate use the dataset's default pitch.
+Real part: ``--real N`` evenly spaced frames of each split below with the model's prediction
+and the dataset's documented intrinsics (``sevnav.sim_env.cameras``); a frame is *safe* when at
+most 0.1 % of its ground-truth ground pixels (levels 2/3; at least one pixel allowed) lie on or
+above the estimated horizon row (pixel centre at or above it); also shown with 1 % allowed.
+Frames without an estimate use the dataset's default pitch. The first half of each split's
+chosen frames (in the split's order) is the *tuning* half the margins were chosen on, the second
+half is *held out*. The splits are CamVid val, IDD-Lite train and YCOR train: the data folder
+holds no IDD-Lite val or YCOR valid, so those two are train frames the model was trained on.
+Also per split: the pitch held as a sequence path holds it (``HorizonTracker`` over the chosen
+frames in order) and the share of all chosen frames safe under that one held horizon.
 
-Replay part (``--camera-out DATASET FILE``): the pitch estimated as a sequence would (the median
-of the first 5 confident frames of the split, :class:`~sevnav.costmap.horizon.PitchHold`) and
-written as a sevnav camera YAML with the dataset's assumed height and field of view, for
-``sevnav benchmark ... --camera FILE`` beside the run with the assumed camera.
+Replay part (``--replay DATASET``): ``ReplayEnv`` with the dataset's assumed camera beside
+``ReplayEnv(pitch="estimated")`` (the split's pitch estimated over its first frames from the
+bundled model's prediction and held, :class:`~sevnav.costmap.horizon.HorizonTracker`; same
+height and field of view), the grid planner on the model's costmap, the same frames and seeds
+in both; success compared paired by (frame, seed), with a bootstrap CI over frames. The goal
+is sampled on each camera's own ground truth, so a pair is the same frame and seed, not the
+same metric goal.
 
 Usage::
 
-    python benchmarks/bench_horizon.py [--seeds 3] [--real 100] [--no-model]
-    python benchmarks/bench_horizon.py --camera-out camvid est.yaml [--split val]
+    python benchmarks/bench_horizon.py [--seeds 3] [--real 100] [--no-model] [--data DIR]
+    python benchmarks/bench_horizon.py --replay camvid --split val --frames 101 --seeds 4
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from sevnav.costmap import CameraModel
-from sevnav.costmap.horizon import estimate_pitch
+from sevnav.costmap.horizon import HorizonTracker, estimate_pitch
 from sevnav.sim_env.cameras import DATASET_CAMERAS
 from sevnav.sim_env.scene import GroundScene, random_scene, render_scene
 
@@ -106,11 +114,11 @@ def synthetic(seeds: int, segmenter: object | None) -> None:
             print(f"[{kind}]   oracle, margin 0.25, hfov {hfov:g}" + _stats("", err))
 
 
-def real(limit: int, segmenter: object) -> None:
+def real(limit: int, segmenter: object, data: Path) -> None:
+    """Safety on ``limit`` evenly spaced frames per split: first half tuning, second held out."""
     from sevnav.perception import open_dataset
 
-    data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
-    total_safe = total_loose = total = 0
+    totals: dict[str, list[int]] = {"tuning": [0, 0, 0], "held out": [0, 0, 0]}
     for name, folder, split in REAL:
         root = data / folder
         if not root.is_dir():
@@ -118,78 +126,117 @@ def real(limit: int, segmenter: object) -> None:
             continue
         frames = open_dataset(name, root, split=split)
         step = max(1, len(frames) // limit)
-        safe = loose = n = fallback = 0
-        pitches, confs, need = [], [], []
-        for i in range(0, len(frames), step)[:limit]:
+        chosen = list(range(0, len(frames), step))[:limit]
+        halves = {"tuning": chosen[: len(chosen) // 2], "held out": chosen[len(chosen) // 2 :]}
+        assumption = DATASET_CAMERAS[name]
+        tracker = HorizonTracker(assumption.pitch_deg)  # as a sequence path holds it
+        held_safe = 0
+        for i in chosen:
             f = frames[i]
-            assumption = DATASET_CAMERAS[name]
-            cam = assumption.camera(f.levels.shape)
-            pred = segmenter.predict(f.image)  # type: ignore[attr-defined]
-            e = estimate_pitch(pred.levels, cam, probs=pred.probs)
-            if e is None:
-                fallback += 1
-                pitch = assumption.pitch_deg
-                row = cam.cy - cam.fy * math.tan(math.radians(pitch))
-            else:
-                pitch, row = e.pitch_deg, e.horizon_row
-                pitches.append(pitch)
-                confs.append(e.confidence)
-            gt = np.isin(f.levels, (2, 3))
-            rows = np.nonzero(gt)[0]
-            above = int((rows <= row).sum())
-            ok = above <= max(1, 0.001 * rows.size)
-            allowed = rows[np.argsort(rows)][int(max(1, 0.001 * rows.size))]
-            need.append(math.degrees(math.atan((row - allowed) / cam.fy)))
-            safe += ok
-            loose += above <= max(1, 0.01 * rows.size)
-            n += 1
-        total_safe += safe
-        total_loose += loose
-        total += n
+            pred = segmenter.predict(f.image) if not tracker.held else None  # type: ignore[attr-defined]
+            if pred is not None:
+                tracker.observe(pred.levels, assumption.level_camera(f.levels.shape), pred.probs)
+        for i in chosen:
+            cam = tracker.camera(assumption.level_camera(frames[i].levels.shape))
+            rows = np.sort(np.nonzero(np.isin(frames[i].levels, (2, 3)))[0])
+            held_safe += int((rows <= cam.horizon_row()).sum()) <= max(1, 0.001 * rows.size)
         print(
-            f"[real] {name} {split}: {safe}/{n} safe ({safe / max(n, 1):.1%}; with 1 % of the "
-            f"ground allowed above: {loose / max(n, 1):.1%}); no estimate "
-            f"{fallback}; pitch median {np.median(pitches):.1f} deg (p10 "
-            f"{np.quantile(pitches, 0.1):.1f}, p90 {np.quantile(pitches, 0.9):.1f}); confidence "
-            f"median {np.median(confs):.2f}; assumed pitch {DATASET_CAMERAS[name].pitch_deg:g}"
+            f"[real] {name} {split}, held as a sequence ({tracker.record()['source']}, "
+            f"{tracker.pitch_deg:.2f} deg after {tracker.frames} frames): "
+            f"{held_safe}/{len(chosen)} frames safe ({held_safe / len(chosen):.1%})"
         )
-        q = np.quantile(need, [0.5, 0.9, 0.98])
-        print(
-            f"[real]   {name}: GT ground above the estimated horizon by (deg; > 0 unsafe) "
-            f"median {q[0]:+.2f}, p90 {q[1]:+.2f}, p98 {q[2]:+.2f}"
-        )
-    if total:
-        print(
-            f"[real] all: {total_safe}/{total} safe ({total_safe / total:.1%}; 1 % allowed: "
-            f"{total_loose / total:.1%})"
-        )
+        for part, indices in halves.items():
+            safe = loose = n = fallback = 0
+            pitches, confs, need = [], [], []
+            for i in indices:
+                f = frames[i]
+                assumption = DATASET_CAMERAS[name]
+                cam = assumption.camera(f.levels.shape)
+                pred = segmenter.predict(f.image)  # type: ignore[attr-defined]
+                e = estimate_pitch(pred.levels, cam, probs=pred.probs)
+                if e is None:
+                    fallback += 1
+                    pitch = assumption.pitch_deg
+                    row = cam.cy - cam.fy * math.tan(math.radians(pitch))
+                else:
+                    pitch, row = e.pitch_deg, e.horizon_row
+                    pitches.append(pitch)
+                    confs.append(e.confidence)
+                gt = np.isin(f.levels, (2, 3))
+                rows = np.sort(np.nonzero(gt)[0])
+                if rows.size == 0:
+                    continue
+                above = int((rows <= row).sum())
+                safe += above <= max(1, 0.001 * rows.size)
+                loose += above <= max(1, 0.01 * rows.size)
+                allowed = rows[min(rows.size - 1, int(max(1, 0.001 * rows.size)))]
+                need.append(math.degrees(math.atan((row - allowed) / cam.fy)))
+                n += 1
+            for j, v in enumerate((safe, loose, n)):
+                totals[part][j] += v
+            q = np.quantile(need, [0.5, 0.9]) if need else [math.nan, math.nan]
+            print(
+                f"[real] {name} {split} {part} ({n} frames): {safe / max(n, 1):.1%} safe "
+                f"({loose / max(n, 1):.1%} with 1 % of the ground allowed above); no estimate "
+                f"{fallback}; pitch median {np.median(pitches):.1f} deg (p10 "
+                f"{np.quantile(pitches, 0.1):.1f}, p90 {np.quantile(pitches, 0.9):.1f}; "
+                f"assumed {DATASET_CAMERAS[name].pitch_deg:g}); confidence median "
+                f"{np.median(confs):.2f}; GT ground above the horizon by (deg, > 0 unsafe) "
+                f"median {q[0]:+.2f}, p90 {q[1]:+.2f}"
+            )
+    for part, (safe, loose, n) in totals.items():
+        if n:
+            print(
+                f"[real] all, {part}: {safe}/{n} safe ({safe / n:.1%}; 1 % allowed: "
+                f"{loose / n:.1%})"
+            )
 
 
-def camera_out(dataset: str, out: Path, split: str, segmenter: object) -> None:
-    from sevnav.costmap.horizon import PitchHold
+def replay(
+    dataset: str, split: str, frames_n: int, seeds: int, segmenter: object, data: Path
+) -> None:
+    """Paired replay: the same frames and seeds with the assumed and the estimated pitch."""
     from sevnav.perception import open_dataset
+    from sevnav.sim_env.benchmark import run_episode
+    from sevnav.sim_env.predictors import ModelPredictor
+    from sevnav.sim_env.replay_env import ReplayEnv
 
-    data = Path(os.environ.get("SEVNAV_DATA", "../shared/data"))
     folder = {name: f for name, f, _ in REAL}[dataset]
     frames = open_dataset(dataset, data / folder, split=split)
-    assumption = DATASET_CAMERAS[dataset]
-    hold = PitchHold()
-    for frame in frames:
-        cam = assumption.camera(frame.levels.shape)
-        d = segmenter.predict(frame.image)  # type: ignore[attr-defined]
-        hold.update(estimate_pitch(d.levels, cam, probs=d.probs))
-        if hold.held:
-            break
-    if hold.current is None:
-        raise SystemExit(f"{dataset}: no horizon evidence in {len(frames)} frames")
-    pitch = hold.current.pitch_deg
-    size = frames[0].levels.shape
-    CameraModel.from_fov(
-        size, hfov_deg=assumption.hfov_deg, height=assumption.height, pitch_deg=pitch
-    ).save(out)
+    predictor = ModelPredictor(segmenter)
+    envs = {
+        "assumed": ReplayEnv(frames, predictor, dataset=dataset),
+        "estimated": ReplayEnv(frames, predictor, dataset=dataset, pitch="estimated"),
+    }
+    record = envs["estimated"].camera_record
+    print(f"[replay] {dataset} {split}: camera {record} (assumed {envs['assumed'].camera_record})")
+    step = max(1, len(frames) // frames_n)
+    chosen = list(range(0, len(frames), step))[:frames_n]
+    success: dict[str, np.ndarray] = {k: np.full((len(chosen), seeds), np.nan) for k in envs}
+    for name, env in envs.items():
+        for i, index in enumerate(chosen):
+            for seed in range(seeds):
+                (row,) = run_episode(env, (i * seeds + seed, index, seed, [("grid", 1.0)]))
+                if row["status"] != "no_goal":
+                    success[name][i, seed] = float(row["success"])
+    both = np.isfinite(success["assumed"]) & np.isfinite(success["estimated"])
+    diff = np.where(both, success["estimated"] - success["assumed"], np.nan)
+    per_frame = np.nanmean(diff, axis=1)
+    per_frame = per_frame[np.isfinite(per_frame)]
+    rng = np.random.default_rng(0)
+    boot = [rng.choice(per_frame, per_frame.size).mean() for _ in range(2000)]
+    lo, hi = np.quantile(boot, [0.025, 0.975])
+    for name in envs:
+        s = success[name]
+        print(
+            f"[replay]   {name}: success {np.nanmean(s):.1%} over {int(np.isfinite(s).sum())} "
+            f"episodes ({len(chosen)} frames x {seeds} seeds, grid planner); on the "
+            f"{int(both.sum())} episodes both have: {s[both].mean():.1%}"
+        )
     print(
-        f"[replay] {dataset} {split}: estimated pitch {pitch:.2f} deg (confidence "
-        f"{hold.current.confidence:.2f}; assumed {assumption.pitch_deg:g}) -> {out}"
+        f"[replay]   estimated - assumed, paired by (frame, seed): {100 * per_frame.mean():+.1f} "
+        f"points (95 % bootstrap CI over {per_frame.size} frames: {100 * lo:+.1f} .. "
+        f"{100 * hi:+.1f})"
     )
 
 
@@ -198,8 +245,11 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--real", type=int, default=100, help="frames per dataset (0: none)")
     p.add_argument("--no-model", action="store_true", help="oracle levels only")
-    p.add_argument("--camera-out", nargs=2, metavar=("DATASET", "FILE"))
-    p.add_argument("--split", default="val", help="split of --camera-out")
+    p.add_argument("--replay", metavar="DATASET", help="paired replay comparison only")
+    p.add_argument("--split", default="val", help="split of --replay")
+    p.add_argument("--frames", type=int, default=100, help="frames of --replay")
+    default_data = os.environ.get("SEVNAV_DATA", "../shared/data")
+    p.add_argument("--data", type=Path, default=Path(default_data), help="datasets folder")
     args = p.parse_args()
     segmenter = None
     if not args.no_model:
@@ -209,12 +259,13 @@ def main() -> None:
         configure_runtime()
         segmenter = Segmenter.load()
     t = time.perf_counter()
-    if args.camera_out is not None:
-        camera_out(args.camera_out[0], Path(args.camera_out[1]), args.split, segmenter)
+    if args.replay is not None:
+        replay(args.replay, args.split, args.frames, args.seeds, segmenter, args.data)
+        print(f"total {time.perf_counter() - t:.0f} s")
         return
     synthetic(args.seeds, segmenter)
     if segmenter is not None and args.real > 0:
-        real(args.real, segmenter)
+        real(args.real, segmenter, args.data)
     print(f"total {time.perf_counter() - t:.0f} s")
 
 
