@@ -259,6 +259,7 @@ class LiveNode:
             image = decode_compressed_image(msg) if self._compressed else decode_image(msg)
         except ValueError as exc:
             raise ValueError(f"{self._image_topic}: {exc}") from None
+        self.camera.estimate_from(image)  # without a pitch: over the first frames, then held
         self.camera.mount(camera_frame)
         chosen = self.camera.camera(image.shape[:2])
         if chosen is None:
@@ -362,8 +363,8 @@ class LiveNode:
         mounting = self.camera.mounting
         source = mounting.source if mounting is not None else None
         frames = self.counters.as_dict()
-        spans = self.spans.medians_ms()
-        return {**self.config.settings, "mounting": source, "frames": frames, "median_ms": spans}
+        info = {**self.config.settings, "mounting": source, **self.camera.pitch_record()}
+        return {**info, "frames": frames, "median_ms": self.spans.medians_ms()}
 
     def _publish_info(self) -> None:
         now = self.node.get_clock().now().seconds_nanoseconds()
