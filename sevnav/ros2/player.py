@@ -52,8 +52,9 @@ def play(
         loop: Start over at the end, until ``running()`` is false.
         restamp: Stamp each message with the time it is sent.
         running: Checked before each message; playing stops when it is false.
-        discovery: At most this long [s], wait until the image topics have a subscriber
-            (a node started beside the player gets the first frames).
+        discovery: At most this long [s], wait until the image and CameraInfo topics have a
+            subscriber (a node started beside the player gets the first frames, and their
+            CameraInfo with them).
 
     Returns:
         The number of messages published.
@@ -78,10 +79,10 @@ def play(
     publishers = {t: node.create_publisher(classes[t], t, qos) for t in topics}
     for topic, msgtype in sorted(topics.items()):
         _log.info("playing %s (%s, %d messages)", topic, msgtype, bag.count(topic))
-    images = [publishers[t] for t, m in topics.items() if "Image" in m] or list(publishers.values())
+    camera = [publishers[t] for t, m in topics.items() if "Image" in m or "CameraInfo" in m]
     deadline = time.monotonic() + discovery
     while running() and time.monotonic() < deadline:  # let a listening node discover us
-        if all(p.get_subscription_count() > 0 for p in images):
+        if all(p.get_subscription_count() > 0 for p in camera or publishers.values()):
             break
         time.sleep(0.05)
     reader = bag.reader

@@ -453,10 +453,9 @@ def test_a_raw_image_topic_takes_its_compressed_beside_it_when_only_that_is_publ
         receiver.spin(40, until=lambda: len(got) == 3)
         _, err = player.communicate(timeout=20)
         assert player.returncode == 0, err
-        receiver.spin(1.0)
-        # the first frames may come before the CameraInfo subscription is matched (waiting)
+        # every frame: the player waits until the image and CameraInfo topics are matched
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got]
-        assert stamps and stamps == [sb.stamp_ns(sb.stamp(i)) for i in range(3 - len(stamps), 3)]
+        assert stamps == [sb.stamp_ns(sb.stamp(i)) for i in range(3)]
     finally:
         receiver.close()
         node.send_signal(signal.SIGINT)
