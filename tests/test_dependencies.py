@@ -14,14 +14,16 @@ PACKAGE = Path(__file__).resolve().parents[1] / "sevnav"
 # module is the one thing costmap and perception share; the pipeline sits above perception,
 # costmap and planning and below the CLI and the replay environment; the stream (frames in
 # sequence: perception ahead, plan, fuse) above the pipeline, for the bag command and the live
-# node.
+# node. The executors (local processes, Ray) run chunks of anyone's work and import nothing of
+# ours but the shared modules.
 ALLOWED = {
+    "executors": set(),
     "costmap": {"levels"},
     "perception": {"levels"},
     "planning": {"costmap", "levels"},
     "pipeline": {"costmap", "levels", "perception", "planning"},
     "stream": {"costmap", "levels", "pipeline", "planning"},
-    "sim_env": {"costmap", "levels", "perception", "pipeline", "planning"},
+    "sim_env": {"costmap", "executors", "levels", "perception", "pipeline", "planning"},
     "rosbag": {"costmap", "levels", "perception"},
     "ros2": {"costmap", "levels", "pipeline", "planning", "rosbag", "stream"},
 }

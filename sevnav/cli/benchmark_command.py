@@ -4,7 +4,9 @@ Writes to ``--out``: ``episodes.csv`` (one row per episode, planner and time bud
 episodes finish; a rerun with the same ``--out`` resumes), ``summary.json`` and ``summary.md``
 (per planner and budget: success rate, regret median and quartiles, impossible length, time),
 ``regret.png`` and ``budget.png``, ``config.json`` (the run's data and perception settings,
-checked on resume) and, with ``--ompl-log``, OMPL benchmark logs. The summary table also goes
+checked on resume) and, with ``--ompl-log``, OMPL benchmark logs. Episodes run in chunks of
+``--chunk-size`` on ``--executor local`` (``--workers`` processes) or ``ray``
+(:mod:`sevnav.cli.executor_option`); the rows are the same either way. The summary table also goes
 to stdout; progress and logs go to stderr.
 
 Exit codes: 0 done; 2 bad input — unknown planner, an empty or wrong-layout dataset folder,
@@ -26,6 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sevnav.cli.backend_option import add_backend_argument, backend_from_args
+from sevnav.cli.executor_option import add_executor_arguments, executor_from_args
 from sevnav.cli.sampling import add_sampling_arguments, sampling_from_args
 from sevnav.errors import InputError
 from sevnav.files import lock_folder, write_atomic
@@ -33,6 +36,7 @@ from sevnav.planning import MAX_TIME_LIMIT
 
 if TYPE_CHECKING:
     from sevnav.costmap import Sampling
+    from sevnav.executors import Executor
 
 __all__ = ["add_arguments", "run"]
 
@@ -100,6 +104,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="planner time budget [s], or a comma-separated list of budgets (default 0.5)",
     )
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    add_executor_arguments(parser, unit="episodes", chunk_size=2, workers=False)
     parser.add_argument("--weights", type=Path, help="model weights (model mode; default bundled)")
     add_backend_argument(parser)
     parser.add_argument("--predictions", type=Path, help="`sevnav predict` folder (cached mode)")
@@ -147,6 +152,11 @@ def _configured_env(make_env: Any, threads: int) -> Any:
 
     configure_runtime(threads)
     return make_env()
+
+
+def _env_with_weights(make_env: Any, weights: Any) -> Any:
+    """In a worker: the environment with the weights the executor shipped (a local path)."""
+    return make_env(weights=Path(weights.local_path()))
 
 
 def _check_sampling(args: argparse.Namespace) -> Sampling:
@@ -203,15 +213,22 @@ def run(args: argparse.Namespace) -> int:
         sampling=sampling,
         backend=backend_from_args(args) if args.perception == "model" else None,
     )
-    if args.perception == "model" and args.workers > 1:  # each worker runs the model
-        threads = max(1, len(os.sched_getaffinity(0)) // args.workers)
-        make_env = functools.partial(_configured_env, make_env, threads)
     make_env()  # fails early on bad weights or predictions, before the run is recorded
     with lock_folder(args.out, what="sevnav benchmark run"):  # one run per folder at a time
-        return _run_locked(args, make_env, sampling)
+        with executor_from_args(args) as executor:
+            if args.perception == "model" and (args.workers > 1 or args.executor == "ray"):
+                if args.weights is not None and args.executor == "ray":  # once per worker
+                    shipped = executor.ship_file(args.weights)
+                    make_env = functools.partial(_env_with_weights, make_env, shipped)
+                threads = max(1, len(os.sched_getaffinity(0)) // args.workers)
+                threads = 1 if args.executor == "ray" else threads  # a Ray task holds 1 CPU
+                make_env = functools.partial(_configured_env, make_env, threads)
+            return _run_locked(args, make_env, sampling, executor)
 
 
-def _run_locked(args: argparse.Namespace, make_env: Any, sampling: Sampling) -> int:
+def _run_locked(
+    args: argparse.Namespace, make_env: Any, sampling: Sampling, executor: Executor
+) -> int:
     """Record the run's config, run the episodes, write the reports (``--out`` locked)."""
     from sevnav.sim_env import report
     from sevnav.sim_env.benchmark import run_benchmark
@@ -243,6 +260,8 @@ def _run_locked(args: argparse.Namespace, make_env: Any, sampling: Sampling) -> 
         seed=args.seed,
         progress=not args.no_progress,
         smooth=args.smooth,
+        executor=executor,
+        chunk_size=args.chunk_size,
     )
     summary = report.summarize(rows)
     report.write_summary(summary, args.out / "summary.json")

@@ -9,9 +9,11 @@ Prints a table on stdout; ``--json`` writes ``{"R", "Rw", "P", "Pw", "MS", "RMSE
 "near_missed", "n_images", "n_pixels"}`` (fractions in [0, 1], RMSE in rank units, null where a
 ratio has no pixel or cell). The two grid metrics (``sevnav.sim_env.grid_metrics``) are computed
 on the default grid (0.1 m, x 0–20 m, y ±10 m) with the dataset's camera
-(``sevnav.sim_env.cameras``), cells pooled over the split. ``--per-class`` splits them by the
-dataset class of each ground-truth cell: a second table, and ``"grid_per_class"`` in the JSON
-(``{class: {"far_free_cells", "far_lethal", "near_impossible_cells", "near_missed"}}``).
+(``sevnav.sim_env.cameras``), cells pooled over the split. Frames are segmented in chunks of
+``--chunk-size`` on ``--executor local|ray`` (:mod:`sevnav.cli.executor_option`); the chunks'
+sums are merged on the driver, so the metrics are the same either way. ``--per-class`` splits
+them by the dataset class of each ground-truth cell: a second table, and ``"grid_per_class"``
+in the JSON (``{class: {"far_free_cells", "far_lethal", "near_impossible_cells", "near_missed"}}``).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from sevnav.cli.backend_option import add_backend_argument, backend_from_args
 from sevnav.cli.errors import EXIT_OK, setup_logging
+from sevnav.cli.executor_option import add_executor_arguments
 from sevnav.errors import InputError
 from sevnav.files import write_atomic
 
@@ -56,6 +59,7 @@ def add_dataset_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_backend_argument(parser)
+    add_executor_arguments(parser, unit="frames", chunk_size=16)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -131,7 +135,10 @@ def run(args: argparse.Namespace) -> int:
     """Run ``sevnav evaluate`` with parsed arguments; returns the exit code."""
     import functools
 
-    from sevnav.perception.evaluation import evaluate
+    from sevnav.cli.executor_option import executor_from_args
+    from sevnav.cli.split_chunks import evaluate_chunk, run_chunks, split_setup
+    from sevnav.perception.evaluation import METRIC_KEYS
+    from sevnav.perception.metrics import DriveabilityMetrics
     from sevnav.sim_env.cameras import default_camera
     from sevnav.sim_env.grid_metrics import ProjectedGridMetrics
 
@@ -144,19 +151,20 @@ def run(args: argparse.Namespace) -> int:
 
         frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
         label += f"+holdout{args.holdout:g}"
+    n = len(frames) if args.limit is None else min(args.limit, len(frames))
+    pixel = DriveabilityMetrics()
     grid = ProjectedGridMetrics(functools.partial(default_camera, args.dataset))
-    pixel = evaluate(
-        segmenter,
-        frames,
-        limit=args.limit,
-        batch_size=args.batch_size,
-        progress=not args.no_progress,
-        desc=f"evaluate {label}",
-        on_prediction=lambda frame, pred: grid.update(
-            frame.levels, pred.probs, frame.classes if args.per_class else None
-        ),
-    )
-    merged = {**pixel, **grid.compute()}
+    with executor_from_args(args) as executor:
+        setup = split_setup(args, frames, segmenter, executor, per_class=args.per_class)
+        desc = f"evaluate {label}"
+        for chunk_pixel, chunk_grid in run_chunks(
+            executor, setup, evaluate_chunk, n, args.chunk_size, progress=not args.no_progress,
+            desc=desc,
+        ):  # fmt: skip
+            pixel.merge(chunk_pixel)
+            grid.merge(chunk_grid)
+    pixel_metrics = pixel.compute()
+    merged = {**{key: pixel_metrics[key] for key in METRIC_KEYS}, **grid.compute()}
     metrics: dict[str, object] = {key: merged[key] for key in JSON_KEYS}
     print(format_table(label, merged))
     if args.per_class:

@@ -129,6 +129,15 @@ class DriveabilityMetrics:
         self._severe += int((diff == 2).sum())
         self._sq_error += int((diff * diff).sum())
 
+    def merge(self, other: DriveabilityMetrics) -> None:
+        """Add the sums ``other`` accumulated (e.g. over another chunk of the dataset).
+
+        The counts add exactly; the weighted sums are float sums, so a merged result may differ
+        from one accumulator fed every image in turn by float rounding only (~1e-15 relative).
+        """
+        for key, value in vars(other).items():
+            setattr(self, key, getattr(self, key) + value)
+
     def compute(self) -> dict[str, float | int]:
         """The metrics over everything added so far.
 

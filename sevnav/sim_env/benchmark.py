@@ -5,11 +5,11 @@ drawn from ``seed``) with environment and planner seed ``seed + e``, so every pl
 of an episode gets the same frame, start and goal. Each planner plans on the episode's
 predicted costmap; the path is scored by :meth:`ReplayEnv.step`.
 
-Episodes run in worker processes (OMPL holds the GIL during a solve), each worker with its own
-environment; rows are appended to ``episodes.csv`` as episodes finish, so a killed run resumes
-where it stopped: rows already in the file are skipped, a torn last line is dropped. A worker
-ends when the benchmark's process does, even after ``kill -9`` (Linux: the kernel's
-parent-death signal; elsewhere a thread that polls the parent process id).
+Episodes run in chunks on an executor (:mod:`sevnav.executors`: local worker processes, OMPL
+holding the GIL during a solve, or a Ray cluster), each worker with its own environment; the
+driver alone appends the rows to ``episodes.csv`` as chunks come back, so a killed run resumes
+where it stopped: rows already in the file are skipped, a torn last line is dropped. A chunk
+whose worker died is run again whole, so no row is lost or written twice.
 
 Row ``status``: ``ok`` (a path was planned), ``no_path`` (the planner found none in the budget),
 ``blocked`` (the start or goal is lethal in the prediction, so no planner can be asked),
@@ -24,17 +24,11 @@ summary can pool ``far_lethal`` and ``near_missed`` over the replayed frames.
 from __future__ import annotations
 
 import csv
-import ctypes
 import logging
 import math
-import multiprocessing
 import os
-import signal
-import sys
-import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -42,13 +36,23 @@ import numpy as np
 from tqdm import tqdm
 
 from sevnav.errors import InputError
+from sevnav.executors import Executor, chunked
+from sevnav.executors.local import LocalExecutor
 from sevnav.files import open_atomic
 from sevnav.planning import PLANNERS, NoPathFound, PlannerOptions, plan
 from sevnav.planning.smoothing import smoothness
 from sevnav.sim_env.grid_metrics import GRID_COUNT_KEYS, grid_counts
 from sevnav.sim_env.replay_env import ReplayEnv
 
-__all__ = ["COLUMNS", "GRID_COUNT_COLUMNS", "EpisodeTask", "read_rows", "run_benchmark"]
+__all__ = [
+    "COLUMNS",
+    "GRID_COUNT_COLUMNS",
+    "EpisodeTask",
+    "read_rows",
+    "run_benchmark",
+    "run_chunk",
+    "run_episode",
+]
 
 GRID_COUNT_COLUMNS = GRID_COUNT_KEYS
 """Per-frame counts of :func:`~sevnav.sim_env.grid_metrics.grid_counts`, in its order."""
@@ -93,50 +97,30 @@ counts (:data:`GRID_COUNT_COLUMNS`). Files written with fewer of the last column
 EpisodeTask = tuple[int, int, int, list[tuple[str, float]]]
 """``(episode, frame_index, seed, [(planner, time_limit), ...])`` still to run."""
 
-_WORKER_ENV: ReplayEnv | None = None
-_WORKER_SMOOTH = False
 
+class _EpisodeSetup:
+    """Builds a worker's context: its own environment, and whether paths are smoothed.
 
-_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
-
-
-def _exit_with_parent(parent_pid: int) -> None:
-    """End this worker process when ``parent_pid`` ends, even by ``kill -9``.
-
-    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``), also
-    in the middle of an OMPL solve; everywhere a daemon thread polls the parent id once a second.
+    Holds the driver's environment for a run in the driver's process; a pickled copy (sent
+    to a worker) leaves it behind and builds its own.
     """
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-        except (OSError, AttributeError):  # pragma: no cover - no libc symbol: poll only
-            pass
-    if os.getppid() != parent_pid:  # the parent died before the signal was armed
-        os._exit(1)
 
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(1.0)
-        os._exit(1)
+    def __init__(self, make_env: Callable[[], ReplayEnv], smooth: bool, env: ReplayEnv) -> None:
+        self.make_env, self.smooth, self.env = make_env, smooth, env
 
-    threading.Thread(target=watch, name="sevnav-parent-watch", daemon=True).start()
+    def __getstate__(self) -> dict[str, Any]:
+        return {"make_env": self.make_env, "smooth": self.smooth, "env": None}
+
+    def __call__(self) -> tuple[ReplayEnv, bool]:
+        return (self.env if self.env is not None else self.make_env()), self.smooth
 
 
-def _init_worker(
-    make_env: Callable[[], ReplayEnv], smooth: bool = False, parent_pid: int | None = None
-) -> None:
-    global _WORKER_ENV, _WORKER_SMOOTH
-    if parent_pid is not None:
-        _exit_with_parent(parent_pid)
-    _WORKER_ENV = make_env()
-    _WORKER_SMOOTH = smooth
-
-
-def _worker_task(task: EpisodeTask) -> list[dict[str, Any]]:
-    if _WORKER_ENV is None:
-        raise RuntimeError("benchmark worker used before its environment was built")
-    return run_episode(_WORKER_ENV, task, smooth=_WORKER_SMOOTH)
+def run_chunk(
+    context: tuple[ReplayEnv, bool], tasks: list[EpisodeTask]
+) -> list[list[dict[str, Any]]]:
+    """The rows of each episode of ``tasks`` (one list per episode), in a worker."""
+    env, smooth = context
+    return [run_episode(env, task, smooth=smooth) for task in tasks]
 
 
 def run_episode(env: ReplayEnv, task: EpisodeTask, *, smooth: bool = False) -> list[dict[str, Any]]:
@@ -281,20 +265,25 @@ def run_benchmark(
     seed: int = 0,
     progress: bool = True,
     smooth: bool = False,
+    executor: Executor | None = None,
+    chunk_size: int = 1,
 ) -> list[dict[str, Any]]:
     """Benchmark ``planners`` on ``episodes`` replayed episodes; rows go to ``episodes.csv``.
 
     Args:
         make_env: Builds the environment (picklable, e.g. ``functools.partial(ReplayEnv, ...)``:
-            each worker process calls it once).
+            each worker process calls it once; the driver once, for the frame count).
         planners: Keys of ``PLANNERS``.
         episodes: Number of episodes, ≥ 1.
         out_dir: Output folder (created); an existing ``episodes.csv`` there is resumed.
         time_limits: Planner time budgets [s]; every planner runs once per budget.
-        workers: Worker processes (1: run in this process).
+        workers: Worker processes of the default (local) executor (1: run in this process).
         seed: Seed of the frame order and of the episodes.
         progress: Show a tqdm bar on stderr.
         smooth: Plan with ``smooth=True`` (regret stays against the unsmoothed grid optimum).
+        executor: Where episodes run (:mod:`sevnav.executors`); None: local, ``workers``.
+        chunk_size: Episodes per chunk handed to a worker; a chunk's rows are written when
+            the whole chunk is back (a chunk whose worker died is run again, whole).
 
     Returns:
         All rows of ``episodes.csv`` (resumed and new), sorted by episode, planner, budget.
@@ -342,21 +331,11 @@ def run_benchmark(
             new_rows.extend(rows)
             bar.update(1)
 
-        if workers <= 1 or len(tasks) <= 1:
-            for task in tasks:
-                record(run_episode(env, task, smooth=smooth))
-        else:
-            del env  # the workers build their own
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(
-                max_workers=int(workers),
-                mp_context=context,
-                initializer=_init_worker,
-                initargs=(make_env, smooth, os.getpid()),
-            ) as pool:
-                futures = [pool.submit(_worker_task, task) for task in tasks]
-                for future in as_completed(futures):
-                    record(future.result())
+        pool = executor if executor is not None else LocalExecutor(workers)
+        setup = _EpisodeSetup(make_env, smooth, env)
+        for _, chunk_rows in pool.map_chunks(setup, run_chunk, chunked(tasks, chunk_size)):
+            for rows in chunk_rows:
+                record(rows)
     bar.close()
     rows = done_rows + new_rows
     rows.sort(key=lambda r: (r["episode"], r["planner"], r["time_limit"]))

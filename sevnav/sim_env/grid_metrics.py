@@ -240,6 +240,23 @@ class GridMetrics:
         self.near_missed += near_missed
         self.n_frames += 1
 
+    def merge(self, other: GridMetrics) -> None:
+        """Add the counts ``other`` accumulated (e.g. over another chunk of frames).
+
+        Raises:
+            ValueError: ``other`` counts other bands.
+        """
+        if (other.far_band, other.near_band) != (self.far_band, self.near_band):
+            raise InputError(
+                f"cannot merge grid metrics of bands {other.far_band}, {other.near_band} into "
+                f"{self.far_band}, {self.near_band}"
+            )
+        self.far_free += other.far_free
+        self.far_lethal += other.far_lethal
+        self.near_impossible += other.near_impossible
+        self.near_missed += other.near_missed
+        self.n_frames += other.n_frames
+
     def update(self, gt_levels: ArrayLike, costmap: Costmap) -> None:
         """Add one frame: its ground-truth level grid and the predicted costmap on that grid.
 
@@ -292,6 +309,28 @@ class ProjectedGridMetrics:
         self.metrics = GridMetrics()
         self.per_class: dict[int, GridMetrics] = {}
         self._projectors: dict[tuple[int, int], GroundProjector] = {}
+
+    def empty_like(self) -> ProjectedGridMetrics:
+        """A new accumulator with no frames, the same grid, sharing this one's projectors."""
+        fresh = ProjectedGridMetrics(
+            self.camera_for_size,
+            resolution=self.resolution,
+            x_range=self.x_range,
+            y_range=self.y_range,
+        )
+        fresh._projectors = self._projectors
+        return fresh
+
+    def merge(self, other: ProjectedGridMetrics) -> None:
+        """Add the counts ``other`` accumulated, overall and per class (exact: integers)."""
+        self.metrics.merge(other.metrics)
+        for c, m in other.per_class.items():
+            self.per_class.setdefault(c, GridMetrics()).merge(m)
+
+    def __getstate__(self) -> dict[str, object]:
+        state = dict(self.__dict__)
+        state["_projectors"] = {}  # a cache: rebuilt where the object is used
+        return state
 
     def projector(self, image_size: tuple[int, int]) -> GroundProjector:
         """The projector of frames of ``image_size = (h, w)`` [px] (built once per size)."""

@@ -131,50 +131,6 @@ def test_resume_after_a_kill(tmp_path, small_frames, small_env_kwargs):
     assert [r["plan_time"] for r in rows[: len(before)]] == [r["plan_time"] for r in before]
 
 
-_PARENT_OF_WORKERS = """
-import multiprocessing, os, time
-from concurrent.futures import ProcessPoolExecutor
-from sevnav.sim_env.benchmark import _init_worker
-pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"),
-                           initializer=_init_worker, initargs=(os.getpid, False, os.getpid()))
-busy = [pool.submit(time.sleep, 120) for _ in range(2)]
-while len(pool._processes) < 2:
-    time.sleep(0.05)
-time.sleep(1.0)  # both workers initialised and sleeping in their task
-print(" ".join(str(pid) for pid in pool._processes), flush=True)
-time.sleep(120)
-"""
-
-
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has ended
-    except FileNotFoundError:
-        return False
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_workers_exit_when_the_benchmark_process_is_killed():
-    proc = subprocess.Popen(
-        [sys.executable, "-c", _PARENT_OF_WORKERS], stdout=subprocess.PIPE, text=True
-    )
-    try:
-        workers = [int(pid) for pid in proc.stdout.readline().split()]
-        assert len(workers) == 2 and all(_alive(pid) for pid in workers)
-    finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        proc.stdout.close()
-    deadline = time.monotonic() + 30  # waits for an event: the tasks would sleep 120 s
-    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    lingering = [pid for pid in workers if _alive(pid)]
-    for pid in lingering:
-        os.kill(pid, signal.SIGKILL)
-    assert lingering == []
-
-
 def test_episodes_without_goal_are_rows_not_dropped(tmp_path, small_frames, small_env_kwargs):
     blocked = Frame(np.zeros((60, 120, 3), np.uint8), np.ones((60, 120), np.uint8), "blocked")
     frames = [blocked, small_frames[0]]

@@ -1,0 +1,231 @@
+"""The ``ray`` executor: chunks as Ray tasks, contexts built once per worker process.
+
+* Without ``address`` a local cluster of ``workers`` CPUs is started for the executor's
+  lifetime, every server bound to 127.0.0.1 and usage statistics off, and shut down by
+  :meth:`RayExecutor.close`; on Linux a reaper process (:mod:`sevnav.executors.reaper`) ends
+  it also when the driver is killed. With ``address`` (``"auto"``: the cluster ``ray start``
+  made here) the executor joins that cluster and leaves it running.
+* ``setup`` is put once into the object store; each worker process builds its context from it
+  at its first chunk and keeps it for the run's later chunks.
+* :meth:`RayExecutor.ship_file` puts a file's bytes into the object store once; a worker writes
+  them to a private temporary file at first use (model weights). Dataset frames are not
+  shipped: workers read them from their paths, which must be the same on every node (a shared
+  file system).
+* A task whose worker process dies is retried by Ray (``max_retries``); exceptions raised by
+  the chunk's function are not retried and reach the driver as raised.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+from sevnav.errors import InputError
+from sevnav.executors import DEFAULT_RETRIES, RAY_INSTALL_HINT, Executor, ShippedFile
+
+__all__ = ["RayExecutor", "import_ray"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+_log = logging.getLogger(__name__)
+
+LOCAL_ENVIRONMENT = {
+    "RAY_USAGE_STATS_ENABLED": "0",
+    # Ray turns a 127.0.0.1 node address into the machine's outward address unless clusters
+    # are "disabled" (its switch for the one-machine case): then every server binds 127.0.0.1.
+    "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+    "RAY_NODE_IP_ADDRESS": "127.0.0.1",
+}
+"""Environment of a local cluster (set before Ray is imported; inherited by its processes)."""
+
+_CONTEXTS: dict[str, Any] = {}  # in a worker: setup's object id -> context
+_FILES: dict[str, str] = {}  # in a worker: shipped file's object id -> local path
+
+
+def import_ray(local: bool = True) -> Any:
+    """Import Ray (with the local-cluster environment when ``local``).
+
+    Raises:
+        InputError: Ray is not installed; the message names the pip command.
+    """
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if local:
+        for key, value in LOCAL_ENVIRONMENT.items():
+            os.environ.setdefault(key, value)
+    try:
+        import ray
+    except ImportError:
+        raise InputError(
+            f"--executor ray needs Ray, which is not installed: {RAY_INSTALL_HINT}"
+        ) from None
+    return ray
+
+
+class ObjectStoreFile(ShippedFile):
+    """A file's bytes in Ray's object store, written to a local file once per worker."""
+
+    def __init__(self, ref: Any, suffix: str) -> None:
+        self.ref = ref
+        self.suffix = suffix
+
+    def local_path(self) -> str:
+        """The file's bytes, fetched and written here at the first call of this process."""
+        key = self.ref.hex()
+        if key not in _FILES:
+            import ray
+
+            data = ray.get(self.ref)
+            fd, path = tempfile.mkstemp(prefix="sevnav-shipped-", suffix=self.suffix)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            _FILES[key] = path
+        return _FILES[key]
+
+
+def _ray_chunk(setup_box: list[Any], fn: Callable[[Any, T], R], chunk: T) -> R:
+    """The task body: the worker's context (built at its first chunk), then ``fn``."""
+    import ray
+
+    ref = setup_box[0]  # in a list, so Ray hands over the reference, not the value
+    key = ref.hex()
+    if key not in _CONTEXTS:
+        _CONTEXTS.clear()  # one run's context at a time in a worker
+        _CONTEXTS[key] = ray.get(ref)()
+    return fn(_CONTEXTS[key], chunk)
+
+
+class RayExecutor(Executor):
+    """Chunks as Ray tasks on a local cluster (started here) or an existing one.
+
+    Args:
+        workers: CPUs of the local cluster (ignored with ``address``).
+        address: Cluster to join, ``"auto"`` for the one ``ray start`` made; None starts a
+            local one bound to 127.0.0.1. When Ray is already initialised in this process
+            (a test's shared cluster), that one is used and left running.
+        retries: Times a task whose worker died is run again.
+    """
+
+    name = "ray"
+
+    def __init__(
+        self, workers: int = 1, *, address: str | None = None, retries: int = DEFAULT_RETRIES
+    ) -> None:
+        self.ray = import_ray(local=address is None)
+        self.retries = int(retries)
+        self._owned = False
+        self._reaper: subprocess.Popen[bytes] | None = None
+        if self.ray.is_initialized():
+            pass
+        elif address is None:
+            before = set(_children())
+            os.environ["PYTHONPATH"] = _python_path()  # the cluster's workers import this sevnav
+            self.ray.init(
+                address="local",
+                num_cpus=int(workers),
+                _node_ip_address="127.0.0.1",
+                include_dashboard=False,
+                logging_level=logging.WARNING,
+                log_to_driver=True,
+            )
+            self._owned = True
+            self._start_reaper(before)
+        else:
+            try:
+                self.ray.init(address=address, logging_level=logging.WARNING)
+            except ConnectionError as exc:
+                raise InputError(f"--address {address}: no Ray cluster there ({exc})") from None
+        self.workers = max(1, int(self.ray.cluster_resources().get("CPU", workers)))
+        self._remote = self.ray.remote(max_retries=self.retries, retry_exceptions=False)(_ray_chunk)
+
+    def _start_reaper(self, before: set[int]) -> None:
+        """Start the reaper and hand it the cluster processes started since ``before``."""
+        if not sys.platform.startswith("linux"):  # pragma: no cover - /proc only
+            return
+        from sevnav.executors.reaper import start_time
+
+        self._reaper = subprocess.Popen(
+            [sys.executable, "-m", "sevnav.executors.reaper"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            start_new_session=True,  # not in the driver's process group: outlives a Ctrl-C
+        )
+        assert self._reaper.stdin is not None
+        time.sleep(0.5)  # let the agents the raylet starts appear
+        lines = []
+        for pid in _children():
+            started = start_time(pid)
+            if pid not in before and pid != self._reaper.pid and started is not None:
+                lines.append(f"{pid} {started}\n")
+        self._reaper.stdin.write("".join(lines).encode("ascii"))
+        self._reaper.stdin.flush()
+
+    def ship_file(self, path: str | os.PathLike[str]) -> ShippedFile:
+        """Put the file's bytes into the object store once (see the module docstring)."""
+        data = Path(path).read_bytes()
+        return ObjectStoreFile(self.ray.put(data), "".join(Path(path).suffixes))
+
+    def map_chunks(
+        self,
+        setup: Callable[[], Any],
+        fn: Callable[[Any, T], R],
+        chunks: Sequence[T],
+    ) -> Iterator[tuple[int, R]]:
+        """See :meth:`Executor.map_chunks`; at most twice the cluster's CPUs in flight."""
+        ray = self.ray
+        setup_box = [ray.put(setup)]
+        fn_ref = ray.put(fn)
+        todo = list(range(len(chunks)))[::-1]
+        running: dict[Any, int] = {}
+        limit = 2 * self.workers
+        try:
+            while todo or running:
+                while todo and len(running) < limit:
+                    i = todo.pop()
+                    running[self._remote.remote(setup_box, fn_ref, chunks[i])] = i
+                done, _ = ray.wait(list(running), num_returns=1)
+                for ref in done:
+                    i = running.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except ray.exceptions.RayTaskError as exc:
+                        cause = getattr(exc, "cause", None)
+                        raise (cause if isinstance(cause, BaseException) else exc) from None
+                    yield i, result
+        finally:
+            for ref in running:
+                ray.cancel(ref, force=True)
+
+    def close(self) -> None:
+        """Shut down a cluster this executor started (and its reaper)."""
+        if self._owned and self.ray.is_initialized():
+            self.ray.shutdown()
+        self._owned = False
+        if self._reaper is not None:
+            assert self._reaper.stdin is not None
+            self._reaper.stdin.close()  # end of input: the reaper ends what is left
+            try:
+                self._reaper.wait(timeout=30)
+            except subprocess.TimeoutExpired:  # pragma: no cover - /proc scan stuck
+                self._reaper.kill()
+            self._reaper = None
+
+
+def _children() -> list[int]:
+    from sevnav.executors.reaper import descendants
+
+    return descendants(os.getpid()) if sys.platform.startswith("linux") else []
+
+
+def _python_path() -> str:
+    """``PYTHONPATH`` that makes workers import this sevnav (the driver's, first)."""
+    here = str(Path(__file__).resolve().parents[2])
+    rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != here]
+    return os.pathsep.join([here, *rest])
