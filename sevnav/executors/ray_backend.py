@@ -66,6 +66,13 @@ def import_ray(local: bool = True) -> Any:
         raise InputError(
             f"--executor ray needs Ray, which is not installed: {RAY_INSTALL_HINT}"
         ) from None
+    if local:  # Ray imported before the environment was set reads it at import: tell it too
+        try:
+            from ray._private import ray_constants
+
+            ray_constants.ENABLE_RAY_CLUSTER = False
+        except ImportError:  # pragma: no cover - a Ray without the switch
+            pass
     return ray
 
 

@@ -1,0 +1,132 @@
+"""The ray executor on one local cluster for the module (skipped without the ray extra)."""
+
+import functools
+import os
+import socket
+import struct
+import sys
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray", reason="the ray extra is not installed")
+
+import chunk_helpers  # noqa: E402
+from sevnav.executors.ray_backend import RayExecutor  # noqa: E402
+from sevnav.executors.reaper import descendants  # noqa: E402
+from sevnav.sim_env.benchmark import run_benchmark  # noqa: E402
+from sevnav.sim_env.replay_env import ReplayEnv  # noqa: E402
+
+CHUNKS = [[1, 2], [3], [4, 5, 6], [7], [8, 9]]
+SQUARES = {i: [x * x for x in chunk] for i, chunk in enumerate(CHUNKS)}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    ray.cloudpickle.register_pickle_by_value(chunk_helpers)  # the workers lack the tests folder
+    executor = RayExecutor(2)
+    yield executor
+    executor.close()
+    ray.cloudpickle.unregister_pickle_by_value(chunk_helpers)
+
+
+def _values(results):
+    return {i: [x for _, _, x in rows] for i, rows in results}
+
+
+def test_every_chunk_comes_back_once_and_each_worker_builds_one_context(cluster):
+    results = list(cluster.map_chunks(chunk_helpers.setup_pid, chunk_helpers.square, CHUNKS))
+    assert sorted(i for i, _ in results) == list(range(len(CHUNKS)))
+    assert _values(results) == SQUARES
+    tokens = {}
+    for _, rows in results:
+        for pid, token, _ in rows:
+            tokens.setdefault(pid, set()).add(token)
+    assert os.getpid() not in tokens and all(len(t) == 1 for t in tokens.values())
+
+
+def test_a_shipped_file_reaches_the_worker_as_a_local_copy(cluster, tmp_path):
+    source = tmp_path / "weights.onnx"
+    source.write_text("not really a model: ünïcode", encoding="utf-8")
+    shipped = cluster.ship_file(source)
+    source.unlink()  # the workers read the object store's copy, not the driver's file
+    setup = functools.partial(shipped.local_path)
+    [(_, [(path, text)])] = cluster.map_chunks(setup, chunk_helpers.read_text, [[0]])
+    assert text == "not really a model: ünïcode"
+    assert path.endswith(".onnx") and path != str(source)
+
+
+def test_a_killed_worker_has_its_chunk_retried_and_no_chunk_comes_twice(cluster, tmp_path):
+    marker = tmp_path / "killed"
+    fn = functools.partial(chunk_helpers.kill_once, str(marker), 5)
+    results = list(cluster.map_chunks(chunk_helpers.setup_pid, fn, CHUNKS))
+    killed = int(marker.read_text())
+    assert sorted(i for i, _ in results) == list(range(len(CHUNKS)))
+    assert _values(results) == SQUARES
+    assert killed not in {pid for pid, _, _ in dict(results)[2]}  # chunk 2 ran again, elsewhere
+
+
+def test_an_exception_of_the_chunk_function_is_raised_as_is_and_not_retried(cluster, tmp_path):
+    fn = functools.partial(chunk_helpers.fail_on, str(tmp_path), 7)
+    with pytest.raises(ValueError, match="bad frame 7") as caught:
+        list(cluster.map_chunks(chunk_helpers.setup_pid, fn, CHUNKS))
+    assert type(caught.value) is ValueError
+    assert len(list(tmp_path.glob("attempt_*"))) == 1
+
+
+def _listening(pids):
+    """``(address, port)`` of every TCP socket in LISTEN state owned by ``pids``."""
+    inodes = set()
+    for pid in pids:
+        try:
+            for fd in Path(f"/proc/{pid}/fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("socket:["):
+                    inodes.add(target[8:-1])
+        except OSError:
+            continue
+    found = []
+    for table, family in (("tcp", socket.AF_INET), ("tcp6", socket.AF_INET6)):
+        for line in Path(f"/proc/net/{table}").read_text().splitlines()[1:]:
+            fields = line.split()
+            local, state, inode = fields[1], fields[3], fields[9]
+            if state != "0A" or inode not in inodes:  # 0A: LISTEN
+                continue
+            host, port = local.split(":")
+            raw = bytes.fromhex(host)
+            words = struct.unpack(f"<{len(raw) // 4}I", raw)  # the kernel's byte order
+            address = socket.inet_ntop(family, struct.pack(f">{len(words)}I", *words))
+            found.append((address, int(port, 16)))
+    return found
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_the_local_cluster_listens_on_127_0_0_1_only(cluster):
+    sockets = _listening([os.getpid(), *descendants(os.getpid())])
+    assert len(sockets) >= 3  # the GCS, the raylet, this driver's core worker at least
+    loopback = {"127.0.0.1", "::ffff:127.0.0.1", "::1"}
+    assert [s for s in sockets if s[0] not in loopback] == []
+
+
+def _keys(rows):
+    return [(r["episode"], r["planner"], r["time_limit"]) for r in rows]
+
+
+def test_benchmark_rows_on_ray_equal_the_local_ones_even_with_a_worker_killed(
+    cluster, tmp_path, small_frames, small_env_kwargs
+):
+    make_env = functools.partial(ReplayEnv, small_frames, **small_env_kwargs)
+    local = run_benchmark(make_env, ["grid"], 9, tmp_path / "local", progress=False)
+    marker = tmp_path / "killed"
+    killing = functools.partial(chunk_helpers.killing_env, make_env, str(marker), 5)
+    remote = run_benchmark(
+        killing, ["grid"], 9, tmp_path / "ray", progress=False, executor=cluster, chunk_size=2
+    )
+    assert marker.is_file()
+    assert _keys(remote) == _keys(local) == [(e, "grid", 0.5) for e in range(9)]
+    text = (tmp_path / "ray" / "episodes.csv").read_text().splitlines()
+    assert len(text) == 1 + 9  # header + each row once
+    for a, b in zip(local, remote, strict=True):
+        assert (a["frame"], a["seed"], a["success"]) == (b["frame"], b["seed"], b["success"])
+        assert b["gt_cost"] == pytest.approx(a["gt_cost"], abs=1e-6)
+        assert b["optimal_cost"] == pytest.approx(a["optimal_cost"], abs=1e-6)
