@@ -12,6 +12,7 @@ import pytest
 ray = pytest.importorskip("ray", reason="the ray extra is not installed")
 
 import chunk_helpers  # noqa: E402
+
 from sevnav.executors.ray_backend import RayExecutor  # noqa: E402
 from sevnav.executors.reaper import descendants  # noqa: E402
 from sevnav.sim_env.benchmark import run_benchmark  # noqa: E402
