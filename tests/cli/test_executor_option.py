@@ -1,0 +1,238 @@
+"""``--executor local|ray`` on benchmark, evaluate and predict: same answers, faults survived.
+
+The Ray tests share one local cluster (started by the module's fixture; the commands run in this
+process join it) except the one that kills a command's process, which starts its own.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sevnav.cli.main import main
+from sevnav.sim_env.benchmark import read_rows
+from sevnav.sim_env.synthetic import SyntheticFrames
+
+MAPPING = "classes:\n" + "".join(f"  - {{value: {v}, level: {v}}}\n" for v in range(4))
+COMMANDS = ("benchmark", "evaluate", "predict")
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    """A 'folder' dataset of 4 synthetic frames (its default camera is the frames' own)."""
+    root = tmp_path_factory.mktemp("folder")
+    (root / "images" / "val").mkdir(parents=True)
+    (root / "labels" / "val").mkdir(parents=True)
+    (root / "mapping.yaml").write_text(MAPPING)
+    for f in SyntheticFrames(4, image_size=(60, 120), seed=20):
+        Image.fromarray(f.image).save(root / "images" / "val" / f"{f.name}.png")
+        Image.fromarray(f.levels).save(root / "labels" / "val" / f"{f.name}.png")
+    return root
+
+
+@pytest.fixture(scope="module")
+def camvid(tmp_path_factory, write_camvid):
+    return write_camvid(tmp_path_factory.mktemp("camvid"), "val", 7, seed=4, size=(45, 70))
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory):
+    torch = pytest.importorskip("torch")
+    from sevnav.perception.checkpoint import save_model
+    from sevnav.perception.model import build_segnet
+
+    torch.manual_seed(2)
+    path = tmp_path_factory.mktemp("model") / "model.pt"
+    return save_model(path, build_segnet(3, width=0.125), input_size=(32, 64))
+
+
+def _benchmark(root, out, *extra, planners="grid", episodes=6):
+    return [
+        "benchmark", "--dataset", "folder", "--root", str(root), "--split", "val",
+        "--planners", planners, "--perception", "oracle", "--episodes", str(episodes),
+        "--out", str(out), "--time-limit", "0.1", "--no-progress", *extra,
+    ]  # fmt: skip
+
+
+def _split(command, camvid, weights, *extra):
+    return [
+        command, "--dataset", "camvid", "--root", str(camvid), "--split", "val",
+        "--weights", str(weights), "--no-progress", "--batch-size", "2", *extra,
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_ray_without_the_extra_exits_2_naming_the_pip_command(
+    command, folder, camvid, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    if command == "benchmark":
+        argv = _benchmark(folder, tmp_path / "out", "--executor", "ray")
+    else:
+        out = ["--out", str(tmp_path / "out")] if command == "predict" else []
+        argv = [
+            command, "--dataset", "camvid", "--root", str(camvid), "--split", "val",
+            "--executor", "ray", *out,
+        ]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'pip install -e ".[ray]"' in err[0], err
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (("--address", "auto"), "--address joins a Ray cluster: it needs --executor ray"),
+    (("--chunk-size", "0"), "expected an integer >= 1, got '0'"),
+    (("--executor", "dask"), "invalid choice: 'dask'"),
+])  # fmt: skip
+def test_bad_executor_options_exit_2_with_one_line(folder, tmp_path, capsys, extra, message):
+    assert main(_benchmark(folder, tmp_path / "out", *extra)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
+def test_local_chunks_and_workers_give_the_rows_of_one_process(folder, tmp_path):
+    assert main(_benchmark(folder, tmp_path / "one")) == 0
+    assert main(_benchmark(folder, tmp_path / "two", "--workers", "2", "--chunk-size", "4")) == 0
+    one, two = (read_rows(tmp_path / n / "episodes.csv") for n in ("one", "two"))
+    assert _same_rows(one, two)
+
+
+def _same_rows(a, b):
+    """Same rows, in (episode, planner, budget) order (a file holds them as chunks finished)."""
+    a, b = ([*sorted(rows, key=lambda r: (r["episode"], r["planner"], r["time_limit"]))]
+            for rows in (a, b))  # fmt: skip
+    key = ("episode", "seed", "frame", "planner", "time_limit", "status", "solved", "success")
+    assert [[r[k] for k in key] for r in a] == [[r[k] for k in key] for r in b]
+    for ra, rb in zip(a, b, strict=True):
+        for k in ("gt_cost", "optimal_cost", "regret", "length"):
+            assert math.isclose(ra[k], rb[k], abs_tol=1e-6) or (
+                math.isnan(ra[k]) and math.isnan(rb[k])
+            ), (k, ra[k], rb[k])
+    return True
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    from sevnav.executors.ray_backend import RayExecutor
+
+    executor = RayExecutor(2)  # the commands below join it
+    yield executor
+    executor.close()
+
+
+def test_benchmark_on_ray_writes_the_local_rows_and_keeps_ompl_seeds(cluster, folder, tmp_path):
+    planners = "grid,rrtstar"
+    assert main(_benchmark(folder, tmp_path / "local", planners=planners)) == 0
+    ray_args = ("--executor", "ray", "--chunk-size", "2")
+    assert main(_benchmark(folder, tmp_path / "ray", *ray_args, planners=planners)) == 0
+    local, remote = (read_rows(tmp_path / n / "episodes.csv") for n in ("local", "ray"))
+    local, remote = (
+        sorted(rows, key=lambda r: (r["episode"], r["planner"])) for rows in (local, remote)
+    )
+    grid = [[r for r in rows if r["planner"] == "grid"] for rows in (local, remote)]
+    assert len(grid[0]) == 6 and _same_rows(*grid)
+    ompl = [[(r["episode"], r["seed"], r["frame"]) for r in rows if r["planner"] == "rrtstar"]
+            for rows in (local, remote)]  # fmt: skip
+    assert ompl[0] == ompl[1] == [(e, e, r["frame"]) for e, r in enumerate(grid[0])]
+    summary = json.loads((tmp_path / "ray" / "summary.json").read_text())
+    assert summary["episodes"] == 6
+
+
+def test_evaluate_on_ray_gives_the_local_metrics(cluster, camvid, weights, tmp_path):
+    runs = {
+        "local": (),
+        "ray": ("--executor", "ray", "--chunk-size", "3"),
+    }
+    metrics = {}
+    for name, extra in runs.items():
+        out = tmp_path / f"{name}.json"
+        assert (
+            main(_split("evaluate", camvid, weights, "--json", str(out), "--per-class", *extra))
+            == 0
+        )
+        metrics[name] = json.loads(out.read_text())
+    local, remote = metrics["local"], metrics["ray"]
+    assert list(remote) == list(local) and local["n_images"] == 7
+    for key, value in local.items():
+        if key == "grid_per_class":
+            assert remote[key] == value  # integer counts and their ratios
+        elif value is None:
+            assert remote[key] is None
+        else:
+            assert remote[key] == pytest.approx(value, rel=1e-9, abs=1e-9), key
+
+
+def test_predict_on_ray_writes_the_local_files(cluster, camvid, weights, tmp_path):
+    assert main(_split("predict", camvid, weights, "--out", str(tmp_path / "local"))) == 0
+    ray_args = ("--executor", "ray", "--chunk-size", "2", "--limit", "5")
+    assert main(_split("predict", camvid, weights, "--out", str(tmp_path / "ray"), *ray_args)) == 0
+    names = sorted(p.name for p in (tmp_path / "ray").iterdir())
+    assert len(names) == 5 * 3
+    for name in names:
+        a, b = tmp_path / "local" / name, tmp_path / "ray" / name
+        if name.endswith(".npy"):
+            np.testing.assert_allclose(np.load(b), np.load(a), atol=1e-5)
+        else:  # levels: argmax of the same probabilities, ties aside
+            la, lb = (np.asarray(Image.open(p)) for p in (a, b))
+            assert la.shape == lb.shape and (la == lb).mean() > 0.999
+
+
+def _processes_with(marker):
+    """Ids of processes whose environment holds ``marker`` (this one's descendants inherit it)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if marker.encode() in (entry / "environ").read_bytes():
+                    found.append(int(entry.name))
+            except OSError:
+                continue
+    return found
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_killed_driver_leaves_no_ray_process_and_a_rerun_resumes(folder, tmp_path):
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    out, marker = tmp_path / "out", f"SEVNAV_TEST_RUN={uuid.uuid4().hex}"
+    code = "import sys; from sevnav.cli.main import main; sys.exit(main(sys.argv[1:]))"
+    argv = _benchmark(folder, out, "--executor", "ray", "--chunk-size", "1", episodes=3000)
+    env = {**os.environ, marker.split("=")[0]: marker.split("=")[1]}
+    proc = subprocess.Popen([sys.executable, "-c", code, *argv[0:]], env=env)
+    csv_path = out / "episodes.csv"
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if csv_path.is_file() and csv_path.read_text().count("\n") >= 6:
+                break
+            time.sleep(0.1)
+        assert len(_processes_with(marker)) >= 4  # the driver and its cluster
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    deadline = time.monotonic() + 30
+    while _processes_with(marker) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = _processes_with(marker)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert left == []
+    before = read_rows(csv_path)
+    before_lines = csv_path.read_text().splitlines()[: 1 + len(before)]
+    assert 5 <= len(before) < 3000
+    n = len(before) + 3
+    assert main(_benchmark(folder, out, episodes=n)) == 0  # resumes, here on local processes
+    rows = read_rows(csv_path)
+    assert sorted(r["episode"] for r in rows) == list(range(n))  # each once
+    assert csv_path.read_text().splitlines()[: len(before_lines)] == before_lines  # kept as written
