@@ -323,19 +323,20 @@ def run_benchmark(
     with csv_path.open("a", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh, lineterminator="\n")
 
-        def record(rows: list[dict[str, Any]]) -> None:
-            for row in rows:
-                writer.writerow([_format(row[k]) for k in COLUMNS])
+        def record(chunk_rows: list[list[dict[str, Any]]]) -> None:
+            """Append a chunk's rows, then flush and sync once (one sync per chunk)."""
+            for rows in chunk_rows:
+                for row in rows:
+                    writer.writerow([_format(row[k]) for k in COLUMNS])
+                new_rows.extend(rows)
             fh.flush()
             os.fsync(fh.fileno())
-            new_rows.extend(rows)
-            bar.update(1)
+            bar.update(len(chunk_rows))
 
         pool = executor if executor is not None else LocalExecutor(workers)
         setup = _EpisodeSetup(make_env, smooth, env)
         for _, chunk_rows in pool.map_chunks(setup, run_chunk, chunked(tasks, chunk_size)):
-            for rows in chunk_rows:
-                record(rows)
+            record(chunk_rows)
     bar.close()
     rows = done_rows + new_rows
     rows.sort(key=lambda r: (r["episode"], r["planner"], r["time_limit"]))
