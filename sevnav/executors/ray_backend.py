@@ -140,7 +140,7 @@ class RayExecutor(Executor):
                 _node_ip_address="127.0.0.1",
                 include_dashboard=False,
                 logging_level=logging.WARNING,
-                log_to_driver=True,
+                log_to_driver=False,  # stdout stays the command's; task errors come back
             )
             self._owned = True
             self._start_reaper(before)
