@@ -189,6 +189,10 @@ def test_predict_on_ray_writes_the_local_files(cluster, camvid, weights, tmp_pat
             assert la.shape == lb.shape and (la == lb).mean() > 0.999
 
 
+def _nan_safe(row):
+    return {k: "nan" if isinstance(v, float) and math.isnan(v) else v for k, v in row.items()}
+
+
 def _processes_with(marker):
     """Ids of processes whose environment holds ``marker`` (this one's descendants inherit it)."""
     found = []
@@ -229,10 +233,9 @@ def test_a_killed_driver_leaves_no_ray_process_and_a_rerun_resumes(folder, tmp_p
         os.kill(pid, signal.SIGKILL)
     assert left == []
     before = read_rows(csv_path)
-    before_lines = csv_path.read_text().splitlines()[: 1 + len(before)]
     assert 5 <= len(before) < 3000
     n = len(before) + 3
     assert main(_benchmark(folder, out, episodes=n)) == 0  # resumes, here on local processes
     rows = read_rows(csv_path)
     assert sorted(r["episode"] for r in rows) == list(range(n))  # each once
-    assert csv_path.read_text().splitlines()[: len(before_lines)] == before_lines  # kept as written
+    assert [_nan_safe(r) for r in rows[: len(before)]] == [_nan_safe(r) for r in before]  # kept

@@ -13,10 +13,13 @@ ray = pytest.importorskip("ray", reason="the ray extra is not installed")
 
 import chunk_helpers  # noqa: E402
 
+from sevnav.costmap import GridSpec  # noqa: E402
 from sevnav.executors.ray_backend import RayExecutor  # noqa: E402
 from sevnav.executors.reaper import descendants  # noqa: E402
 from sevnav.sim_env.benchmark import run_benchmark  # noqa: E402
+from sevnav.sim_env.episode import EpisodeOptions  # noqa: E402
 from sevnav.sim_env.replay_env import ReplayEnv  # noqa: E402
+from sevnav.sim_env.synthetic import SyntheticFrames  # noqa: E402
 
 CHUNKS = [[1, 2], [3], [4, 5, 6], [7], [8, 9]]
 SQUARES = {i: [x * x for x in chunk] for i, chunk in enumerate(CHUNKS)}
@@ -107,6 +110,22 @@ def test_the_local_cluster_listens_on_127_0_0_1_only(cluster):
     assert len(sockets) >= 3  # the GCS, the raylet, this driver's core worker at least
     loopback = {"127.0.0.1", "::ffff:127.0.0.1", "::1"}
     assert [s for s in sockets if s[0] not in loopback] == []
+
+
+@pytest.fixture(scope="module")
+def small_frames():
+    """60×120 frames of seeded random scenes, rendered with the 'synthetic' camera."""
+    return SyntheticFrames(4, image_size=(60, 120), seed=10)
+
+
+@pytest.fixture
+def small_env_kwargs(small_frames):
+    """A 12 m × 12 m grid of 0.2 m cells: every episode plans in milliseconds."""
+    return {
+        "camera": small_frames.camera,
+        "grid": GridSpec.from_ranges(0.2, (0.0, 12.0), (-6.0, 6.0)),
+        "episode_options": EpisodeOptions(goal_range=(4.0, 10.0), max_waypoints=256),
+    }
 
 
 def _keys(rows):
