@@ -88,3 +88,24 @@ def test_undefined_ratios_are_nan():
 def test_bad_inputs(pred, gt, weights, match):
     with pytest.raises(ValueError, match=match):
         DriveabilityMetrics().update(pred, gt, weights=weights)
+
+
+def test_merged_accumulators_equal_one_fed_every_image():
+    rng = np.random.default_rng(7)
+    images = [
+        (rng.integers(1, 4, (6, 9), dtype=np.uint8), rng.integers(0, 4, (6, 9), dtype=np.uint8))
+        for _ in range(5)
+    ]
+    whole, parts = DriveabilityMetrics(), [DriveabilityMetrics(), DriveabilityMetrics()]
+    for i, (pred, gt) in enumerate(images):
+        whole.update(pred, gt)
+        parts[i % 2].update(pred, gt)  # interleaved chunks
+    merged = DriveabilityMetrics()
+    for part in reversed(parts):
+        merged.merge(part)
+    a, b = whole.compute(), merged.compute()
+    assert a["n_images"] == b["n_images"] == 5 and a["n_pixels"] == b["n_pixels"]
+    for key in ("R", "P", "MS", "RMSE"):  # integer counts: exact
+        assert b[key] == a[key]
+    for key in ("Rw", "Pw"):  # float sums in another order
+        assert b[key] == pytest.approx(a[key], rel=1e-12)

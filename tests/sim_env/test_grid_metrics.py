@@ -193,3 +193,40 @@ def test_projected_grid_metrics_per_class(small_frames):
     assert ground["far_free_cells"] * 2 == projected.metrics.far_free
     with pytest.raises(ValueError, match="class index 1 on the grid, but only 1 names"):
         projected.compute_per_class(["ground"])
+
+
+def _fixed_camera(camera, size):
+    return camera
+
+
+def test_merged_chunks_equal_one_accumulator_and_pickles_drop_the_projectors(small_frames):
+    import functools
+    import pickle
+
+    camera_for_size = functools.partial(_fixed_camera, small_frames.camera)  # picklable
+    frames = [small_frames[i] for i in range(3)]
+    blind = [np.stack([np.zeros_like(f.levels), f.levels == 2, f.levels != 2]).astype(np.float32)
+             for f in frames]  # fmt: skip
+    classes = [np.where(f.levels == 1, 1, 0).astype(np.uint8) for f in frames]
+    whole = ProjectedGridMetrics(camera_for_size, resolution=0.2, x_range=(0.0, 12.0))
+    for f, p, c in zip(frames, blind, classes, strict=True):
+        whole.update(f.levels, p, c)
+    first = whole.empty_like()
+    assert first.metrics.n_frames == 0 and first._projectors is whole._projectors
+    first.update(frames[0].levels, blind[0], classes[0])
+    second = pickle.loads(pickle.dumps(whole.empty_like(), protocol=5))  # as sent to a worker
+    assert second._projectors == {} and second.camera_for_size is not None
+    for f, p, c in zip(frames[1:], blind[1:], classes[1:], strict=True):
+        second.update(f.levels, p, c)
+    merged = ProjectedGridMetrics(camera_for_size, resolution=0.2, x_range=(0.0, 12.0))
+    merged.merge(second)  # in any order
+    merged.merge(first)
+    assert merged.compute() == whole.compute()
+    assert vars(merged.metrics) == vars(whole.metrics)
+    names = ["ground", "obstacle"]
+    assert merged.compute_per_class(names) == whole.compute_per_class(names)
+
+
+def test_merging_grid_metrics_of_other_bands_is_refused():
+    with pytest.raises(ValueError, match="cannot merge grid metrics of bands"):
+        GridMetrics().merge(GridMetrics(far_band=(5.0, 20.0)))
