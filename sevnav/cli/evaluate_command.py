@@ -120,6 +120,8 @@ def open_split(args: argparse.Namespace):  # noqa: ANN201 - (segmenter, frames)
         raise InputError(f"--limit must be >= 1, got {args.limit}")
     if args.batch_size < 1:
         raise InputError(f"--batch-size must be >= 1, got {args.batch_size}")
+    if args.device.startswith("cuda") and args.executor == "ray":  # tasks ask for CPUs only
+        raise InputError(f"--device {args.device} runs locally: --executor ray uses CPUs only")
     if args.device.startswith("cuda"):
         import torch
 

@@ -101,6 +101,38 @@ def test_bad_executor_options_exit_2_with_one_line(folder, tmp_path, capsys, ext
     assert len(err) == 1 and message in err[0], err
 
 
+def test_cuda_with_ray_exits_2_with_one_line(camvid, capsys):
+    argv = ["evaluate", "--dataset", "camvid", "--root", str(camvid), "--split", "val",
+            "--executor", "ray", "--device", "cuda"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "sevnav evaluate: error: --device cuda runs locally: --executor ray uses CPUs only"
+    ]
+
+
+def test_evaluate_on_local_workers_gives_the_one_process_metrics(camvid, weights, tmp_path):
+    metrics = {}
+    for name, extra in {"one": (), "two": ("--workers", "2", "--chunk-size", "3")}.items():
+        out = tmp_path / f"{name}.json"
+        assert main(_split("evaluate", camvid, weights, "--json", str(out), *extra)) == 0
+        metrics[name] = json.loads(out.read_text())
+    assert metrics["one"]["n_images"] == 7
+    _same_metrics(metrics["one"], metrics["two"])
+
+
+def _same_metrics(local, other):
+    """The same keys; counts and their ratios equal, float-sum metrics within 1e-9."""
+    assert list(other) == list(local)
+    for key, value in local.items():
+        if key == "grid_per_class":
+            assert other[key] == value  # integer counts and their ratios
+        elif value is None:
+            assert other[key] is None, key
+        else:
+            assert other[key] == pytest.approx(value, rel=1e-9, abs=1e-9), key
+
+
 def test_local_chunks_and_workers_give_the_rows_of_one_process(folder, tmp_path):
     assert main(_benchmark(folder, tmp_path / "one")) == 0
     assert main(_benchmark(folder, tmp_path / "two", "--workers", "2", "--chunk-size", "4")) == 0
@@ -163,15 +195,8 @@ def test_evaluate_on_ray_gives_the_local_metrics(cluster, camvid, weights, tmp_p
             == 0
         )
         metrics[name] = json.loads(out.read_text())
-    local, remote = metrics["local"], metrics["ray"]
-    assert list(remote) == list(local) and local["n_images"] == 7
-    for key, value in local.items():
-        if key == "grid_per_class":
-            assert remote[key] == value  # integer counts and their ratios
-        elif value is None:
-            assert remote[key] is None
-        else:
-            assert remote[key] == pytest.approx(value, rel=1e-9, abs=1e-9), key
+    assert metrics["local"]["n_images"] == 7 and "grid_per_class" in metrics["ray"]
+    _same_metrics(metrics["local"], metrics["ray"])
 
 
 def test_predict_on_ray_writes_the_local_files(cluster, camvid, weights, tmp_path):
