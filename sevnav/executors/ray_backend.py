@@ -17,7 +17,9 @@
 
 from __future__ import annotations
 
+import atexit
 import logging
+import math
 import os
 import subprocess
 import sys
@@ -84,17 +86,47 @@ class ObjectStoreFile(ShippedFile):
         self.suffix = suffix
 
     def local_path(self) -> str:
-        """The file's bytes, fetched and written here at the first call of this process."""
+        """The file's bytes, fetched and written here at the first call of this process.
+
+        The copy is ``sevnav-shipped-<pid>-*`` in the temporary folder, removed when this
+        process exits; copies of processes that ended without removing theirs (killed) are
+        removed by the next process that writes one.
+        """
         key = self.ref.hex()
         if key not in _FILES:
             import ray
 
+            _remove_orphan_copies()
             data = ray.get(self.ref)
-            fd, path = tempfile.mkstemp(prefix="sevnav-shipped-", suffix=self.suffix)
+            prefix = f"{_SHIPPED_PREFIX}{os.getpid()}-"
+            fd, path = tempfile.mkstemp(prefix=prefix, suffix=self.suffix)
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
+            atexit.register(_remove, path)
             _FILES[key] = path
         return _FILES[key]
+
+
+_SHIPPED_PREFIX = "sevnav-shipped-"
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _remove_orphan_copies() -> None:
+    """Remove shipped copies whose process (the id in the name) is gone (Linux)."""
+    if not sys.platform.startswith("linux"):  # pragma: no cover - /proc only
+        return
+    from sevnav.executors.reaper import alive
+
+    for path in Path(tempfile.gettempdir()).glob(f"{_SHIPPED_PREFIX}*-*"):
+        pid = path.name[len(_SHIPPED_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and not alive(int(pid)):
+            _remove(str(path))
 
 
 def _ray_chunk(setup_box: list[Any], fn: Callable[[Any, T], R], chunk: T) -> R:
@@ -129,6 +161,8 @@ class RayExecutor(Executor):
         self.retries = int(retries)
         self._owned = False
         self._reaper: subprocess.Popen[bytes] | None = None
+        self._told: set[int] = set()  # process ids the reaper knows of (or must never kill)
+        self._told_at = -math.inf
         if self.ray.is_initialized():
             pass
         elif address is None:
@@ -153,24 +187,35 @@ class RayExecutor(Executor):
         self._remote = self.ray.remote(max_retries=self.retries, retry_exceptions=False)(_ray_chunk)
 
     def _start_reaper(self, before: set[int]) -> None:
-        """Start the reaper and hand it the cluster processes started since ``before``."""
+        """Start the reaper; it is told the cluster processes started since ``before``."""
         if not sys.platform.startswith("linux"):  # pragma: no cover - /proc only
             return
-        from sevnav.executors.reaper import start_time
-
         self._reaper = subprocess.Popen(
             [sys.executable, "-m", "sevnav.executors.reaper"],
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
             start_new_session=True,  # not in the driver's process group: outlives a Ctrl-C
         )
-        assert self._reaper.stdin is not None
-        time.sleep(0.5)  # let the agents the raylet starts appear
+        self._told = {*before, self._reaper.pid}
+        self._tell_reaper()
+
+    def _tell_reaper(self) -> None:
+        """Hand the reaper the cluster processes it has not been told of yet.
+
+        At most every 2 s: the raylet starts agents and workers after the cluster is up.
+        """
+        from sevnav.executors.reaper import start_time
+
+        if self._reaper is None or time.monotonic() - self._told_at < 2.0:
+            return
+        self._told_at = time.monotonic()
         lines = []
         for pid in _children():
             started = start_time(pid)
-            if pid not in before and pid != self._reaper.pid and started is not None:
+            if pid not in self._told and started is not None:
                 lines.append(f"{pid} {started}\n")
+                self._told.add(pid)
+        assert self._reaper.stdin is not None
         self._reaper.stdin.write("".join(lines).encode("ascii"))
         self._reaper.stdin.flush()
 
@@ -206,6 +251,7 @@ class RayExecutor(Executor):
                         cause = getattr(exc, "cause", None)
                         raise (cause if isinstance(cause, BaseException) else exc) from None
                     yield i, result
+                self._tell_reaper()
         finally:
             for ref in running:
                 ray.cancel(ref, force=True)
@@ -223,6 +269,7 @@ class RayExecutor(Executor):
             except subprocess.TimeoutExpired:  # pragma: no cover - /proc scan stuck
                 self._reaper.kill()
             self._reaper = None
+            _remove_orphan_copies()  # the local cluster's workers are gone, and their copies
 
 
 def _children() -> list[int]:

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Iterable
 from pathlib import Path
 
-__all__ = ["descendants", "reap", "start_time"]
+__all__ = ["alive", "descendants", "reap", "start_time"]
 
 
 def start_time(pid: int) -> int | None:
@@ -27,6 +27,15 @@ def start_time(pid: int) -> int | None:
         return None
     fields = stat[stat.rindex(")") + 2 :].split()  # after "(comm)", which may hold spaces
     return int(fields[19])
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, ended but not yet waited for, does not)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii", errors="replace")
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2 :].split()[0] != "Z"
 
 
 def _parents() -> dict[int, int]:
