@@ -157,7 +157,7 @@ class RayExecutor(Executor):
     def __init__(
         self, workers: int = 1, *, address: str | None = None, retries: int = DEFAULT_RETRIES
     ) -> None:
-        self.ray = import_ray(local=address is None)
+        self.ray = import_ray(local=_on_this_machine(address))
         self.retries = int(retries)
         self._owned = False
         self._reaper: subprocess.Popen[bytes] | None = None
@@ -180,7 +180,7 @@ class RayExecutor(Executor):
             self._start_reaper(before)
         else:
             try:
-                self.ray.init(address=address, logging_level=logging.WARNING)
+                self.ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False)
             except ConnectionError as exc:
                 raise InputError(f"--address {address}: no Ray cluster there ({exc})") from None
         self.workers = max(1, int(self.ray.cluster_resources().get("CPU", workers)))
@@ -247,7 +247,12 @@ class RayExecutor(Executor):
                     i = running.pop(ref)
                     try:
                         result = ray.get(ref)
-                    except ray.exceptions.RayTaskError as exc:
+                    except (ray.exceptions.RayTaskError, ray.exceptions.RaySystemError) as exc:
+                        if "No module named 'sevnav" in str(exc):
+                            raise InputError(
+                                "a Ray worker cannot import sevnav: install it (and the "
+                                "extras the run needs) on every node of the cluster"
+                            ) from None
                         cause = getattr(exc, "cause", None)
                         raise (cause if isinstance(cause, BaseException) else exc) from None
                     yield i, result
@@ -270,6 +275,27 @@ class RayExecutor(Executor):
                 self._reaper.kill()
             self._reaper = None
             _remove_orphan_copies()  # the local cluster's workers are gone, and their copies
+
+
+def _on_this_machine(address: str | None) -> bool:
+    """Whether ``address`` names a cluster bound to this machine's loopback address.
+
+    True for None (a local cluster started here), a loopback host, or ``auto`` when the cluster
+    ``ray start`` made here (``RAY_ADDRESS``, or Ray's ``ray_current_cluster`` file) is on a
+    loopback host: Ray must then keep 127.0.0.1 as it is instead of the machine's address.
+    """
+    if address == "auto":
+        address = os.environ.get("RAY_ADDRESS")
+        if not address:
+            current = Path(tempfile.gettempdir(), "ray", "ray_current_cluster")
+            try:
+                address = current.read_text(encoding="utf-8").strip()
+            except (OSError, UnicodeDecodeError):
+                return False
+    if address is None:
+        return True
+    host = address.split("://")[-1].rsplit(":", 1)[0].strip("[]")
+    return host in ("127.0.0.1", "localhost", "::1")
 
 
 def _children() -> list[int]:

@@ -1,4 +1,4 @@
-"""The ray executor on one local cluster for the module (skipped without the ray extra)."""
+"""The ray executor, on one local cluster for the module (those tests skip without the extra)."""
 
 import functools
 import os
@@ -7,19 +7,16 @@ import struct
 import sys
 from pathlib import Path
 
+import chunk_helpers
 import pytest
 
-ray = pytest.importorskip("ray", reason="the ray extra is not installed")
-
-import chunk_helpers  # noqa: E402
-
-from sevnav.costmap import GridSpec  # noqa: E402
-from sevnav.executors.ray_backend import RayExecutor  # noqa: E402
-from sevnav.executors.reaper import descendants  # noqa: E402
-from sevnav.sim_env.benchmark import run_benchmark  # noqa: E402
-from sevnav.sim_env.episode import EpisodeOptions  # noqa: E402
-from sevnav.sim_env.replay_env import ReplayEnv  # noqa: E402
-from sevnav.sim_env.synthetic import SyntheticFrames  # noqa: E402
+from sevnav.costmap import GridSpec
+from sevnav.executors.ray_backend import RayExecutor, _on_this_machine
+from sevnav.executors.reaper import descendants
+from sevnav.sim_env.benchmark import run_benchmark
+from sevnav.sim_env.episode import EpisodeOptions
+from sevnav.sim_env.replay_env import ReplayEnv
+from sevnav.sim_env.synthetic import SyntheticFrames
 
 CHUNKS = [[1, 2], [3], [4, 5, 6], [7], [8, 9]]
 SQUARES = {i: [x * x for x in chunk] for i, chunk in enumerate(CHUNKS)}
@@ -27,11 +24,33 @@ SQUARES = {i: [x * x for x in chunk] for i, chunk in enumerate(CHUNKS)}
 
 @pytest.fixture(scope="module")
 def cluster():
+    ray = pytest.importorskip("ray", reason="the ray extra is not installed")
     ray.cloudpickle.register_pickle_by_value(chunk_helpers)  # the workers lack the tests folder
     executor = RayExecutor(2)
     yield executor
     executor.close()
     ray.cloudpickle.unregister_pickle_by_value(chunk_helpers)
+
+
+@pytest.mark.parametrize(("address", "here"), [
+    (None, True), ("127.0.0.1:6379", True), ("localhost:6379", True), ("[::1]:6379", True),
+    ("ray://127.0.0.1:10001", True), ("10.0.0.5:6379", False), ("head.example:6379", False),
+])  # fmt: skip
+def test_which_addresses_keep_the_loopback_address(address, here):
+    assert _on_this_machine(address) is here
+
+
+def test_auto_is_local_when_the_cluster_made_here_is_on_loopback(monkeypatch, tmp_path):
+    monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:6399")
+    assert _on_this_machine("auto")
+    monkeypatch.setenv("RAY_ADDRESS", "192.168.1.20:6379")
+    assert not _on_this_machine("auto")
+    monkeypatch.delenv("RAY_ADDRESS")
+    monkeypatch.setattr("tempfile.gettempdir", lambda: str(tmp_path))  # no ray_current_cluster
+    assert not _on_this_machine("auto")
+    (tmp_path / "ray").mkdir()
+    (tmp_path / "ray" / "ray_current_cluster").write_text("127.0.0.1:6399\n")
+    assert _on_this_machine("auto")
 
 
 def _values(results):
