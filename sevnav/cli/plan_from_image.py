@@ -157,14 +157,16 @@ def run(args: argparse.Namespace, *, checked: Callable[[], object] | None = None
         if video is not None:
             video.discard()
         raise
-    if video is not None and video.close() is not None:
-        print(f"{video.frames} panels -> {video.path}")
-    if len(rows) > 1:
-        from sevnav.cli.plan_outputs import write_summary
+    try:  # the summary first: a video that cannot be finished (a full disk) loses nothing else
+        if len(rows) > 1:
+            from sevnav.cli.plan_outputs import write_summary
 
-        folder = args.out if args.out is not None else sources[0].path.parent
-        write_summary(folder / "summary.csv", rows)
-        print(f"{len(rows)} frames, {len(rows) - unsolved} solved -> {folder / 'summary.csv'}")
+            folder = args.out if args.out is not None else sources[0].path.parent
+            write_summary(folder / "summary.csv", rows)
+            print(f"{len(rows)} frames, {len(rows) - unsolved} solved -> {folder / 'summary.csv'}")
+    finally:
+        if video is not None and video.close() is not None:
+            print(f"{video.frames} panels -> {video.path}")
     return EXIT_OK if unsolved == 0 else EXIT_NO_PATH
 
 

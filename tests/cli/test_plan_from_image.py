@@ -494,6 +494,7 @@ def test_a_full_disk_under_the_panel_video_exits_2_naming_it_and_keeps_every_fra
         "disk full?): No space left on device"
     ]
     assert len(list(out.glob("drive_*_plan.png"))) == 4 == len(list(out.glob("*_plan.json")))
+    assert [r["index"] for r in _summary_csv(out)] == ["0", "1", "2", "3"]  # written before
     assert not panels.exists() and not list(tmp_path.glob(".panels.*"))
 
 
