@@ -6,12 +6,16 @@ process join it) except the one that kills a command's process, which starts its
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -264,3 +268,69 @@ def test_a_killed_driver_leaves_no_ray_process_and_a_rerun_resumes(folder, tmp_p
     rows = read_rows(csv_path)
     assert sorted(r["episode"] for r in rows) == list(range(n))  # each once
     assert [_nan_safe(r) for r in rows[: len(before)]] == [_nan_safe(r) for r in before]  # kept
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for_listener(port, head, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert head.poll() is None, "ray start exited"
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return
+        except OSError:
+            time.sleep(0.3)
+    raise AssertionError(f"no Ray head on 127.0.0.1:{port} after {timeout} s")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_command_joins_the_cluster_ray_start_made_and_leaves_it_running(folder, tmp_path):
+    """README's scale-out commands: ``ray start --head``, then ``--address auto`` joins it."""
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    marker = f"SEVNAV_TEST_RUN={uuid.uuid4().hex}"
+    port = _free_port()
+    temp_dir = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths have a length limit
+    env = {
+        **os.environ, marker.split("=")[0]: marker.split("=")[1], "RAY_USAGE_STATS_ENABLED": "0",
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_NODE_IP_ADDRESS": "127.0.0.1",
+    }  # fmt: skip
+    head = subprocess.Popen(
+        [str(Path(sys.executable).with_name("ray")), "start", "--head", "--block",
+         "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", "2",
+         "--include-dashboard", "false", "--disable-usage-stats", "--temp-dir", temp_dir],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+    )  # fmt: skip
+    code = "import sys; from sevnav.cli.main import main; sys.exit(main(sys.argv[1:]))"
+    try:
+        _wait_for_listener(port, head)
+        assert main(_benchmark(folder, tmp_path / "local")) == 0
+        argv = _benchmark(folder, tmp_path / "ray", "--executor", "ray", "--address", "auto")
+        joined = subprocess.Popen(
+            [sys.executable, "-c", code, *argv], env={**env, "RAY_ADDRESS": f"127.0.0.1:{port}"},
+            stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        _, err = joined.communicate(timeout=300)
+        assert joined.returncode == 0, err[-2000:]
+        # the head's session logged the command as one of its drivers (it started no cluster)
+        logs = Path(temp_dir, "session_latest", "logs")
+        assert list(logs.glob(f"python-core-driver-*_{joined.pid}.log")), sorted(logs.iterdir())
+        local, remote = (read_rows(tmp_path / n / "episodes.csv") for n in ("local", "ray"))
+        assert len(local) == 6 and _same_rows(local, remote)
+        time.sleep(1.0)
+        assert head.poll() is None  # a cluster the command joined is not the command's to stop
+        socket.create_connection(("127.0.0.1", port), timeout=5).close()
+    finally:
+        head.send_signal(signal.SIGTERM)
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            head.kill()
+        for pid in _processes_with(marker):  # whatever the head left behind
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        shutil.rmtree(temp_dir, ignore_errors=True)
