@@ -172,9 +172,12 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
     """Hold an exclusive lock on ``folder`` (created) while the block runs.
 
     The lock is ``fcntl.flock`` on ``folder/.sevnav.lock``, which holds the owner's process id
-    and ``what`` (so a second run of another command names the first correctly);
-    the operating system releases it when the owner exits, even by ``kill -9``, so a stale lock
-    file never blocks a later run. Not available on Windows (the block runs unlocked there).
+    and ``what`` (so a second run of another command names the first correctly). The owner
+    removes the file when the block ends, so a finished run leaves nothing behind; a process
+    that opened the file just before it went checks, once it holds the lock, that the file is
+    still the one at the path, and otherwise takes the new one. The operating system releases
+    the lock when the owner exits, even by ``kill -9``, so the file a killed run leaves never
+    blocks a later run. Not available on Windows (the block runs unlocked there).
 
     Args:
         folder: The output folder.
@@ -194,30 +197,56 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
         yield path
         return
     lock = path / LOCK_NAME
+    fd = _locked_file(lock, what, fcntl)
     try:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    except OSError as exc:
-        if lock.is_symlink():
-            raise OSError(
-                exc.errno, "is a symbolic link; sevnav never writes through a link", str(lock)
-            ) from None
-        raise
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            pid, _, holder = os.pread(fd, 200, 0).decode(ENCODING, "replace").partition("\n")
-            raise FolderInUseError(
-                errno.EBUSY,
-                f"in use by another {holder.strip() or what} (process {pid.strip() or 'unknown'}); "
-                "wait for it or use another folder",
-                str(path),
-            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n{what}\n".encode(ENCODING), 0)
         yield path
     finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock)  # still holding the lock: no other process owns this file
         os.close(fd)  # releases the lock
+
+
+def _locked_file(lock: Path, what: str, fcntl: Any, attempts: int = 20) -> int:
+    """Open ``lock`` (created) and lock it; the descriptor of the file now at that path.
+
+    Raises:
+        FolderInUseError: Another process holds the lock.
+        OSError: The file cannot be opened (a symbolic link is refused), or it kept being
+            replaced under us ``attempts`` times.
+    """
+    for _ in range(attempts):
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            if lock.is_symlink():
+                raise OSError(
+                    exc.errno, "is a symbolic link; sevnav never writes through a link", str(lock)
+                ) from None
+            raise
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid, _, holder = os.pread(fd, 200, 0).decode(ENCODING, "replace").partition("\n")
+            os.close(fd)
+            raise FolderInUseError(
+                errno.EBUSY,
+                f"in use by another {holder.strip() or what} (process {pid.strip() or 'unknown'}); "
+                "wait for it or use another folder",
+                str(lock.parent),
+            ) from None
+        except BaseException:
+            os.close(fd)
+            raise
+        try:
+            current = os.stat(lock, follow_symlinks=False).st_ino
+        except FileNotFoundError:
+            current = None
+        if current == os.fstat(fd).st_ino:
+            return fd
+        os.close(fd)  # its owner removed it after we opened it: take the new one
+    raise OSError(errno.EAGAIN, "kept being replaced while sevnav tried to lock it", str(lock))
 
 
 PARTIAL = ".partial"

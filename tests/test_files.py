@@ -171,6 +171,35 @@ def test_json_safe_turns_non_finite_into_null_recursively():
 # -- links, new outputs and the temporary siblings of killed runs -------------------------------
 
 
+def test_a_released_lock_leaves_no_file_behind(tmp_path):
+    with lock_folder(tmp_path, what="sevnav benchmark run"):
+        pid, what = (tmp_path / files.LOCK_NAME).read_text(encoding="utf-8").splitlines()
+        assert (int(pid), what) == (os.getpid(), "sevnav benchmark run")
+    assert list(tmp_path.iterdir()) == []
+    with lock_folder(tmp_path):  # and it is taken again as before
+        assert (tmp_path / files.LOCK_NAME).is_file()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_lock_file_removed_before_it_was_locked_is_not_trusted(tmp_path, monkeypatch):
+    """Its owner removed the file between this process's open and flock: take the new one."""
+    import fcntl
+
+    lock, real_flock, calls = tmp_path / files.LOCK_NAME, fcntl.flock, []
+
+    def flock_after_the_owner_left(fd, operation):
+        calls.append(os.fstat(fd).st_ino)
+        if len(calls) == 1:
+            os.unlink(lock)  # the previous owner's release, just before this flock
+        return real_flock(fd, operation)
+
+    monkeypatch.setattr(fcntl, "flock", flock_after_the_owner_left)
+    with lock_folder(tmp_path):
+        assert len(calls) == 2  # the first (removed) file was given up
+        assert lock.stat().st_ino == calls[1]  # the held file is the one at the path
+        assert int(lock.read_text(encoding="utf-8").split()[0]) == os.getpid()
+
+
 def test_the_lock_never_writes_through_a_planted_link(tmp_path):
     victim = tmp_path / "victim.txt"
     victim.write_text("precious\n", encoding="utf-8")

@@ -213,7 +213,7 @@ def test_a_full_disk_exits_2_and_leaves_no_temporary_or_empty_file(
     assert _plan(frame, model_file, out) == 2
     err = _errors(capsys)
     assert len(err) == 1 and err[0].endswith("frame01_plan.png: No space left on device")
-    assert sorted(p.name for p in out.iterdir()) == [".sevnav.lock"]  # only --out's lock
+    assert sorted(p.name for p in out.iterdir()) == []  # nothing, not even --out's lock
 
 
 def test_a_full_disk_during_the_write_names_the_output(
@@ -239,7 +239,7 @@ def test_a_full_disk_during_the_write_names_the_output(
     assert _plan(frame, model_file, out) == 2
     err = _errors(capsys)
     assert err == [f"plan-from-image: error: {out / 'frame01_plan.png'}: No space left on device"]
-    assert sorted(p.name for p in out.iterdir()) == [".sevnav.lock"]  # only --out's lock
+    assert sorted(p.name for p in out.iterdir()) == []  # nothing, not even --out's lock
 
 
 def test_an_internal_error_exits_3_and_shows_the_traceback_with_v(

@@ -575,7 +575,7 @@ def test_a_damaged_frame_in_a_sequence_is_skipped_counted_and_reported(
     assert (out / "frame01_plan.png").is_file() and (out / "frame01_plan.json").is_file()
     assert not (out / "summary.csv").exists()
     assert not list(out.glob("zz_corrupt*"))
-    assert [p.name for p in out.glob(".*")] == [".sevnav.lock"]  # no temporary file, the lock
+    assert [p.name for p in out.glob(".*")] == []  # no temporary file, no lock left
     other = tmp_path / "zz_other.jpg"
     other.write_bytes(b"\xff\xd8\xff\xe0 cut")
     capsys.readouterr()
@@ -783,8 +783,9 @@ def test_a_second_run_on_one_out_exits_2_naming_the_first(frame, models, tmp_pat
     argv = [str(frame), "--weights", str(models["preferable"]), "--planner", "grid"]
     with lock_folder(out, what="plan-from-image run"):  # another run writes there
         assert main([*argv, "--out", str(out)]) == 2
+        assert [p.name for p in out.iterdir()] == [".sevnav.lock"]  # the other run's
     _one_line_error(capsys, f"{out}: in use by another plan-from-image run", str(os.getpid()))
-    assert [p.name for p in out.iterdir()] == [".sevnav.lock"]
+    assert list(out.iterdir()) == []  # its owner took the lock file away
     assert main([*argv, "--out", str(out)]) == 0
 
 
