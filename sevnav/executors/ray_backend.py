@@ -59,6 +59,9 @@ def import_ray(local: bool = True) -> Any:
         InputError: Ray is not installed; the message names the pip command.
     """
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    # Every result the executor keeps it fetches, and the first failure it raises; the tasks it
+    # abandons then (cancelled, or failing the same way) would each log a traceback of their own.
+    os.environ.setdefault("RAY_IGNORE_UNHANDLED_ERRORS", "1")
     if local:
         for key, value in LOCAL_ENVIRONMENT.items():
             os.environ.setdefault(key, value)

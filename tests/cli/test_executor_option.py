@@ -288,10 +288,13 @@ def _wait_for_listener(port, head, timeout=120.0):
     raise AssertionError(f"no Ray head on 127.0.0.1:{port} after {timeout} s")
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_a_command_joins_the_cluster_ray_start_made_and_leaves_it_running(folder, tmp_path):
-    """README's scale-out commands: ``ray start --head``, then ``--address auto`` joins it."""
-    pytest.importorskip("ray", reason="the ray extra is not installed")
+@contextlib.contextmanager
+def _ray_head(**extra_env):
+    """A cluster as ``ray start --head`` makes it, on 127.0.0.1 with 2 CPUs.
+
+    Yields ``(head process, address, its session's log folder, the environment to join it
+    with)``; afterwards the head and every process it started are gone.
+    """
     marker = f"SEVNAV_TEST_RUN={uuid.uuid4().hex}"
     port = _free_port()
     temp_dir = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths have a length limit
@@ -303,27 +306,13 @@ def test_a_command_joins_the_cluster_ray_start_made_and_leaves_it_running(folder
         [str(Path(sys.executable).with_name("ray")), "start", "--head", "--block",
          "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", "2",
          "--include-dashboard", "false", "--disable-usage-stats", "--temp-dir", temp_dir],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+        env={**env, **extra_env}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True,
     )  # fmt: skip
-    code = "import sys; from sevnav.cli.main import main; sys.exit(main(sys.argv[1:]))"
     try:
         _wait_for_listener(port, head)
-        assert main(_benchmark(folder, tmp_path / "local")) == 0
-        argv = _benchmark(folder, tmp_path / "ray", "--executor", "ray", "--address", "auto")
-        joined = subprocess.Popen(
-            [sys.executable, "-c", code, *argv], env={**env, "RAY_ADDRESS": f"127.0.0.1:{port}"},
-            stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
-        _, err = joined.communicate(timeout=300)
-        assert joined.returncode == 0, err[-2000:]
-        # the head's session logged the command as one of its drivers (it started no cluster)
         logs = Path(temp_dir, "session_latest", "logs")
-        assert list(logs.glob(f"python-core-driver-*_{joined.pid}.log")), sorted(logs.iterdir())
-        local, remote = (read_rows(tmp_path / n / "episodes.csv") for n in ("local", "ray"))
-        assert len(local) == 6 and _same_rows(local, remote)
-        time.sleep(1.0)
-        assert head.poll() is None  # a cluster the command joined is not the command's to stop
-        socket.create_connection(("127.0.0.1", port), timeout=5).close()
+        yield head, f"127.0.0.1:{port}", logs, {**env, "RAY_ADDRESS": f"127.0.0.1:{port}"}
     finally:
         head.send_signal(signal.SIGTERM)
         try:
@@ -334,3 +323,52 @@ def test_a_command_joins_the_cluster_ray_start_made_and_leaves_it_running(folder
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
         shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def _run_command(argv, env, cwd):
+    """Run ``sevnav ARGV`` in a process of its own, in ``cwd``; ``(process, its stderr)``.
+
+    Not in the repository: Ray puts the driver's folder on its workers' path.
+    """
+    code = "import sys; from sevnav.cli.main import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.Popen([sys.executable, "-c", code, *argv], env=env, cwd=cwd,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    _, err = proc.communicate(timeout=300)
+    return proc, err
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_command_joins_the_cluster_ray_start_made_and_leaves_it_running(folder, tmp_path):
+    """README's scale-out commands: ``ray start --head``, then ``--address auto`` joins it."""
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    with _ray_head() as (head, address, logs, env):
+        assert main(_benchmark(folder, tmp_path / "local")) == 0
+        argv = _benchmark(folder, tmp_path / "ray", "--executor", "ray", "--address", "auto")
+        joined, err = _run_command(argv, env, tmp_path)
+        assert joined.returncode == 0, err[-2000:]
+        # the head's session logged the command as one of its drivers (it started no cluster)
+        assert list(logs.glob(f"python-core-driver-*_{joined.pid}.log")), sorted(logs.iterdir())
+        local, remote = (read_rows(tmp_path / n / "episodes.csv") for n in ("local", "ray"))
+        assert len(local) == 6 and _same_rows(local, remote)
+        time.sleep(1.0)
+        assert head.poll() is None  # a cluster the command joined is not the command's to stop
+        socket.create_connection(tuple(address.split(":")), timeout=5).close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_cluster_whose_workers_lack_sevnav_exits_2_saying_so(folder, tmp_path):
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    hidden = tmp_path / "no_sevnav" / "sevnav"  # shadows sevnav in the cluster's processes only
+    hidden.mkdir(parents=True)
+    (hidden / "__init__.py").write_text(
+        "raise ModuleNotFoundError(\"No module named 'sevnav'\", name='sevnav')\n"
+    )
+    with _ray_head(PYTHONPATH=str(hidden.parent)) as (_, address, _, env):
+        out = tmp_path / "out"
+        argv = _benchmark(folder, out, "--executor", "ray", "--address", address)
+        proc, err = _run_command(argv, env, tmp_path)
+        assert proc.returncode == 2, err[-2000:]
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "a Ray worker cannot import sevnav" in lines[0], lines
+        assert "every node" in lines[0]
+        assert read_rows(out / "episodes.csv") == []  # the header, no half rows
