@@ -191,13 +191,11 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
     """
     path = Path(folder)
     path.mkdir(parents=True, exist_ok=True)
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - Windows
+    if os.name == "nt":  # pragma: no cover - Windows has no fcntl
         yield path
         return
     lock = path / LOCK_NAME
-    fd = _locked_file(lock, what, fcntl)
+    fd = _locked_file(lock, what)
     try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n{what}\n".encode(ENCODING), 0)
@@ -208,14 +206,18 @@ def lock_folder(folder: str | os.PathLike[str], *, what: str = "sevnav run") -> 
         os.close(fd)  # releases the lock
 
 
-def _locked_file(lock: Path, what: str, fcntl: Any, attempts: int = 20) -> int:
+def _locked_file(lock: Path, what: str, attempts: int = 20) -> int:
     """Open ``lock`` (created) and lock it; the descriptor of the file now at that path.
+
+    Only where ``fcntl`` exists (not on Windows).
 
     Raises:
         FolderInUseError: Another process holds the lock.
         OSError: The file cannot be opened (a symbolic link is refused), or it kept being
             replaced under us ``attempts`` times.
     """
+    import fcntl
+
     for _ in range(attempts):
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
