@@ -1,12 +1,16 @@
 """``--executor ray`` against ``local`` on this machine, and a scaling model for a cluster.
 
-Two parts:
+Three parts:
 
 * **wall**: ``sevnav benchmark --perception model --planners grid`` on ``--episodes`` frames
   of a labelled split (default CamVid val from ``$SEVNAV_DATA``), ``--workers`` processes,
   once with ``--executor local`` and once with ``--executor ray`` (a local cluster started and
   shut down by the command: start-up included), each in a fresh process, interleaved over
   ``--repeats`` rounds; medians and their ratio.
+* **chunks**: ``sevnav evaluate`` and ``sevnav predict`` (the bundled model) on the whole
+  split with ``--workers`` local processes, per ``--chunk-sizes`` (frames per task), each a
+  fresh process, interleaved over ``--repeats`` rounds; medians against the default chunk
+  (16): what a chunk costs the driver and the workers, and the tail a large chunk leaves.
 * **parts**: what a cluster run is made of, measured here: an episode's compute (the model,
   the grid planner, the scoring) in one worker process on one thread; a frame's read; the
   driver's cost per row (CSV formatting) and per chunk (flush + fsync); Ray's start-up, its
@@ -17,7 +21,8 @@ Two parts:
   last chunks and the shared file system's reads stop the time falling as ``1/N``.
 
 Usage: ``python benchmarks/bench_executors.py [--root DATA/camvid] [--split val]
-[--episodes 60] [--workers 2] [--repeats 2] [--chunk-size 2] [--cores 16] [--skip wall]``;
+[--episodes 60] [--workers 2] [--repeats 2] [--chunk-size 2] [--chunk-sizes 1,4,16,64]
+[--cores 16] [--skip wall,chunks]``;
 prints plain-text tables (docs/benchmarks.md quotes them).
 """
 
@@ -88,6 +93,41 @@ def wall(args: argparse.Namespace) -> None:
         runs = " ".join(f"{t:.1f}" for t in times[name])
         print(f"{name:<10}{statistics.median(times[name]):>12.1f}{runs:>30}")
     print(f"ray / local: {ray / local:.2f}")
+
+
+def chunks(args: argparse.Namespace) -> None:
+    """Interleaved ``evaluate`` / ``predict`` runs per chunk size on local processes."""
+    sizes = [int(k) for k in args.chunk_sizes.split(",")]
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+    }
+    times: dict[tuple[str, int], list[float]] = {(c, k): [] for c in ("evaluate", "predict")
+                                                 for k in sizes}  # fmt: skip
+    print(f"load before: {_load()}")
+    for _ in range(args.repeats):
+        for command, k in times:
+            out = Path(tempfile.mkdtemp(prefix="bench_chunks_"))
+            argv = [
+                command, "--dataset", "camvid", "--root", str(args.root), "--split", args.split,
+                "--workers", str(args.workers), "--chunk-size", str(k), "--no-progress",
+            ]  # fmt: skip
+            argv += ["--out", str(out / "pred")] if command == "predict" else []
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", CODE, *argv], env=env, check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+            times[command, k].append(time.perf_counter() - t0)
+            shutil.rmtree(out)
+    print(f"load after:  {_load()}")
+    frames = sum(1 for p in (args.root / args.split).iterdir() if p.is_file())
+    print(f"\nchunk sizes, {args.split} split ({frames} files), bundled model, "
+          f"{args.workers} local workers, {args.repeats} rounds, whole process")  # fmt: skip
+    print(f"{'command':<10}{'chunk':>6}{'median [s]':>12}{'vs 16':>8}{'runs [s]':>24}")
+    for (command, k), runs in times.items():
+        ref = statistics.median(times[command, 16]) if (command, 16) in times else math.nan
+        med = statistics.median(runs)
+        line = " ".join(f"{t:.1f}" for t in runs)
+        print(f"{command:<10}{k:>6}{med:>12.1f}{med / ref:>8.2f}{line:>24}")
 
 
 def _median_time(fn, n: int) -> float:
@@ -222,8 +262,11 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--chunk-size", type=int, default=2)
+    parser.add_argument("--chunk-sizes", default="1,4,16,64", help="frames per task, for chunks")
     parser.add_argument("--cores", type=int, default=16, help="workers a node in the model")
-    parser.add_argument("--skip", default="", help="comma-separated parts to skip: wall,parts")
+    parser.add_argument(
+        "--skip", default="", help="comma-separated parts to skip: wall,chunks,parts"
+    )
     args = parser.parse_args()
     skip = set(args.skip.split(","))
     if not (args.root / args.split).is_dir():
@@ -231,6 +274,8 @@ def main() -> int:
         return 2
     if "wall" not in skip:
         wall(args)
+    if "chunks" not in skip:
+        chunks(args)
     if "parts" not in skip:
         model(parts(args), args.cores)
     return 0
