@@ -12,11 +12,10 @@ writes with the same content (:class:`sevnav.ros2.node.LiveNode`): ``/sevnav/cos
 ``/sevnav/fused_costmap`` (with odometry), ``/sevnav/plan`` (with ``--plan``; the goal from
 ``--goal-topic``, else the default goal rule), ``/sevnav/overlay`` (while subscribed) and the
 latched ``/sevnav/info`` (settings and frame counters); with ``--plan`` the costmap goes out
-before the planner runs. The image subscription is reliable when every image publisher offers
-reliable (a large frame over best effort mostly fails to arrive), else best effort
-(``--image-qos``); a frame that waits is replaced by the next. Every option is also a ROS parameter
-of the same name with ``_`` for ``-`` (``--pitch`` and ``--height`` are ``pitch_deg`` and
-``height_m``); ``--ros-args -p`` and ``--params-file`` override the command line.
+before the planner runs. Images as ``--image-qos`` says; a waiting frame is replaced by the
+next. Every option is also a ROS parameter of the same name with ``_`` for ``-`` (``--pitch``
+and ``--height`` are ``pitch_deg`` and ``height_m``); ``--ros-args -p`` and ``--params-file``
+override the command line (read-only once the node runs).
 
 The intrinsics come from the CameraInfo beside the image topic (else ``--camera``), the mounting
 from ``--camera`` (a sevnav camera file) or ``--height``/``--pitch``; no TF (no tf2_msgs wheel).
@@ -42,6 +41,7 @@ from sevnav.cli.cost_model_option import add_cost_model_arguments, cost_model_fr
 from sevnav.cli.errors import EXIT_OK
 from sevnav.cli.planner_options import check_planner_options, planner_options_from_args
 from sevnav.cli.sampling import add_sampling_arguments, sampling_from_args
+from sevnav.costmap.camera import check_mounting
 from sevnav.errors import InputError
 from sevnav.planning import PlannerOptions
 from sevnav.stream import FusedWindow
@@ -120,9 +120,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(_parsers={"run": run_p})
 
 
-def _parameters(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[dict, dict]:
-    """``(defaults, kinds)`` of the ROS parameters: one per option of ``run``."""
-    defaults, kinds = {}, {}
+def _parameters(
+    parser: argparse.ArgumentParser, args: argparse.Namespace
+) -> tuple[dict, dict, dict]:
+    """``(defaults, kinds, descriptions)`` of the ROS parameters: one per option of ``run``."""
+    defaults, kinds, descriptions = {}, {}, {}
     for action in parser._actions:  # noqa: SLF001 - argparse offers no public listing
         if action.dest in _NOT_PARAMETERS:
             continue
@@ -135,11 +137,11 @@ def _parameters(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tu
         else:
             kind = str
         defaults[name] = str(value) if isinstance(value, Path) else value
-        kinds[name] = kind
-    return defaults, kinds
+        kinds[name], descriptions[name] = kind, action.help or ""
+    return defaults, kinds, descriptions
 
 
-def _apply(args: argparse.Namespace, values: dict[str, Any], kinds: dict[str, type]) -> None:
+def _apply(args: argparse.Namespace, values: dict[str, Any]) -> None:
     """Write the parameters' values back into ``args`` (paths as paths, '' as unset)."""
     by_name = {PARAMETER_NAMES.get(k, k): k for k in vars(args)}
     for name, value in values.items():
@@ -150,6 +152,8 @@ def _apply(args: argparse.Namespace, values: dict[str, Any], kinds: dict[str, ty
 
 
 def _check(args: argparse.Namespace) -> None:
+    from sevnav.ros2.context import check_topic_name
+
     check_planner_options(args)
     sampling_from_args(args)
     cost_model_from_args(args)
@@ -157,6 +161,11 @@ def _check(args: argparse.Namespace) -> None:
         raise FileNotFoundError(f"camera file not found: {args.camera}")
     if not args.image_topic or not args.image_topic.startswith("/"):
         raise InputError(f"--image-topic must be an absolute topic name, got {args.image_topic!r}")
+    for option in ("image_topic", "camera_info_topic", "odom_topic", "goal_topic"):  # rclpy's rules
+        check_topic_name("--" + option.replace("_", "-"), getattr(args, option))
+    for name, option in (("height", "height"), ("pitch_deg", "pitch")):
+        if getattr(args, option) is not None:
+            check_mounting(name, getattr(args, option), f"--{option}")
     if args.image_qos not in ("auto", "sensor_data", "reliable"):
         raise InputError(f"image_qos must be auto, sensor_data or reliable, got {args.image_qos!r}")
     if not (math.isfinite(args.robot_radius) and args.robot_radius >= 0):
@@ -202,9 +211,9 @@ def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
     from sevnav.stream import FrameStream
 
     parser = args._parsers["run"]
-    defaults, kinds = _parameters(parser, args)
-    values = ros_context.declare_parameters(node, defaults, kinds)
-    _apply(args, values, kinds)
+    defaults, kinds, descriptions = _parameters(parser, args)
+    values = ros_context.declare_parameters(node, defaults, kinds, descriptions)
+    _apply(args, values)
     _check(args)
     config = _config(args)
     configure_runtime(threads=args.threads)
@@ -239,11 +248,8 @@ def _run_node(args: argparse.Namespace, context: Any, node: Any) -> int:
         return frame_overlay(image, levels, camera, costmap, waypoints=record.waypoints)
 
     live = LiveNode(node, stream, config, None if args.no_overlay else overlay)
-    _log.info(
-        "sevnav node up: %s (CameraInfo %s) -> /sevnav/*",
-        config.image_topic,
-        config.camera_info_topic,
-    )
+    up = f"{config.image_topic} (CameraInfo {config.camera_info_topic})"
+    _log.info("sevnav node up: %s -> /sevnav/*", up)
     try:
         ros_context.spin(node, context)
     finally:
@@ -277,9 +283,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.input.exists():
             raise FileNotFoundError(f"bag not found: {args.input}")
 
-    ros_args = args.ros_args or []
-    if ros_args:
-        ros_args = ["--ros-args", *ros_args]
+    ros_args = ["--ros-args", *args.ros_args] if args.ros_args else []
     name = "sevnav" if args.ros2_command == "run" else "sevnav_player"
     context, node = ros_context.start(ros_args, name)
     ros_context.stop_on_signals(context)

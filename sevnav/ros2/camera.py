@@ -68,9 +68,9 @@ class LiveCamera:
         intrinsics = self.known()
         if not self._estimating() or intrinsics is None or self.tracker is None:
             return
-        if intrinsics.image_size != tuple(image.shape[:2]):
-            return  # camera() says why
-        level = intrinsics.camera(mounting_transform(self.height, 0.0), intrinsics.image_size)
+        size = (int(image.shape[0]), int(image.shape[1]))
+        # the calibration scaled to the decoded frame (ValueError: another aspect ratio)
+        level = intrinsics.camera(mounting_transform(self.height, 0.0), size)
         prediction = self.stream.segmenter.predict(image)
         self.tracker.observe(prediction.levels, level, prediction.probs)
 
@@ -113,9 +113,15 @@ class LiveCamera:
                 camera_frame,
                 camera=c.camera if c.camera_has_mounting else None,
                 camera_source=c.camera_source,
-                height=self.height if self.tracker is not None else c.height,
+                height=self.height,  # --height, else the assumed one (it scales the grid only)
                 pitch=pitch,
             )
+            if self.tracker is None and not c.camera_has_mounting and c.height is None:
+                source = f"height {self.height:g} m (assumed), --pitch {pitch:g}"
+                self.mounting = Mounting(
+                    self.mounting.base_from_optical, source, self.mounting.edges
+                )
+                _log.info("mounting: %s", source)
             if self.tracker is not None:
                 record = self.tracker.record()
                 source = f"height {self.height:g} m, {record['source']} ({pitch:.2f} deg)"
@@ -127,19 +133,35 @@ class LiveCamera:
     def camera(self, image_size: tuple[int, int]) -> tuple[CameraModel, GroundProjector] | None:
         """``(camera, projector)`` for frames of ``image_size``, or None while waiting.
 
+        The calibration is scaled to the frame's size when the frame was resized uniformly
+        (a frame over the 2,048 px frame side is shrunk when it is decoded). Only the newest
+        calibration's projectors are kept.
+
         Raises:
-            ValueError: The frame's size is not the calibration's.
+            ValueError: The frame's aspect ratio is not the calibration's (also while waiting
+                for the mounting, so the reason is said at once).
         """
         intrinsics = self.known()
-        if intrinsics is None or self.mounting is None:
+        if intrinsics is None:
             return None
-        if intrinsics.image_size != image_size:
-            h, w = image_size
-            ih, iw = intrinsics.image_size
-            raise ValueError(f"image of {w}x{h} px, but the camera's calibration is {iw}x{ih}")
-        key = (intrinsics, image_size)
+        size = (int(image_size[0]), int(image_size[1]))
+        key = (intrinsics, size)
         if key not in self._projectors:
-            camera = intrinsics.camera(self.mounting.base_from_optical, image_size)
+            mounting = self.mounting
+            base_from_optical = (  # without a mounting yet: a level one, to check the size
+                mounting.base_from_optical if mounting else mounting_transform(self.height, 0.0)
+            )
+            try:
+                camera = intrinsics.camera(base_from_optical, size)
+            except ValueError as exc:
+                ih, iw = intrinsics.image_size
+                raise ValueError(
+                    f"image of {size[1]}x{size[0]} px does not fit the camera's calibration "
+                    f"({iw}x{ih}): {exc}"
+                ) from None
+            if self.mounting is None:
+                return None
+            self._projectors = {k: v for k, v in self._projectors.items() if k[0] == intrinsics}
             self._projectors[key] = (camera, self.stream.projector(camera))
         return self._projectors[key]
 
@@ -151,9 +173,10 @@ class LiveCamera:
         intrinsics = self.known()
         if intrinsics is None or intrinsics in self._warm:
             return
-        self._warm.add(intrinsics)
+        self._warm = {intrinsics}
         try:
-            self.mount(self._info_frame)
+            if self._info_frame:  # else the first image's frame id names the mounting
+                self.mount(self._info_frame)
             self.camera(intrinsics.image_size)
             h, w = intrinsics.image_size
             self.stream.segmenter.predict(np.zeros((h, w, 3), np.uint8))

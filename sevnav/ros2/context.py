@@ -20,7 +20,14 @@ from typing import Any
 
 from sevnav.errors import InputError
 
-__all__ = ["declare_parameters", "spin", "start", "stop", "stop_on_signals"]
+__all__ = [
+    "check_topic_name",
+    "declare_parameters",
+    "spin",
+    "start",
+    "stop",
+    "stop_on_signals",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -75,11 +82,31 @@ def _check_ros_args(ros_args: list[str]) -> None:
                 raise FileNotFoundError(f"--params-file not found: {value}")
 
 
+def check_topic_name(option: str, name: str | None) -> None:
+    """Check a topic option's value by rclpy's rules ('' and None: not given).
+
+    Raises:
+        InputError: Not a valid topic name (the message names ``option`` and rclpy's reason).
+    """
+    if not name:
+        return
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.validate_topic_name import validate_topic_name
+
+    try:
+        validate_topic_name(name)
+    except InvalidTopicNameException as exc:
+        why = str(exc).splitlines()[0].split(":", 1)[-1].strip()
+        raise InputError(f"{option}: {name!r} is not a valid ROS topic name ({why})") from None
+
+
 def _coerce(name: str, value: Any, kind: type) -> Any:
     if value is None:
         return None
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
+    if kind is str and isinstance(value, int | float) and not isinstance(value, bool):
+        return str(value)  # unknown_cost:=2 (a YAML number) for a text option
     if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
         raise InputError(
             f"ROS parameter {name} must be {_KIND_NAMES.get(kind, kind.__name__)}, got {value!r}"
@@ -101,11 +128,13 @@ def declare_parameters(
         node: The rclpy node.
         defaults: Parameter name -> default value (None = unset).
         kinds: Parameter name -> ``bool``, ``int``, ``float`` or ``str`` (an integer is
-            accepted for a float: ``pitch_deg:=3``).
+            accepted for a float: ``pitch_deg:=3``, a number for a string).
         descriptions: Parameter name -> description (shown by ``ros2 param describe``).
 
     Returns:
-        Parameter name -> value (None where unset).
+        Parameter name -> value (None where unset). The parameters are read once, at
+        start-up: they are declared read-only, so ``ros2 param set`` is refused rather than
+        taken and ignored.
 
     Raises:
         InputError: An override of the wrong type, or of a parameter the node lacks.
@@ -121,7 +150,7 @@ def declare_parameters(
     out = {}
     for name, default in defaults.items():
         text = (descriptions or {}).get(name, "")
-        descriptor = ParameterDescriptor(description=text, dynamic_typing=True)
+        descriptor = ParameterDescriptor(description=text, dynamic_typing=True, read_only=True)
         parameter = node.declare_parameter(name, default, descriptor)
         out[name] = _coerce(name, parameter.value, kinds[name])
     return out

@@ -112,19 +112,36 @@ class OdometryBuffer:
         keep_ns: How far back poses are kept [ns].
         tolerance_ns: How far outside the kept span a stamp may lie and still take the
             nearest pose [ns]; beyond that there is no pose.
+        max_samples: The most poses kept, whatever their stamps (4,096: 5 s at 800 Hz), so
+            memory and each lookup stay bounded.
     """
 
-    def __init__(self, keep_ns: int = 5_000_000_000, tolerance_ns: int = 500_000_000) -> None:
+    def __init__(
+        self,
+        keep_ns: int = 5_000_000_000,
+        tolerance_ns: int = 500_000_000,
+        max_samples: int = 4096,
+    ) -> None:
         self.keep_ns, self.tolerance_ns = keep_ns, tolerance_ns
-        self._samples: deque[tuple[int, tuple[float, float, float]]] = deque()
+        self._samples: deque[tuple[int, tuple[float, float, float]]] = deque(maxlen=max_samples)
         self._lock = threading.Lock()
         self.frames: tuple[str, str] | None = None  # (odom frame, base frame) of the messages
 
     def add(self, stamp_ns: int, pose: tuple[float, float, float], frames: tuple[str, str]) -> None:
-        """Keep one pose; poses older than ``keep_ns`` before the newest are forgotten."""
+        """Keep one pose; poses older than ``keep_ns`` before the newest are forgotten.
+
+        A pose with the newest one's stamp replaces it.
+
+        Raises:
+            ValueError: A pose that is not finite (it is not kept).
+        """
+        if not all(math.isfinite(v) for v in pose):
+            raise ValueError(f"odometry pose (x, y, yaw) = {pose} is not finite")
         with self._lock:
             if self._samples and stamp_ns < self._samples[-1][0]:
                 self._samples.clear()  # time went back (a replay looped): start over
+            if self._samples and stamp_ns == self._samples[-1][0]:
+                self._samples.pop()
             self._samples.append((stamp_ns, pose))
             while self._samples[-1][0] - self._samples[0][0] > self.keep_ns:
                 self._samples.popleft()

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -118,6 +119,8 @@ class LiveNode:
         self.outputs = Outputs(node)
         self._started = False
         self._last_bad_log = 0.0
+        self._last_message_log: dict[str, float] = {}
+        self._goal_lock = threading.Lock()
         self._subscribe()
         self._publish_info()
         self._timer = node.create_timer(config.status_period, self._status)
@@ -136,12 +139,15 @@ class LiveNode:
         node.create_subscription(
             message_class("sensor_msgs/msg/CameraInfo"),
             c.camera_info_topic,
-            self.camera.on_camera_info,
+            self._guarded(self.camera.on_camera_info, c.camera_info_topic),
             sensor_qos(),
         )
         if c.odom_topic:
             node.create_subscription(
-                message_class("nav_msgs/msg/Odometry"), c.odom_topic, self._on_odometry, 50
+                message_class("nav_msgs/msg/Odometry"),
+                c.odom_topic,
+                self._guarded(self._on_odometry, c.odom_topic),
+                50,
             )
         if c.goal_topic:
             node.create_subscription(
@@ -200,6 +206,24 @@ class LiveNode:
         if self._slot.put((msg, time.perf_counter(), time.time_ns())):
             self.counters.dropped += 1
 
+    def _guarded(self, callback: Callable[[Any], None], topic: str) -> Callable[[Any], None]:
+        """``callback`` that logs (every 2 s at most) and skips a message it cannot take.
+
+        An exception out of a subscription callback would end the executor's spin, and the
+        node with it.
+        """
+
+        def guarded(msg: Any) -> None:
+            try:
+                callback(msg)
+            except (ValueError, ArithmeticError) as exc:
+                now = time.monotonic()
+                if now - self._last_message_log.get(topic, -math.inf) >= 2.0:
+                    _log.warning("message on %s skipped: %s", topic, exc)
+                    self._last_message_log[topic] = now
+
+        return guarded
+
     def _on_odometry(self, msg: Any) -> None:
         pose = msg.pose.pose
         matrix = matrix_from_transform(pose.position, pose.orientation)
@@ -210,7 +234,14 @@ class LiveNode:
         frame = frame_name(msg.header.frame_id) or self.stream.base_frame
         xy = (float(msg.pose.position.x), float(msg.pose.position.y))
         _log.info("goal (%.2f, %.2f) in %s", *xy, frame)
-        self._goal = (frame, xy)
+        with self._goal_lock:
+            self._goal = (frame, xy)
+
+    def _drop_goal(self, used: tuple[str, tuple[float, float]] | None) -> None:
+        """Forget the goal ``used``, unless a newer one came in meanwhile."""
+        with self._goal_lock:
+            if self._goal is used:
+                self._goal = None
 
     # -- the pipeline thread ------------------------------------------------------------------
 
@@ -222,12 +253,16 @@ class LiveNode:
                 continue
             try:
                 self._handle(*item)
-            except ValueError as exc:  # a bad frame: skipped, counted, logged
-                self.counters.bad += 1
-                self._log_bad(str(exc))
-            except Exception:  # publishing after shutdown, or a bug: logged, the node lives
-                if self._stop.is_set():
+            except Exception as exc:  # publishing after shutdown: the node is going
+                if self._stop.is_set() or not self.node.context.ok():
                     return
+                if not isinstance(exc, ValueError):  # a bug: logged, the node lives
+                    self.counters.bad += 1
+                    _log.exception("frame failed")
+                    continue
+                self.counters.bad += 1  # a bad frame: skipped, counted, logged
+                self._log_bad(str(exc))
+                continue
                 self.counters.bad += 1
                 _log.exception("frame failed")
 
@@ -237,16 +272,19 @@ class LiveNode:
             _log.warning("frame skipped: %s (%d skipped so far)", text, self.counters.bad)
             self._last_bad_log = now
 
-    def _goal_in_base(self, pose: tuple[float, float, float] | None) -> tuple[float, float] | None:
-        if self._goal is None:
+    def _goal_in_base(
+        self, goal: tuple[str, tuple[float, float]] | None, pose: tuple[float, float, float] | None
+    ) -> tuple[float, float] | None:
+        """``goal`` (its frame, ``(x, y)`` [m]) in the base frame, or None."""
+        if goal is None:
             return None
-        frame, (gx, gy) = self._goal
+        frame, (gx, gy) = goal
         if frame == self.stream.base_frame:
             return gx, gy
         if frame == self.stream.odom_frame:  # without a pose: the default rule, this frame
             return goal_in_base((gx, gy), pose)
         _log.warning("goal in frame %r cannot be placed: the default goal rule applies", frame)
-        self._goal = None
+        self._drop_goal(goal)
         return None
 
     def _handle(self, msg: Any, received: float, received_ns: int) -> None:
@@ -332,7 +370,8 @@ class LiveNode:
         # the pose at the frame's stamp, looked up after the model: odometry stamped with the
         # frame but delivered just after it (another topic) is in by then
         pose = self.odometry.at(stamp) if self.config.odom_topic else None
-        goal = self._goal_in_base(pose) if stream.plan is not None else None
+        given = self._goal
+        goal = self._goal_in_base(given, pose) if stream.plan is not None else None
         try:
             return stream.process(
                 image,
@@ -352,7 +391,7 @@ class LiveNode:
                 *goal,
                 exc,
             )
-            self._goal = None
+            self._drop_goal(given)
             return stream.process(
                 image, camera, projector, prediction=prediction, pose=pose, on_costmap=on_costmap
             )

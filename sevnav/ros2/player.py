@@ -94,9 +94,11 @@ def play(
             if not running():
                 return sent
             start_log = log_time if start_log is None else start_log
-            delay = start_wall + (log_time - start_log) / 1e9 / rate - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            due = start_wall + (log_time - start_log) / 1e9 / rate
+            while running() and (delay := due - time.monotonic()) > 0:
+                time.sleep(min(delay, 0.1))  # a long gap still ends at once on a signal
+            if not running():
+                return sent
             msg = to_message(classes[connection.topic], reader.deserialize(raw, connection.msgtype))
             if restamp:
                 sec, nanosec = node.get_clock().now().seconds_nanoseconds()

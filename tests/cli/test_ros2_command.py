@@ -37,7 +37,7 @@ def test_ros_args_are_kept_for_rclpy():
 def test_every_option_is_a_parameter_with_its_type():
     parser = _run_parser()
     args = parser.parse_args(["run", "--height", "1.5", "--plan", "--samples", "4"])
-    defaults, kinds = ros2_command._parameters(args._parsers["run"], args)
+    defaults, kinds, _ = ros2_command._parameters(args._parsers["run"], args)
     assert defaults["height_m"] == 1.5 and kinds["height_m"] is float
     assert defaults["pitch_deg"] is None and kinds["pitch_deg"] is float
     assert defaults["plan"] is True and kinds["plan"] is bool
@@ -52,9 +52,9 @@ def test_every_option_is_a_parameter_with_its_type():
 def test_parameter_values_go_back_into_the_options(tmp_path):
     parser = _run_parser()
     args = parser.parse_args(["run", "--height", "1.5"])
-    defaults, kinds = ros2_command._parameters(args._parsers["run"], args)
+    defaults, kinds, _ = ros2_command._parameters(args._parsers["run"], args)
     values = {**defaults, "pitch_deg": 3.0, "weights": str(tmp_path / "m.pt"), "camera": ""}
-    ros2_command._apply(args, values, kinds)
+    ros2_command._apply(args, values)
     assert args.pitch == 3.0 and args.weights == tmp_path / "m.pt" and args.camera is None
 
 

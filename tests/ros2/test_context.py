@@ -3,7 +3,7 @@
 import pytest
 
 from sevnav.errors import InputError
-from sevnav.ros2.context import _check_ros_args, _coerce
+from sevnav.ros2.context import _check_ros_args, _coerce, check_topic_name
 
 
 def test_parameter_values_are_checked_against_the_options_types():
@@ -11,6 +11,8 @@ def test_parameter_values_are_checked_against_the_options_types():
     assert _coerce("samples", 4, int) == 4
     assert _coerce("plan", True, bool) is True
     assert _coerce("camera", None, str) is None  # unset
+    assert _coerce("unknown_cost", 2, str) == "2"  # a YAML number for a text option
+    assert _coerce("unknown_cost", 2.5, str) == "2.5"
     with pytest.raises(InputError, match="time_limit must be a number, got 'abc'"):
         _coerce("time_limit", "abc", float)
     with pytest.raises(InputError, match="samples must be an integer"):
@@ -32,3 +34,14 @@ def test_ros_args_mistakes_are_named(tmp_path):
         _check_ros_args(["--ros-args", "-p"])
     with pytest.raises(FileNotFoundError, match="missing.yaml"):
         _check_ros_args(["--ros-args", "--params-file", str(tmp_path / "missing.yaml")])
+
+
+def test_topic_names_are_checked_by_rclpy_s_rules():
+    pytest.importorskip("rclpy", reason="the ros2 extra is not installed")
+    check_topic_name("--odom-topic", "/robot/odom")
+    check_topic_name("--odom-topic", "")  # not given
+    check_topic_name("--goal-topic", None)
+    with pytest.raises(InputError, match=r"--odom-topic: '/bad name' is not a valid ROS topic"):
+        check_topic_name("--odom-topic", "/bad name")
+    with pytest.raises(InputError, match="must not start with a number"):
+        check_topic_name("--goal-topic", "9goal")

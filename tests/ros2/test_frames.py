@@ -40,6 +40,19 @@ def test_odometry_interpolates_and_forgets():
     assert buf.frames == ("odom2", "base")
 
 
+def test_odometry_keeps_one_pose_a_stamp_a_bounded_number_and_no_nan():
+    buf = OdometryBuffer(keep_ns=10**12, tolerance_ns=0, max_samples=3)
+    buf.add(0, (0.0, 0.0, 0.0), ("odom", "base_link"))
+    buf.add(0, (2.0, 0.0, 0.0), ("odom", "base_link"))  # the same stamp: replaces
+    assert buf.at(0) == pytest.approx((2.0, 0.0, 0.0))
+    for t in range(1, 10):  # an unfilled header would stamp them all alike; here: bounded
+        buf.add(t, (float(t), 0.0, 0.0), ("odom", "base_link"))
+    assert buf.at(6) is None and buf.at(7) == pytest.approx((7.0, 0.0, 0.0))  # 3 kept
+    with pytest.raises(ValueError, match="not finite"):
+        buf.add(10, (float("nan"), 0.0, 0.0), ("odom", "base_link"))
+    assert buf.at(9) == pytest.approx((9.0, 0.0, 0.0))  # the bad pose was not kept
+
+
 def test_counters_as_dict():
     c = Counters(received=3, dropped=1)
     assert c.as_dict() == {

@@ -105,3 +105,28 @@ def test_no_horizon_evidence_publishes_with_the_default_pitch_after_the_first_fr
     np.testing.assert_allclose(
         chosen[-1][0].base_from_camera, mounting_transform(0.9, 5.0), atol=1e-12
     )
+
+
+def test_a_shrunk_frame_gets_the_scaled_calibration_another_aspect_ratio_an_error():
+    live, _ = _live(_renders([6.0]), pitch=6.0, height=1.2)
+    live.mount("camera_optical")
+    full, _ = live.camera(SIZE)
+    half, _ = live.camera((SIZE[0] // 2, SIZE[1] // 2))  # as decoding shrinks a 4K frame
+    assert half.image_size == (30, 60) and half.fx == pytest.approx(full.fx / 2)
+    with pytest.raises(ValueError, match="does not fit the camera's calibration"):
+        live.camera((SIZE[0], SIZE[1] // 2))
+
+
+def test_another_aspect_ratio_is_named_while_the_pitch_is_still_estimated():
+    live, _ = _live(_renders([6.0]))
+    assert live.camera(SIZE) is None  # waiting for the estimate: no mounting yet
+    with pytest.raises(ValueError, match="aspect ratios differ"):
+        live.camera((SIZE[0], SIZE[1] // 2))
+
+
+def test_a_pitch_without_a_height_mounts_at_the_assumed_height_and_says_so():
+    live, _ = _live(_renders([6.0]), pitch=4.0)
+    live.mount("camera_optical")
+    assert live.mounting is not None and "(assumed), --pitch 4" in live.mounting.source
+    camera, _ = live.camera(SIZE)
+    assert camera.base_from_camera[2, 3] == pytest.approx(1.2)  # the assumed height

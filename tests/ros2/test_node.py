@@ -295,6 +295,9 @@ def test_sigint_and_sigterm_exit_0_within_2_s(files, env):
         (["--ros-args", "--params-file", "missing.yaml"], "--params-file not found: missing.yaml"),
         (["--ros-args", "-p", "pitch_deg"], "needs NAME:=VALUE"),
         (["--ros-args", "-p", "robot_radius:=-1"], "--robot-radius must be >= 0 m"),
+        (["--ros-args", "-p", "odom_topic:=/a b"], "--odom-topic: '/a b' is not a valid ROS"),
+        (["--ros-args", "-p", "height_m:=0"], "--height: camera height must be > 0 m"),
+        (["--ros-args", "-p", "pitch_deg:=120"], "--pitch must be in"),
     ],
 )
 def test_bad_parameters_are_exit_2_with_one_line(files, env, args, message):
@@ -415,17 +418,20 @@ def test_waits_for_camera_info_then_skips_and_counts_bad_frames(files, env):
         bad = [
             _image(receiver, 2, encoding="32FC1"),  # no camera frame
             _image(receiver, 3, data=bytes(10)),  # corrupt: too short
-            _image(receiver, 4, size=(24, 40)),  # not the calibrated size
+            _image(receiver, 4, size=(24, 60)),  # not the calibration's aspect ratio
         ]
         for msg in bad:
             images.publish(msg)
             receiver.spin(0.5)
+        got = receiver.got["/sevnav/costmap"]
         images.publish(_image(receiver, 5))  # a good frame still goes through
-        receiver.spin(10, until=lambda: receiver.got["/sevnav/costmap"])
+        receiver.spin(10, until=lambda: got)
+        images.publish(_image(receiver, 6, size=(24, 40)))  # shrunk uniformly: calibration scaled
+        receiver.spin(10, until=lambda: got and got[-1].header.stamp.sec == 6)
         receiver.spin(1.5)
         frames = _info(receiver)["frames"]
-        assert (frames["bad"], frames["processed"], frames["waiting"]) == (3, 1, waiting)
-        assert receiver.got["/sevnav/costmap"][-1].header.stamp.sec == 5
+        assert (frames["bad"], frames["processed"], frames["waiting"]) == (3, 2, waiting)
+        assert [m.header.stamp.sec for m in got] == [5, 6]
     finally:
         receiver.close()
         node.send_signal(signal.SIGINT)
