@@ -28,7 +28,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sevnav.cli.backend_option import add_backend_argument, backend_from_args
-from sevnav.cli.executor_option import add_executor_arguments, executor_from_args
+from sevnav.cli.executor_option import (
+    absolute_paths,
+    add_executor_arguments,
+    executor_from_args,
+)
 from sevnav.cli.sampling import add_sampling_arguments, sampling_from_args
 from sevnav.errors import InputError
 from sevnav.files import lock_folder, write_atomic
@@ -176,6 +180,7 @@ def run(args: argparse.Namespace) -> int:
     from sevnav.sim_env.replay_env import ReplayEnv
 
     setup_logging()
+    absolute_paths(args)  # a Ray worker's folder is not this one
     unknown = [p for p in args.planners if p not in PLANNERS]
     if unknown or not args.planners:
         raise InputError(

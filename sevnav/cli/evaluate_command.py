@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``sevnav evaluate`` with parsed arguments; returns the exit code."""
     import functools
 
-    from sevnav.cli.executor_option import executor_from_args
+    from sevnav.cli.executor_option import absolute_paths, executor_from_args
     from sevnav.cli.split_chunks import evaluate_chunk, run_chunks, split_setup
     from sevnav.perception.evaluation import METRIC_KEYS
     from sevnav.perception.metrics import DriveabilityMetrics
@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
     from sevnav.sim_env.grid_metrics import ProjectedGridMetrics
 
     setup_logging()
+    absolute_paths(args)  # a Ray worker's folder is not this one
     segmenter, frames = open_split(args)
     class_names = tuple(getattr(frames, "class_names", ()))
     label = f"{args.dataset}:{args.split}"
@@ -154,6 +155,8 @@ def run(args: argparse.Namespace) -> int:
         frames = holdout_frames(frames, args.holdout, dataset=args.dataset, split=args.split)
         label += f"+holdout{args.holdout:g}"
     n = len(frames) if args.limit is None else min(args.limit, len(frames))
+    if n == 0:
+        raise InputError(f"{label}: no frames to evaluate")
     pixel = DriveabilityMetrics()
     grid = ProjectedGridMetrics(functools.partial(default_camera, args.dataset))
     with executor_from_args(args) as executor:

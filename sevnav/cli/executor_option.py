@@ -11,11 +11,12 @@ the same path. The driver alone writes every output file.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from sevnav.errors import InputError
 from sevnav.executors import EXECUTORS, Executor, open_executor
 
-__all__ = ["add_executor_arguments", "executor_from_args"]
+__all__ = ["absolute_paths", "add_executor_arguments", "executor_from_args"]
 
 
 def _positive(text: str) -> int:
@@ -66,6 +67,17 @@ def add_executor_arguments(
             default=1,
             help="worker processes, or CPUs of the local Ray cluster (default 1)",
         )
+
+
+def absolute_paths(args: argparse.Namespace) -> None:
+    """Make every path option absolute, as the command's folder resolves it.
+
+    A Ray worker does not run in the command's folder (a ``ray start`` node runs where it was
+    started), so a relative ``--root`` or ``--predictions`` would name another folder there.
+    """
+    for name, value in vars(args).items():
+        if isinstance(value, Path) and not value.is_absolute():
+            setattr(args, name, Path.cwd() / value)
 
 
 def executor_from_args(args: argparse.Namespace) -> Executor:

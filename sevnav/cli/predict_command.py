@@ -35,11 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``sevnav predict`` with parsed arguments; returns the exit code."""
-    from sevnav.cli.executor_option import executor_from_args
+    from sevnav.cli.executor_option import absolute_paths, executor_from_args
     from sevnav.cli.split_chunks import predict_chunk, run_chunks, split_setup
     from sevnav.sim_env.predictors import save_probabilities
 
     setup_logging()
+    absolute_paths(args)  # a Ray worker's folder is not this one
     segmenter, frames = open_split(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

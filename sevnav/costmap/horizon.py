@@ -18,7 +18,9 @@ Method (per frame):
        columns) times how much of it reaches within 1° of that top row (full at a quarter of
        the columns). A narrow spike (a road vanishing between trees, a hill's crest) or ground
        touching the top of the frame is little evidence.
-    4. The horizon row is that row minus a margin, as rows through ``fy``: ``margin_deg``
+    4. The horizon row is that row minus a margin, as rows through ``fy`` (``fy·tan(margin)``
+       rows: exact at the principal point; for a ground top θ above it the angle added is
+       about ``margin·cos²θ``, within 5 % up to 12°): ``margin_deg``
        (default 1.5°) plus ``confidence_margin_deg · max(0, 0.8 − confidence)`` (default
        15°, so 1.5° from confidence 0.8 on, 6° at 0.5, 10.5° at 0.2). The horizon always lies
        above the ground one sees, and a model's prediction usually stops short of the far
@@ -39,9 +41,10 @@ safety: on a city street whose ground ends near, the pitch comes out larger than
 Assumptions: flat ground, camera roll ≈ 0, pinhole intrinsics (distortion ignored), and the
 visible ground reaches close to the horizon somewhere in the frame (an open road, a field). Where
 the ground ends nearer (a wall, a car ahead, a city street), the top of the ground at distance
-``D`` lies ``atan(h / D)`` below the horizon and the pitch comes out smaller (the camera seems
-to look less down) by up to that angle, never larger: the estimate is a lower bound of the
-pitch. On a hill (ground rising towards the horizon) the ground's top lies above the level
+``D`` lies ``atan(h / D)`` below the horizon, so the top of the ground alone gives a pitch
+smaller than the camera's by up to that angle (a lower bound); the margins of step 4 then add
+1.5° or more, which is why on such streets the estimate usually comes out larger than the
+camera's pitch. On a hill (ground rising towards the horizon) the ground's top lies above the level
 horizon and the pitch comes out too large; the confidence margin keeps most such frames safe,
 but not a hillside labelled as ground far above the road (see docs/benchmarks.md).
 
@@ -405,8 +408,8 @@ class HorizonTracker:
         """What was assumed, JSON-ready (for plan JSON, ``/sevnav/info``, benchmark rows).
 
         ``source`` (contains "estimated", or "default" without evidence), ``pitch_deg``,
-        ``pitch_frames`` (frames observed) and, once estimated, ``pitch_confidence``,
-        ``pitch_held`` and ``pitch_evidence``.
+        ``pitch_frames`` (frames observed until the estimate was held) and, once estimated,
+        ``pitch_confidence``, ``pitch_held`` and ``pitch_evidence``.
         """
         current = self.hold.current
         if current is None:

@@ -41,7 +41,8 @@ RAY_INSTALL_HINT = 'pip install -e ".[ray]" (or pip install "sevnav[ray]")'
 """The command that installs the ``ray`` extra."""
 
 DEFAULT_RETRIES = 3
-"""Times a chunk whose worker died is run again before the run fails."""
+"""Retries after a worker died before the run fails: Ray's per task (``max_retries``), the
+local pool's per run (a dead worker breaks the whole pool, which is restarted)."""
 
 T = TypeVar("T")
 R = TypeVar("R")

@@ -2,9 +2,12 @@
 
 Worker processes are started with ``spawn`` (OMPL holds the GIL during a solve, so threads
 would not help) and end when the driver does, even after ``kill -9`` (Linux: the kernel's
-parent-death signal; elsewhere a thread that polls the parent process id). When a worker dies,
-Python's pool is broken as a whole: a new pool is started and every chunk that has not yet
-delivered its result is submitted again (at most ``retries`` times).
+parent-death signal; elsewhere a thread that polls the parent process id). Each worker builds
+its context at its first chunk, so a failing ``setup`` (bad input, out of memory) is raised
+as it is, as a chunk's own exception would be. Workers ignore SIGINT (Ctrl-C reaches the
+whole process group): the driver alone stops, and ends the workers it leaves. When a worker
+dies, Python's pool is broken as a whole: a new pool is started and every chunk that has not
+yet delivered its result is submitted again (at most ``retries`` pool restarts in a run).
 """
 
 from __future__ import annotations
@@ -33,7 +36,9 @@ _log = logging.getLogger(__name__)
 
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
+_WORKER_SETUP: Callable[[], Any] | None = None
 _WORKER_CONTEXT: Any = None
+_WORKER_SETUP_ERROR: Exception | None = None
 
 
 def exit_with_parent(parent_pid: int) -> None:
@@ -60,12 +65,22 @@ def exit_with_parent(parent_pid: int) -> None:
 
 
 def _init_worker(setup: Callable[[], Any], parent_pid: int) -> None:
-    global _WORKER_CONTEXT
+    global _WORKER_SETUP
     exit_with_parent(parent_pid)
-    _WORKER_CONTEXT = setup()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _WORKER_SETUP = setup
 
 
 def _run_chunk(fn: Callable[[Any, T], R], chunk: T) -> R:
+    global _WORKER_CONTEXT, _WORKER_SETUP, _WORKER_SETUP_ERROR
+    if _WORKER_SETUP is not None:  # the first chunk of this worker: build its context once
+        setup, _WORKER_SETUP = _WORKER_SETUP, None
+        try:
+            _WORKER_CONTEXT = setup()
+        except Exception as exc:
+            _WORKER_SETUP_ERROR = exc
+    if _WORKER_SETUP_ERROR is not None:  # every chunk of this worker fails as its setup did
+        raise _WORKER_SETUP_ERROR
     return fn(_WORKER_CONTEXT, chunk)
 
 
@@ -124,6 +139,7 @@ class LocalExecutor(Executor):
             initializer=_init_worker,
             initargs=(setup, os.getpid()),
         )
+        done = False
         try:
             futures: dict[Future[R], int] = {
                 pool.submit(_run_chunk, fn, chunks[i]): i for i in sorted(pending)
@@ -135,5 +151,16 @@ class LocalExecutor(Executor):
                     result = future.result()  # BrokenProcessPool when a worker died
                     pending.discard(i)
                     yield i, result
+            done = True
         finally:
+            if not done:  # an error, Ctrl-C or the caller stopped early: end the workers now
+                for pid in list(getattr(pool, "_processes", None) or {}):
+                    _terminate(pool, pid)
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate(pool: ProcessPoolExecutor, pid: int) -> None:
+    """Terminate the pool's worker ``pid`` (the pool offers no public way before Python 3.14)."""
+    process = (getattr(pool, "_processes", None) or {}).get(pid)
+    if process is not None and process.is_alive():
+        process.terminate()

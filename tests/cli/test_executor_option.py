@@ -105,6 +105,25 @@ def test_bad_executor_options_exit_2_with_one_line(folder, tmp_path, capsys, ext
     assert len(err) == 1 and message in err[0], err
 
 
+def test_path_options_are_made_absolute_as_the_command_s_folder_resolves_them(tmp_path):
+    import argparse
+
+    from sevnav.cli.executor_option import absolute_paths
+
+    args = argparse.Namespace(root=Path("data/camvid"), out=tmp_path, weights=None, split="val")
+    absolute_paths(args)
+    assert args.root == Path.cwd() / "data" / "camvid" and args.root.is_absolute()
+    assert (args.out, args.weights, args.split) == (tmp_path, None, "val")
+
+
+def test_evaluate_of_no_frames_exits_2(camvid, capsys):
+    argv = ["evaluate", "--dataset", "camvid", "--root", str(camvid), "--split", "val",
+            "--holdout", "0.000001"]  # none of the 7 frames' hashes is that small  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "camvid:val+holdout1e-06: no frames to evaluate" in err[0], err
+
+
 def test_cuda_with_ray_exits_2_with_one_line(camvid, capsys):
     argv = ["evaluate", "--dataset", "camvid", "--root", str(camvid), "--split", "val",
             "--executor", "ray", "--device", "cuda"]  # fmt: skip
@@ -307,7 +326,7 @@ def _ray_head(**extra_env):
          "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", "2",
          "--include-dashboard", "false", "--disable-usage-stats", "--temp-dir", temp_dir],
         env={**env, **extra_env}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        start_new_session=True,
+        start_new_session=True, cwd=temp_dir,  # its workers run there, not in the command's
     )  # fmt: skip
     try:
         _wait_for_listener(port, head)
@@ -343,7 +362,8 @@ def test_a_command_joins_the_cluster_ray_start_made_and_leaves_it_running(folder
     pytest.importorskip("ray", reason="the ray extra is not installed")
     with _ray_head() as (head, address, logs, env):
         assert main(_benchmark(folder, tmp_path / "local")) == 0
-        argv = _benchmark(folder, tmp_path / "ray", "--executor", "ray", "--address", "auto")
+        relative = os.path.relpath(folder, tmp_path)  # as the command's folder resolves it
+        argv = _benchmark(relative, tmp_path / "ray", "--executor", "ray", "--address", "auto")
         joined, err = _run_command(argv, env, tmp_path)
         assert joined.returncode == 0, err[-2000:]
         # the head's session logged the command as one of its drivers (it started no cluster)

@@ -16,6 +16,17 @@ def setup_pid() -> dict:
     return {"pid": os.getpid(), "token": os.urandom(8).hex()}
 
 
+def failing_setup(marker_dir: str) -> dict:
+    """A setup that fails as bad input does, recording each attempt."""
+    (Path(marker_dir) / f"setup_{os.getpid()}_{os.urandom(4).hex()}").write_text("")
+    raise ValueError("the model file is corrupt")
+
+
+def sigint_disposition(ctx: dict, chunk: list[int]) -> list[tuple[int, bool]]:
+    """``(worker pid, whether SIGINT is ignored there)`` once a chunk."""
+    return [(os.getpid(), signal.getsignal(signal.SIGINT) is signal.SIG_IGN)]
+
+
 def square(ctx: dict, chunk: list[int]) -> list[tuple[int, str, int]]:
     """``(worker pid, context token, x²)`` of each ``x``."""
     return [(os.getpid(), ctx["token"], x * x) for x in chunk]

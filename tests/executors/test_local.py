@@ -68,6 +68,21 @@ def test_an_exception_of_the_chunk_function_is_raised_as_is_and_not_retried(tmp_
     assert len(list(tmp_path.glob("attempt_*"))) == 1
 
 
+def test_a_failing_setup_is_raised_as_is_and_not_retried(tmp_path):
+    setup = functools.partial(chunk_helpers.failing_setup, str(tmp_path))
+    with pytest.raises(ValueError, match="the model file is corrupt"), LocalExecutor(2) as pool:
+        list(pool.map_chunks(setup, chunk_helpers.square, CHUNKS))
+    assert 1 <= len(list(tmp_path.glob("setup_*"))) <= 2  # once per worker at most, no new pool
+
+
+def test_workers_ignore_sigint_so_ctrl_c_stops_the_driver_alone():
+    with LocalExecutor(2) as pool:
+        results = list(pool.map_chunks(chunk_helpers.setup_pid, chunk_helpers.sigint_disposition,
+                                       CHUNKS))  # fmt: skip
+    assert [ignored for _, rows in results for _, ignored in rows] == [True] * len(CHUNKS)
+    assert signal.getsignal(signal.SIGINT) is not signal.SIG_IGN  # the driver's own is kept
+
+
 def test_chunked_and_open_executor_refuse_bad_values():
     assert chunked(list(range(5)), 5) == [[0, 1, 2, 3, 4]] and chunked([], 3) == []
     for size in (0, 1.5, -2):
