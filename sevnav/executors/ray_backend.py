@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import atexit
+import errno
 import logging
 import math
 import os
@@ -250,6 +251,8 @@ class RayExecutor(Executor):
                     i = running.pop(ref)
                     try:
                         result = ray.get(ref)
+                    except _resource_error_types(ray) as exc:
+                        raise _resource_error(ray, exc) from None
                     except (ray.exceptions.RayTaskError, ray.exceptions.RaySystemError) as exc:
                         if "No module named 'sevnav" in str(exc):
                             raise InputError(
@@ -278,6 +281,20 @@ class RayExecutor(Executor):
                 self._reaper.kill()
             self._reaper = None
             _remove_orphan_copies()  # the local cluster's workers are gone, and their copies
+
+
+def _resource_error_types(ray: Any) -> tuple[type[BaseException], ...]:
+    """Ray's errors of a cluster out of memory or disk (Ray is imported late)."""
+    e = ray.exceptions
+    return (e.OutOfMemoryError, e.ObjectStoreFullError, e.OutOfDiskError)
+
+
+def _resource_error(ray: Any, exc: BaseException) -> BaseException:
+    """The builtin error a command reports in one line (exit 2) for Ray's resource error."""
+    first = " ".join(str(exc).split(".")[0].split())
+    if isinstance(exc, ray.exceptions.OutOfDiskError):
+        return OSError(errno.ENOSPC, f"No space left on device ({first})", "Ray object store")
+    return MemoryError(f"the Ray cluster ran out of memory: {first}")
 
 
 def _on_this_machine(address: str | None) -> bool:

@@ -169,3 +169,21 @@ def test_benchmark_rows_on_ray_equal_the_local_ones_even_with_a_worker_killed(
         assert (a["frame"], a["seed"], a["success"]) == (b["frame"], b["seed"], b["success"])
         assert b["gt_cost"] == pytest.approx(a["gt_cost"], abs=1e-6)
         assert b["optimal_cost"] == pytest.approx(a["optimal_cost"], abs=1e-6)
+
+
+def test_ray_s_resource_errors_become_the_one_line_errors_of_exit_2():
+    ray = pytest.importorskip("ray", reason="the ray extra is not installed")
+    from sevnav.cli.errors import BAD_INPUT_ERRORS, error_line
+    from sevnav.executors.ray_backend import _resource_error, _resource_error_types
+
+    oom = ray.exceptions.OutOfMemoryError("Task was killed due to the node running low on memory.\n"
+                                          "Memory on the node was 7.9GB / 8GB")  # fmt: skip
+    disk = ray.exceptions.OutOfDiskError("x")
+    assert all(isinstance(e, _resource_error_types(ray)) for e in (oom, disk))
+    memory, full = _resource_error(ray, oom), _resource_error(ray, disk)
+    assert isinstance(memory, BAD_INPUT_ERRORS) and isinstance(full, BAD_INPUT_ERRORS)
+    assert (
+        "the Ray cluster ran out of memory: Task was killed due to the node running low on "
+        "memory" in error_line(memory)
+    )
+    assert error_line(full).startswith("Ray object store: No space left on device (")
