@@ -246,7 +246,8 @@ class RayExecutor(Executor):
                 while todo and len(running) < limit:
                     i = todo.pop()
                     running[self._remote.remote(setup_box, fn_ref, chunks[i])] = i
-                done, _ = ray.wait(list(running), num_returns=1)
+                # at most 2 s between looks: the reaper hears of processes started meanwhile
+                done, _ = ray.wait(list(running), num_returns=1, timeout=2.0)
                 for ref in done:
                     i = running.pop(ref)
                     try:
