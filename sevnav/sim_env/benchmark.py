@@ -206,7 +206,12 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     header = next(reader, None)
     if header is None:
         return []
-    older = len(header) < len(COLUMNS) and tuple(header) == COLUMNS[: len(header)]
+    # an older release's file holds a prefix of today's columns, at least through "status";
+    # anything else (a blank first line included) is not rewritten: it may be someone's data
+    older = (
+        COLUMNS.index("status") < len(header) < len(COLUMNS)
+        and tuple(header) == COLUMNS[: len(header)]
+    )
     if tuple(header) != COLUMNS and not older:
         raise InputError(
             f"{path} is not a sevnav benchmark file: expected columns {', '.join(COLUMNS)}, "

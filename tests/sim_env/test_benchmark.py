@@ -181,9 +181,11 @@ def test_bad_arguments(tmp_path, small_frames, small_env_kwargs):
         run_benchmark(make, ["grid"], 1, tmp_path, time_limits=(0.0,), progress=False)
     with pytest.raises(ValueError, match="episodes"):
         run_benchmark(make, ["grid"], 0, tmp_path, progress=False)
-    (tmp_path / "episodes.csv").write_text("a,b,c\n1,2,3\n")
-    with pytest.raises(ValueError, match="not a sevnav benchmark file"):
-        run_benchmark(make, ["grid"], 1, tmp_path, progress=False)
+    for foreign in ("a,b,c\n1,2,3\n", "\nepisode,seed\n0,1\n", "episode,seed\n0,1\n"):
+        (tmp_path / "episodes.csv").write_text(foreign)  # a blank first line, a short prefix
+        with pytest.raises(ValueError, match="not a sevnav benchmark file"):
+            run_benchmark(make, ["grid"], 1, tmp_path, progress=False)
+        assert (tmp_path / "episodes.csv").read_text() == foreign  # left as it was
 
 
 def test_rows_carry_the_frames_grid_counts(tmp_path, small_frames, small_env_kwargs):
