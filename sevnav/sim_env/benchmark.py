@@ -291,7 +291,9 @@ def run_benchmark(
             the whole chunk is back (a chunk whose worker died is run again, whole).
 
     Returns:
-        All rows of ``episodes.csv`` (resumed and new), sorted by episode, planner, budget.
+        The rows of this run's episodes × planners × budgets (resumed and new), sorted by
+        episode, planner, budget. Rows of an earlier run with other settings stay in
+        ``episodes.csv`` but are not returned, so the summaries are of what was asked.
 
     Raises:
         ValueError: Unknown planner, bad budgets or counts, or a foreign ``episodes.csv``.
@@ -343,6 +345,9 @@ def run_benchmark(
         for _, chunk_rows in pool.map_chunks(setup, run_chunk, chunked(tasks, chunk_size)):
             record(chunk_rows)
     bar.close()
-    rows = done_rows + new_rows
+    wanted = {(e, p, float(t)) for e in range(int(episodes)) for p in planners for t in time_limits}
+    rows = [
+        r for r in done_rows + new_rows if (r["episode"], r["planner"], r["time_limit"]) in wanted
+    ]
     rows.sort(key=lambda r: (r["episode"], r["planner"], r["time_limit"]))
     return rows

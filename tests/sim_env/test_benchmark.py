@@ -79,6 +79,15 @@ def test_resume_skips_rows_already_written(tmp_path, small_frames, small_env_kwa
     assert len(read_rows(tmp_path / "episodes.csv")) == 3
 
 
+def test_a_resumed_run_returns_what_it_was_asked_and_keeps_the_rest(tmp_path, small_frames,
+                                                                    small_env_kwargs):  # fmt: skip
+    make = _make_env(small_frames, small_env_kwargs)
+    run_benchmark(make, ["grid"], 3, tmp_path, time_limits=(0.5, 1.0), progress=False)
+    fewer = run_benchmark(make, ["grid"], 2, tmp_path, time_limits=(1.0,), progress=False)
+    assert _keys(fewer) == [(0, "grid", 1.0), (1, "grid", 1.0)]  # not the other budget's
+    assert len(read_rows(tmp_path / "episodes.csv")) == 6  # nothing written is lost
+
+
 def test_torn_last_line_is_dropped_and_rerun(tmp_path, small_frames, small_env_kwargs):
     make = _make_env(small_frames, small_env_kwargs)
     full = run_benchmark(make, ["grid"], 2, tmp_path, progress=False)
