@@ -16,8 +16,8 @@ Method (per frame):
        columns.
     3. The confidence (in [0, 1]): how much of the width has ground (full at half the
        columns) times how much of it reaches within 1° of that top row (0.3 + 0.7 × that
-       share, full at a quarter of the columns). A narrow spike (a road vanishing between trees, a hill's crest) or ground
-       touching the top of the frame is little evidence.
+       share, full at a quarter of the columns). A narrow spike (a road vanishing between
+       trees, a hill's crest) or ground touching the top of the frame is little evidence.
     4. The horizon row is that row minus a margin, as rows through ``fy`` (``fy·tan(margin)``
        rows: exact at the principal point; for a ground top θ above it the angle added is
        about ``margin·cos²θ``, within 5 % up to 12°): ``margin_deg``

@@ -46,7 +46,8 @@ def start(ros_args: list[str], name: str) -> tuple[Any, Any]:
         name: The node's name.
 
     Raises:
-        InputError: Malformed ``--ros-args`` or an unreadable ``--params-file``.
+        InputError: Malformed ``--ros-args`` (also a ``--params-file`` rcl cannot read).
+        FileNotFoundError: A ``--params-file`` that does not exist.
     """
     _check_ros_args(ros_args)
     import rclpy

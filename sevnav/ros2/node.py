@@ -120,6 +120,7 @@ class LiveNode:
         self._started = False
         self._last_bad_log = 0.0
         self._last_message_log: dict[str, float] = {}
+        self._odometry_frames_told: tuple[str, str] | None = None
         self._goal_lock = threading.Lock()
         self._subscribe()
         self._publish_info()
@@ -229,6 +230,16 @@ class LiveNode:
         matrix = matrix_from_transform(pose.position, pose.orientation)
         frames = (frame_name(msg.header.frame_id), frame_name(msg.child_frame_id))
         self.odometry.add(stamp_ns(msg.header.stamp), planar_pose(matrix), frames)
+        expected = (self.stream.odom_frame, self.stream.base_frame)
+        if frames != expected and frames != self._odometry_frames_told:
+            self._odometry_frames_told = frames  # once per pair of frames, not per message
+            _log.warning(
+                "odometry on %s is %s -> %s, but the node's frames are %s -> %s "
+                "(--odom-frame, --base-frame): the fused grid takes it as theirs",
+                self.config.odom_topic,
+                *frames,
+                *expected,
+            )
 
     def _on_goal(self, msg: Any) -> None:
         frame = frame_name(msg.header.frame_id) or self.stream.base_frame
