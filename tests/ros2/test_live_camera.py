@@ -3,6 +3,9 @@
 Named after the class: tests/costmap/test_camera.py already takes the module name.
 """
 
+import importlib.util
+import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -13,19 +16,14 @@ from sevnav.costmap.horizon import camera_with_pitch
 from sevnav.ros2.camera import LiveCamera
 from sevnav.sim_env.scene import GroundScene, render_scene
 
+_HELPER = Path(__file__).resolve().parents[1] / "rosbag" / "synthetic_bags.py"
+_spec = importlib.util.spec_from_file_location("synthetic_bags", _HELPER)
+sb = sys.modules.get("synthetic_bags") or importlib.util.module_from_spec(_spec)
+if "synthetic_bags" not in sys.modules:
+    sys.modules["synthetic_bags"] = sb
+    _spec.loader.exec_module(sb)
+
 SIZE = (60, 120)
-
-
-class _Oracle:
-    """A segmenter returning each rendered frame's exact levels; counts its calls."""
-
-    def __init__(self, renders):
-        self.levels = {r.image.tobytes(): r.levels for r in renders}
-        self.calls = 0
-
-    def predict(self, image):
-        self.calls += 1
-        return SimpleNamespace(levels=self.levels[image.tobytes()], probs=None)
 
 
 def _renders(pitches):
@@ -37,7 +35,7 @@ def _renders(pitches):
 
 
 def _live(renders, **mounting):
-    oracle = _Oracle(renders)
+    oracle = sb.LevelsOracle(renders)
     stream = SimpleNamespace(base_frame="base_link", segmenter=oracle, projector=lambda c: None)
     intrinsics_only = CameraModel.from_fov(SIZE, hfov_deg=70.0)  # a ROS camera_info's part
     config = SimpleNamespace(

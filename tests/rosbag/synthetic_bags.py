@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -270,3 +271,19 @@ def _write_motion(out: _Out, spec: BagSpec, s, pose) -> None:
             out.transform(s, "odom", "base_link", matrix),
         ]
         out.write("/tf", "tf2_msgs/msg/TFMessage", T["tf2_msgs/msg/TFMessage"](transforms=tfs), t)
+
+
+class LevelsOracle:
+    """A segmenter that returns each rendered frame's exact levels (and counts its calls).
+
+    Args:
+        renders: The rendered frames (``image`` and ``levels`` each) it will be asked about.
+    """
+
+    def __init__(self, renders):
+        self.levels = {r.image.tobytes(): r.levels for r in renders}
+        self.calls = 0
+
+    def predict(self, image):
+        self.calls += 1
+        return SimpleNamespace(levels=self.levels[image.tobytes()], probs=None)

@@ -8,6 +8,7 @@ import pytest
 from synthetic_bags import (
     BASE_FROM_LINK,
     BagSpec,
+    LevelsOracle,
     known_camera,
     poses,
     render,
@@ -73,18 +74,6 @@ def test_no_intrinsics_is_an_input_error(tmp_path, frames):
             resolve_setup(bag)
 
 
-class _Oracle:
-    """A segmenter that returns each rendered frame's exact levels (and counts its calls)."""
-
-    def __init__(self, renders):
-        self.levels = {r.image.tobytes(): r.levels for r in renders}
-        self.calls = 0
-
-    def predict(self, image):
-        self.calls += 1
-        return SimpleNamespace(levels=self.levels[image.tobytes()], probs=None)
-
-
 def _open_ground():
     """Grass to 300 m with a road: ground reaching near the horizon across the frame."""
     levels = np.full((600, 300), 2, np.uint8)
@@ -103,7 +92,7 @@ def test_without_a_pitch_it_is_estimated_from_the_first_frames_and_held(tmp_path
     renders = [render_scene(scene, camera_with_pitch(level, 6.0), seed=i) for i in range(5)]
     # frames after the hold, rendered 9 degrees higher: they must not move the estimate
     renders += [render_scene(scene, camera_with_pitch(level, -3.0), seed=i) for i in range(3)]
-    oracle = _Oracle(renders)
+    oracle = LevelsOracle(renders)
     seq = (SimpleNamespace(image=r.image, stamp_ns=t0) for r in renders)
     estimated = estimate_setup_pitch(setup, seq, oracle)
     assert oracle.calls == 5  # held after the 5th confident frame; the rest are not read
