@@ -154,13 +154,8 @@ class LocalExecutor(Executor):
             done = True
         finally:
             if not done:  # an error, Ctrl-C or the caller stopped early: end the workers now
-                for pid in list(getattr(pool, "_processes", None) or {}):
-                    _terminate(pool, pid)
+                # (the pool offers no public way before Python 3.14's terminate_workers)
+                for process in list((getattr(pool, "_processes", None) or {}).values()):
+                    if process.is_alive():
+                        process.terminate()
             pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _terminate(pool: ProcessPoolExecutor, pid: int) -> None:
-    """Terminate the pool's worker ``pid`` (the pool offers no public way before Python 3.14)."""
-    process = (getattr(pool, "_processes", None) or {}).get(pid)
-    if process is not None and process.is_alive():
-        process.terminate()

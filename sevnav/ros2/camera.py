@@ -52,7 +52,7 @@ class LiveCamera:
         self.info_error: str | None = None
         self.mounting: Mounting | None = None
         self._info_frame = ""
-        self._warm: set[Intrinsics] = set()
+        self._warm: Intrinsics | None = None  # the calibration warmed up for
         self._projectors: dict[tuple[Any, ...], tuple[CameraModel, GroundProjector]] = {}
         estimate = not config.camera_has_mounting and config.pitch is None
         self.tracker = HorizonTracker(DEFAULT_PITCH) if estimate else None
@@ -171,9 +171,9 @@ class LiveCamera:
         So that the first frame after the CameraInfo is not the slow one.
         """
         intrinsics = self.known()
-        if intrinsics is None or intrinsics in self._warm:
+        if intrinsics is None or intrinsics == self._warm:
             return
-        self._warm = {intrinsics}
+        self._warm = intrinsics
         try:
             if self._info_frame:  # else the first image's frame id names the mounting
                 self.mount(self._info_frame)
