@@ -264,18 +264,14 @@ class LiveNode:
                 continue
             try:
                 self._handle(*item)
-            except Exception as exc:  # publishing after shutdown: the node is going
+            except Exception as exc:
                 if self._stop.is_set() or not self.node.context.ok():
-                    return
-                if not isinstance(exc, ValueError):  # a bug: logged, the node lives
-                    self.counters.bad += 1
-                    _log.exception("frame failed")
-                    continue
-                self.counters.bad += 1  # a bad frame: skipped, counted, logged
-                self._log_bad(str(exc))
-                continue
+                    return  # publishing after shutdown: the node is going
                 self.counters.bad += 1
-                _log.exception("frame failed")
+                if isinstance(exc, ValueError):  # a bad frame: skipped, counted, logged
+                    self._log_bad(str(exc))
+                else:  # a bug: logged with its traceback, the node lives
+                    _log.exception("frame failed")
 
     def _log_bad(self, text: str) -> None:
         now = time.monotonic()
